@@ -1,0 +1,84 @@
+//! Rotor-speed allocation: from a demanded total thrust `f` (N) and body
+//! torque `tau_b` (N m) to rotor speeds inside their limits.
+//!
+//! The problem ([`problem`]) is a box-constrained weighted least-squares QP in
+//! `u = w^2`. It has two solvers that return the same optimum: the exact
+//! active-set solver ([`ExactSolver`], the default, for flight code) and
+//! clarabel ([`ClarabelSolver`], the reference). Two baselines show what the
+//! QP buys: [`ClipAllocator`] and [`Px4Allocator`].
+//!
+//! ```
+//! use quadstep::allocation::{Allocator, AllocatorKind, RotorGeometry, Wrench, AllocStatus};
+//! // The paper's + layout: l = 0.277 m, k_f = 1.57e-5 N s^2, k_tau = 7.6e-6 N m s^2.
+//! let geometry = RotorGeometry::plus(0.277, 1.57e-5, 7.6e-6)?;
+//! let rpm = std::f64::consts::PI / 30.0;
+//! let mut alloc = Allocator::new(AllocatorKind::Exact, &geometry, [10.0, 100.0, 100.0, 1.0], 1e-9, 0.0, 7000.0 * rpm)?;
+//! // Hover thrust with a small roll torque: attainable, so met exactly.
+//! let a = alloc.allocate(&Wrench::new(11.772, 0.1, 0.0, 0.0))?;
+//! assert_eq!(a.status, AllocStatus::Exact);
+//! assert!((a.wrench[1] - 0.1).abs() < 1e-6);
+//! // Far beyond the rotors: saturated, and every speed stays inside 0..7000 rpm.
+//! let a = alloc.allocate(&Wrench::new(40.0, 0.0, 0.0, 1.0))?;
+//! assert!(matches!(a.status, AllocStatus::Saturated { .. }));
+//! assert!(a.speeds.iter().all(|&w| (0.0..=7000.0 * rpm).contains(&w)));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod baselines;
+pub mod exact;
+pub mod geometry;
+pub mod problem;
+pub mod qp;
+
+pub use crate::params::AllocatorKind;
+pub use baselines::{ClipAllocator, Px4Allocator};
+pub use exact::ExactSolver;
+pub use geometry::{MAX_ROTORS, RotorGeometry, RotorVector, Spin, Wrench};
+pub use problem::{AllocStatus, Allocation, AllocationError, Axes, QpData};
+pub use qp::ClarabelSolver;
+
+/// Any of the allocators, chosen at run time.
+#[derive(Debug)]
+pub enum Allocator {
+    /// Exact active-set QP solver.
+    Exact(ExactSolver),
+    /// clarabel QP solver.
+    Clarabel(Box<ClarabelSolver>),
+    /// Clipped inverse.
+    Clip(ClipAllocator),
+    /// PX4-style sequential desaturation.
+    Px4(Px4Allocator),
+}
+
+impl Allocator {
+    /// Build the chosen allocator for `geometry`, weights `[thrust, roll,
+    /// pitch, yaw]`, relative regulariser and speed limits (rad/s).
+    pub fn new(
+        kind: AllocatorKind,
+        geometry: &RotorGeometry,
+        weights: [f64; 4],
+        rho: f64,
+        speed_min: f64,
+        speed_max: f64,
+    ) -> Result<Self, AllocationError> {
+        Ok(match kind {
+            AllocatorKind::Exact => Self::Exact(ExactSolver::new(geometry, weights, rho, speed_min, speed_max)?),
+            AllocatorKind::Clarabel => {
+                Self::Clarabel(Box::new(ClarabelSolver::new(geometry, weights, rho, speed_min, speed_max)?))
+            }
+            AllocatorKind::Clip => Self::Clip(ClipAllocator::new(geometry, speed_min, speed_max)?),
+            AllocatorKind::Px4 => Self::Px4(Px4Allocator::new(geometry, speed_min, speed_max)?),
+        })
+    }
+
+    /// Allocate the demand `[f, tau_x, tau_y, tau_z]` (N, N m, body).
+    #[inline]
+    pub fn allocate(&mut self, d: &Wrench) -> Result<Allocation, AllocationError> {
+        match self {
+            Self::Exact(s) => s.allocate(d),
+            Self::Clarabel(s) => s.allocate(d),
+            Self::Clip(s) => s.allocate(d),
+            Self::Px4(s) => s.allocate(d),
+        }
+    }
+}

@@ -1,0 +1,295 @@
+//! The allocation QP shared by every solver.
+//!
+//! Variables `u_i = w_i^2` (rad^2/s^2), because the wrench is linear in them
+//! (`W = M u`, [`super::geometry`]). Each is boxed by the speed limits,
+//! `w_min^2 <= u_i <= w_max^2`. The objective is the weighted least-squares
+//! wrench error with a small Tikhonov term that makes the optimum unique
+//! (weighted least squares with priorities by weight, as in Härkegård,
+//! "Efficient active set algorithms for solving constrained least squares
+//! problems in aircraft control allocation", CDC 2002):
+//!
+//! ```text
+//! minimise  1/2 (M u - d)^T W (M u - d) + 1/2 rho c |x|^2,   x = u / w_max^2
+//! subject to w_min^2 <= u <= w_max^2
+//! ```
+//!
+//! `W = diag(w_f, w_x, w_y, w_z)` with the default priority roll = pitch >
+//! thrust > yaw (100, 100, 10, 1: attitude is what keeps the vehicle flying,
+//! yaw authority is the cheapest to give up). `rho` is the configured
+//! regularisation, relative: `c` is the mean diagonal of the scaled Hessian,
+//! so `rho = 1e-9` moves the optimum by about 1e-9 of full scale.
+//!
+//! Solvers work in the scaled variable `x in [x_lo, 1]`, with the objective
+//! divided by `c`, so the Hessian `H` has unit mean diagonal: that keeps the
+//! interior-point reference well conditioned and the KKT residual meaningful.
+
+use nalgebra::{SMatrix, SVector};
+use thiserror::Error;
+
+use super::geometry::{MAX_ROTORS, MixerMatrix, RotorGeometry, RotorVector, Wrench};
+
+/// 8 x 8 matrix over the rotor variables.
+pub type RotorMatrix = SMatrix<f64, MAX_ROTORS, MAX_ROTORS>;
+
+/// Why an allocation request was refused.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum AllocationError {
+    /// A demanded component is NaN or infinite.
+    #[error("demand {axis} = {value} is not allowed: a finite number")]
+    NonFiniteDemand {
+        /// "thrust", "tau_x", "tau_y" or "tau_z".
+        axis: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// Negative total thrust.
+    #[error("demand thrust = {0} N is not allowed: thrust must be >= 0 (rotors only push)")]
+    NegativeThrust(f64),
+    /// A weight is not finite and positive.
+    #[error("weight_{axis} = {value} is not allowed: a finite number > 0")]
+    BadWeight {
+        /// Axis name.
+        axis: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// The regulariser is out of range.
+    #[error("regularization = {0} is not allowed: a finite number in [0, 1e-2]")]
+    BadRegularization(f64),
+    /// Speed limits are unusable.
+    #[error("speed limits [{min}, {max}] rad/s are not allowed: need 0 <= min < max, finite")]
+    BadLimits {
+        /// Lowest speed.
+        min: f64,
+        /// Highest speed.
+        max: f64,
+    },
+    /// The reference solver did not converge.
+    #[error("clarabel stopped with status {0}")]
+    Solver(String),
+}
+
+/// Which wrench axes could not be met.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct Axes {
+    /// Total thrust.
+    pub thrust: bool,
+    /// Roll torque tau_x.
+    pub roll: bool,
+    /// Pitch torque tau_y.
+    pub pitch: bool,
+    /// Yaw torque tau_z.
+    pub yaw: bool,
+}
+
+impl Axes {
+    /// Names of the axes that gave way, comma separated.
+    pub fn names(&self) -> String {
+        let mut v = Vec::new();
+        for (b, n) in [(self.thrust, "thrust"), (self.roll, "roll"), (self.pitch, "pitch"), (self.yaw, "yaw")] {
+            if b {
+                v.push(n);
+            }
+        }
+        v.join(",")
+    }
+}
+
+/// Outcome of one allocation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(tag = "status", rename_all = "lowercase")]
+pub enum AllocStatus {
+    /// The demanded wrench is met (to 1e-6 of each axis' full scale).
+    Exact,
+    /// Some rotors sit at a limit and these axes gave way.
+    Saturated {
+        /// The axes that gave way.
+        axes: Axes,
+    },
+}
+
+/// Result of one allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocation {
+    /// Commanded rotor speeds (rad/s), inside the limits.
+    pub speeds: RotorVector,
+    /// The QP variable u = w^2 (rad^2/s^2).
+    pub u: RotorVector,
+    /// The wrench these speeds produce with the nominal geometry.
+    pub wrench: Wrench,
+    /// Exact or saturated.
+    pub status: AllocStatus,
+    /// Rotors at a speed limit (bit i = rotor i + 1).
+    pub rotors_at_limit: u8,
+}
+
+/// Validated data of the scaled QP (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpData {
+    /// Number of rotors.
+    pub n: usize,
+    /// Nominal mixing matrix M.
+    pub mixer: MixerMatrix,
+    /// Wrench weights W.
+    pub weights: [f64; 4],
+    /// Scale of each variable: u_i = scale_i x_i (= w_max^2).
+    pub scale: RotorVector,
+    /// Lower bound of x (w_min^2 / w_max^2); entries past n are 0.
+    pub lower: RotorVector,
+    /// Upper bound of x (1); entries past n are 0.
+    pub upper: RotorVector,
+    /// Scaled Hessian H (unused rows/cols are identity).
+    pub h: RotorMatrix,
+    /// Linear map from the demand: gradient term g = B d.
+    pub b: SMatrix<f64, MAX_ROTORS, 4>,
+    /// Objective scale c (the true objective is c times the scaled one).
+    pub c: f64,
+    /// Relative regulariser rho.
+    pub rho: f64,
+    /// Full scale of each wrench axis (sum of |M_k i| w_max^2).
+    pub axis_scale: Wrench,
+    /// Lowest and highest rotor speed (rad/s).
+    pub speed_limits: (f64, f64),
+}
+
+/// Allowed wrench mismatch, relative to the axis full scale, before an axis counts as given way.
+pub const AXIS_TOLERANCE: f64 = 1e-6;
+
+impl QpData {
+    /// Build and validate the QP of a geometry, weights `[thrust, roll, pitch, yaw]`,
+    /// relative regulariser `rho` and speed limits (rad/s).
+    pub fn new(
+        geometry: &RotorGeometry,
+        weights: [f64; 4],
+        rho: f64,
+        speed_min: f64,
+        speed_max: f64,
+    ) -> Result<Self, AllocationError> {
+        for (w, axis) in weights.iter().zip(["thrust", "roll", "pitch", "yaw"]) {
+            if !(w.is_finite() && *w > 0.0) {
+                return Err(AllocationError::BadWeight { axis, value: *w });
+            }
+        }
+        if !(rho.is_finite() && (0.0..=1e-2).contains(&rho)) {
+            return Err(AllocationError::BadRegularization(rho));
+        }
+        if !(speed_min.is_finite() && speed_max.is_finite() && speed_min >= 0.0 && speed_min < speed_max) {
+            return Err(AllocationError::BadLimits { min: speed_min, max: speed_max });
+        }
+        let n = geometry.len();
+        let mixer = *geometry.mixer();
+        let umax = speed_max * speed_max;
+        let mut scale = RotorVector::zeros();
+        let mut lower = RotorVector::zeros();
+        let mut upper = RotorVector::zeros();
+        for i in 0..n {
+            scale[i] = umax;
+            lower[i] = (speed_min * speed_min) / umax;
+            upper[i] = 1.0;
+        }
+        let ms = mixer * RotorMatrix::from_diagonal(&scale);
+        let wm = SMatrix::<f64, 4, 4>::from_diagonal(&Wrench::from(weights));
+        let mut h0 = ms.transpose() * wm * ms;
+        let c = (0..n).map(|i| h0[(i, i)]).sum::<f64>() / n as f64;
+        h0 /= c;
+        for i in 0..n {
+            h0[(i, i)] += rho;
+        }
+        for i in n..MAX_ROTORS {
+            h0[(i, i)] = 1.0;
+        }
+        let b = ms.transpose() * wm / c;
+        let mut axis_scale = Wrench::zeros();
+        for k in 0..4 {
+            axis_scale[k] = (0..n).map(|i| mixer[(k, i)].abs() * umax).sum();
+        }
+        Ok(Self {
+            n,
+            mixer,
+            weights,
+            scale,
+            lower,
+            upper,
+            h: h0,
+            b,
+            c,
+            rho,
+            axis_scale,
+            speed_limits: (speed_min, speed_max),
+        })
+    }
+
+    /// Check a demand `[f, tau_x, tau_y, tau_z]` (N, N m).
+    #[inline]
+    pub fn check_demand(d: &Wrench) -> Result<(), AllocationError> {
+        for (k, axis) in ["thrust", "tau_x", "tau_y", "tau_z"].iter().enumerate() {
+            if !d[k].is_finite() {
+                return Err(AllocationError::NonFiniteDemand { axis, value: d[k] });
+            }
+        }
+        if d[0] < 0.0 {
+            return Err(AllocationError::NegativeThrust(d[0]));
+        }
+        Ok(())
+    }
+
+    /// Gradient offset g = B d (the scaled objective is 1/2 x^T H x - g^T x + const).
+    #[inline]
+    pub fn g(&self, d: &Wrench) -> RotorVector {
+        self.b * d
+    }
+
+    /// The true objective value at scaled x for demand d (wrench error + regulariser).
+    pub fn objective(&self, x: &RotorVector, d: &Wrench) -> f64 {
+        let e = self.mixer * x.component_mul(&self.scale) - d;
+        let mut j = 0.0;
+        for k in 0..4 {
+            j += 0.5 * self.weights[k] * e[k] * e[k];
+        }
+        j + 0.5 * self.rho * self.c * x.rows(0, self.n).norm_squared()
+    }
+
+    /// The natural KKT residual of the box QP at x: `|x - clamp(x - grad, lo, hi)|_inf`,
+    /// zero exactly at the optimum (scaled units).
+    pub fn kkt_residual(&self, x: &RotorVector, d: &Wrench) -> f64 {
+        let grad = self.h * x - self.g(d);
+        let mut r: f64 = 0.0;
+        for i in 0..self.n {
+            let p = (x[i] - grad[i]).clamp(self.lower[i], self.upper[i]);
+            r = r.max((x[i] - p).abs());
+        }
+        r
+    }
+
+    /// Turn a scaled solution into an [`Allocation`] (speeds, wrench, status).
+    #[inline]
+    pub fn finish(&self, x: &RotorVector, d: &Wrench) -> Allocation {
+        let mut u = RotorVector::zeros();
+        let mut speeds = RotorVector::zeros();
+        let mut at_limit = 0u8;
+        let (wmin, wmax) = self.speed_limits;
+        for i in 0..self.n {
+            let xi = x[i].clamp(self.lower[i], self.upper[i]);
+            u[i] = xi * self.scale[i];
+            speeds[i] = u[i].sqrt().clamp(wmin, wmax);
+            if xi <= self.lower[i] + 1e-12 || xi >= self.upper[i] - 1e-12 {
+                at_limit |= 1 << i;
+            }
+        }
+        let wrench = self.mixer * u;
+        let e = wrench - d;
+        let gave = |k: usize| e[k].abs() > AXIS_TOLERANCE * self.axis_scale[k];
+        let axes = Axes { thrust: gave(0), roll: gave(1), pitch: gave(2), yaw: gave(3) };
+        let status = if axes == Axes::default() { AllocStatus::Exact } else { AllocStatus::Saturated { axes } };
+        Allocation { speeds, u, wrench, status, rotors_at_limit: at_limit }
+    }
+}
+
+/// Scaled lower bound as a vector (helper for solvers).
+pub fn clamp_box(x: &RotorVector, lo: &RotorVector, hi: &RotorVector, n: usize) -> RotorVector {
+    let mut y = SVector::<f64, MAX_ROTORS>::zeros();
+    for i in 0..n {
+        y[i] = x[i].clamp(lo[i], hi[i]);
+    }
+    y
+}

@@ -1,0 +1,120 @@
+//! The allocation QP solved by clarabel (an interior-point reference).
+//!
+//! One [`DefaultSolver`] is built at construction and reused: each call only
+//! updates the linear term `q = -B d` (presolve off, so data updates are
+//! allowed; verbose off). Tolerances are tightened to 1e-10 so the reference
+//! is accurate enough to validate the exact solver at 1e-6. Any status but
+//! `Solved` is returned as [`AllocationError::Solver`]: there is no silent
+//! fallback in a reference.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+use super::geometry::{RotorGeometry, RotorVector, Wrench};
+use super::problem::{Allocation, AllocationError, QpData};
+
+/// clarabel-backed solver of the allocation QP.
+pub struct ClarabelSolver {
+    qp: QpData,
+    solver: DefaultSolver<f64>,
+    q: Vec<f64>,
+}
+
+impl std::fmt::Debug for ClarabelSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClarabelSolver").field("n", &self.qp.n).finish()
+    }
+}
+
+fn settings() -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .tol_gap_abs(1e-11)
+        .tol_gap_rel(1e-11)
+        .tol_feas(1e-11)
+        .tol_ktratio(1e-9)
+        .max_iter(100)
+        .build()
+        .expect("static clarabel settings are valid")
+}
+
+impl ClarabelSolver {
+    /// A solver for `geometry` with weights `[thrust, roll, pitch, yaw]`,
+    /// relative regulariser `rho` and speed limits (rad/s).
+    pub fn new(
+        geometry: &RotorGeometry,
+        weights: [f64; 4],
+        rho: f64,
+        speed_min: f64,
+        speed_max: f64,
+    ) -> Result<Self, AllocationError> {
+        Self::from_qp(QpData::new(geometry, weights, rho, speed_min, speed_max)?)
+    }
+
+    /// A solver of already validated QP data.
+    pub fn from_qp(qp: QpData) -> Result<Self, AllocationError> {
+        let n = qp.n;
+        // P: upper triangle of H, column by column.
+        let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+        for j in 0..n {
+            for i in 0..=j {
+                rowval.push(i);
+                nzval.push(qp.h[(i, j)]);
+            }
+            colptr.push(rowval.len());
+        }
+        let p = CscMatrix::new(n, n, colptr, rowval, nzval);
+        // A = [I; -I], b = [upper; -lower]: x <= upper and -x <= -lower.
+        let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+        for j in 0..n {
+            rowval.extend_from_slice(&[j, n + j]);
+            nzval.extend_from_slice(&[1.0, -1.0]);
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(2 * n, n, colptr, rowval, nzval);
+        let mut b = vec![0.0; 2 * n];
+        for i in 0..n {
+            b[i] = qp.upper[i];
+            b[n + i] = -qp.lower[i];
+        }
+        let q = vec![0.0; n];
+        let cones = [SupportedConeT::NonnegativeConeT(2 * n)];
+        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings())
+            .map_err(|e| AllocationError::Solver(format!("setup failed: {e:?}")))?;
+        Ok(Self { qp, solver, q })
+    }
+
+    /// The QP this solver solves.
+    pub fn qp(&self) -> &QpData {
+        &self.qp
+    }
+
+    /// The scaled optimum x for a checked demand.
+    pub fn solve_scaled(&mut self, d: &Wrench) -> Result<RotorVector, AllocationError> {
+        let g = self.qp.g(d);
+        for i in 0..self.qp.n {
+            self.q[i] = -g[i];
+        }
+        self.solver.update_q(&self.q).map_err(|e| AllocationError::Solver(format!("update failed: {e:?}")))?;
+        self.solver.solve();
+        let status = self.solver.solution.status;
+        if status != SolverStatus::Solved {
+            return Err(AllocationError::Solver(format!("{status:?}")));
+        }
+        let mut x = RotorVector::zeros();
+        for i in 0..self.qp.n {
+            x[i] = self.solver.solution.x[i];
+        }
+        Ok(x)
+    }
+
+    /// Allocate the demand `[f, tau_x, tau_y, tau_z]` (N, N m, body).
+    pub fn allocate(&mut self, d: &Wrench) -> Result<Allocation, AllocationError> {
+        QpData::check_demand(d)?;
+        let x = self.solve_scaled(d)?;
+        Ok(self.qp.finish(&x, d))
+    }
+}

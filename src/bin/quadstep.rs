@@ -1,0 +1,232 @@
+//! The quadstep command line. Exit status: 0 success, 1 any error (printed
+//! once with its chain of causes), 2 bad command-line syntax (from clap).
+#![forbid(unsafe_code)]
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use quadstep::allocation::{AllocStatus, Allocator, AllocatorKind, Wrench};
+use quadstep::params::{LawKind, RPM_TO_RAD_S, Scenario};
+use quadstep::sim::{Simulator, trace};
+
+#[derive(Parser)]
+#[command(name = "quadstep", version, about = "Quadrotor quaternion-backstepping workbench")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Choices shared by the commands that fly the vehicle.
+#[derive(clap::Args, Clone)]
+struct FlightArgs {
+    /// Scenario file.
+    #[arg(long, default_value = "configs/paper.toml")]
+    config: PathBuf,
+    /// Attitude law: paper (eq. 33 verbatim) or corrected.
+    #[arg(long, value_parser = parse_law)]
+    law: Option<LawKind>,
+    /// Heading psi in degrees (overrides the config).
+    #[arg(long, allow_hyphen_values = true)]
+    psi: Option<f64>,
+    /// Allocator: exact, clarabel, clip or px4.
+    #[arg(long, value_parser = parse_allocator)]
+    allocator: Option<AllocatorKind>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fly the paper's mission once and write a CSV trace.
+    Simulate {
+        #[command(flatten)]
+        flight: FlightArgs,
+        /// Reference speed along the path (m/s).
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Seed of the run (model error, sensor bias and noise, disturbances).
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Turn off model error, sensor errors and disturbances.
+        #[arg(long)]
+        ideal: bool,
+        /// CSV output (one row per control step).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Allocate one demand to rotor speeds.
+    Allocate {
+        /// Scenario file (geometry, limits, weights).
+        #[arg(long, default_value = "configs/paper.toml")]
+        config: PathBuf,
+        /// Total thrust (N).
+        #[arg(long, allow_hyphen_values = true)]
+        thrust: f64,
+        /// Body torque tau_x,tau_y,tau_z (N m).
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_torque)]
+        torque: [f64; 3],
+        /// Allocator: exact, clarabel, clip or px4.
+        #[arg(long, value_parser = parse_allocator, default_value = "exact")]
+        allocator: AllocatorKind,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn parse_law(s: &str) -> Result<LawKind, String> {
+    s.parse()
+}
+
+fn parse_allocator(s: &str) -> Result<AllocatorKind, String> {
+    s.parse()
+}
+
+fn parse_torque(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    if parts.len() != 3 {
+        return Err(format!("expected three comma-separated numbers tau_x,tau_y,tau_z (N m), got {s:?}"));
+    }
+    let mut t = [0.0; 3];
+    for (i, p) in parts.iter().enumerate() {
+        t[i] = p.trim().parse::<f64>().map_err(|e| format!("torque component {} = {p:?}: {e}", i + 1))?;
+    }
+    Ok(t)
+}
+
+fn load(flight: &FlightArgs) -> Result<Scenario> {
+    let mut file = quadstep::params::ScenarioFile::read(&flight.config)?;
+    if let Some(law) = flight.law {
+        file.attitude_control.law = law;
+    }
+    if let Some(psi) = flight.psi {
+        file.position_control.psi_deg = psi;
+    }
+    if let Some(a) = flight.allocator {
+        file.allocation.allocator = a;
+    }
+    Ok(Scenario::from_parsed(file)?)
+}
+
+fn simulate(flight: &FlightArgs, speed: f64, seed: u64, ideal: bool, out: Option<&PathBuf>) -> Result<()> {
+    let sc = load(flight)?;
+    if !(speed.is_finite() && speed > 0.0 && speed <= 50.0) {
+        bail!("--speed = {speed} is not allowed: a reference speed in (0, 50] m/s");
+    }
+    let unc = if ideal { quadstep::sim::Uncertainty::NONE } else { quadstep::sim::Uncertainty::ALL };
+    let mut sim = Simulator::with_uncertainty(&sc, speed, seed, unc)?;
+    let n = sim.n_rotors();
+    let mut writer = match out {
+        Some(p) => {
+            let mut w = BufWriter::new(File::create(p).with_context(|| format!("cannot create {}", p.display()))?);
+            writeln!(w, "{}", trace::csv_header(n))?;
+            Some(w)
+        }
+        None => None,
+    };
+    let (mut peak_phi, mut peak_t, mut saturated, mut steps) = (0.0_f64, 0.0, 0u64, 0u64);
+    let mut io_err = None;
+    let start = Instant::now();
+    let result = sim.run(|s| {
+        if s.phi > peak_phi {
+            peak_phi = s.phi;
+            peak_t = s.t;
+        }
+        saturated += u64::from(s.saturated);
+        steps += 1;
+        if let Some(w) = writer.as_mut()
+            && let Err(e) = trace::write_csv_row(w, s, n)
+            && io_err.is_none()
+        {
+            io_err = Some(e);
+        }
+    });
+    let wall = start.elapsed();
+    if let Some(e) = io_err {
+        return Err(e).context("writing the trace");
+    }
+    if let Some(mut w) = writer {
+        w.flush()?;
+    }
+    result?;
+    println!(
+        "law {} | allocator {} | speed {speed} m/s | seed {seed}{}",
+        sc.attitude.law.name(),
+        sc.allocation.allocator.name(),
+        if ideal { " | ideal" } else { "" }
+    );
+    println!("peak Phi              {:.3} deg at t = {:.3} s", peak_phi.to_degrees(), peak_t);
+    println!("final distance to P5  {:.4} m", sim.distance_to_end());
+    println!("steps saturated       {saturated} of {steps}");
+    println!(
+        "wall time             {:.3} s ({:.1} simulated s, {:.0} ns per control step)",
+        wall.as_secs_f64(),
+        steps as f64 * sim.dt(),
+        wall.as_nanos() as f64 / steps.max(1) as f64
+    );
+    if let Some(p) = out {
+        println!("trace                 {} ({steps} rows)", p.display());
+    }
+    Ok(())
+}
+
+fn allocate(config: &PathBuf, thrust: f64, torque: [f64; 3], kind: AllocatorKind, json: bool) -> Result<()> {
+    let sc = Scenario::from_file(config)?;
+    let v = &sc.vehicle;
+    let a = &sc.allocation;
+    let mut alloc = Allocator::new(kind, &v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max)?;
+    let d = Wrench::new(thrust, torque[0], torque[1], torque[2]);
+    let r = alloc.allocate(&d)?;
+    let n = v.geometry.len();
+    let rpm: Vec<f64> = (0..n).map(|i| r.speeds[i] / RPM_TO_RAD_S).collect();
+    let thrusts: Vec<f64> = (0..n).map(|i| v.geometry.rotors()[i].k_f * r.u[i]).collect();
+    if json {
+        let obj = serde_json::json!({
+            "allocator": kind.name(),
+            "demand": {"thrust": d[0], "torque": [d[1], d[2], d[3]]},
+            "rotor_speed_rpm": rpm,
+            "rotor_thrust_n": thrusts,
+            "achieved": {"thrust": r.wrench[0], "torque": [r.wrench[1], r.wrench[2], r.wrench[3]]},
+            "status": r.status,
+        });
+        println!("{}", serde_json::to_string_pretty(&obj)?);
+        return Ok(());
+    }
+    println!("allocator {}", kind.name());
+    println!("rotor  speed (rpm)  thrust (N)");
+    for i in 0..n {
+        println!("{:>5}  {:>11.1}  {:>10.4}", i + 1, rpm[i], thrusts[i]);
+    }
+    println!("axis      demanded      achieved");
+    for (k, name) in ["f (N)", "tau_x (N m)", "tau_y (N m)", "tau_z (N m)"].iter().enumerate() {
+        println!("{name:<12} {:>11.6}  {:>11.6}", d[k], r.wrench[k]);
+    }
+    match r.status {
+        AllocStatus::Exact => println!("status    exact"),
+        AllocStatus::Saturated { axes } => println!("status    saturated (gave way: {})", axes.names()),
+    }
+    Ok(())
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Simulate { flight, speed, seed, ideal, out } => simulate(&flight, speed, seed, ideal, out.as_ref()),
+        Command::Allocate { config, thrust, torque, allocator, json } => {
+            allocate(&config, thrust, torque, allocator, json)
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

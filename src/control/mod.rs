@@ -1,0 +1,10 @@
+//! Controllers: position control (section 4.1), the attitude laws (section
+//! 4.2) and the Lyapunov functions they are built on.
+
+pub mod attitude;
+pub mod lyapunov;
+pub mod position;
+pub mod reference;
+
+pub use attitude::{AttitudeLaw, LawKind};
+pub use position::{PositionCommand, choose_sign, desired_attitude, position_control};

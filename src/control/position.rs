@@ -1,0 +1,184 @@
+//! Position control, section 4.1 (eqs. 18-25): a P-D law on position with
+//! limits on total thrust (`f_min..f_max`) and tilt (`phi_max`), producing the
+//! total thrust `f` and the desired attitude `q_d` (with `D_d = D_3(psi) D_a(phi)`).
+//!
+//! # The circularity of eqs. 19-22, resolved
+//!
+//! Eq. 20 divides by `n_z`, which eq. 21 computes from `gamma_xy`, which
+//! eq. 22 computes by dividing by `f`, which eq. 19 takes from eq. 20. Write
+//! `a_z = g - k1 (r_z - r_dz) - k2 v_z` and `h = -k3 (r_xy - r_dxy) - k4 v_xy`
+//! (demanded accelerations). Then eqs. 20 and 22 say `f n = m [h; a_z]`
+//! whenever no limit acts, whose unique solution is `f = m |[h; a_z]|`,
+//! `n = [h; a_z] / |[h; a_z]|`. This module computes that fixed point in
+//! closed form, then applies the limits in the paper's order:
+//!
+//! 1. tilt (eq. 21): if `|n_xy| > sin phi_max`, `n_xy` is scaled to
+//!    `sin phi_max` along `h` and `n_z = cos phi_max`, and eq. 20 gives
+//!    `f = m a_z / cos phi_max`;
+//! 2. thrust (eq. 19): `f` is clamped to `[f_min, f_max]`; when it is, eq. 22
+//!    is re-evaluated with the clamped `f` (`n_xy = m h / f`, tilt-limited
+//!    again) and `n_z = sqrt(1 - |n_xy|^2)`.
+//!
+//! If `a_z <= 0` (a demanded fall faster than gravity), `f = f_min` and `n`
+//! follows step 2. The result always satisfies `f in [f_min, f_max]`,
+//! `|n| = 1`, `n_z >= cos phi_max`; no iteration, no division by zero.
+//!
+//! # Desired attitude and the sign of `q_d`
+//!
+//! `D_a(phi)` rotates by `phi = arccos n_z` (eq. 24) about `a = k x n`
+//! (eq. 23): its quaternion is `q_a = [a / (2 c); c]` with
+//! `c = cos(phi / 2) = sqrt((1 + n_z) / 2)`, which is finite and smooth for
+//! `n` vertical (`a = 0`, `q_a = identity`). `D_d = D_3(psi) D_a(phi)` is
+//! `q_d = q_a (x) q_psi` (eq. 3: `D(q (x) p) = D(p) D(q)`). Both `q_d` and
+//! `-q_d` describe `D_d`; the caller picks the sign with
+//! [`choose_sign`] so that `q_d . q_b >= 0` (the error `e` then has
+//! `e4 >= 0`, the shorter way round).
+
+use nalgebra::Vector3;
+
+use crate::params::PositionParams;
+use crate::quat::{self, Quat};
+
+/// Output of the position controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionCommand {
+    /// Total thrust f (N), within `[f_min, f_max]`.
+    pub f: f64,
+    /// Desired rotor-plane normal n (inertial, unit), eq. 18.
+    pub n: Vector3<f64>,
+    /// Desired attitude q_d (sign not yet chosen; see [`choose_sign`]).
+    pub q_d: Quat,
+    /// The thrust limit acted (eq. 19).
+    pub thrust_limited: bool,
+    /// The tilt limit acted (eq. 21).
+    pub tilt_limited: bool,
+}
+
+/// Eqs. 19-25. `r`, `v`, `r_d` inertial (m, m/s); `mass` (kg), `g` (m/s^2).
+#[inline]
+pub fn position_control(
+    p: &PositionParams,
+    mass: f64,
+    g: f64,
+    r: &Vector3<f64>,
+    v: &Vector3<f64>,
+    r_d: &Vector3<f64>,
+) -> PositionCommand {
+    let a_z = g - p.k1 * (r.z - r_d.z) - p.k2 * v.z;
+    let hx = -p.k3 * (r.x - r_d.x) - p.k4 * v.x;
+    let hy = -p.k3 * (r.y - r_d.y) - p.k4 * v.y;
+    let h_norm = hx.hypot(hy);
+    let (s_max, c_max) = p.phi_max.sin_cos();
+    let mut tilt_limited = false;
+    // Unconstrained fixed point of eqs. 20 and 22, then the tilt limit.
+    let f_free = if a_z > 0.0 {
+        let total = (h_norm * h_norm + a_z * a_z).sqrt();
+        if h_norm > s_max * total {
+            tilt_limited = true;
+            mass * a_z / c_max
+        } else {
+            mass * total
+        }
+    } else {
+        f64::NEG_INFINITY
+    };
+    let f = f_free.clamp(p.f_min, p.f_max);
+    let thrust_limited = f != f_free;
+    // Eqs. 21-22 with the final f.
+    let mut nx = mass * hx / f;
+    let mut ny = mass * hy / f;
+    let n_xy = nx.hypot(ny);
+    if n_xy > s_max {
+        tilt_limited = true;
+        let scale = s_max / n_xy;
+        nx *= scale;
+        ny *= scale;
+    }
+    let nz = (1.0 - (nx * nx + ny * ny)).max(0.0).sqrt();
+    let n = Vector3::new(nx, ny, nz);
+    PositionCommand { f, n, q_d: desired_attitude(&n, p.psi), thrust_limited, tilt_limited }
+}
+
+/// Eqs. 23-25: `q_d = q_a (x) q_psi` for the unit normal `n` (inertial) and heading `psi` (rad).
+#[inline]
+pub fn desired_attitude(n: &Vector3<f64>, psi: f64) -> Quat {
+    let c = (0.5 * (1.0 + n.z)).max(0.0).sqrt();
+    // a = k x n = (-n_y, n_x, 0), eq. 23; q_a = [a / (2c); c]. For n within
+    // the tilt limit (< 90 degrees) c >= cos(45 deg), so the division is safe.
+    let inv = 0.5 / c.max(1e-12);
+    let q_a = Quat::new(-n.y * inv, n.x * inv, 0.0, c);
+    let (s, co) = (0.5 * psi).sin_cos();
+    let q_psi = Quat::new(0.0, 0.0, s, co);
+    quat::product(&q_a, &q_psi)
+}
+
+/// The sign of `q_d` used by the attitude laws: the one with `q_d . q_b >= 0`.
+#[inline]
+pub fn choose_sign(q_d: &Quat, q_b: &Quat) -> Quat {
+    if q_d.dot(q_b) < 0.0 { -q_d } else { *q_d }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Scenario;
+
+    fn params() -> (PositionParams, f64, f64) {
+        let sc = Scenario::paper();
+        (sc.position, sc.vehicle.mass, sc.vehicle.gravity)
+    }
+
+    #[test]
+    fn hover_gives_weight_and_level_attitude() {
+        let (p, m, g) = params();
+        let r = Vector3::new(1.0, 2.0, 3.0);
+        let c = position_control(&p, m, g, &r, &Vector3::zeros(), &r);
+        assert!((c.f - m * g).abs() < 1e-12);
+        assert!((c.n - Vector3::z()).norm() < 1e-15);
+        assert!((c.q_d - quat::identity()).norm() < 1e-15);
+        assert!(!c.thrust_limited && !c.tilt_limited);
+    }
+
+    #[test]
+    fn limits_hold_and_body_z_follows_n() {
+        let (mut p, m, g) = params();
+        let mut state: u64 = 99;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for _ in 0..20_000 {
+            let r = Vector3::new(next(), next(), next()) * 50.0;
+            let v = Vector3::new(next(), next(), next()) * 20.0;
+            p.psi = next() * 4.0;
+            let c = position_control(&p, m, g, &r, &v, &Vector3::zeros());
+            assert!(c.f >= p.f_min && c.f <= p.f_max, "f = {}", c.f);
+            assert!((c.n.norm() - 1.0).abs() < 1e-12);
+            assert!(c.n.z >= p.phi_max.cos() - 1e-12, "tilt {}", c.n.z.acos().to_degrees());
+            // Body z of D_d in reference components is D_d^T k = n.
+            let z_d = quat::dcm(&c.q_d).transpose() * Vector3::z();
+            assert!((z_d - c.n).norm() < 1e-12, "{z_d} vs {}", c.n);
+            assert!((c.q_d.norm() - 1.0).abs() < 1e-12);
+            // Heading: body x of D_d projected on the horizontal plane points along psi.
+            let x_d = quat::dcm(&c.q_d).transpose() * Vector3::x();
+            let heading = x_d.y.atan2(x_d.x);
+            let dpsi =
+                (heading - p.psi + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+            // D_3(psi) D_a(phi): the yaw of the tilted frame differs from psi by at most O(phi^2).
+            assert!(dpsi.abs() < 0.1, "heading {heading} vs psi {}", p.psi);
+        }
+    }
+
+    #[test]
+    fn unconstrained_point_satisfies_eqs_20_and_22() {
+        let (p, m, g) = params();
+        let r = Vector3::new(0.1, -0.05, 0.0);
+        let v = Vector3::new(0.0, 0.1, 0.05);
+        let c = position_control(&p, m, g, &r, &v, &Vector3::zeros());
+        assert!(!c.thrust_limited && !c.tilt_limited);
+        let gamma_z = m / c.n.z * (g - p.k1 * r.z - p.k2 * v.z);
+        assert!((gamma_z - c.f).abs() < 1e-12);
+        let gamma_x = m / c.f * (-p.k3 * r.x - p.k4 * v.x);
+        assert!((gamma_x - c.n.x).abs() < 1e-14);
+    }
+}

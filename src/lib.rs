@@ -1,0 +1,25 @@
+//! quadstep: a workbench for quadrotor attitude control built on Costa & dos
+//! Santos' quaternion backstepping controller.
+//!
+//! Modules follow the data flow of `design.md`: [`params`] (validated
+//! scenario) feeds [`sim`], which runs [`control`] (position control and the
+//! attitude laws), [`allocation`] (rotor speeds under their limits) and
+//! [`plant`] (rigid body, rotors, disturbances, sensors); [`study`] turns many
+//! runs into statistics and [`report`] into Markdown and SVG.
+//!
+//! Conventions (the paper's): quaternions are `[q1 q2 q3 q4]`, scalar last;
+//! `q (x) p = Q(p) q` (eq. 3); `q_dot = -1/2 S(q) w` (eq. 4); `D(q)` maps
+//! reference-frame components to body-frame components. Inertial z is up;
+//! body x points at rotor 1. SI units inside; rpm and degrees at the edges.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod allocation;
+pub mod control;
+pub mod generated;
+pub mod params;
+pub mod plant;
+pub mod quat;
+pub mod report;
+pub mod sim;
+pub mod study;

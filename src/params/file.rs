@@ -1,0 +1,349 @@
+//! The scenario file as written (`configs/*.toml`): plain serde structs, units
+//! as in the file (rpm and degrees where the field name says so). Unknown keys
+//! are refused. [`super::Scenario::from_file`] validates these and converts
+//! them to SI once.
+
+use serde::{Deserialize, Serialize};
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Airframe (Table 1).
+    pub vehicle: VehicleFile,
+    /// Rotor speed limits and motor model (eq. 16, section 5).
+    pub rotors: RotorsFile,
+    /// Position controller (section 4.1, Table 2).
+    pub position_control: PositionControlFile,
+    /// Attitude controller (section 4.2, Table 2).
+    pub attitude_control: AttitudeControlFile,
+    /// Rotor-speed allocation.
+    pub allocation: AllocationFile,
+    /// Gauss-Markov disturbances (eqs. 12-13, Table 2).
+    pub disturbance: DisturbanceFile,
+    /// Sensor errors (Table 2).
+    pub sensors: SensorsFile,
+    /// Model error drawn per run (section 5).
+    pub model_error: ModelErrorFile,
+    /// Rates, integration and divergence bounds.
+    pub simulation: SimulationFile,
+    /// Waypoint mission (section 5).
+    pub mission: MissionFile,
+    /// Monte Carlo study settings.
+    pub monte_carlo: MonteCarloFile,
+    /// Gain-region sweep settings (optional; defaults apply when absent).
+    #[serde(default)]
+    pub gain_region: Option<GainRegionFile>,
+}
+
+/// Airframe.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleFile {
+    /// kg
+    pub mass: f64,
+    /// m/s^2
+    pub gravity: f64,
+    /// m
+    pub arm_length: f64,
+    /// Rotor layout.
+    pub layout: LayoutFile,
+    /// N s^2
+    pub k_f: f64,
+    /// N m s^2
+    pub k_tau: f64,
+    /// kg m^2
+    pub inertia: InertiaFile,
+}
+
+/// Rotor layout choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LayoutFile {
+    /// The paper's `+` layout.
+    Plus,
+    /// The `X` layout.
+    X,
+}
+
+/// Inertia entries (kg m^2) and the sign convention of the products.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InertiaFile {
+    /// J_xx
+    pub xx: f64,
+    /// J_yy
+    pub yy: f64,
+    /// J_zz
+    pub zz: f64,
+    /// J_xy
+    pub xy: f64,
+    /// J_xz
+    pub xz: f64,
+    /// J_yz
+    pub yz: f64,
+    /// How the products enter the tensor.
+    pub products: ProductsConvention,
+}
+
+/// Sign convention of the products of inertia.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ProductsConvention {
+    /// `J_xy = integral of x y dm`, entering the tensor negated.
+    Integral,
+    /// The values are the tensor's off-diagonal entries as they stand.
+    Tensor,
+}
+
+/// Rotor speed limits (rpm) and motor model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotorsFile {
+    /// rpm
+    pub min_speed_rpm: f64,
+    /// rpm
+    pub max_speed_rpm: f64,
+    /// Motor DC gain (-), eq. 16.
+    pub k_m: f64,
+    /// Motor time constant (s), eq. 16; 0 means no lag.
+    pub tau_m: f64,
+}
+
+/// Position controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PositionControlFile {
+    /// s^-2
+    pub k1: f64,
+    /// s^-1
+    pub k2: f64,
+    /// s^-2
+    pub k3: f64,
+    /// s^-1
+    pub k4: f64,
+    /// N
+    pub f_min: f64,
+    /// N
+    pub f_max: f64,
+    /// deg
+    pub phi_max_deg: f64,
+    /// deg
+    pub psi_deg: f64,
+}
+
+/// Attitude law choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LawKind {
+    /// Eq. 33 verbatim.
+    Paper,
+    /// The law re-derived in `proofs/` (negative V2_dot for any constant q_d).
+    Corrected,
+}
+
+impl LawKind {
+    /// The name used in configs, on the CLI and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            LawKind::Paper => "paper",
+            LawKind::Corrected => "corrected",
+        }
+    }
+}
+
+impl std::str::FromStr for LawKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "paper" => Ok(LawKind::Paper),
+            "corrected" => Ok(LawKind::Corrected),
+            other => Err(format!("unknown attitude law {other:?}; allowed: paper, corrected")),
+        }
+    }
+}
+
+/// Attitude controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AttitudeControlFile {
+    /// Which law.
+    pub law: LawKind,
+    /// k5 (-)
+    pub k5: f64,
+    /// k6 (-)
+    pub k6: f64,
+}
+
+/// Allocator choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AllocatorKind {
+    /// Box-constrained weighted least squares, exact active-set solver.
+    Exact,
+    /// The same QP solved by clarabel.
+    Clarabel,
+    /// The exact inverse clipped to the speed limits.
+    Clip,
+    /// PX4-style sequential desaturation.
+    Px4,
+}
+
+impl AllocatorKind {
+    /// The name used in configs, on the CLI and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            AllocatorKind::Exact => "exact",
+            AllocatorKind::Clarabel => "clarabel",
+            AllocatorKind::Clip => "clip",
+            AllocatorKind::Px4 => "px4",
+        }
+    }
+}
+
+impl std::str::FromStr for AllocatorKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "exact" => Ok(AllocatorKind::Exact),
+            "clarabel" => Ok(AllocatorKind::Clarabel),
+            "clip" => Ok(AllocatorKind::Clip),
+            "px4" => Ok(AllocatorKind::Px4),
+            other => Err(format!("unknown allocator {other:?}; allowed: exact, clarabel, clip, px4")),
+        }
+    }
+}
+
+/// Allocation settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AllocationFile {
+    /// Which allocator the simulator uses.
+    pub allocator: AllocatorKind,
+    /// Priority weight of the thrust error.
+    pub weight_thrust: f64,
+    /// Priority weight of the roll-torque error.
+    pub weight_roll: f64,
+    /// Priority weight of the pitch-torque error.
+    pub weight_pitch: f64,
+    /// Priority weight of the yaw-torque error.
+    pub weight_yaw: f64,
+    /// Relative Tikhonov regulariser on u.
+    pub regularization: f64,
+}
+
+/// Gauss-Markov disturbance parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceFile {
+    /// s^-1
+    pub beta_f: f64,
+    /// s^-1
+    pub beta_tau: f64,
+    /// N^2/s^2
+    pub alpha_f: f64,
+    /// N^2 m^2/s^2
+    pub alpha_tau: f64,
+}
+
+/// How the sign of each bias is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BiasSign {
+    /// Each axis independently +1 or -1 with equal probability, per run.
+    Random,
+    /// All +1.
+    Positive,
+}
+
+/// Sensor errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorsFile {
+    /// rad/s
+    pub gyro_bias: f64,
+    /// rad^2/s^2
+    pub gyro_noise_variance: f64,
+    /// deg
+    pub euler_bias_deg: f64,
+    /// deg^2
+    pub euler_noise_variance_deg2: f64,
+    /// Sign of the biases.
+    pub bias_sign: BiasSign,
+    /// m
+    pub position_noise_std: f64,
+    /// m/s
+    pub velocity_noise_std: f64,
+}
+
+/// Model error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelErrorFile {
+    /// Half-width of the uniform relative error (-).
+    pub relative: f64,
+}
+
+/// Rates and bounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationFile {
+    /// Hz
+    pub control_rate_hz: f64,
+    /// Hz
+    pub plant_rate_hz: f64,
+    /// s
+    pub settle_time: f64,
+    /// m
+    pub max_position: f64,
+    /// rad/s
+    pub max_rate: f64,
+}
+
+/// Waypoint mission.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionFile {
+    /// m, inertial, z up
+    pub waypoints: Vec<[f64; 3]>,
+    /// m/s
+    pub speeds: Vec<f64>,
+    /// m
+    pub arrival_radius: f64,
+}
+
+/// Monte Carlo study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MonteCarloFile {
+    /// Runs per speed.
+    pub runs: usize,
+    /// Study seed.
+    pub seed: u64,
+    /// s
+    pub bin_width: f64,
+}
+
+/// Gain-region sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainRegionFile {
+    /// Smallest and largest k5 of the log-spaced grid.
+    pub k5_range: [f64; 2],
+    /// Smallest and largest k6 of the log-spaced grid.
+    pub k6_range: [f64; 2],
+    /// Grid points along k5.
+    pub k5_points: usize,
+    /// Grid points along k6.
+    pub k6_points: usize,
+    /// Motor time constants swept (s).
+    pub tau_m: Vec<f64>,
+    /// Simulated time per initial condition (s).
+    pub horizon: f64,
+    /// Whether sensor noise and bias are on in the sweep.
+    pub noise: bool,
+    /// Seed of the initial-condition set (and the noise, when on).
+    pub seed: u64,
+    /// Number of initial attitude errors per cell.
+    pub initial_conditions: usize,
+}

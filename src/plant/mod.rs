@@ -1,0 +1,257 @@
+//! The 6-DOF plant of section 3: rigid body (eqs. 8-11), rotors (eqs. 14-16),
+//! Gauss-Markov disturbances (eqs. 12-13), sensors (Table 2) and the per-run
+//! model error.
+//!
+//! Frames: `r`, `v` in the inertial frame (z up, m and m/s); `q` is `q_b`
+//! (body -> reference, [`crate::quat`]); `w` is the body rate in body
+//! components (rad/s); disturbance force and torque are in the body frame.
+//!
+//! ```text
+//! r_dot = v                                     (8)
+//! m v_dot = f D^T k - m g k + D^T F_p           (9)
+//! q_dot = -1/2 S(q) w                          (10)
+//! J w_dot = tau_b + tau_p - w x J w            (11)
+//! ```
+
+pub mod disturbance;
+pub mod rotors;
+pub mod sensors;
+
+use nalgebra::{Matrix3, Vector3};
+use rand::{Rng, RngExt};
+use thiserror::Error;
+
+use crate::allocation::geometry::{GeometryError, MixerMatrix, RotorGeometry, RotorVector, Wrench};
+use crate::params::Vehicle;
+use crate::quat::{self, Quat};
+pub use rotors::RotorBank;
+
+/// The full plant state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantState {
+    /// Position of the centre of mass (inertial, m).
+    pub r: Vector3<f64>,
+    /// Velocity (inertial, m/s).
+    pub v: Vector3<f64>,
+    /// Attitude q_b (unit, scalar last).
+    pub q: Quat,
+    /// Body rate (body, rad/s).
+    pub w: Vector3<f64>,
+    /// Rotor speeds (rad/s); entries past the rotor count are zero.
+    pub rotor: RotorVector,
+}
+
+impl PlantState {
+    /// At rest at `r`, level, rotors at `rotor_speed`.
+    pub fn at_rest(r: Vector3<f64>, rotor_speed: f64, n: usize) -> Self {
+        let mut rotor = RotorVector::zeros();
+        for i in 0..n {
+            rotor[i] = rotor_speed;
+        }
+        Self { r, v: Vector3::zeros(), q: quat::identity(), w: Vector3::zeros(), rotor }
+    }
+}
+
+/// Why a plant could not be built.
+#[derive(Debug, Error)]
+pub enum PlantError {
+    /// The perturbed inertia is not symmetric positive definite.
+    #[error("perturbed inertia is not positive definite (model error too large)")]
+    InertiaNotPositiveDefinite,
+    /// The perturbed rotor layout is unusable.
+    #[error(transparent)]
+    Geometry(#[from] GeometryError),
+}
+
+/// The true vehicle of one run (possibly perturbed from the nominal one).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plant {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Gravity (m/s^2).
+    pub gravity: f64,
+    /// Inertia J (body, kg m^2).
+    pub inertia: Matrix3<f64>,
+    inertia_inv: Matrix3<f64>,
+    /// True rotor layout.
+    pub geometry: RotorGeometry,
+    mixer: MixerMatrix,
+    /// Rotor dynamics.
+    pub rotors: RotorBank,
+}
+
+/// Derivative of the rigid-body part of the state.
+#[derive(Clone, Copy)]
+struct Rate {
+    r: Vector3<f64>,
+    v: Vector3<f64>,
+    q: Quat,
+    w: Vector3<f64>,
+}
+
+/// `D(q)^T k`, the body z axis in reference components (the third row of `D`).
+#[inline]
+pub fn body_z(q: &Quat) -> Vector3<f64> {
+    let (q1, q2, q3, q4) = (q[0], q[1], q[2], q[3]);
+    Vector3::new(2.0 * (q1 * q3 + q2 * q4), 2.0 * (q2 * q3 - q1 * q4), q4 * q4 + q3 * q3 - q1 * q1 - q2 * q2)
+}
+
+impl Plant {
+    /// The nominal vehicle, unperturbed.
+    pub fn nominal(v: &Vehicle) -> Self {
+        Self::build(v, v.inertia, v.geometry.clone()).expect("a validated vehicle has an SPD inertia")
+    }
+
+    fn build(v: &Vehicle, inertia: Matrix3<f64>, geometry: RotorGeometry) -> Result<Self, PlantError> {
+        let chol = inertia.cholesky().ok_or(PlantError::InertiaNotPositiveDefinite)?;
+        let mixer = *geometry.mixer();
+        Ok(Self {
+            mass: v.mass,
+            gravity: v.gravity,
+            inertia,
+            inertia_inv: chol.inverse(),
+            rotors: RotorBank {
+                n: geometry.len(),
+                k_m: v.k_m,
+                tau_m: v.tau_m,
+                speed_min: v.speed_min,
+                speed_max: v.speed_max,
+            },
+            geometry,
+            mixer,
+        })
+    }
+
+    /// A vehicle whose six inertia entries and each rotor's `k_f`, `k_tau`
+    /// are scaled by independent factors uniform in `[1 - rel, 1 + rel]`
+    /// (the paper's +-1 % model error). Mass is kept (the paper perturbs
+    /// only J and the rotor constants).
+    pub fn perturbed<R: Rng>(v: &Vehicle, rel: f64, rng: &mut R) -> Result<Self, PlantError> {
+        let mut draw = || if rel > 0.0 { 1.0 + rng.random_range(-rel..=rel) } else { 1.0 };
+        let j = v.inertia;
+        let (sxx, syy, szz, sxy, sxz, syz) = (draw(), draw(), draw(), draw(), draw(), draw());
+        let inertia = Matrix3::new(
+            j[(0, 0)] * sxx,
+            j[(0, 1)] * sxy,
+            j[(0, 2)] * sxz,
+            j[(1, 0)] * sxy,
+            j[(1, 1)] * syy,
+            j[(1, 2)] * syz,
+            j[(2, 0)] * sxz,
+            j[(2, 1)] * syz,
+            j[(2, 2)] * szz,
+        );
+        let n = v.geometry.len();
+        let kf: Vec<f64> = (0..n).map(|_| draw()).collect();
+        let kt: Vec<f64> = (0..n).map(|_| draw()).collect();
+        let geometry = v.geometry.with_scaled_coefficients(&kf, &kt)?;
+        Self::build(v, inertia, geometry)
+    }
+
+    /// Wrench `[f, tau_x, tau_y, tau_z]` (body) of the rotor speeds `w` (rad/s), eqs. 14-15.
+    #[inline]
+    pub fn wrench(&self, w: &RotorVector) -> Wrench {
+        self.mixer * w.component_mul(w)
+    }
+
+    #[inline]
+    fn rate(
+        &self,
+        v: &Vector3<f64>,
+        q: &Quat,
+        w: &Vector3<f64>,
+        u: &Wrench,
+        f_p: &Vector3<f64>,
+        tau_p: &Vector3<f64>,
+    ) -> Rate {
+        let z_b = body_z(q);
+        let mut acc = z_b * (u[0] / self.mass);
+        acc.z -= self.gravity;
+        if *f_p != Vector3::zeros() {
+            acc += quat::dcm(q).transpose() * f_p / self.mass;
+        }
+        let tau = Vector3::new(u[1], u[2], u[3]) + tau_p;
+        let jw = self.inertia * w;
+        Rate { r: *v, v: acc, q: quat::kinematics(q, w), w: self.inertia_inv * (tau - w.cross(&jw)) }
+    }
+
+    /// Advance `h` seconds with the rotor command `target` held (already
+    /// clamped, see [`RotorBank::target`]) and the disturbances held:
+    /// classical RK4 on `(r, v, q, w)`, with the rotor speeds taken from their
+    /// exact solution at each stage time; the quaternion is renormalised after
+    /// the step (RK4 drift is O(h^5) per step, the renormalisation removes it).
+    #[inline]
+    pub fn step(&self, s: &mut PlantState, target: &RotorVector, h: f64, f_p: &Vector3<f64>, tau_p: &Vector3<f64>) {
+        let (d_half, d_full) = (self.rotors.decay(0.5 * h), self.rotors.decay(h));
+        let u0 = self.wrench(&s.rotor);
+        let rotor_half = self.rotors.advance(&s.rotor, target, d_half);
+        let rotor_end = self.rotors.advance(&s.rotor, target, d_full);
+        let u_half = self.wrench(&rotor_half);
+        let u1 = self.wrench(&rotor_end);
+        let k1 = self.rate(&s.v, &s.q, &s.w, &u0, f_p, tau_p);
+        let hh = 0.5 * h;
+        let k2 = self.rate(&(s.v + k1.v * hh), &(s.q + k1.q * hh), &(s.w + k1.w * hh), &u_half, f_p, tau_p);
+        let k3 = self.rate(&(s.v + k2.v * hh), &(s.q + k2.q * hh), &(s.w + k2.w * hh), &u_half, f_p, tau_p);
+        let k4 = self.rate(&(s.v + k3.v * h), &(s.q + k3.q * h), &(s.w + k3.w * h), &u1, f_p, tau_p);
+        let h6 = h / 6.0;
+        s.r += (k1.r + (k2.r + k3.r) * 2.0 + k4.r) * h6;
+        s.v += (k1.v + (k2.v + k3.v) * 2.0 + k4.v) * h6;
+        s.q = quat::normalize(&(s.q + (k1.q + (k2.q + k3.q) * 2.0 + k4.q) * h6));
+        s.w += (k1.w + (k2.w + k3.w) * 2.0 + k4.w) * h6;
+        s.rotor = rotor_end;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Scenario;
+
+    #[test]
+    fn body_z_is_the_third_row_of_d() {
+        for k in 0..50 {
+            let a = k as f64 * 0.37;
+            let q = quat::normalize(&Quat::new(a.sin(), (2.0 * a).cos(), 0.3 - a.cos(), 0.5 + (0.7 * a).sin()));
+            let expect = quat::dcm(&q).transpose() * Vector3::z();
+            assert!((body_z(&q) - expect).norm() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn hover_is_an_equilibrium() {
+        let sc = Scenario::paper();
+        let plant = Plant::nominal(&sc.vehicle);
+        let n = plant.geometry.len();
+        let mut s = PlantState::at_rest(Vector3::new(0.0, 0.0, 1.0), sc.vehicle.hover_speed(), n);
+        let target = s.rotor;
+        for _ in 0..1000 {
+            plant.step(&mut s, &target, 1e-3, &Vector3::zeros(), &Vector3::zeros());
+        }
+        assert!((s.r - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-9);
+        assert!(s.w.norm() < 1e-12);
+    }
+
+    /// Torque-free rotation: angular momentum in the reference frame
+    /// (D^T J w) and kinetic energy are conserved to RK4 accuracy.
+    #[test]
+    fn torque_free_rotation_conserves_momentum_and_energy() {
+        let sc = Scenario::paper();
+        let mut plant = Plant::nominal(&sc.vehicle);
+        plant.mass = 1.0;
+        let n = plant.geometry.len();
+        let mut s = PlantState::at_rest(Vector3::zeros(), 0.0, n);
+        s.w = Vector3::new(3.0, -1.0, 6.0);
+        let h0 = quat::dcm(&s.q).transpose() * plant.inertia * s.w;
+        let e0 = 0.5 * s.w.dot(&(plant.inertia * s.w));
+        let target = RotorVector::zeros();
+        for _ in 0..2000 {
+            plant.step(&mut s, &target, 1e-3, &Vector3::zeros(), &Vector3::zeros());
+        }
+        let h1 = quat::dcm(&s.q).transpose() * plant.inertia * s.w;
+        let e1 = 0.5 * s.w.dot(&(plant.inertia * s.w));
+        // RK4 global error ~ C h^4 T; with h = 1 ms, |w| ~ 7 rad/s this is ~1e-9.
+        assert!((h1 - h0).norm() / h0.norm() < 1e-8, "momentum drift {}", (h1 - h0).norm());
+        assert!((e1 - e0).abs() / e0 < 1e-8);
+        assert!((s.q.norm() - 1.0).abs() < 1e-15);
+    }
+}

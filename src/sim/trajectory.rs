@@ -1,0 +1,92 @@
+//! The waypoint reference `r_d(t)` (section 5): a point moving at constant
+//! speed along the polyline P1 -> P2 -> ... -> P5, then holding the last
+//! waypoint.
+
+use nalgebra::Vector3;
+
+/// Constant-speed path along waypoints (inertial, m).
+#[derive(Debug, Clone, PartialEq)]
+pub struct WaypointPath {
+    points: Vec<Vector3<f64>>,
+    /// Arc length at each waypoint (m).
+    cumulative: Vec<f64>,
+    speed: f64,
+}
+
+impl WaypointPath {
+    /// A path through `points` (at least one) at `speed` m/s (> 0).
+    pub fn new(points: &[Vector3<f64>], speed: f64) -> Self {
+        let mut cumulative = vec![0.0];
+        for w in points.windows(2) {
+            let last = *cumulative.last().unwrap_or(&0.0);
+            cumulative.push(last + (w[1] - w[0]).norm());
+        }
+        Self { points: points.to_vec(), cumulative, speed }
+    }
+
+    /// Total length (m).
+    pub fn length(&self) -> f64 {
+        *self.cumulative.last().unwrap_or(&0.0)
+    }
+
+    /// Time to reach the last waypoint (s).
+    pub fn duration(&self) -> f64 {
+        self.length() / self.speed
+    }
+
+    /// The last waypoint.
+    pub fn end(&self) -> Vector3<f64> {
+        *self.points.last().unwrap_or(&Vector3::zeros())
+    }
+
+    /// The waypoints.
+    pub fn points(&self) -> &[Vector3<f64>] {
+        &self.points
+    }
+
+    /// r_d(t) (m).
+    #[inline]
+    pub fn position(&self, t: f64) -> Vector3<f64> {
+        let s = (self.speed * t).clamp(0.0, self.length());
+        for k in 1..self.cumulative.len() {
+            if s <= self.cumulative[k] {
+                let seg = self.cumulative[k] - self.cumulative[k - 1];
+                let frac = if seg > 0.0 { (s - self.cumulative[k - 1]) / seg } else { 1.0 };
+                return self.points[k - 1] + (self.points[k] - self.points[k - 1]) * frac;
+            }
+        }
+        self.end()
+    }
+
+    /// Distance from `r` to the path polyline (m).
+    pub fn distance_to_path(&self, r: &Vector3<f64>) -> f64 {
+        if self.points.len() == 1 {
+            return (r - self.points[0]).norm();
+        }
+        let mut best = f64::INFINITY;
+        for w in self.points.windows(2) {
+            let d = w[1] - w[0];
+            let len2 = d.norm_squared();
+            let t = if len2 > 0.0 { ((r - w[0]).dot(&d) / len2).clamp(0.0, 1.0) } else { 0.0 };
+            best = best.min((r - (w[0] + d * t)).norm());
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moves_at_constant_speed_and_holds_the_end() {
+        let pts = [Vector3::zeros(), Vector3::new(0.0, 0.0, 8.0), Vector3::new(8.0, 0.0, 8.0)];
+        let p = WaypointPath::new(&pts, 2.0);
+        assert_eq!(p.length(), 16.0);
+        assert_eq!(p.duration(), 8.0);
+        assert!((p.position(1.0) - Vector3::new(0.0, 0.0, 2.0)).norm() < 1e-12);
+        assert!((p.position(5.0) - Vector3::new(2.0, 0.0, 8.0)).norm() < 1e-12);
+        assert!((p.position(100.0) - pts[2]).norm() < 1e-12);
+        assert!((p.distance_to_path(&Vector3::new(4.0, 1.0, 8.0)) - 1.0).abs() < 1e-12);
+    }
+}
