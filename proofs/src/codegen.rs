@@ -1,0 +1,271 @@
+//! Emitting plain Rust from derived expressions.
+//!
+//! An expression is printed by Symbolica in infix form (`-1/2*k5*qb1^2+...`),
+//! parsed here into a small syntax tree (numbers, symbols, `+ - * / ^`,
+//! parentheses) and written back as Rust `f64` arithmetic with explicit
+//! parentheses; integer powers become repeated products. A function is a
+//! list of stages: each stage binds names to expressions in the inputs and
+//! in earlier stages' names, so the emitted code is straight-line `let`s.
+
+use std::fmt::Write;
+
+use symbolica::prelude::*;
+
+#[derive(Debug, Clone, PartialEq)]
+enum Expr {
+    Num(String),
+    Sym(String),
+    Neg(Box<Expr>),
+    Bin(char, Box<Expr>, Box<Expr>),
+    Pow(Box<Expr>, i64),
+}
+
+struct Parser<'a> {
+    s: &'a [u8],
+    i: usize,
+}
+
+impl Parser<'_> {
+    fn peek(&self) -> Option<u8> {
+        self.s.get(self.i).copied()
+    }
+
+    fn expr(&mut self) -> Result<Expr, String> {
+        let mut lhs = self.term()?;
+        while let Some(c) = self.peek() {
+            if c == b'+' || c == b'-' {
+                self.i += 1;
+                let rhs = self.term()?;
+                lhs = Expr::Bin(c as char, Box::new(lhs), Box::new(rhs));
+            } else {
+                break;
+            }
+        }
+        Ok(lhs)
+    }
+
+    fn term(&mut self) -> Result<Expr, String> {
+        let mut lhs = self.unary()?;
+        while let Some(c) = self.peek() {
+            if c == b'*' || c == b'/' {
+                self.i += 1;
+                let rhs = self.unary()?;
+                lhs = Expr::Bin(c as char, Box::new(lhs), Box::new(rhs));
+            } else {
+                break;
+            }
+        }
+        Ok(lhs)
+    }
+
+    fn unary(&mut self) -> Result<Expr, String> {
+        if self.peek() == Some(b'-') {
+            self.i += 1;
+            return Ok(Expr::Neg(Box::new(self.unary()?)));
+        }
+        self.power()
+    }
+
+    fn power(&mut self) -> Result<Expr, String> {
+        let base = self.atom()?;
+        if self.peek() == Some(b'^') {
+            self.i += 1;
+            let neg = if self.peek() == Some(b'(') {
+                // ^(-n)
+                self.i += 1;
+                let r = self.int()?;
+                if self.peek() != Some(b')') {
+                    return Err(format!("expected ) at {}", self.i));
+                }
+                self.i += 1;
+                r
+            } else {
+                self.int()?
+            };
+            return Ok(Expr::Pow(Box::new(base), neg));
+        }
+        Ok(base)
+    }
+
+    fn int(&mut self) -> Result<i64, String> {
+        let start = self.i;
+        if self.peek() == Some(b'-') {
+            self.i += 1;
+        }
+        while self.peek().is_some_and(|c| c.is_ascii_digit()) {
+            self.i += 1;
+        }
+        std::str::from_utf8(&self.s[start..self.i]).unwrap_or("").parse().map_err(|e| format!("bad exponent: {e}"))
+    }
+
+    fn atom(&mut self) -> Result<Expr, String> {
+        match self.peek() {
+            Some(b'(') => {
+                self.i += 1;
+                let e = self.expr()?;
+                if self.peek() != Some(b')') {
+                    return Err(format!("expected ) at {}", self.i));
+                }
+                self.i += 1;
+                Ok(e)
+            }
+            Some(c) if c.is_ascii_digit() => {
+                let start = self.i;
+                while self.peek().is_some_and(|c| c.is_ascii_digit()) {
+                    self.i += 1;
+                }
+                Ok(Expr::Num(String::from_utf8_lossy(&self.s[start..self.i]).into_owned()))
+            }
+            Some(c) if c.is_ascii_alphabetic() || c == b'_' => {
+                let start = self.i;
+                while self.peek().is_some_and(|c| c.is_ascii_alphanumeric() || c == b'_') {
+                    self.i += 1;
+                }
+                Ok(Expr::Sym(String::from_utf8_lossy(&self.s[start..self.i]).into_owned()))
+            }
+            other => Err(format!("unexpected {:?} at {}", other.map(|c| c as char), self.i)),
+        }
+    }
+}
+
+fn parse_printed(s: &str) -> Result<Expr, String> {
+    let cleaned: String = s.chars().filter(|c| !c.is_whitespace()).collect();
+    let mut p = Parser { s: cleaned.as_bytes(), i: 0 };
+    let e = p.expr()?;
+    if p.i != cleaned.len() {
+        return Err(format!("trailing input at {} in {cleaned}", p.i));
+    }
+    Ok(e)
+}
+
+fn rust(e: &Expr) -> String {
+    match e {
+        Expr::Num(n) => format!("{n}.0"),
+        Expr::Sym(s) => s.clone(),
+        Expr::Neg(x) => format!("-({})", rust(x)),
+        Expr::Bin(op, a, b) => {
+            // Fold "p/q" rational literals into one constant.
+            if let (Expr::Num(p), '/', Expr::Num(q)) = (a.as_ref(), *op, b.as_ref()) {
+                let v = p.parse::<f64>().unwrap_or(f64::NAN) / q.parse::<f64>().unwrap_or(f64::NAN);
+                return format!("{v:?}");
+            }
+            format!("({} {op} {})", rust(a), rust(b))
+        }
+        Expr::Pow(b, n) => {
+            let base = rust(b);
+            match *n {
+                0 => "1.0".into(),
+                k if k > 0 => format!("({})", vec![base; k as usize].join(" * ")),
+                k => format!("(1.0 / ({}))", vec![base; (-k) as usize].join(" * ")),
+            }
+        }
+    }
+}
+
+/// Rust source for an expanded atom.
+pub fn to_rust(a: &Atom) -> String {
+    let printed = a.to_string();
+    match parse_printed(&printed) {
+        Ok(e) => rust(&e),
+        Err(err) => panic!("cannot translate {printed}: {err}"),
+    }
+}
+
+/// One generated function.
+pub struct Function {
+    /// Rust name.
+    pub name: &'static str,
+    /// Doc comment lines.
+    pub doc: Vec<String>,
+    /// Parameter list as written in Rust, e.g. `qb: &[f64; 4]`.
+    pub params: Vec<&'static str>,
+    /// Destructuring lines at the top, e.g. `let [qb1, qb2, qb3, qb4] = *qb;`.
+    pub prelude: Vec<&'static str>,
+    /// Stages of named expressions.
+    pub stages: Vec<Vec<(String, Atom)>>,
+    /// Return type.
+    pub ret: &'static str,
+    /// Return expression (names of the last stage), e.g. `[t1, t2, t3]`.
+    pub ret_expr: String,
+}
+
+impl Function {
+    /// Rust source of the function.
+    pub fn emit(&self) -> String {
+        let mut s = String::new();
+        for d in &self.doc {
+            let _ = writeln!(s, "/// {d}");
+        }
+        let _ = writeln!(s, "#[inline]");
+        let _ = writeln!(s, "pub fn {}({}) -> {} {{", self.name, self.params.join(", "), self.ret);
+        for p in &self.prelude {
+            let _ = writeln!(s, "    {p}");
+        }
+        for stage in &self.stages {
+            for (name, atom) in stage {
+                let _ = writeln!(s, "    let {name} = {};", to_rust(&atom.expand()));
+            }
+        }
+        let _ = writeln!(s, "    {}", self.ret_expr);
+        let _ = writeln!(s, "}}");
+        s
+    }
+
+    /// The function's outputs with every stage name substituted back: what
+    /// the emitted code computes, as one expression per output.
+    pub fn inline(&self, outputs: &[&str]) -> Vec<Atom> {
+        let mut defs: Vec<(String, Atom)> = Vec::new();
+        for stage in &self.stages {
+            for (name, atom) in stage {
+                let mut a = atom.clone();
+                for (n, d) in defs.iter().rev() {
+                    a = a.replace(parse!(n)).with(d.clone());
+                }
+                defs.push((name.clone(), a.expand()));
+            }
+        }
+        outputs
+            .iter()
+            .map(|o| {
+                defs.iter().find(|(n, _)| n == o).map(|(_, a)| a.clone()).unwrap_or_else(|| panic!("no output {o}"))
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn eval(e: &Expr, var: &dyn Fn(&str) -> f64) -> f64 {
+        match e {
+            Expr::Num(n) => n.parse().unwrap(),
+            Expr::Sym(s) => var(s),
+            Expr::Neg(x) => -eval(x, var),
+            Expr::Bin(op, a, b) => {
+                let (a, b) = (eval(a, var), eval(b, var));
+                match op {
+                    '+' => a + b,
+                    '-' => a - b,
+                    '*' => a * b,
+                    _ => a / b,
+                }
+            }
+            Expr::Pow(b, n) => eval(b, var).powi(*n as i32),
+        }
+    }
+
+    #[test]
+    fn parses_with_the_usual_precedence() {
+        let e = parse_printed("-1/2*k5*qb1^2+x*y-3-x^(-2)").unwrap();
+        let var = |s: &str| match s {
+            "k5" => 2.0,
+            "qb1" => 3.0,
+            "x" => 5.0,
+            _ => 7.0,
+        };
+        let expect = -0.5 * 2.0 * 9.0 + 35.0 - 3.0 - 1.0 / 25.0;
+        assert!((eval(&e, &var) - expect).abs() < 1e-12);
+        assert!(rust(&e).contains("0.5"));
+    }
+}

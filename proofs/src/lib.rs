@@ -1,0 +1,19 @@
+//! `proofs`: the symbolic side of quadstep.
+//!
+//! It states section 4.2 of Costa & dos Santos with general symbols, checks
+//! every step as an identity modulo the unit-norm constraints ([`steps`]),
+//! derives the corrected law, and emits both laws as plain Rust into
+//! `src/generated/` ([`generate`]). `cargo run -p proofs --release` rewrites
+//! those files and `reports/derivation.md`; `cargo test -p proofs` fails when
+//! the checked-in files differ from a fresh derivation.
+//!
+//! Built on Symbolica (source-available; its free tier is non-commercial and
+//! single-threaded). The `quadstep` library does not depend on it.
+#![forbid(unsafe_code)]
+
+pub mod codegen;
+pub mod generate;
+pub mod reduce;
+pub mod report;
+pub mod steps;
+pub mod sym;
