@@ -13,6 +13,7 @@ use clap::{Parser, Subcommand};
 use quadstep::allocation::{AllocStatus, Allocator, AllocatorKind, Wrench};
 use quadstep::params::{LawKind, RPM_TO_RAD_S, Scenario};
 use quadstep::sim::{Simulator, trace};
+use quadstep::study::{Shard, StudyResult, monte_carlo};
 
 #[derive(Parser)]
 #[command(name = "quadstep", version, about = "Quadrotor quaternion-backstepping workbench")]
@@ -56,6 +57,43 @@ enum Command {
         /// CSV output (one row per control step).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// The paper's Monte Carlo study (the main job): runs per speed, both laws
+    /// on the same seeds, report with Figures 5 and 6.
+    MonteCarlo {
+        /// Scenario file.
+        #[arg(long, default_value = "configs/paper.toml")]
+        config: PathBuf,
+        /// Runs per speed (overrides monte_carlo.runs).
+        #[arg(long)]
+        runs: Option<usize>,
+        /// Attitude laws, comma separated: paper, corrected.
+        #[arg(long, value_delimiter = ',', value_parser = parse_law, default_value = "paper,corrected")]
+        laws: Vec<LawKind>,
+        /// Output directory of the report (or of the shard files with --shard).
+        #[arg(long, default_value = "reports/monte-carlo")]
+        out: PathBuf,
+        /// Run only shard i of N (1-based, i/N) and write its result as JSON for `quadstep merge`.
+        #[arg(long, value_parser = Shard::parse)]
+        shard: Option<Shard>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Merge shard results of `monte-carlo --shard` into one study and write its report.
+    Merge {
+        /// Shard JSON files (all shards of one study, any law).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Scenario file the shards were run with (checked by hash).
+        #[arg(long, default_value = "configs/paper.toml")]
+        config: PathBuf,
+        /// Output directory of the report.
+        #[arg(long, default_value = "reports/monte-carlo")]
+        out: PathBuf,
     },
     /// Allocate one demand to rotor speeds.
     Allocate {
@@ -211,8 +249,137 @@ fn allocate(config: &PathBuf, thrust: f64, torque: [f64; 3], kind: AllocatorKind
     Ok(())
 }
 
+fn command_line() -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    format!("quadstep {}", args.join(" "))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn monte_carlo_cmd(
+    config: &PathBuf,
+    runs: Option<usize>,
+    laws: &[LawKind],
+    out: &PathBuf,
+    shard: Option<Shard>,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<()> {
+    if let Some(t) = threads {
+        if t == 0 {
+            bail!("--threads = 0 is not allowed: at least 1");
+        }
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("starting the thread pool")?;
+    }
+    if laws.is_empty() {
+        bail!("--laws is empty: give paper, corrected or both");
+    }
+    let mut file = quadstep::params::ScenarioFile::read(config)?;
+    if let Some(r) = runs {
+        file.monte_carlo.runs = r;
+    }
+    let shard = shard.unwrap_or(Shard::ALL);
+    let mut results = Vec::new();
+    for &law in laws {
+        file.attitude_control.law = law;
+        let sc = Scenario::from_parsed(file.clone())?;
+        let total = (0..sc.mission.speeds.len() * sc.monte_carlo.runs).filter(|j| shard.owns(*j)).count();
+        let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total as u64) };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>10} [{bar:40}] {pos}/{len} runs {elapsed_precise} eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(law.name());
+        let result = monte_carlo(&sc, shard, &|| bar.inc(1));
+        bar.finish_and_clear();
+        println!(
+            "{:>9} law: {} runs, {} diverged, {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
+            law.name(),
+            result.runs.len(),
+            result.runs.iter().filter(|r| r.outcome != quadstep::study::RunOutcome::Completed).count(),
+            result.steps,
+            result.wall_seconds,
+            result.steps as f64 / result.wall_seconds / 1e6,
+            rayon::current_num_threads()
+        );
+        for (si, speed) in sc.mission.speeds.iter().enumerate() {
+            let s = quadstep::report::monte_carlo::summarise(&result, si);
+            println!(
+                "           v = {speed} m/s: peak Phi {:.2} +- {:.2} deg (max {:.2}), RMS path dev {:.4} m, max dev {:.4} m, reached P5 {}/{}",
+                s.peak_phi.0, s.peak_phi.1, s.peak_phi_max, s.rms_dev, s.max_dev, s.reached, s.runs
+            );
+        }
+        results.push((sc, result));
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    if shard != Shard::ALL {
+        for (_, r) in &results {
+            let path = out.join(format!("shard-{}-of-{}-{}.json", shard.index + 1, shard.count, r.law.name()));
+            std::fs::write(&path, serde_json::to_string(r)?).with_context(|| format!("writing {}", path.display()))?;
+            println!("shard result: {}", path.display());
+        }
+        return Ok(());
+    }
+    let sc = &results[0].0;
+    let rs: Vec<StudyResult> = results.iter().map(|(_, r)| r.clone()).collect();
+    quadstep::report::monte_carlo::write(out, sc, &rs, &command_line())
+        .with_context(|| format!("writing the report into {}", out.display()))?;
+    println!("report: {}", out.join("README.md").display());
+    Ok(())
+}
+
+fn merge_cmd(files: &[PathBuf], config: &PathBuf, out: &PathBuf) -> Result<()> {
+    let mut by_law: Vec<(LawKind, Vec<StudyResult>)> = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
+        let r: StudyResult = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not a monte-carlo shard result", f.display()))?;
+        match by_law.iter_mut().find(|(l, _)| *l == r.law) {
+            Some((_, v)) => v.push(r),
+            None => by_law.push((r.law, vec![r])),
+        }
+    }
+    let mut file = quadstep::params::ScenarioFile::read(config)?;
+    let mut merged = Vec::new();
+    let mut scenario = None;
+    for (law, parts) in by_law {
+        let r = StudyResult::merge(parts)?;
+        if !r.is_complete() {
+            let missing: Vec<String> =
+                (0..r.shard_count).filter(|i| !r.shards.contains(i)).map(|i| format!("{}", i + 1)).collect();
+            bail!("{} law: shards {} of {} are missing", law.name(), missing.join(","), r.shard_count);
+        }
+        file.attitude_control.law = law;
+        file.monte_carlo.runs = r.runs_per_speed;
+        let sc = Scenario::from_parsed(file.clone())?;
+        if sc.config_hash() != r.config_hash {
+            bail!(
+                "{} law: the shards were run with configuration {} but {} hashes to {}",
+                law.name(),
+                r.config_hash,
+                config.display(),
+                sc.config_hash()
+            );
+        }
+        println!("{} law: merged {} shards, {} runs", law.name(), r.shard_count, r.runs.len());
+        scenario.get_or_insert(sc);
+        merged.push(r);
+    }
+    let sc = scenario.context("no shard files given")?;
+    quadstep::report::monte_carlo::write(out, &sc, &merged, &command_line())
+        .with_context(|| format!("writing the report into {}", out.display()))?;
+    println!("report: {}", out.join("README.md").display());
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::MonteCarlo { config, runs, laws, out, shard, threads, quiet } => {
+            monte_carlo_cmd(&config, runs, &laws, &out, shard, threads, quiet)
+        }
+        Command::Merge { files, config, out } => merge_cmd(&files, &config, &out),
         Command::Simulate { flight, speed, seed, ideal, out } => simulate(&flight, speed, seed, ideal, out.as_ref()),
         Command::Allocate { config, thrust, torque, allocator, json } => {
             allocate(&config, thrust, torque, allocator, json)

@@ -1,1 +1,5 @@
-//! Reports: Markdown and SVG.
+//! Reports: Markdown pages and SVG figures, each saying which command and
+//! configuration produced it.
+
+pub mod monte_carlo;
+pub mod svg;

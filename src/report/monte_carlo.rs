@@ -1,0 +1,366 @@
+//! The Monte Carlo report: `README.md` with a table per speed, Figure 5
+//! (Phi mean with a +-3 sigma band) and Figure 6 (desired and flown paths),
+//! and CSVs of the statistics.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::params::Scenario;
+use crate::report::svg::{Axes, Svg};
+use crate::study::monte_carlo::{RunOutcome, StudyResult};
+
+const COLORS: [&str; 3] = ["#1f5fbf", "#d2462d", "#2a9d3a"];
+
+fn mean(xs: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for x in xs {
+        s += x;
+        n += 1;
+    }
+    if n == 0 { f64::NAN } else { s / n as f64 }
+}
+
+fn std(xs: &[f64]) -> f64 {
+    if xs.len() < 2 {
+        return 0.0;
+    }
+    let m = mean(xs.iter().copied());
+    (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (xs.len() - 1) as f64).sqrt()
+}
+
+fn max(xs: impl Iterator<Item = f64>) -> f64 {
+    xs.fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Figures of one law at one speed, as the table shows them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedSummary {
+    /// Runs.
+    pub runs: usize,
+    /// Diverged runs.
+    pub diverged: usize,
+    /// Mean and std of the per-run peak Phi (deg).
+    pub peak_phi: (f64, f64),
+    /// Largest peak Phi (deg).
+    pub peak_phi_max: f64,
+    /// Mean RMS path deviation (m).
+    pub rms_dev: f64,
+    /// Largest path deviation (m).
+    pub max_dev: f64,
+    /// Mean time to P5 (s) of the runs that reached it.
+    pub time_to_p5: f64,
+    /// Runs that reached P5.
+    pub reached: usize,
+    /// Mean time saturated (s).
+    pub time_saturated: f64,
+    /// Largest final distance to P5 (m).
+    pub final_distance_max: f64,
+    /// Rotor speed range over all runs (rpm).
+    pub rotor_rpm: (f64, f64),
+    /// Thrust range over all runs (N).
+    pub thrust: (f64, f64),
+}
+
+/// Summarise speed index `s` of a result.
+pub fn summarise(r: &StudyResult, s: usize) -> SpeedSummary {
+    let runs: Vec<_> = r.runs_at(s).collect();
+    let peaks: Vec<f64> = runs.iter().map(|x| x.peak_phi_deg).collect();
+    SpeedSummary {
+        runs: runs.len(),
+        diverged: runs.iter().filter(|x| x.outcome != RunOutcome::Completed).count(),
+        peak_phi: (mean(peaks.iter().copied()), std(&peaks)),
+        peak_phi_max: max(peaks.iter().copied()),
+        rms_dev: mean(runs.iter().map(|x| x.rms_path_deviation)),
+        max_dev: max(runs.iter().map(|x| x.max_path_deviation)),
+        time_to_p5: mean(runs.iter().filter_map(|x| x.time_to_p5)),
+        reached: runs.iter().filter(|x| x.time_to_p5.is_some()).count(),
+        time_saturated: mean(runs.iter().map(|x| x.time_saturated)),
+        final_distance_max: max(runs.iter().map(|x| x.final_distance)),
+        rotor_rpm: (
+            runs.iter().map(|x| x.rotor_rpm_range[0]).fold(f64::INFINITY, f64::min),
+            max(runs.iter().map(|x| x.rotor_rpm_range[1])),
+        ),
+        thrust: (
+            runs.iter().map(|x| x.thrust_range[0]).fold(f64::INFINITY, f64::min),
+            max(runs.iter().map(|x| x.thrust_range[1])),
+        ),
+    }
+}
+
+fn figure5(results: &[StudyResult]) -> String {
+    let speeds = &results[0].speeds;
+    let (pw, ph) = (360.0, 260.0);
+    let mut svg = Svg::new(70.0 + pw * speeds.len() as f64 + 40.0 * (speeds.len() - 1) as f64 + 20.0, ph + 110.0);
+    for (si, speed) in speeds.iter().enumerate() {
+        let mut ymax: f64 = 1.0;
+        let mut tmax: f64 = 1.0;
+        for r in results {
+            for (b, st) in r.bins[si].iter().enumerate() {
+                if st.phi_deg.n > 0 {
+                    ymax = ymax.max(st.phi_deg.mean() + 3.0 * st.phi_deg.std());
+                    tmax = tmax.max((b + 1) as f64 * r.bin_width);
+                }
+            }
+        }
+        let ax = Axes {
+            left: 70.0 + si as f64 * (pw + 40.0),
+            top: 40.0,
+            width: pw,
+            height: ph,
+            x: (0.0, tmax),
+            y: (0.0, ymax * 1.05),
+            log_x: false,
+            log_y: false,
+        };
+        svg.axes(&ax, &format!("v = {speed} m/s"), "t (s)", "Phi (deg)");
+        for (li, r) in results.iter().enumerate() {
+            let (mut t, mut lo, mut hi, mut m) = (vec![], vec![], vec![], vec![]);
+            for (b, st) in r.bins[si].iter().enumerate() {
+                if st.phi_deg.n == 0 {
+                    continue;
+                }
+                let (mu, sd) = (st.phi_deg.mean(), st.phi_deg.std());
+                t.push((b as f64 + 0.5) * r.bin_width);
+                m.push(mu);
+                lo.push((mu - 3.0 * sd).max(0.0));
+                hi.push(mu + 3.0 * sd);
+            }
+            let c = COLORS[li % COLORS.len()];
+            svg.band(&ax, &t, &lo, &hi, c, 0.2);
+            let pts: Vec<(f64, f64)> = t.iter().copied().zip(m.iter().copied()).collect();
+            svg.line(&ax, &pts, c, 1.2, None);
+        }
+    }
+    for (li, r) in results.iter().enumerate() {
+        svg.legend(
+            80.0 + li as f64 * 260.0,
+            ph + 95.0,
+            COLORS[li % COLORS.len()],
+            &format!("{} law: mean Phi, band +-3 sigma", r.law.name()),
+        );
+    }
+    svg.finish()
+}
+
+/// Oblique projection of (x, y, z) for Figure 6.
+fn project(p: [f64; 3]) -> (f64, f64) {
+    let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    (p[0] - p[1] * c * 0.6, p[2] + p[1] * s * 0.6)
+}
+
+fn figure6(scenario: &Scenario, results: &[StudyResult]) -> String {
+    let speeds = &results[0].speeds;
+    let (pw, ph) = (340.0, 300.0);
+    let mut svg = Svg::new(70.0 + (pw + 40.0) * speeds.len() as f64, ph + 110.0);
+    let reference: Vec<(f64, f64)> = scenario.mission.waypoints.iter().map(|w| project([w.x, w.y, w.z])).collect();
+    let mut lo = (f64::INFINITY, f64::INFINITY);
+    let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let mut grow = |p: (f64, f64)| {
+        lo = (lo.0.min(p.0), lo.1.min(p.1));
+        hi = (hi.0.max(p.0), hi.1.max(p.1));
+    };
+    reference.iter().for_each(|p| grow(*p));
+    for r in results {
+        for fp in &r.paths {
+            fp.points.iter().for_each(|p| grow(project(*p)));
+        }
+    }
+    let pad = 0.05 * (hi.0 - lo.0).max(hi.1 - lo.1);
+    for (si, speed) in speeds.iter().enumerate() {
+        let ax = Axes {
+            left: 70.0 + si as f64 * (pw + 40.0),
+            top: 40.0,
+            width: pw,
+            height: ph,
+            x: (lo.0 - pad, hi.0 + pad),
+            y: (lo.1 - pad, hi.1 + pad),
+            log_x: false,
+            log_y: false,
+        };
+        svg.axes(&ax, &format!("v = {speed} m/s (run 0)"), "x - 0.52 y (m)", "z + 0.3 y (m)");
+        svg.line(&ax, &reference, "#222", 1.5, Some("5,3"));
+        for (k, w) in scenario.mission.waypoints.iter().enumerate() {
+            let (x, y) = project([w.x, w.y, w.z]);
+            svg.marker(&ax, x, y, "#222", &format!("P{}", k + 1));
+        }
+        for (li, r) in results.iter().enumerate() {
+            if let Some(fp) = r.paths.iter().find(|p| p.speed_index == si) {
+                let pts: Vec<(f64, f64)> = fp.points.iter().map(|p| project(*p)).collect();
+                svg.line(&ax, &pts, COLORS[li % COLORS.len()], 1.3, None);
+            }
+        }
+    }
+    svg.legend(80.0, ph + 95.0, "#222", "desired path P1-P5");
+    for (li, r) in results.iter().enumerate() {
+        svg.legend(
+            260.0 + li as f64 * 200.0,
+            ph + 95.0,
+            COLORS[li % COLORS.len()],
+            &format!("flown, {} law", r.law.name()),
+        );
+    }
+    svg.finish()
+}
+
+fn stats_csv(r: &StudyResult) -> String {
+    let mut s = String::from(
+        "speed_m_s,t_start_s,samples,phi_mean_deg,phi_std_deg,position_error_mean_m,position_error_std_m,saturated_fraction\n",
+    );
+    for (si, speed) in r.speeds.iter().enumerate() {
+        for (b, st) in r.bins[si].iter().enumerate() {
+            if st.phi_deg.n == 0 {
+                continue;
+            }
+            let _ = writeln!(
+                s,
+                "{speed},{:.3},{},{:.6},{:.6},{:.6},{:.6},{:.6}",
+                b as f64 * r.bin_width,
+                st.phi_deg.n,
+                st.phi_deg.mean(),
+                st.phi_deg.std(),
+                st.position_error.mean(),
+                st.position_error.std(),
+                st.saturated.mean()
+            );
+        }
+    }
+    s
+}
+
+fn runs_csv(r: &StudyResult) -> String {
+    let mut s = String::from(
+        "speed_m_s,run,seed,outcome,peak_phi_deg,rms_path_dev_m,max_path_dev_m,time_to_p5_s,time_saturated_s,final_distance_m,rotor_rpm_min,rotor_rpm_max,thrust_min_n,thrust_max_n\n",
+    );
+    for x in &r.runs {
+        let outcome = match &x.outcome {
+            RunOutcome::Completed => "completed".to_string(),
+            RunOutcome::Diverged { time, .. } => format!("diverged@{time:.3}s"),
+        };
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{:.4},{:.5},{:.5},{},{:.3},{:.5},{:.1},{:.1},{:.4},{:.4}",
+            r.speeds[x.speed_index],
+            x.run,
+            x.seed,
+            outcome,
+            x.peak_phi_deg,
+            x.rms_path_deviation,
+            x.max_path_deviation,
+            x.time_to_p5.map(|t| format!("{t:.3}")).unwrap_or_default(),
+            x.time_saturated,
+            x.final_distance,
+            x.rotor_rpm_range[0],
+            x.rotor_rpm_range[1],
+            x.thrust_range[0],
+            x.thrust_range[1]
+        );
+    }
+    s
+}
+
+/// Write the report for one result per law into `dir`; `command` is the
+/// command line that produced it.
+pub fn write(dir: &Path, scenario: &Scenario, results: &[StudyResult], command: &str) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(dir.join("fig5_phi.svg"), figure5(results))?;
+    std::fs::write(dir.join("fig6_paths.svg"), figure6(scenario, results))?;
+    for r in results {
+        std::fs::write(dir.join(format!("stats_{}.csv", r.law.name())), stats_csv(r))?;
+        std::fs::write(dir.join(format!("runs_{}.csv", r.law.name())), runs_csv(r))?;
+    }
+    std::fs::write(dir.join("README.md"), markdown(scenario, results, command))
+}
+
+fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> String {
+    let mut md = String::new();
+    let r0 = &results[0];
+    let _ = writeln!(md, "# Monte Carlo study (paper section 5)\n");
+    let _ = writeln!(md, "Generated by:\n\n```sh\n{command}\n```\n");
+    let _ = writeln!(
+        md,
+        "Configuration hash `{}` (FNV-1a of the canonical scenario TOML), study seed {}, {} runs per speed, \
+         bins of {} s. Each run draws its own model error (+-{:.0} % on J, k_f, k_tau), sensor biases and noise and \
+         Gauss-Markov disturbances from its seed; both laws fly the same seeds, so differences are the law's.\n",
+        r0.config_hash,
+        r0.seed,
+        r0.runs_per_speed,
+        r0.bin_width,
+        scenario.model_error * 100.0
+    );
+    let _ = writeln!(
+        md,
+        "![Figure 5: Phi against time](fig5_phi.svg)\n\n![Figure 6: desired and flown paths](fig6_paths.svg)\n"
+    );
+    for (si, speed) in r0.speeds.iter().enumerate() {
+        let _ = writeln!(md, "## v = {speed} m/s\n");
+        let _ = writeln!(
+            md,
+            "| law | runs | diverged | peak Phi mean +- std (deg) | peak Phi max (deg) | RMS path dev (m) | max path dev (m) | reached P5 | time to P5 (s) | time saturated (s) | max final dist (m) | rotor rpm range | thrust range (N) |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+        for r in results {
+            let s = summarise(r, si);
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {:.3} +- {:.3} | {:.3} | {:.4} | {:.4} | {}/{} | {:.2} | {:.3} | {:.4} | {:.0}-{:.0} | {:.2}-{:.2} |",
+                r.law.name(),
+                s.runs,
+                s.diverged,
+                s.peak_phi.0,
+                s.peak_phi.1,
+                s.peak_phi_max,
+                s.rms_dev,
+                s.max_dev,
+                s.reached,
+                s.runs,
+                s.time_to_p5,
+                s.time_saturated,
+                s.final_distance_max,
+                s.rotor_rpm.0,
+                s.rotor_rpm.1,
+                s.thrust.0,
+                s.thrust.1
+            );
+        }
+        let _ = writeln!(md);
+    }
+    let diverged: Vec<String> = results
+        .iter()
+        .flat_map(|r| {
+            r.runs.iter().filter_map(move |x| match &x.outcome {
+                RunOutcome::Diverged { time, reason } => Some(format!(
+                    "- {} law, v = {} m/s, run {} (seed {}): t = {time:.3} s, {reason}",
+                    r.law.name(),
+                    r.speeds[x.speed_index],
+                    x.run,
+                    x.seed
+                )),
+                RunOutcome::Completed => None,
+            })
+        })
+        .collect();
+    let _ = writeln!(md, "## Diverged runs\n");
+    if diverged.is_empty() {
+        let _ = writeln!(md, "None.\n");
+    } else {
+        let _ = writeln!(md, "{}\n", diverged.join("\n"));
+    }
+    let _ = writeln!(md, "## Performance\n");
+    for r in results {
+        let _ = writeln!(
+            md,
+            "- {} law: {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
+            r.law.name(),
+            r.steps,
+            r.wall_seconds,
+            r.steps as f64 / r.wall_seconds / 1e6,
+            rayon::current_num_threads()
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nPer-bin statistics are in `stats_<law>.csv`, per-run figures (with each run's seed, to replay it with \
+         `quadstep simulate --speed <v> --seed <seed>`) in `runs_<law>.csv`."
+    );
+    md
+}

@@ -1,0 +1,400 @@
+//! The paper's Monte Carlo study (section 5): N runs per reference speed,
+//! each with its own seed, model error, sensor bias and noise, and
+//! disturbances, run in parallel and reduced to streamed statistics.
+//!
+//! Run `k` at speed index `s` is seeded by [`run_seed`]`(study seed, s, k)`,
+//! so every run replays alone (`quadstep simulate --seed <seed>`), and the
+//! statistics ([`ExactMoments`]) merge exactly, so the result is bit-identical
+//! for any thread count and for any sharding ([`Shard`], [`StudyResult::merge`]).
+//! Memory holds one small record per run and one accumulator per time bin;
+//! no trace is kept except a decimated flown path of run 0 at each speed
+//! (for Figure 6).
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::params::{LawKind, Scenario};
+use crate::sim::seed::run_seed;
+use crate::sim::{SimError, Simulator};
+use crate::study::stats::ExactMoments;
+
+/// A deterministic slice of a study: runs `i` of every `count`-th block.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// 0-based index, `< count`.
+    pub index: usize,
+    /// Number of shards, >= 1.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole study.
+    pub const ALL: Self = Self { index: 0, count: 1 };
+
+    /// Parse `i/N` (1-based `i` as a batch scheduler numbers array tasks: `1/4` .. `4/4`).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let (i, n) = s.split_once('/').ok_or_else(|| format!("shard {s:?}: expected i/N, e.g. 3/16"))?;
+        let i: usize = i.trim().parse().map_err(|e| format!("shard index {i:?}: {e}"))?;
+        let n: usize = n.trim().parse().map_err(|e| format!("shard count {n:?}: {e}"))?;
+        if n == 0 || i == 0 || i > n {
+            return Err(format!("shard {s:?}: need 1 <= i <= N"));
+        }
+        Ok(Self { index: i - 1, count: n })
+    }
+
+    /// Does this shard own global job number `job`?
+    pub fn owns(&self, job: usize) -> bool {
+        job % self.count == self.index
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "outcome", rename_all = "lowercase")]
+pub enum RunOutcome {
+    /// Flew the whole mission.
+    Completed,
+    /// Stopped early.
+    Diverged {
+        /// Simulated time (s).
+        time: f64,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Per-run figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Index into the study's speeds.
+    pub speed_index: usize,
+    /// Run number at that speed.
+    pub run: usize,
+    /// The run's seed (replay with `quadstep simulate --seed`).
+    pub seed: u64,
+    /// Completed or diverged.
+    pub outcome: RunOutcome,
+    /// Peak Phi (deg).
+    pub peak_phi_deg: f64,
+    /// RMS distance from the path polyline (m).
+    pub rms_path_deviation: f64,
+    /// Largest distance from the path polyline (m).
+    pub max_path_deviation: f64,
+    /// First time within the arrival radius of P5 (s), if reached.
+    pub time_to_p5: Option<f64>,
+    /// Time the allocator spent saturated (s).
+    pub time_saturated: f64,
+    /// Distance to P5 at the end (m).
+    pub final_distance: f64,
+    /// Lowest and highest rotor speed flown (rpm).
+    pub rotor_rpm_range: [f64; 2],
+    /// Lowest and highest commanded thrust (N).
+    pub thrust_range: [f64; 2],
+}
+
+/// Statistics of one time bin over all runs at one speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct BinStats {
+    /// Phi (deg).
+    pub phi_deg: ExactMoments,
+    /// |r - r_d(t)| (m).
+    pub position_error: ExactMoments,
+    /// Allocator saturated (0 or 1).
+    pub saturated: ExactMoments,
+}
+
+/// A decimated flown path for Figure 6.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlownPath {
+    /// Index into the study's speeds.
+    pub speed_index: usize,
+    /// Run number.
+    pub run: usize,
+    /// Positions (m), every `decimation` control steps.
+    pub points: Vec<[f64; 3]>,
+}
+
+/// A study's (or a shard's) result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudyResult {
+    /// Hash of the scenario ([`Scenario::config_hash`]).
+    pub config_hash: String,
+    /// Attitude law flown.
+    pub law: LawKind,
+    /// Reference speeds (m/s).
+    pub speeds: Vec<f64>,
+    /// Runs per speed.
+    pub runs_per_speed: usize,
+    /// Study seed.
+    pub seed: u64,
+    /// Bin width (s).
+    pub bin_width: f64,
+    /// Shards merged into this result (indices), out of `shard_count`.
+    pub shards: Vec<usize>,
+    /// Total shards of the study.
+    pub shard_count: usize,
+    /// Per speed, per bin.
+    pub bins: Vec<Vec<BinStats>>,
+    /// One record per run, sorted by (speed, run).
+    pub runs: Vec<RunRecord>,
+    /// Flown paths of run 0 per speed.
+    pub paths: Vec<FlownPath>,
+    /// Control steps simulated.
+    pub steps: u64,
+    /// Wall time (s) of the runs (summed over merged shards).
+    pub wall_seconds: f64,
+}
+
+/// Why shard results could not be merged.
+#[derive(Debug, Error, PartialEq)]
+pub enum MergeError {
+    /// Nothing to merge.
+    #[error("no shard results given")]
+    Empty,
+    /// Results from different studies.
+    #[error("shard results disagree on {0}: they come from different studies")]
+    Mismatch(&'static str),
+    /// The same shard twice.
+    #[error("shard {0} appears twice")]
+    Duplicate(usize),
+}
+
+/// Decimation of the kept flown paths (control steps).
+pub const PATH_DECIMATION: u64 = 20;
+
+struct Partial {
+    bins: Vec<Vec<BinStats>>,
+    runs: Vec<RunRecord>,
+    paths: Vec<FlownPath>,
+    steps: u64,
+}
+
+impl Partial {
+    fn new(nbins: &[usize]) -> Self {
+        Self {
+            bins: nbins.iter().map(|&n| vec![BinStats::default(); n]).collect(),
+            runs: Vec::new(),
+            paths: Vec::new(),
+            steps: 0,
+        }
+    }
+
+    fn merge(mut self, o: Self) -> Self {
+        for (a, b) in self.bins.iter_mut().zip(&o.bins) {
+            for (x, y) in a.iter_mut().zip(b) {
+                x.phi_deg.merge(&y.phi_deg);
+                x.position_error.merge(&y.position_error);
+                x.saturated.merge(&y.saturated);
+            }
+        }
+        self.runs.extend(o.runs);
+        self.paths.extend(o.paths);
+        self.steps += o.steps;
+        self
+    }
+}
+
+/// Number of time bins of a run at `speed`.
+pub fn bin_count(scenario: &Scenario, speed: f64) -> usize {
+    let path = crate::sim::WaypointPath::new(&scenario.mission.waypoints, speed);
+    ((path.duration() + scenario.sim.settle_time) / scenario.monte_carlo.bin_width).ceil() as usize + 1
+}
+
+/// Fly one run into `acc`.
+fn fly(scenario: &Scenario, speed_index: usize, run: usize, acc: &mut Partial) {
+    let speed = scenario.mission.speeds[speed_index];
+    let seed = run_seed(scenario.monte_carlo.seed, speed_index, run);
+    let bin_width = scenario.monte_carlo.bin_width;
+    let radius = scenario.mission.arrival_radius;
+    let end = crate::sim::mission_end(scenario);
+    let mut rec = RunRecord {
+        speed_index,
+        run,
+        seed,
+        outcome: RunOutcome::Completed,
+        peak_phi_deg: 0.0,
+        rms_path_deviation: 0.0,
+        max_path_deviation: 0.0,
+        time_to_p5: None,
+        time_saturated: 0.0,
+        final_distance: f64::NAN,
+        rotor_rpm_range: [f64::INFINITY, f64::NEG_INFINITY],
+        thrust_range: [f64::INFINITY, f64::NEG_INFINITY],
+    };
+    let mut sim = match Simulator::new(scenario, speed, seed) {
+        Ok(s) => s,
+        Err(e) => {
+            rec.outcome = RunOutcome::Diverged { time: 0.0, reason: e.to_string() };
+            acc.runs.push(rec);
+            return;
+        }
+    };
+    let dt = sim.dt();
+    let n = sim.n_rotors();
+    let path = sim.path().clone();
+    let bins = &mut acc.bins[speed_index];
+    let mut sum_dev2 = 0.0;
+    let mut steps = 0u64;
+    let mut kept: Vec<[f64; 3]> = Vec::new();
+    let keep = run == 0;
+    let rpm = 30.0 / std::f64::consts::PI;
+    let result = sim.run(|s| {
+        let phi_deg = s.phi.to_degrees();
+        let bin = ((s.t / bin_width) as usize).min(bins.len() - 1);
+        let b = &mut bins[bin];
+        b.phi_deg.push(phi_deg);
+        b.position_error.push((s.r - s.r_d).norm());
+        b.saturated.push(if s.saturated { 1.0 } else { 0.0 });
+        rec.peak_phi_deg = rec.peak_phi_deg.max(phi_deg);
+        let dev = path.distance_to_path(&s.r);
+        sum_dev2 += dev * dev;
+        rec.max_path_deviation = rec.max_path_deviation.max(dev);
+        if rec.time_to_p5.is_none() && (s.r - end).norm() <= radius {
+            rec.time_to_p5 = Some(s.t);
+        }
+        if s.saturated {
+            rec.time_saturated += dt;
+        }
+        for i in 0..n {
+            rec.rotor_rpm_range[0] = rec.rotor_rpm_range[0].min(s.rotor[i] * rpm);
+            rec.rotor_rpm_range[1] = rec.rotor_rpm_range[1].max(s.rotor[i] * rpm);
+        }
+        rec.thrust_range[0] = rec.thrust_range[0].min(s.f);
+        rec.thrust_range[1] = rec.thrust_range[1].max(s.f);
+        if keep && steps % PATH_DECIMATION == 0 {
+            kept.push([s.r.x, s.r.y, s.r.z]);
+        }
+        steps += 1;
+    });
+    rec.rms_path_deviation = if steps > 0 { (sum_dev2 / steps as f64).sqrt() } else { 0.0 };
+    match result {
+        Ok(state) => rec.final_distance = (state.r - end).norm(),
+        Err(SimError::Diverged { time, reason, .. }) => {
+            rec.outcome = RunOutcome::Diverged { time, reason };
+            rec.final_distance = (sim.state().r - end).norm();
+        }
+        Err(e) => rec.outcome = RunOutcome::Diverged { time: steps as f64 * dt, reason: e.to_string() },
+    }
+    if keep {
+        acc.paths.push(FlownPath { speed_index, run, points: kept });
+    }
+    acc.steps += steps;
+    acc.runs.push(rec);
+}
+
+/// Run the study (or one shard of it) for `scenario`'s speeds, runs and seed
+/// with the scenario's law; `progress` is called once per finished run.
+pub fn monte_carlo(scenario: &Scenario, shard: Shard, progress: &(dyn Fn() + Sync)) -> StudyResult {
+    let speeds = scenario.mission.speeds.clone();
+    let runs = scenario.monte_carlo.runs;
+    let nbins: Vec<usize> = speeds.iter().map(|&v| bin_count(scenario, v)).collect();
+    let jobs: Vec<(usize, usize)> = (0..speeds.len())
+        .flat_map(|s| (0..runs).map(move |r| (s, r)))
+        .enumerate()
+        .filter(|(j, _)| shard.owns(*j))
+        .map(|(_, x)| x)
+        .collect();
+    let start = std::time::Instant::now();
+    let done = AtomicU64::new(0);
+    let partial = jobs
+        .par_iter()
+        .fold(
+            || Partial::new(&nbins),
+            |mut acc, &(s, r)| {
+                fly(scenario, s, r, &mut acc);
+                done.fetch_add(1, Ordering::Relaxed);
+                progress();
+                acc
+            },
+        )
+        .reduce(|| Partial::new(&nbins), Partial::merge);
+    let mut result = StudyResult {
+        config_hash: scenario.config_hash(),
+        law: scenario.attitude.law,
+        speeds,
+        runs_per_speed: runs,
+        seed: scenario.monte_carlo.seed,
+        bin_width: scenario.monte_carlo.bin_width,
+        shards: vec![shard.index],
+        shard_count: shard.count,
+        bins: partial.bins,
+        runs: partial.runs,
+        paths: partial.paths,
+        steps: partial.steps,
+        wall_seconds: start.elapsed().as_secs_f64(),
+    };
+    result.sort();
+    result
+}
+
+impl StudyResult {
+    fn sort(&mut self) {
+        self.runs.sort_by_key(|r| (r.speed_index, r.run));
+        self.paths.sort_by_key(|p| (p.speed_index, p.run));
+    }
+
+    /// Combine shard results of one study exactly.
+    pub fn merge(parts: Vec<StudyResult>) -> Result<StudyResult, MergeError> {
+        let mut it = parts.into_iter();
+        let mut acc = it.next().ok_or(MergeError::Empty)?;
+        for p in it {
+            if p.config_hash != acc.config_hash {
+                return Err(MergeError::Mismatch("config_hash"));
+            }
+            if p.law != acc.law {
+                return Err(MergeError::Mismatch("law"));
+            }
+            if p.shard_count != acc.shard_count || p.bins.len() != acc.bins.len() {
+                return Err(MergeError::Mismatch("shard count"));
+            }
+            for s in &p.shards {
+                if acc.shards.contains(s) {
+                    return Err(MergeError::Duplicate(*s + 1));
+                }
+            }
+            let merged = Partial { bins: acc.bins, runs: acc.runs, paths: acc.paths, steps: acc.steps }
+                .merge(Partial { bins: p.bins, runs: p.runs, paths: p.paths, steps: p.steps });
+            acc.bins = merged.bins;
+            acc.runs = merged.runs;
+            acc.paths = merged.paths;
+            acc.steps = merged.steps;
+            acc.shards.extend(p.shards);
+            acc.wall_seconds += p.wall_seconds;
+        }
+        acc.shards.sort_unstable();
+        acc.sort();
+        Ok(acc)
+    }
+
+    /// True when every shard of the study is present.
+    pub fn is_complete(&self) -> bool {
+        self.shards.len() == self.shard_count
+    }
+
+    /// Records of the runs at speed index `s`.
+    pub fn runs_at(&self, s: usize) -> impl Iterator<Item = &RunRecord> {
+        self.runs.iter().filter(move |r| r.speed_index == s)
+    }
+
+    /// Equal in everything but wall time (for determinism tests).
+    pub fn same_statistics(&self, o: &Self) -> bool {
+        let mut a = self.clone();
+        let mut b = o.clone();
+        a.wall_seconds = 0.0;
+        b.wall_seconds = 0.0;
+        a.shards = vec![];
+        b.shards = vec![];
+        a.shard_count = 0;
+        b.shard_count = 0;
+        a == b
+    }
+}
+
+/// The reference path points (for plotting).
+pub fn reference_points(scenario: &Scenario) -> Vec<Vector3<f64>> {
+    scenario.mission.waypoints.clone()
+}
