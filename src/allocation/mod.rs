@@ -33,9 +33,32 @@ pub mod qp;
 pub use crate::params::AllocatorKind;
 pub use baselines::{ClipAllocator, Px4Allocator};
 pub use exact::ExactSolver;
-pub use geometry::{MAX_ROTORS, RotorGeometry, RotorVector, Spin, Wrench};
+pub use geometry::{MAX_ROTORS, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
 pub use problem::{AllocStatus, Allocation, AllocationError, Axes, QpData};
 pub use qp::ClarabelSolver;
+
+/// The standard demand set of `reports/allocation.md` and the allocation
+/// benchmark, for the paper's vehicle (hover thrust 11.77 N, all rotors at
+/// 7000 rpm give 33.8 N; roll or pitch torque saturates near 2.3 N m): six
+/// sweeps from hover towards and beyond the limits, eight points each.
+pub fn standard_demands() -> Vec<Wrench> {
+    let hover = 11.772;
+    let sweeps: [(Wrench, Wrench); 6] = [
+        (Wrench::new(hover, 0.0, 0.0, 0.0), Wrench::new(0.0, 4.0, 0.0, 0.0)),
+        (Wrench::new(hover, 0.0, 0.0, 0.0), Wrench::new(0.0, 0.0, 0.0, 12.0)),
+        (Wrench::new(hover, 0.0, 0.0, 0.0), Wrench::new(30.0, 0.0, 0.0, 0.0)),
+        (Wrench::new(hover, 0.0, 0.0, 0.0), Wrench::new(0.0, 2.5, 2.5, 0.0)),
+        (Wrench::new(hover, 0.0, 0.0, 0.0), Wrench::new(20.0, 2.0, 0.0, 4.0)),
+        (Wrench::new(3.0, 0.0, 0.0, 0.0), Wrench::new(0.0, 1.5, -1.5, 3.0)),
+    ];
+    let mut out = Vec::new();
+    for (base, dir) in sweeps {
+        for k in 0..8 {
+            out.push(base + dir * (k as f64 / 7.0));
+        }
+    }
+    out
+}
 
 /// Any of the allocators, chosen at run time.
 #[derive(Debug)]

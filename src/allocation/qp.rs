@@ -2,7 +2,7 @@
 //!
 //! One [`DefaultSolver`] is built at construction and reused: each call only
 //! updates the linear term `q = -B d` (presolve off, so data updates are
-//! allowed; verbose off). Tolerances are tightened to 1e-10 so the reference
+//! allowed; verbose off). Tolerances are tightened to 1e-13 so the reference
 //! is accurate enough to validate the exact solver at 1e-6. Any status but
 //! `Solved` is returned as [`AllocationError::Solver`]: there is no silent
 //! fallback in a reference.
@@ -32,11 +32,13 @@ fn settings() -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
-        .tol_gap_abs(1e-11)
-        .tol_gap_rel(1e-11)
-        .tol_feas(1e-11)
-        .tol_ktratio(1e-9)
-        .max_iter(100)
+        .tol_gap_abs(1e-13)
+        .tol_gap_rel(1e-13)
+        .tol_feas(1e-13)
+        .tol_ktratio(1e-11)
+        .iterative_refinement_reltol(1e-15)
+        .iterative_refinement_abstol(1e-15)
+        .max_iter(200)
         .build()
         .expect("static clarabel settings are valid")
 }

@@ -4,7 +4,7 @@
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -211,7 +211,7 @@ fn simulate(flight: &FlightArgs, speed: f64, seed: u64, ideal: bool, out: Option
     Ok(())
 }
 
-fn allocate(config: &PathBuf, thrust: f64, torque: [f64; 3], kind: AllocatorKind, json: bool) -> Result<()> {
+fn allocate(config: &Path, thrust: f64, torque: [f64; 3], kind: AllocatorKind, json: bool) -> Result<()> {
     let sc = Scenario::from_file(config)?;
     let v = &sc.vehicle;
     let a = &sc.allocation;
@@ -256,10 +256,10 @@ fn command_line() -> String {
 
 #[allow(clippy::too_many_arguments)]
 fn monte_carlo_cmd(
-    config: &PathBuf,
+    config: &Path,
     runs: Option<usize>,
     laws: &[LawKind],
-    out: &PathBuf,
+    out: &Path,
     shard: Option<Shard>,
     threads: Option<usize>,
     quiet: bool,
@@ -330,7 +330,7 @@ fn monte_carlo_cmd(
     Ok(())
 }
 
-fn merge_cmd(files: &[PathBuf], config: &PathBuf, out: &PathBuf) -> Result<()> {
+fn merge_cmd(files: &[PathBuf], config: &Path, out: &Path) -> Result<()> {
     let mut by_law: Vec<(LawKind, Vec<StudyResult>)> = Vec::new();
     for f in files {
         let text = std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;

@@ -265,7 +265,7 @@ fn fly(scenario: &Scenario, speed_index: usize, run: usize, acc: &mut Partial) {
         }
         rec.thrust_range[0] = rec.thrust_range[0].min(s.f);
         rec.thrust_range[1] = rec.thrust_range[1].max(s.f);
-        if keep && steps % PATH_DECIMATION == 0 {
+        if keep && steps.is_multiple_of(PATH_DECIMATION) {
             kept.push([s.r.x, s.r.y, s.r.z]);
         }
         steps += 1;

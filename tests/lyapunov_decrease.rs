@@ -1,0 +1,189 @@
+//! V2 (eq. 31) along sampled closed-loop trajectories of the nominal
+//! rotational dynamics: exact model `J w_dot = tau - w x Jw`,
+//! `q_dot = -1/2 S(q) w`, no noise, no motor lag or limits, constant `q_d`.
+//! The law is evaluated at every RK4 stage (continuous-time control), so the
+//! only error is the integrator's.
+//!
+//! Step h = 1e-4 s. The fastest closed-loop rate is about `k6 / J_min + k5 / 2`
+//! <= 20 / 0.01 + 25 = 2025 1/s, so `h lambda <= 0.2` and the RK4 local error
+//! is below `(h lambda)^5 / 120 ~ 3e-6` of the state's scale per step; since V2 is
+//! quadratic in the state near the equilibrium and V2_dot <= 0, a step may raise
+//! V2 by at most that relative amount: the bound used is `5e-6 * V2 + 1e-13`.
+
+use nalgebra::{Matrix3, Rotation3, Vector3, Vector4};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, TestCaseError, TestError, TestRunner};
+use quadstep::control::{AttitudeLaw, LawKind};
+use quadstep::quat::{self, Quat};
+
+const H: f64 = 1e-4;
+const STEPS: usize = 3000;
+
+fn unit_quat() -> impl Strategy<Value = Quat> {
+    (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
+        .prop_filter("away from zero", |(a, b, c, d)| a * a + b * b + c * c + d * d > 1e-2)
+        .prop_map(|(a, b, c, d)| quat::normalize(&Vector4::new(a, b, c, d)))
+}
+
+fn inertia() -> impl Strategy<Value = Matrix3<f64>> {
+    (0.01..0.05f64, 0.01..0.05f64, 0.01..0.05f64, -3.1..3.1f64, -1.5..1.5f64, -3.1..3.1f64).prop_map(
+        |(a, b, c, r, p, y)| {
+            let rot = Rotation3::from_euler_angles(r, p, y).into_inner();
+            rot * Matrix3::from_diagonal(&Vector3::new(a, b, c)) * rot.transpose()
+        },
+    )
+}
+
+#[derive(Debug, Clone)]
+struct Case {
+    q_b: Quat,
+    q_d: Quat,
+    w: Vector3<f64>,
+    k5: f64,
+    k6: f64,
+    j: Matrix3<f64>,
+}
+
+fn case(q_d: impl Strategy<Value = Quat>) -> impl Strategy<Value = Case> {
+    (unit_quat(), q_d, (-3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64), 1.0..50.0f64, 0.5..20.0f64, inertia())
+        .prop_map(|(q_b, q_d, w, k5, k6, j)| Case { q_b, q_d, w: Vector3::new(w.0, w.1, w.2), k5, k6, j })
+}
+
+fn rate(
+    law: &AttitudeLaw,
+    j: &Matrix3<f64>,
+    jinv: &Matrix3<f64>,
+    q: &Quat,
+    w: &Vector3<f64>,
+    q_d: &Quat,
+) -> (Quat, Vector3<f64>) {
+    let tau = law.torque(q, w, q_d);
+    (quat::kinematics(q, w), jinv * (tau - w.cross(&(j * w))))
+}
+
+/// Integrate and return the first step at which V2 rose beyond the bound, if any.
+fn first_rise(kind: LawKind, c: &Case) -> Option<(usize, f64, f64)> {
+    let law = AttitudeLaw::new(kind, c.k5, c.k6, &c.j);
+    let jinv = c.j.try_inverse().expect("SPD");
+    let (mut q, mut w) = (c.q_b, c.w);
+    let mut v = law.v2(&q, &w, &c.q_d);
+    for k in 0..STEPS {
+        let (a1, b1) = rate(&law, &c.j, &jinv, &q, &w, &c.q_d);
+        let (a2, b2) = rate(&law, &c.j, &jinv, &(q + a1 * (H / 2.0)), &(w + b1 * (H / 2.0)), &c.q_d);
+        let (a3, b3) = rate(&law, &c.j, &jinv, &(q + a2 * (H / 2.0)), &(w + b2 * (H / 2.0)), &c.q_d);
+        let (a4, b4) = rate(&law, &c.j, &jinv, &(q + a3 * H), &(w + b3 * H), &c.q_d);
+        q = quat::normalize(&(q + (a1 + (a2 + a3) * 2.0 + a4) * (H / 6.0)));
+        w += (b1 + (b2 + b3) * 2.0 + b4) * (H / 6.0);
+        let v_next = law.v2(&q, &w, &c.q_d);
+        if v_next - v > 5e-6 * v + 1e-13 {
+            return Some((k, v, v_next));
+        }
+        v = v_next;
+    }
+    None
+}
+
+proptest! {
+    #![proptest_config(Config { cases: 96, ..Config::default() })]
+
+    /// The corrected law: V2 never rises, for any q_b, q_d, w, gains, inertia.
+    #[test]
+    fn corrected_law_v2_never_rises(c in case(unit_quat())) {
+        prop_assert_eq!(first_rise(LawKind::Corrected, &c), None);
+    }
+
+    /// The paper's law in the region where its derivation holds
+    /// (reports/derivation.md, E33): q_d = +-[0 0 0 1].
+    #[test]
+    fn paper_law_v2_never_rises_for_reference_attitude(c in case(prop_oneof![Just(quat::identity()), Just(-quat::identity())])) {
+        prop_assert_eq!(first_rise(LawKind::Paper, &c), None);
+    }
+}
+
+/// Outside that region the paper's claim fails: searching the same property
+/// over general q_d finds a trajectory along which V2 rises. The shrunk
+/// counterexample is printed (run with `--nocapture` to see it).
+#[test]
+fn paper_law_v2_rises_for_general_desired_attitude() {
+    let mut runner = TestRunner::new(Config { cases: 256, failure_persistence: None, ..Config::default() });
+    let result = runner.run(&case(unit_quat()), |c| match first_rise(LawKind::Paper, &c) {
+        None => Ok(()),
+        Some((k, v, v_next)) => Err(TestCaseError::fail(format!(
+            "V2 rose from {v:.6e} to {v_next:.6e} at step {k} (t = {:.4} s)",
+            k as f64 * H
+        ))),
+    });
+    match result {
+        Err(TestError::Fail(why, c)) => {
+            let v = |x: &[f64]| x.iter().map(|a| format!("{a:.4}")).collect::<Vec<_>>().join(", ");
+            println!(
+                "paper law counterexample (shrunk): q_b = [{}], q_d = [{}], w = [{}] rad/s, k5 = {}, k6 = {}, J = diag-ish [{}]\n{why}",
+                v(c.q_b.as_slice()),
+                v(c.q_d.as_slice()),
+                v(c.w.as_slice()),
+                c.k5,
+                c.k6,
+                v(c.j.as_slice())
+            );
+            println!(
+                "Phi(q_b, q_d) = {:.2} deg, Phi_d from reference = {:.2} deg",
+                quat::phi_quat(&c.q_b, &c.q_d).to_degrees(),
+                quat::phi_quat(&quat::identity(), &c.q_d).to_degrees()
+            );
+            // The counterexample is real: replay it.
+            assert!(first_rise(LawKind::Paper, &c).is_some());
+        }
+        other => panic!("expected the paper law to violate V2 decrease for some q_d, got {other:?}"),
+    }
+}
+
+/// Double cover: q_d and -q_d are the same attitude. With the sign chosen
+/// as the simulator does (q_d . q_b >= 0), the corrected law converges from
+/// errors near 180 degrees, for either sign of the given q_d.
+#[test]
+fn corrected_law_converges_from_near_180_degrees_for_either_sign() {
+    let j = Matrix3::from_diagonal(&Vector3::new(0.0226, 0.0222, 0.0376));
+    let law = AttitudeLaw::new(LawKind::Corrected, 12.0, 4.0, &j);
+    let jinv = j.try_inverse().unwrap();
+    for (axis, sign) in [(Vector3::x(), 1.0), (Vector3::new(0.3, -1.0, 0.2), -1.0), (Vector3::z(), 1.0)] {
+        let q_d0 = quat::from_axis_angle(&axis, 179.9_f64.to_radians()) * sign;
+        let (mut q, mut w) = (quat::identity(), Vector3::zeros());
+        let h = 1e-3;
+        for _ in 0..4000 {
+            let q_d = quadstep::control::choose_sign(&q_d0, &q);
+            let (a1, b1) = rate(&law, &j, &jinv, &q, &w, &q_d);
+            let (a2, b2) = rate(&law, &j, &jinv, &(q + a1 * (h / 2.0)), &(w + b1 * (h / 2.0)), &q_d);
+            let (a3, b3) = rate(&law, &j, &jinv, &(q + a2 * (h / 2.0)), &(w + b2 * (h / 2.0)), &q_d);
+            let (a4, b4) = rate(&law, &j, &jinv, &(q + a3 * h), &(w + b3 * h), &q_d);
+            q = quat::normalize(&(q + (a1 + (a2 + a3) * 2.0 + a4) * (h / 6.0)));
+            w += (b1 + (b2 + b3) * 2.0 + b4) * (h / 6.0);
+        }
+        let phi = quat::phi_quat(&q, &q_d0).to_degrees();
+        assert!(phi < 0.1, "axis {axis:?}, sign {sign}: Phi = {phi} deg after 4 s");
+    }
+}
+
+/// The paper's law at a desired attitude 180 degrees from the reference
+/// (heading psi = 180 deg) does not converge even from a small error: the
+/// linearisation (derivation step F1) has a positive eigenvalue there.
+#[test]
+fn paper_law_is_unstable_at_heading_180_degrees() {
+    let j = Matrix3::from_diagonal(&Vector3::new(0.0226, 0.0222, 0.0376));
+    let law = AttitudeLaw::new(LawKind::Paper, 12.0, 4.0, &j);
+    let jinv = j.try_inverse().unwrap();
+    let q_d = quat::from_axis_angle(&Vector3::z(), std::f64::consts::PI);
+    let mut q = quat::product(&quat::from_axis_angle(&Vector3::z(), 0.01), &q_d);
+    let mut w = Vector3::zeros();
+    let h = 1e-3;
+    for _ in 0..3000 {
+        let q_dd = quadstep::control::choose_sign(&q_d, &q);
+        let (a1, b1) = rate(&law, &j, &jinv, &q, &w, &q_dd);
+        let (a2, b2) = rate(&law, &j, &jinv, &(q + a1 * (h / 2.0)), &(w + b1 * (h / 2.0)), &q_dd);
+        let (a3, b3) = rate(&law, &j, &jinv, &(q + a2 * (h / 2.0)), &(w + b2 * (h / 2.0)), &q_dd);
+        let (a4, b4) = rate(&law, &j, &jinv, &(q + a3 * h), &(w + b3 * h), &q_dd);
+        q = quat::normalize(&(q + (a1 + (a2 + a3) * 2.0 + a4) * (h / 6.0)));
+        w += (b1 + (b2 + b3) * 2.0 + b4) * (h / 6.0);
+    }
+    let phi = quat::phi_quat(&q, &q_d).to_degrees();
+    assert!(phi > 10.0, "paper law at psi = 180 deg: the 0.57 deg error grew only to {phi} deg");
+}
