@@ -46,7 +46,7 @@ enum Command {
         #[command(flatten)]
         flight: FlightArgs,
         /// Reference speed along the path (m/s).
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
         speed: f64,
         /// Seed of the run (model error, sensor bias and noise, disturbances).
         #[arg(long, default_value_t = 7)]

@@ -1,0 +1,86 @@
+//! The command line: results on good input, a clear error and a non-zero
+//! exit on bad input, never a panic.
+
+use std::process::Command;
+
+fn quadstep(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_quadstep"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run quadstep");
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+fn fails_with(args: &[&str], expect: &str) {
+    let (ok, _, err) = quadstep(args);
+    assert!(!ok, "{args:?} should fail");
+    assert!(err.contains(expect), "{args:?}: stderr {err:?} should contain {expect:?}");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+}
+
+#[test]
+fn allocate_prints_speeds_and_status() {
+    let (ok, out, err) = quadstep(&["allocate", "--thrust", "12", "--torque", "0.1,0,0.02"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("status    exact"), "{out}");
+    let (ok, out, _) = quadstep(&["allocate", "--thrust", "40", "--torque", "0,0,3", "--json"]);
+    assert!(ok);
+    let v: serde_json::Value = serde_json::from_str(&out).expect("valid JSON");
+    assert_eq!(v["status"]["status"], "saturated");
+    assert_eq!(v["rotor_speed_rpm"].as_array().unwrap().len(), 4);
+    for s in v["rotor_speed_rpm"].as_array().unwrap() {
+        assert!(s.as_f64().unwrap() <= 7000.0 + 1e-9);
+    }
+}
+
+#[test]
+fn allocate_refuses_bad_demands() {
+    fails_with(&["allocate", "--thrust", "NaN", "--torque", "0,0,0"], "thrust");
+    fails_with(&["allocate", "--thrust", "-3", "--torque", "0,0,0"], ">= 0");
+    fails_with(&["allocate", "--thrust", "10", "--torque", "0,0"], "three comma-separated");
+    fails_with(&["allocate", "--thrust", "10", "--torque", "0,inf,0"], "tau_y");
+    fails_with(&["allocate", "--thrust", "10", "--torque", "0,0,0", "--allocator", "magic"], "allowed: exact");
+}
+
+#[test]
+fn bad_configuration_is_reported_with_field_and_range() {
+    let dir = std::env::temp_dir().join(format!("quadstep-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    let text = quadstep::params::PAPER_TOML.replace("k5 = 12.0", "k5 = -1.0");
+    std::fs::write(&bad, text).unwrap();
+    fails_with(&["simulate", "--config", bad.to_str().unwrap()], "attitude_control.k5 = -1");
+    let weights = dir.join("weights.toml");
+    std::fs::write(&weights, quadstep::params::PAPER_TOML.replace("weight_roll = 100.0", "weight_roll = 0.0")).unwrap();
+    fails_with(
+        &["allocate", "--config", weights.to_str().unwrap(), "--thrust", "10", "--torque", "0,0,0"],
+        "weight_roll",
+    );
+    fails_with(&["simulate", "--config", "/nonexistent.toml"], "/nonexistent.toml");
+    fails_with(&["simulate", "--speed", "-1"], "--speed");
+    fails_with(&["simulate", "--law", "fancy"], "allowed: paper, corrected");
+    fails_with(&["monte-carlo", "--shard", "5/4"], "1 <= i <= N");
+    fails_with(&["monte-carlo", "--runs", "0", "--out", dir.to_str().unwrap()], "monte_carlo.runs");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn simulate_writes_a_csv_and_a_summary() {
+    let dir = std::env::temp_dir().join(format!("quadstep-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("run.csv");
+    let (ok, out, err) =
+        quadstep(&["simulate", "--speed", "2", "--seed", "7", "--law", "corrected", "--out", csv.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("peak Phi") && out.contains("final distance to P5") && out.contains("wall time"), "{out}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("t,rx,ry,rz"));
+    let cols = header.split(',').count();
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 21000, "one row per 1 kHz control step over 16 s + 5 s settle");
+    assert!(rows.iter().all(|r| r.split(',').count() == cols));
+    std::fs::remove_dir_all(&dir).ok();
+}
