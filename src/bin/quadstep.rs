@@ -15,6 +15,13 @@ use quadstep::params::{LawKind, RPM_TO_RAD_S, Scenario};
 use quadstep::sim::{Simulator, trace};
 use quadstep::study::{Shard, StudyResult, monte_carlo};
 
+/// `println!` that ignores a closed stdout (e.g. piped into `head`) instead of panicking.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 #[derive(Parser)]
 #[command(name = "quadstep", version, about = "Quadrotor quaternion-backstepping workbench")]
 struct Cli {
@@ -93,6 +100,18 @@ enum Command {
         config: PathBuf,
         /// Output directory of the report.
         #[arg(long, default_value = "reports/monte-carlo")]
+        out: PathBuf,
+    },
+    /// Regenerate a report that needs no simulation.
+    Report {
+        /// Which report: allocation.
+        #[arg(value_parser = ["allocation"])]
+        which: String,
+        /// Scenario file.
+        #[arg(long, default_value = "configs/paper.toml")]
+        config: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "reports")]
         out: PathBuf,
     },
     /// Allocate one demand to rotor speeds.
@@ -190,23 +209,23 @@ fn simulate(flight: &FlightArgs, speed: f64, seed: u64, ideal: bool, out: Option
         w.flush()?;
     }
     result?;
-    println!(
+    say!(
         "law {} | allocator {} | speed {speed} m/s | seed {seed}{}",
         sc.attitude.law.name(),
         sc.allocation.allocator.name(),
         if ideal { " | ideal" } else { "" }
     );
-    println!("peak Phi              {:.3} deg at t = {:.3} s", peak_phi.to_degrees(), peak_t);
-    println!("final distance to P5  {:.4} m", sim.distance_to_end());
-    println!("steps saturated       {saturated} of {steps}");
-    println!(
+    say!("peak Phi              {:.3} deg at t = {:.3} s", peak_phi.to_degrees(), peak_t);
+    say!("final distance to P5  {:.4} m", sim.distance_to_end());
+    say!("steps saturated       {saturated} of {steps}");
+    say!(
         "wall time             {:.3} s ({:.1} simulated s, {:.0} ns per control step)",
         wall.as_secs_f64(),
         steps as f64 * sim.dt(),
         wall.as_nanos() as f64 / steps.max(1) as f64
     );
     if let Some(p) = out {
-        println!("trace                 {} ({steps} rows)", p.display());
+        say!("trace                 {} ({steps} rows)", p.display());
     }
     Ok(())
 }
@@ -230,21 +249,21 @@ fn allocate(config: &Path, thrust: f64, torque: [f64; 3], kind: AllocatorKind, j
             "achieved": {"thrust": r.wrench[0], "torque": [r.wrench[1], r.wrench[2], r.wrench[3]]},
             "status": r.status,
         });
-        println!("{}", serde_json::to_string_pretty(&obj)?);
+        say!("{}", serde_json::to_string_pretty(&obj)?);
         return Ok(());
     }
-    println!("allocator {}", kind.name());
-    println!("rotor  speed (rpm)  thrust (N)");
+    say!("allocator {}", kind.name());
+    say!("rotor  speed (rpm)  thrust (N)");
     for i in 0..n {
-        println!("{:>5}  {:>11.1}  {:>10.4}", i + 1, rpm[i], thrusts[i]);
+        say!("{:>5}  {:>11.1}  {:>10.4}", i + 1, rpm[i], thrusts[i]);
     }
-    println!("axis      demanded      achieved");
+    say!("axis      demanded      achieved");
     for (k, name) in ["f (N)", "tau_x (N m)", "tau_y (N m)", "tau_z (N m)"].iter().enumerate() {
-        println!("{name:<12} {:>11.6}  {:>11.6}", d[k], r.wrench[k]);
+        say!("{name:<12} {:>11.6}  {:>11.6}", d[k], r.wrench[k]);
     }
     match r.status {
-        AllocStatus::Exact => println!("status    exact"),
-        AllocStatus::Saturated { axes } => println!("status    saturated (gave way: {})", axes.names()),
+        AllocStatus::Exact => say!("status    exact"),
+        AllocStatus::Saturated { axes } => say!("status    saturated (gave way: {})", axes.names()),
     }
     Ok(())
 }
@@ -294,7 +313,7 @@ fn monte_carlo_cmd(
         bar.set_prefix(law.name());
         let result = monte_carlo(&sc, shard, &|| bar.inc(1));
         bar.finish_and_clear();
-        println!(
+        say!(
             "{:>9} law: {} runs, {} diverged, {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
             law.name(),
             result.runs.len(),
@@ -306,9 +325,15 @@ fn monte_carlo_cmd(
         );
         for (si, speed) in sc.mission.speeds.iter().enumerate() {
             let s = quadstep::report::monte_carlo::summarise(&result, si);
-            println!(
+            say!(
                 "           v = {speed} m/s: peak Phi {:.2} +- {:.2} deg (max {:.2}), RMS path dev {:.4} m, max dev {:.4} m, reached P5 {}/{}",
-                s.peak_phi.0, s.peak_phi.1, s.peak_phi_max, s.rms_dev, s.max_dev, s.reached, s.runs
+                s.peak_phi.0,
+                s.peak_phi.1,
+                s.peak_phi_max,
+                s.rms_dev,
+                s.max_dev,
+                s.reached,
+                s.runs
             );
         }
         results.push((sc, result));
@@ -318,7 +343,7 @@ fn monte_carlo_cmd(
         for (_, r) in &results {
             let path = out.join(format!("shard-{}-of-{}-{}.json", shard.index + 1, shard.count, r.law.name()));
             std::fs::write(&path, serde_json::to_string(r)?).with_context(|| format!("writing {}", path.display()))?;
-            println!("shard result: {}", path.display());
+            say!("shard result: {}", path.display());
         }
         return Ok(());
     }
@@ -326,7 +351,7 @@ fn monte_carlo_cmd(
     let rs: Vec<StudyResult> = results.iter().map(|(_, r)| r.clone()).collect();
     quadstep::report::monte_carlo::write(out, sc, &rs, &command_line())
         .with_context(|| format!("writing the report into {}", out.display()))?;
-    println!("report: {}", out.join("README.md").display());
+    say!("report: {}", out.join("README.md").display());
     Ok(())
 }
 
@@ -363,14 +388,14 @@ fn merge_cmd(files: &[PathBuf], config: &Path, out: &Path) -> Result<()> {
                 sc.config_hash()
             );
         }
-        println!("{} law: merged {} shards, {} runs", law.name(), r.shard_count, r.runs.len());
+        say!("{} law: merged {} shards, {} runs", law.name(), r.shard_count, r.runs.len());
         scenario.get_or_insert(sc);
         merged.push(r);
     }
     let sc = scenario.context("no shard files given")?;
     quadstep::report::monte_carlo::write(out, &sc, &merged, &command_line())
         .with_context(|| format!("writing the report into {}", out.display()))?;
-    println!("report: {}", out.join("README.md").display());
+    say!("report: {}", out.join("README.md").display());
     Ok(())
 }
 
@@ -380,6 +405,13 @@ fn run(cli: Cli) -> Result<()> {
             monte_carlo_cmd(&config, runs, &laws, &out, shard, threads, quiet)
         }
         Command::Merge { files, config, out } => merge_cmd(&files, &config, &out),
+        Command::Report { which: _, config, out } => {
+            let sc = Scenario::from_file(&config)?;
+            quadstep::report::allocation::write(&out, &sc, &command_line())
+                .with_context(|| format!("writing {}", out.join("allocation.md").display()))?;
+            say!("report: {}", out.join("allocation.md").display());
+            Ok(())
+        }
         Command::Simulate { flight, speed, seed, ideal, out } => simulate(&flight, speed, seed, ideal, out.as_ref()),
         Command::Allocate { config, thrust, torque, allocator, json } => {
             allocate(&config, thrust, torque, allocator, json)

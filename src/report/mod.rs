@@ -1,5 +1,6 @@
 //! Reports: Markdown pages and SVG figures, each saying which command and
 //! configuration produced it.
 
+pub mod allocation;
 pub mod monte_carlo;
 pub mod svg;

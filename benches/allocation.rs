@@ -1,0 +1,83 @@
+//! The exact allocator and clarabel on the same 10,000 demands (half inside
+//! the attainable set, half saturating), side by side in one run. Targets:
+//! exact median <= 0.2 us per solve and >= 100x faster than clarabel.
+//! Each iteration solves the whole set; per-solve time = reported / 10,000.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use quadstep::allocation::{ClarabelSolver, ExactSolver, RotorGeometry, Wrench};
+use rand::{RngExt, SeedableRng};
+use std::hint::black_box;
+
+fn demands() -> Vec<Wrench> {
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+    (0..10_000)
+        .map(|i| {
+            if i % 2 == 0 {
+                // Inside: near hover, moderate torques.
+                Wrench::new(
+                    rng.random_range(8.0..16.0),
+                    rng.random_range(-0.5..0.5),
+                    rng.random_range(-0.5..0.5),
+                    rng.random_range(-0.5..0.5),
+                )
+            } else {
+                // Saturating: thrust or torque beyond what the rotors give.
+                Wrench::new(
+                    rng.random_range(0.0..45.0),
+                    rng.random_range(-4.0..4.0),
+                    rng.random_range(-4.0..4.0),
+                    rng.random_range(-10.0..10.0),
+                )
+            }
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let g = RotorGeometry::plus(0.277, 1.57e-5, 7.6e-6).unwrap();
+    let wmax = 7000.0 * std::f64::consts::PI / 30.0;
+    let w = [10.0, 100.0, 100.0, 1.0];
+    let ds = demands();
+    let mut ex = ExactSolver::new(&g, w, 1e-9, 0.0, wmax).unwrap();
+    let mut cl = ClarabelSolver::new(&g, w, 1e-9, 0.0, wmax).unwrap();
+    let mut group = c.benchmark_group("allocation_10k_demands");
+    group.sample_size(20);
+    group.bench_function("exact", |b| {
+        b.iter(|| {
+            for d in &ds {
+                black_box(ex.allocate(black_box(d)).unwrap());
+            }
+        })
+    });
+    group.sample_size(10);
+    group.bench_function("clarabel", |b| {
+        b.iter(|| {
+            for d in &ds {
+                black_box(cl.allocate(black_box(d)).unwrap());
+            }
+        })
+    });
+    group.finish();
+    let inside: Vec<Wrench> = ds.iter().step_by(2).copied().collect();
+    let outside: Vec<Wrench> = ds.iter().skip(1).step_by(2).copied().collect();
+    let mut group = c.benchmark_group("exact_5k_demands");
+    group.bench_function("inside", |b| {
+        b.iter(|| {
+            for d in &inside {
+                black_box(ex.allocate(black_box(d)).unwrap());
+            }
+        })
+    });
+    group.bench_function("saturating", |b| {
+        b.iter(|| {
+            for d in &outside {
+                black_box(ex.allocate(black_box(d)).unwrap());
+            }
+        })
+    });
+    group.finish();
+    eprintln!("exact solver fallbacks to enumeration: {}", ex.fallbacks());
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
