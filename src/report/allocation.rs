@@ -21,10 +21,11 @@ const SWEEPS: [&str; 6] = [
     "thrust 3 N + roll/pitch 0..1.5 + yaw 0..3 N m",
 ];
 
+/// One allocator's results: per demand (demanded, achieved, status).
+pub type AllocatorRows = (AllocatorKind, Vec<(Wrench, Wrench, AllocStatus)>);
+
 /// Allocation results: per allocator, per demand, the achieved wrench.
-pub fn evaluate(
-    scenario: &Scenario,
-) -> Result<Vec<(AllocatorKind, Vec<(Wrench, Wrench, AllocStatus)>)>, crate::allocation::AllocationError> {
+pub fn evaluate(scenario: &Scenario) -> Result<Vec<AllocatorRows>, crate::allocation::AllocationError> {
     let v = &scenario.vehicle;
     let a = &scenario.allocation;
     let mut out = Vec::new();
