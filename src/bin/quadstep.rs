@@ -102,6 +102,24 @@ enum Command {
         #[arg(long, default_value = "reports/monte-carlo")]
         out: PathBuf,
     },
+    /// Sweep (k5, k6) for each motor time constant and law; heatmaps and summary.
+    GainRegion {
+        /// Scenario file (its [gain_region] table sets the grid).
+        #[arg(long, default_value = "configs/paper.toml")]
+        config: PathBuf,
+        /// Attitude laws, comma separated.
+        #[arg(long, value_delimiter = ',', value_parser = parse_law, default_value = "paper,corrected")]
+        laws: Vec<LawKind>,
+        /// Output directory.
+        #[arg(long, default_value = "reports/gain-region")]
+        out: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Regenerate a report that needs no simulation.
     Report {
         /// Which report: allocation.
@@ -355,6 +373,58 @@ fn monte_carlo_cmd(
     Ok(())
 }
 
+fn gain_region_cmd(config: &Path, laws: &[LawKind], out: &Path, threads: Option<usize>, quiet: bool) -> Result<()> {
+    if let Some(t) = threads {
+        if t == 0 {
+            bail!("--threads = 0 is not allowed: at least 1");
+        }
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("starting the thread pool")?;
+    }
+    if laws.is_empty() {
+        bail!("--laws is empty: give paper, corrected or both");
+    }
+    let sc = Scenario::from_file(config)?;
+    let g = &sc.gain_region;
+    let cells = g.k5_points * g.k6_points;
+    let total = (cells * g.tau_m.len() * laws.len()) as u64;
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("gain region [{bar:40}] {pos}/{len} cells {elapsed_precise} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let start = Instant::now();
+    let mut sweeps = Vec::new();
+    for &tau in &g.tau_m {
+        for &law in laws {
+            sweeps.push(quadstep::study::gain_region::sweep(&sc, law, tau, &|| bar.inc(1)));
+        }
+    }
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    for s in &sweeps {
+        let all = s.cells.iter().filter(|c| c.converged == c.total).count();
+        let lin = s.cells.iter().filter(|c| c.linear_stable).count();
+        say!(
+            "{:>9} law, tau_m = {:>4.0} ms: every IC converged in {all}/{} cells; linearly stable {lin}/{}",
+            s.law.name(),
+            s.tau_m * 1000.0,
+            s.cells.len(),
+            s.cells.len()
+        );
+    }
+    say!(
+        "{} cells x {} initial conditions in {wall:.1} s wall ({} threads)",
+        total,
+        g.initial_conditions,
+        rayon::current_num_threads()
+    );
+    quadstep::report::gain_region::write(out, &sc, &sweeps, wall, &command_line())
+        .with_context(|| format!("writing the report into {}", out.display()))?;
+    say!("report: {}", out.join("README.md").display());
+    Ok(())
+}
+
 fn merge_cmd(files: &[PathBuf], config: &Path, out: &Path) -> Result<()> {
     let mut by_law: Vec<(LawKind, Vec<StudyResult>)> = Vec::new();
     for f in files {
@@ -405,6 +475,9 @@ fn run(cli: Cli) -> Result<()> {
             monte_carlo_cmd(&config, runs, &laws, &out, shard, threads, quiet)
         }
         Command::Merge { files, config, out } => merge_cmd(&files, &config, &out),
+        Command::GainRegion { config, laws, out, threads, quiet } => {
+            gain_region_cmd(&config, &laws, &out, threads, quiet)
+        }
         Command::Report { which: _, config, out } => {
             let sc = Scenario::from_file(&config)?;
             quadstep::report::allocation::write(&out, &sc, &command_line())

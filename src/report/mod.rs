@@ -2,5 +2,6 @@
 //! configuration produced it.
 
 pub mod allocation;
+pub mod gain_region;
 pub mod monte_carlo;
 pub mod svg;

@@ -1,6 +1,8 @@
 //! Studies built from many runs: the paper's Monte Carlo study and the
 //! gain-region sweep, with exactly mergeable statistics.
 
+pub mod gain_region;
+pub mod linear;
 pub mod monte_carlo;
 pub mod stats;
 

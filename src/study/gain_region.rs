@@ -1,0 +1,273 @@
+//! Where the gains (k5, k6) work: a log-spaced grid, for each motor time
+//! constant and attitude law, of closed-loop simulations of the full plant
+//! (position control holding a point, attitude law, exact allocation, rotor
+//! lag and limits; noise optional) from a fixed set of initial attitude
+//! errors, beside the hover linearisation ([`crate::study::linear`]).
+//!
+//! A run counts as converged when Phi stays below 1 degree and |w| below
+//! 0.1 rad/s for 0.25 s (it then stops early); its settling time is when Phi
+//! last entered the 1 degree band. A run that leaves the simulation envelope,
+//! or has not converged at the horizon, has not converged.
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::params::{LawKind, Scenario};
+use crate::plant::PlantState;
+use crate::quat::{self, Quat};
+use crate::sim::{Simulator, Uncertainty};
+use crate::study::linear::{self, LinearCell};
+
+/// One initial condition: attitude error and rate at t = 0, and the heading.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct InitialCondition {
+    /// Short description.
+    pub label: &'static str,
+    /// Rotation of the body from the desired attitude: axis (body) and angle (deg).
+    pub axis: [f64; 3],
+    /// Angle (deg).
+    pub angle_deg: f64,
+    /// Initial body rate (rad/s).
+    pub rate: [f64; 3],
+    /// Heading psi of the hover point (deg).
+    pub psi_deg: f64,
+}
+
+/// The fixed set: tilts up to 90 degrees, yaw errors up to 179 degrees,
+/// and two at heading 180 degrees (where the paper's law is unstable,
+/// derivation step F1). More than 8 are drawn from `seed`.
+pub fn initial_conditions(n: usize, seed: u64) -> Vec<InitialCondition> {
+    let fixed = [
+        InitialCondition { label: "roll 30", axis: [1.0, 0.0, 0.0], angle_deg: 30.0, rate: [0.0; 3], psi_deg: 0.0 },
+        InitialCondition { label: "pitch 60", axis: [0.0, 1.0, 0.0], angle_deg: 60.0, rate: [0.0; 3], psi_deg: 0.0 },
+        InitialCondition { label: "roll 90", axis: [1.0, 0.0, 0.0], angle_deg: 90.0, rate: [0.0; 3], psi_deg: 0.0 },
+        InitialCondition { label: "yaw 150", axis: [0.0, 0.0, 1.0], angle_deg: 150.0, rate: [0.0; 3], psi_deg: 0.0 },
+        InitialCondition {
+            label: "tilt 45 + yaw 90, spinning",
+            axis: [0.5, 0.5, 0.707],
+            angle_deg: 100.0,
+            rate: [1.0, -1.0, 2.0],
+            psi_deg: 0.0,
+        },
+        InitialCondition { label: "yaw 179", axis: [0.0, 0.0, 1.0], angle_deg: 179.0, rate: [0.0; 3], psi_deg: 0.0 },
+        InitialCondition {
+            label: "psi 180, level",
+            axis: [0.0, 0.0, 1.0],
+            angle_deg: 10.0,
+            rate: [0.0; 3],
+            psi_deg: 180.0,
+        },
+        InitialCondition {
+            label: "psi 180, roll 20",
+            axis: [1.0, 0.0, 0.0],
+            angle_deg: 20.0,
+            rate: [0.0; 3],
+            psi_deg: 180.0,
+        },
+    ];
+    let mut out: Vec<InitialCondition> = fixed.iter().copied().take(n).collect();
+    let mut s = seed;
+    let mut next = || {
+        s = crate::sim::seed::splitmix64(s);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    while out.len() < n {
+        out.push(InitialCondition {
+            label: "random",
+            axis: [next() - 0.5, next() - 0.5, next() - 0.5],
+            angle_deg: 180.0 * next(),
+            rate: [2.0 * next() - 1.0, 2.0 * next() - 1.0, 2.0 * next() - 1.0],
+            psi_deg: 360.0 * next() - 180.0,
+        });
+    }
+    out
+}
+
+/// Sampled figures of one grid cell.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    /// k5.
+    pub k5: f64,
+    /// k6.
+    pub k6: f64,
+    /// Initial conditions that converged.
+    pub converged: usize,
+    /// Of how many.
+    pub total: usize,
+    /// Bit i set when initial condition i converged (first 64).
+    pub converged_mask: u64,
+    /// Mean settling time of the converged runs (s; NaN if none).
+    pub settling_time: f64,
+    /// Largest settling time of the converged runs (s).
+    pub settling_time_max: f64,
+    /// Peak Phi after the first 0.1 s, over all runs (deg): overshoot.
+    pub peak_phi_deg: f64,
+    /// Largest fraction of rotors at a speed limit at one step.
+    pub peak_saturation: f64,
+    /// Total time any rotor was at a limit, summed over runs (s).
+    pub saturated_time: f64,
+    /// Control effort: integral of |tau_b|^2 (N^2 m^2 s), mean over runs.
+    pub effort: f64,
+    /// Fraction of steps at which V2 rose.
+    pub v2_rise_fraction: f64,
+    /// Hover linearisation of the same gains.
+    pub linear_stable: bool,
+    /// Its slowest decay rate (1/s).
+    pub linear_decay: f64,
+}
+
+/// A full sweep for one (law, tau_m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sweep {
+    /// Law.
+    pub law: LawKind,
+    /// Motor time constant (s).
+    pub tau_m: f64,
+    /// k5 grid.
+    pub k5: Vec<f64>,
+    /// k6 grid.
+    pub k6: Vec<f64>,
+    /// Cells, k6-major: index = i6 * k5.len() + i5.
+    pub cells: Vec<Cell>,
+}
+
+/// `n` log-spaced points over `[lo, hi]`.
+pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    (0..n).map(|i| (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / (n - 1) as f64).exp()).collect()
+}
+
+struct RunFigures {
+    converged: bool,
+    settling: f64,
+    peak_phi: f64,
+    peak_sat: f64,
+    sat_time: f64,
+    effort: f64,
+    v2_rises: u64,
+    steps: u64,
+}
+
+fn fly(base: &Scenario, law: LawKind, k5: f64, k6: f64, ic: &InitialCondition, seed: u64, noise: bool) -> RunFigures {
+    let mut sc = base.clone();
+    sc.attitude.law = law;
+    sc.attitude.k5 = k5;
+    sc.attitude.k6 = k6;
+    sc.position.psi = ic.psi_deg.to_radians();
+    let hold = Vector3::new(0.0, 0.0, 10.0);
+    sc.mission.waypoints = vec![hold, hold];
+    let unc = Uncertainty { model_error: false, sensors: noise, disturbances: noise };
+    let mut fig = RunFigures {
+        converged: false,
+        settling: f64::NAN,
+        peak_phi: 0.0,
+        peak_sat: 0.0,
+        sat_time: 0.0,
+        effort: 0.0,
+        v2_rises: 0,
+        steps: 0,
+    };
+    let Ok(mut sim) = Simulator::with_uncertainty(&sc, 1.0, seed, unc) else {
+        return fig;
+    };
+    let dt = sim.dt();
+    let horizon_steps = (sc.gain_region.horizon / dt).round() as u64;
+    sim.set_steps(horizon_steps);
+    // The hover attitude the position controller will ask for at this heading.
+    let q_d = crate::control::desired_attitude(&Vector3::z(), sc.position.psi);
+    let axis = Vector3::from(ic.axis);
+    let err: Quat = quat::from_axis_angle(&axis, ic.angle_deg.to_radians());
+    let mut state = PlantState::at_rest(hold, sc.vehicle.hover_speed(), sim.n_rotors());
+    state.q = quat::product(&err, &q_d);
+    state.w = Vector3::from(ic.rate);
+    sim.set_state(state);
+    let n = sim.n_rotors() as f64;
+    let (wmin, wmax) = (sc.vehicle.speed_min, sc.vehicle.speed_max);
+    let hold_steps = (0.25 / dt).round() as u64;
+    let mut in_band_since: Option<u64> = None;
+    let mut last_v2 = f64::INFINITY;
+    while !sim.finished() {
+        let s = match sim.step() {
+            Ok(s) => s,
+            Err(_) => return fig,
+        };
+        let k = fig.steps;
+        fig.steps += 1;
+        let phi_deg = s.phi.to_degrees();
+        if s.t > 0.1 {
+            fig.peak_phi = fig.peak_phi.max(phi_deg);
+        }
+        let at_limit =
+            (0..sim.n_rotors()).filter(|&i| s.rotor[i] <= wmin + 1e-6 || s.rotor[i] >= wmax - 1e-6).count() as f64;
+        fig.peak_sat = fig.peak_sat.max(at_limit / n);
+        if at_limit > 0.0 {
+            fig.sat_time += dt;
+        }
+        fig.effort += s.tau.norm_squared() * dt;
+        if s.v2 > last_v2 * (1.0 + 1e-12) {
+            fig.v2_rises += 1;
+        }
+        last_v2 = s.v2;
+        if phi_deg < 1.0 && s.w.norm() < 0.1 {
+            let since = *in_band_since.get_or_insert(k);
+            if k - since >= hold_steps {
+                fig.converged = true;
+                fig.settling = since as f64 * dt;
+                return fig;
+            }
+        } else {
+            in_band_since = None;
+        }
+    }
+    fig
+}
+
+/// Run the sweep of `scenario.gain_region` for one law and motor time
+/// constant; `progress` is called once per finished cell.
+pub fn sweep(scenario: &Scenario, law: LawKind, tau_m: f64, progress: &(dyn Fn() + Sync)) -> Sweep {
+    let g = &scenario.gain_region;
+    let mut base = scenario.clone();
+    base.vehicle.tau_m = tau_m;
+    let k5s = log_grid(g.k5_range[0], g.k5_range[1], g.k5_points);
+    let k6s = log_grid(g.k6_range[0], g.k6_range[1], g.k6_points);
+    let ics = initial_conditions(g.initial_conditions, g.seed);
+    let j = scenario.vehicle.inertia.symmetric_eigenvalues();
+    let h = scenario.sim.control_dt();
+    let grid: Vec<(f64, f64)> = k6s.iter().flat_map(|&k6| k5s.iter().map(move |&k5| (k5, k6))).collect();
+    let cells = grid
+        .par_iter()
+        .map(|&(k5, k6)| {
+            let lin: LinearCell = linear::analyse([j[0], j[1], j[2]], k5, k6, tau_m, h);
+            let runs: Vec<RunFigures> =
+                ics.iter().enumerate().map(|(i, ic)| fly(&base, law, k5, k6, ic, g.seed ^ i as u64, g.noise)).collect();
+            let conv: Vec<&RunFigures> = runs.iter().filter(|r| r.converged).collect();
+            let steps: u64 = runs.iter().map(|r| r.steps).sum();
+            progress();
+            Cell {
+                k5,
+                k6,
+                converged: conv.len(),
+                total: runs.len(),
+                converged_mask: runs
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, r)| r.converged && *i < 64)
+                    .fold(0u64, |m, (i, _)| m | (1 << i)),
+                settling_time: if conv.is_empty() {
+                    f64::NAN
+                } else {
+                    conv.iter().map(|r| r.settling).sum::<f64>() / conv.len() as f64
+                },
+                settling_time_max: conv.iter().map(|r| r.settling).fold(f64::NAN, f64::max),
+                peak_phi_deg: runs.iter().map(|r| r.peak_phi).fold(0.0, f64::max),
+                peak_saturation: runs.iter().map(|r| r.peak_sat).fold(0.0, f64::max),
+                saturated_time: runs.iter().map(|r| r.sat_time).sum(),
+                effort: runs.iter().map(|r| r.effort).sum::<f64>() / runs.len() as f64,
+                v2_rise_fraction: runs.iter().map(|r| r.v2_rises).sum::<u64>() as f64 / steps.max(1) as f64,
+                linear_stable: lin.stable(),
+                linear_decay: lin.decay_rate,
+            }
+        })
+        .collect();
+    Sweep { law, tau_m, k5: k5s, k6: k6s, cells }
+}

@@ -1,0 +1,94 @@
+//! The hover linearisation of the attitude loop, with motor lag and the
+//! sampling at the control rate.
+//!
+//! About hover with `q_d` = reference attitude both laws reduce, per body axis
+//! with inertia `j`, to `tau = -K_p theta - K_d w` with
+//! `K_p = (1/2 + k5 k6) / 2` and `K_d = k6 + k5 j / 2` (reports/derivation.md,
+//! F1 and C2: `eps ~ theta / 2`). The rotor lag of eq. 16, linearised about the
+//! hover speed, is a first-order lag `tau_m` on the torque. The plant
+//! `theta_dot = w`, `j w_dot = tau_a`, `tau_m tau_a_dot = u - tau_a` is
+//! discretised exactly with a zero-order hold over the control period `h`
+//! (matrix exponential of the augmented system) and closed with
+//! `u[k] = -K_p theta[k] - K_d w[k]`. A cell is stable when the spectral
+//! radius of the closed-loop matrix is below 1 on all three axes; its decay
+//! rate is `-ln(rho) / h` on the slowest axis.
+
+use nalgebra::{Matrix3, Matrix4, Vector3};
+
+/// Linear analysis of one (k5, k6, tau_m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearCell {
+    /// Largest spectral radius over the three axes.
+    pub spectral_radius: f64,
+    /// Decay rate of the slowest mode (1/s); negative when unstable.
+    pub decay_rate: f64,
+}
+
+impl LinearCell {
+    /// Spectral radius below 1.
+    pub fn stable(&self) -> bool {
+        self.spectral_radius < 1.0
+    }
+}
+
+/// Closed-loop matrix of one axis.
+fn closed_loop(j: f64, k5: f64, k6: f64, tau_m: f64, h: f64) -> Matrix3<f64> {
+    let kp = 0.5 * (0.5 + k5 * k6);
+    let kd = k6 + 0.5 * k5 * j;
+    if tau_m <= 0.0 {
+        // theta, w with torque applied directly: exact ZOH of the double integrator.
+        let phi = Matrix3::new(1.0, h, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+        let gamma = Vector3::new(h * h / (2.0 * j), h / j, 0.0);
+        return phi - gamma * Vector3::new(kp, kd, 0.0).transpose();
+    }
+    // Augmented [A B; 0 0] for x = [theta, w, tau_a], input u.
+    let mut m = Matrix4::zeros();
+    m[(0, 1)] = 1.0;
+    m[(1, 2)] = 1.0 / j;
+    m[(2, 2)] = -1.0 / tau_m;
+    m[(2, 3)] = 1.0 / tau_m;
+    let e = (m * h).exp();
+    let phi = e.fixed_view::<3, 3>(0, 0).into_owned();
+    let gamma = e.fixed_view::<3, 1>(0, 3).into_owned();
+    phi - gamma * Vector3::new(kp, kd, 0.0).transpose()
+}
+
+/// Analyse gains `k5`, `k6` with motor lag `tau_m` (s), control period `h` (s)
+/// and principal inertias `j` (kg m^2).
+pub fn analyse(j: [f64; 3], k5: f64, k6: f64, tau_m: f64, h: f64) -> LinearCell {
+    let mut rho: f64 = 0.0;
+    for ji in j {
+        let a = closed_loop(ji, k5, k6, tau_m, h);
+        let r = a.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+        rho = rho.max(r);
+    }
+    LinearCell { spectral_radius: rho, decay_rate: -rho.max(1e-300).ln() / h }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Without lag and at a fast sampling rate the discrete poles approach
+    /// the continuous ones, roots of j s^2 + K_d s + K_p.
+    #[test]
+    fn matches_the_continuous_poles_at_fast_sampling() {
+        let (j, k5, k6): (f64, f64, f64) = (0.0226, 12.0, 4.0);
+        let kp = 0.5 * (0.5 + k5 * k6);
+        let kd = k6 + 0.5 * k5 * j;
+        let disc = (kd * kd - 4.0 * j * kp).sqrt();
+        let slow = (-kd + disc) / (2.0 * j); // real, negative
+        let cell = analyse([j, j, j], k5, k6, 0.0, 1e-5);
+        assert!((cell.decay_rate + slow).abs() / slow.abs() < 1e-3, "{} vs {}", cell.decay_rate, -slow);
+        assert!(cell.stable());
+    }
+
+    /// The paper's gains are stable with a 20 ms lag (K_d / K_p ~ 0.17 s bound)
+    /// and unstable with a lag well past it.
+    #[test]
+    fn lag_bound() {
+        let j = [0.0226, 0.0222, 0.0376];
+        assert!(analyse(j, 12.0, 4.0, 0.02, 1e-3).stable());
+        assert!(!analyse(j, 12.0, 4.0, 0.5, 1e-3).stable());
+    }
+}
