@@ -7,4 +7,4 @@ pub mod position;
 pub mod reference;
 
 pub use attitude::{AttitudeLaw, LawKind};
-pub use position::{PositionCommand, choose_sign, desired_attitude, position_control};
+pub use position::{PositionCommand, PositionController, choose_sign, desired_attitude, position_control};

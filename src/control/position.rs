@@ -54,8 +54,67 @@ pub struct PositionCommand {
     pub tilt_limited: bool,
 }
 
+/// The position controller with its constants precomputed (the hot-path form
+/// of [`position_control`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionController {
+    p: PositionParams,
+    mass: f64,
+    g: f64,
+    s_max: f64,
+    c_max: f64,
+    q_psi: Quat,
+}
+
+impl PositionController {
+    /// Gains and limits `p`, nominal mass (kg) and gravity (m/s^2).
+    pub fn new(p: &PositionParams, mass: f64, g: f64) -> Self {
+        let (s_max, c_max) = p.phi_max.sin_cos();
+        let (s, c) = (0.5 * p.psi).sin_cos();
+        Self { p: *p, mass, g, s_max, c_max, q_psi: Quat::new(0.0, 0.0, s, c) }
+    }
+
+    /// Eqs. 19-25 for position `r`, velocity `v` and reference `r_d` (inertial, m, m/s).
+    #[inline]
+    pub fn command(&self, r: &Vector3<f64>, v: &Vector3<f64>, r_d: &Vector3<f64>) -> PositionCommand {
+        let (p, mass) = (&self.p, self.mass);
+        let a_z = self.g - p.k1 * (r.z - r_d.z) - p.k2 * v.z;
+        let hx = -p.k3 * (r.x - r_d.x) - p.k4 * v.x;
+        let hy = -p.k3 * (r.y - r_d.y) - p.k4 * v.y;
+        let h_norm = (hx * hx + hy * hy).sqrt(); // magnitudes are far from overflow; hypot is 5x slower
+        let (s_max, c_max) = (self.s_max, self.c_max);
+        let mut tilt_limited = false;
+        // Unconstrained fixed point of eqs. 20 and 22, then the tilt limit.
+        let f_free = if a_z > 0.0 {
+            let total = (h_norm * h_norm + a_z * a_z).sqrt();
+            if h_norm > s_max * total {
+                tilt_limited = true;
+                mass * a_z / c_max
+            } else {
+                mass * total
+            }
+        } else {
+            f64::NEG_INFINITY
+        };
+        let f = f_free.clamp(p.f_min, p.f_max);
+        let thrust_limited = f != f_free;
+        // Eqs. 21-22 with the final f.
+        let mut nx = mass * hx / f;
+        let mut ny = mass * hy / f;
+        let n_xy = (nx * nx + ny * ny).sqrt();
+        if n_xy > s_max {
+            tilt_limited = true;
+            let scale = s_max / n_xy;
+            nx *= scale;
+            ny *= scale;
+        }
+        let nz = (1.0 - (nx * nx + ny * ny)).max(0.0).sqrt();
+        let n = Vector3::new(nx, ny, nz);
+        PositionCommand { f, n, q_d: quat::product(&tilt_quaternion(&n), &self.q_psi), thrust_limited, tilt_limited }
+    }
+}
+
 /// Eqs. 19-25. `r`, `v`, `r_d` inertial (m, m/s); `mass` (kg), `g` (m/s^2).
-#[inline]
 pub fn position_control(
     p: &PositionParams,
     mass: f64,
@@ -64,52 +123,23 @@ pub fn position_control(
     v: &Vector3<f64>,
     r_d: &Vector3<f64>,
 ) -> PositionCommand {
-    let a_z = g - p.k1 * (r.z - r_d.z) - p.k2 * v.z;
-    let hx = -p.k3 * (r.x - r_d.x) - p.k4 * v.x;
-    let hy = -p.k3 * (r.y - r_d.y) - p.k4 * v.y;
-    let h_norm = hx.hypot(hy);
-    let (s_max, c_max) = p.phi_max.sin_cos();
-    let mut tilt_limited = false;
-    // Unconstrained fixed point of eqs. 20 and 22, then the tilt limit.
-    let f_free = if a_z > 0.0 {
-        let total = (h_norm * h_norm + a_z * a_z).sqrt();
-        if h_norm > s_max * total {
-            tilt_limited = true;
-            mass * a_z / c_max
-        } else {
-            mass * total
-        }
-    } else {
-        f64::NEG_INFINITY
-    };
-    let f = f_free.clamp(p.f_min, p.f_max);
-    let thrust_limited = f != f_free;
-    // Eqs. 21-22 with the final f.
-    let mut nx = mass * hx / f;
-    let mut ny = mass * hy / f;
-    let n_xy = nx.hypot(ny);
-    if n_xy > s_max {
-        tilt_limited = true;
-        let scale = s_max / n_xy;
-        nx *= scale;
-        ny *= scale;
-    }
-    let nz = (1.0 - (nx * nx + ny * ny)).max(0.0).sqrt();
-    let n = Vector3::new(nx, ny, nz);
-    PositionCommand { f, n, q_d: desired_attitude(&n, p.psi), thrust_limited, tilt_limited }
+    PositionController::new(p, mass, g).command(r, v, r_d)
 }
 
-/// Eqs. 23-25: `q_d = q_a (x) q_psi` for the unit normal `n` (inertial) and heading `psi` (rad).
+/// `D_a(phi)` of eqs. 23-24 as a quaternion: rotation by `phi = arccos n_z` about `a = k x n`.
 #[inline]
-pub fn desired_attitude(n: &Vector3<f64>, psi: f64) -> Quat {
+fn tilt_quaternion(n: &Vector3<f64>) -> Quat {
     let c = (0.5 * (1.0 + n.z)).max(0.0).sqrt();
     // a = k x n = (-n_y, n_x, 0), eq. 23; q_a = [a / (2c); c]. For n within
     // the tilt limit (< 90 degrees) c >= cos(45 deg), so the division is safe.
     let inv = 0.5 / c.max(1e-12);
-    let q_a = Quat::new(-n.y * inv, n.x * inv, 0.0, c);
+    Quat::new(-n.y * inv, n.x * inv, 0.0, c)
+}
+
+/// Eqs. 23-25: `q_d = q_a (x) q_psi` for the unit normal `n` (inertial) and heading `psi` (rad).
+pub fn desired_attitude(n: &Vector3<f64>, psi: f64) -> Quat {
     let (s, co) = (0.5 * psi).sin_cos();
-    let q_psi = Quat::new(0.0, 0.0, s, co);
-    quat::product(&q_a, &q_psi)
+    quat::product(&tilt_quaternion(n), &Quat::new(0.0, 0.0, s, co))
 }
 
 /// The sign of `q_d` used by the attitude laws: the one with `q_d . q_b >= 0`.

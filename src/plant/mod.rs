@@ -96,6 +96,14 @@ pub fn body_z(q: &Quat) -> Vector3<f64> {
     Vector3::new(2.0 * (q1 * q3 + q2 * q4), 2.0 * (q2 * q3 - q1 * q4), q4 * q4 + q3 * q3 - q1 * q1 - q2 * q2)
 }
 
+/// `D(q)^T v`: body components to reference components, without forming D:
+/// `(q4^2 - |q_v|^2) v + 2 q_v (q_v . v) + 2 q4 (q_v x v)`.
+#[inline]
+pub fn to_reference(q: &Quat, v: &Vector3<f64>) -> Vector3<f64> {
+    let qv = Vector3::new(q[0], q[1], q[2]);
+    v * (q[3] * q[3] - qv.norm_squared()) + qv * (2.0 * qv.dot(v)) + qv.cross(v) * (2.0 * q[3])
+}
+
 impl Plant {
     /// The nominal vehicle, unperturbed.
     pub fn nominal(v: &Vehicle) -> Self {
@@ -168,7 +176,7 @@ impl Plant {
         let mut acc = z_b * (u[0] / self.mass);
         acc.z -= self.gravity;
         if *f_p != Vector3::zeros() {
-            acc += quat::dcm(q).transpose() * f_p / self.mass;
+            acc += to_reference(q, f_p) / self.mass;
         }
         let tau = Vector3::new(u[1], u[2], u[3]) + tau_p;
         let jw = self.inertia * w;
@@ -182,7 +190,22 @@ impl Plant {
     /// the step (RK4 drift is O(h^5) per step, the renormalisation removes it).
     #[inline]
     pub fn step(&self, s: &mut PlantState, target: &RotorVector, h: f64, f_p: &Vector3<f64>, tau_p: &Vector3<f64>) {
-        let (d_half, d_full) = (self.rotors.decay(0.5 * h), self.rotors.decay(h));
+        let decay = (self.rotors.decay(0.5 * h), self.rotors.decay(h));
+        self.step_with_decay(s, target, h, decay, f_p, tau_p);
+    }
+
+    /// [`Plant::step`] with the rotor decay factors `(exp(-h / (2 tau_m)),
+    /// exp(-h / tau_m))` precomputed by the caller (the simulator's fixed step).
+    #[inline]
+    pub fn step_with_decay(
+        &self,
+        s: &mut PlantState,
+        target: &RotorVector,
+        h: f64,
+        (d_half, d_full): (f64, f64),
+        f_p: &Vector3<f64>,
+        tau_p: &Vector3<f64>,
+    ) {
         let u0 = self.wrench(&s.rotor);
         let rotor_half = self.rotors.advance(&s.rotor, target, d_half);
         let rotor_end = self.rotors.advance(&s.rotor, target, d_full);
@@ -214,6 +237,16 @@ mod tests {
             let q = quat::normalize(&Quat::new(a.sin(), (2.0 * a).cos(), 0.3 - a.cos(), 0.5 + (0.7 * a).sin()));
             let expect = quat::dcm(&q).transpose() * Vector3::z();
             assert!((body_z(&q) - expect).norm() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn to_reference_is_d_transpose() {
+        for k in 0..50 {
+            let a = k as f64 * 0.61;
+            let q = quat::normalize(&Quat::new(a.cos(), 0.2 - a.sin(), (1.3 * a).cos(), 0.1 + a.sin()));
+            let v = Vector3::new(1.0 - a, a.sin(), 0.5);
+            assert!((to_reference(&q, &v) - quat::dcm(&q).transpose() * v).norm() < 1e-14);
         }
     }
 

@@ -148,56 +148,62 @@ fn project(p: [f64; 3]) -> (f64, f64) {
     (p[0] - p[1] * c * 0.6, p[2] + p[1] * s * 0.6)
 }
 
+/// A map from (x, y, z) to page-plane coordinates.
+type Projection = fn([f64; 3]) -> (f64, f64);
+
 fn figure6(scenario: &Scenario, results: &[StudyResult]) -> String {
     let speeds = &results[0].speeds;
-    let (pw, ph) = (340.0, 300.0);
-    let mut svg = Svg::new(70.0 + (pw + 40.0) * speeds.len() as f64, ph + 110.0);
-    let reference: Vec<(f64, f64)> = scenario.mission.waypoints.iter().map(|w| project([w.x, w.y, w.z])).collect();
-    let mut lo = (f64::INFINITY, f64::INFINITY);
-    let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-    let mut grow = |p: (f64, f64)| {
-        lo = (lo.0.min(p.0), lo.1.min(p.1));
-        hi = (hi.0.max(p.0), hi.1.max(p.1));
-    };
-    reference.iter().for_each(|p| grow(*p));
-    for r in results {
-        for fp in &r.paths {
-            fp.points.iter().for_each(|p| grow(project(*p)));
-        }
-    }
-    let pad = 0.05 * (hi.0 - lo.0).max(hi.1 - lo.1);
-    for (si, speed) in speeds.iter().enumerate() {
-        let ax = Axes {
-            left: 70.0 + si as f64 * (pw + 40.0),
-            top: 40.0,
-            width: pw,
-            height: ph,
-            x: (lo.0 - pad, hi.0 + pad),
-            y: (lo.1 - pad, hi.1 + pad),
-            log_x: false,
-            log_y: false,
+    let (pw, ph) = (340.0, 280.0);
+    let mut svg = Svg::new(70.0 + (pw + 40.0) * speeds.len() as f64, 2.0 * (ph + 70.0) + 60.0);
+    // Row 1: oblique view of (x, y, z); row 2: top view (x, y).
+    let views: [(&str, &str, &str, Projection); 2] = [
+        ("oblique view", "x - 0.52 y (m)", "z + 0.3 y (m)", project),
+        ("top view", "x (m)", "y (m)", |p| (p[0], p[1])),
+    ];
+    for (row, (view, xl, yl, proj)) in views.iter().enumerate() {
+        let reference: Vec<(f64, f64)> = scenario.mission.waypoints.iter().map(|w| proj([w.x, w.y, w.z])).collect();
+        let mut lo = (f64::INFINITY, f64::INFINITY);
+        let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let mut grow = |p: (f64, f64)| {
+            lo = (lo.0.min(p.0), lo.1.min(p.1));
+            hi = (hi.0.max(p.0), hi.1.max(p.1));
         };
-        svg.axes(&ax, &format!("v = {speed} m/s (run 0)"), "x - 0.52 y (m)", "z + 0.3 y (m)");
-        svg.line(&ax, &reference, "#222", 1.5, Some("5,3"));
-        for (k, w) in scenario.mission.waypoints.iter().enumerate() {
-            let (x, y) = project([w.x, w.y, w.z]);
-            svg.marker(&ax, x, y, "#222", &format!("P{}", k + 1));
+        reference.iter().for_each(|p| grow(*p));
+        for r in results {
+            for fp in &r.paths {
+                fp.points.iter().for_each(|p| grow(proj(*p)));
+            }
         }
-        for (li, r) in results.iter().enumerate() {
-            if let Some(fp) = r.paths.iter().find(|p| p.speed_index == si) {
-                let pts: Vec<(f64, f64)> = fp.points.iter().map(|p| project(*p)).collect();
-                svg.line(&ax, &pts, COLORS[li % COLORS.len()], 1.3, None);
+        let pad = 0.05 * (hi.0 - lo.0).max(hi.1 - lo.1).max(1e-3);
+        for (si, speed) in speeds.iter().enumerate() {
+            let ax = Axes {
+                left: 70.0 + si as f64 * (pw + 40.0),
+                top: 40.0 + row as f64 * (ph + 70.0),
+                width: pw,
+                height: ph,
+                x: (lo.0 - pad, hi.0 + pad),
+                y: (lo.1 - pad, hi.1 + pad),
+                log_x: false,
+                log_y: false,
+            };
+            svg.axes(&ax, &format!("v = {speed} m/s, run 0, {view}"), xl, yl);
+            svg.line(&ax, &reference, "#222", 1.5, Some("5,3"));
+            for (k, w) in scenario.mission.waypoints.iter().enumerate() {
+                let (x, y) = proj([w.x, w.y, w.z]);
+                svg.marker(&ax, x, y, "#222", &format!("P{}", k + 1));
+            }
+            for (li, r) in results.iter().enumerate() {
+                if let Some(fp) = r.paths.iter().find(|p| p.speed_index == si) {
+                    let pts: Vec<(f64, f64)> = fp.points.iter().map(|p| proj(*p)).collect();
+                    svg.line(&ax, &pts, COLORS[li % COLORS.len()], 1.3, None);
+                }
             }
         }
     }
-    svg.legend(80.0, ph + 95.0, "#222", "desired path P1-P5");
+    let y = 2.0 * (ph + 70.0) + 40.0;
+    svg.legend(80.0, y, "#222", "desired path P1-P5");
     for (li, r) in results.iter().enumerate() {
-        svg.legend(
-            260.0 + li as f64 * 200.0,
-            ph + 95.0,
-            COLORS[li % COLORS.len()],
-            &format!("flown, {} law", r.law.name()),
-        );
+        svg.legend(260.0 + li as f64 * 200.0, y, COLORS[li % COLORS.len()], &format!("flown, {} law", r.law.name()));
     }
     svg.finish()
 }

@@ -27,13 +27,14 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use thiserror::Error;
 
 use crate::allocation::{AllocStatus, AllocationError, Allocator, RotorVector, Wrench};
-use crate::control::{AttitudeLaw, choose_sign, position_control};
-use crate::params::{PositionParams, Scenario};
+use crate::control::position::PositionController;
+use crate::control::{AttitudeLaw, choose_sign};
+use crate::params::Scenario;
 use crate::plant::disturbance::GaussMarkov;
 use crate::plant::sensors::Sensors;
 use crate::plant::{Plant, PlantError, PlantState};
 use crate::quat;
-pub use trace::Sample;
+pub use trace::{Sample, Trace};
 pub use trajectory::WaypointPath;
 
 /// Why a run stopped early.
@@ -89,15 +90,14 @@ pub struct Simulator {
     disturbances: bool,
     allocator: Allocator,
     law: AttitudeLaw,
-    position: PositionParams,
-    mass: f64,
-    gravity: f64,
+    position: PositionController,
     k_m: f64,
     path: WaypointPath,
     rng: Xoshiro256PlusPlus,
     state: PlantState,
     dt: f64,
     substeps: usize,
+    decay: (f64, f64),
     step: u64,
     steps_total: u64,
     seed: u64,
@@ -140,6 +140,7 @@ impl Simulator {
         let law = AttitudeLaw::new(at.law, at.k5, at.k6, &v.inertia);
         let n = v.geometry.len();
         let state = PlantState::at_rest(path.position(0.0), v.hover_speed(), n);
+        let plant_decay = (plant.rotors.decay(0.5 * h), plant.rotors.decay(h));
         let dt = scenario.sim.control_dt();
         let duration = path.duration() + scenario.sim.settle_time;
         Ok(Self {
@@ -150,15 +151,14 @@ impl Simulator {
             disturbances: unc.disturbances,
             allocator,
             law,
-            position: scenario.position,
-            mass: v.mass,
-            gravity: v.gravity,
+            position: PositionController::new(&scenario.position, v.mass, v.gravity),
             k_m: v.k_m,
             path,
             rng,
             state,
             dt,
             substeps: scenario.sim.plant_substeps,
+            decay: plant_decay,
             step: 0,
             steps_total: (duration / dt).round() as u64,
             seed,
@@ -230,7 +230,7 @@ impl Simulator {
         let s = self.state;
         let r_d = self.path.position(t);
         let m = self.sensors.measure(&s.r, &s.v, &s.q, &s.w, &mut self.rng);
-        let pc = position_control(&self.position, self.mass, self.gravity, &m.r, &m.v, &r_d);
+        let pc = self.position.command(&m.r, &m.v, &r_d);
         let q_d = choose_sign(&pc.q_d, &m.q);
         let tau = self.law.torque(&m.q, &m.w, &q_d);
         let alloc = self.allocator.allocate(&Wrench::new(pc.f, tau.x, tau.y, tau.z))?;
@@ -258,7 +258,7 @@ impl Simulator {
                 self.force.step(&mut self.rng);
                 self.torque.step(&mut self.rng);
             }
-            self.plant.step(&mut self.state, &target, h, &self.force.value, &self.torque.value);
+            self.plant.step_with_decay(&mut self.state, &target, h, self.decay, &self.force.value, &self.torque.value);
         }
         self.step += 1;
         self.check(t + self.dt)?;
@@ -291,6 +291,14 @@ impl Simulator {
             observe(&s);
         }
         Ok(self.state)
+    }
+
+    /// Run to the end and keep every sample (memory grows with the run;
+    /// studies use [`Simulator::run`] with an observer instead).
+    pub fn run_trace(&mut self) -> Result<Trace, SimError> {
+        let mut t = Trace { samples: Vec::with_capacity(self.steps_total.saturating_sub(self.step) as usize) };
+        self.run(|s| t.samples.push(*s))?;
+        Ok(t)
     }
 
     /// Distance from the current position to the last waypoint (m).

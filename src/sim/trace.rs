@@ -40,6 +40,13 @@ pub struct Sample {
     pub saturated: bool,
 }
 
+/// All samples of a run, in time order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trace {
+    /// One sample per control step.
+    pub samples: Vec<Sample>,
+}
+
 /// Header of the CSV written by [`write_csv_row`].
 pub fn csv_header(n_rotors: usize) -> String {
     let mut h = String::from(

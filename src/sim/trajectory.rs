@@ -10,6 +10,8 @@ pub struct WaypointPath {
     points: Vec<Vector3<f64>>,
     /// Arc length at each waypoint (m).
     cumulative: Vec<f64>,
+    /// Per segment: start, direction (end - start), 1 / |direction|^2 (0 if degenerate).
+    segments: Vec<(Vector3<f64>, Vector3<f64>, f64)>,
     speed: f64,
 }
 
@@ -21,7 +23,15 @@ impl WaypointPath {
             let last = *cumulative.last().unwrap_or(&0.0);
             cumulative.push(last + (w[1] - w[0]).norm());
         }
-        Self { points: points.to_vec(), cumulative, speed }
+        let segments = points
+            .windows(2)
+            .map(|w| {
+                let d = w[1] - w[0];
+                let l2 = d.norm_squared();
+                (w[0], d, if l2 > 0.0 { 1.0 / l2 } else { 0.0 })
+            })
+            .collect();
+        Self { points: points.to_vec(), cumulative, segments, speed }
     }
 
     /// Total length (m).
@@ -64,13 +74,12 @@ impl WaypointPath {
             return (r - self.points[0]).norm();
         }
         let mut best = f64::INFINITY;
-        for w in self.points.windows(2) {
-            let d = w[1] - w[0];
-            let len2 = d.norm_squared();
-            let t = if len2 > 0.0 { ((r - w[0]).dot(&d) / len2).clamp(0.0, 1.0) } else { 0.0 };
-            best = best.min((r - (w[0] + d * t)).norm());
+        for (a, d, inv) in &self.segments {
+            let ra = r - a;
+            let t = (ra.dot(d) * inv).clamp(0.0, 1.0);
+            best = best.min((ra - d * t).norm_squared());
         }
-        best
+        best.sqrt()
     }
 }
 
