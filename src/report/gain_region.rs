@@ -156,11 +156,13 @@ pub fn write(
     let _ = writeln!(md, "\n## Fastest-settling gains\n");
     let _ = writeln!(
         md,
-        "Among cells where every initial condition converged: the fastest mean settling time with no rotor ever at a limit, \
-         and the fastest overall.\n\n| law | tau_m (ms) | within rotor limits: k5, k6, settling (s) | overall: k5, k6, settling (s), saturated time (s) |\n|---|---|---|---|"
+        "Among cells where every initial condition converged and the hover linearisation is stable: the fastest mean \
+         settling time with no rotor ever at a limit, and the fastest overall.\n\n| law | tau_m (ms) | within rotor limits: k5, k6, settling (s) | overall: k5, k6, settling (s), saturated time (s) |\n|---|---|---|---|"
     );
     for s in sweeps {
-        let ok: Vec<&Cell> = s.cells.iter().filter(|c| c.converged == c.total).collect();
+        // Only cells the linearisation also calls stable: the others pass the
+        // convergence test in a saturated limit cycle (see below).
+        let ok: Vec<&Cell> = s.cells.iter().filter(|c| c.converged == c.total && c.linear_stable).collect();
         let within =
             ok.iter().filter(|c| c.saturated_time == 0.0).min_by(|a, b| a.settling_time.total_cmp(&b.settling_time));
         let overall = ok.iter().min_by(|a, b| a.settling_time.total_cmp(&b.settling_time));
