@@ -146,4 +146,9 @@ fn bad_demands_are_refused() {
     );
     assert!(ExactSolver::new(&g, [1.0, 1.0, f64::NAN, 1.0], 1e-9, 0.0, WMAX).is_err());
     assert!(ExactSolver::new(&g, [1.0; 4], 1e-9, 100.0, 50.0).is_err());
+    // Six rotors without a regulariser: no unique optimum, refused.
+    let e = ExactSolver::new(&geometry(2), [1.0; 4], 0.0, 0.0, WMAX).unwrap_err().to_string();
+    assert!(e.contains("unique") && e.contains("6 rotors"), "{e}");
+    // Four rotors need none.
+    assert!(ExactSolver::new(&g, [1.0; 4], 0.0, 0.0, WMAX).is_ok());
 }

@@ -149,6 +149,12 @@ fn rust(e: &Expr) -> String {
                 let v = p.parse::<f64>().unwrap_or(f64::NAN) / q.parse::<f64>().unwrap_or(f64::NAN);
                 return format!("{v:?}");
             }
+            if let (Expr::Neg(p), '/', Expr::Num(q)) = (a.as_ref(), *op, b.as_ref())
+                && let Expr::Num(p) = p.as_ref()
+            {
+                let v = p.parse::<f64>().unwrap_or(f64::NAN) / q.parse::<f64>().unwrap_or(f64::NAN);
+                return format!("({:?})", -v);
+            }
             format!("({} {op} {})", rust(a), rust(b))
         }
         Expr::Pow(b, n) => {

@@ -197,7 +197,7 @@ pub fn corrected_law(c: &Ctx) -> Vec<Function> {
     for i in 0..3 {
         let mut s = Atom::num(0);
         for k in 0..4 {
-            s = s + eps.e[i].derivative(symbol!(&format!("qb{}", k + 1))) * &qbds.e[k];
+            s += eps.e[i].derivative(symbol!(&format!("qb{}", k + 1))) * &qbds.e[k];
         }
         eps_dot.push(s);
     }

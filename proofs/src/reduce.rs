@@ -16,7 +16,7 @@ pub const UNIT: [&str; 2] = ["qb", "qd"];
 fn reduce_one(x: &Atom, prefix: &str) -> Atom {
     let q4 = parse!(&format!("{prefix}4"));
     let rest = parse!(&format!("1-{prefix}1^2-{prefix}2^2-{prefix}3^2"));
-    let list = x.coefficient_list::<i8>(&[q4.clone()]);
+    let list = x.coefficient_list::<i8>(std::slice::from_ref(&q4));
     let mut out = Atom::num(0);
     for (key, coeff) in list {
         let mut k = None;
@@ -29,12 +29,12 @@ fn reduce_one(x: &Atom, prefix: &str) -> Atom {
         let k = k.unwrap_or_else(|| panic!("unexpected monomial {key} in {prefix}4"));
         let mut term = coeff;
         if k % 2 == 1 {
-            term = term * &q4;
+            term *= &q4;
         }
         for _ in 0..k / 2 {
-            term = term * &rest;
+            term *= &rest;
         }
-        out = out + term;
+        out += term;
     }
     out.expand()
 }

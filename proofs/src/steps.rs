@@ -212,7 +212,7 @@ fn mat_residual(a: &Mat, b: &Mat) -> Atom {
     // distinct fresh symbols keeps each entry's residual separately visible.
     let mut s = Atom::num(0);
     for (k, (x, y)) in a.e.iter().zip(&b.e).enumerate() {
-        s = s + (x - y) * parse!(&format!("m{}", k + 1));
+        s += (x - y) * parse!(&format!("m{}", k + 1));
     }
     s
 }
@@ -516,7 +516,7 @@ fn linearisation(c: &Ctx) -> Step {
                 for kk in 0..3 {
                     d0 = d0.replace(parse!(&format!("dth{}", kk + 1))).with(Atom::num(0));
                 }
-                s = s + d0 * &dth.e[k];
+                s += d0 * &dth.e[k];
             }
             s
         })
@@ -526,8 +526,8 @@ fn linearisation(c: &Ctx) -> Step {
     let m = Mat::identity(3).sub(&vv);
     let expect = m.mul(&dth).scale(&(-half() * &c.k5));
     let mut resid = Atom::num(0);
-    for k in 0..3 {
-        resid = resid + (&lin[k] - &expect.e[k]) * parse!(&format!("m{}", k + 1));
+    for (k, (l, e)) in lin.iter().zip(&expect.e).enumerate() {
+        resid += (l - e) * parse!(&format!("m{}", k + 1));
     }
     let mut st = check(
         "F1",

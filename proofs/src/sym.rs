@@ -65,7 +65,7 @@ impl Mat {
             for j in 0..o.cols {
                 let mut s = Atom::num(0);
                 for k in 0..self.cols {
-                    s = s + self.at(i, k) * o.at(k, j);
+                    s += self.at(i, k) * o.at(k, j);
                 }
                 e.push(s);
             }
@@ -99,7 +99,7 @@ impl Mat {
     pub fn dot(&self, o: &Self) -> Atom {
         let mut s = Atom::num(0);
         for (a, b) in self.e.iter().zip(&o.e) {
-            s = s + a * b;
+            s += a * b;
         }
         s
     }
@@ -176,7 +176,7 @@ pub fn dcm(q: &Mat) -> Mat {
         for j in 0..3 {
             let mut x = &two * v[i] * v[j];
             if i == j {
-                x = x + &s;
+                x += &s;
             }
             // -2 q4 [v x]_{ij}; [v x] = [[0,-v3,v2],[v3,0,-v1],[-v2,v1,0]]
             let cross = match (i, j) {
@@ -188,7 +188,7 @@ pub fn dcm(q: &Mat) -> Mat {
                 (2, 1) => v[0].clone(),
                 _ => n(0),
             };
-            x = x - &two * q4 * cross;
+            x -= &two * q4 * cross;
             row.push(x);
         }
         rows.push(row);
@@ -227,7 +227,7 @@ pub fn directional(x: &Atom, prefix: &str, rate: &Mat) -> Atom {
     let mut s = Atom::num(0);
     for i in 0..4 {
         let sym = symbol!(&format!("{prefix}{}", i + 1));
-        s = s + x.derivative(sym) * &rate.e[i];
+        s += x.derivative(sym) * &rate.e[i];
     }
     s
 }

@@ -71,8 +71,8 @@ impl ExactSolver {
                     m[(i, i)] = 1.0;
                 }
             }
-            // H is SPD (a Gram matrix plus a positive diagonal), so is every principal block.
-            let mut inv = m.cholesky().map(|c| c.inverse()).unwrap_or_else(|| m.try_inverse().unwrap_or(m));
+            // QpData::new checked that H is SPD, so every principal block is.
+            let mut inv = m.cholesky().map(|c| c.inverse()).expect("principal blocks of an SPD matrix are SPD");
             for i in 0..MAX_ROTORS {
                 if i >= n || mask & (1 << i) == 0 {
                     inv[(i, i)] = 0.0;

@@ -64,6 +64,16 @@ pub enum AllocationError {
         /// Highest speed.
         max: f64,
     },
+    /// The QP has no unique optimum (more than 4 rotors and no regulariser).
+    #[error(
+        "regularization = {rho} leaves the allocation of {n} rotors without a unique optimum: use a value > 0 (e.g. 1e-9)"
+    )]
+    NotUnique {
+        /// Rotors.
+        n: usize,
+        /// The regulariser given.
+        rho: f64,
+    },
     /// The reference solver did not converge.
     #[error("clarabel stopped with status {0}")]
     Solver(String),
@@ -197,6 +207,11 @@ impl QpData {
         }
         for i in n..MAX_ROTORS {
             h0[(i, i)] = 1.0;
+        }
+        // With more than 4 rotors the wrench fixes only 4 directions of u:
+        // without a regulariser the Hessian is singular.
+        if h0.cholesky().is_none() {
+            return Err(AllocationError::NotUnique { n, rho });
         }
         let b = ms.transpose() * wm / c;
         let mut axis_scale = Wrench::zeros();

@@ -47,9 +47,9 @@ pub fn tau_b(qb: &[f64; 4], qd: &[f64; 4], w: &[f64; 3], j: &[f64; 6], k5: f64, 
     let e2 = ((((-(qb1) * qd3) + (qb2 * qd4)) + (qb3 * qd1)) - (qb4 * qd2));
     let e3 = ((((qb1 * qd2) - (qb2 * qd1)) + (qb3 * qd4)) - (qb4 * qd3));
     let qbd1 = ((((0.5 * qb2) * w3) - ((0.5 * qb3) * w2)) + ((0.5 * qb4) * w1));
-    let qbd2 = (((((-(1.0) / 2.0) * qb1) * w3) + ((0.5 * qb3) * w1)) + ((0.5 * qb4) * w2));
+    let qbd2 = (((((-0.5) * qb1) * w3) + ((0.5 * qb3) * w1)) + ((0.5 * qb4) * w2));
     let qbd3 = ((((0.5 * qb1) * w2) - ((0.5 * qb2) * w1)) + ((0.5 * qb4) * w3));
-    let qbd4 = (((((-(1.0) / 2.0) * qb1) * w1) - ((0.5 * qb2) * w2)) - ((0.5 * qb3) * w3));
+    let qbd4 = (((((-0.5) * qb1) * w1) - ((0.5 * qb2) * w2)) - ((0.5 * qb3) * w3));
     let ed1 = ((((-(qd1) * qbd4) - (qd2 * qbd3)) + (qd3 * qbd2)) + (qd4 * qbd1));
     let ed2 = ((((qd1 * qbd3) - (qd2 * qbd4)) - (qd3 * qbd1)) + (qd4 * qbd2));
     let ed3 = ((((-(qd1) * qbd2) + (qd2 * qbd1)) - (qd3 * qbd4)) + (qd4 * qbd3));

@@ -87,6 +87,33 @@ pub fn summarise(r: &StudyResult, s: usize) -> SpeedSummary {
     }
 }
 
+/// At how many speeds the largest mean-Phi bin lies within 2 s after an
+/// interior waypoint (a change of direction).
+fn corner_peaks(scenario: &Scenario, r: &StudyResult) -> usize {
+    let w = &scenario.mission.waypoints;
+    let mut count = 0;
+    for (si, speed) in r.speeds.iter().enumerate() {
+        let mut s = 0.0;
+        let mut corners = Vec::new();
+        for k in 1..w.len().saturating_sub(1) {
+            s += (w[k] - w[k - 1]).norm();
+            corners.push(s / speed);
+        }
+        let peak = r.bins[si]
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.phi_deg.n > 0)
+            .max_by(|a, b| a.1.phi_deg.mean().total_cmp(&b.1.phi_deg.mean()))
+            .map(|(i, _)| (i as f64 + 0.5) * r.bin_width);
+        if let Some(t) = peak
+            && corners.iter().any(|c| t >= *c && t <= c + 2.0)
+        {
+            count += 1;
+        }
+    }
+    count
+}
+
 fn figure5(results: &[StudyResult]) -> String {
     let speeds = &results[0].speeds;
     let (pw, ph) = (360.0, 260.0);
@@ -330,6 +357,43 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
         }
         let _ = writeln!(md);
     }
+    let _ = writeln!(md, "## Section 5's claims, checked on these runs\n");
+    for r in results {
+        let sums: Vec<SpeedSummary> = (0..r.speeds.len()).map(|i| summarise(r, i)).collect();
+        let grows = |f: &dyn Fn(&SpeedSummary) -> f64| sums.windows(2).all(|w| f(&w[1]) > f(&w[0]));
+        let corners = corner_peaks(scenario, r);
+        let _ = writeln!(
+            md,
+            "- {} law: peak Phi grows with speed: **{}** ({}); path deviation grows with speed: **{}** (RMS {}); \
+             the largest mean Phi follows a change of direction (within 2 s after P2, P3 or P4) at {} of {} speeds; \
+             thrust stayed in [{}, {}] N and rotor speeds in 0-7000 rpm in every run: **{}**.",
+            r.law.name(),
+            if grows(&|s| s.peak_phi.0) { "yes" } else { "no" },
+            sums.iter().map(|s| format!("{:.2}", s.peak_phi.0)).collect::<Vec<_>>().join(", "),
+            if grows(&|s| s.rms_dev) { "yes" } else { "no" },
+            sums.iter().map(|s| format!("{:.4}", s.rms_dev)).collect::<Vec<_>>().join(", "),
+            corners,
+            r.speeds.len(),
+            scenario.position.f_min,
+            scenario.position.f_max,
+            if r.runs.iter().all(|x| {
+                x.thrust_range[0] >= scenario.position.f_min
+                    && x.thrust_range[1] <= scenario.position.f_max
+                    && x.rotor_rpm_range[0] >= 0.0
+                    && x.rotor_rpm_range[1] <= scenario.vehicle.speed_max * 30.0 / std::f64::consts::PI + 1e-9
+            }) {
+                "yes"
+            } else {
+                "no"
+            }
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nThe paper's caption calls Phi \"the Euler angle function (Equation 3)\"; it is eq. 7. The paper gives no numbers \
+         for Figure 5, so the comparison is qualitative; the path lag it describes comes from its position law damping the \
+         absolute velocity (no velocity reference), which this implementation keeps.\n"
+    );
     let diverged: Vec<String> = results
         .iter()
         .flat_map(|r| {

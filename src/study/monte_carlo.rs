@@ -12,7 +12,6 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -392,9 +391,4 @@ impl StudyResult {
         b.shard_count = 0;
         a == b
     }
-}
-
-/// The reference path points (for plotting).
-pub fn reference_points(scenario: &Scenario) -> Vec<Vector3<f64>> {
-    scenario.mission.waypoints.clone()
 }
