@@ -101,3 +101,49 @@ fn missing_file_names_the_path() {
     let e = Scenario::from_file("/nonexistent/quadstep.toml").unwrap_err().to_string();
     assert!(e.contains("/nonexistent/quadstep.toml"), "{e}");
 }
+
+const HEX: &str = r#"
+[[vehicle.rotor]]
+position = [0.3, 0.0, 0.0]
+spin = "cw"
+[[vehicle.rotor]]
+position = [0.15, 0.26, 0.0]
+spin = "ccw"
+[[vehicle.rotor]]
+position = [-0.15, 0.26, 0.0]
+spin = "cw"
+[[vehicle.rotor]]
+position = [-0.3, 0.0, 0.0]
+spin = "ccw"
+[[vehicle.rotor]]
+position = [-0.15, -0.26, 0.0]
+spin = "cw"
+[[vehicle.rotor]]
+position = [0.15, -0.26, 0.0]
+spin = "ccw"
+k_f = 1.6e-5
+"#;
+
+/// The paper's file with `layout` replaced and rotor tables appended to [vehicle].
+fn custom(layout: &str, rotors: &str) -> String {
+    let text = with("layout", &format!("layout = \"{layout}\""));
+    // [[vehicle.rotor]] tables must follow the [vehicle] keys: insert them before [vehicle.inertia].
+    text.replacen("[vehicle.inertia]", &format!("{rotors}\n[vehicle.inertia]"), 1)
+}
+
+#[test]
+fn custom_layouts() {
+    let sc = Scenario::from_toml_str(&custom("custom", HEX), "hex.toml").expect("a hexarotor is valid");
+    assert_eq!(sc.vehicle.geometry.len(), 6);
+    assert_eq!(sc.vehicle.geometry.rotors()[5].k_f, 1.6e-5);
+    // It flies: one second of hover with the paper's controllers.
+    let mut sim = quadstep::sim::Simulator::new(&sc, 1.0, 3).unwrap();
+    sim.set_steps(1000);
+    sim.run(|_| {}).unwrap();
+    // All rotors on a line: no roll authority, refused with the singular value.
+    let line = HEX.replace("0.26", "0.0").replace("-0.0", "0.0");
+    refused(&custom("custom", &line), &["vehicle", "degenerate"]);
+    refused(&custom("custom", ""), &["vehicle.rotor", "4 to 8"]);
+    refused(&custom("plus", HEX), &["vehicle.rotor", "only with"]);
+    refused(&custom("custom", &HEX.replace("spin = \"cw\"", "spin = \"left\"")), &["left"]);
+}

@@ -48,7 +48,8 @@ pub fn markdown(steps: &[Step]) -> String {
         "1. **Eq. 27 does not hold in general** (E27a). With `z1 = E e + [0 0 0 1]` and `e = Q(conj q_d) q_b`, the \
          true derivative is `z1_dot = -1/2 E Q(conj q_d) S(q_b) w`; the paper writes `-1/2 Q(conj q_d) P(q_b) w = \
          -1/2 Q(conj q_d) E S(q_b) w`, i.e. it commutes `E` past `Q(conj q_d)` (U1), which is only valid for \
-         `q_d = +-[0 0 0 1]`. The `q_d_dot` term also lacks `E` (E27b) before it is dropped.\n\
+         `q_d = +-[0 0 0 1]`; at `q_b = [0 0 0 1]` the residual is `(1 - q_d4) (q_dv . w)` (E27n), so the \
+         condition is also necessary. The `q_d_dot` term also lacks `E` (E27b) before it is dropped.\n\
          2. Eqs. 29, 30 and 32 are correct algebra on top of eq. 27, and eq. 33 does give the claimed `V2_dot` \
          *within* the paper's derivation (E33i). Along the real closed loop it does not (E33): the paper's \
          Lyapunov argument holds only for `q_d = +-[0 0 0 1]`.\n\

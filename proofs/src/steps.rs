@@ -297,6 +297,17 @@ pub fn all_steps(c: &Ctx) -> Vec<Step> {
         &subs,
         "The printed term differentiates z1 = E e + [0 0 0 1] as if E and Q(conj q_d) commuted: the true z1_dot is -1/2 E Q(conj q_d) S(q_b) w, the paper writes -1/2 Q(conj q_d) E S(q_b) w = -1/2 Q P w. The residual is linear in w (w^T r(q_b, q_d)); it vanishes for every q_b and w exactly when Q(conj q_d) commutes with E, i.e. when the vector part of q_d is zero (step U1).",
     ));
+    // Necessity: at q_b = identity the residual is (1 - q_d4) q_dv . w,
+    // nonzero for some w whenever q_dv != 0 (then q_d4 < 1).
+    let r_id = substitute_quat(&(v1_paper.clone() - v1_true.clone()), "qb", [0, 0, 0, 1]);
+    let qdv_w = parse!("qd1*w1+qd2*w2+qd3*w3");
+    out.push(check(
+        "E27n",
+        "27",
+        "at q_b = [0 0 0 1] the residual of E27a is (1 - q_d4) (q_dv . w)",
+        &(r_id - (Atom::num(1) - parse!("qd4")) * qdv_w),
+        "So the condition of E27a is also necessary: for unit q_d with a nonzero vector part, q_d4 < 1 and some w gives a nonzero residual. Eq. 27 holds for all q_b and w exactly when q_d = +-[0 0 0 1].",
+    ));
     let commut = mat_residual(&c.e_m.mul(&c.q), &c.q.mul(&c.e_m));
     out.push(check_under(
         "U1",

@@ -28,7 +28,8 @@ fn derivation_verdicts_and_report() {
     use proofs::steps::{Ctx, Status, all_steps};
     let steps = all_steps(&Ctx::new());
     let status = |id: &str| &steps.iter().find(|s| s.id == id).unwrap_or_else(|| panic!("no step {id}")).status;
-    for id in ["H1", "H2", "H3", "H4", "H5", "H6", "H7", "H8", "E26", "E27t", "E29", "E30", "E32", "E33i", "F1"] {
+    for id in ["H1", "H2", "H3", "H4", "H5", "H6", "H7", "H8", "E26", "E27t", "E27n", "E29", "E30", "E32", "E33i", "F1"]
+    {
         assert!(matches!(status(id), Status::Holds), "{id} should hold: {:?}", status(id));
     }
     for id in ["E27a", "U1", "E27b", "E30t", "E33"] {

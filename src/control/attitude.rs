@@ -85,3 +85,28 @@ impl AttitudeLaw {
         crate::control::lyapunov::v2(q_b, w, q_d, &self.alpha1(q_b, q_d), &self.j)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quat;
+
+    /// At the equilibrium (q_b = q_d, w = 0) both laws command zero torque,
+    /// for either sign of q_d and any desired attitude.
+    #[test]
+    fn zero_torque_at_equilibrium() {
+        let j = Matrix3::new(0.0226, 0.0, 0.0, 0.0, 0.0222, 0.0, 0.0, 0.0, 0.0376);
+        for kind in [LawKind::Paper, LawKind::Corrected] {
+            let law = AttitudeLaw::new(kind, 12.0, 4.0, &j);
+            for q_d in [quat::identity(), quat::from_axis_angle(&Vector3::new(0.2, -0.4, 1.0), 0.7)] {
+                for sign in [1.0, -1.0] {
+                    let t = law.torque(&(q_d * sign), &Vector3::zeros(), &(q_d * sign));
+                    // z1 = 0 up to rounding of a unit-quaternion product (~1e-16),
+                    // scaled by gains up to k5 k6 = 48: 1e-13 is the rounding bound.
+                    assert!(t.norm() < 1e-13, "{kind:?}: {t}");
+                    assert!(law.v2(&(q_d * sign), &Vector3::zeros(), &(q_d * sign)).abs() < 1e-15);
+                }
+            }
+        }
+    }
+}

@@ -54,6 +54,25 @@ pub struct VehicleFile {
     pub k_tau: f64,
     /// kg m^2
     pub inertia: InertiaFile,
+    /// Rotors of a `layout = "custom"` vehicle, one `[[vehicle.rotor]]` table each.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotor: Option<Vec<RotorFile>>,
+}
+
+/// One rotor of a custom layout (body axes, x_b towards rotor 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotorFile {
+    /// Position [x, y, z] (m, body axes).
+    pub position: [f64; 3],
+    /// "cw" or "ccw" seen from above.
+    pub spin: crate::allocation::geometry::Spin,
+    /// Thrust coefficient (N s^2); defaults to vehicle.k_f.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_f: Option<f64>,
+    /// Reaction torque coefficient (N m s^2); defaults to vehicle.k_tau.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_tau: Option<f64>,
 }
 
 /// Rotor layout choice.
@@ -64,6 +83,8 @@ pub enum LayoutFile {
     Plus,
     /// The `X` layout.
     X,
+    /// Any 4 to 8 rotors listed as `[[vehicle.rotor]]` tables.
+    Custom,
 }
 
 /// Inertia entries (kg m^2) and the sign convention of the products.

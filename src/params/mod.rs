@@ -13,7 +13,7 @@ use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
 
 use crate::allocation::geometry::{GeometryError, RotorGeometry};
-pub use file::{AllocatorKind, BiasSign, LawKind, LayoutFile, ProductsConvention, ScenarioFile};
+pub use file::{AllocatorKind, BiasSign, LawKind, LayoutFile, ProductsConvention, RotorFile, ScenarioFile};
 
 /// rpm -> rad/s.
 pub const RPM_TO_RAD_S: f64 = std::f64::consts::PI / 30.0;
@@ -512,9 +512,31 @@ fn validate_vehicle(file: &ScenarioFile) -> Result<Vehicle, ConfigError> {
             "moments obeying the triangle inequality (J1 + J2 >= J3), as any rigid body does",
         ));
     }
+    if v.layout != LayoutFile::Custom && v.rotor.is_some() {
+        return Err(invalid(
+            "vehicle.rotor",
+            "a rotor list",
+            "only with vehicle.layout = \"custom\" (plus and x place their rotors themselves)",
+        ));
+    }
     let geometry = match v.layout {
         LayoutFile::Plus => RotorGeometry::plus(l, k_f, k_tau)?,
         LayoutFile::X => RotorGeometry::x(l, k_f, k_tau)?,
+        LayoutFile::Custom => {
+            let list = v.rotor.as_ref().ok_or_else(|| {
+                invalid("vehicle.rotor", "missing", "4 to 8 [[vehicle.rotor]] tables for layout = \"custom\"")
+            })?;
+            let rotors = list
+                .iter()
+                .map(|r| crate::allocation::geometry::Rotor {
+                    position: Vector3::from(r.position),
+                    spin: r.spin,
+                    k_f: r.k_f.unwrap_or(k_f),
+                    k_tau: r.k_tau.unwrap_or(k_tau),
+                })
+                .collect();
+            RotorGeometry::new(rotors)?
+        }
     };
     let r = &file.rotors;
     let min_rpm = non_negative("rotors.min_speed_rpm", r.min_speed_rpm)?;
