@@ -57,6 +57,25 @@ fn bad_configuration_is_reported_with_field_and_range() {
         &["allocate", "--config", weights.to_str().unwrap(), "--thrust", "10", "--torque", "0,0,0"],
         "weight_roll",
     );
+    // A degenerate custom geometry: four rotors on one line.
+    let line = dir.join("line.toml");
+    let rotors: String = [0.3, 0.1, -0.1, -0.3]
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            format!(
+                "[[vehicle.rotor]]\nposition = [{x}, 0.0, 0.0]\nspin = \"{}\"\n",
+                if i % 2 == 0 { "cw" } else { "ccw" }
+            )
+        })
+        .collect();
+    let text = quadstep::params::PAPER_TOML.replacen("layout = \"plus\"", "layout = \"custom\"", 1).replacen(
+        "[vehicle.inertia]",
+        &format!("{rotors}\n[vehicle.inertia]"),
+        1,
+    );
+    std::fs::write(&line, text).unwrap();
+    fails_with(&["allocate", "--config", line.to_str().unwrap(), "--thrust", "10", "--torque", "0,0,0"], "degenerate");
     fails_with(&["simulate", "--config", "/nonexistent.toml"], "/nonexistent.toml");
     fails_with(&["simulate", "--speed", "-1"], "--speed");
     fails_with(&["simulate", "--law", "fancy"], "allowed: paper, corrected");
