@@ -60,6 +60,17 @@ fn tau_common(jw_stage: &mut Vec<(String, Atom)>) -> Mat {
     sym::cross(&w, &jws)
 }
 
+/// `d alpha1 / d q_b` entry by entry, named `d<i>_<k>`.
+fn jacobian_stage(alpha1: &Mat) -> Vec<(String, Atom)> {
+    let mut jac = Vec::new();
+    for (i, a) in alpha1.e.iter().enumerate() {
+        for k in 0..4 {
+            jac.push((format!("d{}_{}", i + 1, k + 1), a.derivative(symbol!(&format!("qb{}", k + 1))).expand()));
+        }
+    }
+    jac
+}
+
 /// The paper law's functions.
 pub fn paper_law(c: &Ctx) -> Vec<Function> {
     let k5 = parse!("k5");
@@ -81,16 +92,7 @@ pub fn paper_law(c: &Ctx) -> Vec<Function> {
     };
     verify(&alpha1, &["a1", "a2", "a3"], &c.paper_alpha1().e);
     // Jacobian d alpha1 / d q_b (3 x 4), from the monolithic alpha1.
-    let full = c.paper_alpha1();
-    let mut jac = Vec::new();
-    for i in 0..3 {
-        for k in 0..4 {
-            jac.push((
-                format!("d{}_{}", i + 1, k + 1),
-                full.e[i].derivative(symbol!(&format!("qb{}", k + 1))).expand(),
-            ));
-        }
-    }
+    let jac = jacobian_stage(&c.paper_alpha1());
     let jacobian = Function {
         name: "alpha1_jacobian",
         doc: vec![
@@ -170,16 +172,7 @@ pub fn corrected_law(c: &Ctx) -> Vec<Function> {
     };
     verify(&alpha1, &["a1", "a2", "a3"], &eps_derived.scale(&-k5.clone()).e);
     // Jacobian d alpha1 / d q_b: constant in q_b (eps is linear in q_b).
-    let full = c.corrected_alpha1();
-    let mut jac = Vec::new();
-    for i in 0..3 {
-        for k in 0..4 {
-            jac.push((
-                format!("d{}_{}", i + 1, k + 1),
-                full.e[i].derivative(symbol!(&format!("qb{}", k + 1))).expand(),
-            ));
-        }
-    }
+    let jac = jacobian_stage(&c.corrected_alpha1());
     let jacobian = Function {
         name: "alpha1_jacobian",
         doc: vec![
@@ -187,7 +180,7 @@ pub fn corrected_law(c: &Ctx) -> Vec<Function> {
         ],
         params: vec!["qd: &[f64; 4]", "k5: f64"],
         prelude: vec![QD],
-        stages: vec![jac.clone()],
+        stages: vec![jac],
         ret: "[[f64; 4]; 3]",
         ret_expr: "[[d1_1, d1_2, d1_3, d1_4], [d2_1, d2_2, d2_3, d2_4], [d3_1, d3_2, d3_3, d3_4]]".into(),
     };

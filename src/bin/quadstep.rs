@@ -301,15 +301,7 @@ fn monte_carlo_cmd(
     threads: Option<usize>,
     quiet: bool,
 ) -> Result<()> {
-    if let Some(t) = threads {
-        if t == 0 {
-            bail!("--threads = 0 is not allowed: at least 1");
-        }
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("starting the thread pool")?;
-    }
-    if laws.is_empty() {
-        bail!("--laws is empty: give paper, corrected or both");
-    }
+    start_study(threads, laws)?;
     let mut file = quadstep::params::ScenarioFile::read(config)?;
     if let Some(r) = runs {
         file.monte_carlo.runs = r;
@@ -373,7 +365,8 @@ fn monte_carlo_cmd(
     Ok(())
 }
 
-fn gain_region_cmd(config: &Path, laws: &[LawKind], out: &Path, threads: Option<usize>, quiet: bool) -> Result<()> {
+/// Checks and setup shared by the study commands: the thread pool and the law list.
+fn start_study(threads: Option<usize>, laws: &[LawKind]) -> Result<()> {
     if let Some(t) = threads {
         if t == 0 {
             bail!("--threads = 0 is not allowed: at least 1");
@@ -383,6 +376,11 @@ fn gain_region_cmd(config: &Path, laws: &[LawKind], out: &Path, threads: Option<
     if laws.is_empty() {
         bail!("--laws is empty: give paper, corrected or both");
     }
+    Ok(())
+}
+
+fn gain_region_cmd(config: &Path, laws: &[LawKind], out: &Path, threads: Option<usize>, quiet: bool) -> Result<()> {
+    start_study(threads, laws)?;
     let sc = Scenario::from_file(config)?;
     let g = &sc.gain_region;
     let cells = g.k5_points * g.k6_points;
