@@ -134,7 +134,10 @@ pub fn write(dir: &Path, scenario: &Scenario, command: &str) -> std::io::Result<
         "\nThe QP allocators give the lowest weighted cost on every sweep by construction (they minimise it); \
          `exact` and `clarabel` agree (tests/allocation_optimality.rs). Clipping spreads the loss over all axes \
          including roll and pitch; PX4-style desaturation protects roll and pitch by moving thrust, which costs \
-         altitude authority when thrust is what saturates.\n\n## Every demand\n"
+         altitude authority when thrust is what saturates. The QP's weights are soft priorities: it minimises \
+         `w_f e_f^2 + w_x e_x^2 + ...` in N and N m, so with the default 10 : 100 it may give up 0.6 N m of roll \
+         to save 1.8 N of thrust (sweep 4), where PX4's sequential scheme keeps roll and drops thrust. For a \
+         near-strict priority raise the roll and pitch weights (e.g. 1e4) in `[allocation]`.\n\n## Every demand\n"
     );
     let _ =
         writeln!(md, "| # | demand [f, tx, ty, tz] | exact | clip | px4 | exact status |\n|---|---|---|---|---|---|");
