@@ -215,9 +215,16 @@ fn figure6(scenario: &Scenario, results: &[StudyResult]) -> String {
             };
             svg.axes(&ax, &format!("v = {speed} m/s, run 0, {view}"), xl, yl);
             svg.line(&ax, &reference, "#222", 1.5, Some("5,3"));
-            for (k, w) in scenario.mission.waypoints.iter().enumerate() {
-                let (x, y) = proj([w.x, w.y, w.z]);
-                svg.marker(&ax, x, y, "#222", &format!("P{}", k + 1));
+            // Waypoints that project onto the same point share one label ("P1, P2").
+            let mut labels: Vec<((f64, f64), String)> = Vec::new();
+            for (k, p) in reference.iter().enumerate() {
+                match labels.iter_mut().find(|(q, _)| (q.0 - p.0).abs() < 1e-9 && (q.1 - p.1).abs() < 1e-9) {
+                    Some((_, l)) => l.push_str(&format!(", P{}", k + 1)),
+                    None => labels.push((*p, format!("P{}", k + 1))),
+                }
+            }
+            for ((x, y), l) in &labels {
+                svg.marker(&ax, *x, *y, "#222", l);
             }
             for (li, r) in results.iter().enumerate() {
                 if let Some(fp) = r.paths.iter().find(|p| p.speed_index == si) {
