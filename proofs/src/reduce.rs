@@ -48,11 +48,6 @@ pub fn reduce(x: &Atom) -> Atom {
     y
 }
 
-/// True when `x` vanishes for all unit `q_b`, `q_d` and all other symbols.
-pub fn is_identity_zero(x: &Atom) -> bool {
-    reduce(x).is_zero()
-}
-
 /// `x` with the quaternion `prefix` set to the numbers `v` (exact integers).
 pub fn substitute_quat(x: &Atom, prefix: &str, v: [i64; 4]) -> Atom {
     let mut y = x.clone();

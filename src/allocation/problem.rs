@@ -23,7 +23,7 @@
 //! divided by `c`, so the Hessian `H` has unit mean diagonal: that keeps the
 //! interior-point reference well conditioned and the KKT residual meaningful.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 use thiserror::Error;
 
 use super::geometry::{MAX_ROTORS, MixerMatrix, RotorGeometry, RotorVector, Wrench};
@@ -298,13 +298,4 @@ impl QpData {
         let status = if axes == Axes::default() { AllocStatus::Exact } else { AllocStatus::Saturated { axes } };
         Allocation { speeds, u, wrench, status, rotors_at_limit: at_limit }
     }
-}
-
-/// Scaled lower bound as a vector (helper for solvers).
-pub fn clamp_box(x: &RotorVector, lo: &RotorVector, hi: &RotorVector, n: usize) -> RotorVector {
-    let mut y = SVector::<f64, MAX_ROTORS>::zeros();
-    for i in 0..n {
-        y[i] = x[i].clamp(lo[i], hi[i]);
-    }
-    y
 }

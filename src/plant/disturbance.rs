@@ -92,9 +92,11 @@ mod tests {
         }
         let var = s2 / n as f64;
         let expected_var = alpha / (2.0 * beta);
+        assert_eq!(gm.stationary_std(), expected_var.sqrt());
         assert!((var / expected_var - 1.0).abs() < 0.05, "variance {var} vs {expected_var}");
         let corr = s11 / s2;
-        let expected_corr = (-beta * h).exp();
+        let expected_corr = gm.one_step_correlation();
+        assert_eq!(expected_corr, (-beta * h).exp());
         assert!((corr - expected_corr).abs() < 0.01, "correlation {corr} vs {expected_corr}");
     }
 }
