@@ -2,7 +2,6 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use quadstep::params::Scenario;
-use quadstep::sim::Simulator;
 
 fn bench(c: &mut Criterion) {
     let sc = Scenario::paper();
@@ -10,7 +9,7 @@ fn bench(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function("paper_law_1mps", |b| {
         b.iter(|| {
-            let mut sim = Simulator::new(&sc, 1.0, 7).unwrap();
+            let mut sim = sc.simulator(1.0, 7).unwrap();
             let mut peak: f64 = 0.0;
             sim.run(|s| peak = peak.max(s.phi)).unwrap();
             peak

@@ -3,16 +3,14 @@
 //! lag and disturbances), for both laws. Target: < 0.5 us on one core.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use quadstep::params::{LawKind, Scenario};
-use quadstep::sim::Simulator;
+use quadstep::control::LawKind;
+use quadstep::params::{Override, Scenario};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     for law in [LawKind::Paper, LawKind::Corrected] {
-        let mut sc = Scenario::paper();
-        sc.attitude.law = law;
-        let mut sim = Simulator::new(&sc, 1.0, 7).unwrap();
-        sim.set_steps(u64::MAX);
+        let sc = Scenario::paper().with(&[Override::Law(law)]).unwrap();
+        let mut sim = sc.run_builder(1.0).unwrap().seed(7).steps(u64::MAX).build().unwrap();
         // Fly into the mission so the state is not trivial.
         for _ in 0..3000 {
             sim.step().unwrap();

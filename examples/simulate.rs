@@ -1,13 +1,13 @@
 //! One run of the paper's mission with the corrected law, summarised.
 //! Run: `cargo run --release --example simulate`.
 
-use quadstep::params::{LawKind, Scenario};
-use quadstep::sim::Simulator;
+use quadstep::control::LawKind;
+use quadstep::params::{Override, Scenario};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut scenario = Scenario::from_file("configs/paper.toml")?;
-    scenario.attitude.law = LawKind::Corrected;
-    let mut sim = Simulator::new(&scenario, 1.0, 7)?;
+    // The built-in paper scenario (configs/paper.toml), with one validated override.
+    let scenario = Scenario::paper().with(&[Override::Law(LawKind::Corrected)])?;
+    let mut sim = scenario.simulator(1.0, 7)?;
     let mut peak_phi: f64 = 0.0;
     let trace = sim.run_trace()?;
     for s in &trace.samples {

@@ -1,11 +1,15 @@
 //! quadstep: a workbench for quadrotor attitude control built on Costa & dos
 //! Santos' quaternion backstepping controller.
 //!
-//! Modules follow the data flow of `design.md`: [`params`] (validated
-//! scenario) feeds [`sim`], which runs [`control`] (position control and the
-//! attitude laws), [`allocation`] (rotor speeds under their limits) and
-//! [`plant`] (rigid body, rotors, disturbances, sensors); [`study`] turns many
-//! runs into statistics and [`report`] into Markdown and SVG.
+//! Modules follow the data flow of `design.md`. The model, which knows
+//! nothing of any file format: [`quat`], [`plant`] (vehicle, rigid body,
+//! rotors, disturbances, sensors), [`control`] (position control and the
+//! attitude laws, behind the [`control::AttitudeController`] and
+//! [`control::PositionControl`] traits), [`allocation`] (rotor speeds under
+//! their limits) and [`sim`] (a run assembled from parts by
+//! [`sim::RunBuilder`]). Above it, [`params`] reads and validates a scenario
+//! file and builds the model's parts; [`study`] turns many runs into results;
+//! [`report`] renders results as Markdown, CSV and SVG.
 //!
 //! Conventions (the paper's): quaternions are `[q1 q2 q3 q4]`, scalar last;
 //! `q (x) p = Q(p) q` (eq. 3); `q_dot = -1/2 S(q) w` (eq. 4); `D(q)` maps
@@ -23,3 +27,4 @@ pub mod quat;
 pub mod report;
 pub mod sim;
 pub mod study;
+pub mod units;

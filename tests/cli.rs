@@ -4,11 +4,11 @@
 use std::process::Command;
 
 fn quadstep(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_quadstep"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run quadstep");
+    quadstep_in(std::path::Path::new(env!("CARGO_MANIFEST_DIR")), args)
+}
+
+fn quadstep_in(dir: &std::path::Path, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_quadstep")).args(args).current_dir(dir).output().expect("run quadstep");
     (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
 }
 
@@ -40,7 +40,10 @@ fn allocate_refuses_bad_demands() {
     fails_with(&["allocate", "--thrust", "-3", "--torque", "0,0,0"], ">= 0");
     fails_with(&["allocate", "--thrust", "10", "--torque", "0,0"], "three comma-separated");
     fails_with(&["allocate", "--thrust", "10", "--torque", "0,inf,0"], "tau_y");
-    fails_with(&["allocate", "--thrust", "10", "--torque", "0,0,0", "--allocator", "magic"], "allowed: exact");
+    fails_with(
+        &["allocate", "--thrust", "10", "--torque", "0,0,0", "--allocator", "magic"],
+        "possible values: exact, clarabel, clip, px4",
+    );
 }
 
 #[test]
@@ -78,7 +81,7 @@ fn bad_configuration_is_reported_with_field_and_range() {
     fails_with(&["allocate", "--config", line.to_str().unwrap(), "--thrust", "10", "--torque", "0,0,0"], "degenerate");
     fails_with(&["simulate", "--config", "/nonexistent.toml"], "/nonexistent.toml");
     fails_with(&["simulate", "--speed", "-1"], "--speed");
-    fails_with(&["simulate", "--law", "fancy"], "allowed: paper, corrected");
+    fails_with(&["simulate", "--law", "fancy"], "possible values: paper, corrected");
     fails_with(&["monte-carlo", "--shard", "5/4"], "1 <= i <= N");
     fails_with(&["monte-carlo", "--runs", "0", "--out", dir.to_str().unwrap()], "monte_carlo.runs");
     std::fs::remove_dir_all(&dir).ok();
@@ -101,5 +104,59 @@ fn simulate_writes_a_csv_and_a_summary() {
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 21000, "one row per 1 kHz control step over 16 s + 5 s settle");
     assert!(rows.iter().all(|r| r.split(',').count() == cols));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The paper scenario is built in: every command works from a directory
+/// without configs/, and `quadstep config` prints (or writes) exactly
+/// configs/paper.toml, refusing to overwrite a file.
+#[test]
+fn works_anywhere_with_the_built_in_scenario() {
+    let dir = std::env::temp_dir().join(format!("quadstep-anywhere-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (ok, out, err) = quadstep_in(&dir, &["simulate", "--speed", "2", "--ideal"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("peak Phi"), "{out}");
+    let (ok, out, err) = quadstep_in(&dir, &["allocate", "--thrust", "12", "--torque", "0,0,0"]);
+    assert!(ok && out.contains("status    exact"), "{err}");
+    let (ok, printed, err) = quadstep_in(&dir, &["config"]);
+    assert!(ok, "{err}");
+    let file = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/paper.toml")).unwrap();
+    assert_eq!(printed, file, "quadstep config prints configs/paper.toml verbatim");
+    let copy = dir.join("mine.toml");
+    let (ok, _, err) = quadstep_in(&dir, &["config", "--out", copy.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert_eq!(std::fs::read_to_string(&copy).unwrap(), file);
+    fails_with(&["config", "--out", copy.to_str().unwrap()], "not overwritten");
+    // The copy is a valid starting point.
+    let (ok, _, err) = quadstep_in(&dir, &["simulate", "--config", copy.to_str().unwrap(), "--speed", "2", "--ideal"]);
+    assert!(ok, "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn report_allocation_is_a_subcommand_and_a_one_of_one_shard_is_a_shard() {
+    let dir = std::env::temp_dir().join(format!("quadstep-sub-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (ok, _, err) = quadstep(&["report", "allocation", "--out", dir.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(dir.join("allocation.md").exists() && dir.join("allocation_errors.svg").exists());
+    fails_with(&["report", "nothing"], "unrecognized subcommand");
+    let shards = dir.join("shards");
+    let (ok, out, err) = quadstep(&[
+        "monte-carlo",
+        "--runs",
+        "1",
+        "--laws",
+        "corrected,corrected",
+        "--shard",
+        "1/1",
+        "--quiet",
+        "--out",
+        shards.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert_eq!(out.matches("shard result").count(), 1, "a law given twice runs once: {out}");
+    assert!(shards.join("shard-1-of-1-corrected.json").exists(), "{out}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -31,9 +31,9 @@ fn refused(text: &str, expect: &[&str]) {
 #[test]
 fn the_paper_file_is_valid() {
     let sc = Scenario::from_toml_str(PAPER_TOML, "paper.toml").unwrap();
-    assert_eq!(sc.mission.speeds, vec![0.5, 1.0, 2.0]);
-    assert_eq!(sc.monte_carlo.runs, 100);
-    assert!((sc.vehicle.speed_max - 7000.0 * std::f64::consts::PI / 30.0).abs() < 1e-9);
+    assert_eq!(sc.mission().speeds, vec![0.5, 1.0, 2.0]);
+    assert_eq!(sc.monte_carlo().runs, 100);
+    assert!((sc.vehicle().speed_max - 7000.0 * std::f64::consts::PI / 30.0).abs() < 1e-9);
 }
 
 #[test]
@@ -134,11 +134,10 @@ fn custom(layout: &str, rotors: &str) -> String {
 #[test]
 fn custom_layouts() {
     let sc = Scenario::from_toml_str(&custom("custom", HEX), "hex.toml").expect("a hexarotor is valid");
-    assert_eq!(sc.vehicle.geometry.len(), 6);
-    assert_eq!(sc.vehicle.geometry.rotors()[5].k_f, 1.6e-5);
+    assert_eq!(sc.vehicle().geometry.len(), 6);
+    assert_eq!(sc.vehicle().geometry.rotors()[5].k_f, 1.6e-5);
     // It flies: one second of hover with the paper's controllers.
-    let mut sim = quadstep::sim::Simulator::new(&sc, 1.0, 3).unwrap();
-    sim.set_steps(1000);
+    let mut sim = sc.run_builder(1.0).unwrap().seed(3).steps(1000).build().unwrap();
     sim.run(|_| {}).unwrap();
     // All rotors on a line: no roll authority, refused with the singular value.
     let line = HEX.replace("0.26", "0.0").replace("-0.0", "0.0");
@@ -146,4 +145,61 @@ fn custom_layouts() {
     refused(&custom("custom", ""), &["vehicle.rotor", "4 to 8"]);
     refused(&custom("plus", HEX), &["vehicle.rotor", "only with"]);
     refused(&custom("custom", &HEX.replace("spin = \"cw\"", "spin = \"left\"")), &["left"]);
+}
+
+/// The built-in scenario is configs/paper.toml: the same text and the same
+/// validated scenario (only the origin differs).
+#[test]
+fn the_built_in_scenario_is_configs_paper_toml() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/paper.toml");
+    assert_eq!(PAPER_TOML, std::fs::read_to_string(path).unwrap());
+    let file = Scenario::from_file(path).unwrap();
+    let built_in = Scenario::paper();
+    assert_eq!(file.source(), built_in.source());
+    assert_eq!(file.config_hash(), built_in.config_hash());
+    assert_eq!(file.vehicle(), built_in.vehicle());
+    assert_eq!(built_in.origin(), quadstep::params::PAPER_ORIGIN);
+}
+
+/// An override is validated like the file: refused with the field's name
+/// when out of range, and, when accepted, the recorded source and hash are
+/// those of a file that says the same.
+#[test]
+fn overrides_are_validated_and_recorded() {
+    use quadstep::control::LawKind;
+    use quadstep::params::Override;
+    let sc = Scenario::paper();
+    for (o, field) in [
+        (Override::K5(-1.0), "attitude_control.k5"),
+        (Override::K6(f64::NAN), "attitude_control.k6"),
+        (Override::TauM(2.0), "rotors.tau_m"),
+        (Override::PsiDeg(f64::INFINITY), "position_control.psi_deg"),
+        (Override::Runs(0), "monte_carlo.runs"),
+    ] {
+        let e = sc.with(&[o]).expect_err("out of range").to_string();
+        assert!(e.contains(field), "{o}: {e}");
+    }
+    let changed = sc.with(&[Override::Law(LawKind::Corrected), Override::K5(20.0)]).unwrap();
+    assert_eq!(changed.attitude().law, LawKind::Corrected);
+    assert_eq!(changed.attitude().k5, 20.0);
+    let text = with("law = ", "law = \"corrected\"").replace("k5 = 12.0", "k5 = 20.0");
+    let same = Scenario::from_toml_str(&text, "edited.toml").unwrap();
+    assert_eq!(changed.config_hash(), same.config_hash());
+    assert_ne!(changed.config_hash(), sc.config_hash());
+    assert!(changed.origin().contains("attitude_control.k5 = 20"), "{}", changed.origin());
+    // The original is untouched.
+    assert_eq!(sc.attitude().k5, 12.0);
+}
+
+#[test]
+fn an_oversized_file_is_refused_before_parsing() {
+    let dir = std::env::temp_dir().join(format!("quadstep-big-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let big = dir.join("big.toml");
+    let mut text = PAPER_TOML.to_string();
+    text.push_str(&"# padding\n".repeat(120_000));
+    std::fs::write(&big, text).unwrap();
+    let e = Scenario::from_file(&big).unwrap_err().to_string();
+    assert!(e.contains("larger than 1048576 bytes"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -57,7 +57,7 @@ fn rate(
     w: &Vector3<f64>,
     q_d: &Quat,
 ) -> (Quat, Vector3<f64>) {
-    let tau = law.torque(q, w, q_d);
+    let tau = law.tau_b(q, w, q_d);
     (quat::kinematics(q, w), jinv * (tau - w.cross(&(j * w))))
 }
 

@@ -130,13 +130,11 @@ proptest! {
 /// drift at 1 ms would be O(1e-13) per step).
 #[test]
 fn unit_norm_holds_along_closed_loop_integration() {
-    use quadstep::params::{LawKind, Scenario};
-    use quadstep::sim::Simulator;
+    use quadstep::control::LawKind;
+    use quadstep::params::{Override, Scenario};
     for law in [LawKind::Paper, LawKind::Corrected] {
-        let mut sc = Scenario::paper();
-        sc.attitude.law = law;
-        let mut sim = Simulator::new(&sc, 2.0, 3).unwrap();
-        sim.set_steps(5000);
+        let sc = Scenario::paper().with(&[Override::Law(law)]).unwrap();
+        let mut sim = sc.run_builder(2.0).unwrap().seed(3).steps(5000).build().unwrap();
         let mut worst: f64 = 0.0;
         sim.run(|s| worst = worst.max((s.q.norm() - 1.0).abs())).unwrap();
         assert!(worst < 1e-14, "{law:?}: |q| drift {worst}");

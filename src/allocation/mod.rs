@@ -30,7 +30,8 @@ pub mod geometry;
 pub mod problem;
 pub mod qp;
 
-pub use crate::params::AllocatorKind;
+use serde::{Deserialize, Serialize};
+
 pub use baselines::{ClipAllocator, Px4Allocator};
 pub use exact::ExactSolver;
 pub use geometry::{MAX_ROTORS, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
@@ -58,6 +59,65 @@ pub fn standard_demands() -> Vec<Wrench> {
         }
     }
     out
+}
+
+/// Allocator choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AllocatorKind {
+    /// Box-constrained weighted least squares, exact active-set solver.
+    Exact,
+    /// The same QP solved by clarabel.
+    Clarabel,
+    /// The exact inverse clipped to the speed limits.
+    Clip,
+    /// PX4-style sequential desaturation.
+    Px4,
+}
+
+impl AllocatorKind {
+    /// Every allocator.
+    pub const ALL: [AllocatorKind; 4] =
+        [AllocatorKind::Exact, AllocatorKind::Clarabel, AllocatorKind::Clip, AllocatorKind::Px4];
+
+    /// The name used in configs, on the CLI and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            AllocatorKind::Exact => "exact",
+            AllocatorKind::Clarabel => "clarabel",
+            AllocatorKind::Clip => "clip",
+            AllocatorKind::Px4 => "px4",
+        }
+    }
+}
+
+impl std::str::FromStr for AllocatorKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        AllocatorKind::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| format!("unknown allocator {s:?}; allowed: exact, clarabel, clip, px4"))
+    }
+}
+
+/// Allocation settings: which allocator and the QP's weights.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AllocationParams {
+    /// Which allocator the simulator uses.
+    pub allocator: AllocatorKind,
+    /// Priority weights `[thrust, roll, pitch, yaw]` of the wrench error, all > 0.
+    pub weights: [f64; 4],
+    /// Relative Tikhonov regulariser rho (>= 0).
+    pub regularization: f64,
+}
+
+impl Default for AllocationParams {
+    /// The exact solver with roll and pitch over thrust over yaw
+    /// (`[10, 100, 100, 1]`) and rho = 1e-9, the paper scenario's choice.
+    fn default() -> Self {
+        Self { allocator: AllocatorKind::Exact, weights: [10.0, 100.0, 100.0, 1.0], regularization: 1e-9 }
+    }
 }
 
 /// Any of the allocators, chosen at run time.
@@ -92,6 +152,16 @@ impl Allocator {
             AllocatorKind::Clip => Self::Clip(ClipAllocator::new(geometry, speed_min, speed_max)?),
             AllocatorKind::Px4 => Self::Px4(Px4Allocator::new(geometry, speed_min, speed_max)?),
         })
+    }
+
+    /// Build the allocator `p` chooses for `geometry` and speed limits (rad/s).
+    pub fn from_params(
+        p: &AllocationParams,
+        geometry: &RotorGeometry,
+        speed_min: f64,
+        speed_max: f64,
+    ) -> Result<Self, AllocationError> {
+        Self::new(p.allocator, geometry, p.weights, p.regularization, speed_min, speed_max)
     }
 
     /// Allocate the demand `[f, tau_x, tau_y, tau_z]` (N, N m, body).

@@ -1,5 +1,8 @@
 //! The quadstep command line. Exit status: 0 success, 1 any error (printed
 //! once with its chain of causes), 2 bad command-line syntax (from clap).
+//!
+//! Every command runs the built-in paper scenario unless `--config` names a
+//! file; `quadstep config` prints the built-in one to start from.
 #![forbid(unsafe_code)]
 
 use std::fs::File;
@@ -9,11 +12,14 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use quadstep::allocation::{AllocStatus, Allocator, AllocatorKind, Wrench};
-use quadstep::params::{LawKind, RPM_TO_RAD_S, Scenario};
-use quadstep::sim::{Simulator, trace};
-use quadstep::study::{Shard, StudyResult, monte_carlo};
+use quadstep::control::LawKind;
+use quadstep::params::{Override, PAPER_TOML, Scenario};
+use quadstep::report::trace::TraceWriter;
+use quadstep::sim::Uncertainty;
+use quadstep::study::{RunOutcome, Shard, StudyResult, monte_carlo};
+use quadstep::units::RAD_S_TO_RPM;
 
 /// `println!` that ignores a closed stdout (e.g. piped into `head`) instead of panicking.
 macro_rules! say {
@@ -29,27 +35,109 @@ struct Cli {
     command: Command,
 }
 
-/// Choices shared by the commands that fly the vehicle.
+/// The scenario every command reads.
+#[derive(clap::Args, Clone)]
+struct ConfigArg {
+    /// Scenario file (default: the built-in paper scenario; `quadstep config` prints it).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+impl ConfigArg {
+    fn load(&self) -> Result<Scenario> {
+        Ok(Scenario::from_file_or_paper(self.config.as_deref())?)
+    }
+}
+
+/// Settings shared by the commands that run many simulations.
+#[derive(clap::Args, Clone)]
+struct StudyArgs {
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Attitude laws, as the CLI spells them.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum LawArg {
+    /// Eq. 33 verbatim.
+    Paper,
+    /// The law re-derived and proved in proofs/.
+    Corrected,
+}
+
+impl From<LawArg> for LawKind {
+    fn from(l: LawArg) -> Self {
+        match l {
+            LawArg::Paper => LawKind::Paper,
+            LawArg::Corrected => LawKind::Corrected,
+        }
+    }
+}
+
+/// Allocators, as the CLI spells them.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum AllocatorArg {
+    /// Box-constrained QP, exact active-set solver.
+    Exact,
+    /// The same QP solved by clarabel.
+    Clarabel,
+    /// Inverse clipped to the speed limits.
+    Clip,
+    /// PX4-style sequential desaturation.
+    Px4,
+}
+
+impl From<AllocatorArg> for AllocatorKind {
+    fn from(a: AllocatorArg) -> Self {
+        match a {
+            AllocatorArg::Exact => AllocatorKind::Exact,
+            AllocatorArg::Clarabel => AllocatorKind::Clarabel,
+            AllocatorArg::Clip => AllocatorKind::Clip,
+            AllocatorArg::Px4 => AllocatorKind::Px4,
+        }
+    }
+}
+
+/// Choices of the commands that fly the vehicle once.
 #[derive(clap::Args, Clone)]
 struct FlightArgs {
-    /// Scenario file.
-    #[arg(long, default_value = "configs/paper.toml")]
-    config: PathBuf,
-    /// Attitude law: paper (eq. 33 verbatim) or corrected.
-    #[arg(long, value_parser = parse_law)]
-    law: Option<LawKind>,
-    /// Heading psi in degrees (overrides the config).
+    /// Attitude law (overrides attitude_control.law).
+    #[arg(long, value_enum)]
+    law: Option<LawArg>,
+    /// Heading psi in degrees (overrides position_control.psi_deg).
     #[arg(long, allow_hyphen_values = true)]
     psi: Option<f64>,
-    /// Allocator: exact, clarabel, clip or px4.
-    #[arg(long, value_parser = parse_allocator)]
-    allocator: Option<AllocatorKind>,
+    /// Allocator (overrides allocation.allocator).
+    #[arg(long, value_enum)]
+    allocator: Option<AllocatorArg>,
+}
+
+impl FlightArgs {
+    fn overrides(&self) -> Vec<Override> {
+        let mut o = Vec::new();
+        if let Some(l) = self.law {
+            o.push(Override::Law(l.into()));
+        }
+        if let Some(p) = self.psi {
+            o.push(Override::PsiDeg(p));
+        }
+        if let Some(a) = self.allocator {
+            o.push(Override::Allocator(a.into()));
+        }
+        o
+    }
 }
 
 #[derive(Subcommand)]
 enum Command {
-    /// Fly the paper's mission once and write a CSV trace.
+    /// Fly the mission once and write a CSV trace.
     Simulate {
+        #[command(flatten)]
+        config: ConfigArg,
         #[command(flatten)]
         flight: FlightArgs,
         /// Reference speed along the path (m/s).
@@ -65,99 +153,88 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// The paper's Monte Carlo study (the main job): runs per speed, both laws
+    /// The paper's Monte Carlo study (the main job): runs per speed, each law
     /// on the same seeds, report with Figures 5 and 6.
     MonteCarlo {
-        /// Scenario file.
-        #[arg(long, default_value = "configs/paper.toml")]
-        config: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
         /// Runs per speed (overrides monte_carlo.runs).
         #[arg(long)]
         runs: Option<usize>,
-        /// Attitude laws, comma separated: paper, corrected.
-        #[arg(long, value_delimiter = ',', value_parser = parse_law, default_value = "paper,corrected")]
-        laws: Vec<LawKind>,
+        /// Attitude laws, comma separated.
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected])]
+        laws: Vec<LawArg>,
         /// Output directory of the report (or of the shard files with --shard).
         #[arg(long, default_value = "reports/monte-carlo")]
         out: PathBuf,
         /// Run only shard i of N (1-based, i/N) and write its result as JSON for `quadstep merge`.
         #[arg(long, value_parser = Shard::parse)]
         shard: Option<Shard>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        study: StudyArgs,
     },
     /// Merge shard results of `monte-carlo --shard` into one study and write its report.
     Merge {
         /// Shard JSON files (all shards of one study, any law).
         #[arg(required = true)]
         files: Vec<PathBuf>,
-        /// Scenario file the shards were run with (checked by hash).
-        #[arg(long, default_value = "configs/paper.toml")]
-        config: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
         /// Output directory of the report.
         #[arg(long, default_value = "reports/monte-carlo")]
         out: PathBuf,
     },
     /// Sweep (k5, k6) for each motor time constant and law; heatmaps and summary.
     GainRegion {
-        /// Scenario file (its [gain_region] table sets the grid).
-        #[arg(long, default_value = "configs/paper.toml")]
-        config: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
         /// Attitude laws, comma separated.
-        #[arg(long, value_delimiter = ',', value_parser = parse_law, default_value = "paper,corrected")]
-        laws: Vec<LawKind>,
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected])]
+        laws: Vec<LawArg>,
         /// Output directory.
         #[arg(long, default_value = "reports/gain-region")]
         out: PathBuf,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        study: StudyArgs,
     },
     /// Regenerate a report that needs no simulation.
-    Report {
-        /// Which report: allocation.
-        #[arg(value_parser = ["allocation"])]
-        which: String,
-        /// Scenario file.
-        #[arg(long, default_value = "configs/paper.toml")]
-        config: PathBuf,
-        /// Output directory.
-        #[arg(long, default_value = "reports")]
-        out: PathBuf,
-    },
+    #[command(subcommand)]
+    Report(ReportCommand),
     /// Allocate one demand to rotor speeds.
     Allocate {
-        /// Scenario file (geometry, limits, weights).
-        #[arg(long, default_value = "configs/paper.toml")]
-        config: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
         /// Total thrust (N).
         #[arg(long, allow_hyphen_values = true)]
         thrust: f64,
         /// Body torque tau_x,tau_y,tau_z (N m).
         #[arg(long, allow_hyphen_values = true, value_parser = parse_torque)]
         torque: [f64; 3],
-        /// Allocator: exact, clarabel, clip or px4.
-        #[arg(long, value_parser = parse_allocator, default_value = "exact")]
-        allocator: AllocatorKind,
+        /// Allocator.
+        #[arg(long, value_enum, default_value_t = AllocatorArg::Exact)]
+        allocator: AllocatorArg,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
     },
+    /// Print the built-in paper scenario (configs/paper.toml), or write it to a file to start from.
+    Config {
+        /// Write it here instead of printing it (an existing file is not overwritten).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
-fn parse_law(s: &str) -> Result<LawKind, String> {
-    s.parse()
-}
-
-fn parse_allocator(s: &str) -> Result<AllocatorKind, String> {
-    s.parse()
+#[derive(Subcommand)]
+enum ReportCommand {
+    /// reports/allocation.md: every allocator on the standard saturating demands.
+    Allocation {
+        #[command(flatten)]
+        config: ConfigArg,
+        /// Output directory.
+        #[arg(long, default_value = "reports")]
+        out: PathBuf,
+    },
 }
 
 fn parse_torque(s: &str) -> Result<[f64; 3], String> {
@@ -172,34 +249,38 @@ fn parse_torque(s: &str) -> Result<[f64; 3], String> {
     Ok(t)
 }
 
-fn load(flight: &FlightArgs) -> Result<Scenario> {
-    let mut file = quadstep::params::ScenarioFile::read(&flight.config)?;
-    if let Some(law) = flight.law {
-        file.attitude_control.law = law;
+/// The laws asked for, each once, in the order given.
+fn distinct_laws(laws: &[LawArg]) -> Result<Vec<LawKind>> {
+    let mut out: Vec<LawKind> = Vec::new();
+    for &l in laws {
+        let k = LawKind::from(l);
+        if !out.contains(&k) {
+            out.push(k);
+        }
     }
-    if let Some(psi) = flight.psi {
-        file.position_control.psi_deg = psi;
+    if out.is_empty() {
+        bail!("--laws is empty: give paper, corrected or both");
     }
-    if let Some(a) = flight.allocator {
-        file.allocation.allocator = a;
-    }
-    Ok(Scenario::from_parsed(file)?)
+    Ok(out)
 }
 
-fn simulate(flight: &FlightArgs, speed: f64, seed: u64, ideal: bool, out: Option<&PathBuf>) -> Result<()> {
-    let sc = load(flight)?;
-    if !(speed.is_finite() && speed > 0.0 && speed <= 50.0) {
-        bail!("--speed = {speed} is not allowed: a reference speed in (0, 50] m/s");
-    }
-    let unc = if ideal { quadstep::sim::Uncertainty::NONE } else { quadstep::sim::Uncertainty::ALL };
-    let mut sim = Simulator::with_uncertainty(&sc, speed, seed, unc)?;
+fn simulate(
+    config: &ConfigArg,
+    flight: &FlightArgs,
+    speed: f64,
+    seed: u64,
+    ideal: bool,
+    out: Option<&Path>,
+) -> Result<()> {
+    let sc = config.load()?.with(&flight.overrides())?;
+    let unc = if ideal { Uncertainty::NONE } else { Uncertainty::ALL };
+    let mut sim = sc.run_builder(speed).context("--speed")?.uncertainty(unc).seed(seed).build()?;
     let n = sim.n_rotors();
     let mut writer = match out {
-        Some(p) => {
-            let mut w = BufWriter::new(File::create(p).with_context(|| format!("cannot create {}", p.display()))?);
-            writeln!(w, "{}", trace::csv_header(n))?;
-            Some(w)
-        }
+        Some(p) => Some(TraceWriter::new(
+            BufWriter::new(File::create(p).with_context(|| format!("cannot create {}", p.display()))?),
+            n,
+        )),
         None => None,
     };
     let (mut peak_phi, mut peak_t, mut saturated, mut steps) = (0.0_f64, 0.0, 0u64, 0u64);
@@ -213,8 +294,8 @@ fn simulate(flight: &FlightArgs, speed: f64, seed: u64, ideal: bool, out: Option
         saturated += u64::from(s.saturated);
         steps += 1;
         if let Some(w) = writer.as_mut()
-            && let Err(e) = trace::write_csv_row(w, s, n)
             && io_err.is_none()
+            && let Err(e) = w.write(s)
         {
             io_err = Some(e);
         }
@@ -224,13 +305,13 @@ fn simulate(flight: &FlightArgs, speed: f64, seed: u64, ideal: bool, out: Option
         return Err(e).context("writing the trace");
     }
     if let Some(mut w) = writer {
-        w.flush()?;
+        w.flush().context("writing the trace")?;
     }
     result?;
     say!(
         "law {} | allocator {} | speed {speed} m/s | seed {seed}{}",
-        sc.attitude.law.name(),
-        sc.allocation.allocator.name(),
+        sc.attitude().law.name(),
+        sc.allocation().allocator.name(),
         if ideal { " | ideal" } else { "" }
     );
     say!("peak Phi              {:.3} deg at t = {:.3} s", peak_phi.to_degrees(), peak_t);
@@ -248,15 +329,15 @@ fn simulate(flight: &FlightArgs, speed: f64, seed: u64, ideal: bool, out: Option
     Ok(())
 }
 
-fn allocate(config: &Path, thrust: f64, torque: [f64; 3], kind: AllocatorKind, json: bool) -> Result<()> {
-    let sc = Scenario::from_file(config)?;
-    let v = &sc.vehicle;
-    let a = &sc.allocation;
+fn allocate(config: &ConfigArg, thrust: f64, torque: [f64; 3], kind: AllocatorKind, json: bool) -> Result<()> {
+    let sc = config.load()?;
+    let v = sc.vehicle();
+    let a = sc.allocation();
     let mut alloc = Allocator::new(kind, &v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max)?;
     let d = Wrench::new(thrust, torque[0], torque[1], torque[2]);
     let r = alloc.allocate(&d)?;
     let n = v.geometry.len();
-    let rpm: Vec<f64> = (0..n).map(|i| r.speeds[i] / RPM_TO_RAD_S).collect();
+    let rpm: Vec<f64> = (0..n).map(|i| r.speeds[i] * RAD_S_TO_RPM).collect();
     let thrusts: Vec<f64> = (0..n).map(|i| v.geometry.rotors()[i].k_f * r.u[i]).collect();
     if json {
         let obj = serde_json::json!({
@@ -291,50 +372,68 @@ fn command_line() -> String {
     format!("quadstep {}", args.join(" "))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn monte_carlo_cmd(
-    config: &Path,
-    runs: Option<usize>,
-    laws: &[LawKind],
-    out: &Path,
-    shard: Option<Shard>,
-    threads: Option<usize>,
-    quiet: bool,
-) -> Result<()> {
-    start_study(threads, laws)?;
-    let mut file = quadstep::params::ScenarioFile::read(config)?;
-    if let Some(r) = runs {
-        file.monte_carlo.runs = r;
-    }
-    let shard = shard.unwrap_or(Shard::ALL);
-    let mut results = Vec::new();
-    for &law in laws {
-        file.attitude_control.law = law;
-        let sc = Scenario::from_parsed(file.clone())?;
-        let total = (0..sc.mission.speeds.len() * sc.monte_carlo.runs).filter(|j| shard.owns(*j)).count();
-        let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total as u64) };
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix:>10} [{bar:40}] {pos}/{len} runs {elapsed_precise} eta {eta}",
-            )
+fn progress_bar(quiet: bool, total: u64, template: &str) -> indicatif::ProgressBar {
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(template)
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
             .progress_chars("=> "),
+    );
+    bar
+}
+
+/// The thread pool of a study command.
+fn start_threads(threads: Option<usize>) -> Result<()> {
+    if let Some(t) = threads {
+        if t == 0 {
+            bail!("--threads = 0 is not allowed: at least 1");
+        }
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("starting the thread pool")?;
+    }
+    Ok(())
+}
+
+struct MonteCarloArgs<'a> {
+    config: &'a ConfigArg,
+    runs: Option<usize>,
+    laws: &'a [LawArg],
+    out: &'a Path,
+    shard: Option<Shard>,
+    study: &'a StudyArgs,
+}
+
+fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
+    start_threads(a.study.threads)?;
+    let laws = distinct_laws(a.laws)?;
+    let mut base = a.config.load()?;
+    if let Some(r) = a.runs {
+        base = base.with(&[Override::Runs(r)])?;
+    }
+    let shard = a.shard.unwrap_or(Shard::ALL);
+    let mut results = Vec::new();
+    for law in laws {
+        let sc = base.with(&[Override::Law(law)])?;
+        let total = (0..sc.mission().speeds.len() * sc.monte_carlo().runs).filter(|j| shard.owns(*j)).count();
+        let bar = progress_bar(
+            a.study.quiet,
+            total as u64,
+            "{prefix:>10} [{bar:40}] {pos}/{len} runs {elapsed_precise} eta {eta}",
         );
         bar.set_prefix(law.name());
-        let result = monte_carlo(&sc, shard, &|| bar.inc(1));
+        let result = monte_carlo(&sc, shard, &|| bar.inc(1))?;
         bar.finish_and_clear();
         say!(
             "{:>9} law: {} runs, {} diverged, {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
             law.name(),
             result.runs.len(),
-            result.runs.iter().filter(|r| r.outcome != quadstep::study::RunOutcome::Completed).count(),
+            result.runs.iter().filter(|r| r.outcome != RunOutcome::Completed).count(),
             result.steps,
             result.wall_seconds,
             result.steps as f64 / result.wall_seconds / 1e6,
             rayon::current_num_threads()
         );
-        for (si, speed) in sc.mission.speeds.iter().enumerate() {
-            let s = quadstep::report::monte_carlo::summarise(&result, si);
+        for (si, speed) in sc.mission().speeds.iter().enumerate() {
+            let s = quadstep::study::summary::summarise(&result, si);
             say!(
                 "           v = {speed} m/s: peak Phi {:.2} +- {:.2} deg (max {:.2}), RMS path dev {:.4} m, max dev {:.4} m, reached P5 {}/{}",
                 s.peak_phi.0,
@@ -348,10 +447,11 @@ fn monte_carlo_cmd(
         }
         results.push((sc, result));
     }
+    let out = a.out;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    if shard != Shard::ALL {
+    if a.shard.is_some() {
         for (_, r) in &results {
-            let path = out.join(format!("shard-{}-of-{}-{}.json", shard.index + 1, shard.count, r.law.name()));
+            let path = out.join(shard.file_name(&r.law));
             std::fs::write(&path, serde_json::to_string(r)?).with_context(|| format!("writing {}", path.display()))?;
             say!("shard result: {}", path.display());
         }
@@ -365,37 +465,19 @@ fn monte_carlo_cmd(
     Ok(())
 }
 
-/// Checks and setup shared by the study commands: the thread pool and the law list.
-fn start_study(threads: Option<usize>, laws: &[LawKind]) -> Result<()> {
-    if let Some(t) = threads {
-        if t == 0 {
-            bail!("--threads = 0 is not allowed: at least 1");
-        }
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("starting the thread pool")?;
-    }
-    if laws.is_empty() {
-        bail!("--laws is empty: give paper, corrected or both");
-    }
-    Ok(())
-}
-
-fn gain_region_cmd(config: &Path, laws: &[LawKind], out: &Path, threads: Option<usize>, quiet: bool) -> Result<()> {
-    start_study(threads, laws)?;
-    let sc = Scenario::from_file(config)?;
-    let g = &sc.gain_region;
+fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &StudyArgs) -> Result<()> {
+    start_threads(study.threads)?;
+    let laws = distinct_laws(laws)?;
+    let sc = config.load()?;
+    let g = sc.gain_region();
     let cells = g.k5_points * g.k6_points;
     let total = (cells * g.tau_m.len() * laws.len()) as u64;
-    let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("gain region [{bar:40}] {pos}/{len} cells {elapsed_precise} eta {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
+    let bar = progress_bar(study.quiet, total, "gain region [{bar:40}] {pos}/{len} cells {elapsed_precise} eta {eta}");
     let start = Instant::now();
     let mut sweeps = Vec::new();
     for &tau in &g.tau_m {
-        for &law in laws {
-            sweeps.push(quadstep::study::gain_region::sweep(&sc, law, tau, &|| bar.inc(1)));
+        for law in &laws {
+            sweeps.push(quadstep::study::gain_region::sweep(&sc, law, tau, &|| bar.inc(1))?);
         }
     }
     bar.finish_and_clear();
@@ -405,7 +487,7 @@ fn gain_region_cmd(config: &Path, laws: &[LawKind], out: &Path, threads: Option<
         let lin = s.cells.iter().filter(|c| c.linear_stable).count();
         say!(
             "{:>9} law, tau_m = {:>4.0} ms: every IC converged in {all}/{} cells; linearly stable {lin}/{}",
-            s.law.name(),
+            s.law,
             s.tau_m * 1000.0,
             s.cells.len(),
             s.cells.len()
@@ -423,42 +505,33 @@ fn gain_region_cmd(config: &Path, laws: &[LawKind], out: &Path, threads: Option<
     Ok(())
 }
 
-fn merge_cmd(files: &[PathBuf], config: &Path, out: &Path) -> Result<()> {
-    let mut by_law: Vec<(LawKind, Vec<StudyResult>)> = Vec::new();
+fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path) -> Result<()> {
+    let mut parts = Vec::new();
     for f in files {
         let text = std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
         let r: StudyResult = serde_json::from_str(&text)
             .with_context(|| format!("{} is not a monte-carlo shard result", f.display()))?;
-        match by_law.iter_mut().find(|(l, _)| *l == r.law) {
-            Some((_, v)) => v.push(r),
-            None => by_law.push((r.law, vec![r])),
-        }
+        parts.push(r);
     }
-    let mut file = quadstep::params::ScenarioFile::read(config)?;
-    let mut merged = Vec::new();
+    let base = config.load()?;
+    let merged = StudyResult::merge_studies(parts)?;
     let mut scenario = None;
-    for (law, parts) in by_law {
-        let r = StudyResult::merge(parts)?;
-        if !r.is_complete() {
-            let missing: Vec<String> =
-                (0..r.shard_count).filter(|i| !r.shards.contains(i)).map(|i| format!("{}", i + 1)).collect();
-            bail!("{} law: shards {} of {} are missing", law.name(), missing.join(","), r.shard_count);
-        }
-        file.attitude_control.law = law;
-        file.monte_carlo.runs = r.runs_per_speed;
-        let sc = Scenario::from_parsed(file.clone())?;
+    for r in &merged {
+        let law: LawKind = r.law.parse().map_err(|e: String| {
+            anyhow::anyhow!("{e}: shards of a user's own law are merged with the library (StudyResult::merge)")
+        })?;
+        let sc = base.with(&[Override::Law(law), Override::Runs(r.runs_per_speed)])?;
         if sc.config_hash() != r.config_hash {
             bail!(
                 "{} law: the shards were run with configuration {} but {} hashes to {}",
-                law.name(),
+                r.law,
                 r.config_hash,
-                config.display(),
+                base.origin(),
                 sc.config_hash()
             );
         }
-        say!("{} law: merged {} shards, {} runs", law.name(), r.shard_count, r.runs.len());
+        say!("{} law: merged {} shards, {} runs", r.law, r.shard_count, r.runs.len());
         scenario.get_or_insert(sc);
-        merged.push(r);
     }
     let sc = scenario.context("no shard files given")?;
     quadstep::report::monte_carlo::write(out, &sc, &merged, &command_line())
@@ -467,26 +540,45 @@ fn merge_cmd(files: &[PathBuf], config: &Path, out: &Path) -> Result<()> {
     Ok(())
 }
 
+fn config_cmd(out: Option<&Path>) -> Result<()> {
+    match out {
+        None => {
+            std::io::stdout().write_all(PAPER_TOML.as_bytes()).context("writing to standard output")?;
+        }
+        Some(p) => {
+            let mut f = std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(p)
+                .with_context(|| format!("cannot create {} (an existing file is not overwritten)", p.display()))?;
+            f.write_all(PAPER_TOML.as_bytes()).with_context(|| format!("writing {}", p.display()))?;
+            say!("wrote the paper scenario to {}", p.display());
+        }
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::MonteCarlo { config, runs, laws, out, shard, threads, quiet } => {
-            monte_carlo_cmd(&config, runs, &laws, &out, shard, threads, quiet)
+        Command::MonteCarlo { config, runs, laws, out, shard, study } => {
+            monte_carlo_cmd(MonteCarloArgs { config: &config, runs, laws: &laws, out: &out, shard, study: &study })
         }
         Command::Merge { files, config, out } => merge_cmd(&files, &config, &out),
-        Command::GainRegion { config, laws, out, threads, quiet } => {
-            gain_region_cmd(&config, &laws, &out, threads, quiet)
-        }
-        Command::Report { which: _, config, out } => {
-            let sc = Scenario::from_file(&config)?;
+        Command::GainRegion { config, laws, out, study } => gain_region_cmd(&config, &laws, &out, &study),
+        Command::Report(ReportCommand::Allocation { config, out }) => {
+            let sc = config.load()?;
             quadstep::report::allocation::write(&out, &sc, &command_line())
                 .with_context(|| format!("writing {}", out.join("allocation.md").display()))?;
             say!("report: {}", out.join("allocation.md").display());
             Ok(())
         }
-        Command::Simulate { flight, speed, seed, ideal, out } => simulate(&flight, speed, seed, ideal, out.as_ref()),
-        Command::Allocate { config, thrust, torque, allocator, json } => {
-            allocate(&config, thrust, torque, allocator, json)
+        Command::Simulate { config, flight, speed, seed, ideal, out } => {
+            simulate(&config, &flight, speed, seed, ideal, out.as_deref())
         }
+        Command::Allocate { config, thrust, torque, allocator, json } => {
+            allocate(&config, thrust, torque, allocator.into(), json)
+        }
+        Command::Config { out } => config_cmd(out.as_deref()),
     }
 }
 

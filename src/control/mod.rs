@@ -6,5 +6,10 @@ pub mod lyapunov;
 pub mod position;
 pub mod reference;
 
-pub use attitude::{AttitudeLaw, LawKind};
-pub use position::{PositionCommand, PositionController, choose_sign, desired_attitude, position_control};
+pub use attitude::{
+    AttitudeController, AttitudeDesign, AttitudeGains, AttitudeInput, AttitudeLaw, AttitudeParams, LawKind,
+};
+pub use position::{
+    PositionCommand, PositionControl, PositionController, PositionInput, PositionParams, choose_sign, desired_attitude,
+    position_control,
+};

@@ -36,8 +36,49 @@
 
 use nalgebra::Vector3;
 
-use crate::params::PositionParams;
 use crate::quat::{self, Quat};
+
+/// Position controller parameters (section 4.1), SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionParams {
+    /// Altitude P gain k1 (s^-2).
+    pub k1: f64,
+    /// Altitude D gain k2 (s^-1).
+    pub k2: f64,
+    /// Horizontal P gain k3 (s^-2).
+    pub k3: f64,
+    /// Horizontal D gain k4 (s^-1).
+    pub k4: f64,
+    /// Lowest thrust f_min (N).
+    pub f_min: f64,
+    /// Highest thrust f_max (N).
+    pub f_max: f64,
+    /// Tilt limit phi_max (rad), in (0, pi/2).
+    pub phi_max: f64,
+    /// Heading psi (rad).
+    pub psi: f64,
+}
+
+/// What a position controller sees at one control step (inertial frame, z up).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionInput {
+    /// Time since the start of the run (s).
+    pub t: f64,
+    /// Measured position (m).
+    pub r: Vector3<f64>,
+    /// Measured velocity (m/s).
+    pub v: Vector3<f64>,
+    /// Reference position r_d(t) (m).
+    pub r_d: Vector3<f64>,
+}
+
+/// A position controller: measured position and velocity and the reference
+/// in, total thrust `f` (N) and desired attitude `q_d` out. The paper's P-D
+/// law ([`PositionController`]) implements it; so can a user's own.
+pub trait PositionControl {
+    /// The command for one control step.
+    fn command(&mut self, input: &PositionInput) -> PositionCommand;
+}
 
 /// Output of the position controller.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,9 +115,14 @@ impl PositionController {
         Self { p: *p, mass, g, s_max, c_max, q_psi: Quat::new(0.0, 0.0, s, c) }
     }
 
+    /// The gains and limits.
+    pub fn params(&self) -> &PositionParams {
+        &self.p
+    }
+
     /// Eqs. 19-25 for position `r`, velocity `v` and reference `r_d` (inertial, m, m/s).
     #[inline]
-    pub fn command(&self, r: &Vector3<f64>, v: &Vector3<f64>, r_d: &Vector3<f64>) -> PositionCommand {
+    pub fn evaluate(&self, r: &Vector3<f64>, v: &Vector3<f64>, r_d: &Vector3<f64>) -> PositionCommand {
         let (p, mass) = (&self.p, self.mass);
         let a_z = self.g - p.k1 * (r.z - r_d.z) - p.k2 * v.z;
         let hx = -p.k3 * (r.x - r_d.x) - p.k4 * v.x;
@@ -123,7 +169,14 @@ pub fn position_control(
     v: &Vector3<f64>,
     r_d: &Vector3<f64>,
 ) -> PositionCommand {
-    PositionController::new(p, mass, g).command(r, v, r_d)
+    PositionController::new(p, mass, g).evaluate(r, v, r_d)
+}
+
+impl PositionControl for PositionController {
+    #[inline]
+    fn command(&mut self, input: &PositionInput) -> PositionCommand {
+        self.evaluate(&input.r, &input.v, &input.r_d)
+    }
 }
 
 /// `D_a(phi)` of eqs. 23-24 as a quaternion: rotation by `phi = arccos n_z` about `a = k x n`.
@@ -146,69 +199,4 @@ pub fn desired_attitude(n: &Vector3<f64>, psi: f64) -> Quat {
 #[inline]
 pub fn choose_sign(q_d: &Quat, q_b: &Quat) -> Quat {
     if q_d.dot(q_b) < 0.0 { -q_d } else { *q_d }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::params::Scenario;
-
-    fn params() -> (PositionParams, f64, f64) {
-        let sc = Scenario::paper();
-        (sc.position, sc.vehicle.mass, sc.vehicle.gravity)
-    }
-
-    #[test]
-    fn hover_gives_weight_and_level_attitude() {
-        let (p, m, g) = params();
-        let r = Vector3::new(1.0, 2.0, 3.0);
-        let c = position_control(&p, m, g, &r, &Vector3::zeros(), &r);
-        assert!((c.f - m * g).abs() < 1e-12);
-        assert!((c.n - Vector3::z()).norm() < 1e-15);
-        assert!((c.q_d - quat::identity()).norm() < 1e-15);
-        assert!(!c.thrust_limited && !c.tilt_limited);
-    }
-
-    #[test]
-    fn limits_hold_and_body_z_follows_n() {
-        let (mut p, m, g) = params();
-        let mut state: u64 = 99;
-        let mut next = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
-        for _ in 0..20_000 {
-            let r = Vector3::new(next(), next(), next()) * 50.0;
-            let v = Vector3::new(next(), next(), next()) * 20.0;
-            p.psi = next() * 4.0;
-            let c = position_control(&p, m, g, &r, &v, &Vector3::zeros());
-            assert!(c.f >= p.f_min && c.f <= p.f_max, "f = {}", c.f);
-            assert!((c.n.norm() - 1.0).abs() < 1e-12);
-            assert!(c.n.z >= p.phi_max.cos() - 1e-12, "tilt {}", c.n.z.acos().to_degrees());
-            // Body z of D_d in reference components is D_d^T k = n.
-            let z_d = quat::dcm(&c.q_d).transpose() * Vector3::z();
-            assert!((z_d - c.n).norm() < 1e-12, "{z_d} vs {}", c.n);
-            assert!((c.q_d.norm() - 1.0).abs() < 1e-12);
-            // Heading: body x of D_d projected on the horizontal plane points along psi.
-            let x_d = quat::dcm(&c.q_d).transpose() * Vector3::x();
-            let heading = x_d.y.atan2(x_d.x);
-            let dpsi =
-                (heading - p.psi + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-            // D_3(psi) D_a(phi): the yaw of the tilted frame differs from psi by at most O(phi^2).
-            assert!(dpsi.abs() < 0.1, "heading {heading} vs psi {}", p.psi);
-        }
-    }
-
-    #[test]
-    fn unconstrained_point_satisfies_eqs_20_and_22() {
-        let (p, m, g) = params();
-        let r = Vector3::new(0.1, -0.05, 0.0);
-        let v = Vector3::new(0.0, 0.1, 0.05);
-        let c = position_control(&p, m, g, &r, &v, &Vector3::zeros());
-        assert!(!c.thrust_limited && !c.tilt_limited);
-        let gamma_z = m / c.n.z * (g - p.k1 * r.z - p.k2 * v.z);
-        assert!((gamma_z - c.f).abs() < 1e-12);
-        let gamma_x = m / c.f * (-p.k3 * r.x - p.k4 * v.x);
-        assert!((gamma_x - c.n.x).abs() < 1e-14);
-    }
 }

@@ -5,6 +5,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::allocation::AllocatorKind;
+use crate::allocation::geometry::Spin;
+use crate::control::LawKind;
+use crate::plant::BiasSign;
+
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -66,7 +71,7 @@ pub struct RotorFile {
     /// Position [x, y, z] (m, body axes).
     pub position: [f64; 3],
     /// "cw" or "ccw" seen from above.
-    pub spin: crate::allocation::geometry::Spin,
+    pub spin: Spin,
     /// Thrust coefficient (N s^2); defaults to vehicle.k_f.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub k_f: Option<f64>,
@@ -153,37 +158,6 @@ pub struct PositionControlFile {
     pub psi_deg: f64,
 }
 
-/// Attitude law choice.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LawKind {
-    /// Eq. 33 verbatim.
-    Paper,
-    /// The law re-derived in `proofs/` (negative V2_dot for any constant q_d).
-    Corrected,
-}
-
-impl LawKind {
-    /// The name used in configs, on the CLI and in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            LawKind::Paper => "paper",
-            LawKind::Corrected => "corrected",
-        }
-    }
-}
-
-impl std::str::FromStr for LawKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "paper" => Ok(LawKind::Paper),
-            "corrected" => Ok(LawKind::Corrected),
-            other => Err(format!("unknown attitude law {other:?}; allowed: paper, corrected")),
-        }
-    }
-}
-
 /// Attitude controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -194,45 +168,6 @@ pub struct AttitudeControlFile {
     pub k5: f64,
     /// k6 (-)
     pub k6: f64,
-}
-
-/// Allocator choice.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum AllocatorKind {
-    /// Box-constrained weighted least squares, exact active-set solver.
-    Exact,
-    /// The same QP solved by clarabel.
-    Clarabel,
-    /// The exact inverse clipped to the speed limits.
-    Clip,
-    /// PX4-style sequential desaturation.
-    Px4,
-}
-
-impl AllocatorKind {
-    /// The name used in configs, on the CLI and in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            AllocatorKind::Exact => "exact",
-            AllocatorKind::Clarabel => "clarabel",
-            AllocatorKind::Clip => "clip",
-            AllocatorKind::Px4 => "px4",
-        }
-    }
-}
-
-impl std::str::FromStr for AllocatorKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "exact" => Ok(AllocatorKind::Exact),
-            "clarabel" => Ok(AllocatorKind::Clarabel),
-            "clip" => Ok(AllocatorKind::Clip),
-            "px4" => Ok(AllocatorKind::Px4),
-            other => Err(format!("unknown allocator {other:?}; allowed: exact, clarabel, clip, px4")),
-        }
-    }
 }
 
 /// Allocation settings.
@@ -265,16 +200,6 @@ pub struct DisturbanceFile {
     pub alpha_f: f64,
     /// N^2 m^2/s^2
     pub alpha_tau: f64,
-}
-
-/// How the sign of each bias is drawn.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum BiasSign {
-    /// Each axis independently +1 or -1 with equal probability, per run.
-    Random,
-    /// All +1.
-    Positive,
 }
 
 /// Sensor errors.

@@ -1,28 +1,44 @@
 //! Vehicle and scenario parameters: Tables 1 and 2 and section 5 of the paper,
-//! read from a TOML file ([`file`]), validated, and converted to SI once.
+//! read from a TOML file ([`file`]), validated ([`validate`]), converted to SI
+//! once and built into the model's own types ([`build`]). This is the only
+//! layer that knows the file format: the model (plant, control, allocation,
+//! sim) never imports it.
 //!
-//! Every field of the file is checked; a failure names the field, the value
-//! and the allowed range ([`ConfigError::Invalid`]). Unknown keys are refused
-//! by the parser with the key's name and line.
+//! A study varies a parameter with a typed [`Override`] (or any typed edit of
+//! the file, [`Scenario::edit`]); the result is validated like the file is,
+//! and its [`Scenario::source`] and [`Scenario::config_hash`] describe the
+//! configuration that actually runs.
+//!
+//! The paper's scenario is compiled in ([`Scenario::paper`], [`PAPER_TOML`]):
+//! every command works from any directory without a file.
 
+pub mod build;
 pub mod file;
+pub mod overrides;
+pub mod validate;
 
 use std::path::Path;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use thiserror::Error;
 
-use crate::allocation::geometry::{GeometryError, RotorGeometry};
-pub use file::{AllocatorKind, BiasSign, LawKind, LayoutFile, ProductsConvention, RotorFile, ScenarioFile};
+use crate::allocation::AllocationParams;
+use crate::allocation::geometry::GeometryError;
+use crate::control::{AttitudeParams, PositionParams};
+use crate::plant::{DisturbanceParams, SensorParams, Vehicle};
+use crate::sim::SimulationParams;
+pub use file::ScenarioFile;
+pub use overrides::Override;
 
-/// rpm -> rad/s.
-pub const RPM_TO_RAD_S: f64 = std::f64::consts::PI / 30.0;
+/// The largest scenario file read (bytes): a scenario is a few kilobytes;
+/// anything larger is not one.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
 
 /// Why a scenario was refused.
 #[derive(Debug, Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}")]
     Io {
         /// The path given.
         path: String,
@@ -50,168 +66,14 @@ pub enum ConfigError {
     /// The rotor layout is unusable.
     #[error("vehicle: {0}")]
     Geometry(#[from] GeometryError),
-}
-
-fn invalid(field: &str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
-    ConfigError::Invalid { field: field.to_string(), value: value.to_string(), allowed: allowed.to_string() }
-}
-
-/// `value` must be finite and > 0.
-fn positive(field: &str, value: f64) -> Result<f64, ConfigError> {
-    if value.is_finite() && value > 0.0 { Ok(value) } else { Err(invalid(field, value, "a finite number > 0")) }
-}
-
-/// `value` must be finite and >= 0.
-fn non_negative(field: &str, value: f64) -> Result<f64, ConfigError> {
-    if value.is_finite() && value >= 0.0 { Ok(value) } else { Err(invalid(field, value, "a finite number >= 0")) }
-}
-
-/// `value` must be finite.
-fn finite(field: &str, value: f64) -> Result<f64, ConfigError> {
-    if value.is_finite() { Ok(value) } else { Err(invalid(field, value, "a finite number")) }
-}
-
-/// Airframe and rotors, SI.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Vehicle {
-    /// Mass m (kg).
-    pub mass: f64,
-    /// Gravitational acceleration g (m/s^2), along `-z` inertial.
-    pub gravity: f64,
-    /// Inertia tensor J (kg m^2, body axes), symmetric positive definite.
-    pub inertia: Matrix3<f64>,
-    /// Rotor layout and coefficients (the mixer).
-    pub geometry: RotorGeometry,
-    /// Arm length l (m).
-    pub arm_length: f64,
-    /// Lowest rotor speed (rad/s).
-    pub speed_min: f64,
-    /// Highest rotor speed (rad/s).
-    pub speed_max: f64,
-    /// Motor DC gain k_m (-), eq. 16.
-    pub k_m: f64,
-    /// Motor time constant tau_m (s), eq. 16; 0 for an instantaneous motor.
-    pub tau_m: f64,
-}
-
-impl Vehicle {
-    /// Hover rotor speed (rad/s) if all rotors share the load equally.
-    pub fn hover_speed(&self) -> f64 {
-        let kf_sum: f64 = self.geometry.rotors().iter().map(|r| r.k_f).sum();
-        (self.mass * self.gravity / kf_sum).sqrt()
-    }
-}
-
-/// Position controller parameters (section 4.1), SI.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PositionParams {
-    /// Altitude P gain k1 (s^-2).
-    pub k1: f64,
-    /// Altitude D gain k2 (s^-1).
-    pub k2: f64,
-    /// Horizontal P gain k3 (s^-2).
-    pub k3: f64,
-    /// Horizontal D gain k4 (s^-1).
-    pub k4: f64,
-    /// Lowest thrust f_min (N).
-    pub f_min: f64,
-    /// Highest thrust f_max (N).
-    pub f_max: f64,
-    /// Tilt limit phi_max (rad), in (0, pi/2).
-    pub phi_max: f64,
-    /// Heading psi (rad).
-    pub psi: f64,
-}
-
-/// Attitude controller parameters (section 4.2).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AttitudeParams {
-    /// Which law.
-    pub law: LawKind,
-    /// k5 > 0.
-    pub k5: f64,
-    /// k6 > 0.
-    pub k6: f64,
-}
-
-/// Allocation settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AllocationParams {
-    /// Which allocator the simulator uses.
-    pub allocator: AllocatorKind,
-    /// Priority weights `[thrust, roll, pitch, yaw]`, all > 0.
-    pub weights: [f64; 4],
-    /// Relative regulariser (>= 0).
-    pub regularization: f64,
-}
-
-/// Gauss-Markov disturbance parameters (eqs. 12-13).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DisturbanceParams {
-    /// beta_F (s^-1).
-    pub beta_f: f64,
-    /// beta_tau (s^-1).
-    pub beta_tau: f64,
-    /// alpha_F (N^2/s^2): white-noise intensity of the force.
-    pub alpha_f: f64,
-    /// alpha_tau (N^2 m^2/s^2): white-noise intensity of the torque.
-    pub alpha_tau: f64,
-}
-
-/// Sensor error parameters, SI.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorParams {
-    /// Gyro bias magnitude per axis (rad/s).
-    pub gyro_bias: f64,
-    /// Gyro white-noise variance per sample (rad^2/s^2).
-    pub gyro_noise_variance: f64,
-    /// Euler-angle bias magnitude per angle (rad).
-    pub euler_bias: f64,
-    /// Euler-angle white-noise variance per sample (rad^2).
-    pub euler_noise_variance: f64,
-    /// How bias signs are drawn.
-    pub bias_sign: BiasSign,
-    /// Position noise std (m).
-    pub position_noise_std: f64,
-    /// Velocity noise std (m/s).
-    pub velocity_noise_std: f64,
-}
-
-impl SensorParams {
-    /// Perfect sensors.
-    pub fn ideal() -> Self {
-        Self {
-            gyro_bias: 0.0,
-            gyro_noise_variance: 0.0,
-            euler_bias: 0.0,
-            euler_noise_variance: 0.0,
-            bias_sign: BiasSign::Positive,
-            position_noise_std: 0.0,
-            velocity_noise_std: 0.0,
-        }
-    }
-}
-
-/// Rates and bounds.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SimulationParams {
-    /// Control rate (Hz).
-    pub control_rate_hz: f64,
-    /// Plant integration steps per control period (>= 1).
-    pub plant_substeps: usize,
-    /// Time flown after the reference reaches the last waypoint (s).
-    pub settle_time: f64,
-    /// Divergence bound on |r| (m).
-    pub max_position: f64,
-    /// Divergence bound on |w| (rad/s).
-    pub max_rate: f64,
-}
-
-impl SimulationParams {
-    /// Control period (s).
-    pub fn control_dt(&self) -> f64 {
-        1.0 / self.control_rate_hz
-    }
+    /// The file is larger than any scenario.
+    #[error("{path} is larger than {limit} bytes: not a scenario file")]
+    TooLarge {
+        /// The path given.
+        path: String,
+        /// The limit (bytes).
+        limit: u64,
+    },
 }
 
 /// Waypoint mission.
@@ -275,168 +137,152 @@ impl Default for GainRegionParams {
     }
 }
 
-/// A validated scenario, SI throughout.
+/// A validated scenario, SI throughout. Read-only: vary it with
+/// [`Scenario::with`] or [`Scenario::edit`], which validate again.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
-    /// Airframe and rotors.
-    pub vehicle: Vehicle,
-    /// Position controller.
-    pub position: PositionParams,
-    /// Attitude controller.
-    pub attitude: AttitudeParams,
-    /// Allocation.
-    pub allocation: AllocationParams,
-    /// Disturbances.
-    pub disturbance: DisturbanceParams,
-    /// Sensors.
-    pub sensors: SensorParams,
-    /// Half-width of the uniform relative model error.
-    pub model_error: f64,
-    /// Rates and bounds.
-    pub sim: SimulationParams,
-    /// Mission.
-    pub mission: Mission,
-    /// Monte Carlo settings.
-    pub monte_carlo: MonteCarloParams,
-    /// Gain-region settings.
-    pub gain_region: GainRegionParams,
-    /// The file as read, for reports and hashing.
-    pub source: ScenarioFile,
+    vehicle: Vehicle,
+    position: PositionParams,
+    attitude: AttitudeParams,
+    allocation: AllocationParams,
+    disturbance: DisturbanceParams,
+    sensors: SensorParams,
+    model_error: f64,
+    sim: SimulationParams,
+    mission: Mission,
+    monte_carlo: MonteCarloParams,
+    gain_region: GainRegionParams,
+    source: ScenarioFile,
+    origin: String,
 }
+
+/// Where the built-in scenario says it came from.
+pub const PAPER_ORIGIN: &str = "built-in paper scenario (configs/paper.toml)";
 
 impl Scenario {
     /// Read and validate a scenario file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        Self::from_parsed(ScenarioFile::read(path)?)
+        let path = path.as_ref();
+        Self::from_parsed_at(ScenarioFile::read(path)?, &path.display().to_string())
     }
 
     /// Parse and validate scenario text; `origin` names it in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        Self::from_parsed(ScenarioFile::from_toml_str(text, origin)?)
+        Self::from_parsed_at(ScenarioFile::from_toml_str(text, origin)?, origin)
     }
 
-    /// The paper's scenario, built in (the same text as `configs/paper.toml`).
+    /// The paper's scenario, built in (the text of `configs/paper.toml`,
+    /// compiled into the binary; a test keeps it valid).
     pub fn paper() -> Self {
-        Self::from_toml_str(PAPER_TOML, "configs/paper.toml").expect("the built-in paper scenario is valid")
+        match Self::from_toml_str(PAPER_TOML, PAPER_ORIGIN) {
+            Ok(s) => s,
+            Err(e) => unreachable!("the built-in paper scenario is valid (tests/config_validation.rs): {e}"),
+        }
     }
 
-    /// Validate a parsed file.
+    /// The scenario file at `path`, or the built-in paper scenario when `None`.
+    pub fn from_file_or_paper(path: Option<&Path>) -> Result<Self, ConfigError> {
+        match path {
+            Some(p) => Self::from_file(p),
+            None => Ok(Self::paper()),
+        }
+    }
+
+    /// Validate a parsed file (origin "<parsed>").
     pub fn from_parsed(file: ScenarioFile) -> Result<Self, ConfigError> {
-        let vehicle = validate_vehicle(&file)?;
-        let pc = &file.position_control;
-        let f_min = positive("position_control.f_min", pc.f_min)?;
-        let f_max = positive("position_control.f_max", pc.f_max)?;
-        if f_min >= f_max {
-            return Err(invalid(
-                "position_control.f_min",
-                f_min,
-                &format!("less than position_control.f_max = {f_max}"),
-            ));
+        Self::from_parsed_at(file, "<parsed>")
+    }
+
+    /// Validate a parsed file that came from `origin`.
+    pub fn from_parsed_at(file: ScenarioFile, origin: &str) -> Result<Self, ConfigError> {
+        validate::scenario(file, origin.to_string())
+    }
+
+    /// This scenario with `overrides` applied to its file, validated again.
+    pub fn with(&self, overrides: &[Override]) -> Result<Self, ConfigError> {
+        if overrides.is_empty() {
+            return Ok(self.clone());
         }
-        if !(pc.phi_max_deg.is_finite() && pc.phi_max_deg > 0.0 && pc.phi_max_deg < 90.0) {
-            return Err(invalid("position_control.phi_max_deg", pc.phi_max_deg, "in (0, 90) degrees"));
+        let mut file = self.source.clone();
+        let mut origin = self.origin.clone();
+        for o in overrides {
+            o.apply(&mut file);
+            origin.push_str(&format!(" + {o}"));
         }
-        let max_thrust: f64 =
-            vehicle.geometry.rotors().iter().map(|r| r.k_f * vehicle.speed_max * vehicle.speed_max).sum();
-        if f_min < vehicle.geometry.rotors().iter().map(|r| r.k_f * vehicle.speed_min.powi(2)).sum::<f64>() {
-            return Err(invalid(
-                "position_control.f_min",
-                f_min,
-                "at least the thrust of all rotors at rotors.min_speed_rpm",
-            ));
-        }
-        if f_min > max_thrust {
-            return Err(invalid(
-                "position_control.f_min",
-                f_min,
-                &format!("at most the thrust of all rotors at rotors.max_speed_rpm ({max_thrust:.3} N)"),
-            ));
-        }
-        let position = PositionParams {
-            k1: positive("position_control.k1", pc.k1)?,
-            k2: positive("position_control.k2", pc.k2)?,
-            k3: positive("position_control.k3", pc.k3)?,
-            k4: positive("position_control.k4", pc.k4)?,
-            f_min,
-            f_max,
-            phi_max: pc.phi_max_deg.to_radians(),
-            psi: finite("position_control.psi_deg", pc.psi_deg)?.to_radians(),
-        };
-        let ac = &file.attitude_control;
-        let attitude = AttitudeParams {
-            law: ac.law,
-            k5: positive("attitude_control.k5", ac.k5)?,
-            k6: positive("attitude_control.k6", ac.k6)?,
-        };
-        let al = &file.allocation;
-        let allocation = AllocationParams {
-            allocator: al.allocator,
-            weights: [
-                positive("allocation.weight_thrust", al.weight_thrust)?,
-                positive("allocation.weight_roll", al.weight_roll)?,
-                positive("allocation.weight_pitch", al.weight_pitch)?,
-                positive("allocation.weight_yaw", al.weight_yaw)?,
-            ],
-            regularization: non_negative("allocation.regularization", al.regularization)?,
-        };
-        if allocation.regularization > 1e-2 {
-            return Err(invalid("allocation.regularization", allocation.regularization, "in [0, 1e-2]"));
-        }
-        let d = &file.disturbance;
-        let disturbance = DisturbanceParams {
-            beta_f: positive("disturbance.beta_f", d.beta_f)?,
-            beta_tau: positive("disturbance.beta_tau", d.beta_tau)?,
-            alpha_f: non_negative("disturbance.alpha_f", d.alpha_f)?,
-            alpha_tau: non_negative("disturbance.alpha_tau", d.alpha_tau)?,
-        };
-        let s = &file.sensors;
-        let sensors = SensorParams {
-            gyro_bias: non_negative("sensors.gyro_bias", s.gyro_bias)?,
-            gyro_noise_variance: non_negative("sensors.gyro_noise_variance", s.gyro_noise_variance)?,
-            euler_bias: non_negative("sensors.euler_bias_deg", s.euler_bias_deg)?.to_radians(),
-            euler_noise_variance: non_negative("sensors.euler_noise_variance_deg2", s.euler_noise_variance_deg2)?
-                * (std::f64::consts::PI / 180.0).powi(2),
-            bias_sign: s.bias_sign,
-            position_noise_std: non_negative("sensors.position_noise_std", s.position_noise_std)?,
-            velocity_noise_std: non_negative("sensors.velocity_noise_std", s.velocity_noise_std)?,
-        };
-        let model_error = non_negative("model_error.relative", file.model_error.relative)?;
-        if model_error >= 0.5 {
-            return Err(invalid("model_error.relative", model_error, "in [0, 0.5)"));
-        }
-        let sim = validate_simulation(&file)?;
-        let mission = validate_mission(&file)?;
-        let mc = &file.monte_carlo;
-        if mc.runs == 0 || mc.runs > 10_000_000 {
-            return Err(invalid("monte_carlo.runs", mc.runs, "an integer in 1..=10000000"));
-        }
-        let bin_width = positive("monte_carlo.bin_width", mc.bin_width)?;
-        if bin_width < sim.control_dt() * 0.999 {
-            return Err(invalid(
-                "monte_carlo.bin_width",
-                bin_width,
-                &format!("at least one control period ({} s)", sim.control_dt()),
-            ));
-        }
-        let monte_carlo = MonteCarloParams { runs: mc.runs, seed: mc.seed, bin_width };
-        let gain_region = match &file.gain_region {
-            None => GainRegionParams::default(),
-            Some(g) => validate_gain_region(g)?,
-        };
-        Ok(Self {
-            vehicle,
-            position,
-            attitude,
-            allocation,
-            disturbance,
-            sensors,
-            model_error,
-            sim,
-            mission,
-            monte_carlo,
-            gain_region,
-            source: file,
-        })
+        validate::scenario(file, origin)
+    }
+
+    /// This scenario with any typed edit of its file, validated again;
+    /// `what` describes the edit in [`Scenario::origin`].
+    pub fn edit(&self, what: &str, change: impl FnOnce(&mut ScenarioFile)) -> Result<Self, ConfigError> {
+        let mut file = self.source.clone();
+        change(&mut file);
+        validate::scenario(file, format!("{} + {what}", self.origin))
+    }
+
+    /// Airframe and rotors.
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// Position controller.
+    pub fn position(&self) -> &PositionParams {
+        &self.position
+    }
+
+    /// Attitude controller (law and gains).
+    pub fn attitude(&self) -> &AttitudeParams {
+        &self.attitude
+    }
+
+    /// Allocation.
+    pub fn allocation(&self) -> &AllocationParams {
+        &self.allocation
+    }
+
+    /// Disturbances.
+    pub fn disturbance(&self) -> &DisturbanceParams {
+        &self.disturbance
+    }
+
+    /// Sensors.
+    pub fn sensors(&self) -> &SensorParams {
+        &self.sensors
+    }
+
+    /// Half-width of the uniform relative model error.
+    pub fn model_error(&self) -> f64 {
+        self.model_error
+    }
+
+    /// Rates and bounds.
+    pub fn sim(&self) -> &SimulationParams {
+        &self.sim
+    }
+
+    /// Mission.
+    pub fn mission(&self) -> &Mission {
+        &self.mission
+    }
+
+    /// Monte Carlo settings.
+    pub fn monte_carlo(&self) -> &MonteCarloParams {
+        &self.monte_carlo
+    }
+
+    /// Gain-region settings.
+    pub fn gain_region(&self) -> &GainRegionParams {
+        &self.gain_region
+    }
+
+    /// The file as validated (after any overrides): what actually runs.
+    pub fn source(&self) -> &ScenarioFile {
+        &self.source
+    }
+
+    /// Where it came from, with the overrides applied since.
+    pub fn origin(&self) -> &str {
+        &self.origin
     }
 
     /// The scenario file text as TOML (for reports), canonically serialised.
@@ -457,12 +303,17 @@ impl Scenario {
 }
 
 impl ScenarioFile {
-    /// Read a scenario file without validating its values (the CLI applies
-    /// its overrides here, then validates with [`Scenario::from_parsed`]).
+    /// Read a scenario file without validating its values.
     pub fn read(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
+        use std::io::Read as _;
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Io { path: path.display().to_string(), source })?;
+        let io = |source| ConfigError::Io { path: path.display().to_string(), source };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let mut text = String::new();
+        file.take(MAX_FILE_BYTES + 1).read_to_string(&mut text).map_err(io)?;
+        if text.len() as u64 > MAX_FILE_BYTES {
+            return Err(ConfigError::TooLarge { path: path.display().to_string(), limit: MAX_FILE_BYTES });
+        }
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
@@ -475,224 +326,23 @@ impl ScenarioFile {
 /// The text of `configs/paper.toml`, compiled in.
 pub const PAPER_TOML: &str = include_str!("../../configs/paper.toml");
 
-fn validate_vehicle(file: &ScenarioFile) -> Result<Vehicle, ConfigError> {
-    let v = &file.vehicle;
-    let mass = positive("vehicle.mass", v.mass)?;
-    let gravity = positive("vehicle.gravity", v.gravity)?;
-    let l = positive("vehicle.arm_length", v.arm_length)?;
-    let k_f = positive("vehicle.k_f", v.k_f)?;
-    let k_tau = positive("vehicle.k_tau", v.k_tau)?;
-    let i = &v.inertia;
-    let xx = positive("vehicle.inertia.xx", i.xx)?;
-    let yy = positive("vehicle.inertia.yy", i.yy)?;
-    let zz = positive("vehicle.inertia.zz", i.zz)?;
-    let xy = finite("vehicle.inertia.xy", i.xy)?;
-    let xz = finite("vehicle.inertia.xz", i.xz)?;
-    let yz = finite("vehicle.inertia.yz", i.yz)?;
-    let sign = match i.products {
-        ProductsConvention::Integral => -1.0,
-        ProductsConvention::Tensor => 1.0,
-    };
-    let inertia = Matrix3::new(xx, sign * xy, sign * xz, sign * xy, yy, sign * yz, sign * xz, sign * yz, zz);
-    if inertia.cholesky().is_none() {
-        let eig = inertia.symmetric_eigenvalues();
-        return Err(invalid(
-            "vehicle.inertia",
-            format!("eigenvalues {:.3e}, {:.3e}, {:.3e}", eig[0], eig[1], eig[2]),
-            "a positive definite tensor (all eigenvalues > 0)",
-        ));
-    }
-    // Physical inertia also satisfies the triangle inequality on the principal moments.
-    let eig = inertia.symmetric_eigenvalues();
-    let (a, b, c) = (eig[0], eig[1], eig[2]);
-    if a + b < c * (1.0 - 1e-9) || a + c < b * (1.0 - 1e-9) || b + c < a * (1.0 - 1e-9) {
-        return Err(invalid(
-            "vehicle.inertia",
-            format!("principal moments {a:.4e}, {b:.4e}, {c:.4e}"),
-            "moments obeying the triangle inequality (J1 + J2 >= J3), as any rigid body does",
-        ));
-    }
-    if v.layout != LayoutFile::Custom && v.rotor.is_some() {
-        return Err(invalid(
-            "vehicle.rotor",
-            "a rotor list",
-            "only with vehicle.layout = \"custom\" (plus and x place their rotors themselves)",
-        ));
-    }
-    let geometry = match v.layout {
-        LayoutFile::Plus => RotorGeometry::plus(l, k_f, k_tau)?,
-        LayoutFile::X => RotorGeometry::x(l, k_f, k_tau)?,
-        LayoutFile::Custom => {
-            let list = v.rotor.as_ref().ok_or_else(|| {
-                invalid("vehicle.rotor", "missing", "4 to 8 [[vehicle.rotor]] tables for layout = \"custom\"")
-            })?;
-            let rotors = list
-                .iter()
-                .map(|r| crate::allocation::geometry::Rotor {
-                    position: Vector3::from(r.position),
-                    spin: r.spin,
-                    k_f: r.k_f.unwrap_or(k_f),
-                    k_tau: r.k_tau.unwrap_or(k_tau),
-                })
-                .collect();
-            RotorGeometry::new(rotors)?
-        }
-    };
-    let r = &file.rotors;
-    let min_rpm = non_negative("rotors.min_speed_rpm", r.min_speed_rpm)?;
-    let max_rpm = positive("rotors.max_speed_rpm", r.max_speed_rpm)?;
-    if min_rpm >= max_rpm {
-        return Err(invalid("rotors.min_speed_rpm", min_rpm, &format!("less than rotors.max_speed_rpm = {max_rpm}")));
-    }
-    let k_m = positive("rotors.k_m", r.k_m)?;
-    let tau_m = non_negative("rotors.tau_m", r.tau_m)?;
-    if tau_m > 1.0 {
-        return Err(invalid("rotors.tau_m", tau_m, "in [0, 1] s"));
-    }
-    let vehicle = Vehicle {
-        mass,
-        gravity,
-        inertia,
-        geometry,
-        arm_length: l,
-        speed_min: min_rpm * RPM_TO_RAD_S,
-        speed_max: max_rpm * RPM_TO_RAD_S,
-        k_m,
-        tau_m,
-    };
-    let hover = vehicle.hover_speed();
-    if hover >= vehicle.speed_max {
-        return Err(invalid(
-            "rotors.max_speed_rpm",
-            max_rpm,
-            &format!("above the hover speed {:.0} rpm, or the vehicle cannot hover", hover / RPM_TO_RAD_S),
-        ));
-    }
-    Ok(vehicle)
-}
-
-fn validate_simulation(file: &ScenarioFile) -> Result<SimulationParams, ConfigError> {
-    let s = &file.simulation;
-    let control = positive("simulation.control_rate_hz", s.control_rate_hz)?;
-    if !(10.0..=100_000.0).contains(&control) {
-        return Err(invalid("simulation.control_rate_hz", control, "in [10, 100000] Hz"));
-    }
-    let plant = positive("simulation.plant_rate_hz", s.plant_rate_hz)?;
-    let ratio = plant / control;
-    let substeps = ratio.round();
-    if !(1.0..=1000.0).contains(&substeps) || (ratio - substeps).abs() > 1e-9 * ratio {
-        return Err(invalid(
-            "simulation.plant_rate_hz",
-            plant,
-            &format!("an integer multiple (1 to 1000) of simulation.control_rate_hz = {control}"),
-        ));
-    }
-    Ok(SimulationParams {
-        control_rate_hz: control,
-        plant_substeps: substeps as usize,
-        settle_time: non_negative("simulation.settle_time", s.settle_time)?,
-        max_position: positive("simulation.max_position", s.max_position)?,
-        max_rate: positive("simulation.max_rate", s.max_rate)?,
-    })
-}
-
-fn validate_mission(file: &ScenarioFile) -> Result<Mission, ConfigError> {
-    let m = &file.mission;
-    if m.waypoints.len() < 2 {
-        return Err(invalid("mission.waypoints", format!("{} waypoint(s)", m.waypoints.len()), "at least 2 waypoints"));
-    }
-    let mut waypoints = Vec::with_capacity(m.waypoints.len());
-    for (i, w) in m.waypoints.iter().enumerate() {
-        for (axis, value) in w.iter().enumerate() {
-            finite(&format!("mission.waypoints[{i}][{axis}]"), *value)?;
-        }
-        let p = Vector3::new(w[0], w[1], w[2]);
-        if let Some(prev) = waypoints.last() {
-            let gap: Vector3<f64> = p - prev;
-            if gap.norm() < 1e-6 {
-                return Err(invalid(
-                    &format!("mission.waypoints[{i}]"),
-                    format!("{w:?}"),
-                    "a point distinct from the previous waypoint",
-                ));
-            }
-        }
-        waypoints.push(p);
-    }
-    if m.speeds.is_empty() {
-        return Err(invalid("mission.speeds", "[]", "at least one speed"));
-    }
-    for (i, s) in m.speeds.iter().enumerate() {
-        let s = positive(&format!("mission.speeds[{i}]"), *s)?;
-        if s > 50.0 {
-            return Err(invalid(&format!("mission.speeds[{i}]"), s, "in (0, 50] m/s"));
-        }
-    }
-    Ok(Mission {
-        waypoints,
-        speeds: m.speeds.clone(),
-        arrival_radius: positive("mission.arrival_radius", m.arrival_radius)?,
-    })
-}
-
-fn validate_gain_region(g: &file::GainRegionFile) -> Result<GainRegionParams, ConfigError> {
-    for (name, r) in [("gain_region.k5_range", g.k5_range), ("gain_region.k6_range", g.k6_range)] {
-        positive(name, r[0])?;
-        positive(name, r[1])?;
-        if r[0] >= r[1] {
-            return Err(invalid(name, format!("{r:?}"), "[low, high] with 0 < low < high"));
-        }
-    }
-    for (name, n) in [("gain_region.k5_points", g.k5_points), ("gain_region.k6_points", g.k6_points)] {
-        if !(2..=400).contains(&n) {
-            return Err(invalid(name, n, "an integer in 2..=400"));
-        }
-    }
-    if g.tau_m.is_empty() {
-        return Err(invalid("gain_region.tau_m", "[]", "at least one motor time constant"));
-    }
-    for (i, t) in g.tau_m.iter().enumerate() {
-        let t = non_negative(&format!("gain_region.tau_m[{i}]"), *t)?;
-        if t > 1.0 {
-            return Err(invalid(&format!("gain_region.tau_m[{i}]"), t, "in [0, 1] s"));
-        }
-    }
-    let horizon = positive("gain_region.horizon", g.horizon)?;
-    if horizon > 600.0 {
-        return Err(invalid("gain_region.horizon", horizon, "in (0, 600] s"));
-    }
-    if !(1..=1000).contains(&g.initial_conditions) {
-        return Err(invalid("gain_region.initial_conditions", g.initial_conditions, "an integer in 1..=1000"));
-    }
-    Ok(GainRegionParams {
-        k5_range: g.k5_range,
-        k6_range: g.k6_range,
-        k5_points: g.k5_points,
-        k6_points: g.k6_points,
-        tau_m: g.tau_m.clone(),
-        horizon,
-        noise: g.noise,
-        seed: g.seed,
-        initial_conditions: g.initial_conditions,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::units::RPM_TO_RAD_S;
 
     #[test]
     fn paper_scenario_is_valid_and_in_si() {
         let s = Scenario::paper();
-        assert!((s.vehicle.speed_max - 7000.0 * RPM_TO_RAD_S).abs() < 1e-12);
-        assert!((s.position.phi_max - 25f64.to_radians()).abs() < 1e-15);
+        assert!((s.vehicle().speed_max - 7000.0 * RPM_TO_RAD_S).abs() < 1e-12);
+        assert!((s.position().phi_max - 25f64.to_radians()).abs() < 1e-15);
         // Integral convention: the tensor's off-diagonal entries are the negated products.
-        assert_eq!(s.vehicle.inertia[(1, 2)], 70.249e-6);
-        assert_eq!(s.vehicle.inertia[(0, 1)], -0.284e-6);
-        assert_eq!(s.sim.plant_substeps, 1);
-        assert_eq!(s.mission.waypoints.len(), 5);
+        assert_eq!(s.vehicle().inertia[(1, 2)], 70.249e-6);
+        assert_eq!(s.vehicle().inertia[(0, 1)], -0.284e-6);
+        assert_eq!(s.sim().plant_substeps, 1);
+        assert_eq!(s.mission().waypoints.len(), 5);
         // Hover needs about 4133 rpm, inside 0..7000 rpm.
-        let hover_rpm = s.vehicle.hover_speed() / RPM_TO_RAD_S;
+        let hover_rpm = s.vehicle().hover_speed() / RPM_TO_RAD_S;
         assert!((hover_rpm - 4133.0).abs() < 5.0, "{hover_rpm}");
     }
 }

@@ -9,6 +9,24 @@ use nalgebra::Vector3;
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 
+/// Gauss-Markov disturbance parameters (eqs. 12-13), per axis, body frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DisturbanceParams {
+    /// beta_F (s^-1).
+    pub beta_f: f64,
+    /// beta_tau (s^-1).
+    pub beta_tau: f64,
+    /// alpha_F (N^2/s^2): white-noise intensity of the force.
+    pub alpha_f: f64,
+    /// alpha_tau (N^2 m^2/s^2): white-noise intensity of the torque.
+    pub alpha_tau: f64,
+}
+
+impl DisturbanceParams {
+    /// No disturbance (zero intensity; the betas only set the correlation time).
+    pub const NONE: Self = Self { beta_f: 1.0, beta_tau: 1.0, alpha_f: 0.0, alpha_tau: 0.0 };
+}
+
 /// One three-axis Gauss-Markov process.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaussMarkov {

@@ -16,15 +16,18 @@
 pub mod disturbance;
 pub mod rotors;
 pub mod sensors;
+pub mod vehicle;
 
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, RngExt};
 use thiserror::Error;
 
 use crate::allocation::geometry::{GeometryError, MixerMatrix, RotorGeometry, RotorVector, Wrench};
-use crate::params::Vehicle;
 use crate::quat::{self, Quat};
+pub use disturbance::DisturbanceParams;
 pub use rotors::RotorBank;
+pub use sensors::{BiasSign, SensorParams};
+pub use vehicle::Vehicle;
 
 /// The full plant state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,8 +58,8 @@ impl PlantState {
 /// Why a plant could not be built.
 #[derive(Debug, Error)]
 pub enum PlantError {
-    /// The perturbed inertia is not symmetric positive definite.
-    #[error("perturbed inertia is not positive definite (model error too large)")]
+    /// The (possibly perturbed) inertia is not symmetric positive definite.
+    #[error("the inertia is not positive definite (or the model error made it so)")]
     InertiaNotPositiveDefinite,
     /// The perturbed rotor layout is unusable.
     #[error(transparent)]
@@ -105,9 +108,10 @@ pub fn to_reference(q: &Quat, v: &Vector3<f64>) -> Vector3<f64> {
 }
 
 impl Plant {
-    /// The nominal vehicle, unperturbed.
-    pub fn nominal(v: &Vehicle) -> Self {
-        Self::build(v, v.inertia, v.geometry.clone()).expect("a validated vehicle has an SPD inertia")
+    /// The nominal vehicle, unperturbed (an error if its inertia is not
+    /// symmetric positive definite).
+    pub fn nominal(v: &Vehicle) -> Result<Self, PlantError> {
+        Self::build(v, v.inertia, v.geometry.clone())
     }
 
     fn build(v: &Vehicle, inertia: Matrix3<f64>, geometry: RotorGeometry) -> Result<Self, PlantError> {
@@ -156,10 +160,10 @@ impl Plant {
         Self::build(v, inertia, geometry)
     }
 
-    /// Wrench `[f, tau_x, tau_y, tau_z]` (body) of the rotor speeds `w` (rad/s), eqs. 14-15.
+    /// Wrench `[f, tau_x, tau_y, tau_z]` (body) of the rotor speeds (rad/s), eqs. 14-15.
     #[inline]
-    pub fn wrench(&self, w: &RotorVector) -> Wrench {
-        self.mixer * w.component_mul(w)
+    pub fn wrench(&self, speeds: &RotorVector) -> Wrench {
+        self.mixer * speeds.component_mul(speeds)
     }
 
     #[inline]
@@ -168,17 +172,17 @@ impl Plant {
         v: &Vector3<f64>,
         q: &Quat,
         w: &Vector3<f64>,
-        u: &Wrench,
+        wrench: &Wrench,
         f_p: &Vector3<f64>,
         tau_p: &Vector3<f64>,
     ) -> Rate {
         let z_b = body_z(q);
-        let mut acc = z_b * (u[0] / self.mass);
+        let mut acc = z_b * (wrench[0] / self.mass);
         acc.z -= self.gravity;
         if *f_p != Vector3::zeros() {
             acc += to_reference(q, f_p) / self.mass;
         }
-        let tau = Vector3::new(u[1], u[2], u[3]) + tau_p;
+        let tau = Vector3::new(wrench[1], wrench[2], wrench[3]) + tau_p;
         let jw = self.inertia * w;
         Rate { r: *v, v: acc, q: quat::kinematics(q, w), w: self.inertia_inv * (tau - w.cross(&jw)) }
     }
@@ -206,16 +210,16 @@ impl Plant {
         f_p: &Vector3<f64>,
         tau_p: &Vector3<f64>,
     ) {
-        let u0 = self.wrench(&s.rotor);
+        let wrench_start = self.wrench(&s.rotor);
         let rotor_half = self.rotors.advance(&s.rotor, target, d_half);
         let rotor_end = self.rotors.advance(&s.rotor, target, d_full);
-        let u_half = self.wrench(&rotor_half);
-        let u1 = self.wrench(&rotor_end);
-        let k1 = self.rate(&s.v, &s.q, &s.w, &u0, f_p, tau_p);
+        let wrench_half = self.wrench(&rotor_half);
+        let wrench_end = self.wrench(&rotor_end);
+        let k1 = self.rate(&s.v, &s.q, &s.w, &wrench_start, f_p, tau_p);
         let hh = 0.5 * h;
-        let k2 = self.rate(&(s.v + k1.v * hh), &(s.q + k1.q * hh), &(s.w + k1.w * hh), &u_half, f_p, tau_p);
-        let k3 = self.rate(&(s.v + k2.v * hh), &(s.q + k2.q * hh), &(s.w + k2.w * hh), &u_half, f_p, tau_p);
-        let k4 = self.rate(&(s.v + k3.v * h), &(s.q + k3.q * h), &(s.w + k3.w * h), &u1, f_p, tau_p);
+        let k2 = self.rate(&(s.v + k1.v * hh), &(s.q + k1.q * hh), &(s.w + k1.w * hh), &wrench_half, f_p, tau_p);
+        let k3 = self.rate(&(s.v + k2.v * hh), &(s.q + k2.q * hh), &(s.w + k2.w * hh), &wrench_half, f_p, tau_p);
+        let k4 = self.rate(&(s.v + k3.v * h), &(s.q + k3.q * h), &(s.w + k3.w * h), &wrench_end, f_p, tau_p);
         let h6 = h / 6.0;
         s.r += (k1.r + (k2.r + k3.r) * 2.0 + k4.r) * h6;
         s.v += (k1.v + (k2.v + k3.v) * 2.0 + k4.v) * h6;
@@ -228,7 +232,6 @@ impl Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::Scenario;
 
     #[test]
     fn body_z_is_the_third_row_of_d() {
@@ -248,43 +251,5 @@ mod tests {
             let v = Vector3::new(1.0 - a, a.sin(), 0.5);
             assert!((to_reference(&q, &v) - quat::dcm(&q).transpose() * v).norm() < 1e-14);
         }
-    }
-
-    #[test]
-    fn hover_is_an_equilibrium() {
-        let sc = Scenario::paper();
-        let plant = Plant::nominal(&sc.vehicle);
-        let n = plant.geometry.len();
-        let mut s = PlantState::at_rest(Vector3::new(0.0, 0.0, 1.0), sc.vehicle.hover_speed(), n);
-        let target = s.rotor;
-        for _ in 0..1000 {
-            plant.step(&mut s, &target, 1e-3, &Vector3::zeros(), &Vector3::zeros());
-        }
-        assert!((s.r - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-9);
-        assert!(s.w.norm() < 1e-12);
-    }
-
-    /// Torque-free rotation: angular momentum in the reference frame
-    /// (D^T J w) and kinetic energy are conserved to RK4 accuracy.
-    #[test]
-    fn torque_free_rotation_conserves_momentum_and_energy() {
-        let sc = Scenario::paper();
-        let mut plant = Plant::nominal(&sc.vehicle);
-        plant.mass = 1.0;
-        let n = plant.geometry.len();
-        let mut s = PlantState::at_rest(Vector3::zeros(), 0.0, n);
-        s.w = Vector3::new(3.0, -1.0, 6.0);
-        let h0 = quat::dcm(&s.q).transpose() * plant.inertia * s.w;
-        let e0 = 0.5 * s.w.dot(&(plant.inertia * s.w));
-        let target = RotorVector::zeros();
-        for _ in 0..2000 {
-            plant.step(&mut s, &target, 1e-3, &Vector3::zeros(), &Vector3::zeros());
-        }
-        let h1 = quat::dcm(&s.q).transpose() * plant.inertia * s.w;
-        let e1 = 0.5 * s.w.dot(&(plant.inertia * s.w));
-        // RK4 global error ~ C h^4 T; with h = 1 ms, |w| ~ 7 rad/s this is ~1e-9.
-        assert!((h1 - h0).norm() / h0.norm() < 1e-8, "momentum drift {}", (h1 - h0).norm());
-        assert!((e1 - e0).abs() / e0 < 1e-8);
-        assert!((s.q.norm() - 1.0).abs() < 1e-15);
     }
 }

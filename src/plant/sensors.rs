@@ -9,10 +9,61 @@
 
 use nalgebra::Vector3;
 use rand::{Rng, RngExt};
+use serde::{Deserialize, Serialize};
 
-use crate::params::{BiasSign, SensorParams};
 use crate::plant::disturbance::normal3;
 use crate::quat::{self, Quat};
+
+/// How the sign of each sensor bias is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BiasSign {
+    /// Each axis independently +1 or -1 with equal probability, per run.
+    Random,
+    /// All +1.
+    Positive,
+}
+
+/// Sensor error parameters, SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorParams {
+    /// Gyro bias magnitude per axis (rad/s).
+    pub gyro_bias: f64,
+    /// Gyro white-noise variance per sample (rad^2/s^2).
+    pub gyro_noise_variance: f64,
+    /// Euler-angle bias magnitude per angle (rad).
+    pub euler_bias: f64,
+    /// Euler-angle white-noise variance per sample (rad^2).
+    pub euler_noise_variance: f64,
+    /// How bias signs are drawn.
+    pub bias_sign: BiasSign,
+    /// Position noise std (m).
+    pub position_noise_std: f64,
+    /// Velocity noise std (m/s).
+    pub velocity_noise_std: f64,
+}
+
+impl SensorParams {
+    /// Perfect sensors.
+    pub fn ideal() -> Self {
+        Self {
+            gyro_bias: 0.0,
+            gyro_noise_variance: 0.0,
+            euler_bias: 0.0,
+            euler_noise_variance: 0.0,
+            bias_sign: BiasSign::Positive,
+            position_noise_std: 0.0,
+            velocity_noise_std: 0.0,
+        }
+    }
+}
+
+impl Default for SensorParams {
+    /// Perfect sensors.
+    fn default() -> Self {
+        Self::ideal()
+    }
+}
 
 /// What the controller sees at one sample.
 #[derive(Debug, Clone, Copy, PartialEq)]

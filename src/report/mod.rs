@@ -5,3 +5,5 @@ pub mod allocation;
 pub mod gain_region;
 pub mod monte_carlo;
 pub mod svg;
+pub mod table;
+pub mod trace;

@@ -5,114 +5,15 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use serde::Serialize;
+
 use crate::params::Scenario;
 use crate::report::svg::{Axes, Svg};
+use crate::report::table::{self, Fixed, Plain};
 use crate::study::monte_carlo::{RunOutcome, StudyResult};
+use crate::study::summary::{SpeedSummary, claims, summarise};
 
 const COLORS: [&str; 3] = ["#1f5fbf", "#d2462d", "#2a9d3a"];
-
-fn mean(xs: impl Iterator<Item = f64>) -> f64 {
-    let (mut s, mut n) = (0.0, 0usize);
-    for x in xs {
-        s += x;
-        n += 1;
-    }
-    if n == 0 { f64::NAN } else { s / n as f64 }
-}
-
-fn std(xs: &[f64]) -> f64 {
-    if xs.len() < 2 {
-        return 0.0;
-    }
-    let m = mean(xs.iter().copied());
-    (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (xs.len() - 1) as f64).sqrt()
-}
-
-fn max(xs: impl Iterator<Item = f64>) -> f64 {
-    xs.fold(f64::NEG_INFINITY, f64::max)
-}
-
-/// Figures of one law at one speed, as the table shows them.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SpeedSummary {
-    /// Runs.
-    pub runs: usize,
-    /// Diverged runs.
-    pub diverged: usize,
-    /// Mean and std of the per-run peak Phi (deg).
-    pub peak_phi: (f64, f64),
-    /// Largest peak Phi (deg).
-    pub peak_phi_max: f64,
-    /// Mean RMS path deviation (m).
-    pub rms_dev: f64,
-    /// Largest path deviation (m).
-    pub max_dev: f64,
-    /// Mean time to P5 (s) of the runs that reached it.
-    pub time_to_p5: f64,
-    /// Runs that reached P5.
-    pub reached: usize,
-    /// Mean time saturated (s).
-    pub time_saturated: f64,
-    /// Largest final distance to P5 (m).
-    pub final_distance_max: f64,
-    /// Rotor speed range over all runs (rpm).
-    pub rotor_rpm: (f64, f64),
-    /// Thrust range over all runs (N).
-    pub thrust: (f64, f64),
-}
-
-/// Summarise speed index `s` of a result.
-pub fn summarise(r: &StudyResult, s: usize) -> SpeedSummary {
-    let runs: Vec<_> = r.runs_at(s).collect();
-    let peaks: Vec<f64> = runs.iter().map(|x| x.peak_phi_deg).collect();
-    SpeedSummary {
-        runs: runs.len(),
-        diverged: runs.iter().filter(|x| x.outcome != RunOutcome::Completed).count(),
-        peak_phi: (mean(peaks.iter().copied()), std(&peaks)),
-        peak_phi_max: max(peaks.iter().copied()),
-        rms_dev: mean(runs.iter().map(|x| x.rms_path_deviation)),
-        max_dev: max(runs.iter().map(|x| x.max_path_deviation)),
-        time_to_p5: mean(runs.iter().filter_map(|x| x.time_to_p5)),
-        reached: runs.iter().filter(|x| x.time_to_p5.is_some()).count(),
-        time_saturated: mean(runs.iter().map(|x| x.time_saturated)),
-        final_distance_max: max(runs.iter().map(|x| x.final_distance)),
-        rotor_rpm: (
-            runs.iter().map(|x| x.rotor_rpm_range[0]).fold(f64::INFINITY, f64::min),
-            max(runs.iter().map(|x| x.rotor_rpm_range[1])),
-        ),
-        thrust: (
-            runs.iter().map(|x| x.thrust_range[0]).fold(f64::INFINITY, f64::min),
-            max(runs.iter().map(|x| x.thrust_range[1])),
-        ),
-    }
-}
-
-/// At how many speeds the largest mean-Phi bin lies within 2 s after an
-/// interior waypoint (a change of direction).
-fn corner_peaks(scenario: &Scenario, r: &StudyResult) -> usize {
-    let w = &scenario.mission.waypoints;
-    let mut count = 0;
-    for (si, speed) in r.speeds.iter().enumerate() {
-        let mut s = 0.0;
-        let mut corners = Vec::new();
-        for k in 1..w.len().saturating_sub(1) {
-            s += (w[k] - w[k - 1]).norm();
-            corners.push(s / speed);
-        }
-        let peak = r.bins[si]
-            .iter()
-            .enumerate()
-            .filter(|(_, b)| b.phi_deg.n > 0)
-            .max_by(|a, b| a.1.phi_deg.mean().total_cmp(&b.1.phi_deg.mean()))
-            .map(|(i, _)| (i as f64 + 0.5) * r.bin_width);
-        if let Some(t) = peak
-            && corners.iter().any(|c| t >= *c && t <= c + 2.0)
-        {
-            count += 1;
-        }
-    }
-    count
-}
 
 fn figure5(results: &[StudyResult]) -> String {
     let speeds = &results[0].speeds;
@@ -163,7 +64,7 @@ fn figure5(results: &[StudyResult]) -> String {
             80.0 + li as f64 * 260.0,
             ph + 95.0,
             COLORS[li % COLORS.len()],
-            &format!("{} law: mean Phi, band +-3 sigma", r.law.name()),
+            &format!("{} law: mean Phi, band +-3 sigma", r.law),
         );
     }
     svg.finish()
@@ -188,7 +89,7 @@ fn figure6(scenario: &Scenario, results: &[StudyResult]) -> String {
         ("top view", "x (m)", "y (m)", |p| (p[0], p[1])),
     ];
     for (row, (view, xl, yl, proj)) in views.iter().enumerate() {
-        let reference: Vec<(f64, f64)> = scenario.mission.waypoints.iter().map(|w| proj([w.x, w.y, w.z])).collect();
+        let reference: Vec<(f64, f64)> = scenario.mission().waypoints.iter().map(|w| proj([w.x, w.y, w.z])).collect();
         let mut lo = (f64::INFINITY, f64::INFINITY);
         let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
         let mut grow = |p: (f64, f64)| {
@@ -237,65 +138,79 @@ fn figure6(scenario: &Scenario, results: &[StudyResult]) -> String {
     let y = 2.0 * (ph + 70.0) + 40.0;
     svg.legend(80.0, y, "#222", "desired path P1-P5");
     for (li, r) in results.iter().enumerate() {
-        svg.legend(260.0 + li as f64 * 200.0, y, COLORS[li % COLORS.len()], &format!("flown, {} law", r.law.name()));
+        svg.legend(260.0 + li as f64 * 200.0, y, COLORS[li % COLORS.len()], &format!("flown, {} law", r.law));
     }
     svg.finish()
 }
 
-fn stats_csv(r: &StudyResult) -> String {
-    let mut s = String::from(
-        "speed_m_s,t_start_s,samples,phi_mean_deg,phi_std_deg,position_error_mean_m,position_error_std_m,saturated_fraction\n",
-    );
-    for (si, speed) in r.speeds.iter().enumerate() {
-        for (b, st) in r.bins[si].iter().enumerate() {
-            if st.phi_deg.n == 0 {
-                continue;
-            }
-            let _ = writeln!(
-                s,
-                "{speed},{:.3},{},{:.6},{:.6},{:.6},{:.6},{:.6}",
-                b as f64 * r.bin_width,
-                st.phi_deg.n,
-                st.phi_deg.mean(),
-                st.phi_deg.std(),
-                st.position_error.mean(),
-                st.position_error.std(),
-                st.saturated.mean()
-            );
-        }
-    }
-    s
+/// One row of `stats_<law>.csv`: one time bin at one speed.
+#[derive(Serialize)]
+struct StatsRow {
+    speed_m_s: Plain<f64>,
+    t_start_s: Fixed<3>,
+    samples: u64,
+    phi_mean_deg: Fixed<6>,
+    phi_std_deg: Fixed<6>,
+    position_error_mean_m: Fixed<6>,
+    position_error_std_m: Fixed<6>,
+    saturated_fraction: Fixed<6>,
 }
 
-fn runs_csv(r: &StudyResult) -> String {
-    let mut s = String::from(
-        "speed_m_s,run,seed,outcome,peak_phi_deg,rms_path_dev_m,max_path_dev_m,time_to_p5_s,time_saturated_s,final_distance_m,rotor_rpm_min,rotor_rpm_max,thrust_min_n,thrust_max_n\n",
-    );
-    for x in &r.runs {
-        let outcome = match &x.outcome {
+fn stats_csv(r: &StudyResult) -> Result<String, csv::Error> {
+    let rows = r.speeds.iter().enumerate().flat_map(|(si, &speed)| {
+        r.bins[si].iter().enumerate().filter(|(_, st)| st.phi_deg.n > 0).map(move |(b, st)| StatsRow {
+            speed_m_s: Plain(speed),
+            t_start_s: Fixed(b as f64 * r.bin_width),
+            samples: st.phi_deg.n,
+            phi_mean_deg: Fixed(st.phi_deg.mean()),
+            phi_std_deg: Fixed(st.phi_deg.std()),
+            position_error_mean_m: Fixed(st.position_error.mean()),
+            position_error_std_m: Fixed(st.position_error.std()),
+            saturated_fraction: Fixed(st.saturated.mean()),
+        })
+    });
+    table::to_string(rows)
+}
+
+/// One row of `runs_<law>.csv`: one run's figures and its seed.
+#[derive(Serialize)]
+struct RunRow {
+    speed_m_s: Plain<f64>,
+    run: usize,
+    seed: u64,
+    outcome: String,
+    peak_phi_deg: Fixed<4>,
+    rms_path_dev_m: Fixed<5>,
+    max_path_dev_m: Fixed<5>,
+    time_to_p5_s: Option<Fixed<3>>,
+    time_saturated_s: Fixed<3>,
+    final_distance_m: Fixed<5>,
+    rotor_rpm_min: Fixed<1>,
+    rotor_rpm_max: Fixed<1>,
+    thrust_min_n: Fixed<4>,
+    thrust_max_n: Fixed<4>,
+}
+
+fn runs_csv(r: &StudyResult) -> Result<String, csv::Error> {
+    table::to_string(r.runs.iter().map(|x| RunRow {
+        speed_m_s: Plain(r.speeds[x.speed_index]),
+        run: x.run,
+        seed: x.seed,
+        outcome: match &x.outcome {
             RunOutcome::Completed => "completed".to_string(),
             RunOutcome::Diverged { time, .. } => format!("diverged@{time:.3}s"),
-        };
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{:.4},{:.5},{:.5},{},{:.3},{:.5},{:.1},{:.1},{:.4},{:.4}",
-            r.speeds[x.speed_index],
-            x.run,
-            x.seed,
-            outcome,
-            x.peak_phi_deg,
-            x.rms_path_deviation,
-            x.max_path_deviation,
-            x.time_to_p5.map(|t| format!("{t:.3}")).unwrap_or_default(),
-            x.time_saturated,
-            x.final_distance,
-            x.rotor_rpm_range[0],
-            x.rotor_rpm_range[1],
-            x.thrust_range[0],
-            x.thrust_range[1]
-        );
-    }
-    s
+        },
+        peak_phi_deg: Fixed(x.peak_phi_deg),
+        rms_path_dev_m: Fixed(x.rms_path_deviation),
+        max_path_dev_m: Fixed(x.max_path_deviation),
+        time_to_p5_s: x.time_to_p5.map(Fixed),
+        time_saturated_s: Fixed(x.time_saturated),
+        final_distance_m: Fixed(x.final_distance),
+        rotor_rpm_min: Fixed(x.rotor_rpm_range[0]),
+        rotor_rpm_max: Fixed(x.rotor_rpm_range[1]),
+        thrust_min_n: Fixed(x.thrust_range[0]),
+        thrust_max_n: Fixed(x.thrust_range[1]),
+    }))
 }
 
 /// Write the report for one result per law into `dir`; `command` is the
@@ -305,8 +220,8 @@ pub fn write(dir: &Path, scenario: &Scenario, results: &[StudyResult], command: 
     std::fs::write(dir.join("fig5_phi.svg"), figure5(results))?;
     std::fs::write(dir.join("fig6_paths.svg"), figure6(scenario, results))?;
     for r in results {
-        std::fs::write(dir.join(format!("stats_{}.csv", r.law.name())), stats_csv(r))?;
-        std::fs::write(dir.join(format!("runs_{}.csv", r.law.name())), runs_csv(r))?;
+        std::fs::write(dir.join(format!("stats_{}.csv", r.law)), stats_csv(r)?)?;
+        std::fs::write(dir.join(format!("runs_{}.csv", r.law)), runs_csv(r)?)?;
     }
     std::fs::write(dir.join("README.md"), markdown(scenario, results, command))
 }
@@ -325,7 +240,7 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
         r0.seed,
         r0.runs_per_speed,
         r0.bin_width,
-        scenario.model_error * 100.0
+        scenario.model_error() * 100.0
     );
     let _ = writeln!(
         md,
@@ -343,7 +258,7 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
             let _ = writeln!(
                 md,
                 "| {} | {} | {} | {:.3} +- {:.3} | {:.3} | {:.4} | {:.4} | {}/{} | {:.2} | {:.3} | {:.4} | {:.0}-{:.0} | {:.2}-{:.2} |",
-                r.law.name(),
+                r.law,
                 s.runs,
                 s.diverged,
                 s.peak_phi.0,
@@ -366,33 +281,24 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
     }
     let _ = writeln!(md, "## Section 5's claims, checked on these runs\n");
     for r in results {
-        let sums: Vec<SpeedSummary> = (0..r.speeds.len()).map(|i| summarise(r, i)).collect();
-        let grows = |f: &dyn Fn(&SpeedSummary) -> f64| sums.windows(2).all(|w| f(&w[1]) > f(&w[0]));
-        let corners = corner_peaks(scenario, r);
+        let c = claims(scenario, r);
+        let yes = |b: bool| if b { "yes" } else { "no" };
+        let list = |f: &dyn Fn(&SpeedSummary) -> String| c.speeds.iter().map(f).collect::<Vec<_>>().join(", ");
         let _ = writeln!(
             md,
             "- {} law: peak Phi grows with speed: **{}** ({}); path deviation grows with speed: **{}** (RMS {}); \
              the largest mean Phi follows a change of direction (within 2 s after P2, P3 or P4) at {} of {} speeds; \
              thrust stayed in [{}, {}] N and rotor speeds in 0-7000 rpm in every run: **{}**.",
-            r.law.name(),
-            if grows(&|s| s.peak_phi.0) { "yes" } else { "no" },
-            sums.iter().map(|s| format!("{:.2}", s.peak_phi.0)).collect::<Vec<_>>().join(", "),
-            if grows(&|s| s.rms_dev) { "yes" } else { "no" },
-            sums.iter().map(|s| format!("{:.4}", s.rms_dev)).collect::<Vec<_>>().join(", "),
-            corners,
+            r.law,
+            yes(c.peak_phi_grows),
+            list(&|s| format!("{:.2}", s.peak_phi.0)),
+            yes(c.path_deviation_grows),
+            list(&|s| format!("{:.4}", s.rms_dev)),
+            c.corner_peaks,
             r.speeds.len(),
-            scenario.position.f_min,
-            scenario.position.f_max,
-            if r.runs.iter().all(|x| {
-                x.thrust_range[0] >= scenario.position.f_min
-                    && x.thrust_range[1] <= scenario.position.f_max
-                    && x.rotor_rpm_range[0] >= 0.0
-                    && x.rotor_rpm_range[1] <= scenario.vehicle.speed_max * 30.0 / std::f64::consts::PI + 1e-9
-            }) {
-                "yes"
-            } else {
-                "no"
-            }
+            scenario.position().f_min,
+            scenario.position().f_max,
+            yes(c.within_limits)
         );
     }
     let _ = writeln!(
@@ -407,10 +313,7 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
             r.runs.iter().filter_map(move |x| match &x.outcome {
                 RunOutcome::Diverged { time, reason } => Some(format!(
                     "- {} law, v = {} m/s, run {} (seed {}): t = {time:.3} s, {reason}",
-                    r.law.name(),
-                    r.speeds[x.speed_index],
-                    x.run,
-                    x.seed
+                    r.law, r.speeds[x.speed_index], x.run, x.seed
                 )),
                 RunOutcome::Completed => None,
             })
@@ -427,7 +330,7 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
         let _ = writeln!(
             md,
             "- {} law: {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
-            r.law.name(),
+            r.law,
             r.steps,
             r.wall_seconds,
             r.steps as f64 / r.wall_seconds / 1e6,

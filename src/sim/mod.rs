@@ -13,31 +13,73 @@
 //!    `plant_substeps` RK4 steps, the disturbances one exact Gauss-Markov
 //!    step per plant step.
 //!
-//! The same seed gives a bit-identical run. A run whose state goes non-finite
-//! or beyond `max_position` / `max_rate` stops with [`SimError::Diverged`],
-//! carrying the time and the seed.
+//! A run is assembled from parts by a [`RunBuilder`] (any
+//! [`AttitudeController`], [`PositionControl`] and [`Reference`]);
+//! `params::Scenario::run_builder` makes one from a scenario file.
+//!
+//! The same parts and seed give a bit-identical run. A run whose state goes
+//! non-finite or beyond `max_position` / `max_rate` stops with
+//! [`SimError::Diverged`], carrying the time, the seed and a typed
+//! [`Divergence`].
 
+pub mod builder;
 pub mod seed;
 pub mod trace;
 pub mod trajectory;
 
-use nalgebra::Vector3;
-use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::allocation::{AllocStatus, AllocationError, Allocator, RotorVector, Wrench};
-use crate::control::position::PositionController;
-use crate::control::{AttitudeLaw, choose_sign};
-use crate::params::Scenario;
+use crate::control::{
+    AttitudeController, AttitudeInput, AttitudeLaw, PositionControl, PositionController, PositionInput, choose_sign,
+};
 use crate::plant::disturbance::GaussMarkov;
 use crate::plant::sensors::Sensors;
 use crate::plant::{Plant, PlantError, PlantState};
 use crate::quat;
+pub use builder::{RunBuilder, SimulationParams};
 pub use trace::{Sample, Trace};
-pub use trajectory::WaypointPath;
+pub use trajectory::{Hold, Reference, WaypointPath};
 
-/// Why a run stopped early.
+/// Which bound a diverging run crossed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Divergence {
+    /// A state component is NaN or infinite.
+    NonFinite,
+    /// |r| passed the position bound.
+    PositionBound {
+        /// |r| (m).
+        norm: f64,
+        /// The bound (m).
+        limit: f64,
+    },
+    /// |w| passed the body-rate bound.
+    RateBound {
+        /// |w| (rad/s).
+        norm: f64,
+        /// The bound (rad/s).
+        limit: f64,
+    },
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Divergence::NonFinite => write!(f, "state is not finite"),
+            Divergence::PositionBound { norm, limit } => {
+                write!(f, "|r| = {norm:.3} m exceeds simulation.max_position = {limit} m")
+            }
+            Divergence::RateBound { norm, limit } => {
+                write!(f, "|w| = {norm:.3} rad/s exceeds simulation.max_rate = {limit} rad/s")
+            }
+        }
+    }
+}
+
+/// Why a run stopped early or could not start.
 #[derive(Debug, Error)]
 pub enum SimError {
     /// The state left the configured envelope or went non-finite.
@@ -48,9 +90,10 @@ pub enum SimError {
         /// The run's seed.
         seed: u64,
         /// What was out of bounds.
-        reason: String,
+        reason: Divergence,
     },
-    /// The per-run plant could not be drawn.
+    /// The per-run plant could not be built (inertia not positive definite,
+    /// unusable rotor layout).
     #[error("run with seed {seed}: {source}")]
     Plant {
         /// The run's seed.
@@ -61,6 +104,9 @@ pub enum SimError {
     /// The allocator refused a demand or could not be built.
     #[error("allocation: {0}")]
     Allocation(#[from] AllocationError),
+    /// A part given to the builder is unusable.
+    #[error("run setup: {0}")]
+    Setup(String),
 }
 
 /// What to perturb in a run.
@@ -81,18 +127,20 @@ impl Uncertainty {
     pub const NONE: Self = Self { model_error: false, sensors: false, disturbances: false };
 }
 
-/// One closed-loop run.
-pub struct Simulator {
+/// One closed-loop run with attitude controller `A`, position controller `P`
+/// and reference `R` (the defaults are the built-in ones). Made by
+/// [`RunBuilder::build`].
+pub struct Simulator<A = AttitudeLaw, P = PositionController, R = WaypointPath> {
     plant: Plant,
     sensors: Sensors,
     force: GaussMarkov,
     torque: GaussMarkov,
     disturbances: bool,
     allocator: Allocator,
-    law: AttitudeLaw,
-    position: PositionController,
+    attitude: A,
+    position: P,
+    reference: R,
     k_m: f64,
-    path: WaypointPath,
     rng: Xoshiro256PlusPlus,
     state: PlantState,
     dt: f64,
@@ -106,78 +154,7 @@ pub struct Simulator {
     n_rotors: usize,
 }
 
-impl Simulator {
-    /// A run of the scenario's mission at `speed` m/s with everything the
-    /// scenario configures, seeded by `seed`. It starts at rest at the
-    /// first waypoint with the rotors at hover speed.
-    pub fn new(scenario: &Scenario, speed: f64, seed: u64) -> Result<Self, SimError> {
-        Self::with_uncertainty(scenario, speed, seed, Uncertainty::ALL)
-    }
-
-    /// As [`Simulator::new`], choosing which uncertainties are on.
-    pub fn with_uncertainty(scenario: &Scenario, speed: f64, seed: u64, unc: Uncertainty) -> Result<Self, SimError> {
-        let path = WaypointPath::new(&scenario.mission.waypoints, speed);
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let v = &scenario.vehicle;
-        let plant = if unc.model_error {
-            Plant::perturbed(v, scenario.model_error, &mut rng).map_err(|source| SimError::Plant { seed, source })?
-        } else {
-            Plant::nominal(v)
-        };
-        let sensors = if unc.sensors { Sensors::new(&scenario.sensors, &mut rng) } else { Sensors::ideal() };
-        let h = scenario.sim.control_dt() / scenario.sim.plant_substeps as f64;
-        let d = &scenario.disturbance;
-        let mut force = GaussMarkov::new(d.beta_f, d.alpha_f, h);
-        let mut torque = GaussMarkov::new(d.beta_tau, d.alpha_tau, h);
-        if unc.disturbances {
-            force.start(&mut rng);
-            torque.start(&mut rng);
-        }
-        let a = &scenario.allocation;
-        let allocator =
-            Allocator::new(a.allocator, &v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max)?;
-        let at = &scenario.attitude;
-        let law = AttitudeLaw::new(at.law, at.k5, at.k6, &v.inertia);
-        let n = v.geometry.len();
-        let state = PlantState::at_rest(path.position(0.0), v.hover_speed(), n);
-        let plant_decay = (plant.rotors.decay(0.5 * h), plant.rotors.decay(h));
-        let dt = scenario.sim.control_dt();
-        let duration = path.duration() + scenario.sim.settle_time;
-        Ok(Self {
-            plant,
-            sensors,
-            force,
-            torque,
-            disturbances: unc.disturbances,
-            allocator,
-            law,
-            position: PositionController::new(&scenario.position, v.mass, v.gravity),
-            k_m: v.k_m,
-            path,
-            rng,
-            state,
-            dt,
-            substeps: scenario.sim.plant_substeps,
-            decay: plant_decay,
-            step: 0,
-            steps_total: (duration / dt).round() as u64,
-            seed,
-            max_position: scenario.sim.max_position,
-            max_rate: scenario.sim.max_rate,
-            n_rotors: n,
-        })
-    }
-
-    /// Replace the initial state (before the first step).
-    pub fn set_state(&mut self, state: PlantState) {
-        self.state = state;
-    }
-
-    /// Override the run length (number of control steps).
-    pub fn set_steps(&mut self, steps: u64) {
-        self.steps_total = steps;
-    }
-
+impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R> {
     /// The current plant state.
     pub fn state(&self) -> &PlantState {
         &self.state
@@ -188,14 +165,19 @@ impl Simulator {
         &self.plant
     }
 
-    /// The reference path.
-    pub fn path(&self) -> &WaypointPath {
-        &self.path
+    /// The reference.
+    pub fn reference(&self) -> &R {
+        &self.reference
     }
 
-    /// The attitude law in use.
-    pub fn law(&self) -> &AttitudeLaw {
-        &self.law
+    /// The attitude controller in use.
+    pub fn attitude(&self) -> &A {
+        &self.attitude
+    }
+
+    /// The position controller in use.
+    pub fn position_controller(&self) -> &P {
+        &self.position
     }
 
     /// Control period (s).
@@ -228,11 +210,12 @@ impl Simulator {
     pub fn step(&mut self) -> Result<Sample, SimError> {
         let t = self.step as f64 * self.dt;
         let s = self.state;
-        let r_d = self.path.position(t);
+        let r_d = self.reference.position(t);
         let m = self.sensors.measure(&s.r, &s.v, &s.q, &s.w, &mut self.rng);
-        let pc = self.position.command(&m.r, &m.v, &r_d);
+        let pc = self.position.command(&PositionInput { t, r: m.r, v: m.v, r_d });
         let q_d = choose_sign(&pc.q_d, &m.q);
-        let tau = self.law.torque(&m.q, &m.w, &q_d);
+        let tau =
+            self.attitude.torque(&AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor });
         let alloc = self.allocator.allocate(&Wrench::new(pc.f, tau.x, tau.y, tau.z))?;
         let cmd: RotorVector = alloc.speeds / self.k_m;
         let target = self.plant.rotors.target(&cmd);
@@ -249,7 +232,7 @@ impl Simulator {
             phi: quat::phi_quat(&s.q, &q_d),
             f: pc.f,
             tau,
-            v2: self.law.v2(&s.q, &s.w, &q_d),
+            v2: self.attitude.lyapunov(&s.q, &s.w, &q_d),
             saturated: alloc.status != AllocStatus::Exact,
         };
         let h = self.dt / self.substeps as f64;
@@ -270,11 +253,11 @@ impl Simulator {
         let s = &self.state;
         let finite = s.r.iter().chain(s.v.iter()).chain(s.q.iter()).chain(s.w.iter()).all(|x| x.is_finite());
         let reason = if !finite {
-            Some("state is not finite".to_string())
+            Some(Divergence::NonFinite)
         } else if s.r.norm() > self.max_position {
-            Some(format!("|r| = {:.3} m exceeds simulation.max_position = {} m", s.r.norm(), self.max_position))
+            Some(Divergence::PositionBound { norm: s.r.norm(), limit: self.max_position })
         } else if s.w.norm() > self.max_rate {
-            Some(format!("|w| = {:.3} rad/s exceeds simulation.max_rate = {} rad/s", s.w.norm(), self.max_rate))
+            Some(Divergence::RateBound { norm: s.w.norm(), limit: self.max_rate })
         } else {
             None
         };
@@ -301,13 +284,8 @@ impl Simulator {
         Ok(t)
     }
 
-    /// Distance from the current position to the last waypoint (m).
+    /// Distance from the current position to the end of the reference (m).
     pub fn distance_to_end(&self) -> f64 {
-        (self.state.r - self.path.end()).norm()
+        (self.state.r - self.reference.end()).norm()
     }
-}
-
-/// Position of the end of the mission (m), for summaries.
-pub fn mission_end(scenario: &Scenario) -> Vector3<f64> {
-    *scenario.mission.waypoints.last().unwrap_or(&Vector3::zeros())
 }

@@ -1,8 +1,57 @@
-//! The waypoint reference `r_d(t)` (section 5): a point moving at constant
-//! speed along the polyline P1 -> P2 -> ... -> P5, then holding the last
-//! waypoint.
+//! References `r_d(t)` for the position loop: the [`Reference`] trait, the
+//! paper's waypoint path (section 5: a point moving at constant speed along
+//! the polyline P1 -> P2 -> ... -> P5, then holding the last waypoint) and a
+//! fixed hover point ([`Hold`]).
 
 use nalgebra::Vector3;
+
+/// A reference position `r_d(t)` (inertial, m). Any trajectory a user writes
+/// implements this and flies in the simulator.
+pub trait Reference {
+    /// r_d at time `t` (s).
+    fn position(&self, t: f64) -> Vector3<f64>;
+
+    /// Time (s) after which the reference holds still; a run lasts this plus
+    /// the settle time unless its length is set.
+    fn duration(&self) -> f64;
+
+    /// Where the reference ends (m).
+    fn end(&self) -> Vector3<f64>;
+}
+
+/// Hold one point (the gain-region sweep's hover).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hold(pub Vector3<f64>);
+
+impl Reference for Hold {
+    #[inline]
+    fn position(&self, _t: f64) -> Vector3<f64> {
+        self.0
+    }
+
+    fn duration(&self) -> f64 {
+        0.0
+    }
+
+    fn end(&self) -> Vector3<f64> {
+        self.0
+    }
+}
+
+impl Reference for WaypointPath {
+    #[inline]
+    fn position(&self, t: f64) -> Vector3<f64> {
+        WaypointPath::position(self, t)
+    }
+
+    fn duration(&self) -> f64 {
+        WaypointPath::duration(self)
+    }
+
+    fn end(&self) -> Vector3<f64> {
+        WaypointPath::end(self)
+    }
+}
 
 /// Constant-speed path along waypoints (inertial, m).
 #[derive(Debug, Clone, PartialEq)]

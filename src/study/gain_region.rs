@@ -13,11 +13,16 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::params::{LawKind, Scenario};
+use crate::control::AttitudeDesign;
+use crate::params::{Override, Scenario};
 use crate::plant::PlantState;
 use crate::quat::{self, Quat};
-use crate::sim::{Simulator, Uncertainty};
+use crate::sim::{Hold, SimError, Uncertainty};
+use crate::study::StudyError;
 use crate::study::linear::{self, LinearCell};
+
+/// The hover point every cell holds (m, inertial).
+pub const HOLD_POINT: [f64; 3] = [0.0, 0.0, 10.0];
 
 /// One initial condition: attitude error and rate at t = 0, and the heading.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -120,8 +125,8 @@ pub struct Cell {
 /// A full sweep for one (law, tau_m).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sweep {
-    /// Law.
-    pub law: LawKind,
+    /// Law (a built-in law's name, or a user design's).
+    pub law: String,
     /// Motor time constant (s).
     pub tau_m: f64,
     /// k5 grid.
@@ -148,14 +153,19 @@ struct RunFigures {
     steps: u64,
 }
 
-fn fly(base: &Scenario, law: LawKind, k5: f64, k6: f64, ic: &InitialCondition, seed: u64, noise: bool) -> RunFigures {
-    let mut sc = base.clone();
-    sc.attitude.law = law;
-    sc.attitude.k5 = k5;
-    sc.attitude.k6 = k6;
-    sc.position.psi = ic.psi_deg.to_radians();
-    let hold = Vector3::new(0.0, 0.0, 10.0);
-    sc.mission.waypoints = vec![hold, hold];
+/// Fly one initial condition of one cell. `cell` is the scenario with the
+/// cell's gains and motor lag; the heading of the initial condition is one
+/// more validated override. Divergence means "not converged"; any other
+/// error is the sweep's.
+fn fly<D: AttitudeDesign>(
+    cell: &Scenario,
+    design: &D,
+    ic: &InitialCondition,
+    seed: u64,
+    noise: bool,
+) -> Result<RunFigures, StudyError> {
+    let sc = cell.with(&[Override::PsiDeg(ic.psi_deg)])?;
+    let hold = Vector3::from(HOLD_POINT);
     let unc = Uncertainty { model_error: false, sensors: noise, disturbances: noise };
     let mut fig = RunFigures {
         converged: false,
@@ -167,29 +177,38 @@ fn fly(base: &Scenario, law: LawKind, k5: f64, k6: f64, ic: &InitialCondition, s
         v2_rises: 0,
         steps: 0,
     };
-    let Ok(mut sim) = Simulator::with_uncertainty(&sc, 1.0, seed, unc) else {
-        return fig;
-    };
-    let dt = sim.dt();
-    let horizon_steps = (sc.gain_region.horizon / dt).round() as u64;
-    sim.set_steps(horizon_steps);
+    let law = design.controller(&sc.attitude().gains(), sc.vehicle());
+    let dt = sc.sim().control_dt();
+    let horizon_steps = (sc.gain_region().horizon / dt).round() as u64;
     // The hover attitude the position controller will ask for at this heading.
-    let q_d = crate::control::desired_attitude(&Vector3::z(), sc.position.psi);
+    let q_d = crate::control::desired_attitude(&Vector3::z(), sc.position().psi);
     let axis = Vector3::from(ic.axis);
     let err: Quat = quat::from_axis_angle(&axis, ic.angle_deg.to_radians());
-    let mut state = PlantState::at_rest(hold, sc.vehicle.hover_speed(), sim.n_rotors());
+    let n_rotors = sc.vehicle().geometry.len();
+    let mut state = PlantState::at_rest(hold, sc.vehicle().hover_speed(), n_rotors);
     state.q = quat::product(&err, &q_d);
     state.w = Vector3::from(ic.rate);
-    sim.set_state(state);
+    let build = sc
+        .run_builder(1.0)?
+        .attitude(law)
+        .reference(Hold(hold))
+        .uncertainty(unc)
+        .seed(seed)
+        .steps(horizon_steps)
+        .initial_state(state)
+        .build();
+    let (k5, k6, label) = (sc.attitude().k5, sc.attitude().k6, ic.label);
+    let mut sim = build.map_err(|source| StudyError::Cell { k5, k6, label, source })?;
     let n = sim.n_rotors() as f64;
-    let (wmin, wmax) = (sc.vehicle.speed_min, sc.vehicle.speed_max);
+    let (wmin, wmax) = (sc.vehicle().speed_min, sc.vehicle().speed_max);
     let hold_steps = (0.25 / dt).round() as u64;
     let mut in_band_since: Option<u64> = None;
     let mut last_v2 = f64::INFINITY;
     while !sim.finished() {
         let s = match sim.step() {
             Ok(s) => s,
-            Err(_) => return fig,
+            Err(SimError::Diverged { .. }) => return Ok(fig),
+            Err(source) => return Err(StudyError::Cell { k5, k6, label, source }),
         };
         let k = fig.steps;
         fig.steps += 1;
@@ -213,37 +232,48 @@ fn fly(base: &Scenario, law: LawKind, k5: f64, k6: f64, ic: &InitialCondition, s
             if k - since >= hold_steps {
                 fig.converged = true;
                 fig.settling = since as f64 * dt;
-                return fig;
+                return Ok(fig);
             }
         } else {
             in_band_since = None;
         }
     }
-    fig
+    Ok(fig)
 }
 
-/// Run the sweep of `scenario.gain_region` for one law and motor time
-/// constant; `progress` is called once per finished cell.
-pub fn sweep(scenario: &Scenario, law: LawKind, tau_m: f64, progress: &(dyn Fn() + Sync)) -> Sweep {
-    let g = &scenario.gain_region;
-    let mut base = scenario.clone();
-    base.vehicle.tau_m = tau_m;
+/// Run the sweep of the scenario's `[gain_region]` for the controllers
+/// `design` makes (a built-in [`crate::control::LawKind`] or a user's
+/// design) at motor time constant `tau_m` (s); `progress` is called once per
+/// finished cell. Every cell is the scenario with validated overrides of
+/// `k5`, `k6`, `tau_m` and, per initial condition, the heading.
+pub fn sweep<D: AttitudeDesign>(
+    scenario: &Scenario,
+    design: &D,
+    tau_m: f64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Sweep, StudyError> {
+    let g = scenario.gain_region();
+    let base = scenario.with(&[Override::TauM(tau_m)])?;
     let k5s = log_grid(g.k5_range[0], g.k5_range[1], g.k5_points);
     let k6s = log_grid(g.k6_range[0], g.k6_range[1], g.k6_points);
     let ics = initial_conditions(g.initial_conditions, g.seed);
-    let j = scenario.vehicle.inertia.symmetric_eigenvalues();
-    let h = scenario.sim.control_dt();
+    let j = scenario.vehicle().inertia.symmetric_eigenvalues();
+    let h = scenario.sim().control_dt();
     let grid: Vec<(f64, f64)> = k6s.iter().flat_map(|&k6| k5s.iter().map(move |&k5| (k5, k6))).collect();
     let cells = grid
         .par_iter()
-        .map(|&(k5, k6)| {
+        .map(|&(k5, k6)| -> Result<Cell, StudyError> {
             let lin: LinearCell = linear::analyse([j[0], j[1], j[2]], k5, k6, tau_m, h);
-            let runs: Vec<RunFigures> =
-                ics.iter().enumerate().map(|(i, ic)| fly(&base, law, k5, k6, ic, g.seed ^ i as u64, g.noise)).collect();
+            let cell = base.with(&[Override::K5(k5), Override::K6(k6)])?;
+            let runs = ics
+                .iter()
+                .enumerate()
+                .map(|(i, ic)| fly(&cell, design, ic, g.seed ^ i as u64, g.noise))
+                .collect::<Result<Vec<RunFigures>, StudyError>>()?;
             let conv: Vec<&RunFigures> = runs.iter().filter(|r| r.converged).collect();
             let steps: u64 = runs.iter().map(|r| r.steps).sum();
             progress();
-            Cell {
+            Ok(Cell {
                 k5,
                 k6,
                 converged: conv.len(),
@@ -266,8 +296,8 @@ pub fn sweep(scenario: &Scenario, law: LawKind, tau_m: f64, progress: &(dyn Fn()
                 v2_rise_fraction: runs.iter().map(|r| r.v2_rises).sum::<u64>() as f64 / steps.max(1) as f64,
                 linear_stable: lin.stable(),
                 linear_decay: lin.decay_rate,
-            }
+            })
         })
-        .collect();
-    Sweep { law, tau_m, k5: k5s, k6: k6s, cells }
+        .collect::<Result<Vec<Cell>, StudyError>>()?;
+    Ok(Sweep { law: design.name(), tau_m, k5: k5s, k6: k6s, cells })
 }

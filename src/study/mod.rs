@@ -1,10 +1,53 @@
 //! Studies built from many runs: the paper's Monte Carlo study and the
-//! gain-region sweep, with exactly mergeable statistics.
+//! gain-region sweep, with exactly mergeable statistics. A study builds its
+//! runs from a validated scenario ([`crate::params`]) and any
+//! [`crate::control::AttitudeDesign`], and returns results that reports render.
 
 pub mod gain_region;
 pub mod linear;
 pub mod monte_carlo;
+pub mod shard;
 pub mod stats;
+pub mod summary;
 
-pub use monte_carlo::{RunOutcome, RunRecord, Shard, StudyResult, monte_carlo};
+use thiserror::Error;
+
+use crate::params::ConfigError;
+use crate::sim::SimError;
+pub use monte_carlo::{RunOutcome, RunRecord, StudyResult, monte_carlo, monte_carlo_with};
+pub use shard::{MergeError, Shard};
 pub use stats::ExactMoments;
+
+/// Why a study stopped. A run that diverges is a result, not an error; these
+/// are the failures that make the whole study meaningless (a bad override,
+/// a plant or allocator that cannot be built, a refused demand).
+#[derive(Debug, Error)]
+pub enum StudyError {
+    /// An override or a derived value is out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// One Monte Carlo run failed for a reason other than divergence.
+    #[error("run {run} at speed index {speed_index} (seed {seed})")]
+    Run {
+        /// Index into the mission's speeds.
+        speed_index: usize,
+        /// Run number at that speed.
+        run: usize,
+        /// The run's seed.
+        seed: u64,
+        /// The cause.
+        source: SimError,
+    },
+    /// One gain-region run failed for a reason other than divergence.
+    #[error("gain-region cell k5 = {k5}, k6 = {k6}, initial condition {label:?}")]
+    Cell {
+        /// k5 of the cell.
+        k5: f64,
+        /// k6 of the cell.
+        k6: f64,
+        /// The initial condition.
+        label: &'static str,
+        /// The cause.
+        source: SimError,
+    },
+}

@@ -10,46 +10,17 @@
 //! no trace is kept except a decimated flown path of run 0 at each speed
 //! (for Figure 6).
 
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
-use crate::params::{LawKind, Scenario};
+use crate::control::{AttitudeDesign, LawKind};
+use crate::params::Scenario;
 use crate::sim::seed::run_seed;
-use crate::sim::{SimError, Simulator};
+use crate::sim::{Divergence, SimError, Uncertainty};
+use crate::study::StudyError;
+use crate::study::shard::{MergeError, Shard};
 use crate::study::stats::ExactMoments;
-
-/// A deterministic slice of a study: runs `i` of every `count`-th block.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Shard {
-    /// 0-based index, `< count`.
-    pub index: usize,
-    /// Number of shards, >= 1.
-    pub count: usize,
-}
-
-impl Shard {
-    /// The whole study.
-    pub const ALL: Self = Self { index: 0, count: 1 };
-
-    /// Parse `i/N` (1-based `i` as a batch scheduler numbers array tasks: `1/4` .. `4/4`).
-    pub fn parse(s: &str) -> Result<Self, String> {
-        let (i, n) = s.split_once('/').ok_or_else(|| format!("shard {s:?}: expected i/N, e.g. 3/16"))?;
-        let i: usize = i.trim().parse().map_err(|e| format!("shard index {i:?}: {e}"))?;
-        let n: usize = n.trim().parse().map_err(|e| format!("shard count {n:?}: {e}"))?;
-        if n == 0 || i == 0 || i > n {
-            return Err(format!("shard {s:?}: need 1 <= i <= N"));
-        }
-        Ok(Self { index: i - 1, count: n })
-    }
-
-    /// Does this shard own global job number `job`?
-    pub fn owns(&self, job: usize) -> bool {
-        job % self.count == self.index
-    }
-}
+use crate::units::RAD_S_TO_RPM;
 
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -57,12 +28,12 @@ impl Shard {
 pub enum RunOutcome {
     /// Flew the whole mission.
     Completed,
-    /// Stopped early.
+    /// Stopped early: the state left the envelope.
     Diverged {
         /// Simulated time (s).
         time: f64,
-        /// Why.
-        reason: String,
+        /// Which bound it crossed.
+        reason: Divergence,
     },
 }
 
@@ -122,8 +93,8 @@ pub struct FlownPath {
 pub struct StudyResult {
     /// Hash of the scenario ([`Scenario::config_hash`]).
     pub config_hash: String,
-    /// Attitude law flown.
-    pub law: LawKind,
+    /// Attitude law flown (a built-in law's name, or a user design's).
+    pub law: String,
     /// Reference speeds (m/s).
     pub speeds: Vec<f64>,
     /// Runs per speed.
@@ -146,20 +117,6 @@ pub struct StudyResult {
     pub steps: u64,
     /// Wall time (s) of the runs (summed over merged shards).
     pub wall_seconds: f64,
-}
-
-/// Why shard results could not be merged.
-#[derive(Debug, Error, PartialEq)]
-pub enum MergeError {
-    /// Nothing to merge.
-    #[error("no shard results given")]
-    Empty,
-    /// Results from different studies.
-    #[error("shard results disagree on {0}: they come from different studies")]
-    Mismatch(&'static str),
-    /// The same shard twice.
-    #[error("shard {0} appears twice")]
-    Duplicate(usize),
 }
 
 /// Decimation of the kept flown paths (control steps).
@@ -198,18 +155,25 @@ impl Partial {
 }
 
 /// Number of time bins of a run at `speed`.
-pub fn bin_count(scenario: &Scenario, speed: f64) -> usize {
-    let path = crate::sim::WaypointPath::new(&scenario.mission.waypoints, speed);
-    ((path.duration() + scenario.sim.settle_time) / scenario.monte_carlo.bin_width).ceil() as usize + 1
+pub fn bin_count(scenario: &Scenario, speed: f64) -> Result<usize, StudyError> {
+    let path = scenario.path(speed)?;
+    Ok(((path.duration() + scenario.sim().settle_time) / scenario.monte_carlo().bin_width).ceil() as usize + 1)
 }
 
-/// Fly one run into `acc`.
-fn fly(scenario: &Scenario, speed_index: usize, run: usize, acc: &mut Partial) {
-    let speed = scenario.mission.speeds[speed_index];
-    let seed = run_seed(scenario.monte_carlo.seed, speed_index, run);
-    let bin_width = scenario.monte_carlo.bin_width;
-    let radius = scenario.mission.arrival_radius;
-    let end = crate::sim::mission_end(scenario);
+/// Fly one run into `acc`. A divergence is the run's outcome; any other
+/// error (the plant or the allocator could not be built, a demand refused)
+/// is the study's and stops it.
+fn fly<D: AttitudeDesign>(
+    scenario: &Scenario,
+    design: &D,
+    speed_index: usize,
+    run: usize,
+    acc: &mut Partial,
+) -> Result<(), StudyError> {
+    let speed = scenario.mission().speeds[speed_index];
+    let seed = run_seed(scenario.monte_carlo().seed, speed_index, run);
+    let bin_width = scenario.monte_carlo().bin_width;
+    let radius = scenario.mission().arrival_radius;
     let mut rec = RunRecord {
         speed_index,
         run,
@@ -224,23 +188,24 @@ fn fly(scenario: &Scenario, speed_index: usize, run: usize, acc: &mut Partial) {
         rotor_rpm_range: [f64::INFINITY, f64::NEG_INFINITY],
         thrust_range: [f64::INFINITY, f64::NEG_INFINITY],
     };
-    let mut sim = match Simulator::new(scenario, speed, seed) {
-        Ok(s) => s,
-        Err(e) => {
-            rec.outcome = RunOutcome::Diverged { time: 0.0, reason: e.to_string() };
-            acc.runs.push(rec);
-            return;
-        }
-    };
+    let law = design.controller(&scenario.attitude().gains(), scenario.vehicle());
+    let mut sim = scenario
+        .run_builder(speed)?
+        .attitude(law)
+        .uncertainty(Uncertainty::ALL)
+        .seed(seed)
+        .build()
+        .map_err(|source| StudyError::Run { speed_index, run, seed, source })?;
+    let end = sim.reference().end();
     let dt = sim.dt();
     let n = sim.n_rotors();
-    let path = sim.path().clone();
+    let path = sim.reference().clone();
     let bins = &mut acc.bins[speed_index];
     let mut sum_dev2 = 0.0;
     let mut steps = 0u64;
     let mut kept: Vec<[f64; 3]> = Vec::new();
     let keep = run == 0;
-    let rpm = 30.0 / std::f64::consts::PI;
+    let rpm = RAD_S_TO_RPM;
     let result = sim.run(|s| {
         let phi_deg = s.phi.to_degrees();
         let bin = ((s.t / bin_width) as usize).min(bins.len() - 1);
@@ -276,21 +241,33 @@ fn fly(scenario: &Scenario, speed_index: usize, run: usize, acc: &mut Partial) {
             rec.outcome = RunOutcome::Diverged { time, reason };
             rec.final_distance = (sim.state().r - end).norm();
         }
-        Err(e) => rec.outcome = RunOutcome::Diverged { time: steps as f64 * dt, reason: e.to_string() },
+        Err(source) => return Err(StudyError::Run { speed_index, run, seed, source }),
     }
     if keep {
         acc.paths.push(FlownPath { speed_index, run, points: kept });
     }
     acc.steps += steps;
     acc.runs.push(rec);
+    Ok(())
 }
 
 /// Run the study (or one shard of it) for `scenario`'s speeds, runs and seed
-/// with the scenario's law; `progress` is called once per finished run.
-pub fn monte_carlo(scenario: &Scenario, shard: Shard, progress: &(dyn Fn() + Sync)) -> StudyResult {
-    let speeds = scenario.mission.speeds.clone();
-    let runs = scenario.monte_carlo.runs;
-    let nbins: Vec<usize> = speeds.iter().map(|&v| bin_count(scenario, v)).collect();
+/// with the scenario's own law; `progress` is called once per finished run.
+pub fn monte_carlo(scenario: &Scenario, shard: Shard, progress: &(dyn Fn() + Sync)) -> Result<StudyResult, StudyError> {
+    monte_carlo_with(scenario, &scenario.attitude().law, shard, progress)
+}
+
+/// The study flown by the attitude controllers `design` makes (a built-in
+/// [`LawKind`] or a user's [`AttitudeDesign`]) with the scenario's gains.
+pub fn monte_carlo_with<D: AttitudeDesign>(
+    scenario: &Scenario,
+    design: &D,
+    shard: Shard,
+    progress: &(dyn Fn() + Sync),
+) -> Result<StudyResult, StudyError> {
+    let speeds = scenario.mission().speeds.clone();
+    let runs = scenario.monte_carlo().runs;
+    let nbins = speeds.iter().map(|&v| bin_count(scenario, v)).collect::<Result<Vec<usize>, _>>()?;
     let jobs: Vec<(usize, usize)> = (0..speeds.len())
         .flat_map(|s| (0..runs).map(move |r| (s, r)))
         .enumerate()
@@ -298,26 +275,24 @@ pub fn monte_carlo(scenario: &Scenario, shard: Shard, progress: &(dyn Fn() + Syn
         .map(|(_, x)| x)
         .collect();
     let start = std::time::Instant::now();
-    let done = AtomicU64::new(0);
     let partial = jobs
         .par_iter()
-        .fold(
+        .try_fold(
             || Partial::new(&nbins),
             |mut acc, &(s, r)| {
-                fly(scenario, s, r, &mut acc);
-                done.fetch_add(1, Ordering::Relaxed);
+                fly(scenario, design, s, r, &mut acc)?;
                 progress();
-                acc
+                Ok::<Partial, StudyError>(acc)
             },
         )
-        .reduce(|| Partial::new(&nbins), Partial::merge);
+        .try_reduce(|| Partial::new(&nbins), |a, b| Ok(a.merge(b)))?;
     let mut result = StudyResult {
         config_hash: scenario.config_hash(),
-        law: scenario.attitude.law,
+        law: design.name(),
         speeds,
         runs_per_speed: runs,
-        seed: scenario.monte_carlo.seed,
-        bin_width: scenario.monte_carlo.bin_width,
+        seed: scenario.monte_carlo().seed,
+        bin_width: scenario.monte_carlo().bin_width,
         shards: vec![shard.index],
         shard_count: shard.count,
         bins: partial.bins,
@@ -327,7 +302,7 @@ pub fn monte_carlo(scenario: &Scenario, shard: Shard, progress: &(dyn Fn() + Syn
         wall_seconds: start.elapsed().as_secs_f64(),
     };
     result.sort();
-    result
+    Ok(result)
 }
 
 impl StudyResult {
@@ -372,6 +347,36 @@ impl StudyResult {
     /// True when every shard of the study is present.
     pub fn is_complete(&self) -> bool {
         self.shards.len() == self.shard_count
+    }
+
+    /// Merge shard results of one or more laws: grouped by law, each group
+    /// merged exactly and checked complete. The laws come out in the order of
+    /// [`LawKind::ALL`] (the order of an unsharded run's default `--laws`),
+    /// other designs after them by name, whatever the order of `parts`.
+    pub fn merge_studies(parts: Vec<StudyResult>) -> Result<Vec<StudyResult>, MergeError> {
+        if parts.is_empty() {
+            return Err(MergeError::Empty);
+        }
+        let mut by_law: Vec<(String, Vec<StudyResult>)> = Vec::new();
+        for r in parts {
+            match by_law.iter_mut().find(|(l, _)| *l == r.law) {
+                Some((_, v)) => v.push(r),
+                None => by_law.push((r.law.clone(), vec![r])),
+            }
+        }
+        let rank = |law: &str| LawKind::ALL.iter().position(|l| l.name() == law).unwrap_or(LawKind::ALL.len());
+        by_law.sort_by(|a, b| (rank(&a.0), &a.0).cmp(&(rank(&b.0), &b.0)));
+        let mut merged = Vec::new();
+        for (law, group) in by_law {
+            let r = StudyResult::merge(group)?;
+            if !r.is_complete() {
+                let missing: Vec<String> =
+                    (0..r.shard_count).filter(|i| !r.shards.contains(i)).map(|i| format!("{}", i + 1)).collect();
+                return Err(MergeError::Incomplete { law, missing: missing.join(","), count: r.shard_count });
+            }
+            merged.push(r);
+        }
+        Ok(merged)
     }
 
     /// Records of the runs at speed index `s`.

@@ -1,0 +1,62 @@
+//! From a validated scenario to the model's parts: `Scenario -> RunBuilder`
+//! is [`Scenario::run_builder`]; everything else in a run can then be
+//! replaced on the builder (a user's attitude law, a reference, an initial
+//! state).
+
+use super::validate::invalid;
+use super::{ConfigError, Scenario};
+use crate::control::{AttitudeLaw, PositionController};
+use crate::sim::{RunBuilder, SimError, Simulator, WaypointPath};
+
+/// Why a scenario's run could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// A value given beside the scenario (a speed) is out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The simulator refused its parts.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+impl Scenario {
+    /// The scenario's attitude law (built-in law, its gains, the nominal inertia).
+    pub fn attitude_law(&self) -> AttitudeLaw {
+        let a = self.attitude();
+        AttitudeLaw::new(a.law, a.k5, a.k6, &self.vehicle().inertia)
+    }
+
+    /// The scenario's position controller (nominal mass and gravity).
+    pub fn position_controller(&self) -> PositionController {
+        PositionController::new(self.position(), self.vehicle().mass, self.vehicle().gravity)
+    }
+
+    /// The mission's waypoint path flown at `speed` (m/s, in (0, 50]).
+    pub fn path(&self, speed: f64) -> Result<WaypointPath, ConfigError> {
+        if !(speed.is_finite() && speed > 0.0 && speed <= 50.0) {
+            return Err(invalid("speed", speed, "a reference speed in (0, 50] m/s"));
+        }
+        Ok(WaypointPath::new(&self.mission().waypoints, speed))
+    }
+
+    /// Every part of a run of the mission at `speed` m/s as the scenario
+    /// configures it: vehicle, position controller, attitude law, allocator,
+    /// sensors, disturbances, model error, rates and bounds, seed 0 with
+    /// every uncertainty on. Replace any part on the builder.
+    pub fn run_builder(
+        &self,
+        speed: f64,
+    ) -> Result<RunBuilder<AttitudeLaw, PositionController, WaypointPath>, ConfigError> {
+        Ok(RunBuilder::new(self.vehicle().clone(), self.attitude_law(), self.position_controller(), self.path(speed)?)
+            .allocation(*self.allocation())
+            .sensors(*self.sensors())
+            .disturbances(*self.disturbance())
+            .model_error(self.model_error())
+            .timing(*self.sim()))
+    }
+
+    /// The scenario's run at `speed` with every uncertainty drawn from `seed`.
+    pub fn simulator(&self, speed: f64, seed: u64) -> Result<Simulator, BuildError> {
+        Ok(self.run_builder(speed)?.seed(seed).build()?)
+    }
+}

@@ -1,0 +1,60 @@
+//! Typed overrides of a scenario file: what the CLI's flags and the studies
+//! vary. Each names one field of the file in the file's own units, and the
+//! overridden file is validated like any other ([`super::Scenario::with`]).
+
+use super::file::ScenarioFile;
+use crate::allocation::AllocatorKind;
+use crate::control::LawKind;
+
+/// One changed field of a scenario file (file units: degrees, seconds).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Override {
+    /// `attitude_control.law`.
+    Law(LawKind),
+    /// `attitude_control.k5`.
+    K5(f64),
+    /// `attitude_control.k6`.
+    K6(f64),
+    /// `position_control.psi_deg` (deg).
+    PsiDeg(f64),
+    /// `rotors.tau_m` (s).
+    TauM(f64),
+    /// `allocation.allocator`.
+    Allocator(AllocatorKind),
+    /// `monte_carlo.runs`.
+    Runs(usize),
+    /// `monte_carlo.seed`.
+    MonteCarloSeed(u64),
+}
+
+impl Override {
+    /// Write this value into `file`.
+    pub fn apply(&self, file: &mut ScenarioFile) {
+        match *self {
+            Override::Law(l) => file.attitude_control.law = l,
+            Override::K5(k) => file.attitude_control.k5 = k,
+            Override::K6(k) => file.attitude_control.k6 = k,
+            Override::PsiDeg(p) => file.position_control.psi_deg = p,
+            Override::TauM(t) => file.rotors.tau_m = t,
+            Override::Allocator(a) => file.allocation.allocator = a,
+            Override::Runs(n) => file.monte_carlo.runs = n,
+            Override::MonteCarloSeed(s) => file.monte_carlo.seed = s,
+        }
+    }
+}
+
+impl std::fmt::Display for Override {
+    /// As the line would read in the file.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Override::Law(l) => write!(f, "attitude_control.law = {:?}", l.name()),
+            Override::K5(k) => write!(f, "attitude_control.k5 = {k}"),
+            Override::K6(k) => write!(f, "attitude_control.k6 = {k}"),
+            Override::PsiDeg(p) => write!(f, "position_control.psi_deg = {p}"),
+            Override::TauM(t) => write!(f, "rotors.tau_m = {t}"),
+            Override::Allocator(a) => write!(f, "allocation.allocator = {:?}", a.name()),
+            Override::Runs(n) => write!(f, "monte_carlo.runs = {n}"),
+            Override::MonteCarloSeed(s) => write!(f, "monte_carlo.seed = {s}"),
+        }
+    }
+}

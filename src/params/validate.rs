@@ -1,0 +1,351 @@
+//! Validation of a parsed scenario file: every field checked against its
+//! allowed range, then converted to SI and built into the model's own types.
+//! A failure names the field as it is written in the file, the value and what
+//! is allowed ([`ConfigError::Invalid`]).
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::file::{GainRegionFile, LayoutFile, ProductsConvention, ScenarioFile};
+use super::{ConfigError, GainRegionParams, Mission, MonteCarloParams, Scenario};
+use crate::allocation::AllocationParams;
+use crate::allocation::geometry::{Rotor, RotorGeometry};
+use crate::control::{AttitudeParams, PositionParams};
+use crate::plant::{DisturbanceParams, SensorParams, Vehicle};
+use crate::sim::SimulationParams;
+use crate::units::RPM_TO_RAD_S;
+
+pub(super) fn invalid(field: &str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
+    ConfigError::Invalid { field: field.to_string(), value: value.to_string(), allowed: allowed.to_string() }
+}
+
+/// `value` must be finite and > 0.
+fn positive(field: &str, value: f64) -> Result<f64, ConfigError> {
+    if value.is_finite() && value > 0.0 { Ok(value) } else { Err(invalid(field, value, "a finite number > 0")) }
+}
+
+/// `value` must be finite and >= 0.
+fn non_negative(field: &str, value: f64) -> Result<f64, ConfigError> {
+    if value.is_finite() && value >= 0.0 { Ok(value) } else { Err(invalid(field, value, "a finite number >= 0")) }
+}
+
+/// `value` must be finite.
+fn finite(field: &str, value: f64) -> Result<f64, ConfigError> {
+    if value.is_finite() { Ok(value) } else { Err(invalid(field, value, "a finite number")) }
+}
+
+/// Validate a parsed file read from `origin` and build the scenario.
+pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, ConfigError> {
+    let vehicle = validate_vehicle(&file)?;
+    let pc = &file.position_control;
+    let f_min = positive("position_control.f_min", pc.f_min)?;
+    let f_max = positive("position_control.f_max", pc.f_max)?;
+    if f_min >= f_max {
+        return Err(invalid("position_control.f_min", f_min, &format!("less than position_control.f_max = {f_max}")));
+    }
+    if !(pc.phi_max_deg.is_finite() && pc.phi_max_deg > 0.0 && pc.phi_max_deg < 90.0) {
+        return Err(invalid("position_control.phi_max_deg", pc.phi_max_deg, "in (0, 90) degrees"));
+    }
+    let max_thrust: f64 = vehicle.geometry.rotors().iter().map(|r| r.k_f * vehicle.speed_max * vehicle.speed_max).sum();
+    if f_min < vehicle.geometry.rotors().iter().map(|r| r.k_f * vehicle.speed_min.powi(2)).sum::<f64>() {
+        return Err(invalid(
+            "position_control.f_min",
+            f_min,
+            "at least the thrust of all rotors at rotors.min_speed_rpm",
+        ));
+    }
+    if f_min > max_thrust {
+        return Err(invalid(
+            "position_control.f_min",
+            f_min,
+            &format!("at most the thrust of all rotors at rotors.max_speed_rpm ({max_thrust:.3} N)"),
+        ));
+    }
+    let position = PositionParams {
+        k1: positive("position_control.k1", pc.k1)?,
+        k2: positive("position_control.k2", pc.k2)?,
+        k3: positive("position_control.k3", pc.k3)?,
+        k4: positive("position_control.k4", pc.k4)?,
+        f_min,
+        f_max,
+        phi_max: pc.phi_max_deg.to_radians(),
+        psi: finite("position_control.psi_deg", pc.psi_deg)?.to_radians(),
+    };
+    let ac = &file.attitude_control;
+    let attitude = AttitudeParams {
+        law: ac.law,
+        k5: positive("attitude_control.k5", ac.k5)?,
+        k6: positive("attitude_control.k6", ac.k6)?,
+    };
+    let al = &file.allocation;
+    let allocation = AllocationParams {
+        allocator: al.allocator,
+        weights: [
+            positive("allocation.weight_thrust", al.weight_thrust)?,
+            positive("allocation.weight_roll", al.weight_roll)?,
+            positive("allocation.weight_pitch", al.weight_pitch)?,
+            positive("allocation.weight_yaw", al.weight_yaw)?,
+        ],
+        regularization: non_negative("allocation.regularization", al.regularization)?,
+    };
+    if allocation.regularization > 1e-2 {
+        return Err(invalid("allocation.regularization", allocation.regularization, "in [0, 1e-2]"));
+    }
+    let d = &file.disturbance;
+    let disturbance = DisturbanceParams {
+        beta_f: positive("disturbance.beta_f", d.beta_f)?,
+        beta_tau: positive("disturbance.beta_tau", d.beta_tau)?,
+        alpha_f: non_negative("disturbance.alpha_f", d.alpha_f)?,
+        alpha_tau: non_negative("disturbance.alpha_tau", d.alpha_tau)?,
+    };
+    let s = &file.sensors;
+    let sensors = SensorParams {
+        gyro_bias: non_negative("sensors.gyro_bias", s.gyro_bias)?,
+        gyro_noise_variance: non_negative("sensors.gyro_noise_variance", s.gyro_noise_variance)?,
+        euler_bias: non_negative("sensors.euler_bias_deg", s.euler_bias_deg)?.to_radians(),
+        euler_noise_variance: non_negative("sensors.euler_noise_variance_deg2", s.euler_noise_variance_deg2)?
+            * (std::f64::consts::PI / 180.0).powi(2),
+        bias_sign: s.bias_sign,
+        position_noise_std: non_negative("sensors.position_noise_std", s.position_noise_std)?,
+        velocity_noise_std: non_negative("sensors.velocity_noise_std", s.velocity_noise_std)?,
+    };
+    let model_error = non_negative("model_error.relative", file.model_error.relative)?;
+    if model_error >= 0.5 {
+        return Err(invalid("model_error.relative", model_error, "in [0, 0.5)"));
+    }
+    let sim = validate_simulation(&file)?;
+    let mission = validate_mission(&file)?;
+    let mc = &file.monte_carlo;
+    if mc.runs == 0 || mc.runs > 10_000_000 {
+        return Err(invalid("monte_carlo.runs", mc.runs, "an integer in 1..=10000000"));
+    }
+    let bin_width = positive("monte_carlo.bin_width", mc.bin_width)?;
+    if bin_width < sim.control_dt() * 0.999 {
+        return Err(invalid(
+            "monte_carlo.bin_width",
+            bin_width,
+            &format!("at least one control period ({} s)", sim.control_dt()),
+        ));
+    }
+    let monte_carlo = MonteCarloParams { runs: mc.runs, seed: mc.seed, bin_width };
+    let gain_region = match &file.gain_region {
+        None => GainRegionParams::default(),
+        Some(g) => validate_gain_region(g)?,
+    };
+    Ok(Scenario {
+        vehicle,
+        position,
+        attitude,
+        allocation,
+        disturbance,
+        sensors,
+        model_error,
+        sim,
+        mission,
+        monte_carlo,
+        gain_region,
+        source: file,
+        origin,
+    })
+}
+
+fn validate_vehicle(file: &ScenarioFile) -> Result<Vehicle, ConfigError> {
+    let v = &file.vehicle;
+    let mass = positive("vehicle.mass", v.mass)?;
+    let gravity = positive("vehicle.gravity", v.gravity)?;
+    let l = positive("vehicle.arm_length", v.arm_length)?;
+    let k_f = positive("vehicle.k_f", v.k_f)?;
+    let k_tau = positive("vehicle.k_tau", v.k_tau)?;
+    let i = &v.inertia;
+    let xx = positive("vehicle.inertia.xx", i.xx)?;
+    let yy = positive("vehicle.inertia.yy", i.yy)?;
+    let zz = positive("vehicle.inertia.zz", i.zz)?;
+    let xy = finite("vehicle.inertia.xy", i.xy)?;
+    let xz = finite("vehicle.inertia.xz", i.xz)?;
+    let yz = finite("vehicle.inertia.yz", i.yz)?;
+    let sign = match i.products {
+        ProductsConvention::Integral => -1.0,
+        ProductsConvention::Tensor => 1.0,
+    };
+    let inertia = Matrix3::new(xx, sign * xy, sign * xz, sign * xy, yy, sign * yz, sign * xz, sign * yz, zz);
+    if inertia.cholesky().is_none() {
+        let eig = inertia.symmetric_eigenvalues();
+        return Err(invalid(
+            "vehicle.inertia",
+            format!("eigenvalues {:.3e}, {:.3e}, {:.3e}", eig[0], eig[1], eig[2]),
+            "a positive definite tensor (all eigenvalues > 0)",
+        ));
+    }
+    // Physical inertia also satisfies the triangle inequality on the principal moments.
+    let eig = inertia.symmetric_eigenvalues();
+    let (a, b, c) = (eig[0], eig[1], eig[2]);
+    if a + b < c * (1.0 - 1e-9) || a + c < b * (1.0 - 1e-9) || b + c < a * (1.0 - 1e-9) {
+        return Err(invalid(
+            "vehicle.inertia",
+            format!("principal moments {a:.4e}, {b:.4e}, {c:.4e}"),
+            "moments obeying the triangle inequality (J1 + J2 >= J3), as any rigid body does",
+        ));
+    }
+    if v.layout != LayoutFile::Custom && v.rotor.is_some() {
+        return Err(invalid(
+            "vehicle.rotor",
+            "a rotor list",
+            "only with vehicle.layout = \"custom\" (plus and x place their rotors themselves)",
+        ));
+    }
+    let geometry = match v.layout {
+        LayoutFile::Plus => RotorGeometry::plus(l, k_f, k_tau)?,
+        LayoutFile::X => RotorGeometry::x(l, k_f, k_tau)?,
+        LayoutFile::Custom => {
+            let list = v.rotor.as_ref().ok_or_else(|| {
+                invalid("vehicle.rotor", "missing", "4 to 8 [[vehicle.rotor]] tables for layout = \"custom\"")
+            })?;
+            let rotors = list
+                .iter()
+                .map(|r| Rotor {
+                    position: Vector3::from(r.position),
+                    spin: r.spin,
+                    k_f: r.k_f.unwrap_or(k_f),
+                    k_tau: r.k_tau.unwrap_or(k_tau),
+                })
+                .collect();
+            RotorGeometry::new(rotors)?
+        }
+    };
+    let r = &file.rotors;
+    let min_rpm = non_negative("rotors.min_speed_rpm", r.min_speed_rpm)?;
+    let max_rpm = positive("rotors.max_speed_rpm", r.max_speed_rpm)?;
+    if min_rpm >= max_rpm {
+        return Err(invalid("rotors.min_speed_rpm", min_rpm, &format!("less than rotors.max_speed_rpm = {max_rpm}")));
+    }
+    let k_m = positive("rotors.k_m", r.k_m)?;
+    let tau_m = non_negative("rotors.tau_m", r.tau_m)?;
+    if tau_m > 1.0 {
+        return Err(invalid("rotors.tau_m", tau_m, "in [0, 1] s"));
+    }
+    let vehicle = Vehicle {
+        mass,
+        gravity,
+        inertia,
+        geometry,
+        arm_length: l,
+        speed_min: min_rpm * RPM_TO_RAD_S,
+        speed_max: max_rpm * RPM_TO_RAD_S,
+        k_m,
+        tau_m,
+    };
+    let hover = vehicle.hover_speed();
+    if hover >= vehicle.speed_max {
+        return Err(invalid(
+            "rotors.max_speed_rpm",
+            max_rpm,
+            &format!("above the hover speed {:.0} rpm, or the vehicle cannot hover", hover / RPM_TO_RAD_S),
+        ));
+    }
+    Ok(vehicle)
+}
+
+fn validate_simulation(file: &ScenarioFile) -> Result<SimulationParams, ConfigError> {
+    let s = &file.simulation;
+    let control = positive("simulation.control_rate_hz", s.control_rate_hz)?;
+    if !(10.0..=100_000.0).contains(&control) {
+        return Err(invalid("simulation.control_rate_hz", control, "in [10, 100000] Hz"));
+    }
+    let plant = positive("simulation.plant_rate_hz", s.plant_rate_hz)?;
+    let ratio = plant / control;
+    let substeps = ratio.round();
+    if !(1.0..=1000.0).contains(&substeps) || (ratio - substeps).abs() > 1e-9 * ratio {
+        return Err(invalid(
+            "simulation.plant_rate_hz",
+            plant,
+            &format!("an integer multiple (1 to 1000) of simulation.control_rate_hz = {control}"),
+        ));
+    }
+    Ok(SimulationParams {
+        control_rate_hz: control,
+        plant_substeps: substeps as usize,
+        settle_time: non_negative("simulation.settle_time", s.settle_time)?,
+        max_position: positive("simulation.max_position", s.max_position)?,
+        max_rate: positive("simulation.max_rate", s.max_rate)?,
+    })
+}
+
+fn validate_mission(file: &ScenarioFile) -> Result<Mission, ConfigError> {
+    let m = &file.mission;
+    if m.waypoints.len() < 2 {
+        return Err(invalid("mission.waypoints", format!("{} waypoint(s)", m.waypoints.len()), "at least 2 waypoints"));
+    }
+    let mut waypoints = Vec::with_capacity(m.waypoints.len());
+    for (i, w) in m.waypoints.iter().enumerate() {
+        for (axis, value) in w.iter().enumerate() {
+            finite(&format!("mission.waypoints[{i}][{axis}]"), *value)?;
+        }
+        let p = Vector3::new(w[0], w[1], w[2]);
+        if let Some(prev) = waypoints.last() {
+            let gap: Vector3<f64> = p - prev;
+            if gap.norm() < 1e-6 {
+                return Err(invalid(
+                    &format!("mission.waypoints[{i}]"),
+                    format!("{w:?}"),
+                    "a point distinct from the previous waypoint",
+                ));
+            }
+        }
+        waypoints.push(p);
+    }
+    if m.speeds.is_empty() {
+        return Err(invalid("mission.speeds", "[]", "at least one speed"));
+    }
+    for (i, s) in m.speeds.iter().enumerate() {
+        let s = positive(&format!("mission.speeds[{i}]"), *s)?;
+        if s > 50.0 {
+            return Err(invalid(&format!("mission.speeds[{i}]"), s, "in (0, 50] m/s"));
+        }
+    }
+    Ok(Mission {
+        waypoints,
+        speeds: m.speeds.clone(),
+        arrival_radius: positive("mission.arrival_radius", m.arrival_radius)?,
+    })
+}
+
+fn validate_gain_region(g: &GainRegionFile) -> Result<GainRegionParams, ConfigError> {
+    for (name, r) in [("gain_region.k5_range", g.k5_range), ("gain_region.k6_range", g.k6_range)] {
+        positive(name, r[0])?;
+        positive(name, r[1])?;
+        if r[0] >= r[1] {
+            return Err(invalid(name, format!("{r:?}"), "[low, high] with 0 < low < high"));
+        }
+    }
+    for (name, n) in [("gain_region.k5_points", g.k5_points), ("gain_region.k6_points", g.k6_points)] {
+        if !(2..=400).contains(&n) {
+            return Err(invalid(name, n, "an integer in 2..=400"));
+        }
+    }
+    if g.tau_m.is_empty() {
+        return Err(invalid("gain_region.tau_m", "[]", "at least one motor time constant"));
+    }
+    for (i, t) in g.tau_m.iter().enumerate() {
+        let t = non_negative(&format!("gain_region.tau_m[{i}]"), *t)?;
+        if t > 1.0 {
+            return Err(invalid(&format!("gain_region.tau_m[{i}]"), t, "in [0, 1] s"));
+        }
+    }
+    let horizon = positive("gain_region.horizon", g.horizon)?;
+    if horizon > 600.0 {
+        return Err(invalid("gain_region.horizon", horizon, "in (0, 600] s"));
+    }
+    if !(1..=1000).contains(&g.initial_conditions) {
+        return Err(invalid("gain_region.initial_conditions", g.initial_conditions, "an integer in 1..=1000"));
+    }
+    Ok(GainRegionParams {
+        k5_range: g.k5_range,
+        k6_range: g.k6_range,
+        k5_points: g.k5_points,
+        k6_points: g.k6_points,
+        tau_m: g.tau_m.clone(),
+        horizon,
+        noise: g.noise,
+        seed: g.seed,
+        initial_conditions: g.initial_conditions,
+    })
+}

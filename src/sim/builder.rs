@@ -1,0 +1,299 @@
+//! A run assembled from parts: vehicle, position controller, attitude
+//! controller, allocator, reference, sensors, disturbances and the
+//! uncertainty draw, each replaceable, then [`RunBuilder::build`] into a
+//! [`Simulator`].
+//!
+//! ```
+//! use nalgebra::Vector3;
+//! use quadstep::control::{AttitudeController, AttitudeInput};
+//! use quadstep::params::Scenario;
+//! use quadstep::sim::trajectory::Hold;
+//!
+//! /// tau = -Kp eps - Kd w, with eps = S(q_b)^T q_d (body frame).
+//! struct Pd;
+//! impl AttitudeController for Pd {
+//!     fn torque(&mut self, i: &AttitudeInput) -> Vector3<f64> {
+//!         let eps = quadstep::quat::s_matrix(&i.q_b).transpose() * i.q_d;
+//!         -eps * 2.0 - i.w * 0.4
+//!     }
+//! }
+//! let scenario = Scenario::paper();
+//! let mut sim = scenario
+//!     .run_builder(1.0)?
+//!     .attitude(Pd)
+//!     .reference(Hold(Vector3::new(0.0, 0.0, 5.0)))
+//!     .steps(500)
+//!     .seed(7)
+//!     .build()?;
+//! let end = sim.run(|_| {})?;
+//! assert!((end.r - Vector3::new(0.0, 0.0, 5.0)).norm() < 0.5);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use super::trajectory::Reference;
+use super::{SimError, Simulator, Uncertainty};
+use crate::allocation::{AllocationParams, Allocator};
+use crate::control::{AttitudeController, PositionControl};
+use crate::plant::disturbance::GaussMarkov;
+use crate::plant::sensors::Sensors;
+use crate::plant::{DisturbanceParams, Plant, PlantState, SensorParams, Vehicle};
+
+/// Rates and the divergence envelope of a run, SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimulationParams {
+    /// Control rate (Hz).
+    pub control_rate_hz: f64,
+    /// Plant integration steps per control period (>= 1).
+    pub plant_substeps: usize,
+    /// Time flown after the reference comes to rest (s).
+    pub settle_time: f64,
+    /// Divergence bound on |r| (m).
+    pub max_position: f64,
+    /// Divergence bound on |w| (rad/s).
+    pub max_rate: f64,
+}
+
+impl SimulationParams {
+    /// Control period (s).
+    pub fn control_dt(&self) -> f64 {
+        1.0 / self.control_rate_hz
+    }
+}
+
+impl Default for SimulationParams {
+    /// 1 kHz control, one RK4 step per control period, 5 s settle time,
+    /// |r| <= 100 m, |w| <= 50 rad/s: the paper scenario's choices.
+    fn default() -> Self {
+        Self { control_rate_hz: 1000.0, plant_substeps: 1, settle_time: 5.0, max_position: 100.0, max_rate: 50.0 }
+    }
+}
+
+/// The parts of one closed-loop run. `A` is the attitude controller, `P` the
+/// position controller, `R` the reference; each setter that replaces one
+/// returns a builder of the new type, so the hot path stays statically
+/// dispatched.
+#[derive(Debug, Clone)]
+pub struct RunBuilder<A, P, R> {
+    vehicle: Vehicle,
+    attitude: A,
+    position: P,
+    reference: R,
+    allocation: AllocationParams,
+    sensors: SensorParams,
+    disturbance: DisturbanceParams,
+    model_error: f64,
+    uncertainty: Uncertainty,
+    timing: SimulationParams,
+    seed: u64,
+    steps: Option<u64>,
+    initial_state: Option<PlantState>,
+}
+
+impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R> {
+    /// A run of `vehicle` with these controllers and reference. Defaults:
+    /// exact allocation ([`AllocationParams::default`]), perfect sensors, no
+    /// disturbances, no model error, [`SimulationParams::default`], seed 0,
+    /// the length of the reference plus the settle time, starting at rest at
+    /// `r_d(0)` with every rotor at hover speed.
+    pub fn new(vehicle: Vehicle, attitude: A, position: P, reference: R) -> Self {
+        Self {
+            vehicle,
+            attitude,
+            position,
+            reference,
+            allocation: AllocationParams::default(),
+            sensors: SensorParams::ideal(),
+            disturbance: DisturbanceParams::NONE,
+            model_error: 0.0,
+            uncertainty: Uncertainty::ALL,
+            timing: SimulationParams::default(),
+            seed: 0,
+            steps: None,
+            initial_state: None,
+        }
+    }
+
+    /// Replace the attitude controller.
+    pub fn attitude<A2: AttitudeController>(self, attitude: A2) -> RunBuilder<A2, P, R> {
+        RunBuilder {
+            vehicle: self.vehicle,
+            attitude,
+            position: self.position,
+            reference: self.reference,
+            allocation: self.allocation,
+            sensors: self.sensors,
+            disturbance: self.disturbance,
+            model_error: self.model_error,
+            uncertainty: self.uncertainty,
+            timing: self.timing,
+            seed: self.seed,
+            steps: self.steps,
+            initial_state: self.initial_state,
+        }
+    }
+
+    /// Replace the position controller.
+    pub fn position<P2: PositionControl>(self, position: P2) -> RunBuilder<A, P2, R> {
+        RunBuilder {
+            vehicle: self.vehicle,
+            attitude: self.attitude,
+            position,
+            reference: self.reference,
+            allocation: self.allocation,
+            sensors: self.sensors,
+            disturbance: self.disturbance,
+            model_error: self.model_error,
+            uncertainty: self.uncertainty,
+            timing: self.timing,
+            seed: self.seed,
+            steps: self.steps,
+            initial_state: self.initial_state,
+        }
+    }
+
+    /// Replace the reference.
+    pub fn reference<R2: Reference>(self, reference: R2) -> RunBuilder<A, P, R2> {
+        RunBuilder {
+            vehicle: self.vehicle,
+            attitude: self.attitude,
+            position: self.position,
+            reference,
+            allocation: self.allocation,
+            sensors: self.sensors,
+            disturbance: self.disturbance,
+            model_error: self.model_error,
+            uncertainty: self.uncertainty,
+            timing: self.timing,
+            seed: self.seed,
+            steps: self.steps,
+            initial_state: self.initial_state,
+        }
+    }
+
+    /// The allocator and its weights.
+    pub fn allocation(mut self, allocation: AllocationParams) -> Self {
+        self.allocation = allocation;
+        self
+    }
+
+    /// Sensor errors (bias magnitudes and noise variances).
+    pub fn sensors(mut self, sensors: SensorParams) -> Self {
+        self.sensors = sensors;
+        self
+    }
+
+    /// Gauss-Markov disturbances.
+    pub fn disturbances(mut self, disturbance: DisturbanceParams) -> Self {
+        self.disturbance = disturbance;
+        self
+    }
+
+    /// Half-width of the uniform relative model error on J, k_f, k_tau.
+    pub fn model_error(mut self, relative: f64) -> Self {
+        self.model_error = relative;
+        self
+    }
+
+    /// Which of model error, sensor errors and disturbances are drawn.
+    pub fn uncertainty(mut self, uncertainty: Uncertainty) -> Self {
+        self.uncertainty = uncertainty;
+        self
+    }
+
+    /// Rates and divergence bounds.
+    pub fn timing(mut self, timing: SimulationParams) -> Self {
+        self.timing = timing;
+        self
+    }
+
+    /// The seed of every random draw of the run.
+    pub fn seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// Run length in control steps (instead of the reference's duration plus the settle time).
+    pub fn steps(mut self, steps: u64) -> Self {
+        self.steps = Some(steps);
+        self
+    }
+
+    /// Initial plant state (instead of rest at `r_d(0)` at hover speed).
+    pub fn initial_state(mut self, state: PlantState) -> Self {
+        self.initial_state = Some(state);
+        self
+    }
+
+    /// The nominal vehicle.
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// The rates and bounds.
+    pub fn timing_params(&self) -> &SimulationParams {
+        &self.timing
+    }
+
+    /// Draw the run's uncertainties from its seed and assemble the simulator.
+    /// The draws come in a fixed order (model error, sensor biases, initial
+    /// disturbances), so the same parts and seed give a bit-identical run.
+    pub fn build(self) -> Result<Simulator<A, P, R>, SimError> {
+        let t = &self.timing;
+        if !(t.control_rate_hz.is_finite() && t.control_rate_hz > 0.0) {
+            return Err(SimError::Setup(format!("control rate {} Hz: must be finite and > 0", t.control_rate_hz)));
+        }
+        if t.plant_substeps == 0 {
+            return Err(SimError::Setup("plant substeps = 0: at least 1 RK4 step per control period".into()));
+        }
+        let seed = self.seed;
+        let unc = self.uncertainty;
+        let v = &self.vehicle;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let plant = if unc.model_error { Plant::perturbed(v, self.model_error, &mut rng) } else { Plant::nominal(v) }
+            .map_err(|source| SimError::Plant { seed, source })?;
+        let sensors = if unc.sensors { Sensors::new(&self.sensors, &mut rng) } else { Sensors::ideal() };
+        let dt = t.control_dt();
+        let h = dt / t.plant_substeps as f64;
+        let d = &self.disturbance;
+        let mut force = GaussMarkov::new(d.beta_f, d.alpha_f, h);
+        let mut torque = GaussMarkov::new(d.beta_tau, d.alpha_tau, h);
+        if unc.disturbances {
+            force.start(&mut rng);
+            torque.start(&mut rng);
+        }
+        let allocator = Allocator::from_params(&self.allocation, &v.geometry, v.speed_min, v.speed_max)?;
+        let n_rotors = v.geometry.len();
+        let state = self
+            .initial_state
+            .unwrap_or_else(|| PlantState::at_rest(self.reference.position(0.0), v.hover_speed(), n_rotors));
+        let decay = (plant.rotors.decay(0.5 * h), plant.rotors.decay(h));
+        let steps_total =
+            self.steps.unwrap_or_else(|| ((self.reference.duration() + t.settle_time) / dt).round() as u64);
+        Ok(Simulator {
+            plant,
+            sensors,
+            force,
+            torque,
+            disturbances: unc.disturbances,
+            allocator,
+            attitude: self.attitude,
+            position: self.position,
+            reference: self.reference,
+            k_m: v.k_m,
+            rng,
+            state,
+            dt,
+            substeps: t.plant_substeps,
+            decay,
+            step: 0,
+            steps_total,
+            seed,
+            max_position: t.max_position,
+            max_rate: t.max_rate,
+            n_rotors,
+        })
+    }
+}
