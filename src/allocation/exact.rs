@@ -103,7 +103,7 @@ impl ExactSolver {
         Ok(self.qp.finish(&x, d))
     }
 
-    /// The scaled optimum x (u = x w_max^2) for a checked demand.
+    /// The scaled optimum x (u = x Omega_max^2) for a checked demand.
     #[inline]
     pub fn solve_scaled(&mut self, d: &Wrench) -> RotorVector {
         let n = self.qp.n;

@@ -34,8 +34,9 @@
 //!
 //! # The wrench map
 //!
-//! With `u_i = w_i^2` (rad^2/s^2) the body wrench `[f, tau_x, tau_y, tau_z]`
-//! (N, N m, body axes) is linear: `W = M u`, column `i` of `M` being
+//! With `u_i = Omega_i^2` (rad^2/s^2, `Omega_i` the speed of rotor `i`) the
+//! body wrench `[f, tau_x, tau_y, tau_z]` (N, N m, body axes) is linear:
+//! `[f; tau] = M u`, column `i` of `M` being
 //! `[k_f, k_f y_i, -k_f x_i, s_i k_tau]`.
 
 use nalgebra::{Matrix4, SMatrix, SVector, Vector3, Vector4};
@@ -58,9 +59,9 @@ pub type MixerMatrix = SMatrix<f64, 4, MAX_ROTORS>;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Spin {
-    /// Clockwise seen from above: reaction torque `+k_tau w^2` about `z_b`.
+    /// Clockwise seen from above: reaction torque `+k_tau Omega^2` about `z_b`.
     Cw,
-    /// Counter-clockwise seen from above: reaction torque `-k_tau w^2` about `z_b`.
+    /// Counter-clockwise seen from above: reaction torque `-k_tau Omega^2` about `z_b`.
     Ccw,
 }
 
@@ -124,7 +125,7 @@ pub enum GeometryError {
     },
 }
 
-/// A validated rotor layout with its mixing matrix `M` (wrench = M u, u = w^2).
+/// A validated rotor layout with its mixing matrix `M` (wrench = M u, u = Omega^2).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RotorGeometry {
     rotors: Vec<Rotor>,
@@ -232,20 +233,20 @@ impl RotorGeometry {
         &self.mixer
     }
 
-    /// The body wrench produced by squared speeds `u` (`u_i = w_i^2`).
+    /// The body wrench produced by squared speeds `u` (`u_i = Omega_i^2`).
     #[inline]
     pub fn wrench(&self, u: &RotorVector) -> Wrench {
         self.mixer * u
     }
 
-    /// The body wrench produced by rotor speeds `w` (rad/s).
+    /// The body wrench produced by rotor speeds (rad/s).
     #[inline]
-    pub fn wrench_of_speeds(&self, w: &RotorVector) -> Wrench {
-        self.mixer * w.component_mul(w)
+    pub fn wrench_of_speeds(&self, speeds: &RotorVector) -> Wrench {
+        self.mixer * speeds.component_mul(speeds)
     }
 
     /// The minimum-norm right inverse `M^+ = M^T (M M^T)^-1` (the exact
-    /// inverse for 4 rotors): `u = M^+ W` reproduces `W` exactly when `u` is
+    /// inverse for 4 rotors): `u = M^+ d` reproduces the wrench `d` exactly when `u` is
     /// left unclipped.
     pub fn inverse(&self) -> SMatrix<f64, MAX_ROTORS, 4> {
         let mmt: Matrix4<f64> = self.mixer * self.mixer.transpose();
@@ -330,9 +331,9 @@ mod tests {
     #[test]
     fn wrench_and_inverse_are_exact_inverses() {
         for g in [RotorGeometry::plus(L, KF, KT).unwrap(), RotorGeometry::x(L, KF, KT).unwrap()] {
-            let w = Wrench::new(11.0, 0.3, -0.2, 0.05);
-            let u = g.inverse() * w;
-            assert_relative_eq!(g.wrench(&u), w, epsilon = 1e-12);
+            let d = Wrench::new(11.0, 0.3, -0.2, 0.05);
+            let u = g.inverse() * d;
+            assert_relative_eq!(g.wrench(&u), d, epsilon = 1e-12);
             let m4 = g.mixer().fixed_columns::<4>(0).into_owned();
             let inv4 = g.inverse().fixed_rows::<4>(0).into_owned();
             assert_relative_eq!(m4 * inv4, Matrix4::identity(), epsilon = 1e-12);

@@ -2,7 +2,7 @@
 //! torque `tau_b` (N m) to rotor speeds inside their limits.
 //!
 //! The problem ([`problem`]) is a box-constrained weighted least-squares QP in
-//! `u = w^2`. It has two solvers that return the same optimum: the exact
+//! `u = Omega^2` (squared rotor speeds). It has two solvers that return the same optimum: the exact
 //! active-set solver ([`ExactSolver`], the default, for flight code) and
 //! clarabel ([`ClarabelSolver`], the reference). Two baselines show what the
 //! QP buys: [`ClipAllocator`] and [`Px4Allocator`].

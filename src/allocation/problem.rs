@@ -1,19 +1,21 @@
 //! The allocation QP shared by every solver.
 //!
-//! Variables `u_i = w_i^2` (rad^2/s^2), because the wrench is linear in them
-//! (`W = M u`, [`super::geometry`]). Each is boxed by the speed limits,
-//! `w_min^2 <= u_i <= w_max^2`. The objective is the weighted least-squares
+//! Variables `u_i = Omega_i^2` (rad^2/s^2, `Omega_i` the speed of rotor `i`),
+//! because the wrench is linear in them (`[f; tau] = M u`,
+//! [`super::geometry`]). Each is boxed by the speed limits,
+//! `Omega_min^2 <= u_i <= Omega_max^2`. The objective is the weighted least-squares
 //! wrench error with a small Tikhonov term that makes the optimum unique
 //! (weighted least squares with priorities by weight, as in Härkegård,
 //! "Efficient active set algorithms for solving constrained least squares
 //! problems in aircraft control allocation", CDC 2002):
 //!
 //! ```text
-//! minimise  1/2 (M u - d)^T W (M u - d) + 1/2 rho c |x|^2,   x = u / w_max^2
-//! subject to w_min^2 <= u <= w_max^2
+//! minimise  1/2 (M u - d)^T W (M u - d) + 1/2 rho c |x|^2,   x = u / Omega_max^2
+//! subject to Omega_min^2 <= u <= Omega_max^2
 //! ```
 //!
-//! `W = diag(w_f, w_x, w_y, w_z)` with the default priority roll = pitch >
+//! `W = diag(weights)` = `diag(W_f, W_x, W_y, W_z)` (only the weights are
+//! called `W` here; `d` is the demanded wrench) with the default priority roll = pitch >
 //! thrust > yaw (100, 100, 10, 1: attitude is what keeps the vehicle flying,
 //! yaw authority is the cheapest to give up). `rho` is the configured
 //! regularisation, relative: `c` is the mean diagonal of the scaled Hessian,
@@ -123,7 +125,7 @@ pub enum AllocStatus {
 pub struct Allocation {
     /// Commanded rotor speeds (rad/s), inside the limits.
     pub speeds: RotorVector,
-    /// The QP variable u = w^2 (rad^2/s^2).
+    /// The QP variable u = Omega^2, squared rotor speeds (rad^2/s^2).
     pub u: RotorVector,
     /// The wrench these speeds produce with the nominal geometry.
     pub wrench: Wrench,
@@ -142,9 +144,9 @@ pub struct QpData {
     pub mixer: MixerMatrix,
     /// Wrench weights W.
     pub weights: [f64; 4],
-    /// Scale of each variable: u_i = scale_i x_i (= w_max^2).
+    /// Scale of each variable: u_i = scale_i x_i (= Omega_max^2).
     pub scale: RotorVector,
-    /// Lower bound of x (w_min^2 / w_max^2); entries past n are 0.
+    /// Lower bound of x (Omega_min^2 / Omega_max^2); entries past n are 0.
     pub lower: RotorVector,
     /// Upper bound of x (1); entries past n are 0.
     pub upper: RotorVector,
@@ -156,7 +158,7 @@ pub struct QpData {
     pub c: f64,
     /// Relative regulariser rho.
     pub rho: f64,
-    /// Full scale of each wrench axis (sum of |M_k i| w_max^2).
+    /// Full scale of each wrench axis (sum of |M_k i| Omega_max^2).
     pub axis_scale: Wrench,
     /// Lowest and highest rotor speed (rad/s).
     pub speed_limits: (f64, f64),
@@ -175,9 +177,9 @@ impl QpData {
         speed_min: f64,
         speed_max: f64,
     ) -> Result<Self, AllocationError> {
-        for (w, axis) in weights.iter().zip(["thrust", "roll", "pitch", "yaw"]) {
-            if !(w.is_finite() && *w > 0.0) {
-                return Err(AllocationError::BadWeight { axis, value: *w });
+        for (weight, axis) in weights.iter().zip(["thrust", "roll", "pitch", "yaw"]) {
+            if !(weight.is_finite() && *weight > 0.0) {
+                return Err(AllocationError::BadWeight { axis, value: *weight });
             }
         }
         if !(rho.is_finite() && (0.0..=1e-2).contains(&rho)) {

@@ -457,9 +457,8 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let sc = &results[0].0;
-    let rs: Vec<StudyResult> = results.iter().map(|(_, r)| r.clone()).collect();
-    quadstep::report::monte_carlo::write(out, sc, &rs, &command_line())
+    let rs: Vec<StudyResult> = results.into_iter().map(|(_, r)| r).collect();
+    quadstep::report::monte_carlo::write(out, &base, &rs, &command_line())
         .with_context(|| format!("writing the report into {}", out.display()))?;
     say!("report: {}", out.join("README.md").display());
     Ok(())
@@ -531,7 +530,9 @@ fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path) -> Result<()> {
             );
         }
         say!("{} law: merged {} shards, {} runs", r.law, r.shard_count, r.runs.len());
-        scenario.get_or_insert(sc);
+        if scenario.is_none() {
+            scenario = Some(base.with(&[Override::Runs(r.runs_per_speed)])?);
+        }
     }
     let sc = scenario.context("no shard files given")?;
     quadstep::report::monte_carlo::write(out, &sc, &merged, &command_line())

@@ -1,10 +1,11 @@
 //! Rotor speed dynamics, eq. 16: `Omega(s) / Omega_bar(s) = k_m / (tau_m s + 1)`.
 //!
 //! Over one control period the command is held (zero-order hold), so the speed
-//! follows the exact solution `w(t) = c + (w0 - c) exp(-t / tau_m)` with the
-//! target `c = clamp(k_m w_bar, w_min, w_max)`. Every intermediate speed is a
-//! convex combination of `w0` and `c`, both inside the limits, so the speed is
-//! never outside `[w_min, w_max]`, not even transiently at an integrator stage.
+//! follows the exact solution `Omega(t) = c + (Omega_0 - c) exp(-t / tau_m)`
+//! with the target `c = clamp(k_m Omega_bar, Omega_min, Omega_max)`. Every
+//! intermediate speed is a convex combination of `Omega_0` and `c`, both
+//! inside the limits, so the speed is never outside `[Omega_min, Omega_max]`,
+//! not even transiently at an integrator stage.
 
 use crate::allocation::geometry::RotorVector;
 
@@ -24,12 +25,12 @@ pub struct RotorBank {
 }
 
 impl RotorBank {
-    /// The speed each rotor settles to for the held command `w_bar` (rad/s).
+    /// The speed each rotor settles to for the held command `omega_bar` (rad/s).
     #[inline]
-    pub fn target(&self, w_bar: &RotorVector) -> RotorVector {
+    pub fn target(&self, omega_bar: &RotorVector) -> RotorVector {
         let mut c = RotorVector::zeros();
         for i in 0..self.n {
-            c[i] = (self.k_m * w_bar[i]).clamp(self.speed_min, self.speed_max);
+            c[i] = (self.k_m * omega_bar[i]).clamp(self.speed_min, self.speed_max);
         }
         c
     }
@@ -40,11 +41,11 @@ impl RotorBank {
         if self.tau_m > 0.0 { (-dt / self.tau_m).exp() } else { 0.0 }
     }
 
-    /// Speeds after a time whose decay factor is `decay`, starting from `w0`
+    /// Speeds after a time whose decay factor is `decay`, starting from `omega_0`
     /// towards the target `c` (both inside the limits).
     #[inline]
-    pub fn advance(&self, w0: &RotorVector, c: &RotorVector, decay: f64) -> RotorVector {
-        c + (w0 - c) * decay
+    pub fn advance(&self, omega_0: &RotorVector, c: &RotorVector, decay: f64) -> RotorVector {
+        c + (omega_0 - c) * decay
     }
 }
 

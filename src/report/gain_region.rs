@@ -9,7 +9,10 @@ use serde::Serialize;
 use crate::params::Scenario;
 use crate::report::svg::{Axes, Svg, blues};
 use crate::report::table::{self, Fixed, Hex, Plain};
-use crate::study::gain_region::{Cell, Sweep, initial_conditions};
+use crate::study::gain_region::{
+    CONVERGED_HOLD_S, CONVERGED_PHI_DEG, CONVERGED_RATE, Cell, HOLD_POINT, Sweep, initial_conditions,
+};
+use crate::units::RAD_S_TO_RPM;
 
 fn heat(svg: &mut Svg, ax: &Axes, s: &Sweep, value: &dyn Fn(&Cell) -> Option<f64>, lo: f64, hi: f64) {
     let (n5, n6) = (s.k5.len(), s.k6.len());
@@ -69,7 +72,10 @@ fn figure(s: &Sweep, scenario: &Scenario) -> String {
         ph + 100.0,
         11.0,
         "start",
-        "black square: hover linearisation (with motor lag and 1 kHz sampling) unstable; pink: not every initial condition converged",
+        &format!(
+            "black square: hover linearisation (with motor lag and {} Hz sampling) unstable; pink: not every initial condition converged",
+            scenario.sim().control_rate_hz
+        ),
     );
     svg.finish()
 }
@@ -129,13 +135,16 @@ pub fn write(
     let cells = sweeps.first().map_or(0, |s| s.cells.len());
     let _ = writeln!(
         md,
-        "Configuration hash `{}`. Grid: k5 in [{}, {}] ({} log-spaced points) x k6 in [{}, {}] ({} points) = {cells} cells, \
-         for tau_m in {:?} s and each law. Each cell flies the full plant (position control holding a point, attitude \
-         law, exact allocation, rotor lag, rotor limits 0-7000 rpm; sensor noise {}) from the {} initial conditions \
-         below, for up to {} s. Converged: Phi < 1 deg and |w| < 0.1 rad/s for 0.25 s. The linearised boundary is the \
-         hover linearisation with motor lag and zero-order-hold sampling at the control rate (src/study/linear.rs). \
-         Wall time of the whole sweep: {wall_seconds:.1} s on {} threads.\n",
+        "Configuration hash `{}` ({}); each cell overrides attitude_control.k5, attitude_control.k6 and rotors.tau_m, \
+         and each initial condition position_control.psi_deg, every override validated like the file. Grid: k5 in \
+         [{}, {}] ({} log-spaced points) x k6 in [{}, {}] ({} points) = {cells} cells, for tau_m in {:?} s and each law. \
+         Each cell flies the full plant (position control holding the point {:?} m, attitude law, {} allocation, rotor \
+         lag, rotor limits {:.0}-{:.0} rpm; sensor noise {}) from the {} initial conditions below, for up to {} s. \
+         Converged: Phi < {} deg and |w| < {} rad/s for {} s. The linearised boundary is the hover linearisation with \
+         motor lag and zero-order-hold sampling at the control rate of {} Hz (src/study/linear.rs). Wall time of the \
+         whole sweep: {wall_seconds:.1} s on {} threads.\n",
         scenario.config_hash(),
+        scenario.origin(),
         g.k5_range[0],
         g.k5_range[1],
         g.k5_points,
@@ -143,9 +152,17 @@ pub fn write(
         g.k6_range[1],
         g.k6_points,
         g.tau_m,
+        HOLD_POINT,
+        scenario.allocation().allocator.name(),
+        scenario.vehicle().speed_min * RAD_S_TO_RPM,
+        scenario.vehicle().speed_max * RAD_S_TO_RPM,
         if g.noise { "on" } else { "off" },
         g.initial_conditions,
         g.horizon,
+        CONVERGED_PHI_DEG,
+        CONVERGED_RATE,
+        CONVERGED_HOLD_S,
+        scenario.sim().control_rate_hz,
         rayon::current_num_threads()
     );
     let _ = writeln!(md, "Initial conditions (error of q_b from the hover q_d, initial rate, heading):\n");

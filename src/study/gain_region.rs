@@ -9,6 +9,8 @@
 //! last entered the 1 degree band. A run that leaves the simulation envelope,
 //! or has not converged at the horizon, has not converged.
 
+use std::ops::ControlFlow;
+
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -23,6 +25,15 @@ use crate::study::linear::{self, LinearCell};
 
 /// The hover point every cell holds (m, inertial).
 pub const HOLD_POINT: [f64; 3] = [0.0, 0.0, 10.0];
+
+/// Converged: Phi below this (deg) ...
+pub const CONVERGED_PHI_DEG: f64 = 1.0;
+/// ... and |w| below this (rad/s) ...
+pub const CONVERGED_RATE: f64 = 0.1;
+/// ... for this long (s).
+pub const CONVERGED_HOLD_S: f64 = 0.25;
+/// Overshoot (peak Phi) is taken after this time (s), past the initial error.
+pub const OVERSHOOT_AFTER_S: f64 = 0.1;
 
 /// One initial condition: attitude error and rate at t = 0, and the heading.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -201,23 +212,18 @@ fn fly<D: AttitudeDesign>(
     let mut sim = build.map_err(|source| StudyError::Cell { k5, k6, label, source })?;
     let n = sim.n_rotors() as f64;
     let (wmin, wmax) = (sc.vehicle().speed_min, sc.vehicle().speed_max);
-    let hold_steps = (0.25 / dt).round() as u64;
+    let hold_steps = (CONVERGED_HOLD_S / dt).round() as u64;
     let mut in_band_since: Option<u64> = None;
     let mut last_v2 = f64::INFINITY;
-    while !sim.finished() {
-        let s = match sim.step() {
-            Ok(s) => s,
-            Err(SimError::Diverged { .. }) => return Ok(fig),
-            Err(source) => return Err(StudyError::Cell { k5, k6, label, source }),
-        };
+    let n_rotors = sim.n_rotors();
+    let result = sim.run_until(|s| {
         let k = fig.steps;
         fig.steps += 1;
         let phi_deg = s.phi.to_degrees();
-        if s.t > 0.1 {
+        if s.t > OVERSHOOT_AFTER_S {
             fig.peak_phi = fig.peak_phi.max(phi_deg);
         }
-        let at_limit =
-            (0..sim.n_rotors()).filter(|&i| s.rotor[i] <= wmin + 1e-6 || s.rotor[i] >= wmax - 1e-6).count() as f64;
+        let at_limit = (0..n_rotors).filter(|&i| s.rotor[i] <= wmin + 1e-6 || s.rotor[i] >= wmax - 1e-6).count() as f64;
         fig.peak_sat = fig.peak_sat.max(at_limit / n);
         if at_limit > 0.0 {
             fig.sat_time += dt;
@@ -227,16 +233,22 @@ fn fly<D: AttitudeDesign>(
             fig.v2_rises += 1;
         }
         last_v2 = s.v2;
-        if phi_deg < 1.0 && s.w.norm() < 0.1 {
+        if phi_deg < CONVERGED_PHI_DEG && s.w.norm() < CONVERGED_RATE {
             let since = *in_band_since.get_or_insert(k);
             if k - since >= hold_steps {
                 fig.converged = true;
                 fig.settling = since as f64 * dt;
-                return Ok(fig);
+                return ControlFlow::Break(());
             }
         } else {
             in_band_since = None;
         }
+        ControlFlow::Continue(())
+    });
+    match result {
+        // A divergence means "not converged".
+        Ok(_) | Err(SimError::Diverged { .. }) => {}
+        Err(source) => return Err(StudyError::Cell { k5, k6, label, source }),
     }
     Ok(fig)
 }

@@ -27,6 +27,10 @@ fn max(xs: impl Iterator<Item = f64>) -> f64 {
     xs.fold(f64::NEG_INFINITY, f64::max)
 }
 
+/// A peak of mean Phi counts as following a change of direction when it
+/// lies within this time (s) after the reference passes an interior waypoint.
+pub const CORNER_WINDOW_S: f64 = 2.0;
+
 /// Figures of one law at one speed, as the table shows them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpeedSummary {
@@ -101,7 +105,7 @@ pub fn corner_peaks(scenario: &Scenario, r: &StudyResult) -> usize {
             .max_by(|a, b| a.1.phi_deg.mean().total_cmp(&b.1.phi_deg.mean()))
             .map(|(i, _)| (i as f64 + 0.5) * r.bin_width);
         if let Some(t) = peak
-            && corners.iter().any(|c| t >= *c && t <= c + 2.0)
+            && corners.iter().any(|c| t >= *c && t <= c + CORNER_WINDOW_S)
         {
             count += 1;
         }
