@@ -34,7 +34,7 @@ fn heat(svg: &mut Svg, ax: &Axes, s: &Sweep, value: &dyn Fn(&Cell) -> Option<f64
 
 fn figure(s: &Sweep, scenario: &Scenario) -> String {
     let (pw, ph) = (360.0, 320.0);
-    let mut svg = Svg::new(2.0 * pw + 200.0, ph + 120.0);
+    let mut svg = Svg::new(2.0 * pw + 290.0, ph + 120.0);
     let mk = |left: f64| Axes {
         left,
         top: 40.0,
@@ -46,7 +46,7 @@ fn figure(s: &Sweep, scenario: &Scenario) -> String {
         log_y: true,
     };
     let a1 = mk(70.0);
-    let a2 = mk(70.0 + pw + 90.0);
+    let a2 = mk(70.0 + pw + 145.0);
     let total = s.cells.first().map_or(1, |c| c.total) as f64;
     heat(&mut svg, &a1, s, &|c| Some(c.converged as f64 / total), 0.0, 1.0);
     let tmax = s.cells.iter().map(|c| c.settling_time_max).filter(|x| x.is_finite()).fold(0.1, f64::max);
@@ -58,6 +58,8 @@ fn figure(s: &Sweep, scenario: &Scenario) -> String {
         0.0,
         1.0,
     );
+    svg.colour_scale(a1.left + pw + 8.0, a1.top, ph, (0.0, 1.0), "fraction converged", &blues);
+    svg.colour_scale(a2.left + pw + 8.0, a2.top, ph, (0.0, tmax), "mean settling time (s)", &|t| blues(1.0 - t / tmax));
     let title = format!("{} law, tau_m = {} ms", s.law, s.tau_m * 1000.0);
     svg.axes(&a1, &format!("{title}: fraction of initial conditions converged"), "k5", "k6");
     svg.axes(&a2, &format!("mean settling time (darker = faster, max {tmax:.2} s)"), "k5", "k6");

@@ -197,6 +197,42 @@ impl Svg {
         self.text(x + 22.0, y + 4.0, 11.0, "start", label);
     }
 
+    /// A vertical colour scale at page position (`x`, `top`), `height` tall:
+    /// the value `lo` at the bottom, `hi` at the top, coloured by
+    /// `colour(value)`, with ticks and a rotated `label` to its right.
+    #[allow(clippy::too_many_arguments)] // a scale is a position, a size, a range, a label and a map
+    pub fn colour_scale(
+        &mut self,
+        x: f64,
+        top: f64,
+        height: f64,
+        (lo, hi): (f64, f64),
+        label: &str,
+        colour: &dyn Fn(f64) -> String,
+    ) {
+        let (w, steps) = (12.0, 64);
+        let h = height / steps as f64;
+        for k in 0..steps {
+            let v = lo + (hi - lo) * (k as f64 + 0.5) / steps as f64;
+            self.rect(x, top + height - (k + 1) as f64 * h, w, h + 0.3, &colour(v));
+        }
+        let _ = writeln!(
+            self.body,
+            r##"<rect x="{x:.2}" y="{top:.2}" width="{w:.2}" height="{height:.2}" fill="none" stroke="#444"/>"##
+        );
+        for t in ticks(lo, hi, 4) {
+            let y = top + height - (t - lo) / (hi - lo) * height;
+            let _ = writeln!(
+                self.body,
+                r##"<line x1="{:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#444"/>"##,
+                x + w,
+                x + w + 3.0
+            );
+            self.text(x + w + 5.0, y + 3.5, 10.0, "start", &fmt_tick(t));
+        }
+        self.vtext(x + w + 38.0, top + height / 2.0, 11.0, label);
+    }
+
     /// The finished document.
     pub fn finish(self) -> String {
         format!(
