@@ -71,16 +71,11 @@ impl Default for SimulationParams {
     }
 }
 
-/// The parts of one closed-loop run. `A` is the attitude controller, `P` the
-/// position controller, `R` the reference; each setter that replaces one
-/// returns a builder of the new type, so the hot path stays statically
-/// dispatched.
+/// Everything in a run but its attitude controller, position controller
+/// and reference (those set the builder's type).
 #[derive(Debug, Clone)]
-pub struct RunBuilder<A, P, R> {
+struct Settings {
     vehicle: Vehicle,
-    attitude: A,
-    position: P,
-    reference: R,
     allocation: AllocationParams,
     sensors: SensorParams,
     disturbance: DisturbanceParams,
@@ -92,6 +87,18 @@ pub struct RunBuilder<A, P, R> {
     initial_state: Option<PlantState>,
 }
 
+/// The parts of one closed-loop run. `A` is the attitude controller, `P` the
+/// position controller, `R` the reference; each setter that replaces one
+/// returns a builder of the new type, so the hot path stays statically
+/// dispatched.
+#[derive(Debug, Clone)]
+pub struct RunBuilder<A, P, R> {
+    attitude: A,
+    position: P,
+    reference: R,
+    settings: Settings,
+}
+
 impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R> {
     /// A run of `vehicle` with these controllers and reference. Defaults:
     /// exact allocation ([`AllocationParams::default`]), perfect sensors, no
@@ -99,11 +106,8 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
     /// the length of the reference plus the settle time, starting at rest at
     /// `r_d(0)` with every rotor at hover speed.
     pub fn new(vehicle: Vehicle, attitude: A, position: P, reference: R) -> Self {
-        Self {
+        let settings = Settings {
             vehicle,
-            attitude,
-            position,
-            reference,
             allocation: AllocationParams::default(),
             sensors: SensorParams::ideal(),
             disturbance: DisturbanceParams::NONE,
@@ -113,165 +117,123 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
             seed: 0,
             steps: None,
             initial_state: None,
-        }
+        };
+        Self { attitude, position, reference, settings }
     }
 
     /// Replace the attitude controller.
     pub fn attitude<A2: AttitudeController>(self, attitude: A2) -> RunBuilder<A2, P, R> {
-        RunBuilder {
-            vehicle: self.vehicle,
-            attitude,
-            position: self.position,
-            reference: self.reference,
-            allocation: self.allocation,
-            sensors: self.sensors,
-            disturbance: self.disturbance,
-            model_error: self.model_error,
-            uncertainty: self.uncertainty,
-            timing: self.timing,
-            seed: self.seed,
-            steps: self.steps,
-            initial_state: self.initial_state,
-        }
+        RunBuilder { attitude, position: self.position, reference: self.reference, settings: self.settings }
     }
 
     /// Replace the position controller.
     pub fn position<P2: PositionControl>(self, position: P2) -> RunBuilder<A, P2, R> {
-        RunBuilder {
-            vehicle: self.vehicle,
-            attitude: self.attitude,
-            position,
-            reference: self.reference,
-            allocation: self.allocation,
-            sensors: self.sensors,
-            disturbance: self.disturbance,
-            model_error: self.model_error,
-            uncertainty: self.uncertainty,
-            timing: self.timing,
-            seed: self.seed,
-            steps: self.steps,
-            initial_state: self.initial_state,
-        }
+        RunBuilder { attitude: self.attitude, position, reference: self.reference, settings: self.settings }
     }
 
     /// Replace the reference.
     pub fn reference<R2: Reference>(self, reference: R2) -> RunBuilder<A, P, R2> {
-        RunBuilder {
-            vehicle: self.vehicle,
-            attitude: self.attitude,
-            position: self.position,
-            reference,
-            allocation: self.allocation,
-            sensors: self.sensors,
-            disturbance: self.disturbance,
-            model_error: self.model_error,
-            uncertainty: self.uncertainty,
-            timing: self.timing,
-            seed: self.seed,
-            steps: self.steps,
-            initial_state: self.initial_state,
-        }
+        RunBuilder { attitude: self.attitude, position: self.position, reference, settings: self.settings }
     }
 
     /// The allocator and its weights.
     pub fn allocation(mut self, allocation: AllocationParams) -> Self {
-        self.allocation = allocation;
+        self.settings.allocation = allocation;
         self
     }
 
     /// Sensor errors (bias magnitudes and noise variances).
     pub fn sensors(mut self, sensors: SensorParams) -> Self {
-        self.sensors = sensors;
+        self.settings.sensors = sensors;
         self
     }
 
     /// Gauss-Markov disturbances.
     pub fn disturbances(mut self, disturbance: DisturbanceParams) -> Self {
-        self.disturbance = disturbance;
+        self.settings.disturbance = disturbance;
         self
     }
 
     /// Half-width of the uniform relative model error on J, k_f, k_tau.
     pub fn model_error(mut self, relative: f64) -> Self {
-        self.model_error = relative;
+        self.settings.model_error = relative;
         self
     }
 
     /// Which of model error, sensor errors and disturbances are drawn.
     pub fn uncertainty(mut self, uncertainty: Uncertainty) -> Self {
-        self.uncertainty = uncertainty;
+        self.settings.uncertainty = uncertainty;
         self
     }
 
     /// Rates and divergence bounds.
     pub fn timing(mut self, timing: SimulationParams) -> Self {
-        self.timing = timing;
+        self.settings.timing = timing;
         self
     }
 
     /// The seed of every random draw of the run.
     pub fn seed(mut self, seed: u64) -> Self {
-        self.seed = seed;
+        self.settings.seed = seed;
         self
     }
 
     /// Run length in control steps (instead of the reference's duration plus the settle time).
     pub fn steps(mut self, steps: u64) -> Self {
-        self.steps = Some(steps);
+        self.settings.steps = Some(steps);
         self
     }
 
     /// Initial plant state (instead of rest at `r_d(0)` at hover speed).
     pub fn initial_state(mut self, state: PlantState) -> Self {
-        self.initial_state = Some(state);
+        self.settings.initial_state = Some(state);
         self
     }
 
     /// The nominal vehicle.
     pub fn vehicle(&self) -> &Vehicle {
-        &self.vehicle
+        &self.settings.vehicle
     }
 
     /// The rates and bounds.
     pub fn timing_params(&self) -> &SimulationParams {
-        &self.timing
+        &self.settings.timing
     }
 
     /// Draw the run's uncertainties from its seed and assemble the simulator.
     /// The draws come in a fixed order (model error, sensor biases, initial
     /// disturbances), so the same parts and seed give a bit-identical run.
     pub fn build(self) -> Result<Simulator<A, P, R>, SimError> {
-        let t = &self.timing;
+        let Self { attitude, position, reference, settings: c } = self;
+        let t = &c.timing;
         if !(t.control_rate_hz.is_finite() && t.control_rate_hz > 0.0) {
             return Err(SimError::Setup(format!("control rate {} Hz: must be finite and > 0", t.control_rate_hz)));
         }
         if t.plant_substeps == 0 {
             return Err(SimError::Setup("plant substeps = 0: at least 1 RK4 step per control period".into()));
         }
-        let seed = self.seed;
-        let unc = self.uncertainty;
-        let v = &self.vehicle;
+        let seed = c.seed;
+        let unc = c.uncertainty;
+        let v = &c.vehicle;
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let plant = if unc.model_error { Plant::perturbed(v, self.model_error, &mut rng) } else { Plant::nominal(v) }
+        let plant = if unc.model_error { Plant::perturbed(v, c.model_error, &mut rng) } else { Plant::nominal(v) }
             .map_err(|source| SimError::Plant { seed, source })?;
-        let sensors = if unc.sensors { Sensors::new(&self.sensors, &mut rng) } else { Sensors::ideal() };
+        let sensors = if unc.sensors { Sensors::new(&c.sensors, &mut rng) } else { Sensors::ideal() };
         let dt = t.control_dt();
         let h = dt / t.plant_substeps as f64;
-        let d = &self.disturbance;
+        let d = &c.disturbance;
         let mut force = GaussMarkov::new(d.beta_f, d.alpha_f, h);
         let mut torque = GaussMarkov::new(d.beta_tau, d.alpha_tau, h);
         if unc.disturbances {
             force.start(&mut rng);
             torque.start(&mut rng);
         }
-        let allocator = Allocator::from_params(&self.allocation, &v.geometry, v.speed_min, v.speed_max)?;
+        let allocator = Allocator::from_params(&c.allocation, &v.geometry, v.speed_min, v.speed_max)?;
         let n_rotors = v.geometry.len();
-        let state = self
-            .initial_state
-            .unwrap_or_else(|| PlantState::at_rest(self.reference.position(0.0), v.hover_speed(), n_rotors));
+        let state =
+            c.initial_state.unwrap_or_else(|| PlantState::at_rest(reference.position(0.0), v.hover_speed(), n_rotors));
         let decay = (plant.rotors.decay(0.5 * h), plant.rotors.decay(h));
-        let steps_total =
-            self.steps.unwrap_or_else(|| ((self.reference.duration() + t.settle_time) / dt).round() as u64);
+        let steps_total = c.steps.unwrap_or_else(|| ((reference.duration() + t.settle_time) / dt).round() as u64);
         Ok(Simulator {
             plant,
             sensors,
@@ -279,9 +241,9 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
             torque,
             disturbances: unc.disturbances,
             allocator,
-            attitude: self.attitude,
-            position: self.position,
-            reference: self.reference,
+            attitude,
+            position,
+            reference,
             k_m: v.k_m,
             rng,
             state,
