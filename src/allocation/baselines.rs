@@ -23,7 +23,7 @@ impl ClipAllocator {
     /// Allocate.
     #[inline]
     pub fn allocate(&mut self, d: &Wrench) -> Result<Allocation, AllocationError> {
-        QpData::check_demand(d)?;
+        self.qp.check_demand(d)?;
         let x = self.inverse * d;
         Ok(self.qp.finish(&x, d))
     }
@@ -81,16 +81,19 @@ impl Px4Allocator {
     }
 
     /// Shift along `dir` (PX4's desaturateActuators), gain limited to `[lo, hi]`.
+    /// A non-finite gain (only from arithmetic beyond any demand
+    /// [`QpData::check_demand`] lets through) shifts nothing.
     fn desaturate(&self, x: &mut RotorVector, dir: &RotorVector, lo: f64, hi: f64) {
-        let k = self.gain(dir, x).clamp(lo, hi);
+        let bounded = |k: f64, lo: f64, hi: f64| if k.is_finite() { k.max(lo).min(hi) } else { 0.0 };
+        let k = bounded(self.gain(dir, x), lo, hi);
         *x += dir * k;
-        let k2 = self.gain(dir, x).clamp(lo - k, hi - k);
+        let k2 = bounded(self.gain(dir, x), lo - k, hi - k);
         *x += dir * (0.5 * k2);
     }
 
     /// Allocate.
     pub fn allocate(&mut self, d: &Wrench) -> Result<Allocation, AllocationError> {
-        QpData::check_demand(d)?;
+        self.qp.check_demand(d)?;
         let col = |k: usize| -> RotorVector { self.inverse.column(k).into_owned() };
         let (thrust, roll, pitch, yaw) = (col(0), col(1), col(2), col(3));
         let mut x = thrust * d[0] + roll * d[1] + pitch * d[2];

@@ -44,6 +44,19 @@ pub enum AllocationError {
         /// The value given.
         value: f64,
     },
+    /// A demanded component is beyond any vehicle's reach.
+    #[error(
+        "demand {axis} = {value:e} is not allowed: at most {limit:e} in magnitude ({}x what all rotors at full speed give on that axis)",
+        DEMAND_LIMIT
+    )]
+    DemandTooLarge {
+        /// "thrust", "tau_x", "tau_y" or "tau_z".
+        axis: &'static str,
+        /// The value given.
+        value: f64,
+        /// The largest magnitude allowed.
+        limit: f64,
+    },
     /// Negative total thrust.
     #[error("demand thrust = {0} N is not allowed: thrust must be >= 0 (rotors only push)")]
     NegativeThrust(f64),
@@ -164,6 +177,10 @@ pub struct QpData {
     pub speed_limits: (f64, f64),
 }
 
+/// A demand may be at most this many times the full scale of its axis (the
+/// most all rotors at full speed can give on it).
+pub const DEMAND_LIMIT: f64 = 1e6;
+
 /// Allowed wrench mismatch, relative to the axis full scale, before an axis counts as given way.
 pub const AXIS_TOLERANCE: f64 = 1e-6;
 
@@ -236,12 +253,18 @@ impl QpData {
         })
     }
 
-    /// Check a demand `[f, tau_x, tau_y, tau_z]` (N, N m).
+    /// Check a demand `[f, tau_x, tau_y, tau_z]` (N, N m): finite, thrust
+    /// non-negative, and each axis within [`DEMAND_LIMIT`] times what the
+    /// rotors can give on it (beyond that no allocator's arithmetic means anything).
     #[inline]
-    pub fn check_demand(d: &Wrench) -> Result<(), AllocationError> {
+    pub fn check_demand(&self, d: &Wrench) -> Result<(), AllocationError> {
         for (k, axis) in ["thrust", "tau_x", "tau_y", "tau_z"].iter().enumerate() {
             if !d[k].is_finite() {
                 return Err(AllocationError::NonFiniteDemand { axis, value: d[k] });
+            }
+            let limit = DEMAND_LIMIT * self.axis_scale[k];
+            if d[k].abs() > limit {
+                return Err(AllocationError::DemandTooLarge { axis, value: d[k], limit });
             }
         }
         if d[0] < 0.0 {

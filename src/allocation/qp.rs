@@ -115,7 +115,7 @@ impl ClarabelSolver {
 
     /// Allocate the demand `[f, tau_x, tau_y, tau_z]` (N, N m, body).
     pub fn allocate(&mut self, d: &Wrench) -> Result<Allocation, AllocationError> {
-        QpData::check_demand(d)?;
+        self.qp.check_demand(d)?;
         let x = self.solve_scaled(d)?;
         Ok(self.qp.finish(&x, d))
     }

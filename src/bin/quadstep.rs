@@ -6,7 +6,7 @@
 #![forbid(unsafe_code)]
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -16,17 +16,37 @@ use clap::{Parser, Subcommand, ValueEnum};
 use quadstep::allocation::{AllocStatus, Allocator, AllocatorKind, Wrench};
 use quadstep::control::LawKind;
 use quadstep::params::{Override, PAPER_TOML, Scenario};
+use quadstep::report::output::{AtomicFile, ReportDir, write_file};
 use quadstep::report::trace::TraceWriter;
 use quadstep::sim::Uncertainty;
 use quadstep::study::{RunOutcome, Shard, StudyResult, monte_carlo};
 use quadstep::units::RAD_S_TO_RPM;
 
-/// `println!` that ignores a closed stdout (e.g. piped into `head`) instead of panicking.
-macro_rules! say {
-    ($($arg:tt)*) => {{
-        let _ = writeln!(std::io::stdout(), $($arg)*);
-    }};
+/// Print one line. A closed pipe (`| head`) ends the output quietly; any
+/// other failure (a full disk behind `> out.json`) is an error, so the
+/// command exits 1 instead of reporting success with its output lost.
+fn say_line(args: std::fmt::Arguments) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_fmt(args).and_then(|()| out.write_all(b"\n")) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e).context("writing to standard output"),
+        _ => Ok(()),
+    }
 }
+
+/// `println!` through [`say_line`]; returns from the enclosing function on error.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        say_line(format_args!($($arg)*))?
+    };
+}
+
+/// The most worker threads a study may ask for: far more than any machine
+/// this runs on has cores, few enough that thread stacks cannot exhaust memory.
+const MAX_THREADS: usize = 256;
+
+/// The largest shard result file read (bytes): a shard of the largest study
+/// allowed (10^7 runs) is well below this.
+const MAX_SHARD_BYTES: u64 = 4 << 30;
 
 #[derive(Parser)]
 #[command(name = "quadstep", version, about = "Quadrotor quaternion-backstepping workbench")]
@@ -46,6 +66,11 @@ struct ConfigArg {
 impl ConfigArg {
     fn load(&self) -> Result<Scenario> {
         Ok(Scenario::from_file_or_paper(self.config.as_deref())?)
+    }
+
+    /// The input file, if any (an output must not overwrite it).
+    fn inputs(&self) -> Vec<&Path> {
+        self.config.as_deref().into_iter().collect()
     }
 }
 
@@ -277,10 +302,7 @@ fn simulate(
     let mut sim = sc.run_builder(speed).context("--speed")?.uncertainty(unc).seed(seed).build()?;
     let n = sim.n_rotors();
     let mut writer = match out {
-        Some(p) => Some(TraceWriter::new(
-            BufWriter::new(File::create(p).with_context(|| format!("cannot create {}", p.display()))?),
-            n,
-        )),
+        Some(p) => Some(TraceWriter::new(AtomicFile::create(p, &config.inputs())?, n)),
         None => None,
     };
     let (mut peak_phi, mut peak_t, mut saturated, mut steps) = (0.0_f64, 0.0, 0u64, 0u64);
@@ -304,10 +326,10 @@ fn simulate(
     if let Some(e) = io_err {
         return Err(e).context("writing the trace");
     }
-    if let Some(mut w) = writer {
-        w.flush().context("writing the trace")?;
-    }
     result?;
+    if let Some(w) = writer {
+        w.into_inner().context("writing the trace")?.commit()?;
+    }
     say!(
         "law {} | allocator {} | speed {speed} m/s | seed {seed}{}",
         sc.attitude().law.name(),
@@ -337,8 +359,9 @@ fn allocate(config: &ConfigArg, thrust: f64, torque: [f64; 3], kind: AllocatorKi
     let d = Wrench::new(thrust, torque[0], torque[1], torque[2]);
     let r = alloc.allocate(&d)?;
     let n = v.geometry.len();
-    let rpm: Vec<f64> = (0..n).map(|i| r.speeds[i] * RAD_S_TO_RPM).collect();
-    let thrusts: Vec<f64> = (0..n).map(|i| v.geometry.rotors()[i].k_f * r.u[i]).collect();
+    // `+ 0.0` turns -0.0 into 0.0: a rotor at rest prints as 0, not -0.
+    let rpm: Vec<f64> = (0..n).map(|i| r.speeds[i] * RAD_S_TO_RPM + 0.0).collect();
+    let thrusts: Vec<f64> = (0..n).map(|i| v.geometry.rotors()[i].k_f * r.u[i] + 0.0).collect();
     if json {
         let obj = serde_json::json!({
             "allocator": kind.name(),
@@ -358,7 +381,7 @@ fn allocate(config: &ConfigArg, thrust: f64, torque: [f64; 3], kind: AllocatorKi
     }
     say!("axis      demanded      achieved");
     for (k, name) in ["f (N)", "tau_x (N m)", "tau_y (N m)", "tau_z (N m)"].iter().enumerate() {
-        say!("{name:<12} {:>11.6}  {:>11.6}", d[k], r.wrench[k]);
+        say!("{name:<12} {:>11.6}  {:>11.6}", d[k] + 0.0, r.wrench[k] + 0.0);
     }
     match r.status {
         AllocStatus::Exact => say!("status    exact"),
@@ -385,8 +408,8 @@ fn progress_bar(quiet: bool, total: u64, template: &str) -> indicatif::ProgressB
 /// The thread pool of a study command.
 fn start_threads(threads: Option<usize>) -> Result<()> {
     if let Some(t) = threads {
-        if t == 0 {
-            bail!("--threads = 0 is not allowed: at least 1");
+        if !(1..=MAX_THREADS).contains(&t) {
+            bail!("--threads = {t} is not allowed: 1 to {MAX_THREADS} (more threads than cores only adds stacks)");
         }
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("starting the thread pool")?;
     }
@@ -410,6 +433,26 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
         base = base.with(&[Override::Runs(r)])?;
     }
     let shard = a.shard.unwrap_or(Shard::ALL);
+    let out = a.out;
+    let inputs = a.config.inputs();
+    // The destination is checked (and locked, or its files opened) before the first run.
+    enum Destination {
+        Report(ReportDir),
+        Shards(Vec<AtomicFile>),
+    }
+    let destination = if a.shard.is_some() {
+        if std::fs::symlink_metadata(out).is_ok_and(|m| m.file_type().is_symlink()) {
+            bail!("{} is a symbolic link: refusing to write through it (give the real path)", out.display());
+        }
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        let files = laws
+            .iter()
+            .map(|l| AtomicFile::create(&out.join(shard.file_name(l.name())), &inputs))
+            .collect::<Result<Vec<_>, _>>()?;
+        Destination::Shards(files)
+    } else {
+        Destination::Report(ReportDir::prepare(out, &inputs)?)
+    };
     let mut results = Vec::new();
     for law in laws {
         let sc = base.with(&[Override::Law(law)])?;
@@ -447,20 +490,21 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
         }
         results.push((sc, result));
     }
-    let out = a.out;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    if a.shard.is_some() {
-        for (_, r) in &results {
-            let path = out.join(shard.file_name(&r.law));
-            std::fs::write(&path, serde_json::to_string(r)?).with_context(|| format!("writing {}", path.display()))?;
-            say!("shard result: {}", path.display());
+    match destination {
+        Destination::Shards(files) => {
+            for ((_, r), mut file) in results.iter().zip(files) {
+                serde_json::to_writer(&mut file, r).context("writing the shard result")?;
+                file.commit()?;
+                say!("shard result: {}", out.join(shard.file_name(&r.law)).display());
+            }
         }
-        return Ok(());
+        Destination::Report(dir) => {
+            let rs: Vec<StudyResult> = results.into_iter().map(|(_, r)| r).collect();
+            dir.commit(&quadstep::report::monte_carlo::render(&base, &rs, &command_line())?)
+                .with_context(|| format!("writing the report into {}", out.display()))?;
+            say!("report: {}", out.join("README.md").display());
+        }
     }
-    let rs: Vec<StudyResult> = results.into_iter().map(|(_, r)| r).collect();
-    quadstep::report::monte_carlo::write(out, &base, &rs, &command_line())
-        .with_context(|| format!("writing the report into {}", out.display()))?;
-    say!("report: {}", out.join("README.md").display());
     Ok(())
 }
 
@@ -468,6 +512,7 @@ fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &Stud
     start_threads(study.threads)?;
     let laws = distinct_laws(laws)?;
     let sc = config.load()?;
+    let dir = ReportDir::prepare(out, &config.inputs())?;
     let g = sc.gain_region();
     let cells = g.k5_points * g.k6_points;
     let total = (cells * g.tau_m.len() * laws.len()) as u64;
@@ -498,44 +543,59 @@ fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &Stud
         g.initial_conditions,
         rayon::current_num_threads()
     );
-    quadstep::report::gain_region::write(out, &sc, &sweeps, wall, &command_line())
+    dir.commit(&quadstep::report::gain_region::render(&sc, &sweeps, wall, &command_line())?)
         .with_context(|| format!("writing the report into {}", out.display()))?;
     say!("report: {}", out.join("README.md").display());
     Ok(())
 }
 
-fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path) -> Result<()> {
-    let mut parts = Vec::new();
-    for f in files {
-        let text = std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
-        let r: StudyResult = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not a monte-carlo shard result", f.display()))?;
-        parts.push(r);
+/// Read one shard result file (size-capped) and check it against the study it names.
+fn read_shard(f: &Path, base: &Scenario) -> Result<StudyResult> {
+    use std::io::Read as _;
+    let file = File::open(f).with_context(|| format!("cannot read {}", f.display()))?;
+    let mut text = String::new();
+    file.take(MAX_SHARD_BYTES + 1).read_to_string(&mut text).with_context(|| format!("cannot read {}", f.display()))?;
+    if text.len() as u64 > MAX_SHARD_BYTES {
+        bail!("{} is larger than {MAX_SHARD_BYTES} bytes: not a shard result", f.display());
     }
+    let r: StudyResult =
+        serde_json::from_str(&text).with_context(|| format!("{} is not a monte-carlo shard result", f.display()))?;
+    let law: LawKind = r.law.parse().map_err(|e: String| {
+        anyhow::anyhow!("{}: {e}: shards of a user's own law are merged with the library", f.display())
+    })?;
+    let sc = base
+        .with(&[Override::Law(law), Override::Runs(r.runs_per_speed)])
+        .with_context(|| format!("{}: runs_per_speed", f.display()))?;
+    if sc.config_hash() != r.config_hash {
+        bail!(
+            "{}: {} law shards were run with configuration {} but {} hashes to {}",
+            f.display(),
+            r.law,
+            r.config_hash,
+            base.origin(),
+            sc.config_hash()
+        );
+    }
+    r.check_shard(&sc).with_context(|| format!("{} is damaged or does not belong to this study", f.display()))?;
+    Ok(r)
+}
+
+fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path) -> Result<()> {
     let base = config.load()?;
+    let mut inputs = config.inputs();
+    inputs.extend(files.iter().map(PathBuf::as_path));
+    let dir = ReportDir::prepare(out, &inputs)?;
+    let parts = files.iter().map(|f| read_shard(f, &base)).collect::<Result<Vec<_>>>()?;
     let merged = StudyResult::merge_studies(parts)?;
     let mut scenario = None;
     for r in &merged {
-        let law: LawKind = r.law.parse().map_err(|e: String| {
-            anyhow::anyhow!("{e}: shards of a user's own law are merged with the library (StudyResult::merge)")
-        })?;
-        let sc = base.with(&[Override::Law(law), Override::Runs(r.runs_per_speed)])?;
-        if sc.config_hash() != r.config_hash {
-            bail!(
-                "{} law: the shards were run with configuration {} but {} hashes to {}",
-                r.law,
-                r.config_hash,
-                base.origin(),
-                sc.config_hash()
-            );
-        }
         say!("{} law: merged {} shards, {} runs", r.law, r.shard_count, r.runs.len());
         if scenario.is_none() {
             scenario = Some(base.with(&[Override::Runs(r.runs_per_speed)])?);
         }
     }
     let sc = scenario.context("no shard files given")?;
-    quadstep::report::monte_carlo::write(out, &sc, &merged, &command_line())
+    dir.commit(&quadstep::report::monte_carlo::render(&sc, &merged, &command_line())?)
         .with_context(|| format!("writing the report into {}", out.display()))?;
     say!("report: {}", out.join("README.md").display());
     Ok(())
@@ -543,9 +603,12 @@ fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path) -> Result<()> {
 
 fn config_cmd(out: Option<&Path>) -> Result<()> {
     match out {
-        None => {
-            std::io::stdout().write_all(PAPER_TOML.as_bytes()).context("writing to standard output")?;
-        }
+        None => match std::io::stdout().write_all(PAPER_TOML.as_bytes()) {
+            Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                return Err(e).context("writing to standard output");
+            }
+            _ => {}
+        },
         Some(p) => {
             let mut f = std::fs::OpenOptions::new()
                 .write(true)
@@ -568,8 +631,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::GainRegion { config, laws, out, study } => gain_region_cmd(&config, &laws, &out, &study),
         Command::Report(ReportCommand::Allocation { config, out }) => {
             let sc = config.load()?;
-            quadstep::report::allocation::write(&out, &sc, &command_line())
-                .with_context(|| format!("writing {}", out.join("allocation.md").display()))?;
+            // reports/ holds other reports too: each file is replaced atomically on its own.
+            for file in quadstep::report::allocation::render(&sc, &command_line())? {
+                write_file(&out, &file, &config.inputs())?;
+            }
             say!("report: {}", out.join("allocation.md").display());
             Ok(())
         }
@@ -585,7 +650,11 @@ fn run(cli: Cli) -> Result<()> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(cli) {
+    let result = run(cli).and_then(|()| match std::io::stdout().flush() {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e).context("writing to standard output"),
+        _ => Ok(()),
+    });
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

@@ -142,7 +142,7 @@ impl PositionController {
         } else {
             f64::NEG_INFINITY
         };
-        let f = f_free.clamp(p.f_min, p.f_max);
+        let f = f_free.max(p.f_min).min(p.f_max); // max/min, not clamp: no panic on hand-built limits
         let thrust_limited = f != f_free;
         // Eqs. 21-22 with the final f.
         let mut nx = mass * hx / f;

@@ -3,7 +3,7 @@
 //! replaced on the builder (a user's attitude law, a reference, an initial
 //! state).
 
-use super::validate::invalid;
+use super::validate::{check_duration, invalid};
 use super::{ConfigError, Scenario};
 use crate::control::{AttitudeLaw, PositionController};
 use crate::sim::{RunBuilder, SimError, Simulator, WaypointPath};
@@ -36,7 +36,9 @@ impl Scenario {
         if !(speed.is_finite() && speed > 0.0 && speed <= 50.0) {
             return Err(invalid("speed", speed, "a reference speed in (0, 50] m/s"));
         }
-        Ok(WaypointPath::new(&self.mission().waypoints, speed))
+        let path = WaypointPath::new(&self.mission().waypoints, speed);
+        check_duration("speed", speed, path.duration() + self.sim().settle_time, self.sim())?;
+        Ok(path)
     }
 
     /// Every part of a run of the mission at `speed` m/s as the scenario

@@ -34,6 +34,30 @@ pub use overrides::Override;
 /// anything larger is not one.
 pub const MAX_FILE_BYTES: u64 = 1 << 20;
 
+/// The most control steps one run may take (2.8 h of flight at 1 kHz): a
+/// finite value that asks for more (a tiny speed, a long settle time) is
+/// refused instead of running for days.
+pub const MAX_RUN_STEPS: u64 = 10_000_000;
+
+/// The most plant integration steps one run may take (control steps times substeps).
+pub const MAX_PLANT_STEPS: u64 = 100_000_000;
+
+/// The longest settle time after the reference stops (s).
+pub const MAX_SETTLE_S: f64 = 3600.0;
+
+/// The most time bins of Monte Carlo statistics over all speeds (each keeps
+/// three exact accumulators in memory, about 150 bytes).
+pub const MAX_BINS: usize = 1_000_000;
+
+/// The most Monte Carlo runs over all speeds (one record of each is kept, about 150 bytes).
+pub const MAX_TOTAL_RUNS: usize = 10_000_000;
+
+/// The largest gain accepted (k1..k6 and the gain-region ranges).
+pub const MAX_GAIN: f64 = 1e6;
+
+/// The largest heading magnitude accepted (deg).
+pub const MAX_HEADING_DEG: f64 = 720.0;
+
 /// Why a scenario was refused.
 #[derive(Debug, Error)]
 pub enum ConfigError {
@@ -65,7 +89,7 @@ pub enum ConfigError {
     },
     /// The rotor layout is unusable.
     #[error("vehicle: {0}")]
-    Geometry(#[from] GeometryError),
+    Geometry(GeometryError),
     /// The file is larger than any scenario.
     #[error("{path} is larger than {limit} bytes: not a scenario file")]
     TooLarge {
@@ -74,6 +98,14 @@ pub enum ConfigError {
         /// The limit (bytes).
         limit: u64,
     },
+}
+
+// Not `#[from]`: the message carries the cause, so it is no `source()` and an
+// error chain prints it once.
+impl From<GeometryError> for ConfigError {
+    fn from(e: GeometryError) -> Self {
+        ConfigError::Geometry(e)
+    }
 }
 
 /// Waypoint mission.

@@ -6,7 +6,10 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::file::{GainRegionFile, LayoutFile, ProductsConvention, ScenarioFile};
-use super::{ConfigError, GainRegionParams, Mission, MonteCarloParams, Scenario};
+use super::{
+    ConfigError, GainRegionParams, MAX_BINS, MAX_GAIN, MAX_HEADING_DEG, MAX_PLANT_STEPS, MAX_RUN_STEPS, MAX_SETTLE_S,
+    MAX_TOTAL_RUNS, Mission, MonteCarloParams, Scenario,
+};
 use crate::allocation::AllocationParams;
 use crate::allocation::geometry::{Rotor, RotorGeometry};
 use crate::control::{AttitudeParams, PositionParams};
@@ -14,8 +17,35 @@ use crate::plant::{DisturbanceParams, SensorParams, Vehicle};
 use crate::sim::SimulationParams;
 use crate::units::RPM_TO_RAD_S;
 
-pub(super) fn invalid(field: &str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
-    ConfigError::Invalid { field: field.to_string(), value: value.to_string(), allowed: allowed.to_string() }
+/// How a value is shown in an error: numbers readably (1e300, not 300 digits).
+pub(super) trait Shown {
+    /// The text.
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    fn shown(&self) -> String {
+        let a = self.abs();
+        if a.is_finite() && a != 0.0 && !(1e-6..1e15).contains(&a) { format!("{self:e}") } else { format!("{self}") }
+    }
+}
+
+macro_rules! shown_by_display {
+    ($($t:ty),*) => {$(impl Shown for $t { fn shown(&self) -> String { self.to_string() } })*};
+}
+shown_by_display!(usize, u64, &str, String);
+
+pub(super) fn invalid(field: &str, value: impl Shown, allowed: &str) -> ConfigError {
+    ConfigError::Invalid { field: field.to_string(), value: value.shown(), allowed: allowed.to_string() }
+}
+
+/// A gain: finite, > 0 and at most [`MAX_GAIN`].
+fn gain(field: &str, value: f64) -> Result<f64, ConfigError> {
+    if value.is_finite() && value > 0.0 && value <= MAX_GAIN {
+        Ok(value)
+    } else {
+        Err(invalid(field, value, &format!("a number in (0, {MAX_GAIN:e}] (larger gains overflow the control law)")))
+    }
 }
 
 /// `value` must be finite and > 0.
@@ -60,21 +90,38 @@ pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, C
             &format!("at most the thrust of all rotors at rotors.max_speed_rpm ({max_thrust:.3} N)"),
         ));
     }
+    if f_max > max_thrust {
+        return Err(invalid(
+            "position_control.f_max",
+            f_max,
+            &format!("at most the thrust of all rotors at rotors.max_speed_rpm ({max_thrust:.3} N)"),
+        ));
+    }
+    let psi_deg = finite("position_control.psi_deg", pc.psi_deg)?;
+    if psi_deg.abs() > MAX_HEADING_DEG {
+        return Err(invalid(
+            "position_control.psi_deg",
+            psi_deg,
+            &format!(
+                "in [-{MAX_HEADING_DEG}, {MAX_HEADING_DEG}] degrees (two turns either way; beyond that a heading loses precision)"
+            ),
+        ));
+    }
     let position = PositionParams {
-        k1: positive("position_control.k1", pc.k1)?,
-        k2: positive("position_control.k2", pc.k2)?,
-        k3: positive("position_control.k3", pc.k3)?,
-        k4: positive("position_control.k4", pc.k4)?,
+        k1: gain("position_control.k1", pc.k1)?,
+        k2: gain("position_control.k2", pc.k2)?,
+        k3: gain("position_control.k3", pc.k3)?,
+        k4: gain("position_control.k4", pc.k4)?,
         f_min,
         f_max,
         phi_max: pc.phi_max_deg.to_radians(),
-        psi: finite("position_control.psi_deg", pc.psi_deg)?.to_radians(),
+        psi: psi_deg.to_radians(),
     };
     let ac = &file.attitude_control;
     let attitude = AttitudeParams {
         law: ac.law,
-        k5: positive("attitude_control.k5", ac.k5)?,
-        k6: positive("attitude_control.k6", ac.k6)?,
+        k5: gain("attitude_control.k5", ac.k5)?,
+        k6: gain("attitude_control.k6", ac.k6)?,
     };
     let al = &file.allocation;
     let allocation = AllocationParams {
@@ -113,10 +160,18 @@ pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, C
         return Err(invalid("model_error.relative", model_error, "in [0, 0.5)"));
     }
     let sim = validate_simulation(&file)?;
-    let mission = validate_mission(&file)?;
+    let mission = validate_mission(&file, &sim)?;
     let mc = &file.monte_carlo;
-    if mc.runs == 0 || mc.runs > 10_000_000 {
-        return Err(invalid("monte_carlo.runs", mc.runs, "an integer in 1..=10000000"));
+    if mc.runs == 0 || mc.runs.saturating_mul(mission.speeds.len()) > MAX_TOTAL_RUNS {
+        return Err(invalid(
+            "monte_carlo.runs",
+            mc.runs,
+            &format!(
+                "an integer in 1..={} for {} speeds (at most {MAX_TOTAL_RUNS} runs in all: one record of each is kept)",
+                MAX_TOTAL_RUNS / mission.speeds.len(),
+                mission.speeds.len()
+            ),
+        ));
     }
     let bin_width = positive("monte_carlo.bin_width", mc.bin_width)?;
     if bin_width < sim.control_dt() * 0.999 {
@@ -126,10 +181,21 @@ pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, C
             &format!("at least one control period ({} s)", sim.control_dt()),
         ));
     }
+    let length = mission_length(&mission.waypoints);
+    let bins: f64 = mission.speeds.iter().map(|v| ((length / v + sim.settle_time) / bin_width).ceil() + 1.0).sum();
+    if bins > MAX_BINS as f64 {
+        return Err(invalid(
+            "monte_carlo.bin_width",
+            bin_width,
+            &format!(
+                "wide enough for at most {MAX_BINS} time bins over all speeds (this mission needs {bins:.0}; each bin keeps its statistics in memory)"
+            ),
+        ));
+    }
     let monte_carlo = MonteCarloParams { runs: mc.runs, seed: mc.seed, bin_width };
     let gain_region = match &file.gain_region {
         None => GainRegionParams::default(),
-        Some(g) => validate_gain_region(g)?,
+        Some(g) => validate_gain_region(g, &sim)?,
     };
     Ok(Scenario {
         vehicle,
@@ -263,13 +329,46 @@ fn validate_simulation(file: &ScenarioFile) -> Result<SimulationParams, ConfigEr
     Ok(SimulationParams {
         control_rate_hz: control,
         plant_substeps: substeps as usize,
-        settle_time: non_negative("simulation.settle_time", s.settle_time)?,
+        settle_time: {
+            let t = non_negative("simulation.settle_time", s.settle_time)?;
+            if t > MAX_SETTLE_S {
+                return Err(invalid("simulation.settle_time", t, &format!("in [0, {MAX_SETTLE_S}] s")));
+            }
+            t
+        },
         max_position: positive("simulation.max_position", s.max_position)?,
         max_rate: positive("simulation.max_rate", s.max_rate)?,
     })
 }
 
-fn validate_mission(file: &ScenarioFile) -> Result<Mission, ConfigError> {
+/// Length of the polyline through `points` (m).
+fn mission_length(points: &[Vector3<f64>]) -> f64 {
+    points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// Check that a run of `duration` s fits the step limits; `field`, `value` name what set it.
+pub(super) fn check_duration(
+    field: &str,
+    value: f64,
+    duration: f64,
+    sim: &SimulationParams,
+) -> Result<(), ConfigError> {
+    let steps = duration * sim.control_rate_hz;
+    if !(steps <= MAX_RUN_STEPS as f64 && steps * sim.plant_substeps as f64 <= MAX_PLANT_STEPS as f64) {
+        return Err(invalid(
+            field,
+            value,
+            &format!(
+                "a value giving a run of at most {MAX_RUN_STEPS} control steps and {MAX_PLANT_STEPS} plant steps \
+                 (this one lasts {duration:.4e} s at {} Hz)",
+                sim.control_rate_hz
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn validate_mission(file: &ScenarioFile, sim: &SimulationParams) -> Result<Mission, ConfigError> {
     let m = &file.mission;
     if m.waypoints.len() < 2 {
         return Err(invalid("mission.waypoints", format!("{} waypoint(s)", m.waypoints.len()), "at least 2 waypoints"));
@@ -280,6 +379,13 @@ fn validate_mission(file: &ScenarioFile) -> Result<Mission, ConfigError> {
             finite(&format!("mission.waypoints[{i}][{axis}]"), *value)?;
         }
         let p = Vector3::new(w[0], w[1], w[2]);
+        if p.norm() > sim.max_position {
+            return Err(invalid(
+                &format!("mission.waypoints[{i}]"),
+                format!("{w:?} (|r| = {} m)", p.norm().shown()),
+                &format!("a point within simulation.max_position = {} m of the origin", sim.max_position),
+            ));
+        }
         if let Some(prev) = waypoints.last() {
             let gap: Vector3<f64> = p - prev;
             if gap.norm() < 1e-6 {
@@ -295,11 +401,13 @@ fn validate_mission(file: &ScenarioFile) -> Result<Mission, ConfigError> {
     if m.speeds.is_empty() {
         return Err(invalid("mission.speeds", "[]", "at least one speed"));
     }
+    let length = mission_length(&waypoints);
     for (i, s) in m.speeds.iter().enumerate() {
         let s = positive(&format!("mission.speeds[{i}]"), *s)?;
         if s > 50.0 {
             return Err(invalid(&format!("mission.speeds[{i}]"), s, "in (0, 50] m/s"));
         }
+        check_duration(&format!("mission.speeds[{i}]"), s, length / s + sim.settle_time, sim)?;
     }
     Ok(Mission {
         waypoints,
@@ -308,10 +416,10 @@ fn validate_mission(file: &ScenarioFile) -> Result<Mission, ConfigError> {
     })
 }
 
-fn validate_gain_region(g: &GainRegionFile) -> Result<GainRegionParams, ConfigError> {
+fn validate_gain_region(g: &GainRegionFile, sim: &SimulationParams) -> Result<GainRegionParams, ConfigError> {
     for (name, r) in [("gain_region.k5_range", g.k5_range), ("gain_region.k6_range", g.k6_range)] {
-        positive(name, r[0])?;
-        positive(name, r[1])?;
+        gain(name, r[0])?;
+        gain(name, r[1])?;
         if r[0] >= r[1] {
             return Err(invalid(name, format!("{r:?}"), "[low, high] with 0 < low < high"));
         }
@@ -334,6 +442,7 @@ fn validate_gain_region(g: &GainRegionFile) -> Result<GainRegionParams, ConfigEr
     if horizon > 600.0 {
         return Err(invalid("gain_region.horizon", horizon, "in (0, 600] s"));
     }
+    check_duration("gain_region.horizon", horizon, horizon, sim)?;
     if !(1..=1000).contains(&g.initial_conditions) {
         return Err(invalid("gain_region.initial_conditions", g.initial_conditions, "an integer in 1..=1000"));
     }

@@ -61,6 +61,16 @@ pub enum PlantError {
     /// The (possibly perturbed) inertia is not symmetric positive definite.
     #[error("the inertia is not positive definite (or the model error made it so)")]
     InertiaNotPositiveDefinite,
+    /// A value of a hand-built vehicle is out of range.
+    #[error("vehicle.{field} = {value} is not allowed: {allowed}")]
+    Invalid {
+        /// The field of [`Vehicle`].
+        field: &'static str,
+        /// The value.
+        value: f64,
+        /// What is allowed.
+        allowed: &'static str,
+    },
     /// The perturbed rotor layout is unusable.
     #[error(transparent)]
     Geometry(#[from] GeometryError),
@@ -115,6 +125,25 @@ impl Plant {
     }
 
     fn build(v: &Vehicle, inertia: Matrix3<f64>, geometry: RotorGeometry) -> Result<Self, PlantError> {
+        let bad = |field, value, allowed| Err(PlantError::Invalid { field, value, allowed });
+        if !(v.mass.is_finite() && v.mass > 0.0) {
+            return bad("mass", v.mass, "finite and > 0");
+        }
+        if !(v.gravity.is_finite() && v.gravity >= 0.0) {
+            return bad("gravity", v.gravity, "finite and >= 0");
+        }
+        if !(v.speed_min.is_finite() && v.speed_min >= 0.0) {
+            return bad("speed_min", v.speed_min, "finite and >= 0");
+        }
+        if !(v.speed_max.is_finite() && v.speed_max > v.speed_min) {
+            return bad("speed_max", v.speed_max, "finite and > speed_min");
+        }
+        if !(v.k_m.is_finite() && v.k_m > 0.0) {
+            return bad("k_m", v.k_m, "finite and > 0");
+        }
+        if !(v.tau_m.is_finite() && v.tau_m >= 0.0) {
+            return bad("tau_m", v.tau_m, "finite and >= 0");
+        }
         let chol = inertia.cholesky().ok_or(PlantError::InertiaNotPositiveDefinite)?;
         let mixer = *geometry.mixer();
         Ok(Self {

@@ -30,7 +30,8 @@ impl RotorBank {
     pub fn target(&self, omega_bar: &RotorVector) -> RotorVector {
         let mut c = RotorVector::zeros();
         for i in 0..self.n {
-            c[i] = (self.k_m * omega_bar[i]).clamp(self.speed_min, self.speed_max);
+            // max/min, not clamp: no panic even on a hand-built bank with min > max.
+            c[i] = (self.k_m * omega_bar[i]).max(self.speed_min).min(self.speed_max);
         }
         c
     }

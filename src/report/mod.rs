@@ -4,6 +4,18 @@
 pub mod allocation;
 pub mod gain_region;
 pub mod monte_carlo;
+pub mod output;
 pub mod svg;
 pub mod table;
 pub mod trace;
+
+/// Why a report could not be rendered.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// There is nothing to report.
+    #[error("no study results to report")]
+    Empty,
+    /// A table could not be written.
+    #[error("writing a CSV table")]
+    Csv(#[from] csv::Error),
+}

@@ -177,4 +177,9 @@ impl<W: std::io::Write> TraceWriter<W> {
     pub fn flush(&mut self) -> std::io::Result<()> {
         self.csv.flush()
     }
+
+    /// Flush and hand back the underlying writer.
+    pub fn into_inner(self) -> std::io::Result<W> {
+        self.csv.into_inner().map_err(|e| std::io::Error::new(e.error().kind(), e.error().to_string()))
+    }
 }

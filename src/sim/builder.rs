@@ -217,7 +217,7 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
         let v = &c.vehicle;
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let plant = if unc.model_error { Plant::perturbed(v, c.model_error, &mut rng) } else { Plant::nominal(v) }
-            .map_err(|source| SimError::Plant { seed, source })?;
+            .map_err(|cause| SimError::Plant { seed, cause })?;
         let sensors = if unc.sensors { Sensors::new(&c.sensors, &mut rng) } else { Sensors::ideal() };
         let dt = t.control_dt();
         let h = dt / t.plant_substeps as f64;

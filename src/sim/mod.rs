@@ -96,19 +96,25 @@ pub enum SimError {
     },
     /// The per-run plant could not be built (inertia not positive definite,
     /// unusable rotor layout).
-    #[error("run with seed {seed}: {source}")]
+    #[error("run with seed {seed}: {cause}")]
     Plant {
         /// The run's seed.
         seed: u64,
-        /// The cause.
-        source: PlantError,
+        /// The cause (in the message, so not a `source()`: a chain prints it once).
+        cause: PlantError,
     },
     /// The allocator refused a demand or could not be built.
     #[error("allocation: {0}")]
-    Allocation(#[from] AllocationError),
+    Allocation(AllocationError),
     /// A part given to the builder is unusable.
     #[error("run setup: {0}")]
     Setup(String),
+}
+
+impl From<AllocationError> for SimError {
+    fn from(e: AllocationError) -> Self {
+        SimError::Allocation(e)
+    }
 }
 
 /// What to perturb in a run.
@@ -304,7 +310,8 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
     /// Run to the end and keep every sample (memory grows with the run;
     /// studies use [`Simulator::run`] with an observer instead).
     pub fn run_trace(&mut self) -> Result<Trace, SimError> {
-        let mut t = Trace { samples: Vec::with_capacity(self.steps_total.saturating_sub(self.step) as usize) };
+        let left = self.steps_total.saturating_sub(self.step).min(1 << 20); // grows past 1 M samples
+        let mut t = Trace { samples: Vec::with_capacity(left as usize) };
         self.run(|s| t.samples.push(*s))?;
         Ok(t)
     }

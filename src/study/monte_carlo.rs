@@ -311,7 +311,8 @@ impl StudyResult {
         self.paths.sort_by_key(|p| (p.speed_index, p.run));
     }
 
-    /// Combine shard results of one study exactly.
+    /// Combine shard results of one study exactly (check each with
+    /// [`StudyResult::check_shard`] first when they come from files).
     pub fn merge(parts: Vec<StudyResult>) -> Result<StudyResult, MergeError> {
         let mut it = parts.into_iter();
         let mut acc = it.next().ok_or(MergeError::Empty)?;
@@ -330,12 +331,18 @@ impl StudyResult {
                     return Err(MergeError::Duplicate(*s + 1));
                 }
             }
-            let merged = Partial { bins: acc.bins, runs: acc.runs, paths: acc.paths, steps: acc.steps }
-                .merge(Partial { bins: p.bins, runs: p.runs, paths: p.paths, steps: p.steps });
-            acc.bins = merged.bins;
-            acc.runs = merged.runs;
-            acc.paths = merged.paths;
-            acc.steps = merged.steps;
+            if p.bins.iter().map(Vec::len).ne(acc.bins.iter().map(Vec::len)) {
+                return Err(MergeError::Mismatch("bins per speed"));
+            }
+            for (a, b) in acc.bins.iter_mut().zip(&p.bins) {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x = crate::study::merge::merge_bin(x, y)
+                        .ok_or(MergeError::Mismatch("statistics (sums overflow)"))?;
+                }
+            }
+            acc.runs.extend(p.runs);
+            acc.paths.extend(p.paths);
+            acc.steps = acc.steps.checked_add(p.steps).ok_or(MergeError::Mismatch("steps (overflow)"))?;
             acc.shards.extend(p.shards);
             acc.wall_seconds += p.wall_seconds;
         }

@@ -33,6 +33,11 @@ impl Shard {
         job % self.count == self.index
     }
 
+    /// How many of the jobs `0..jobs` this shard owns.
+    pub fn jobs(&self, jobs: usize) -> usize {
+        if self.index >= jobs { 0 } else { (jobs - self.index).div_ceil(self.count) }
+    }
+
     /// The file a shard's result for `law` is written to: `shard-<i>-of-<N>-<law>.json`.
     pub fn file_name(&self, law: &str) -> String {
         format!("shard-{}-of-{}-{law}.json", self.index + 1, self.count)
@@ -51,6 +56,16 @@ pub enum MergeError {
     /// The same shard twice.
     #[error("shard {0} appears twice")]
     Duplicate(usize),
+    /// A field of a shard result is impossible for the study it names.
+    #[error("shard result field {field} = {found} is not possible for this study: expected {expected}")]
+    Invalid {
+        /// The field (JSON path).
+        field: String,
+        /// What the file holds.
+        found: String,
+        /// What the study implies.
+        expected: String,
+    },
     /// Some shards of a study are missing.
     #[error("{law} law: shards {missing} of {count} are missing")]
     Incomplete {

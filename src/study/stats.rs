@@ -44,6 +44,28 @@ impl ExactMoments {
         self.s2 += o.s2;
     }
 
+    /// Add another accumulator, or `None` if a count or sum would overflow
+    /// (only a damaged or edited shard file can get there).
+    pub fn checked_merge(&self, o: &Self) -> Option<Self> {
+        Some(Self { n: self.n.checked_add(o.n)?, s1: self.s1.checked_add(o.s1)?, s2: self.s2.checked_add(o.s2)? })
+    }
+
+    /// Whether the sums are possible for `n` quantised samples: none when
+    /// `n = 0`, |s1| <= n 2^63 (each sample is clamped), s2 >= 0, and
+    /// s1^2 <= n s2 (Cauchy-Schwarz), with the variance's `n S2 - S1^2`
+    /// computable. What a damaged or edited shard file may break.
+    pub fn is_consistent(&self) -> bool {
+        let n = i128::from(self.n);
+        if self.n == 0 {
+            return self.s1 == 0 && self.s2 == 0;
+        }
+        let s1_ok = n.checked_mul(1i128 << 63).is_some_and(|b| self.s1.checked_abs().is_some_and(|a| a <= b));
+        match (n.checked_mul(self.s2), self.s1.checked_mul(self.s1)) {
+            (Some(ns2), Some(s1s1)) => s1_ok && self.s2 >= 0 && s1s1 <= ns2,
+            _ => false,
+        }
+    }
+
     /// Mean (NaN when empty).
     pub fn mean(&self) -> f64 {
         if self.n == 0 { f64::NAN } else { self.s1 as f64 / self.n as f64 / SCALE }
