@@ -87,7 +87,13 @@ proptest! {
         // compared at 1e-9 of full scale, above clarabel's ~1e-12 precision there.
         let full = (0..4).map(|k| w[k] * qp.axis_scale[k].powi(2)).sum::<f64>().sqrt();
         let scale = ee.max(1e-3 * full);
-        prop_assert!((ee - ec).abs() <= 1e-6 * scale, "wrench error {ee} vs {ec}");
+        // One-sided: the exact error may be the lower one. With weights as
+        // unequal as 0.1 against 236 (the case in
+        // allocation_optimality.proptest-regressions) clarabel stops ~3e-9 of
+        // full scale short of the optimum, its wrench error 5e-4 relative
+        // above the exact one, while its objective is higher (checked above),
+        // so the difference is the reference's, not the exact solver's.
+        prop_assert!(ee - ec <= 1e-6 * scale, "wrench error {ee} vs {ec}");
     }
 
     #[test]
