@@ -2,8 +2,13 @@
 //! the limits, and a PX4-style sequential desaturation.
 
 use super::geometry::{MAX_ROTORS, RotorGeometry, RotorVector, Wrench};
-use super::problem::{Allocation, AllocationError, QpData};
+use super::problem::{Allocation, AllocationError, QpData, RotorLimits};
 use nalgebra::SMatrix;
+
+/// The baselines use the QP data only for the bounds and the status; a tiny
+/// regulariser keeps it valid for more than 4 rotors (with none, QpData
+/// refuses 6 or 8 rotors as having no unique optimum).
+const BASELINE_RHO: f64 = 1e-9;
 
 /// `M^+ d`, then each u_i clipped to its box: what eq. 17 (corrected) does
 /// when the demand is outside the attainable set.
@@ -16,7 +21,12 @@ pub struct ClipAllocator {
 impl ClipAllocator {
     /// A clip allocator (weights only matter for the reported QP data).
     pub fn new(geometry: &RotorGeometry, speed_min: f64, speed_max: f64) -> Result<Self, AllocationError> {
-        let qp = QpData::new(geometry, [1.0; 4], 0.0, speed_min, speed_max)?;
+        Self::with_limits(geometry, &RotorLimits::uniform(geometry.len(), speed_min, speed_max))
+    }
+
+    /// A clip allocator with limits of each rotor.
+    pub fn with_limits(geometry: &RotorGeometry, limits: &RotorLimits) -> Result<Self, AllocationError> {
+        let qp = QpData::with_limits(geometry, [1.0; 4], BASELINE_RHO, limits)?;
         Ok(Self { inverse: scaled_inverse(geometry, &qp), qp })
     }
 
@@ -55,7 +65,12 @@ pub struct Px4Allocator {
 impl Px4Allocator {
     /// A PX4-style allocator.
     pub fn new(geometry: &RotorGeometry, speed_min: f64, speed_max: f64) -> Result<Self, AllocationError> {
-        let qp = QpData::new(geometry, [1.0; 4], 0.0, speed_min, speed_max)?;
+        Self::with_limits(geometry, &RotorLimits::uniform(geometry.len(), speed_min, speed_max))
+    }
+
+    /// A PX4-style allocator with limits of each rotor.
+    pub fn with_limits(geometry: &RotorGeometry, limits: &RotorLimits) -> Result<Self, AllocationError> {
+        let qp = QpData::with_limits(geometry, [1.0; 4], BASELINE_RHO, limits)?;
         Ok(Self { inverse: scaled_inverse(geometry, &qp), qp })
     }
 

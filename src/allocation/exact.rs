@@ -21,7 +21,7 @@
 //! unique. [`ExactSolver::fallbacks`] counts how often that happened.
 
 use super::geometry::{MAX_ROTORS, RotorGeometry, RotorVector, Wrench};
-use super::problem::{Allocation, AllocationError, QpData, RotorMatrix};
+use super::problem::{Allocation, AllocationError, QpData, RotorLimits, RotorMatrix};
 use nalgebra::SMatrix;
 
 /// State of one variable in the active-set iteration.
@@ -56,6 +56,16 @@ impl ExactSolver {
         Ok(Self::from_qp(QpData::new(geometry, weights, rho, speed_min, speed_max)?))
     }
 
+    /// A solver with limits of each rotor (a failed rotor at `[0, 0]`).
+    pub fn with_limits(
+        geometry: &RotorGeometry,
+        weights: [f64; 4],
+        rho: f64,
+        limits: &RotorLimits,
+    ) -> Result<Self, AllocationError> {
+        Ok(Self::from_qp(QpData::with_limits(geometry, weights, rho, limits)?))
+    }
+
     /// A solver of already validated QP data.
     pub fn from_qp(qp: QpData) -> Self {
         let n = qp.n;
@@ -71,8 +81,9 @@ impl ExactSolver {
                     m[(i, i)] = 1.0;
                 }
             }
-            // QpData::new checked that H is SPD, so every principal block is.
-            let mut inv = m.cholesky().map(|c| c.inverse()).expect("principal blocks of an SPD matrix are SPD");
+            // QpData::new checked that H is SPD, so every principal block is;
+            // a block rounding made indefinite is never chosen (zero inverse).
+            let mut inv = m.cholesky().map(|c| c.inverse()).unwrap_or_else(RotorMatrix::zeros);
             for i in 0..MAX_ROTORS {
                 if i >= n || mask & (1 << i) == 0 {
                     inv[(i, i)] = 0.0;
@@ -112,7 +123,11 @@ impl ExactSolver {
         let mut set = [Bound::Free; MAX_ROTORS];
         let mut feasible = true;
         for i in 0..n {
-            if x[i] < lo[i] {
+            if lo[i] == hi[i] {
+                // A fixed rotor (failed, or held at one speed) is never free.
+                set[i] = Bound::Lower;
+                feasible &= x[i] == lo[i];
+            } else if x[i] < lo[i] {
                 set[i] = Bound::Lower;
                 feasible = false;
             } else if x[i] > hi[i] {
@@ -128,6 +143,9 @@ impl ExactSolver {
             let (x, grad) = self.solve_with(&set, &g);
             let mut changed = false;
             for i in 0..n {
+                if lo[i] == hi[i] {
+                    continue;
+                }
                 let next = match set[i] {
                     Bound::Free if x[i] < lo[i] => Bound::Lower,
                     Bound::Free if x[i] > hi[i] => Bound::Upper,
@@ -166,7 +184,8 @@ impl ExactSolver {
         (x, grad)
     }
 
-    /// Exhaustive search over all 3^n active sets for the KKT point.
+    /// Exhaustive search over all 3^n active sets for the KKT point (a
+    /// fixed rotor only at its bound).
     fn enumerate(&self, g: &RotorVector) -> RotorVector {
         let n = self.qp.n;
         let total = 3usize.pow(n as u32);
@@ -174,13 +193,18 @@ impl ExactSolver {
         for code in 0..total {
             let mut set = [Bound::Free; MAX_ROTORS];
             let mut c = code;
-            for s in set.iter_mut().take(n) {
+            let mut skip = false;
+            for (i, s) in set.iter_mut().enumerate().take(n) {
                 *s = match c % 3 {
                     0 => Bound::Free,
                     1 => Bound::Lower,
                     _ => Bound::Upper,
                 };
+                skip |= self.qp.lower[i] == self.qp.upper[i] && *s != Bound::Lower;
                 c /= 3;
+            }
+            if skip {
+                continue;
             }
             let (x, grad) = self.solve_with(&set, g);
             // KKT violation of this candidate.

@@ -24,6 +24,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod attainable;
 pub mod baselines;
 pub mod exact;
 pub mod geometry;
@@ -32,10 +33,11 @@ pub mod qp;
 
 use serde::{Deserialize, Serialize};
 
+pub use attainable::{AttainableRanges, ranges};
 pub use baselines::{ClipAllocator, Px4Allocator};
 pub use exact::ExactSolver;
 pub use geometry::{MAX_ROTORS, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
-pub use problem::{AllocStatus, Allocation, AllocationError, Axes, QpData};
+pub use problem::{AllocStatus, Allocation, AllocationError, Axes, QpData, RotorLimits};
 pub use qp::ClarabelSolver;
 
 /// The standard demand set of `reports/allocation.md` and the allocation
@@ -151,6 +153,25 @@ impl Allocator {
             }
             AllocatorKind::Clip => Self::Clip(ClipAllocator::new(geometry, speed_min, speed_max)?),
             AllocatorKind::Px4 => Self::Px4(Px4Allocator::new(geometry, speed_min, speed_max)?),
+        })
+    }
+
+    /// The chosen allocator with limits of each rotor (rad/s; a failed rotor
+    /// at `[0, 0]`).
+    pub fn with_limits(
+        kind: AllocatorKind,
+        geometry: &RotorGeometry,
+        weights: [f64; 4],
+        rho: f64,
+        limits: &RotorLimits,
+    ) -> Result<Self, AllocationError> {
+        Ok(match kind {
+            AllocatorKind::Exact => Self::Exact(ExactSolver::with_limits(geometry, weights, rho, limits)?),
+            AllocatorKind::Clarabel => {
+                Self::Clarabel(Box::new(ClarabelSolver::with_limits(geometry, weights, rho, limits)?))
+            }
+            AllocatorKind::Clip => Self::Clip(ClipAllocator::with_limits(geometry, limits)?),
+            AllocatorKind::Px4 => Self::Px4(Px4Allocator::with_limits(geometry, limits)?),
         })
     }
 

@@ -72,7 +72,9 @@ pub enum AllocationError {
     #[error("regularization = {0} is not allowed: a finite number in [0, 1e-2]")]
     BadRegularization(f64),
     /// Speed limits are unusable.
-    #[error("speed limits [{min}, {max}] rad/s are not allowed: need 0 <= min < max, finite")]
+    #[error(
+        "speed limits [{min}, {max}] rad/s are not allowed: need 0 <= min < max, finite (per rotor: 0 <= min <= max, a failed rotor [0, 0], one limit per rotor, some rotor able to turn)"
+    )]
     BadLimits {
         /// Lowest speed.
         min: f64,
@@ -133,19 +135,38 @@ pub enum AllocStatus {
     },
 }
 
-/// Result of one allocation.
+/// Result of one allocation, with its saturation status: per wrench axis
+/// the demanded and the achieved value and whether it gave way, and which
+/// rotors sit at which limit (what a rate controller needs to stop
+/// integrating on the axes that gave way).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Allocation {
-    /// Commanded rotor speeds (rad/s), inside the limits.
+    /// Commanded rotor speeds (rad/s), inside each rotor's limits.
     pub speeds: RotorVector,
     /// The QP variable u = Omega^2, squared rotor speeds (rad^2/s^2).
     pub u: RotorVector,
+    /// The demanded wrench `[f, tau_x, tau_y, tau_z]` (N, N m).
+    pub demanded: Wrench,
     /// The wrench these speeds produce with the nominal geometry.
     pub wrench: Wrench,
-    /// Exact or saturated.
+    /// Exact, or saturated with the axes that gave way.
     pub status: AllocStatus,
-    /// Rotors at a speed limit (bit i = rotor i + 1).
+    /// Rotors at a speed limit (bit i = rotor i + 1): `rotors_at_min | rotors_at_max`.
     pub rotors_at_limit: u8,
+    /// Rotors at their lowest speed (a failed rotor is at both).
+    pub rotors_at_min: u8,
+    /// Rotors at their highest speed.
+    pub rotors_at_max: u8,
+}
+
+impl Allocation {
+    /// The axes that gave way (none when exact).
+    pub fn gave_way(&self) -> Axes {
+        match self.status {
+            AllocStatus::Exact => Axes::default(),
+            AllocStatus::Saturated { axes } => axes,
+        }
+    }
 }
 
 /// Validated data of the scaled QP (see the module docs).
@@ -173,8 +194,57 @@ pub struct QpData {
     pub rho: f64,
     /// Full scale of each wrench axis (sum of |M_k i| Omega_max^2).
     pub axis_scale: Wrench,
-    /// Lowest and highest rotor speed (rad/s).
-    pub speed_limits: (f64, f64),
+    /// Speed limits of each rotor (rad/s).
+    pub limits: RotorLimits,
+}
+
+/// Speed limits of each rotor (rad/s): `[min_i, max_i]`; a failed rotor is
+/// `[0, 0]`. Entries past the rotor count are unused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorLimits {
+    /// Number of rotors.
+    pub n: usize,
+    /// Lowest speed of each rotor.
+    pub min: RotorVector,
+    /// Highest speed of each rotor.
+    pub max: RotorVector,
+}
+
+impl RotorLimits {
+    /// The same `[min, max]` for all `n` rotors.
+    pub fn uniform(n: usize, min: f64, max: f64) -> Self {
+        let (mut lo, mut hi) = (RotorVector::zeros(), RotorVector::zeros());
+        for i in 0..n.min(MAX_ROTORS) {
+            (lo[i], hi[i]) = (min, max);
+        }
+        Self { n, min: lo, max: hi }
+    }
+
+    /// These limits with rotor `i` (0-based) failed: held at `[0, 0]`.
+    pub fn with_failed(mut self, i: usize) -> Self {
+        if i < MAX_ROTORS {
+            (self.min[i], self.max[i]) = (0.0, 0.0);
+        }
+        self
+    }
+
+    /// These limits with rotor `i` (0-based) limited to `[min, max]`.
+    pub fn with_rotor(mut self, i: usize, min: f64, max: f64) -> Self {
+        if i < MAX_ROTORS {
+            (self.min[i], self.max[i]) = (min, max);
+        }
+        self
+    }
+
+    /// The highest speed of any rotor.
+    pub fn highest(&self) -> f64 {
+        (0..self.n.min(MAX_ROTORS)).map(|i| self.max[i]).fold(0.0, f64::max)
+    }
+
+    /// Rotor `i` cannot turn (`max_i = 0`).
+    pub fn is_failed(&self, i: usize) -> bool {
+        i < MAX_ROTORS && self.max[i] == 0.0
+    }
 }
 
 /// A demand may be at most this many times the full scale of its axis (the
@@ -194,6 +264,19 @@ impl QpData {
         speed_min: f64,
         speed_max: f64,
     ) -> Result<Self, AllocationError> {
+        if !(speed_min.is_finite() && speed_max.is_finite() && speed_min >= 0.0 && speed_min < speed_max) {
+            return Err(AllocationError::BadLimits { min: speed_min, max: speed_max });
+        }
+        Self::with_limits(geometry, weights, rho, &RotorLimits::uniform(geometry.len(), speed_min, speed_max))
+    }
+
+    /// As [`QpData::new`] with limits of each rotor (a failed rotor at `[0, 0]`).
+    pub fn with_limits(
+        geometry: &RotorGeometry,
+        weights: [f64; 4],
+        rho: f64,
+        limits: &RotorLimits,
+    ) -> Result<Self, AllocationError> {
         for (weight, axis) in weights.iter().zip(["thrust", "roll", "pitch", "yaw"]) {
             if !(weight.is_finite() && *weight > 0.0) {
                 return Err(AllocationError::BadWeight { axis, value: *weight });
@@ -202,19 +285,31 @@ impl QpData {
         if !(rho.is_finite() && (0.0..=1e-2).contains(&rho)) {
             return Err(AllocationError::BadRegularization(rho));
         }
-        if !(speed_min.is_finite() && speed_max.is_finite() && speed_min >= 0.0 && speed_min < speed_max) {
-            return Err(AllocationError::BadLimits { min: speed_min, max: speed_max });
-        }
         let n = geometry.len();
+        if limits.n != n {
+            return Err(AllocationError::BadLimits { min: limits.n as f64, max: n as f64 });
+        }
+        for i in 0..n {
+            let (lo, hi) = (limits.min[i], limits.max[i]);
+            if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi) {
+                return Err(AllocationError::BadLimits { min: lo, max: hi });
+            }
+        }
+        let speed_max = limits.highest();
+        if speed_max <= 0.0 {
+            return Err(AllocationError::BadLimits { min: 0.0, max: speed_max });
+        }
         let mixer = *geometry.mixer();
+        // One scale for all variables (the highest speed squared), so a
+        // rotor's box is [min_i^2, max_i^2] / Omega_max^2 inside [0, 1].
         let umax = speed_max * speed_max;
         let mut scale = RotorVector::zeros();
         let mut lower = RotorVector::zeros();
         let mut upper = RotorVector::zeros();
         for i in 0..n {
             scale[i] = umax;
-            lower[i] = (speed_min * speed_min) / umax;
-            upper[i] = 1.0;
+            lower[i] = (limits.min[i] * limits.min[i]) / umax;
+            upper[i] = if limits.max[i] == speed_max { 1.0 } else { (limits.max[i] * limits.max[i]) / umax };
         }
         let ms = mixer * RotorMatrix::from_diagonal(&scale);
         let wm = SMatrix::<f64, 4, 4>::from_diagonal(&Wrench::from(weights));
@@ -237,20 +332,7 @@ impl QpData {
         for k in 0..4 {
             axis_scale[k] = (0..n).map(|i| mixer[(k, i)].abs() * umax).sum();
         }
-        Ok(Self {
-            n,
-            mixer,
-            weights,
-            scale,
-            lower,
-            upper,
-            h: h0,
-            b,
-            c,
-            rho,
-            axis_scale,
-            speed_limits: (speed_min, speed_max),
-        })
+        Ok(Self { n, mixer, weights, scale, lower, upper, h: h0, b, c, rho, axis_scale, limits: *limits })
     }
 
     /// Check a demand `[f, tau_x, tau_y, tau_z]` (N, N m): finite, thrust
@@ -306,14 +388,16 @@ impl QpData {
     pub fn finish(&self, x: &RotorVector, d: &Wrench) -> Allocation {
         let mut u = RotorVector::zeros();
         let mut speeds = RotorVector::zeros();
-        let mut at_limit = 0u8;
-        let (wmin, wmax) = self.speed_limits;
+        let (mut at_min, mut at_max) = (0u8, 0u8);
         for i in 0..self.n {
-            let xi = x[i].clamp(self.lower[i], self.upper[i]);
+            let xi = x[i].max(self.lower[i]).min(self.upper[i]);
             u[i] = xi * self.scale[i];
-            speeds[i] = u[i].sqrt().clamp(wmin, wmax);
-            if xi <= self.lower[i] + 1e-12 || xi >= self.upper[i] - 1e-12 {
-                at_limit |= 1 << i;
+            speeds[i] = u[i].sqrt().max(self.limits.min[i]).min(self.limits.max[i]);
+            if xi <= self.lower[i] + 1e-12 {
+                at_min |= 1 << i;
+            }
+            if xi >= self.upper[i] - 1e-12 {
+                at_max |= 1 << i;
             }
         }
         let wrench = self.mixer * u;
@@ -321,6 +405,15 @@ impl QpData {
         let gave = |k: usize| e[k].abs() > AXIS_TOLERANCE * self.axis_scale[k];
         let axes = Axes { thrust: gave(0), roll: gave(1), pitch: gave(2), yaw: gave(3) };
         let status = if axes == Axes::default() { AllocStatus::Exact } else { AllocStatus::Saturated { axes } };
-        Allocation { speeds, u, wrench, status, rotors_at_limit: at_limit }
+        Allocation {
+            speeds,
+            u,
+            demanded: *d,
+            wrench,
+            status,
+            rotors_at_limit: at_min | at_max,
+            rotors_at_min: at_min,
+            rotors_at_max: at_max,
+        }
     }
 }

@@ -13,7 +13,7 @@ use clarabel::solver::{
 };
 
 use super::geometry::{RotorGeometry, RotorVector, Wrench};
-use super::problem::{Allocation, AllocationError, QpData};
+use super::problem::{Allocation, AllocationError, QpData, RotorLimits};
 
 /// clarabel-backed solver of the allocation QP.
 pub struct ClarabelSolver {
@@ -54,6 +54,16 @@ impl ClarabelSolver {
         speed_max: f64,
     ) -> Result<Self, AllocationError> {
         Self::from_qp(QpData::new(geometry, weights, rho, speed_min, speed_max)?)
+    }
+
+    /// A solver with limits of each rotor (a failed rotor at `[0, 0]`).
+    pub fn with_limits(
+        geometry: &RotorGeometry,
+        weights: [f64; 4],
+        rho: f64,
+        limits: &RotorLimits,
+    ) -> Result<Self, AllocationError> {
+        Self::from_qp(QpData::with_limits(geometry, weights, rho, limits)?)
     }
 
     /// A solver of already validated QP data.

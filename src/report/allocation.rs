@@ -3,10 +3,16 @@
 
 use std::fmt::Write as _;
 
-use crate::allocation::{AllocStatus, Allocator, AllocatorKind, Wrench, standard_demands};
+use nalgebra::Vector3;
+
+use crate::allocation::{
+    AllocStatus, Allocator, AllocatorKind, ExactSolver, Rotor, RotorGeometry, RotorLimits, Spin, Wrench, ranges,
+    standard_demands,
+};
 use crate::params::Scenario;
 use crate::report::output::{ReportFile, code_block};
 use crate::report::svg::{Axes, Svg};
+use crate::units::RAD_S_TO_RPM;
 
 const KINDS: [AllocatorKind; 4] = AllocatorKind::ALL;
 const COLORS: [&str; 4] = ["#1f5fbf", "#7fb3ff", "#d2462d", "#2a9d3a"];
@@ -19,6 +25,99 @@ const SWEEPS: [&str; 6] = [
     "thrust 11.8..31.8 N + roll 0..2 + yaw 0..4 N m",
     "thrust 3 N + roll/pitch 0..1.5 + yaw 0..3 N m",
 ];
+
+const AXIS_NAMES: [&str; 4] = ["thrust", "roll", "pitch", "yaw"];
+
+/// A ring of `n` rotors at the scenario's arm length, alternating spins
+/// (rotor 1 on x_b, clockwise), with the scenario's coefficients.
+fn ring(scenario: &Scenario, n: usize) -> Result<RotorGeometry, crate::allocation::geometry::GeometryError> {
+    let v = scenario.vehicle();
+    let (k_f, k_tau) = (v.geometry.rotors()[0].k_f, v.geometry.rotors()[0].k_tau);
+    let rotors = (0..n)
+        .map(|i| {
+            let a = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
+            Rotor {
+                position: Vector3::new(v.arm_length * a.cos(), v.arm_length * a.sin(), 0.0),
+                spin: if i % 2 == 0 { Spin::Cw } else { Spin::Ccw },
+                k_f,
+                k_tau,
+            }
+        })
+        .collect();
+    RotorGeometry::new(rotors)
+}
+
+/// The rotor-failure section: each single failure of the scenario's vehicle
+/// and of a hexa- and an octocopter ring with the same arms and rotors.
+fn failures(md: &mut String, scenario: &Scenario) -> Result<(), crate::allocation::AllocationError> {
+    let v = scenario.vehicle();
+    let a = scenario.allocation();
+    let hover = v.mass * v.gravity;
+    let _ = writeln!(
+        md,
+        "\n## One rotor out\n\nEach rotor in turn held at 0 rpm (`RotorLimits::with_failed`), the others at \
+         {:.0}-{:.0} rpm, the weights above, exact allocator (`allocation::ranges`). Thrust: the largest delivered \
+         with zero torque demanded; torque ranges: delivered at the hover thrust {hover:.2} N for a demand beyond \
+         reach on that axis alone; last column: the axes that give way (achieved off the demand by more than 1e-6 \
+         of the axis' full scale) when exactly hover is demanded. The hexa- and octocopter are rings with the \
+         vehicle's arm length {} m and rotor coefficients, spins alternating, rotor 1 on x_b.\n",
+        v.speed_min * RAD_S_TO_RPM,
+        v.speed_max * RAD_S_TO_RPM,
+        v.arm_length
+    );
+    let _ = writeln!(
+        md,
+        "| vehicle | rotor out | thrust max (N) | roll (N m) | pitch (N m) | yaw (N m) | at hover, gives way |\n|---|---|---|---|---|---|---|"
+    );
+    let layouts = [
+        ("scenario's vehicle", v.geometry.clone()),
+        ("hexacopter", ring(scenario, 6).map_err(|e| crate::allocation::AllocationError::Solver(e.to_string()))?),
+        ("octocopter", ring(scenario, 8).map_err(|e| crate::allocation::AllocationError::Solver(e.to_string()))?),
+    ];
+    for (name, g) in &layouts {
+        let all = RotorLimits::uniform(g.len(), v.speed_min, v.speed_max);
+        for out in std::iter::once(None).chain((0..g.len()).map(Some)) {
+            let limits = out.map_or(all, |i| all.with_failed(i));
+            let r = ranges(g, a.weights, a.regularization, &limits, hover)?;
+            let gave = r.hover_gives_way.names();
+            let _ = writeln!(
+                md,
+                "| {name} ({} rotors) | {} | {:.2} | {:.3} to {:.3} | {:.3} to {:.3} | {:.3} to {:.3} | {} |",
+                g.len(),
+                out.map_or("none".to_string(), |i| format!("{}", i + 1)),
+                r.thrust_max,
+                r.roll.0,
+                r.roll.1,
+                r.pitch.0,
+                r.pitch.1,
+                r.yaw.0,
+                r.yaw.1,
+                if gave.is_empty() { "none".to_string() } else { gave }
+            );
+        }
+    }
+    // Which axis carries the loss at hover with rotor 1 out, soft and near-strict weights.
+    let all = RotorLimits::uniform(v.geometry.len(), v.speed_min, v.speed_max).with_failed(0);
+    let share = |w: [f64; 4]| -> Result<(String, &'static str), crate::allocation::AllocationError> {
+        let mut s = ExactSolver::with_limits(&v.geometry, w, a.regularization, &all)?;
+        let r = s.allocate(&Wrench::new(hover, 0.0, 0.0, 0.0))?;
+        let e = r.wrench - r.demanded;
+        let rel: Vec<f64> = (0..4).map(|k| 100.0 * e[k].abs() / s.qp().axis_scale[k]).collect();
+        let most = (0..4).max_by(|&i, &j| rel[i].total_cmp(&rel[j])).map_or("none", |k| AXIS_NAMES[k]);
+        let text =
+            format!("thrust {:.2e} %, roll {:.2e} %, pitch {:.2e} %, yaw {:.2e} %", rel[0], rel[1], rel[2], rel[3]);
+        Ok((text, most))
+    };
+    let strict = [a.weights[0] * 10.0, a.weights[1] * 100.0, a.weights[2] * 100.0, a.weights[3] * 0.01];
+    let ((soft, soft_most), (hard, hard_most)) = (share(a.weights)?, share(strict)?);
+    let _ = writeln!(
+        md,
+        "\nWith rotor 1 of the scenario's vehicle out, hover's error relative to each axis' full scale is {soft} with \
+         the weights above ({soft_most} gives way most; soft priorities let the other axes share the loss). With \
+         near-strict weights {strict:?} it is {hard} ({hard_most} gives way most)."
+    );
+    Ok(())
+}
 
 /// One allocator's results: per demand (demanded, achieved, status).
 pub type AllocatorRows = (AllocatorKind, Vec<(Wrench, Wrench, AllocStatus)>);
@@ -130,16 +229,28 @@ pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, cra
             );
         }
     }
+    // The largest demand of sweep 4 (roll and pitch): what each scheme gives up there.
+    let last = 4 * 8 - 1;
+    let loss = |k: usize, axis: usize| (res[k].1[last].1[axis] - res[k].1[last].0[axis]).abs();
     let _ = writeln!(
         md,
         "\nThe QP allocators give the lowest weighted cost on every sweep by construction (they minimise it); \
          `exact` and `clarabel` agree (tests/allocation_optimality.rs). Clipping spreads the loss over all axes \
          including roll and pitch; PX4-style desaturation protects roll and pitch by moving thrust, which costs \
          altitude authority when thrust is what saturates. The QP's weights are soft priorities: it minimises \
-         `w_f e_f^2 + w_x e_x^2 + ...` in N and N m, so with the default 10 : 100 it may give up 0.6 N m of roll \
-         to save 1.8 N of thrust (sweep 4), where PX4's sequential scheme keeps roll and drops thrust. For a \
-         near-strict priority raise the roll and pitch weights (e.g. 1e4) in `[allocation]`.\n\n## Every demand\n"
+         `w_f e_f^2 + w_x e_x^2 + ...` in N and N m, so with weights {} : {} at the largest demand of sweep 4 it \
+         gives up {:.2} N m of roll and {:.2} N of thrust, where PX4's sequential scheme gives up {:.2} N m of roll \
+         and {:.2} N of thrust. For a near-strict priority raise the roll and pitch weights (e.g. 1e4) in \
+         `[allocation]`.\n",
+        w[0],
+        w[1],
+        loss(0, 1),
+        loss(0, 0),
+        loss(3, 1),
+        loss(3, 0)
     );
+    failures(&mut md, scenario)?;
+    let _ = writeln!(md, "\n## Every demand\n");
     let _ =
         writeln!(md, "| # | demand [f, tx, ty, tz] | exact | clip | px4 | exact status |\n|---|---|---|---|---|---|");
     for j in 0..n {
