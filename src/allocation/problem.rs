@@ -196,6 +196,8 @@ pub struct QpData {
     pub axis_scale: Wrench,
     /// Speed limits of each rotor (rad/s).
     pub limits: RotorLimits,
+    /// The largest demand magnitude per axis ([`DEMAND_LIMIT`] times its full scale).
+    pub demand_limit: Wrench,
 }
 
 /// Speed limits of each rotor (rad/s): `[min_i, max_i]`; a failed rotor is
@@ -332,7 +334,8 @@ impl QpData {
         for k in 0..4 {
             axis_scale[k] = (0..n).map(|i| mixer[(k, i)].abs() * umax).sum();
         }
-        Ok(Self { n, mixer, weights, scale, lower, upper, h: h0, b, c, rho, axis_scale, limits: *limits })
+        let demand_limit = axis_scale * DEMAND_LIMIT;
+        Ok(Self { n, mixer, weights, scale, lower, upper, h: h0, b, c, rho, axis_scale, limits: *limits, demand_limit })
     }
 
     /// Check a demand `[f, tau_x, tau_y, tau_z]` (N, N m): finite, thrust
@@ -344,9 +347,8 @@ impl QpData {
             if !d[k].is_finite() {
                 return Err(AllocationError::NonFiniteDemand { axis, value: d[k] });
             }
-            let limit = DEMAND_LIMIT * self.axis_scale[k];
-            if d[k].abs() > limit {
-                return Err(AllocationError::DemandTooLarge { axis, value: d[k], limit });
+            if d[k].abs() > self.demand_limit[k] {
+                return Err(AllocationError::DemandTooLarge { axis, value: d[k], limit: self.demand_limit[k] });
             }
         }
         if d[0] < 0.0 {

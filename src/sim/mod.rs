@@ -216,16 +216,6 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
     /// One control period; returns the sample taken at its start.
     #[inline]
     pub fn step(&mut self) -> Result<Sample, SimError> {
-        let mut sample = Sample::zero();
-        self.step_into(&mut sample)?;
-        Ok(sample)
-    }
-
-    /// One control period, writing the sample taken at its start into
-    /// `sample` (the loops of `run` and `run_until` use this: no sample is moved
-    /// through a `Result` on the hot path).
-    #[inline]
-    fn step_into(&mut self, sample: &mut Sample) -> Result<(), SimError> {
         let t = self.step as f64 * self.dt;
         let s = self.state;
         let r_d = self.reference.position(t);
@@ -237,7 +227,7 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
         let alloc = self.allocator.allocate(&Wrench::new(pc.f, tau.x, tau.y, tau.z))?;
         let cmd: RotorVector = alloc.speeds / self.k_m;
         let target = self.plant.rotors.target(&cmd);
-        *sample = Sample {
+        let sample = Sample {
             t,
             r: s.r,
             v: s.v,
@@ -262,7 +252,8 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
             self.plant.step_with_decay(&mut self.state, &target, h, self.decay, &self.force.value, &self.torque.value);
         }
         self.step += 1;
-        self.check(t + self.dt)
+        self.check(t + self.dt)?;
+        Ok(sample)
     }
 
     #[inline]
@@ -286,9 +277,8 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
 
     /// Run to the end, handing every sample to `observe`.
     pub fn run(&mut self, mut observe: impl FnMut(&Sample)) -> Result<PlantState, SimError> {
-        let mut s = Sample::zero();
         while !self.finished() {
-            self.step_into(&mut s)?;
+            let s = self.step()?;
             observe(&s);
         }
         Ok(self.state)
@@ -297,9 +287,8 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
     /// Run until the end or until `observe` breaks (a study's stopping
     /// rule, e.g. "converged"), handing it every sample.
     pub fn run_until(&mut self, mut observe: impl FnMut(&Sample) -> ControlFlow<()>) -> Result<PlantState, SimError> {
-        let mut s = Sample::zero();
         while !self.finished() {
-            self.step_into(&mut s)?;
+            let s = self.step()?;
             if observe(&s).is_break() {
                 break;
             }

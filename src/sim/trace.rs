@@ -38,29 +38,6 @@ pub struct Sample {
     pub saturated: bool,
 }
 
-impl Sample {
-    /// Every field zero (a buffer for [`super::Simulator::step_into`]).
-    pub fn zero() -> Self {
-        let z3 = Vector3::zeros();
-        Self {
-            t: 0.0,
-            r: z3,
-            v: z3,
-            q: Quat::zeros(),
-            w: z3,
-            rotor: RotorVector::zeros(),
-            rotor_cmd: RotorVector::zeros(),
-            r_d: z3,
-            q_d: Quat::zeros(),
-            phi: 0.0,
-            f: 0.0,
-            tau: z3,
-            v2: 0.0,
-            saturated: false,
-        }
-    }
-}
-
 /// All samples of a run, in time order.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Trace {
