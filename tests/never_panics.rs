@@ -109,7 +109,11 @@ proptest! {
         if let Ok(r) = serde_json::from_slice::<StudyResult>(&bytes)
             && r.check_shard(sc).is_ok()
         {
-            let _ = StudyResult::merge_studies(vec![r.clone(), r]);
+            // A shard that passes the check merges alone and renders a report.
+            let _ = StudyResult::merge_studies(vec![r.clone(), r.clone()]);
+            if let Ok(merged) = StudyResult::merge(vec![r]) {
+                let _ = quadstep::report::monte_carlo::render(sc, &[merged], "quadstep merge");
+            }
         }
     }
 }

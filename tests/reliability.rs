@@ -40,24 +40,54 @@ fn a_report_directory_is_replaced_whole_or_not_at_all() {
     let out = root.join("report");
     let old = [ReportFile::text("README.md", "old"), ReportFile::text("runs_paper.csv", "old")];
     ReportDir::prepare(&out, &[]).unwrap().commit(&old).unwrap();
-    assert_eq!(names(&out), ["README.md", "runs_paper.csv"]);
+    assert_eq!(names(&out), [".quadstep-report", "README.md", "runs_paper.csv"]);
     // A run that fails after preparing (dropped without a commit) leaves the old report intact.
     drop(ReportDir::prepare(&out, &[]).unwrap());
     assert_eq!(std::fs::read_to_string(out.join("README.md")).unwrap(), "old");
     // A second writer is refused while the first holds the destination.
     let first = ReportDir::prepare(&out, &[]).unwrap();
     match ReportDir::prepare(&out, &[]) {
-        Err(OutputError::Locked { pid, .. }) => assert_eq!(pid, std::process::id().to_string()),
+        Err(OutputError::Locked { lock, .. }) => assert!(lock.ends_with(".report.lock"), "{}", lock.display()),
         other => panic!("expected a refusal, got {other:?}"),
     }
     // The new report replaces everything: no stale file of another law survives.
     first.commit(&[ReportFile::text("README.md", "new"), ReportFile::text("runs_corrected.csv", "new")]).unwrap();
-    assert_eq!(names(&out), ["README.md", "runs_corrected.csv"]);
-    // Nothing of the machinery is left beside it.
-    assert_eq!(names(&root), ["report"]);
-    // A lock left by a process that is gone does not block.
-    std::fs::write(root.join(".report.lock"), "4000000000").unwrap();
+    assert_eq!(names(&out), [".quadstep-report", "README.md", "runs_corrected.csv"]);
+    // Nothing of the machinery is left beside it but the (unlocked) lock file.
+    assert_eq!(names(&root), [".report.lock", "report"]);
+    // The lock is the kernel's: a lock file left by a process that is gone does not block.
     ReportDir::prepare(&out, &[]).unwrap().commit(&old).unwrap();
+    // A directory that is not a report is never replaced (or deleted) by one.
+    let precious = root.join("precious");
+    std::fs::create_dir_all(&precious).unwrap();
+    std::fs::write(precious.join("thesis.tex"), "years of work").unwrap();
+    match ReportDir::prepare(&precious, &[]) {
+        Err(OutputError::NotAReport(p)) => assert_eq!(p, precious),
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+    assert_eq!(std::fs::read_to_string(precious.join("thesis.tex")).unwrap(), "years of work");
+    // `dir/.` names dir.
+    let dotted = out.join(".");
+    ReportDir::prepare(&dotted, &[]).unwrap().commit(&old).unwrap();
+    assert_eq!(names(&out), [".quadstep-report", "README.md", "runs_paper.csv"]);
+    std::fs::remove_dir_all(&root).ok();
+}
+
+#[test]
+fn out_can_never_wipe_an_unrelated_directory() {
+    let root = temp("wipe");
+    std::fs::write(root.join("notes.txt"), "keep").unwrap();
+    let (ok, _, err) = quadstep(&root, &["gain-region", "--out", "."]);
+    assert!(!ok, "--out . must be refused");
+    let (ok, _, err2) = quadstep(&root.join(".."), &["monte-carlo", "--runs", "1", "--out", root.to_str().unwrap()]);
+    assert!(!ok && err2.contains("not a quadstep report"), "{err2}");
+    assert_eq!(std::fs::read_to_string(root.join("notes.txt")).unwrap(), "keep", "{err}");
+    // Shards default to their own directory, never the report's.
+    let (ok, out, err) = quadstep(&root, &["monte-carlo", "--runs", "1", "--shard", "1/2", "--quiet"]);
+    assert!(ok, "{err}");
+    assert!(root.join("shards/shard-1-of-2-paper.json").exists(), "{out}");
+    let (ok, _, err) = quadstep(&root, &["monte-carlo", "--runs", "1", "--shard", "4/7", "--quiet"]);
+    assert!(!ok && err.contains("at most 3 shards"), "{err}");
     std::fs::remove_dir_all(&root).ok();
 }
 
@@ -66,6 +96,7 @@ fn a_one_law_run_leaves_no_stale_files_of_another_law() {
     let root = temp("stale");
     let out = root.join("mc");
     std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join(quadstep::report::output::MARKER), "").unwrap();
     std::fs::write(out.join("runs_paper.csv"), "from an older run").unwrap();
     let (ok, _, err) =
         quadstep(&root, &["monte-carlo", "--runs", "1", "--laws", "corrected", "--quiet", "--out", "mc"]);

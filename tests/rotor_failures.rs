@@ -152,5 +152,9 @@ proptest! {
             }
             prop_assert_eq!(r.rotors_at_limit, r.rotors_at_min | r.rotors_at_max);
         }
+        // The exact solver's answer is the QP's optimum under these boxes (KKT).
+        let mut ex = ExactSolver::with_limits(&g, WEIGHTS, 1e-9, &limits).unwrap();
+        let x = ex.solve_scaled(&d);
+        prop_assert!(ex.qp().kkt_residual(&x, &d) < 1e-6, "kkt {}", ex.qp().kkt_residual(&x, &d));
     }
 }

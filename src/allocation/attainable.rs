@@ -15,7 +15,8 @@ use super::problem::{AllocationError, Axes, RotorLimits};
 /// Ranges of one layout under one set of limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttainableRanges {
-    /// Largest thrust delivered with zero torque demanded (N).
+    /// Thrust delivered for a thrust demand beyond reach with zero torque
+    /// demanded (N); the torques delivered with it need not be zero.
     pub thrust_max: f64,
     /// Roll torque delivered at the hover thrust, lowest and highest (N m).
     pub roll: (f64, f64),

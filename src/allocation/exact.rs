@@ -210,6 +210,9 @@ impl ExactSolver {
             // KKT violation of this candidate.
             let mut viol: f64 = 0.0;
             for i in 0..n {
+                if self.qp.lower[i] == self.qp.upper[i] {
+                    continue; // a fixed rotor has no multiplier sign to respect
+                }
                 viol = viol.max(match set[i] {
                     Bound::Free => (self.qp.lower[i] - x[i]).max(x[i] - self.qp.upper[i]).max(0.0),
                     Bound::Lower => (-grad[i]).max(0.0),

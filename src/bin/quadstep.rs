@@ -189,9 +189,10 @@ enum Command {
         /// Attitude laws, comma separated.
         #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected])]
         laws: Vec<LawArg>,
-        /// Output directory of the report (or of the shard files with --shard).
-        #[arg(long, default_value = "reports/monte-carlo")]
-        out: PathBuf,
+        /// Output directory of the report [default: reports/monte-carlo], or of
+        /// the shard files with --shard [default: shards].
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Run only shard i of N (1-based, i/N) and write its result as JSON for `quadstep merge`.
         #[arg(long, value_parser = Shard::parse)]
         shard: Option<Shard>,
@@ -326,10 +327,14 @@ fn simulate(
     if let Some(e) = io_err {
         return Err(e).context("writing the trace");
     }
-    result?;
+    // The trace is kept even when the run diverged: it is what a replay is for.
     if let Some(w) = writer {
         w.into_inner().context("writing the trace")?.commit()?;
     }
+    if let (Err(e), Some(p)) = (&result, out) {
+        bail!("{e}; the trace up to there is in {}", p.display());
+    }
+    result?;
     say!(
         "law {} | allocator {} | speed {speed} m/s | seed {seed}{}",
         sc.attitude().law.name(),
@@ -428,7 +433,7 @@ struct MonteCarloArgs<'a> {
     config: &'a ConfigArg,
     runs: Option<usize>,
     laws: &'a [LawArg],
-    out: &'a Path,
+    out: Option<&'a Path>,
     shard: Option<Shard>,
     study: &'a StudyArgs,
 }
@@ -441,8 +446,18 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
         base = base.with(&[Override::Runs(r)])?;
     }
     let shard = a.shard.unwrap_or(Shard::ALL);
-    let out = a.out;
+    let default_out = Path::new(if a.shard.is_some() { "shards" } else { "reports/monte-carlo" });
+    let out = a.out.unwrap_or(default_out);
     let inputs = a.config.inputs();
+    let jobs = base.mission().speeds.len() * base.monte_carlo().runs;
+    if shard.count > jobs {
+        bail!(
+            "--shard {}/{} is not allowed: this study has {jobs} runs, so at most {jobs} shards",
+            shard.index + 1,
+            shard.count
+        );
+    }
+    let mut log = Vec::new();
     // The destination is checked (and locked, or its files opened) before the first run.
     enum Destination {
         Report(ReportDir),
@@ -473,7 +488,7 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
         bar.set_prefix(law.name());
         let result = monte_carlo(&sc, shard, &|| bar.inc(1))?;
         bar.finish_and_clear();
-        say!(
+        log.push(format!(
             "{:>9} law: {} runs, {} diverged, {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
             law.name(),
             result.runs.len(),
@@ -482,10 +497,10 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
             result.wall_seconds,
             result.steps as f64 / result.wall_seconds / 1e6,
             rayon::current_num_threads()
-        );
+        ));
         for (si, speed) in sc.mission().speeds.iter().enumerate() {
             let s = quadstep::study::summary::summarise(&result, si);
-            say!(
+            log.push(format!(
                 "           v = {speed} m/s: peak Phi {:.2} +- {:.2} deg (max {:.2}), RMS path dev {:.4} m, max dev {:.4} m, reached P5 {}/{}",
                 s.peak_phi.0,
                 s.peak_phi.1,
@@ -494,24 +509,29 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
                 s.max_dev,
                 s.reached,
                 s.runs
-            );
+            ));
         }
         results.push((sc, result));
     }
+    // Outputs first, then the summary: a failing stdout cannot cost the results.
+    let mut written = Vec::new();
     match destination {
         Destination::Shards(files) => {
             for ((_, r), mut file) in results.iter().zip(files) {
                 serde_json::to_writer(&mut file, r).context("writing the shard result")?;
                 file.commit()?;
-                say!("shard result: {}", out.join(shard.file_name(&r.law)).display());
+                written.push(format!("shard result: {}", out.join(shard.file_name(&r.law)).display()));
             }
         }
         Destination::Report(dir) => {
             let rs: Vec<StudyResult> = results.into_iter().map(|(_, r)| r).collect();
             dir.commit(&quadstep::report::monte_carlo::render(&base, &rs, &command_line())?)
                 .with_context(|| format!("writing the report into {}", out.display()))?;
-            say!("report: {}", out.join("README.md").display());
+            written.push(format!("report: {}", out.join("README.md").display()));
         }
+    }
+    for line in log.iter().chain(&written) {
+        say!("{line}");
     }
     Ok(())
 }
@@ -534,6 +554,8 @@ fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &Stud
     }
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
+    dir.commit(&quadstep::report::gain_region::render(&sc, &sweeps, wall, &command_line())?)
+        .with_context(|| format!("writing the report into {}", out.display()))?;
     for s in &sweeps {
         let all = s.cells.iter().filter(|c| c.converged == c.total).count();
         let lin = s.cells.iter().filter(|c| c.linear_stable).count();
@@ -551,8 +573,6 @@ fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &Stud
         g.initial_conditions,
         rayon::current_num_threads()
     );
-    dir.commit(&quadstep::report::gain_region::render(&sc, &sweeps, wall, &command_line())?)
-        .with_context(|| format!("writing the report into {}", out.display()))?;
     say!("report: {}", out.join("README.md").display());
     Ok(())
 }
@@ -595,6 +615,15 @@ fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path) -> Result<()> {
     let dir = ReportDir::prepare(out, &inputs)?;
     let parts = files.iter().map(|f| read_shard(f, &base)).collect::<Result<Vec<_>>>()?;
     let merged = StudyResult::merge_studies(parts)?;
+    if let Some(r) = merged.iter().find(|r| r.runs_per_speed != merged[0].runs_per_speed) {
+        bail!(
+            "the {} law's shards have {} runs per speed and the {} law's {}: one report compares laws on the same runs",
+            merged[0].law,
+            merged[0].runs_per_speed,
+            r.law,
+            r.runs_per_speed
+        );
+    }
     let mut scenario = None;
     for r in &merged {
         say!("{} law: merged {} shards, {} runs", r.law, r.shard_count, r.runs.len());
@@ -632,9 +661,14 @@ fn config_cmd(out: Option<&Path>) -> Result<()> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::MonteCarlo { config, runs, laws, out, shard, study } => {
-            monte_carlo_cmd(MonteCarloArgs { config: &config, runs, laws: &laws, out: &out, shard, study: &study })
-        }
+        Command::MonteCarlo { config, runs, laws, out, shard, study } => monte_carlo_cmd(MonteCarloArgs {
+            config: &config,
+            runs,
+            laws: &laws,
+            out: out.as_deref(),
+            shard,
+            study: &study,
+        }),
         Command::Merge { files, config, out } => merge_cmd(&files, &config, &out),
         Command::GainRegion { config, laws, out, study } => gain_region_cmd(&config, &laws, &out, &study),
         Command::Report(ReportCommand::Allocation { config, out }) => {

@@ -127,9 +127,11 @@ struct QsAllocator *qs_allocator_new(uintptr_t n_rotors,
  * `QS_OK` or an error code (then nothing is written).
  *
  * # Safety
- * `allocator` must come from [`qs_allocator_new`] and not be freed;
+ * `allocator` must come from [`qs_allocator_new`] and not be freed, and
+ * must not be used by two threads at once (one allocator per thread);
  * `demand` must point to 4 doubles, `speeds` to as many as the allocator has
- * rotors, `status` to a `QsStatus` or be NULL.
+ * rotors, `status` to a `QsStatus` or be NULL. The buffers may overlap:
+ * the demand is read before anything is written.
  */
 int32_t qs_allocate(struct QsAllocator *allocator,
                     const double *demand,

@@ -6,7 +6,7 @@
 use super::validate::{check_duration, invalid};
 use super::{ConfigError, Scenario};
 use crate::control::{AttitudeLaw, PositionController};
-use crate::sim::{RunBuilder, SimError, Simulator, WaypointPath};
+use crate::sim::{Reference, RunBuilder, SimError, Simulator, WaypointPath};
 
 /// Why a scenario's run could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -41,6 +41,17 @@ impl Scenario {
         Ok(path)
     }
 
+    /// Every part of a run as the scenario configures it, flying `reference`
+    /// instead of the mission (the gain sweep's hover point, a user's trajectory).
+    pub fn run_builder_with<R: Reference>(&self, reference: R) -> RunBuilder<AttitudeLaw, PositionController, R> {
+        RunBuilder::new(self.vehicle().clone(), self.attitude_law(), self.position_controller(), reference)
+            .allocation(*self.allocation())
+            .sensors(*self.sensors())
+            .disturbances(*self.disturbance())
+            .model_error(self.model_error())
+            .timing(*self.sim())
+    }
+
     /// Every part of a run of the mission at `speed` m/s as the scenario
     /// configures it: vehicle, position controller, attitude law, allocator,
     /// sensors, disturbances, model error, rates and bounds, seed 0 with
@@ -49,12 +60,7 @@ impl Scenario {
         &self,
         speed: f64,
     ) -> Result<RunBuilder<AttitudeLaw, PositionController, WaypointPath>, ConfigError> {
-        Ok(RunBuilder::new(self.vehicle().clone(), self.attitude_law(), self.position_controller(), self.path(speed)?)
-            .allocation(*self.allocation())
-            .sensors(*self.sensors())
-            .disturbances(*self.disturbance())
-            .model_error(self.model_error())
-            .timing(*self.sim()))
+        Ok(self.run_builder_with(self.path(speed)?))
     }
 
     /// The scenario's run at `speed` with every uncertainty drawn from `seed`.

@@ -437,6 +437,14 @@ fn validate_gain_region(g: &GainRegionFile, sim: &SimulationParams) -> Result<Ga
         if t > 1.0 {
             return Err(invalid(&format!("gain_region.tau_m[{i}]"), t, "in [0, 1] s"));
         }
+        // Heatmaps are named by the whole millisecond: two values there would overwrite each other.
+        if g.tau_m[..i].iter().any(|u| (u * 1000.0).round() == (t * 1000.0).round()) {
+            return Err(invalid(
+                &format!("gain_region.tau_m[{i}]"),
+                t,
+                "a motor time constant at least 1 ms away from the others listed",
+            ));
+        }
     }
     let horizon = positive("gain_region.horizon", g.horizon)?;
     if horizon > 600.0 {

@@ -56,8 +56,8 @@ fn failures(md: &mut String, scenario: &Scenario) -> Result<(), crate::allocatio
     let _ = writeln!(
         md,
         "\n## One rotor out\n\nEach rotor in turn held at 0 rpm (`RotorLimits::with_failed`), the others at \
-         {:.0}-{:.0} rpm, the weights above, exact allocator (`allocation::ranges`). Thrust: the largest delivered \
-         with zero torque demanded; torque ranges: delivered at the hover thrust {hover:.2} N for a demand beyond \
+         {:.0}-{:.0} rpm, the weights above, exact allocator (`allocation::ranges`). Thrust: what it delivers for a \
+         thrust beyond reach with zero torque demanded (the torques it then delivers need not be zero); torque ranges: delivered at the hover thrust {hover:.2} N for a demand beyond \
          reach on that axis alone; last column: the axes that give way (achieved off the demand by more than 1e-6 \
          of the axis' full scale) when exactly hover is demanded. The hexa- and octocopter are rings with the \
          vehicle's arm length {} m and rotor coefficients, spins alternating, rotor 1 on x_b.\n",
@@ -67,7 +67,7 @@ fn failures(md: &mut String, scenario: &Scenario) -> Result<(), crate::allocatio
     );
     let _ = writeln!(
         md,
-        "| vehicle | rotor out | thrust max (N) | roll (N m) | pitch (N m) | yaw (N m) | at hover, gives way |\n|---|---|---|---|---|---|---|"
+        "| vehicle | rotor out | thrust at full demand (N) | roll (N m) | pitch (N m) | yaw (N m) | at hover, gives way |\n|---|---|---|---|---|---|---|"
     );
     let layouts = [
         ("scenario's vehicle", v.geometry.clone()),

@@ -347,15 +347,24 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
     }
     let _ = writeln!(md, "## Performance\n");
     for r in results {
-        let _ = writeln!(
-            md,
-            "- {} law: {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
-            r.law,
-            r.steps,
-            r.wall_seconds,
-            r.steps as f64 / r.wall_seconds / 1e6,
-            rayon::current_num_threads()
-        );
+        if r.shard_count > 1 {
+            // Merged: the shards ran elsewhere, on machines and thread counts this report does not know.
+            let _ = writeln!(
+                md,
+                "- {} law: {} control steps, {:.2} s of run time summed over {} shards",
+                r.law, r.steps, r.wall_seconds, r.shard_count
+            );
+        } else {
+            let _ = writeln!(
+                md,
+                "- {} law: {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
+                r.law,
+                r.steps,
+                r.wall_seconds,
+                r.steps as f64 / r.wall_seconds / 1e6,
+                rayon::current_num_threads()
+            );
+        }
     }
     let _ = writeln!(
         md,

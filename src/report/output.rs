@@ -7,10 +7,14 @@
 //!   new report never mixes with files of an older one.
 //! * One file is replaced atomically ([`AtomicFile`], [`write_file`]): written
 //!   to a temporary file beside it, flushed to disk, then renamed over it.
-//! * The destination is checked, and locked against a second writer, before
-//!   any work starts: a symlink is refused (never followed), so is a path that
-//!   names or contains an input file, or an existing file where a directory
-//!   is wanted.
+//! * The destination is checked, and a report directory locked against a
+//!   second writer (an OS file lock the kernel releases with the process),
+//!   before any work starts: a symlink is refused (never followed), so is a
+//!   path that names or contains an input file, an existing file where a
+//!   directory is wanted, and a non-empty directory that is not a quadstep
+//!   report (it has no [`MARKER`] file), so `--out` can never wipe an
+//!   unrelated directory. Single files are not locked: the last writer wins,
+//!   each write whole.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
@@ -57,16 +61,27 @@ pub enum OutputError {
         wanted: &'static str,
     },
     /// Another process holds the lock of this destination.
-    #[error(
-        "{out} is being written by another quadstep (pid {pid}, lock file {lock}); wait for it, or remove the lock if that process is gone"
-    )]
+    #[error("{out} is being written by another quadstep right now (it holds {lock}); wait for it to finish")]
     Locked {
         /// The destination.
         out: PathBuf,
         /// The lock file.
         lock: PathBuf,
-        /// The pid recorded in it.
-        pid: String,
+    },
+    /// The destination is a directory that is not a quadstep report.
+    #[error(
+        "{0} exists and is not a quadstep report (no {MARKER} in it): refusing to replace it; give a new or empty directory"
+    )]
+    NotAReport(PathBuf),
+    /// The new report is complete but could not be moved into place.
+    #[error("the new report could not replace {out}; it is complete in {staging}")]
+    Swap {
+        /// The destination.
+        out: PathBuf,
+        /// Where the new report was kept.
+        staging: PathBuf,
+        /// The OS error.
+        source: io::Error,
     },
     /// A file-system operation failed.
     #[error("{what} {path}")]
@@ -123,49 +138,35 @@ fn check_destination(path: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
     Ok(())
 }
 
-/// Whether a process with this pid runs (Linux: /proc; elsewhere assume it does).
-fn process_alive(pid: &str) -> bool {
-    if !Path::new("/proc/self").exists() {
-        return true;
-    }
-    pid.trim().parse::<u32>().is_ok_and(|p| Path::new(&format!("/proc/{p}")).exists())
-}
-
-/// An exclusive lock file beside a destination, removed when dropped.
+/// An exclusive OS lock (`flock`) on `.<name>.lock` beside a destination,
+/// held while the file is open: the kernel drops it when the process ends,
+/// however it ends, so there is no stale lock to clear. The (empty) lock
+/// file itself stays.
 #[derive(Debug)]
 struct Lock {
-    path: PathBuf,
+    _file: File,
 }
 
 impl Lock {
     fn take(out: &Path) -> Result<Self, OutputError> {
         let path = sibling(out, "lock")?;
-        for _ in 0..2 {
-            match OpenOptions::new().write(true).create_new(true).open(&path) {
-                Ok(mut f) => {
-                    let _ = write!(f, "{}", std::process::id());
-                    return Ok(Self { path });
-                }
-                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
-                    let pid = fs::read_to_string(&path).unwrap_or_default();
-                    if process_alive(&pid) {
-                        return Err(OutputError::Locked { out: out.to_path_buf(), lock: path, pid: pid.trim().into() });
-                    }
-                    // A lock left by a process that is gone.
-                    fs::remove_file(&path).map_err(io_err("cannot remove the stale lock", &path))?;
-                }
-                Err(e) => return Err(io_err("cannot create the lock", &path)(e)),
-            }
+        let file = OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(io_err("cannot create the lock", &path))?;
+        match file.try_lock() {
+            Ok(()) => Ok(Self { _file: file }),
+            Err(fs::TryLockError::WouldBlock) => Err(OutputError::Locked { out: out.to_path_buf(), lock: path }),
+            Err(fs::TryLockError::Error(e)) => Err(io_err("cannot lock", &path)(e)),
         }
-        Err(OutputError::Locked { out: out.to_path_buf(), lock: path, pid: "unknown".into() })
     }
 }
 
-impl Drop for Lock {
-    fn drop(&mut self) {
-        let _ = fs::remove_file(&self.path);
-    }
-}
+/// The marker every report directory carries: a directory without it is
+/// not a quadstep report and is never replaced (or deleted) by one.
+pub const MARKER: &str = ".quadstep-report";
 
 /// A report directory being prepared: checked and locked before the work,
 /// replaced as a whole by [`ReportDir::commit`]. Dropped without a commit,
@@ -180,6 +181,8 @@ impl ReportDir {
     /// Check `out` (a directory, to be replaced) against the command's
     /// `inputs`, create its parent, and lock it. Call before the study runs.
     pub fn prepare(out: &Path, inputs: &[&Path]) -> Result<Self, OutputError> {
+        // `a/b/.` and `a/b/` name `a/b`: rebuild the path from parent and name.
+        let out = &parent_of(out).join(file_name(out)?);
         check_destination(out, inputs)?;
         if fs::metadata(out).is_ok_and(|m| !m.is_dir()) {
             return Err(OutputError::WrongKind { path: out.to_path_buf(), wanted: "directory" });
@@ -189,6 +192,13 @@ impl ReportDir {
         let lock = Lock::take(out)?;
         let dir = Self { out: out.to_path_buf(), _lock: lock };
         dir.recover()?;
+        // Only a report (or an empty directory) is ever replaced.
+        if out.is_dir() && !out.join(MARKER).exists() {
+            let empty = fs::read_dir(out).map_err(io_err("cannot read", out))?.next().is_none();
+            if !empty {
+                return Err(OutputError::NotAReport(out.to_path_buf()));
+            }
+        }
         // Prove now that the parent takes a new directory, not after the study.
         let probe = sibling(out, &format!("probe.{}", std::process::id()))?;
         fs::create_dir(&probe).map_err(io_err("cannot write into", &parent))?;
@@ -217,13 +227,19 @@ impl ReportDir {
         Ok(())
     }
 
-    /// Write `files` into a staging directory and swap it in for the old
-    /// report (if any). On any error the old report is left as it was.
+    /// Write `files` (and the report marker) into a staging directory and
+    /// swap it in for the old report (if any). On any error the old report is
+    /// left as it was; if only the final swap fails, the new report is kept
+    /// in the staging directory and the error names it.
     pub fn commit(self, files: &[ReportFile]) -> Result<(), OutputError> {
         let staging = sibling(&self.out, "staging")?;
         fs::create_dir(&staging).map_err(io_err("cannot create", &staging))?;
+        let marker = ReportFile::text(
+            MARKER,
+            "This directory is a quadstep report: the next run that writes here replaces it whole.\n",
+        );
         let written = (|| {
-            for f in files {
+            for f in std::iter::once(&marker).chain(files) {
                 let path = staging.join(&f.name);
                 let mut file = File::create(&path).map_err(io_err("cannot create", &path))?;
                 file.write_all(&f.bytes).map_err(io_err("cannot write", &path))?;
@@ -237,25 +253,25 @@ impl ReportDir {
         }
         let old = sibling(&self.out, "old")?;
         let had_old = self.out.exists();
-        if had_old && let Err(e) = fs::rename(&self.out, &old) {
-            let _ = fs::remove_dir_all(&staging);
-            return Err(io_err("cannot move aside", &self.out)(e));
+        if had_old && let Err(source) = fs::rename(&self.out, &old) {
+            return Err(OutputError::Swap { out: self.out.clone(), staging, source });
         }
-        if let Err(e) = fs::rename(&staging, &self.out) {
+        if let Err(source) = fs::rename(&staging, &self.out) {
             if had_old {
                 let _ = fs::rename(&old, &self.out);
             }
-            let _ = fs::remove_dir_all(&staging);
-            return Err(io_err("cannot move into place", &self.out)(e));
+            return Err(OutputError::Swap { out: self.out.clone(), staging, source });
         }
+        // The new report is in place; a leftover old copy is removed at the
+        // next run (recover) if it cannot be now.
         if had_old {
-            fs::remove_dir_all(&old).map_err(io_err("cannot remove the previous report", &old))?;
+            let _ = fs::remove_dir_all(&old);
         }
         Ok(())
     }
 }
 
-/// A file replaced atomically: written to `.<name>.tmp.<pid>` beside it and
+/// A file replaced atomically: written to `.<name>.tmp.<pid>.<ns>` beside it and
 /// renamed over it by [`AtomicFile::commit`]; dropped without a commit, the
 /// temporary file is removed and the old file is untouched.
 #[derive(Debug)]
@@ -275,7 +291,9 @@ impl AtomicFile {
         }
         let parent = parent_of(path);
         fs::create_dir_all(&parent).map_err(io_err("cannot create", &parent))?;
-        let tmp = sibling(path, &format!("tmp.{}", std::process::id()))?;
+        // pid and clock: a temporary file left by a killed run never blocks a new one.
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
+        let tmp = sibling(path, &format!("tmp.{}.{nanos}", std::process::id()))?;
         let file = OpenOptions::new()
             .write(true)
             .create_new(true)

@@ -65,6 +65,12 @@ pub enum Divergence {
         /// The bound (rad/s).
         limit: f64,
     },
+    /// The controllers demanded a wrench the allocator refuses (non-finite,
+    /// or far beyond what any rotor can give): the loop has run away.
+    DemandBeyondReach {
+        /// Demanded `[f, tau_x, tau_y, tau_z]` (N, N m).
+        demand: [f64; 4],
+    },
 }
 
 impl std::fmt::Display for Divergence {
@@ -76,6 +82,13 @@ impl std::fmt::Display for Divergence {
             }
             Divergence::RateBound { norm, limit } => {
                 write!(f, "|w| = {norm:.3} rad/s exceeds simulation.max_rate = {limit} rad/s")
+            }
+            Divergence::DemandBeyondReach { demand } => {
+                let [f0, x, y, z] = demand;
+                write!(
+                    f,
+                    "the controllers demand [{f0:.3e} N, {x:.3e}, {y:.3e}, {z:.3e} N m], beyond what the allocator accepts"
+                )
             }
         }
     }
@@ -224,7 +237,19 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
         let q_d = choose_sign(&pc.q_d, &m.q);
         let tau =
             self.attitude.torque(&AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor });
-        let alloc = self.allocator.allocate(&Wrench::new(pc.f, tau.x, tau.y, tau.z))?;
+        let demand = Wrench::new(pc.f, tau.x, tau.y, tau.z);
+        let alloc = match self.allocator.allocate(&demand) {
+            Ok(a) => a,
+            // An absurd demand is the loop running away, not a broken setup.
+            Err(AllocationError::NonFiniteDemand { .. } | AllocationError::DemandTooLarge { .. }) => {
+                return Err(SimError::Diverged {
+                    time: t,
+                    seed: self.seed,
+                    reason: Divergence::DemandBeyondReach { demand: [demand[0], demand[1], demand[2], demand[3]] },
+                });
+            }
+            Err(e) => return Err(e.into()),
+        };
         let cmd: RotorVector = alloc.speeds / self.k_m;
         let target = self.plant.rotors.target(&cmd);
         let sample = Sample {

@@ -200,9 +200,8 @@ fn fly<D: AttitudeDesign>(
     state.q = quat::product(&err, &q_d);
     state.w = Vector3::from(ic.rate);
     let build = sc
-        .run_builder(1.0)?
+        .run_builder_with(Hold(hold))
         .attitude(law)
-        .reference(Hold(hold))
         .uncertainty(unc)
         .seed(seed)
         .steps(horizon_steps)

@@ -78,8 +78,12 @@ impl ExactMoments {
             1 => 0.0,
             n => {
                 let n = n as i128;
-                let num = n * self.s2 - self.s1 * self.s1;
-                ((num as f64) / ((n * (n - 1)) as f64)).max(0.0).sqrt() / SCALE
+                // Checked: sums merged from damaged shards must not wrap into a plausible number.
+                let num = n.checked_mul(self.s2).zip(self.s1.checked_mul(self.s1)).and_then(|(a, b)| a.checked_sub(b));
+                match num {
+                    Some(num) => ((num as f64) / ((n * (n - 1)) as f64)).max(0.0).sqrt() / SCALE,
+                    None => f64::NAN,
+                }
             }
         }
     }
