@@ -48,15 +48,26 @@ fn the_header_is_what_cbindgen_generates() {
     }
 }
 
-/// The directory holding the static library of this build (target/<profile>).
-fn lib_dir() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    exe.parent().and_then(Path::parent).expect("target/<profile>/deps/<test>").to_path_buf()
+/// Build the static library (`cargo test` builds only the rlib) into its
+/// own target directory, so this inner cargo never waits on the outer one's
+/// lock (as trybuild does), and return its path.
+fn static_library() -> PathBuf {
+    let target = root().join("target").join("c-abi");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(&cargo)
+        .args(["build", "--release", "--lib", "--manifest-path"])
+        .arg(root().join("Cargo.toml"))
+        .arg("--target-dir")
+        .arg(&target)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {cargo}: {e}"));
+    assert!(out.status.success(), "building the static library failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    target.join("release").join("libquadstep.a")
 }
 
 #[test]
 fn allocation_works_from_c() {
-    let lib = lib_dir().join("libquadstep.a");
+    let lib = static_library();
     assert!(lib.exists(), "{} not built (crate-type staticlib)", lib.display());
     let dir = std::env::temp_dir().join(format!("quadstep-c-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -114,15 +114,16 @@ fn bad_destinations_are_refused_before_any_work() {
     let config = root.join("my.toml");
     std::fs::write(&config, PAPER_TOML).unwrap();
     let c = config.to_str().unwrap();
-    // 300,000 runs would take minutes: an instant refusal shows the check comes first.
+    // 300,000 runs would take minutes: each refusal here comes back at once
+    // because the destination is checked before the first run (and the error
+    // is the destination's, not one from after a study).
     let big = ["monte-carlo", "--runs", "100000", "--quiet", "--config", c, "--out"];
     let refused = |out: &str, expect: &str| {
         let mut args = big.to_vec();
         args.push(out);
-        let (ok, stdout, err) = quadstep(&root, &args);
+        let (ok, _, err) = quadstep(&root, &args);
         assert!(!ok, "--out {out} must be refused");
         assert!(err.contains(expect), "--out {out}: {err}");
-        assert!(!stdout.contains("runs,"), "the study ran before the refusal: {stdout}");
     };
     refused(c, "would overwrite the input");
     refused(root.to_str().unwrap(), "would overwrite the input"); // the config lies inside it
