@@ -8,7 +8,7 @@ use std::collections::HashSet;
 
 use crate::params::Scenario;
 use crate::sim::seed::run_seed;
-use crate::study::monte_carlo::{BinStats, StudyResult, bin_count};
+use crate::study::monte_carlo::{StudyResult, bin_count};
 use crate::study::shard::{MergeError, Shard};
 
 /// The largest shard count accepted (one run per shard at the largest study).
@@ -16,15 +16,6 @@ pub const MAX_SHARDS: usize = 10_000_000;
 
 fn bad(field: impl Into<String>, found: impl std::fmt::Display, expected: impl Into<String>) -> MergeError {
     MergeError::Invalid { field: field.into(), found: found.to_string(), expected: expected.into() }
-}
-
-/// The three accumulators of one bin merged with overflow checks.
-pub(crate) fn merge_bin(a: &BinStats, b: &BinStats) -> Option<BinStats> {
-    Some(BinStats {
-        phi_deg: a.phi_deg.checked_merge(&b.phi_deg)?,
-        position_error: a.position_error.checked_merge(&b.position_error)?,
-        saturated: a.saturated.checked_merge(&b.saturated)?,
-    })
 }
 
 impl StudyResult {

@@ -77,6 +77,18 @@ pub struct BinStats {
     pub saturated: ExactMoments,
 }
 
+impl BinStats {
+    /// The three accumulators merged with overflow checks (`None` on overflow,
+    /// which only damaged or edited shard files reach).
+    pub fn checked_merge(&self, o: &Self) -> Option<Self> {
+        Some(Self {
+            phi_deg: self.phi_deg.checked_merge(&o.phi_deg)?,
+            position_error: self.position_error.checked_merge(&o.position_error)?,
+            saturated: self.saturated.checked_merge(&o.saturated)?,
+        })
+    }
+}
+
 /// A decimated flown path for Figure 6.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FlownPath {
@@ -336,8 +348,7 @@ impl StudyResult {
             }
             for (a, b) in acc.bins.iter_mut().zip(&p.bins) {
                 for (x, y) in a.iter_mut().zip(b) {
-                    *x = crate::study::merge::merge_bin(x, y)
-                        .ok_or(MergeError::Mismatch("statistics (sums overflow)"))?;
+                    *x = x.checked_merge(y).ok_or(MergeError::Mismatch("statistics (sums overflow)"))?;
                 }
             }
             acc.runs.extend(p.runs);
