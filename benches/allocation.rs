@@ -2,6 +2,8 @@
 //! the attainable set, half saturating), side by side in one run. Targets:
 //! exact median <= 0.2 us per solve and >= 100x faster than clarabel.
 //! Each iteration solves the whole set; per-solve time = reported / 10,000.
+//! `exact_precision_10k_demands` runs the no_std core in f32 and f64 on the
+//! same demands.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use quadstep::allocation::{ClarabelSolver, ExactSolver, RotorGeometry, Wrench};
@@ -77,6 +79,31 @@ fn bench(c: &mut Criterion) {
     });
     group.finish();
     eprintln!("exact solver fallbacks to enumeration: {}", ex.fallbacks());
+
+    // The no_std core in f32 (what firmware runs) beside f64, both with a
+    // table sized for 4 rotors, on the same 10,000 demands rounded to f32.
+    let g32 = quadstep_alloc::RotorGeometry::<f32>::plus(0.277, 1.57e-5, 7.6e-6).unwrap();
+    let w32 = w.map(|x| x as f32);
+    let mut e32 = quadstep_alloc::ExactSolver::<f32, 16>::new(&g32, w32, 1e-9, 0.0, wmax as f32).unwrap();
+    let mut e64 = quadstep_alloc::ExactSolver::<f64, 16>::new(&g, w, 1e-9, 0.0, wmax).unwrap();
+    let ds32: Vec<quadstep_alloc::Wrench<f32>> = ds.iter().map(|d| d.map(|x| x as f32)).collect();
+    let ds64: Vec<Wrench> = ds32.iter().map(|d| d.map(|x| x as f64)).collect();
+    let mut group = c.benchmark_group("exact_precision_10k_demands");
+    group.bench_function("f64", |b| {
+        b.iter(|| {
+            for d in &ds64 {
+                black_box(e64.allocate(black_box(d)).unwrap());
+            }
+        })
+    });
+    group.bench_function("f32", |b| {
+        b.iter(|| {
+            for d in &ds32 {
+                black_box(e32.allocate(black_box(d)).unwrap());
+            }
+        })
+    });
+    group.finish();
 }
 
 criterion_group!(benches, bench);

@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("  achieved           {:?}", a.wrench.as_slice());
         match a.status {
             AllocStatus::Exact => println!("  met exactly"),
-            AllocStatus::Saturated { axes } => println!("  saturated; gave way on {}", axes.names()),
+            AllocStatus::Saturated { axes } => println!("  saturated; gave way on {}", axes),
         }
     }
     // Any layout of 4 to 8 rotors: a hexarotor with alternating spins.
@@ -31,8 +31,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 k_tau: 7.6e-6,
             }
         })
-        .collect();
-    let hex = RotorGeometry::new(hex)?;
+        .collect::<Vec<_>>();
+    let hex = RotorGeometry::new(&hex)?;
     let mut alloc = ExactSolver::new(&hex, [10.0, 100.0, 100.0, 1.0], 1e-6, 0.0, 7000.0 * rpm)?;
     let a = alloc.allocate(&Wrench::new(20.0, 0.5, 0.5, 0.2))?;
     println!("hexarotor: {:?}", a.status);

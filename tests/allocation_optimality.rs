@@ -28,8 +28,8 @@ fn geometry(kind: usize) -> RotorGeometry {
                         k_tau: KT,
                     }
                 })
-                .collect();
-            RotorGeometry::new(rotors).unwrap()
+                .collect::<Vec<_>>();
+            RotorGeometry::new(&rotors).unwrap()
         }
     }
 }

@@ -25,8 +25,8 @@ fn ring(n: usize) -> RotorGeometry {
             let spin = if i % 2 == 0 { Spin::Cw } else { Spin::Ccw };
             Rotor { position: Vector3::new(0.277 * a.cos(), 0.277 * a.sin(), 0.0), spin, k_f: KF, k_tau: KT }
         })
-        .collect();
-    RotorGeometry::new(rotors).unwrap()
+        .collect::<Vec<_>>();
+    RotorGeometry::new(&rotors).unwrap()
 }
 
 fn relative_errors(s: &ExactSolver, d: &Wrench) -> [f64; 4] {

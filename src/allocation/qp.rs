@@ -43,6 +43,24 @@ fn settings() -> DefaultSettings<f64> {
         .expect("static clarabel settings are valid")
 }
 
+/// The name of a clarabel status, as its `Debug` form spells it.
+fn status_name(status: SolverStatus) -> &'static str {
+    match status {
+        SolverStatus::Unsolved => "Unsolved",
+        SolverStatus::Solved => "Solved",
+        SolverStatus::PrimalInfeasible => "PrimalInfeasible",
+        SolverStatus::DualInfeasible => "DualInfeasible",
+        SolverStatus::AlmostSolved => "AlmostSolved",
+        SolverStatus::AlmostPrimalInfeasible => "AlmostPrimalInfeasible",
+        SolverStatus::AlmostDualInfeasible => "AlmostDualInfeasible",
+        SolverStatus::MaxIterations => "MaxIterations",
+        SolverStatus::MaxTime => "MaxTime",
+        SolverStatus::NumericalError => "NumericalError",
+        SolverStatus::InsufficientProgress => "InsufficientProgress",
+        SolverStatus::CallbackTerminated => "CallbackTerminated",
+    }
+}
+
 impl ClarabelSolver {
     /// A solver for `geometry` with weights `[thrust, roll, pitch, yaw]`,
     /// relative regulariser `rho` and speed limits (rad/s).
@@ -95,7 +113,7 @@ impl ClarabelSolver {
         let q = vec![0.0; n];
         let cones = [SupportedConeT::NonnegativeConeT(2 * n)];
         let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings())
-            .map_err(|e| AllocationError::Solver(format!("setup failed: {e:?}")))?;
+            .map_err(|_| AllocationError::Solver("setup failed"))?;
         Ok(Self { qp, solver, q })
     }
 
@@ -110,11 +128,11 @@ impl ClarabelSolver {
         for i in 0..self.qp.n {
             self.q[i] = -g[i];
         }
-        self.solver.update_q(&self.q).map_err(|e| AllocationError::Solver(format!("update failed: {e:?}")))?;
+        self.solver.update_q(&self.q).map_err(|_| AllocationError::Solver("data update failed"))?;
         self.solver.solve();
         let status = self.solver.solution.status;
         if status != SolverStatus::Solved {
-            return Err(AllocationError::Solver(format!("{status:?}")));
+            return Err(AllocationError::Solver(status_name(status)));
         }
         let mut x = RotorVector::zeros();
         for i in 0..self.qp.n {

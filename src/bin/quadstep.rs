@@ -394,7 +394,7 @@ fn allocate(config: &ConfigArg, thrust: f64, torque: [f64; 3], kind: AllocatorKi
     }
     match r.status {
         AllocStatus::Exact => say!("status    exact"),
-        AllocStatus::Saturated { axes } => say!("status    saturated (gave way: {})", axes.names()),
+        AllocStatus::Saturated { axes } => say!("status    saturated (gave way: {})", axes),
     }
     let list = |m: u8| rotors(m).iter().map(|i| i.to_string()).collect::<Vec<_>>().join(",");
     if r.rotors_at_limit != 0 {

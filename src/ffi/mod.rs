@@ -126,7 +126,7 @@ pub unsafe extern "C" fn qs_allocator_new(
             rotors.push(Rotor { position, spin, k_f: kf[i], k_tau: kt[i] });
             limits = limits.with_rotor(i, lo[i], hi[i]);
         }
-        let geometry = RotorGeometry::new(rotors).map_err(|_| QS_ERR_GEOMETRY)?;
+        let geometry = RotorGeometry::new(&rotors).map_err(|_| QS_ERR_GEOMETRY)?;
         let solver =
             ExactSolver::with_limits(&geometry, [w[0], w[1], w[2], w[3]], rho, &limits).map_err(|_| QS_ERR_SETTINGS)?;
         Ok(Box::new(QsAllocator { solver, n: n_rotors }))

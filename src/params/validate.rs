@@ -273,8 +273,8 @@ fn validate_vehicle(file: &ScenarioFile) -> Result<Vehicle, ConfigError> {
                     k_f: r.k_f.unwrap_or(k_f),
                     k_tau: r.k_tau.unwrap_or(k_tau),
                 })
-                .collect();
-            RotorGeometry::new(rotors)?
+                .collect::<Vec<_>>();
+            RotorGeometry::new(&rotors)?
         }
     };
     let r = &file.rotors;

@@ -43,13 +43,13 @@ fn ring(scenario: &Scenario, n: usize) -> Result<RotorGeometry, crate::allocatio
                 k_tau,
             }
         })
-        .collect();
-    RotorGeometry::new(rotors)
+        .collect::<Vec<_>>();
+    RotorGeometry::new(&rotors)
 }
 
 /// The rotor-failure section: each single failure of the scenario's vehicle
 /// and of a hexa- and an octocopter ring with the same arms and rotors.
-fn failures(md: &mut String, scenario: &Scenario) -> Result<(), crate::allocation::AllocationError> {
+fn failures(md: &mut String, scenario: &Scenario) -> Result<(), super::RenderError> {
     let v = scenario.vehicle();
     let a = scenario.allocation();
     let hover = v.mass * v.gravity;
@@ -71,15 +71,15 @@ fn failures(md: &mut String, scenario: &Scenario) -> Result<(), crate::allocatio
     );
     let layouts = [
         ("scenario's vehicle", v.geometry.clone()),
-        ("hexacopter", ring(scenario, 6).map_err(|e| crate::allocation::AllocationError::Solver(e.to_string()))?),
-        ("octocopter", ring(scenario, 8).map_err(|e| crate::allocation::AllocationError::Solver(e.to_string()))?),
+        ("hexacopter", ring(scenario, 6)?),
+        ("octocopter", ring(scenario, 8)?),
     ];
     for (name, g) in &layouts {
         let all = RotorLimits::uniform(g.len(), v.speed_min, v.speed_max);
         for out in std::iter::once(None).chain((0..g.len()).map(Some)) {
             let limits = out.map_or(all, |i| all.with_failed(i));
             let r = ranges(g, a.weights, a.regularization, &limits, hover)?;
-            let gave = r.hover_gives_way.names();
+            let gave = r.hover_gives_way.to_string();
             let _ = writeln!(
                 md,
                 "| {name} ({} rotors) | {} | {:.2} | {:.3} to {:.3} | {:.3} to {:.3} | {:.3} to {:.3} | {} |",
@@ -140,7 +140,7 @@ pub fn evaluate(scenario: &Scenario) -> Result<Vec<AllocatorRows>, crate::alloca
 }
 
 /// The page and its figure (`allocation.md`, `allocation_errors.svg`).
-pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, crate::allocation::AllocationError> {
+pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, super::RenderError> {
     let res = evaluate(scenario)?;
     let n = res[0].1.len();
     // Figure: one panel per axis, error (achieved - demanded) against demand index.
@@ -258,7 +258,7 @@ pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, cra
         let f = |x: &Wrench| format!("[{:.2}, {:.3}, {:.3}, {:.3}]", x[0], x[1], x[2], x[3]);
         let status = match st {
             AllocStatus::Exact => "exact".to_string(),
-            AllocStatus::Saturated { axes } => format!("saturated ({})", axes.names()),
+            AllocStatus::Saturated { axes } => format!("saturated ({})", axes),
         };
         let _ =
             writeln!(md, "| {j} | {} | {} | {} | {} | {status} |", f(d), f(e), f(&res[2].1[j].1), f(&res[3].1[j].1));

@@ -18,4 +18,10 @@ pub enum RenderError {
     /// A table could not be written.
     #[error("writing a CSV table")]
     Csv(#[from] csv::Error),
+    /// An allocation the report evaluates was refused.
+    #[error(transparent)]
+    Allocation(#[from] crate::allocation::AllocationError),
+    /// A rotor layout the report evaluates was refused.
+    #[error(transparent)]
+    Geometry(#[from] crate::allocation::geometry::GeometryError),
 }

@@ -1,0 +1,316 @@
+//! The exact box-QP solver: a primal-dual active-set method over precomputed
+//! reduced inverses, with an exhaustive fallback that makes it exact.
+//!
+//! For `n <= 8` rotors every subset of free variables has its reduced
+//! Hessian inverse precomputed at construction (computed in `f64`, stored in
+//! the working type), so one active-set iteration is two 8 x 8
+//! matrix-vector products and no factorisation. The table has `MASKS`
+//! entries, at least `2^n`: the default 256 serves any rotor count up to 8
+//! (192 KiB in `f64`, 96 KiB in `f32`); firmware for a quadrotor uses
+//! `ExactSolver<f32, 16>` (6 KiB). Inside the attainable set (the common case in flight) the
+//! first iterate, `x = H^-1 B d`, is already feasible and the solve is one
+//! 8 x 4 product.
+//!
+//! The iteration is the primal-dual active set method for box constraints
+//! (Hintermüller, Ito, Kunisch, SIAM J. Optim. 13(3), 2002): given the sets of
+//! variables at their lower and upper bounds, solve for the free ones, then
+//! move every variable that violates a bound into the active set and every
+//! active variable whose multiplier has the wrong sign out of it. When the
+//! sets stop changing, the KKT conditions hold exactly. It converges in a
+//! few iterations on these small, well-conditioned problems; if it has not
+//! converged after `4 n` iterations (it can cycle on some non-M-matrix
+//! Hessians), the solver enumerates all `3^n` active sets and returns the
+//! one that satisfies the KKT conditions, which for a strictly convex QP is
+//! unique. [`ExactSolver::fallbacks`] counts how often that happened.
+
+use core::fmt;
+
+use nalgebra::SMatrix;
+
+use crate::geometry::{MAX_ROTORS, RotorGeometry, RotorVector, Wrench};
+use crate::problem::{Allocation, AllocationError, QpData, RotorLimits, RotorMatrix};
+use crate::real::Real;
+
+/// State of one variable in the active-set iteration.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Bound {
+    Free,
+    Lower,
+    Upper,
+}
+
+/// Exact solver of the allocation QP, in `T`, with a table of `MASKS`
+/// reduced inverses (at least `2^n` for `n` rotors).
+#[derive(Clone)]
+#[repr(C)] // the small, hot fields first, the tables last
+pub struct ExactSolver<T: Real = f64, const MASKS: usize = 256> {
+    /// `H^-1 B`: the unconstrained optimum is `k d`.
+    k: SMatrix<T, MAX_ROTORS, 4>,
+    qp: QpData<T>,
+    fallbacks: u64,
+    /// Per free mask F: `K_F = H_FF^-1 B_F` (rows outside F zero), so the
+    /// free variables are `K_F d + R_F x_A` ([`ExactSolver::solve_with`]).
+    k_free: [SMatrix<T, MAX_ROTORS, 4>; MASKS],
+    /// Per free mask F: `R_F = I - H_FF^-1 H_F.` (identity on the rows outside F).
+    r_free: [RotorMatrix<T>; MASKS],
+}
+
+impl<T: Real, const MASKS: usize> fmt::Debug for ExactSolver<T, MASKS> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("ExactSolver")
+            .field("qp", &self.qp)
+            .field("masks", &MASKS)
+            .field("fallbacks", &self.fallbacks)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: Real, const MASKS: usize> ExactSolver<T, MASKS> {
+    /// A solver for `geometry` with weights `[thrust, roll, pitch, yaw]`,
+    /// relative regulariser `rho` and speed limits (rad/s).
+    pub fn new(
+        geometry: &RotorGeometry<T>,
+        weights: [T; 4],
+        rho: T,
+        speed_min: T,
+        speed_max: T,
+    ) -> Result<Self, AllocationError> {
+        Self::from_qp(QpData::new(geometry, weights, rho, speed_min, speed_max)?)
+    }
+
+    /// A solver with limits of each rotor (a failed rotor at `[0, 0]`).
+    pub fn with_limits(
+        geometry: &RotorGeometry<T>,
+        weights: [T; 4],
+        rho: T,
+        limits: &RotorLimits<T>,
+    ) -> Result<Self, AllocationError> {
+        Self::from_qp(QpData::with_limits(geometry, weights, rho, limits)?)
+    }
+
+    /// A solver of already validated QP data; refused only when the table
+    /// has fewer than `2^n` entries.
+    pub fn from_qp(qp: QpData<T>) -> Result<Self, AllocationError> {
+        let n = qp.n;
+        if n > MAX_ROTORS || MASKS < (1 << n) {
+            return Err(AllocationError::TableTooSmall { n, masks: MASKS });
+        }
+        // The tables are computed in f64 from the f64 Hessian, then rounded once.
+        let q64 = qp.to_f64();
+        let (h, b, rho) = (q64.h, q64.b, q64.rho);
+        // The Hessian's factor: H = A^T A + rho I with A = W^1/2 M S / sqrt(c) (4 x 8).
+        let w_half =
+            SMatrix::<f64, 4, 4>::from_diagonal(&nalgebra::Vector4::from(q64.weights.map(f64_sqrt))) / f64_sqrt(q64.c);
+        let a = w_half * q64.mixer * RotorMatrix::<f64>::from_diagonal(&q64.scale);
+        let mut k_free = [SMatrix::<T, MAX_ROTORS, 4>::zeros(); MASKS];
+        let mut r_free = [RotorMatrix::<T>::zeros(); MASKS];
+        let mut k = SMatrix::<T, MAX_ROTORS, 4>::zeros();
+        for mask in 0..(1usize << n) {
+            let mut m = h;
+            for i in 0..MAX_ROTORS {
+                if i >= n || mask & (1 << i) == 0 {
+                    for j in 0..MAX_ROTORS {
+                        m[(i, j)] = 0.0;
+                        m[(j, i)] = 0.0;
+                    }
+                    m[(i, i)] = 1.0;
+                }
+            }
+            // QpData checked that H is SPD, so every principal block is;
+            // a block rounding made indefinite is never chosen (zero inverse).
+            let mut inv = m.cholesky().map(|c| c.inverse()).unwrap_or_else(RotorMatrix::zeros);
+            for i in 0..MAX_ROTORS {
+                if i >= n || mask & (1 << i) == 0 {
+                    inv[(i, i)] = 0.0;
+                }
+            }
+            // Both products are bounded even where H_FF^-1 is not (with more
+            // than 4 free rotors it is 1/rho along the wrench's null space, and
+            // B and H_F. have no component there): applying them, rather than
+            // H_FF^-1 to a rounded right-hand side, keeps f32 accurate. With
+            // more than 4 free rotors they are formed by the push-through
+            // identity (A^T A + rho I)^-1 A^T = A^T (A A^T + rho I)^-1, whose
+            // 4 x 4 inverse is well conditioned, so f64 rounding is not
+            // amplified by 1/rho either.
+            let (kf, rf) = match (mask.count_ones() > 4).then(|| push_through(&a, &w_half, rho, mask)).flatten() {
+                Some(pair) => pair,
+                None => (inv * b, RotorMatrix::<f64>::identity() - inv * h),
+            };
+            if mask == (1 << n) - 1 {
+                k = kf.map(T::of);
+            }
+            k_free[mask] = kf.map(T::of);
+            r_free[mask] = rf.map(T::of);
+        }
+        Ok(Self { k, qp, fallbacks: 0, k_free, r_free })
+    }
+
+    /// The QP this solver solves.
+    pub fn qp(&self) -> &QpData<T> {
+        &self.qp
+    }
+
+    /// How many solves needed the exhaustive fallback.
+    pub fn fallbacks(&self) -> u64 {
+        self.fallbacks
+    }
+
+    /// Allocate the demand `[f, tau_x, tau_y, tau_z]` (N, N m, body).
+    #[inline]
+    pub fn allocate(&mut self, d: &Wrench<T>) -> Result<Allocation<T>, AllocationError> {
+        self.qp.check_demand(d)?;
+        let x = self.solve_scaled(d);
+        Ok(self.qp.finish(&x, d))
+    }
+
+    /// The scaled optimum x (u = x Omega_max^2) for a checked demand.
+    #[inline]
+    pub fn solve_scaled(&mut self, d: &Wrench<T>) -> RotorVector<T> {
+        let n = self.qp.n;
+        let x = self.k * d;
+        let (lo, hi) = (&self.qp.lower, &self.qp.upper);
+        let mut set = [Bound::Free; MAX_ROTORS];
+        let mut feasible = true;
+        for i in 0..n {
+            if lo[i] == hi[i] {
+                // A fixed rotor (failed, or held at one speed) is never free.
+                set[i] = Bound::Lower;
+                feasible &= x[i] == lo[i];
+            } else if x[i] < lo[i] {
+                set[i] = Bound::Lower;
+                feasible = false;
+            } else if x[i] > hi[i] {
+                set[i] = Bound::Upper;
+                feasible = false;
+            }
+        }
+        if feasible {
+            return x;
+        }
+        let g = self.qp.g(d);
+        for _ in 0..4 * n {
+            let (x, grad) = self.solve_with(&set, d, &g);
+            let mut changed = false;
+            for i in 0..n {
+                if lo[i] == hi[i] {
+                    continue;
+                }
+                let next = match set[i] {
+                    Bound::Free if x[i] < lo[i] => Bound::Lower,
+                    Bound::Free if x[i] > hi[i] => Bound::Upper,
+                    Bound::Lower if grad[i] < T::zero() => Bound::Free,
+                    Bound::Upper if grad[i] > T::zero() => Bound::Free,
+                    s => s,
+                };
+                if next != set[i] {
+                    set[i] = next;
+                    changed = true;
+                }
+            }
+            if !changed {
+                return x;
+            }
+        }
+        self.fallbacks += 1;
+        self.enumerate(d, &g)
+    }
+
+    /// Solve with the given active set: returns x and the gradient H x - g,
+    /// g = B d. The free variables are `K_F d + R_F x_A`, the stationary
+    /// point of the QP with the active ones held at their bounds.
+    #[inline]
+    fn solve_with(
+        &self,
+        set: &[Bound; MAX_ROTORS],
+        d: &Wrench<T>,
+        g: &RotorVector<T>,
+    ) -> (RotorVector<T>, RotorVector<T>) {
+        let mut xa = RotorVector::zeros();
+        let mut mask = 0usize;
+        for i in 0..self.qp.n {
+            match set[i] {
+                Bound::Free => mask |= 1 << i,
+                Bound::Lower => xa[i] = self.qp.lower[i],
+                Bound::Upper => xa[i] = self.qp.upper[i],
+            }
+        }
+        // mask < 2^n <= MASKS, checked in from_qp.
+        let x = self.k_free[mask] * d + self.r_free[mask] * xa;
+        let grad = self.qp.h * x - g;
+        (x, grad)
+    }
+
+    /// Exhaustive search over all 3^n active sets for the KKT point (a
+    /// fixed rotor only at its bound).
+    fn enumerate(&self, d: &Wrench<T>, g: &RotorVector<T>) -> RotorVector<T> {
+        let n = self.qp.n;
+        let total = 3usize.pow(n as u32);
+        let mut best: Option<(T, RotorVector<T>)> = None;
+        for code in 0..total {
+            let mut set = [Bound::Free; MAX_ROTORS];
+            let mut c = code;
+            let mut skip = false;
+            for (i, s) in set.iter_mut().enumerate().take(n) {
+                *s = match c % 3 {
+                    0 => Bound::Free,
+                    1 => Bound::Lower,
+                    _ => Bound::Upper,
+                };
+                skip |= self.qp.lower[i] == self.qp.upper[i] && *s != Bound::Lower;
+                c /= 3;
+            }
+            if skip {
+                continue;
+            }
+            let (x, grad) = self.solve_with(&set, d, g);
+            // KKT violation of this candidate.
+            let mut viol = T::zero();
+            for i in 0..n {
+                if self.qp.lower[i] == self.qp.upper[i] {
+                    continue; // a fixed rotor has no multiplier sign to respect
+                }
+                viol = viol.max(match set[i] {
+                    Bound::Free => (self.qp.lower[i] - x[i]).max(x[i] - self.qp.upper[i]).max(T::zero()),
+                    Bound::Lower => (-grad[i]).max(T::zero()),
+                    Bound::Upper => grad[i].max(T::zero()),
+                });
+            }
+            if best.as_ref().is_none_or(|(v, _)| viol < *v) {
+                best = Some((viol, x));
+            }
+        }
+        best.map(|(_, x)| x).unwrap_or_else(RotorVector::zeros)
+    }
+}
+
+/// `K_F = H_FF^-1 B_F` and `R_F = I - H_FF^-1 H_F.` for the free mask F by
+/// the push-through identity (`H = A^T A + rho I`, `B = A^T W^1/2 / sqrt(c)`);
+/// `None` when `A_F A_F^T + rho I` is not positive definite.
+fn push_through(
+    a: &SMatrix<f64, 4, MAX_ROTORS>,
+    w_half: &SMatrix<f64, 4, 4>,
+    rho: f64,
+    mask: usize,
+) -> Option<(SMatrix<f64, MAX_ROTORS, 4>, RotorMatrix<f64>)> {
+    let mut af = *a;
+    for j in 0..MAX_ROTORS {
+        if mask & (1 << j) == 0 {
+            af.column_mut(j).fill(0.0);
+        }
+    }
+    let s = (af * af.transpose() + SMatrix::<f64, 4, 4>::identity() * rho).cholesky()?.inverse();
+    let k = af.transpose() * s * w_half;
+    let mut r = RotorMatrix::<f64>::identity() - af.transpose() * s * a;
+    // Columns of free variables multiply zeros (x_A is zero there): clear them,
+    // as the direct formula does.
+    for j in 0..MAX_ROTORS {
+        if mask & (1 << j) != 0 {
+            r.column_mut(j).fill(0.0);
+        }
+    }
+    Some((k, r))
+}
+
+fn f64_sqrt(x: f64) -> f64 {
+    <f64 as nalgebra::ComplexField>::sqrt(x)
+}
