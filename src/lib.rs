@@ -29,5 +29,6 @@ pub mod plant;
 pub mod quat;
 pub mod report;
 pub mod sim;
+pub mod spec;
 pub mod study;
 pub mod units;

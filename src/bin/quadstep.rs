@@ -19,6 +19,7 @@ use quadstep::params::{Override, PAPER_TOML, Scenario};
 use quadstep::report::output::{AtomicFile, ReportDir, write_file};
 use quadstep::report::trace::TraceWriter;
 use quadstep::sim::Uncertainty;
+use quadstep::spec::{Monitor, SignalContext, SignalSource, SpecSet};
 use quadstep::study::{RunOutcome, Shard, StudyResult, monte_carlo};
 use quadstep::units::RAD_S_TO_RPM;
 
@@ -177,6 +178,26 @@ enum Command {
         /// CSV output (one row per control step).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Fly the mission once and evaluate each requirement of a specification
+    /// file on the run: robustness (> 0 met by that margin, < 0 violated) and verdict.
+    Monitor {
+        #[command(flatten)]
+        config: ConfigArg,
+        #[command(flatten)]
+        flight: FlightArgs,
+        /// Specification file ([[requirement]] tables; see README, "Requirements").
+        #[arg(long, default_value = "specs/paper.toml")]
+        spec: PathBuf,
+        /// Reference speed along the path (m/s).
+        #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+        speed: f64,
+        /// Seed of the run (model error, sensor bias and noise, disturbances).
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Turn off model error, sensor errors and disturbances.
+        #[arg(long)]
+        ideal: bool,
     },
     /// The paper's Monte Carlo study (the main job): runs per speed, each law
     /// on the same seeds, report with Figures 5 and 6.
@@ -353,6 +374,54 @@ fn simulate(
     if let Some(p) = out {
         say!("trace                 {} ({steps} rows)", p.display());
     }
+    Ok(())
+}
+
+fn monitor(config: &ConfigArg, flight: &FlightArgs, spec: &Path, speed: f64, seed: u64, ideal: bool) -> Result<()> {
+    let specs = SpecSet::from_file(spec)?;
+    let sc = config.load()?.with(&flight.overrides())?;
+    let unc = if ideal { Uncertainty::NONE } else { Uncertainty::ALL };
+    let mut sim = sc.run_builder(speed).context("--speed")?.uncertainty(unc).seed(seed).build()?;
+    let mut m = Monitor::new(specs.formulas(), SignalContext::of(&sim), sim.dt());
+    m.reserve(usize::try_from(sim.steps_total()).unwrap_or(0).min(1 << 24));
+    let start = Instant::now();
+    let result = sim.run(|s| m.push(s));
+    let run_wall = start.elapsed();
+    say!(
+        "law {} | allocator {} | speed {speed} m/s | seed {seed}{} | {} samples over {:.3} s{}",
+        sc.attitude().law.name(),
+        sc.allocation().allocator.name(),
+        if ideal { " | ideal" } else { "" },
+        m.len(),
+        m.len() as f64 * sim.dt(),
+        match &result {
+            Ok(_) => String::new(),
+            Err(e) => format!(" | run stopped: {e} (requirements judged on the samples up to there)"),
+        }
+    );
+    let width = specs.requirements.iter().map(|r| r.name.len()).max().unwrap_or(4).max(11);
+    say!("{:<width$}  {:>12}  verdict    formula", "requirement", "robustness");
+    let start = Instant::now();
+    let mut violated = 0;
+    for r in &specs.requirements {
+        let rho = m.robustness(&r.formula);
+        let verdict = if rho > 0.0 {
+            "met"
+        } else if rho < 0.0 {
+            violated += 1;
+            "VIOLATED"
+        } else {
+            "boundary"
+        };
+        say!("{:<width$}  {:>12.6}  {verdict:<9}  {}", r.name, rho, r.text);
+    }
+    say!(
+        "{violated} of {} requirements violated ({}); run {:.3} s, robustness {:.3} ms",
+        specs.requirements.len(),
+        specs.origin,
+        run_wall.as_secs_f64(),
+        start.elapsed().as_secs_f64() * 1e3
+    );
     Ok(())
 }
 
@@ -682,6 +751,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Simulate { config, flight, speed, seed, ideal, out } => {
             simulate(&config, &flight, speed, seed, ideal, out.as_deref())
+        }
+        Command::Monitor { config, flight, spec, speed, seed, ideal } => {
+            monitor(&config, &flight, &spec, speed, seed, ideal)
         }
         Command::Allocate { config, thrust, torque, allocator, json } => {
             allocate(&config, thrust, torque, allocator.into(), json)

@@ -17,6 +17,12 @@ pub trait Reference {
 
     /// Where the reference ends (m).
     fn end(&self) -> Vector3<f64>;
+
+    /// Times (s) at which the reference passes its waypoints, ascending,
+    /// the first 0 (a reference without waypoints: only the start).
+    fn waypoint_times(&self) -> Vec<f64> {
+        vec![0.0]
+    }
 }
 
 /// Hold one point (the gain-region sweep's hover).
@@ -50,6 +56,10 @@ impl Reference for WaypointPath {
 
     fn end(&self) -> Vector3<f64> {
         WaypointPath::end(self)
+    }
+
+    fn waypoint_times(&self) -> Vec<f64> {
+        self.cumulative.iter().map(|s| s / self.speed).collect()
     }
 }
 

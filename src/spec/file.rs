@@ -1,0 +1,162 @@
+//! Specification files: named requirements in TOML, each a formula in the
+//! text syntax of [`super::syntax`].
+//!
+//! ```toml
+//! [[requirement]]
+//! name = "tilt"
+//! formula = "always tilt < 30"
+//! description = "The vehicle never tilts more than 30 degrees."
+//! ```
+
+use std::io::Read;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use super::syntax::{Formula, SyntaxError, parse};
+
+/// The largest specification file read (bytes).
+pub const MAX_SPEC_FILE_BYTES: u64 = 1 << 20;
+/// The most requirements one file may hold.
+pub const MAX_REQUIREMENTS: usize = 256;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpecFile {
+    requirement: Vec<RequirementFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RequirementFile {
+    name: String,
+    formula: String,
+    #[serde(default)]
+    description: String,
+}
+
+/// One named requirement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Requirement {
+    /// Its name (letters, digits, `_`, `-`).
+    pub name: String,
+    /// The formula as written.
+    pub text: String,
+    /// The parsed formula.
+    pub formula: Formula,
+    /// What it asks, in words.
+    pub description: String,
+}
+
+/// The requirements of one file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpecSet {
+    /// Where they came from (a path, or "<built-in>").
+    pub origin: String,
+    /// The requirements, in file order.
+    pub requirements: Vec<Requirement>,
+}
+
+/// Why a specification file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is too large.
+    #[error("{path}: larger than {MAX_SPEC_FILE_BYTES} bytes, not allowed for a specification file")]
+    TooLarge {
+        /// The file.
+        path: String,
+    },
+    /// Not valid TOML or not the expected tables.
+    #[error("{origin}: {message}")]
+    Toml {
+        /// The file.
+        origin: String,
+        /// The parser's message (with line and column).
+        message: String,
+    },
+    /// A formula does not parse.
+    #[error("{origin}: requirement {name:?}: formula {text:?}:\n{error}")]
+    Formula {
+        /// The file.
+        origin: String,
+        /// The requirement.
+        name: String,
+        /// Its formula text.
+        text: String,
+        /// Where and why.
+        error: SyntaxError,
+    },
+    /// A name is empty, badly spelled or repeated, or there are no or too many requirements.
+    #[error("{origin}: {message}")]
+    Invalid {
+        /// The file.
+        origin: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+}
+
+impl SpecSet {
+    /// Parse a specification file's text; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SpecError> {
+        let file: SpecFile =
+            toml::from_str(text).map_err(|e| SpecError::Toml { origin: origin.into(), message: e.to_string() })?;
+        let invalid = |message: String| SpecError::Invalid { origin: origin.into(), message };
+        if file.requirement.is_empty() || file.requirement.len() > MAX_REQUIREMENTS {
+            return Err(invalid(format!(
+                "{} requirements: give 1 to {MAX_REQUIREMENTS} [[requirement]] tables",
+                file.requirement.len()
+            )));
+        }
+        let mut requirements: Vec<Requirement> = Vec::with_capacity(file.requirement.len());
+        for r in file.requirement {
+            let ok = !r.name.is_empty()
+                && r.name.len() <= 64
+                && r.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+            if !ok {
+                return Err(invalid(format!(
+                    "requirement name {:?} is not allowed: 1 to 64 of letters, digits, _ and -",
+                    r.name
+                )));
+            }
+            if requirements.iter().any(|q| q.name == r.name) {
+                return Err(invalid(format!("requirement name {:?} appears twice: names must be unique", r.name)));
+            }
+            let formula = parse(&r.formula).map_err(|error| SpecError::Formula {
+                origin: origin.into(),
+                name: r.name.clone(),
+                text: r.formula.clone(),
+                error,
+            })?;
+            requirements.push(Requirement { name: r.name, text: r.formula, formula, description: r.description });
+        }
+        Ok(Self { origin: origin.into(), requirements })
+    }
+
+    /// Read and parse a specification file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, SpecError> {
+        let path = path.as_ref();
+        let shown = path.display().to_string();
+        let io = |source| SpecError::Io { path: shown.clone(), source };
+        let f = std::fs::File::open(path).map_err(io)?;
+        let mut text = String::new();
+        f.take(MAX_SPEC_FILE_BYTES + 1).read_to_string(&mut text).map_err(io)?;
+        if text.len() as u64 > MAX_SPEC_FILE_BYTES {
+            return Err(SpecError::TooLarge { path: shown });
+        }
+        Self::from_toml_str(&text, &shown)
+    }
+
+    /// The formulas, in file order.
+    pub fn formulas(&self) -> impl Iterator<Item = &Formula> {
+        self.requirements.iter().map(|r| &r.formula)
+    }
+}

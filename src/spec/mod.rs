@@ -1,0 +1,30 @@
+//! Requirements as Signal Temporal Logic over named trace signals: the text
+//! syntax ([`syntax`], parsed with pest), the signals ([`signals`]), their
+//! quantitative robustness over a trace ([`robustness`], linear in the trace
+//! length), a monitor that records a run's signals ([`monitor`]) and
+//! specification files ([`file`]).
+//!
+//! ```
+//! use quadstep::spec::{parse, Monitor, SignalContext};
+//! use quadstep::params::Scenario;
+//! let f = parse("always tilt < 30 and eventually always dist_end < 0.1")?;
+//! let sc = Scenario::paper();
+//! let mut sim = sc.run_builder(2.0)?.seed(1).build()?;
+//! let mut m = Monitor::new([&f], SignalContext::of(&sim), sim.dt());
+//! sim.run(|s| m.push(s))?;
+//! let rho = m.robustness(&f); // > 0: met with that margin (deg or m, whichever decides)
+//! assert!(rho.is_finite());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod file;
+pub mod monitor;
+pub mod robustness;
+pub mod signals;
+pub mod syntax;
+
+pub use file::{Requirement, SpecError, SpecSet};
+pub use monitor::Monitor;
+pub use robustness::{SignalSource, robustness, robustness_at_start, window};
+pub use signals::{Signal, SignalContext};
+pub use syntax::{Cmp, Formula, Interval, SyntaxError, parse};
