@@ -39,7 +39,10 @@ fn the_paper_law_breaks_the_default_requirements_at_heading_180_and_the_correcte
 #[test]
 fn bad_specification_files_name_what_is_wrong() {
     let cases: [(&str, &[&str]); 6] = [
-        ("[[requirement]]\nname = \"a\"\nformula = \"always phi < \"\n", &["requirement \"a\"", "^", "expected a number"]),
+        (
+            "[[requirement]]\nname = \"a\"\nformula = \"always phi < \"\n",
+            &["requirement \"a\"", "^", "expected a number"],
+        ),
         ("[[requirement]]\nname = \"a\"\nformula = \"always phi < 1\"\ncolour = 3\n", &["unknown field", "colour"]),
         ("[[requirement]]\nname = \"a b\"\nformula = \"phi < 1\"\n", &["name \"a b\"", "letters, digits"]),
         (
