@@ -84,8 +84,8 @@ fn bench(c: &mut Criterion) {
     // table sized for 4 rotors, on the same 10,000 demands rounded to f32.
     let g32 = quadstep_alloc::RotorGeometry::<f32>::plus(0.277, 1.57e-5, 7.6e-6).unwrap();
     let w32 = w.map(|x| x as f32);
-    let mut e32 = quadstep_alloc::ExactSolver::<f32, 16>::new(&g32, w32, 1e-9, 0.0, wmax as f32).unwrap();
-    let mut e64 = quadstep_alloc::ExactSolver::<f64, 16>::new(&g, w, 1e-9, 0.0, wmax).unwrap();
+    let mut e32 = quadstep_alloc::ArraySolver::<f32, 16>::new(&g32, w32, 1e-9, 0.0, wmax as f32).unwrap();
+    let mut e64 = quadstep_alloc::ArraySolver::<f64, 16>::new(&g, w, 1e-9, 0.0, wmax).unwrap();
     let ds32: Vec<quadstep_alloc::Wrench<f32>> = ds.iter().map(|d| d.map(|x| x as f32)).collect();
     let ds64: Vec<Wrench> = ds32.iter().map(|d| d.map(|x| x as f64)).collect();
     let mut group = c.benchmark_group("exact_precision_10k_demands");

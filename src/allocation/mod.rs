@@ -125,8 +125,8 @@ impl Default for AllocationParams {
 /// Any of the allocators, chosen at run time.
 #[derive(Debug)]
 pub enum Allocator {
-    /// Exact active-set QP solver (boxed: its tables of reduced solves are 192 KiB).
-    Exact(Box<ExactSolver>),
+    /// Exact active-set QP solver.
+    Exact(ExactSolver),
     /// clarabel QP solver.
     Clarabel(Box<ClarabelSolver>),
     /// Clipped inverse.
@@ -147,9 +147,7 @@ impl Allocator {
         speed_max: f64,
     ) -> Result<Self, AllocationError> {
         Ok(match kind {
-            AllocatorKind::Exact => {
-                Self::Exact(Box::new(ExactSolver::new(geometry, weights, rho, speed_min, speed_max)?))
-            }
+            AllocatorKind::Exact => Self::Exact(ExactSolver::new(geometry, weights, rho, speed_min, speed_max)?),
             AllocatorKind::Clarabel => {
                 Self::Clarabel(Box::new(ClarabelSolver::new(geometry, weights, rho, speed_min, speed_max)?))
             }
@@ -168,7 +166,7 @@ impl Allocator {
         limits: &RotorLimits,
     ) -> Result<Self, AllocationError> {
         Ok(match kind {
-            AllocatorKind::Exact => Self::Exact(Box::new(ExactSolver::with_limits(geometry, weights, rho, limits)?)),
+            AllocatorKind::Exact => Self::Exact(ExactSolver::with_limits(geometry, weights, rho, limits)?),
             AllocatorKind::Clarabel => {
                 Self::Clarabel(Box::new(ClarabelSolver::with_limits(geometry, weights, rho, limits)?))
             }

@@ -227,7 +227,10 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
     }
 
     /// One control period; returns the sample taken at its start.
-    #[inline]
+    // Always inlined into run/run_until: when the allocator moved into its
+    // own crate the compiler stopped inlining it, and every step copied its
+    // Sample out through memcpy (+168 instructions per step, callgrind).
+    #[inline(always)]
     pub fn step(&mut self) -> Result<Sample, SimError> {
         let t = self.step as f64 * self.dt;
         let s = self.state;

@@ -4,10 +4,12 @@
 //! For `n <= 8` rotors every subset of free variables has its reduced
 //! Hessian inverse precomputed at construction (computed in `f64`, stored in
 //! the working type), so one active-set iteration is two 8 x 8
-//! matrix-vector products and no factorisation. The table has `MASKS`
-//! entries, at least `2^n`: the default 256 serves any rotor count up to 8
-//! (192 KiB in `f64`, 96 KiB in `f32`); firmware for a quadrotor uses
-//! `ExactSolver<f32, 16>` (6 KiB). Inside the attainable set (the common case in flight) the
+//! matrix-vector products and no factorisation. The table has an entry per
+//! subset, `2^n` of 768 bytes in `f64` (384 in `f32`), held in storage the
+//! user chooses ([`Tables`]): a fixed array for firmware (a quadrotor's
+//! [`ArraySolver<f32, 16>`] holds 6 KiB, no heap) or, with the `alloc`
+//! feature, a `Vec` ([`VecSolver`]), so that even an octocopter's 192 KiB
+//! never sits on the stack. Inside the attainable set (the common case in flight) the
 //! first iterate, `x = H^-1 B d`, is already feasible and the solve is one
 //! 8 x 4 product.
 //!
@@ -39,33 +41,72 @@ enum Bound {
     Upper,
 }
 
-/// Exact solver of the allocation QP, in `T`, with a table of `MASKS`
-/// reduced inverses (at least `2^n` for `n` rotors).
+/// One subset F of free rotors: `K_F = H_FF^-1 B_F` (rows outside F zero),
+/// so the free variables are `K_F d + R_F x_A`, and `R_F = I - H_FF^-1 H_F.`
+/// (identity on the rows outside F; zero on the columns in F).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Entry<T: Real> {
+    k: SMatrix<T, MAX_ROTORS, 4>,
+    r: RotorMatrix<T>,
+}
+
+impl<T: Real> Entry<T> {
+    fn zero() -> Self {
+        Self { k: SMatrix::zeros(), r: RotorMatrix::zeros() }
+    }
+}
+
+/// Storage for a solver's table: one [`Entry`] per subset of free rotors.
+pub trait Tables<T: Real>: AsRef<[Entry<T>]> + AsMut<[Entry<T>]> {
+    /// Storage for `entries` entries, or `None` when it cannot hold that many.
+    fn with_entries(entries: usize) -> Option<Self>
+    where
+        Self: Sized;
+}
+
+impl<T: Real, const N: usize> Tables<T> for [Entry<T>; N] {
+    fn with_entries(entries: usize) -> Option<Self> {
+        (entries <= N).then(|| [Entry::zero(); N])
+    }
+}
+
+#[cfg(feature = "alloc")]
+impl<T: Real> Tables<T> for alloc::vec::Vec<Entry<T>> {
+    fn with_entries(entries: usize) -> Option<Self> {
+        Some(alloc::vec![Entry::zero(); entries])
+    }
+}
+
+/// An exact solver whose table is a fixed array of `MASKS` entries (at least
+/// `2^n` for `n` rotors): no heap, for firmware.
+pub type ArraySolver<T, const MASKS: usize> = ExactSolver<T, [Entry<T>; MASKS]>;
+
+/// An exact solver whose table is on the heap, sized for its rotor count.
+#[cfg(feature = "alloc")]
+pub type VecSolver<T> = ExactSolver<T, alloc::vec::Vec<Entry<T>>>;
+
+/// Exact solver of the allocation QP, in `T`, with its table in `S`.
 #[derive(Clone)]
-#[repr(C)] // the small, hot fields first, the tables last
-pub struct ExactSolver<T: Real = f64, const MASKS: usize = 256> {
+pub struct ExactSolver<T: Real, S: Tables<T>> {
     /// `H^-1 B`: the unconstrained optimum is `k d`.
     k: SMatrix<T, MAX_ROTORS, 4>,
     qp: QpData<T>,
     fallbacks: u64,
-    /// Per free mask F: `K_F = H_FF^-1 B_F` (rows outside F zero), so the
-    /// free variables are `K_F d + R_F x_A` ([`ExactSolver::solve_with`]).
-    k_free: [SMatrix<T, MAX_ROTORS, 4>; MASKS],
-    /// Per free mask F: `R_F = I - H_FF^-1 H_F.` (identity on the rows outside F).
-    r_free: [RotorMatrix<T>; MASKS],
+    /// One entry per free mask.
+    tables: S,
 }
 
-impl<T: Real, const MASKS: usize> fmt::Debug for ExactSolver<T, MASKS> {
+impl<T: Real, S: Tables<T>> fmt::Debug for ExactSolver<T, S> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("ExactSolver")
             .field("qp", &self.qp)
-            .field("masks", &MASKS)
+            .field("entries", &self.tables.as_ref().len())
             .field("fallbacks", &self.fallbacks)
             .finish_non_exhaustive()
     }
 }
 
-impl<T: Real, const MASKS: usize> ExactSolver<T, MASKS> {
+impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
     /// A solver for `geometry` with weights `[thrust, roll, pitch, yaw]`,
     /// relative regulariser `rho` and speed limits (rad/s).
     pub fn new(
@@ -89,12 +130,15 @@ impl<T: Real, const MASKS: usize> ExactSolver<T, MASKS> {
     }
 
     /// A solver of already validated QP data; refused only when the table
-    /// has fewer than `2^n` entries.
+    /// storage holds fewer than `2^n` entries.
     pub fn from_qp(qp: QpData<T>) -> Result<Self, AllocationError> {
-        let n = qp.n;
-        if n > MAX_ROTORS || MASKS < (1 << n) {
-            return Err(AllocationError::TableTooSmall { n, masks: MASKS });
-        }
+        let n = qp.n.min(MAX_ROTORS);
+        let Some(mut tables) = S::with_entries(1 << n) else {
+            return Err(AllocationError::TableTooSmall {
+                n,
+                masks: S::with_entries(0).map_or(0, |t| t.as_ref().len()),
+            });
+        };
         // The tables are computed in f64 from the f64 Hessian, then rounded once.
         let q64 = qp.to_f64();
         let (h, b, rho) = (q64.h, q64.b, q64.rho);
@@ -102,10 +146,9 @@ impl<T: Real, const MASKS: usize> ExactSolver<T, MASKS> {
         let w_half =
             SMatrix::<f64, 4, 4>::from_diagonal(&nalgebra::Vector4::from(q64.weights.map(f64_sqrt))) / f64_sqrt(q64.c);
         let a = w_half * q64.mixer * RotorMatrix::<f64>::from_diagonal(&q64.scale);
-        let mut k_free = [SMatrix::<T, MAX_ROTORS, 4>::zeros(); MASKS];
-        let mut r_free = [RotorMatrix::<T>::zeros(); MASKS];
+        let entries = tables.as_mut();
         let mut k = SMatrix::<T, MAX_ROTORS, 4>::zeros();
-        for mask in 0..(1usize << n) {
+        for (mask, entry) in entries.iter_mut().enumerate().take(1usize << n) {
             let mut m = h;
             for i in 0..MAX_ROTORS {
                 if i >= n || mask & (1 << i) == 0 {
@@ -139,10 +182,9 @@ impl<T: Real, const MASKS: usize> ExactSolver<T, MASKS> {
             if mask == (1 << n) - 1 {
                 k = kf.map(T::of);
             }
-            k_free[mask] = kf.map(T::of);
-            r_free[mask] = rf.map(T::of);
+            *entry = Entry { k: kf.map(T::of), r: rf.map(T::of) };
         }
-        Ok(Self { k, qp, fallbacks: 0, k_free, r_free })
+        Ok(Self { k, qp, fallbacks: 0, tables })
     }
 
     /// The QP this solver solves.
@@ -234,8 +276,9 @@ impl<T: Real, const MASKS: usize> ExactSolver<T, MASKS> {
                 Bound::Upper => xa[i] = self.qp.upper[i],
             }
         }
-        // mask < 2^n <= MASKS, checked in from_qp.
-        let x = self.k_free[mask] * d + self.r_free[mask] * xa;
+        // mask < 2^n <= the table's length, checked in from_qp.
+        let e = &self.tables.as_ref()[mask];
+        let x = e.k * d + e.r * xa;
         let grad = self.qp.h * x - g;
         (x, grad)
     }

@@ -14,11 +14,11 @@
 //! See [`Real`] for the tolerances each type uses.
 //!
 //! ```
-//! use quadstep_alloc::{ExactSolver, RotorGeometry, RotorLimits, Wrench, AllocStatus};
-//! // The paper's + quadrotor in f32, with a table sized for 4 rotors (2^4 entries).
+//! use quadstep_alloc::{ArraySolver, RotorGeometry, RotorLimits, Wrench, AllocStatus};
+//! // The paper's + quadrotor in f32, with a table for 4 rotors (2^4 entries, 6 KiB, no heap).
 //! let g = RotorGeometry::<f32>::plus(0.277, 1.57e-5, 7.6e-6)?;
 //! let limits = RotorLimits::uniform(4, 0.0, 733.0);
-//! let mut s = ExactSolver::<f32, 16>::with_limits(&g, [10.0, 100.0, 100.0, 1.0], 0.0, &limits)?;
+//! let mut s = ArraySolver::<f32, 16>::with_limits(&g, [10.0, 100.0, 100.0, 1.0], 0.0, &limits)?;
 //! let a = s.allocate(&Wrench::new(11.772, 0.1, 0.0, 0.0))?;
 //! assert_eq!(a.status, AllocStatus::Exact);
 //! # Ok::<(), quadstep_alloc::Error>(())
@@ -27,12 +27,17 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
 pub mod exact;
 pub mod geometry;
 pub mod problem;
 pub mod real;
 
-pub use exact::ExactSolver;
+#[cfg(feature = "alloc")]
+pub use exact::VecSolver;
+pub use exact::{ArraySolver, Entry, ExactSolver, Tables};
 pub use geometry::{GeometryError, MAX_ROTORS, MixerMatrix, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
 pub use problem::{AllocStatus, Allocation, AllocationError, Axes, DEMAND_LIMIT, QpData, RotorLimits, RotorMatrix};
 pub use real::Real;

@@ -22,7 +22,7 @@
 //! they are the bounds the crate documents for `f32`.
 
 use proptest::prelude::*;
-use quadstep_alloc::{ExactSolver, Real, Rotor, RotorGeometry, RotorLimits, Spin, Wrench};
+use quadstep_alloc::{ArraySolver, Real, Rotor, RotorGeometry, RotorLimits, Spin, Wrench};
 
 /// Largest |speed_f32 - speed_f64| of a quadrotor, relative to the highest rotor speed.
 const SPEED_BOUND: f64 = 1e-4;
@@ -59,8 +59,8 @@ fn compare(n: usize, rho: f64, failed: Option<usize>, l: f64, k_f: f64, k_tau: f
         l64 = l64.with_failed(i);
         l32 = l32.with_failed(i);
     }
-    let mut s64 = ExactSolver::<f64>::with_limits(&g64, W, rho, &l64).unwrap();
-    let mut s32 = ExactSolver::<f32>::with_limits(&g32, W.map(|w| w as f32), rho as f32, &l32).unwrap();
+    let mut s64 = ArraySolver::<f64, 256>::with_limits(&g64, W, rho, &l64).unwrap();
+    let mut s32 = ArraySolver::<f32, 256>::with_limits(&g32, W.map(|w| w as f32), rho as f32, &l32).unwrap();
     let scale = s64.qp().axis_scale;
     // The demand as fractions of each axis' full scale (thrust >= 0), rounded to f32 for both.
     let d32 = Wrench::<f32>::new(

@@ -55,7 +55,7 @@ const DEFAULT_WEIGHTS: (f64, f64, f64, f64) = (10.0, 100.0, 100.0, 1.0);
 /// inside each rotor's limits, with the saturation status of every solve.
 #[pyclass(name = "Allocator", module = "quadstep")]
 struct PyAllocator {
-    solver: Box<ExactSolver>,
+    solver: ExactSolver,
     n: usize,
 }
 
@@ -74,7 +74,7 @@ impl PyAllocator {
         }
         let w = [weights.0, weights.1, weights.2, weights.3];
         let solver = ExactSolver::with_limits(&geometry, w, rho, &limits).map_err(value_error)?;
-        Ok(Self { solver: Box::new(solver), n })
+        Ok(Self { solver, n })
     }
 
     /// Allocate every row into `out` (sized for the batch); the first refused
