@@ -20,7 +20,7 @@ use quadstep::report::output::{AtomicFile, ReportDir, write_file};
 use quadstep::report::trace::TraceWriter;
 use quadstep::sim::Uncertainty;
 use quadstep::spec::{Monitor, SignalContext, SignalSource, SpecSet};
-use quadstep::study::{RunOutcome, Shard, StudyResult, monte_carlo};
+use quadstep::study::{RunOutcome, Shard, StudyResult, monte_carlo, verify};
 use quadstep::units::RAD_S_TO_RPM;
 
 /// Print one line. A closed pipe (`| head`) ends the output quietly; any
@@ -198,6 +198,34 @@ enum Command {
         /// Turn off model error, sensor errors and disturbances.
         #[arg(long)]
         ideal: bool,
+    },
+    /// Sample the specification file's uncertainty space ([space]), fly every
+    /// point and judge every requirement: the worst point per requirement,
+    /// the first counterexample, or a bound on the violation probability.
+    Verify {
+        #[command(flatten)]
+        config: ConfigArg,
+        /// Attitude law.
+        #[arg(long, value_enum, default_value = "corrected")]
+        law: LawArg,
+        /// Specification file with a [space] table.
+        #[arg(long, default_value = "specs/paper.toml")]
+        spec: PathBuf,
+        /// Points to sample (uniformly over the space).
+        #[arg(long, default_value_t = 1000)]
+        budget: usize,
+        /// Seed of the sampling.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Confidence of the bound on the violation probability, in (0, 1).
+        #[arg(long, default_value_t = 0.99)]
+        confidence: f64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
     },
     /// The paper's Monte Carlo study (the main job): runs per speed, each law
     /// on the same seeds, report with Figures 5 and 6.
@@ -422,6 +450,65 @@ fn monitor(config: &ConfigArg, flight: &FlightArgs, spec: &Path, speed: f64, see
         run_wall.as_secs_f64(),
         start.elapsed().as_secs_f64() * 1e3
     );
+    Ok(())
+}
+
+/// The most points one verify call samples.
+const MAX_BUDGET: usize = 10_000_000;
+
+#[allow(clippy::too_many_arguments)]
+fn verify(
+    config: &ConfigArg,
+    law: LawKind,
+    spec: &Path,
+    budget: usize,
+    seed: u64,
+    confidence: f64,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<()> {
+    if !(1..=MAX_BUDGET).contains(&budget) {
+        bail!("--budget {budget} is not allowed: 1 to {MAX_BUDGET} points");
+    }
+    if !(confidence > 0.0 && confidence < 1.0) {
+        bail!("--confidence {confidence} is not allowed: a number in (0, 1), e.g. 0.99");
+    }
+    let specs = SpecSet::from_file(spec)?;
+    if specs.space.is_empty() {
+        bail!(
+            "{}: no [space] table: verify samples the uncertainty space it declares (see README, \"Requirements\")",
+            specs.origin
+        );
+    }
+    let sc = config.load()?;
+    start_threads(threads)?;
+    let bar = progress_bar(quiet, budget as u64, "{bar:40} {pos}/{len} points, eta {eta}");
+    let c = verify::sample(&sc, &specs, law, budget, seed, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    say!(
+        "law {} | {} | {budget} points over {} | seed {seed} | {:.2} s wall, {:.2} M steps/s",
+        law.name(),
+        specs.origin,
+        specs.space.ranges.iter().map(|r| r.dim.name()).collect::<Vec<_>>().join(", "),
+        c.wall_seconds,
+        c.steps as f64 / c.wall_seconds.max(1e-9) / 1e6
+    );
+    for (r, w) in specs.requirements.iter().zip(&c.worst) {
+        let rho = w.robustness[specs.requirements.iter().position(|q| q.name == r.name).unwrap_or(0)];
+        say!("{:<18} worst robustness {:>12.6} at sample {}: {}", r.name, rho, w.index, w.point);
+    }
+    match c.first_violation {
+        Some(i) => say!(
+            "FALSIFIED: {} of {budget} samples violate the set; the first is sample {i} (found after {} simulations)",
+            c.violations,
+            i + 1
+        ),
+        None => say!(
+            "no counterexample in {budget} samples: P(violation) <= {:.3e} at {:.1} % confidence (Clopper-Pearson, zero failures)",
+            verify::zero_failure_bound(budget, confidence),
+            confidence * 100.0
+        ),
+    }
     Ok(())
 }
 
@@ -751,6 +838,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Simulate { config, flight, speed, seed, ideal, out } => {
             simulate(&config, &flight, speed, seed, ideal, out.as_deref())
+        }
+        Command::Verify { config, law, spec, budget, seed, confidence, threads, quiet } => {
+            verify(&config, law.into(), &spec, budget, seed, confidence, threads, quiet)
         }
         Command::Monitor { config, flight, spec, speed, seed, ideal } => {
             monitor(&config, &flight, &spec, speed, seed, ideal)

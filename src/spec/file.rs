@@ -24,6 +24,8 @@ pub const MAX_REQUIREMENTS: usize = 256;
 #[serde(deny_unknown_fields)]
 struct SpecFile {
     requirement: Vec<RequirementFile>,
+    #[serde(default)]
+    space: Option<super::space::SpaceFile>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -55,6 +57,8 @@ pub struct SpecSet {
     pub origin: String,
     /// The requirements, in file order.
     pub requirements: Vec<Requirement>,
+    /// The uncertainty space of the `[space]` table (empty if there is none).
+    pub space: super::space::Space,
 }
 
 /// Why a specification file was refused.
@@ -138,7 +142,11 @@ impl SpecSet {
             })?;
             requirements.push(Requirement { name: r.name, text: r.formula, formula, description: r.description });
         }
-        Ok(Self { origin: origin.into(), requirements })
+        let space = match &file.space {
+            Some(s) => s.build().map_err(invalid)?,
+            None => super::space::Space::default(),
+        };
+        Ok(Self { origin: origin.into(), requirements, space })
     }
 
     /// Read and parse a specification file.

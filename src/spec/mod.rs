@@ -1,8 +1,9 @@
 //! Requirements as Signal Temporal Logic over named trace signals: the text
 //! syntax ([`syntax`], parsed with pest), the signals ([`signals`]), their
 //! quantitative robustness over a trace ([`robustness`], linear in the trace
-//! length), a monitor that records a run's signals ([`monitor`]) and
-//! specification files ([`file`]).
+//! length), a monitor that records a run's signals ([`monitor`]),
+//! specification files ([`file`]) and the uncertainty space they declare
+//! ([`space`]).
 //!
 //! ```
 //! use quadstep::spec::{parse, Monitor, SignalContext};
@@ -21,10 +22,12 @@ pub mod file;
 pub mod monitor;
 pub mod robustness;
 pub mod signals;
+pub mod space;
 pub mod syntax;
 
 pub use file::{Requirement, SpecError, SpecSet};
 pub use monitor::Monitor;
 pub use robustness::{SignalSource, robustness, robustness_at_start, window};
 pub use signals::{Signal, SignalContext};
+pub use space::{Dim, Point, Range, Space};
 pub use syntax::{Cmp, Formula, Interval, SyntaxError, parse};

@@ -10,6 +10,7 @@ pub mod monte_carlo;
 pub mod shard;
 pub mod stats;
 pub mod summary;
+pub mod verify;
 
 use thiserror::Error;
 
@@ -38,6 +39,16 @@ pub enum StudyError {
         seed: u64,
         /// The cause.
         source: SimError,
+    },
+    /// A verification sample could not be built or failed for a reason other than divergence.
+    #[error("verification sample {index} ({point})")]
+    Sample {
+        /// Index of the sample.
+        index: usize,
+        /// The point, as `name = value` pairs.
+        point: String,
+        /// The cause.
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// One gain-region run failed for a reason other than divergence.
     #[error("gain-region cell k5 = {k5}, k6 = {k6}, initial condition {label:?}")]

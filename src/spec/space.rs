@@ -1,0 +1,191 @@
+//! The uncertainty space a specification is verified over: a box of ranges,
+//! one per varied quantity, declared in the spec file's `[space]` table. A
+//! point of the box is a complete, replayable scenario (with the file's
+//! scenario and law): `study::verify` turns it into a run.
+//!
+//! ```toml
+//! [space]
+//! psi_deg = [-180, 180]            # heading (deg)
+//! attitude_error_deg = [0, 20]     # initial attitude error angle (deg), about the axis below
+//! axis_azimuth_deg = [-180, 180]   # that axis: azimuth in the body x-y plane (deg)
+//! axis_elevation_deg = [-90, 90]   # and elevation towards z_b (deg)
+//! body_rate = [-0.3, 0.3]          # initial body rate, each axis (rad/s)
+//! tau_m = [0.0, 0.05]              # motor time constant (s)
+//! k5 = [5, 20]                     # gains
+//! k6 = [2, 8]
+//! speed = [0.5, 2.0]               # reference speed (m/s)
+//! seed = [0, 1000000]              # noise, disturbance and model-error seed (integers)
+//! ```
+
+use serde::Deserialize;
+
+/// A quantity the space varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Dim {
+    /// Heading psi (deg).
+    PsiDeg,
+    /// Initial attitude error angle (deg).
+    AttitudeErrorDeg,
+    /// Azimuth of the attitude error's axis in the body x-y plane (deg).
+    AxisAzimuthDeg,
+    /// Elevation of that axis towards z_b (deg).
+    AxisElevationDeg,
+    /// Initial body rate about x_b (rad/s).
+    RateX,
+    /// Initial body rate about y_b (rad/s).
+    RateY,
+    /// Initial body rate about z_b (rad/s).
+    RateZ,
+    /// Motor time constant tau_m (s).
+    TauM,
+    /// Gain k5.
+    K5,
+    /// Gain k6.
+    K6,
+    /// Reference speed (m/s).
+    Speed,
+    /// Run seed (integer).
+    Seed,
+}
+
+impl Dim {
+    /// The key of this quantity in a `[space]` table (the body rate is one
+    /// key, `body_rate`, for all three axes).
+    pub fn name(self) -> &'static str {
+        match self {
+            Dim::PsiDeg => "psi_deg",
+            Dim::AttitudeErrorDeg => "attitude_error_deg",
+            Dim::AxisAzimuthDeg => "axis_azimuth_deg",
+            Dim::AxisElevationDeg => "axis_elevation_deg",
+            Dim::RateX => "body_rate_x",
+            Dim::RateY => "body_rate_y",
+            Dim::RateZ => "body_rate_z",
+            Dim::TauM => "tau_m",
+            Dim::K5 => "k5",
+            Dim::K6 => "k6",
+            Dim::Speed => "speed",
+            Dim::Seed => "seed",
+        }
+    }
+}
+
+/// One range of the box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    /// What it varies.
+    pub dim: Dim,
+    /// Lowest value.
+    pub lo: f64,
+    /// Highest value.
+    pub hi: f64,
+}
+
+/// The box: the ranges, in a fixed order.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Space {
+    /// The ranges.
+    pub ranges: Vec<Range>,
+}
+
+/// A point of the box: one value per range, in the box's order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Point {
+    /// `(quantity, value)`, in the box's order.
+    pub values: Vec<(Dim, f64)>,
+}
+
+impl Point {
+    /// The value of `dim`, if the box varies it.
+    pub fn get(&self, dim: Dim) -> Option<f64> {
+        self.values.iter().find(|(d, _)| *d == dim).map(|(_, v)| *v)
+    }
+}
+
+impl std::fmt::Display for Point {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let parts: Vec<String> = self
+            .values
+            .iter()
+            .map(
+                |(d, v)| {
+                    if *d == Dim::Seed { format!("{} = {v:.0}", d.name()) } else { format!("{} = {v:.6}", d.name()) }
+                },
+            )
+            .collect();
+        f.write_str(&parts.join(", "))
+    }
+}
+
+impl Space {
+    /// The point at `u` in the unit cube (one coordinate per range, each in
+    /// [0, 1]); seeds are rounded down to integers.
+    pub fn point(&self, u: &[f64]) -> Point {
+        let values = self
+            .ranges
+            .iter()
+            .zip(u)
+            .map(|(r, &u)| {
+                let v = r.lo + u.clamp(0.0, 1.0) * (r.hi - r.lo);
+                (r.dim, if r.dim == Dim::Seed { v.floor().min(r.hi) } else { v })
+            })
+            .collect();
+        Point { values }
+    }
+
+    /// Number of ranges.
+    pub fn len(&self) -> usize {
+        self.ranges.len()
+    }
+
+    /// Whether the box varies nothing.
+    pub fn is_empty(&self) -> bool {
+        self.ranges.is_empty()
+    }
+}
+
+/// The `[space]` table as written.
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct SpaceFile {
+    psi_deg: Option<[f64; 2]>,
+    attitude_error_deg: Option<[f64; 2]>,
+    axis_azimuth_deg: Option<[f64; 2]>,
+    axis_elevation_deg: Option<[f64; 2]>,
+    body_rate: Option<[f64; 2]>,
+    tau_m: Option<[f64; 2]>,
+    k5: Option<[f64; 2]>,
+    k6: Option<[f64; 2]>,
+    speed: Option<[f64; 2]>,
+    seed: Option<[f64; 2]>,
+}
+
+impl SpaceFile {
+    /// Validate the ranges; the message names the key and what is allowed.
+    pub(crate) fn build(&self) -> Result<Space, String> {
+        let mut ranges = Vec::new();
+        let mut add = |key: &str, dims: &[Dim], r: Option<[f64; 2]>, allowed: (f64, f64)| -> Result<(), String> {
+            let Some([lo, hi]) = r else { return Ok(()) };
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= allowed.0 && hi <= allowed.1) {
+                return Err(format!(
+                    "space.{key} = [{lo}, {hi}] is not allowed: need lo <= hi inside [{}, {}]",
+                    allowed.0, allowed.1
+                ));
+            }
+            for &dim in dims {
+                ranges.push(Range { dim, lo, hi });
+            }
+            Ok(())
+        };
+        add("psi_deg", &[Dim::PsiDeg], self.psi_deg, (-720.0, 720.0))?;
+        add("attitude_error_deg", &[Dim::AttitudeErrorDeg], self.attitude_error_deg, (0.0, 180.0))?;
+        add("axis_azimuth_deg", &[Dim::AxisAzimuthDeg], self.axis_azimuth_deg, (-360.0, 360.0))?;
+        add("axis_elevation_deg", &[Dim::AxisElevationDeg], self.axis_elevation_deg, (-90.0, 90.0))?;
+        add("body_rate", &[Dim::RateX, Dim::RateY, Dim::RateZ], self.body_rate, (-20.0, 20.0))?;
+        add("tau_m", &[Dim::TauM], self.tau_m, (0.0, 1.0))?;
+        add("k5", &[Dim::K5], self.k5, (1e-6, 1e6))?;
+        add("k6", &[Dim::K6], self.k6, (1e-6, 1e6))?;
+        add("speed", &[Dim::Speed], self.speed, (1e-3, 50.0))?;
+        add("seed", &[Dim::Seed], self.seed, (0.0, 9.0e15))?;
+        Ok(Space { ranges })
+    }
+}
