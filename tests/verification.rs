@@ -109,3 +109,19 @@ fn the_verify_command_reports_a_counterexample_and_refuses_bad_input() {
     assert!(!ok && err.contains("no [space] table"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_counterexample_shrinks_toward_the_nominal_heading_and_stays_one() {
+    use quadstep::spec::Dim;
+    use quadstep::study::verify::shrink;
+    let sc = Scenario::paper();
+    let c = sample(&sc, &specs(), LawKind::Paper, 12, 3, &|| {}).unwrap();
+    let cex = c.worst.iter().min_by(|a, b| a.worst().total_cmp(&b.worst())).unwrap();
+    let s = shrink(&sc, &specs(), LawKind::Paper, cex, 6).unwrap();
+    assert!(s.judged.worst() <= 0.0, "still a counterexample: {:?}", s.judged);
+    let (before, after) = (cex.point.get(Dim::PsiDeg).unwrap(), s.judged.point.get(Dim::PsiDeg).unwrap());
+    assert!(after.abs() <= before.abs() && after.abs() > 45.0, "heading {before} shrank to {after}");
+    assert!(s.simulations >= 1 && s.simulations <= 1 + 6, "{} simulations", s.simulations);
+    // The seed has no nominal value: kept as found.
+    assert_eq!(s.judged.point.get(Dim::Seed), cex.point.get(Dim::Seed));
+}

@@ -498,11 +498,31 @@ fn verify(
         say!("{:<18} worst robustness {:>12.6} at sample {}: {}", r.name, rho, w.index, w.point);
     }
     match c.first_violation {
-        Some(i) => say!(
-            "FALSIFIED: {} of {budget} samples violate the set; the first is sample {i} (found after {} simulations)",
-            c.violations,
-            i + 1
-        ),
+        Some(i) => {
+            say!(
+                "FALSIFIED: {} of {budget} samples violate the set; the first is sample {i} (found after {} simulations)",
+                c.violations,
+                i + 1
+            );
+            // Shrink the worst counterexample of the set toward the nominal scenario.
+            if let Some(w) = c.worst.iter().min_by(|a, b| a.worst().total_cmp(&b.worst())) {
+                let s = verify::shrink(&sc, &specs, law, w, 8)?;
+                let broken: Vec<&str> = specs
+                    .requirements
+                    .iter()
+                    .zip(&s.judged.robustness)
+                    .filter(|(_, r)| r.partial_cmp(&&0.0) != Some(std::cmp::Ordering::Greater))
+                    .map(|(q, _)| q.name.as_str())
+                    .collect();
+                say!(
+                    "shrunk toward nominal ({} simulations): {} | set robustness {:.6}, breaks {}",
+                    s.simulations,
+                    s.judged.point,
+                    s.judged.worst(),
+                    broken.join(", ")
+                );
+            }
+        }
         None => say!(
             "no counterexample in {budget} samples: P(violation) <= {:.3e} at {:.1} % confidence (Clopper-Pearson, zero failures)",
             verify::zero_failure_bound(budget, confidence),

@@ -184,3 +184,81 @@ pub fn sample(
         wall_seconds: start.elapsed().as_secs_f64(),
     })
 }
+
+/// The nominal value of `dim`: what the scenario flies when the space does
+/// not vary it (no initial error or rate, the file's heading, lag and gains,
+/// [`NOMINAL_SPEED`]). `None` for the seed and the error axis, which have no
+/// nominal value (they are kept as found).
+pub fn nominal(scenario: &Scenario, dim: Dim) -> Option<f64> {
+    Some(match dim {
+        Dim::PsiDeg => scenario.position().psi.to_degrees(),
+        Dim::AttitudeErrorDeg | Dim::RateX | Dim::RateY | Dim::RateZ => 0.0,
+        Dim::TauM => scenario.vehicle().tau_m,
+        Dim::K5 => scenario.attitude().k5,
+        Dim::K6 => scenario.attitude().k6,
+        Dim::Speed => NOMINAL_SPEED,
+        Dim::AxisAzimuthDeg | Dim::AxisElevationDeg | Dim::Seed => return None,
+    })
+}
+
+/// A counterexample moved toward the nominal scenario while it stays one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shrunk {
+    /// The shrunk counterexample, judged.
+    pub judged: Judged,
+    /// Simulations the shrinking flew.
+    pub simulations: usize,
+}
+
+/// Shrink the counterexample `cex` (set robustness <= 0), as proptest
+/// shrinks: each coordinate in turn goes to its nominal value if the point
+/// stays a counterexample there, otherwise as close to it as `steps`
+/// bisections find while it stays one. Every accepted point was flown and
+/// judged, so the result is a counterexample by construction.
+pub fn shrink(
+    scenario: &Scenario,
+    specs: &SpecSet,
+    law: LawKind,
+    cex: &Judged,
+    steps: usize,
+) -> Result<Shrunk, StudyError> {
+    let mut best = cex.clone();
+    let mut simulations = 0;
+    let fails = |j: &Judged| j.worst() <= 0.0 || j.worst().is_nan();
+    if !fails(&best) {
+        return Ok(Shrunk { judged: best, simulations });
+    }
+    for k in 0..best.point.values.len() {
+        let (dim, from) = best.point.values[k];
+        let Some(to) = nominal(scenario, dim) else { continue };
+        if from == to {
+            continue;
+        }
+        let at = |v: f64, best: &Judged| {
+            let mut p = best.point.clone();
+            p.values[k].1 = v;
+            p
+        };
+        // Straight to nominal first.
+        let j = judge(scenario, specs, law, cex.index, at(to, &best))?;
+        simulations += 1;
+        if fails(&j) {
+            best = j;
+            continue;
+        }
+        // Bisect between the failing value (nearer `from`) and the passing one (`to`).
+        let (mut bad, mut good) = (from, to);
+        for _ in 0..steps {
+            let mid = 0.5 * (bad + good);
+            let j = judge(scenario, specs, law, cex.index, at(mid, &best))?;
+            simulations += 1;
+            if fails(&j) {
+                bad = mid;
+                best = j;
+            } else {
+                good = mid;
+            }
+        }
+    }
+    Ok(Shrunk { judged: best, simulations })
+}
