@@ -158,6 +158,42 @@ impl FlightArgs {
     }
 }
 
+/// One flight of the mission: its speed, seed and uncertainty switch.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Reference speed along the path (m/s).
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    speed: f64,
+    /// Seed of the run (model error, sensor bias and noise, disturbances).
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Turn off model error, sensor errors and disturbances.
+    #[arg(long)]
+    ideal: bool,
+}
+
+impl RunArgs {
+    /// The scenario with the flight overrides, and its simulator for this flight.
+    fn build(&self, config: &ConfigArg, flight: &FlightArgs) -> Result<(Scenario, quadstep::sim::Simulator)> {
+        let sc = config.load()?.with(&flight.overrides())?;
+        let unc = if self.ideal { Uncertainty::NONE } else { Uncertainty::ALL };
+        let sim = sc.run_builder(self.speed).context("--speed")?.uncertainty(unc).seed(self.seed).build()?;
+        Ok((sc, sim))
+    }
+
+    /// `law .. | allocator .. | speed .. m/s | seed ..[ | ideal]`.
+    fn describe(&self, sc: &Scenario) -> String {
+        format!(
+            "law {} | allocator {} | speed {} m/s | seed {}{}",
+            sc.attitude().law.name(),
+            sc.allocation().allocator.name(),
+            self.speed,
+            self.seed,
+            if self.ideal { " | ideal" } else { "" }
+        )
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Fly the mission once and write a CSV trace.
@@ -166,15 +202,8 @@ enum Command {
         config: ConfigArg,
         #[command(flatten)]
         flight: FlightArgs,
-        /// Reference speed along the path (m/s).
-        #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
-        speed: f64,
-        /// Seed of the run (model error, sensor bias and noise, disturbances).
-        #[arg(long, default_value_t = 7)]
-        seed: u64,
-        /// Turn off model error, sensor errors and disturbances.
-        #[arg(long)]
-        ideal: bool,
+        #[command(flatten)]
+        run: RunArgs,
         /// CSV output (one row per control step).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -189,15 +218,8 @@ enum Command {
         /// Specification file ([[requirement]] tables; see README, "Requirements").
         #[arg(long, default_value = "specs/paper.toml")]
         spec: PathBuf,
-        /// Reference speed along the path (m/s).
-        #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
-        speed: f64,
-        /// Seed of the run (model error, sensor bias and noise, disturbances).
-        #[arg(long, default_value_t = 7)]
-        seed: u64,
-        /// Turn off model error, sensor errors and disturbances.
-        #[arg(long)]
-        ideal: bool,
+        #[command(flatten)]
+        run: RunArgs,
     },
     /// Sample the specification file's uncertainty space ([space]), fly every
     /// point and judge every requirement: the worst point per requirement,
@@ -339,17 +361,8 @@ fn distinct_laws(laws: &[LawArg]) -> Result<Vec<LawKind>> {
     Ok(out)
 }
 
-fn simulate(
-    config: &ConfigArg,
-    flight: &FlightArgs,
-    speed: f64,
-    seed: u64,
-    ideal: bool,
-    out: Option<&Path>,
-) -> Result<()> {
-    let sc = config.load()?.with(&flight.overrides())?;
-    let unc = if ideal { Uncertainty::NONE } else { Uncertainty::ALL };
-    let mut sim = sc.run_builder(speed).context("--speed")?.uncertainty(unc).seed(seed).build()?;
+fn simulate(config: &ConfigArg, flight: &FlightArgs, run: &RunArgs, out: Option<&Path>) -> Result<()> {
+    let (sc, mut sim) = run.build(config, flight)?;
     let n = sim.n_rotors();
     let mut writer = match out {
         Some(p) => Some(TraceWriter::new(AtomicFile::create(p, &config.inputs())?, n)),
@@ -384,12 +397,7 @@ fn simulate(
         bail!("{e}; the trace up to there is in {}", p.display());
     }
     result?;
-    say!(
-        "law {} | allocator {} | speed {speed} m/s | seed {seed}{}",
-        sc.attitude().law.name(),
-        sc.allocation().allocator.name(),
-        if ideal { " | ideal" } else { "" }
-    );
+    say!("{}", run.describe(&sc));
     say!("peak Phi              {:.3} deg at t = {:.3} s", peak_phi.to_degrees(), peak_t);
     say!("final distance to P5  {:.4} m", sim.distance_to_end());
     say!("steps saturated       {saturated} of {steps}");
@@ -405,21 +413,17 @@ fn simulate(
     Ok(())
 }
 
-fn monitor(config: &ConfigArg, flight: &FlightArgs, spec: &Path, speed: f64, seed: u64, ideal: bool) -> Result<()> {
+fn monitor(config: &ConfigArg, flight: &FlightArgs, spec: &Path, run: &RunArgs) -> Result<()> {
     let specs = SpecSet::from_file(spec)?;
-    let sc = config.load()?.with(&flight.overrides())?;
-    let unc = if ideal { Uncertainty::NONE } else { Uncertainty::ALL };
-    let mut sim = sc.run_builder(speed).context("--speed")?.uncertainty(unc).seed(seed).build()?;
+    let (sc, mut sim) = run.build(config, flight)?;
     let mut m = Monitor::new(specs.formulas(), SignalContext::of(&sim), sim.dt());
     m.reserve(usize::try_from(sim.steps_total()).unwrap_or(0).min(1 << 24));
     let start = Instant::now();
     let result = sim.run(|s| m.push(s));
     let run_wall = start.elapsed();
     say!(
-        "law {} | allocator {} | speed {speed} m/s | seed {seed}{} | {} samples over {:.3} s{}",
-        sc.attitude().law.name(),
-        sc.allocation().allocator.name(),
-        if ideal { " | ideal" } else { "" },
+        "{} | {} samples over {:.3} s{}",
+        run.describe(&sc),
         m.len(),
         m.len() as f64 * sim.dt(),
         match &result {
@@ -856,15 +860,11 @@ fn run(cli: Cli) -> Result<()> {
             say!("report: {}", out.join("allocation.md").display());
             Ok(())
         }
-        Command::Simulate { config, flight, speed, seed, ideal, out } => {
-            simulate(&config, &flight, speed, seed, ideal, out.as_deref())
-        }
+        Command::Simulate { config, flight, run, out } => simulate(&config, &flight, &run, out.as_deref()),
         Command::Verify { config, law, spec, budget, seed, confidence, threads, quiet } => {
             verify(&config, law.into(), &spec, budget, seed, confidence, threads, quiet)
         }
-        Command::Monitor { config, flight, spec, speed, seed, ideal } => {
-            monitor(&config, &flight, &spec, speed, seed, ideal)
-        }
+        Command::Monitor { config, flight, spec, run } => monitor(&config, &flight, &spec, &run),
         Command::Allocate { config, thrust, torque, allocator, json } => {
             allocate(&config, thrust, torque, allocator.into(), json)
         }

@@ -217,6 +217,7 @@ fn build(p: Pair<'_, Rule>) -> Result<Formula, SyntaxError> {
             acc.ok_or_else(|| SyntaxError { message: "empty formula".into(), line: 1, column: 1 })
         }
         Rule::until_expr => {
+            let whole = p.clone();
             let mut c = children(p);
             let lhs = build(c.remove(0))?;
             if c.is_empty() {
@@ -224,7 +225,8 @@ fn build(p: Pair<'_, Rule>) -> Result<Formula, SyntaxError> {
             }
             // until_op, optional interval, rhs
             let interval = if c.len() == 3 { interval(c.remove(1))? } else { Interval::ALL };
-            let rhs = build(c.pop().expect("until has a right-hand side"))?;
+            let rhs = c.pop().ok_or_else(|| SyntaxError::at(&whole, "until needs a formula on its right".into()))?;
+            let rhs = build(rhs)?;
             Ok(Formula::Until(interval, Box::new(lhs), Box::new(rhs)))
         }
         Rule::unary => {
@@ -244,7 +246,11 @@ fn build(p: Pair<'_, Rule>) -> Result<Formula, SyntaxError> {
                 _ => build(head),
             }
         }
-        Rule::primary => build(p.into_inner().next().expect("primary has one child")),
+        Rule::primary => {
+            let whole = p.clone();
+            let inner = p.into_inner().next().ok_or_else(|| SyntaxError::at(&whole, "expected a formula".into()))?;
+            build(inner)
+        }
         Rule::bool_lit => Ok(Formula::Const(p.as_str() == "true")),
         Rule::comparison => {
             let c = children(p);

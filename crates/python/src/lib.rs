@@ -137,9 +137,10 @@ fn rows_of(demands: &PyArrayLike2<'_, f64, AllowTypeChange>) -> PyResult<Vec<[f6
     })
 }
 
-fn grid<T>(v: Vec<T>, rows: usize, cols: usize) -> Array2<T> {
-    // The lengths are rows * cols by construction (solve_all pushes cols per row).
-    Array2::from_shape_vec((rows, cols), v).unwrap_or_else(|e| unreachable!("column length: {e}"))
+/// A row-major buffer as an (rows, cols) array (its length is rows * cols by construction).
+fn grid<T>(v: Vec<T>, rows: usize, cols: usize) -> PyResult<Array2<T>> {
+    Array2::from_shape_vec((rows, cols), v)
+        .map_err(|e| PyRuntimeError::new_err(format!("internal: a {rows} x {cols} result has the wrong length: {e}")))
 }
 
 #[pymethods]
@@ -276,12 +277,12 @@ impl PyAllocator {
             return Err(PyValueError::new_err(format!("demands row {row}: {e}")));
         }
         let d = PyDict::new(py);
-        d.set_item("speeds", grid(cols.speeds, len, n).into_pyarray(py))?;
-        d.set_item("wrench", grid(cols.wrench, len, 4).into_pyarray(py))?;
-        d.set_item("gave_way", grid(cols.gave_way, len, 4).into_pyarray(py))?;
+        d.set_item("speeds", grid(cols.speeds, len, n)?.into_pyarray(py))?;
+        d.set_item("wrench", grid(cols.wrench, len, 4)?.into_pyarray(py))?;
+        d.set_item("gave_way", grid(cols.gave_way, len, 4)?.into_pyarray(py))?;
         d.set_item("exact", Array1::from(cols.exact).into_pyarray(py))?;
-        d.set_item("at_min", grid(cols.at_min, len, n).into_pyarray(py))?;
-        d.set_item("at_max", grid(cols.at_max, len, n).into_pyarray(py))?;
+        d.set_item("at_min", grid(cols.at_min, len, n)?.into_pyarray(py))?;
+        d.set_item("at_max", grid(cols.at_max, len, n)?.into_pyarray(py))?;
         Ok(d)
     }
 
@@ -433,7 +434,7 @@ fn simulate<'py>(
         ("q_d", cols.q_d, 4),
         ("tau", cols.tau, 3),
     ] {
-        d.set_item(name, grid(v, len, k).into_pyarray(py))?;
+        d.set_item(name, grid(v, len, k)?.into_pyarray(py))?;
     }
     d.set_item("phi_deg", Array1::from(cols.phi_deg).into_pyarray(py))?;
     d.set_item("f", Array1::from(cols.f).into_pyarray(py))?;
