@@ -6,6 +6,7 @@
 use super::validate::{check_duration, invalid};
 use super::{ConfigError, Scenario};
 use crate::control::{AttitudeLaw, PositionController};
+use crate::plant::PlantState;
 use crate::sim::{Reference, RunBuilder, SimError, Simulator, WaypointPath};
 
 /// Why a scenario's run could not be made.
@@ -49,7 +50,27 @@ impl Scenario {
             .sensors(*self.sensors())
             .disturbances(*self.disturbance())
             .model_error(self.model_error())
+            .mass_error(self.mass_error())
             .timing(*self.sim())
+    }
+
+    /// The run of the file's `[flight]`: its speed, seed, uncertainties and
+    /// initial attitude and rate, from rest at `r_d(0)` with every rotor at
+    /// hover speed. `None` if the file has no `[flight]`.
+    pub fn flight_simulator(&self) -> Option<Result<Simulator, BuildError>> {
+        let f = self.flight()?;
+        Some((|| {
+            let path = self.path(f.speed)?;
+            let v = self.vehicle();
+            let mut state = PlantState::at_rest(path.position(0.0), v.hover_speed(), v.geometry.len());
+            state.q = f.initial_attitude;
+            state.w = f.initial_body_rate;
+            let mut b = self.run_builder_with(path).uncertainty(f.uncertainty).seed(f.seed).initial_state(state);
+            if let Some(n) = f.steps {
+                b = b.steps(n);
+            }
+            Ok(b.build()?)
+        })())
     }
 
     /// Every part of a run of the mission at `speed` m/s as the scenario

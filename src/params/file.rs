@@ -39,6 +39,55 @@ pub struct ScenarioFile {
     /// Gain-region sweep settings (optional; defaults apply when absent).
     #[serde(default)]
     pub gain_region: Option<GainRegionFile>,
+    /// One flight to replay (`quadstep simulate --scenario`): what a
+    /// counterexample file written by `quadstep verify` adds to the scenario.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flight: Option<FlightFile>,
+    /// What the flight was judged to give when it was written: requirements
+    /// and their robustness, which a replay recomputes and compares.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replay: Option<ReplayFile>,
+}
+
+/// One flight of the mission, complete: with the rest of the file it is a
+/// replayable scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlightFile {
+    /// Reference speed along the path (m/s).
+    pub speed: f64,
+    /// Seed of the run's draws (model error, sensor bias and noise, disturbances).
+    pub seed: u64,
+    /// Initial attitude q_b (unit quaternion, scalar last).
+    pub initial_attitude: [f64; 4],
+    /// Initial body rate (body, rad/s).
+    pub initial_body_rate: [f64; 3],
+    /// Turn off model error, sensor errors and disturbances.
+    #[serde(default)]
+    pub ideal: bool,
+    /// Run length (s) instead of the mission's duration plus the settle time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration: Option<f64>,
+}
+
+/// The robustness a flight was judged to have when its file was written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplayFile {
+    /// The requirements, in the order they were judged.
+    pub requirement: Vec<ReplayRequirement>,
+}
+
+/// One requirement of a [`ReplayFile`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplayRequirement {
+    /// Its name in the specification file.
+    pub name: String,
+    /// Its STL formula.
+    pub formula: String,
+    /// The robustness recorded (exact: TOML keeps every bit of an f64).
+    pub robustness: f64,
 }
 
 /// Airframe.
@@ -228,6 +277,14 @@ pub struct SensorsFile {
 pub struct ModelErrorFile {
     /// Half-width of the uniform relative error (-).
     pub relative: f64,
+    /// Relative error of the plant's mass over the nominal mass the
+    /// controllers assume (-; 0.1 flies a vehicle 10 % heavier than designed for).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub mass: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Rates and bounds.

@@ -169,6 +169,23 @@ impl Default for GainRegionParams {
     }
 }
 
+/// One complete flight of the mission (the file's `[flight]`), SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightParams {
+    /// Reference speed (m/s).
+    pub speed: f64,
+    /// Seed of the run's draws.
+    pub seed: u64,
+    /// Initial attitude q_b (unit, scalar last).
+    pub initial_attitude: crate::quat::Quat,
+    /// Initial body rate (body, rad/s).
+    pub initial_body_rate: nalgebra::Vector3<f64>,
+    /// Which uncertainties are drawn.
+    pub uncertainty: crate::sim::Uncertainty,
+    /// Run length in control steps, if not the mission's duration plus the settle time.
+    pub steps: Option<u64>,
+}
+
 /// A validated scenario, SI throughout. Read-only: vary it with
 /// [`Scenario::with`] or [`Scenario::edit`], which validate again.
 #[derive(Debug, Clone, PartialEq)]
@@ -180,8 +197,10 @@ pub struct Scenario {
     disturbance: DisturbanceParams,
     sensors: SensorParams,
     model_error: f64,
+    mass_error: f64,
     sim: SimulationParams,
     mission: Mission,
+    flight: Option<FlightParams>,
     monte_carlo: MonteCarloParams,
     gain_region: GainRegionParams,
     source: ScenarioFile,
@@ -285,6 +304,16 @@ impl Scenario {
     /// Half-width of the uniform relative model error.
     pub fn model_error(&self) -> f64 {
         self.model_error
+    }
+
+    /// Relative error of the plant's mass over the nominal the controllers assume.
+    pub fn mass_error(&self) -> f64 {
+        self.mass_error
+    }
+
+    /// The file's `[flight]`, if it has one.
+    pub fn flight(&self) -> Option<&FlightParams> {
+        self.flight.as_ref()
     }
 
     /// Rates and bounds.

@@ -19,6 +19,10 @@ pub enum Override {
     PsiDeg(f64),
     /// `rotors.tau_m` (s).
     TauM(f64),
+    /// `model_error.relative` (-).
+    ModelError(f64),
+    /// `model_error.mass` (-).
+    MassError(f64),
     /// `allocation.allocator`.
     Allocator(AllocatorKind),
     /// `monte_carlo.runs`.
@@ -36,6 +40,8 @@ impl Override {
             Override::K6(k) => file.attitude_control.k6 = k,
             Override::PsiDeg(p) => file.position_control.psi_deg = p,
             Override::TauM(t) => file.rotors.tau_m = t,
+            Override::ModelError(m) => file.model_error.relative = m,
+            Override::MassError(m) => file.model_error.mass = m,
             Override::Allocator(a) => file.allocation.allocator = a,
             Override::Runs(n) => file.monte_carlo.runs = n,
             Override::MonteCarloSeed(s) => file.monte_carlo.seed = s,
@@ -52,6 +58,8 @@ impl std::fmt::Display for Override {
             Override::K6(k) => write!(f, "attitude_control.k6 = {k}"),
             Override::PsiDeg(p) => write!(f, "position_control.psi_deg = {p}"),
             Override::TauM(t) => write!(f, "rotors.tau_m = {t}"),
+            Override::ModelError(m) => write!(f, "model_error.relative = {m}"),
+            Override::MassError(m) => write!(f, "model_error.mass = {m}"),
             Override::Allocator(a) => write!(f, "allocation.allocator = {:?}", a.name()),
             Override::Runs(n) => write!(f, "monte_carlo.runs = {n}"),
             Override::MonteCarloSeed(s) => write!(f, "monte_carlo.seed = {s}"),

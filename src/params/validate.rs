@@ -5,16 +5,17 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::file::{GainRegionFile, LayoutFile, ProductsConvention, ScenarioFile};
+use super::file::{FlightFile, GainRegionFile, LayoutFile, ProductsConvention, ScenarioFile};
 use super::{
-    ConfigError, GainRegionParams, MAX_BINS, MAX_GAIN, MAX_HEADING_DEG, MAX_PLANT_STEPS, MAX_RUN_STEPS, MAX_SETTLE_S,
-    MAX_TOTAL_RUNS, Mission, MonteCarloParams, Scenario,
+    ConfigError, FlightParams, GainRegionParams, MAX_BINS, MAX_GAIN, MAX_HEADING_DEG, MAX_PLANT_STEPS, MAX_RUN_STEPS,
+    MAX_SETTLE_S, MAX_TOTAL_RUNS, Mission, MonteCarloParams, Scenario,
 };
 use crate::allocation::AllocationParams;
 use crate::allocation::geometry::{Rotor, RotorGeometry};
 use crate::control::{AttitudeParams, PositionParams};
 use crate::plant::{DisturbanceParams, SensorParams, Vehicle};
-use crate::sim::SimulationParams;
+use crate::quat::Quat;
+use crate::sim::{SimulationParams, Uncertainty};
 use crate::units::RPM_TO_RAD_S;
 
 /// How a value is shown in an error: numbers readably (1e300, not 300 digits).
@@ -159,8 +160,16 @@ pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, C
     if model_error >= 0.5 {
         return Err(invalid("model_error.relative", model_error, "in [0, 0.5)"));
     }
+    let mass_error = finite("model_error.mass", file.model_error.mass)?;
+    if !(-0.5..=1.0).contains(&mass_error) {
+        return Err(invalid("model_error.mass", mass_error, "in [-0.5, 1] (the plant's mass relative to the nominal)"));
+    }
     let sim = validate_simulation(&file)?;
     let mission = validate_mission(&file, &sim)?;
+    let flight = match &file.flight {
+        None => None,
+        Some(f) => Some(validate_flight(f, &mission, &sim)?),
+    };
     let mc = &file.monte_carlo;
     if mc.runs == 0 || mc.runs.saturating_mul(mission.speeds.len()) > MAX_TOTAL_RUNS {
         return Err(invalid(
@@ -205,8 +214,10 @@ pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, C
         disturbance,
         sensors,
         model_error,
+        mass_error,
         sim,
         mission,
+        flight,
         monte_carlo,
         gain_region,
         source: file,
@@ -366,6 +377,44 @@ pub(super) fn check_duration(
         ));
     }
     Ok(())
+}
+
+/// The `[flight]` table: a speed the mission can be flown at, a unit
+/// initial attitude and a finite initial rate below the divergence bound.
+fn validate_flight(f: &FlightFile, mission: &Mission, sim: &SimulationParams) -> Result<FlightParams, ConfigError> {
+    let length = mission_length(&mission.waypoints);
+    if !(f.speed.is_finite() && f.speed > 0.0 && f.speed <= 50.0) {
+        return Err(invalid("flight.speed", f.speed, "a reference speed in (0, 50] m/s"));
+    }
+    check_duration("flight.speed", f.speed, length / f.speed + sim.settle_time, sim)?;
+    let q = Quat::from(f.initial_attitude);
+    if !(q.iter().all(|x| x.is_finite()) && (q.norm() - 1.0).abs() <= 1e-9) {
+        return Err(invalid(
+            "flight.initial_attitude",
+            format!("{:?} (norm {})", f.initial_attitude, q.norm()),
+            "a unit quaternion [q1, q2, q3, q4], scalar last, norm within 1e-9 of 1",
+        ));
+    }
+    let w = Vector3::from(f.initial_body_rate);
+    if !(w.iter().all(|x| x.is_finite()) && w.norm() < sim.max_rate) {
+        return Err(invalid(
+            "flight.initial_body_rate",
+            format!("{:?}", f.initial_body_rate),
+            &format!("finite, with |w| below simulation.max_rate = {} rad/s", sim.max_rate),
+        ));
+    }
+    let uncertainty = if f.ideal { Uncertainty::NONE } else { Uncertainty::ALL };
+    let steps = match f.duration {
+        None => None,
+        Some(d) => {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(invalid("flight.duration", d, "a run length in seconds, finite and > 0"));
+            }
+            check_duration("flight.duration", d, d, sim)?;
+            Some(((d * sim.control_rate_hz).round() as u64).max(1))
+        }
+    };
+    Ok(FlightParams { speed: f.speed, seed: f.seed, initial_attitude: q, initial_body_rate: w, uncertainty, steps })
 }
 
 fn validate_mission(file: &ScenarioFile, sim: &SimulationParams) -> Result<Mission, ConfigError> {

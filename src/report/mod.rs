@@ -8,6 +8,7 @@ pub mod output;
 pub mod svg;
 pub mod table;
 pub mod trace;
+pub mod verification;
 
 /// Why a report could not be rendered.
 #[derive(Debug, thiserror::Error)]

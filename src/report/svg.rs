@@ -107,13 +107,29 @@ impl Svg {
 
     /// Frame, ticks, grid and labels of `ax`.
     pub fn axes(&mut self, ax: &Axes, title: &str, xlabel: &str, ylabel: &str) {
+        self.axes_with(ax, title, xlabel, ylabel, None);
+    }
+
+    /// [`Svg::axes`] with the x ticks given as `(data x, label)` (for axes
+    /// whose data coordinate is not the quantity shown, such as bin numbers).
+    pub fn axes_with_x_ticks(&mut self, ax: &Axes, title: &str, xlabel: &str, ylabel: &str, x_ticks: &[(f64, String)]) {
+        self.axes_with(ax, title, xlabel, ylabel, Some(x_ticks));
+    }
+
+    fn axes_with(&mut self, ax: &Axes, title: &str, xlabel: &str, ylabel: &str, x_ticks: Option<&[(f64, String)]>) {
         let _ = writeln!(
             self.body,
             r##"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="none" stroke="#333"/>"##,
             ax.left, ax.top, ax.width, ax.height
         );
-        let xt = if ax.log_x { log_ticks(ax.x.0, ax.x.1) } else { ticks(ax.x.0, ax.x.1, 6) };
-        for t in xt {
+        let xt: Vec<(f64, String)> = match x_ticks {
+            Some(t) => t.to_vec(),
+            None => {
+                let t = if ax.log_x { log_ticks(ax.x.0, ax.x.1) } else { ticks(ax.x.0, ax.x.1, 6) };
+                t.into_iter().map(|v| (v, fmt_tick(v))).collect()
+            }
+        };
+        for (t, label) in xt {
             let x = ax.tx(t);
             let _ = writeln!(
                 self.body,
@@ -121,7 +137,7 @@ impl Svg {
                 ax.top,
                 ax.top + ax.height
             );
-            self.text(x, ax.top + ax.height + 14.0, 11.0, "middle", &fmt_tick(t));
+            self.text(x, ax.top + ax.height + 14.0, 11.0, "middle", &label);
         }
         let yt = if ax.log_y { log_ticks(ax.y.0, ax.y.1) } else { ticks(ax.y.0, ax.y.1, 5) };
         for t in yt {

@@ -80,6 +80,7 @@ struct Settings {
     sensors: SensorParams,
     disturbance: DisturbanceParams,
     model_error: f64,
+    mass_error: f64,
     uncertainty: Uncertainty,
     timing: SimulationParams,
     seed: u64,
@@ -112,6 +113,7 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
             sensors: SensorParams::ideal(),
             disturbance: DisturbanceParams::NONE,
             model_error: 0.0,
+            mass_error: 0.0,
             uncertainty: Uncertainty::ALL,
             timing: SimulationParams::default(),
             seed: 0,
@@ -157,6 +159,13 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
     /// Half-width of the uniform relative model error on J, k_f, k_tau.
     pub fn model_error(mut self, relative: f64) -> Self {
         self.settings.model_error = relative;
+        self
+    }
+
+    /// Relative error of the plant's mass over the vehicle's (the nominal
+    /// the controllers were built with): the plant flies `mass * (1 + e)`.
+    pub fn mass_error(mut self, relative: f64) -> Self {
+        self.settings.mass_error = relative;
         self
     }
 
@@ -216,8 +225,12 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
         let unc = c.uncertainty;
         let v = &c.vehicle;
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let plant = if unc.model_error { Plant::perturbed(v, c.model_error, &mut rng) } else { Plant::nominal(v) }
+        let mut plant = if unc.model_error { Plant::perturbed(v, c.model_error, &mut rng) } else { Plant::nominal(v) }
             .map_err(|cause| SimError::Plant { seed, cause })?;
+        if !(c.mass_error.is_finite() && c.mass_error > -1.0) {
+            return Err(SimError::Setup(format!("mass error {}: must be finite and > -1", c.mass_error)));
+        }
+        plant.mass *= 1.0 + c.mass_error;
         let sensors = if unc.sensors { Sensors::new(&c.sensors, &mut rng) } else { Sensors::ideal() };
         let dt = t.control_dt();
         let h = dt / t.plant_substeps as f64;

@@ -113,40 +113,53 @@ impl SpecSet {
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SpecError> {
         let file: SpecFile =
             toml::from_str(text).map_err(|e| SpecError::Toml { origin: origin.into(), message: e.to_string() })?;
-        let invalid = |message: String| SpecError::Invalid { origin: origin.into(), message };
-        if file.requirement.is_empty() || file.requirement.len() > MAX_REQUIREMENTS {
-            return Err(invalid(format!(
-                "{} requirements: give 1 to {MAX_REQUIREMENTS} [[requirement]] tables",
-                file.requirement.len()
-            )));
-        }
-        let mut requirements: Vec<Requirement> = Vec::with_capacity(file.requirement.len());
-        for r in file.requirement {
-            let ok = !r.name.is_empty()
-                && r.name.len() <= 64
-                && r.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-            if !ok {
-                return Err(invalid(format!(
-                    "requirement name {:?} is not allowed: 1 to 64 of letters, digits, _ and -",
-                    r.name
-                )));
-            }
-            if requirements.iter().any(|q| q.name == r.name) {
-                return Err(invalid(format!("requirement name {:?} appears twice: names must be unique", r.name)));
-            }
-            let formula = parse(&r.formula).map_err(|error| SpecError::Formula {
-                origin: origin.into(),
-                name: r.name.clone(),
-                text: r.formula.clone(),
-                error,
-            })?;
-            requirements.push(Requirement { name: r.name, text: r.formula, formula, description: r.description });
-        }
         let space = match &file.space {
-            Some(s) => s.build().map_err(invalid)?,
+            Some(s) => s.build().map_err(|message| SpecError::Invalid { origin: origin.into(), message })?,
             None => super::space::Space::default(),
         };
-        Ok(Self { origin: origin.into(), requirements, space })
+        let mut set =
+            Self::from_requirements(origin, file.requirement.into_iter().map(|r| (r.name, r.formula, r.description)))?;
+        set.space = space;
+        Ok(set)
+    }
+
+    /// A set of `(name, formula, description)` requirements (no space),
+    /// checked as a file's are; `origin` names it in errors.
+    pub fn from_requirements(
+        origin: &str,
+        list: impl IntoIterator<Item = (String, String, String)>,
+    ) -> Result<Self, SpecError> {
+        let invalid = |message: String| SpecError::Invalid { origin: origin.into(), message };
+        let mut requirements: Vec<Requirement> = Vec::new();
+        for (name, text, description) in list {
+            if requirements.len() == MAX_REQUIREMENTS {
+                return Err(invalid(format!(
+                    "more than {MAX_REQUIREMENTS} requirements: give 1 to {MAX_REQUIREMENTS} [[requirement]] tables"
+                )));
+            }
+            let ok = !name.is_empty()
+                && name.len() <= 64
+                && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+            if !ok {
+                return Err(invalid(format!(
+                    "requirement name {name:?} is not allowed: 1 to 64 of letters, digits, _ and -"
+                )));
+            }
+            if requirements.iter().any(|q| q.name == name) {
+                return Err(invalid(format!("requirement name {name:?} appears twice: names must be unique")));
+            }
+            let formula = parse(&text).map_err(|error| SpecError::Formula {
+                origin: origin.into(),
+                name: name.clone(),
+                text: text.clone(),
+                error,
+            })?;
+            requirements.push(Requirement { name, text, formula, description });
+        }
+        if requirements.is_empty() {
+            return Err(invalid(format!("0 requirements: give 1 to {MAX_REQUIREMENTS} [[requirement]] tables")));
+        }
+        Ok(Self { origin: origin.into(), requirements, space: super::space::Space::default() })
     }
 
     /// Read and parse a specification file.

@@ -14,6 +14,8 @@
 //! k5 = [5, 20]                     # gains
 //! k6 = [2, 8]
 //! speed = [0.5, 2.0]               # reference speed (m/s)
+//! model_error = [0, 0.05]          # half-width of the drawn error on J, k_f, k_tau (-)
+//! mass_error = [-0.1, 0.1]         # plant mass over the nominal the controllers assume, minus 1 (-)
 //! seed = [0, 1000000]              # noise, disturbance and model-error seed (integers)
 //! ```
 
@@ -44,11 +46,38 @@ pub enum Dim {
     K6,
     /// Reference speed (m/s).
     Speed,
+    /// Half-width of the drawn relative error on J, k_f, k_tau (-).
+    ModelError,
+    /// Relative error of the plant's mass over the nominal (-).
+    MassError,
     /// Run seed (integer).
     Seed,
 }
 
 impl Dim {
+    /// Every quantity, in the order a `[space]` table's ranges are built.
+    pub const ALL: [Dim; 14] = [
+        Dim::PsiDeg,
+        Dim::AttitudeErrorDeg,
+        Dim::AxisAzimuthDeg,
+        Dim::AxisElevationDeg,
+        Dim::RateX,
+        Dim::RateY,
+        Dim::RateZ,
+        Dim::TauM,
+        Dim::K5,
+        Dim::K6,
+        Dim::Speed,
+        Dim::ModelError,
+        Dim::MassError,
+        Dim::Seed,
+    ];
+
+    /// The quantity of a [`Dim::name`].
+    pub fn from_name(name: &str) -> Option<Dim> {
+        Self::ALL.into_iter().find(|d| d.name() == name)
+    }
+
     /// The key of this quantity in a `[space]` table (the body rate is one
     /// key, `body_rate`, for all three axes).
     pub fn name(self) -> &'static str {
@@ -64,6 +93,8 @@ impl Dim {
             Dim::K5 => "k5",
             Dim::K6 => "k6",
             Dim::Speed => "speed",
+            Dim::ModelError => "model_error",
+            Dim::MassError => "mass_error",
             Dim::Seed => "seed",
         }
     }
@@ -87,8 +118,24 @@ pub struct Space {
     pub ranges: Vec<Range>,
 }
 
+impl serde::Serialize for Dim {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Dim {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        Dim::from_name(&name).ok_or_else(|| {
+            let names: Vec<&str> = Dim::ALL.iter().map(|d| d.name()).collect();
+            serde::de::Error::custom(format!("unknown quantity {name:?}: expected one of {}", names.join(", ")))
+        })
+    }
+}
+
 /// A point of the box: one value per range, in the box's order.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, Deserialize)]
 pub struct Point {
     /// `(quantity, value)`, in the box's order.
     pub values: Vec<(Dim, f64)>,
@@ -156,6 +203,8 @@ pub(crate) struct SpaceFile {
     k5: Option<[f64; 2]>,
     k6: Option<[f64; 2]>,
     speed: Option<[f64; 2]>,
+    model_error: Option<[f64; 2]>,
+    mass_error: Option<[f64; 2]>,
     seed: Option<[f64; 2]>,
 }
 
@@ -185,6 +234,8 @@ impl SpaceFile {
         add("k5", &[Dim::K5], self.k5, (1e-6, 1e6))?;
         add("k6", &[Dim::K6], self.k6, (1e-6, 1e6))?;
         add("speed", &[Dim::Speed], self.speed, (1e-3, 50.0))?;
+        add("model_error", &[Dim::ModelError], self.model_error, (0.0, 0.49))?;
+        add("mass_error", &[Dim::MassError], self.mass_error, (-0.5, 1.0))?;
         add("seed", &[Dim::Seed], self.seed, (0.0, 9.0e15))?;
         Ok(Space { ranges })
     }

@@ -50,6 +50,9 @@ pub enum StudyError {
         /// The cause.
         source: Box<dyn std::error::Error + Send + Sync>,
     },
+    /// A search could not be set up (an option the method refuses).
+    #[error("{0}")]
+    Search(String),
     /// One gain-region run failed for a reason other than divergence.
     #[error("gain-region cell k5 = {k5}, k6 = {k6}, initial condition {label:?}")]
     Cell {

@@ -66,6 +66,14 @@ pub enum MergeError {
         /// What the study implies.
         expected: String,
     },
+    /// Some shards of a verification search are missing.
+    #[error("shards {missing} of {count} are missing")]
+    Missing {
+        /// The missing shards, 1-based, comma separated.
+        missing: String,
+        /// Shards in the search.
+        count: usize,
+    },
     /// Some shards of a study are missing.
     #[error("{law} law: shards {missing} of {count} are missing")]
     Incomplete {

@@ -20,7 +20,7 @@ use quadstep::report::output::{AtomicFile, ReportDir, write_file};
 use quadstep::report::trace::TraceWriter;
 use quadstep::sim::Uncertainty;
 use quadstep::spec::{Monitor, SignalContext, SignalSource, SpecSet};
-use quadstep::study::{RunOutcome, Shard, StudyResult, monte_carlo, verify};
+use quadstep::study::{RunOutcome, Shard, StudyResult, monte_carlo};
 use quadstep::units::RAD_S_TO_RPM;
 
 /// Print one line. A closed pipe (`| head`) ends the output quietly; any
@@ -40,6 +40,8 @@ macro_rules! say {
         say_line(format_args!($($arg)*))?
     };
 }
+
+mod verify_cmd;
 
 /// The most worker threads a study may ask for: far more than any machine
 /// this runs on has cores, few enough that thread stacks cannot exhaust memory.
@@ -170,11 +172,28 @@ struct RunArgs {
     /// Turn off model error, sensor errors and disturbances.
     #[arg(long)]
     ideal: bool,
+    /// Fly the complete scenario of this file instead: its [flight] table
+    /// gives speed, seed and initial state (a counterexample written by
+    /// `quadstep verify` is one; its [replay] robustness is checked).
+    #[arg(long, conflicts_with_all = ["config", "speed", "seed", "ideal", "law", "psi", "allocator"])]
+    scenario: Option<PathBuf>,
 }
 
 impl RunArgs {
     /// The scenario with the flight overrides, and its simulator for this flight.
     fn build(&self, config: &ConfigArg, flight: &FlightArgs) -> Result<(Scenario, quadstep::sim::Simulator)> {
+        if let Some(p) = &self.scenario {
+            let sc = Scenario::from_file(p)?;
+            let sim = match sc.flight_simulator() {
+                Some(sim) => sim?,
+                None => bail!(
+                    "{}: no [flight] table: --scenario flies a complete scenario (speed, seed, initial state); \
+                     use --config for a scenario file without one",
+                    p.display()
+                ),
+            };
+            return Ok((sc, sim));
+        }
         let sc = config.load()?.with(&flight.overrides())?;
         let unc = if self.ideal { Uncertainty::NONE } else { Uncertainty::ALL };
         let sim = sc.run_builder(self.speed).context("--speed")?.uncertainty(unc).seed(self.seed).build()?;
@@ -183,13 +202,18 @@ impl RunArgs {
 
     /// `law .. | allocator .. | speed .. m/s | seed ..[ | ideal]`.
     fn describe(&self, sc: &Scenario) -> String {
+        let (speed, seed, ideal) = match sc.flight().filter(|_| self.scenario.is_some()) {
+            Some(f) => (f.speed, f.seed, f.uncertainty == Uncertainty::NONE),
+            None => (self.speed, self.seed, self.ideal),
+        };
         format!(
-            "law {} | allocator {} | speed {} m/s | seed {}{}",
+            "{}law {} | allocator {} | speed {} m/s | seed {}{}",
+            self.scenario.as_ref().map(|p| format!("scenario {} | ", p.display())).unwrap_or_default(),
             sc.attitude().law.name(),
             sc.allocation().allocator.name(),
-            self.speed,
-            self.seed,
-            if self.ideal { " | ideal" } else { "" }
+            speed,
+            seed,
+            if ideal { " | ideal" } else { "" }
         )
     }
 }
@@ -221,33 +245,30 @@ enum Command {
         #[command(flatten)]
         run: RunArgs,
     },
-    /// Sample the specification file's uncertainty space ([space]), fly every
-    /// point and judge every requirement: the worst point per requirement,
-    /// the first counterexample, or a bound on the violation probability.
-    Verify {
+    /// Search the specification file's uncertainty space ([space]) for a
+    /// counterexample (random, sobol or cmaes), shrink it and write it as a
+    /// replayable scenario file; without one, bound the violation
+    /// probability (random samples).
+    Verify(verify_cmd::VerifyArgs),
+    /// Merge the shard files of `verify --shard` into one search and print its result.
+    VerifyMerge {
+        /// Shard JSON files (all shards of one search).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
         #[command(flatten)]
         config: ConfigArg,
-        /// Attitude law.
-        #[arg(long, value_enum, default_value = "corrected")]
-        law: LawArg,
-        /// Specification file with a [space] table.
+        /// Specification file the shards were run on.
         #[arg(long, default_value = "specs/paper.toml")]
         spec: PathBuf,
-        /// Points to sample (uniformly over the space).
-        #[arg(long, default_value_t = 1000)]
-        budget: usize,
-        /// Seed of the sampling.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
         /// Confidence of the bound on the violation probability, in (0, 1).
         #[arg(long, default_value_t = 0.99)]
         confidence: f64,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
+        /// Where the shrunk counterexample's scenario file is written, if one is found.
+        #[arg(long, default_value = "cex.toml")]
+        cex: PathBuf,
+        /// Bisection steps per coordinate when shrinking (0: do not shrink).
+        #[arg(long, default_value_t = 8)]
+        shrink_steps: usize,
     },
     /// The paper's Monte Carlo study (the main job): runs per speed, each law
     /// on the same seeds, report with Figures 5 and 6.
@@ -294,7 +315,7 @@ enum Command {
         #[command(flatten)]
         study: StudyArgs,
     },
-    /// Regenerate a report that needs no simulation.
+    /// Regenerate a report: allocation (no simulation) or verification (a campaign).
     #[command(subcommand)]
     Report(ReportCommand),
     /// Allocate one demand to rotor speeds.
@@ -332,6 +353,9 @@ enum ReportCommand {
         #[arg(long, default_value = "reports")]
         out: PathBuf,
     },
+    /// reports/verification/: falsification trials of every method, the lowest
+    /// robustness, shrunk counterexamples and the statistical bound, per law.
+    Verification(verify_cmd::ReportArgs),
 }
 
 fn parse_torque(s: &str) -> Result<[f64; 3], String> {
@@ -363,6 +387,15 @@ fn distinct_laws(laws: &[LawArg]) -> Result<Vec<LawKind>> {
 
 fn simulate(config: &ConfigArg, flight: &FlightArgs, run: &RunArgs, out: Option<&Path>) -> Result<()> {
     let (sc, mut sim) = run.build(config, flight)?;
+    // A replayable scenario's requirements are judged on this same run.
+    let replay = match (&run.scenario, &sc.source().replay) {
+        (Some(_), Some(r)) => Some(SpecSet::from_requirements(
+            &format!("{} [replay]", sc.origin()),
+            r.requirement.iter().map(|q| (q.name.clone(), q.formula.clone(), String::new())),
+        )?),
+        _ => None,
+    };
+    let mut mon = replay.as_ref().map(|specs| Monitor::new(specs.formulas(), SignalContext::of(&sim), sim.dt()));
     let n = sim.n_rotors();
     let mut writer = match out {
         Some(p) => Some(TraceWriter::new(AtomicFile::create(p, &config.inputs())?, n)),
@@ -378,6 +411,9 @@ fn simulate(config: &ConfigArg, flight: &FlightArgs, run: &RunArgs, out: Option<
         }
         saturated += u64::from(s.saturated);
         steps += 1;
+        if let Some(m) = mon.as_mut() {
+            m.push(s);
+        }
         if let Some(w) = writer.as_mut()
             && io_err.is_none()
             && let Err(e) = w.write(s)
@@ -393,11 +429,20 @@ fn simulate(config: &ConfigArg, flight: &FlightArgs, run: &RunArgs, out: Option<
     if let Some(w) = writer {
         w.into_inner().context("writing the trace")?.commit()?;
     }
-    if let (Err(e), Some(p)) = (&result, out) {
+    let diverged = matches!(result, Err(quadstep::sim::SimError::Diverged { .. }));
+    if let (Err(e), Some(p)) = (&result, out)
+        && !(diverged && mon.is_some())
+    {
         bail!("{e}; the trace up to there is in {}", p.display());
     }
-    result?;
-    say!("{}", run.describe(&sc));
+    // A counterexample may be a divergence: its replay is judged on the samples up to there.
+    match &result {
+        Err(e) if diverged && mon.is_some() => say!("{} | run stopped: {e}", run.describe(&sc)),
+        _ => {
+            result?;
+            say!("{}", run.describe(&sc));
+        }
+    }
     say!("peak Phi              {:.3} deg at t = {:.3} s", peak_phi.to_degrees(), peak_t);
     say!("final distance to P5  {:.4} m", sim.distance_to_end());
     say!("steps saturated       {saturated} of {steps}");
@@ -409,6 +454,26 @@ fn simulate(config: &ConfigArg, flight: &FlightArgs, run: &RunArgs, out: Option<
     );
     if let Some(p) = out {
         say!("trace                 {} ({steps} rows)", p.display());
+    }
+    if let (Some(specs), Some(m), Some(r)) = (&replay, &mon, &sc.source().replay) {
+        let mut differ = 0;
+        say!("{:<18}  {:>22}  {:>22}  replay", "requirement", "recorded robustness", "replayed robustness");
+        for ((q, rec), f) in specs.requirements.iter().zip(&r.requirement).zip(specs.formulas()) {
+            let rho = m.robustness(f);
+            let same = rho.to_bits() == rec.robustness.to_bits() || (rho.is_nan() && rec.robustness.is_nan());
+            differ += usize::from(!same);
+            say!(
+                "{:<18}  {:>22.15e}  {:>22.15e}  {}",
+                q.name,
+                rec.robustness,
+                rho,
+                if same { "identical" } else { "DIFFERS" }
+            );
+        }
+        if differ > 0 {
+            bail!("{differ} of {} requirements replayed to a different robustness", specs.requirements.len());
+        }
+        say!("replayed bit for bit: every robustness identical to the recorded one");
     }
     Ok(())
 }
@@ -454,85 +519,6 @@ fn monitor(config: &ConfigArg, flight: &FlightArgs, spec: &Path, run: &RunArgs) 
         run_wall.as_secs_f64(),
         start.elapsed().as_secs_f64() * 1e3
     );
-    Ok(())
-}
-
-/// The most points one verify call samples.
-const MAX_BUDGET: usize = 10_000_000;
-
-#[allow(clippy::too_many_arguments)]
-fn verify(
-    config: &ConfigArg,
-    law: LawKind,
-    spec: &Path,
-    budget: usize,
-    seed: u64,
-    confidence: f64,
-    threads: Option<usize>,
-    quiet: bool,
-) -> Result<()> {
-    if !(1..=MAX_BUDGET).contains(&budget) {
-        bail!("--budget {budget} is not allowed: 1 to {MAX_BUDGET} points");
-    }
-    if !(confidence > 0.0 && confidence < 1.0) {
-        bail!("--confidence {confidence} is not allowed: a number in (0, 1), e.g. 0.99");
-    }
-    let specs = SpecSet::from_file(spec)?;
-    if specs.space.is_empty() {
-        bail!(
-            "{}: no [space] table: verify samples the uncertainty space it declares (see README, \"Requirements\")",
-            specs.origin
-        );
-    }
-    let sc = config.load()?;
-    start_threads(threads)?;
-    let bar = progress_bar(quiet, budget as u64, "{bar:40} {pos}/{len} points, eta {eta}");
-    let c = verify::sample(&sc, &specs, law, budget, seed, &|| bar.inc(1))?;
-    bar.finish_and_clear();
-    say!(
-        "law {} | {} | {budget} points over {} | seed {seed} | {:.2} s wall, {:.2} M steps/s",
-        law.name(),
-        specs.origin,
-        specs.space.ranges.iter().map(|r| r.dim.name()).collect::<Vec<_>>().join(", "),
-        c.wall_seconds,
-        c.steps as f64 / c.wall_seconds.max(1e-9) / 1e6
-    );
-    for (r, w) in specs.requirements.iter().zip(&c.worst) {
-        let rho = w.robustness[specs.requirements.iter().position(|q| q.name == r.name).unwrap_or(0)];
-        say!("{:<18} worst robustness {:>12.6} at sample {}: {}", r.name, rho, w.index, w.point);
-    }
-    match c.first_violation {
-        Some(i) => {
-            say!(
-                "FALSIFIED: {} of {budget} samples violate the set; the first is sample {i} (found after {} simulations)",
-                c.violations,
-                i + 1
-            );
-            // Shrink the worst counterexample of the set toward the nominal scenario.
-            if let Some(w) = c.worst.iter().min_by(|a, b| a.worst().total_cmp(&b.worst())) {
-                let s = verify::shrink(&sc, &specs, law, w, 8)?;
-                let broken: Vec<&str> = specs
-                    .requirements
-                    .iter()
-                    .zip(&s.judged.robustness)
-                    .filter(|(_, r)| r.partial_cmp(&&0.0) != Some(std::cmp::Ordering::Greater))
-                    .map(|(q, _)| q.name.as_str())
-                    .collect();
-                say!(
-                    "shrunk toward nominal ({} simulations): {} | set robustness {:.6}, breaks {}",
-                    s.simulations,
-                    s.judged.point,
-                    s.judged.worst(),
-                    broken.join(", ")
-                );
-            }
-        }
-        None => say!(
-            "no counterexample in {budget} samples: P(violation) <= {:.3e} at {:.1} % confidence (Clopper-Pearson, zero failures)",
-            verify::zero_failure_bound(budget, confidence),
-            confidence * 100.0
-        ),
-    }
     Ok(())
 }
 
@@ -860,9 +846,11 @@ fn run(cli: Cli) -> Result<()> {
             say!("report: {}", out.join("allocation.md").display());
             Ok(())
         }
+        Command::Report(ReportCommand::Verification(a)) => verify_cmd::report_verification(&a),
         Command::Simulate { config, flight, run, out } => simulate(&config, &flight, &run, out.as_deref()),
-        Command::Verify { config, law, spec, budget, seed, confidence, threads, quiet } => {
-            verify(&config, law.into(), &spec, budget, seed, confidence, threads, quiet)
+        Command::Verify(a) => verify_cmd::verify(&a),
+        Command::VerifyMerge { files, config, spec, confidence, cex, shrink_steps } => {
+            verify_cmd::verify_merge(&files, &config, &spec, confidence, &cex, shrink_steps)
         }
         Command::Monitor { config, flight, spec, run } => monitor(&config, &flight, &spec, &run),
         Command::Allocate { config, thrust, torque, allocator, json } => {

@@ -1,0 +1,455 @@
+//! `reports/verification/`: the verification campaign of
+//! [`crate::study::verify::campaign`] as a Markdown page, robustness-against-
+//! budget curves and robustness histograms (SVG), per-trial results (CSV)
+//! and each law's counterexample as a replayable scenario file.
+
+use std::fmt::Write;
+
+use serde::Serialize;
+
+use super::RenderError;
+use super::output::{ReportFile, code_block};
+use super::svg::{Axes, Svg};
+use crate::params::Scenario;
+use crate::spec::SpecSet;
+use crate::study::verify::campaign::{LawCampaign, Settings};
+use crate::study::verify::search::{HISTOGRAM_BINS, Method, histogram_edges};
+use crate::study::verify::{Search, clopper_pearson_upper};
+
+const METHOD_COLORS: [&str; 3] = ["#1f77b4", "#2ca02c", "#d62728"];
+
+/// The name of a law's counterexample file in the report directory.
+pub fn counterexample_name(law: &str) -> String {
+    format!("cex-{law}.toml")
+}
+
+/// Every file of the report.
+pub fn render(
+    scenario: &Scenario,
+    specs: &SpecSet,
+    settings: &Settings,
+    results: &[LawCampaign],
+    wall_seconds: f64,
+    out_dir: &str,
+    command: &str,
+) -> Result<Vec<ReportFile>, RenderError> {
+    if results.is_empty() {
+        return Err(RenderError::Empty);
+    }
+    let mut files = vec![ReportFile::text("budget.svg", budget_figure(results, settings.budget))];
+    for r in results {
+        files.push(ReportFile::text(format!("robustness_{}.svg", r.law.name()), histogram_figure(specs, r)));
+        if let Some(c) = &r.counterexample {
+            files.push(ReportFile::text(counterexample_name(r.law.name()), c.clone()));
+        }
+    }
+    files.push(ReportFile::text("trials.csv", trials_csv(results)?));
+    files.push(ReportFile::text(
+        "README.md",
+        markdown(scenario, specs, settings, results, wall_seconds, out_dir, command),
+    ));
+    Ok(files)
+}
+
+#[derive(Serialize)]
+struct TrialRow<'a> {
+    law: &'a str,
+    method: &'a str,
+    trial: usize,
+    seed: u64,
+    simulations: usize,
+    first_falsified: Option<usize>,
+    best_normalised_robustness: f64,
+}
+
+fn trials_csv(results: &[LawCampaign]) -> Result<String, csv::Error> {
+    let mut rows = Vec::new();
+    for r in results {
+        for (m, ts) in &r.trials {
+            for (i, t) in ts.iter().enumerate() {
+                rows.push(TrialRow {
+                    law: r.law.name(),
+                    method: m.name(),
+                    trial: i + 1,
+                    seed: t.seed,
+                    simulations: t.simulations,
+                    first_falsified: t.first_falsified,
+                    best_normalised_robustness: t.best_objective,
+                });
+            }
+        }
+    }
+    super::table::to_string(rows)
+}
+
+/// Falsification rate, mean and median simulations to falsify of a set of trials.
+fn metrics(ts: &[Search]) -> (usize, Option<f64>, Option<f64>) {
+    let mut found: Vec<usize> = ts.iter().filter_map(|t| t.first_falsified).collect();
+    found.sort_unstable();
+    let mean = (!found.is_empty()).then(|| found.iter().sum::<usize>() as f64 / found.len() as f64);
+    let median = (!found.is_empty()).then(|| {
+        let n = found.len();
+        if n % 2 == 1 { found[n / 2] as f64 } else { 0.5 * (found[n / 2 - 1] + found[n / 2]) as f64 }
+    });
+    (found.len(), mean, median)
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let (i, f) = (pos.floor() as usize, pos - pos.floor());
+    if i + 1 < sorted.len() { sorted[i] * (1.0 - f) + sorted[i + 1] * f } else { sorted[i] }
+}
+
+/// The lowest y drawn in the budget figure: lower values are drawn there.
+const CURVE_FLOOR: f64 = -1.0;
+/// The highest.
+const CURVE_CEIL: f64 = 1.5;
+
+fn budget_figure(results: &[LawCampaign], budget: usize) -> String {
+    let (pw, ph) = (420.0, 280.0);
+    let n = results.len() as f64;
+    let mut svg = Svg::new(80.0 + n * pw + (n - 1.0) * 60.0 + 20.0, ph + 120.0);
+    let xs: Vec<f64> = {
+        let mut v: Vec<f64> = (0..=60).map(|k| (budget as f64).powf(k as f64 / 60.0)).collect();
+        v.dedup_by(|a, b| a.round() == b.round());
+        v.into_iter().map(f64::round).collect()
+    };
+    for (li, r) in results.iter().enumerate() {
+        let ax = Axes {
+            left: 80.0 + li as f64 * (pw + 60.0),
+            top: 40.0,
+            width: pw,
+            height: ph,
+            x: (1.0, (budget as f64).max(2.0)),
+            y: (CURVE_FLOOR, CURVE_CEIL),
+            log_x: true,
+            log_y: false,
+        };
+        svg.axes(
+            &ax,
+            &format!("{} law: {} trials per method", r.law.name(), r.trials.first().map_or(0, |t| t.1.len())),
+            "simulations",
+            "best normalised robustness so far",
+        );
+        svg.line(&ax, &[(1.0, 0.0), (ax.x.1, 0.0)], "#555", 1.0, Some("4 3"));
+        for (mi, (m, ts)) in r.trials.iter().enumerate() {
+            let c = METHOD_COLORS[mi % METHOD_COLORS.len()];
+            let (mut lo, mut mid, mut hi) = (vec![], vec![], vec![]);
+            for &x in &xs {
+                let mut v: Vec<f64> =
+                    ts.iter().map(|t| t.best_after(x as usize).clamp(CURVE_FLOOR, CURVE_CEIL)).collect();
+                v.sort_by(f64::total_cmp);
+                lo.push(quantile(&v, 0.25));
+                mid.push(quantile(&v, 0.5));
+                hi.push(quantile(&v, 0.75));
+            }
+            svg.band(&ax, &xs, &lo, &hi, c, 0.15);
+            let pts: Vec<(f64, f64)> = xs.iter().copied().zip(mid).collect();
+            svg.line(&ax, &pts, c, 1.8, None);
+            let _ = m;
+        }
+    }
+    for (mi, m) in Method::ALL.iter().enumerate() {
+        svg.legend(
+            90.0 + mi as f64 * 250.0,
+            ph + 90.0,
+            METHOD_COLORS[mi],
+            &format!("{}: median, band 25-75 %", m.name()),
+        );
+    }
+    svg.text(
+        90.0,
+        ph + 112.0,
+        11.0,
+        "start",
+        &format!(
+            "Robustness of each requirement over its nominal value, lowest over the set (1 = as nominal, <= 0 = counterexample; \
+             drawn at {CURVE_FLOOR} below, at {CURVE_CEIL} above)."
+        ),
+    );
+    svg.finish()
+}
+
+/// Symmetric-log tick labels of the histogram's bins.
+fn histogram_ticks() -> Vec<(f64, String)> {
+    let half = (HISTOGRAM_BINS / 2) as f64;
+    let mut t = vec![(half, "0".to_string())];
+    for e in [-2i32, 0, 2, 4] {
+        // Bin whose lower edge is 10^e on the positive side: 1 + 10 (e + 3).
+        let k = 1.0 + 10.0 * f64::from(e + 3);
+        let label = if e == 0 { "1".to_string() } else { format!("1e{e}") };
+        t.push((half + k, label.clone()));
+        t.push((half - k, format!("-{label}")));
+    }
+    t.sort_by(|a, b| a.0.total_cmp(&b.0));
+    t
+}
+
+fn histogram_figure(specs: &SpecSet, r: &LawCampaign) -> String {
+    let cols = 4usize;
+    let rows = specs.requirements.len().div_ceil(cols);
+    let (pw, ph) = (300.0, 170.0);
+    let gap = 75.0;
+    let mut svg = Svg::new(70.0 + cols as f64 * (pw + gap), 40.0 + rows as f64 * (ph + 80.0) + 40.0);
+    let ticks = histogram_ticks();
+    // Bins that hold anything, over all requirements: the x range shown.
+    let used: Vec<usize> = (0..HISTOGRAM_BINS).filter(|&b| r.sampling.histograms.iter().any(|h| h[b] > 0)).collect();
+    let (b0, b1) = (
+        used.first().copied().unwrap_or(0).min(HISTOGRAM_BINS / 2 - 1),
+        used.last().copied().unwrap_or(HISTOGRAM_BINS - 1).max(HISTOGRAM_BINS / 2),
+    );
+    let (x0, x1) = (b0 as f64, (b1 + 1) as f64);
+    for (i, (q, h)) in specs.requirements.iter().zip(&r.sampling.histograms).enumerate() {
+        let (row, col) = (i / cols, i % cols);
+        let ymax = h.iter().copied().max().unwrap_or(1).max(1) as f64;
+        let ax = Axes {
+            left: 70.0 + col as f64 * (pw + gap),
+            top: 40.0 + row as f64 * (ph + 80.0),
+            width: pw,
+            height: ph,
+            x: (x0, x1),
+            y: (0.0, ymax * 1.1),
+            log_x: false,
+            log_y: false,
+        };
+        let shown: Vec<(f64, String)> = ticks.iter().filter(|(x, _)| *x >= x0 && *x <= x1).cloned().collect();
+        let below = h[..HISTOGRAM_BINS / 2].iter().sum::<u64>();
+        svg.axes_with_x_ticks(
+            &ax,
+            &format!("{} ({} of {} below 0)", q.name, below, r.sampling.simulations),
+            "robustness (requirement's units, symmetric log)",
+            "samples",
+            &shown,
+        );
+        for (b, &c) in h.iter().enumerate().take(b1 + 1).skip(b0) {
+            if c == 0 {
+                continue;
+            }
+            let (px0, py) = ax.map(b as f64, c as f64);
+            let (px1, pbase) = ax.map((b + 1) as f64, 0.0);
+            let colour = if histogram_edges(b).1 <= 0.0 { "#d62728" } else { "#1f77b4" };
+            svg.rect(px0, py, (px1 - px0).max(0.5), pbase - py, colour);
+        }
+    }
+    let y = 40.0 + rows as f64 * (ph + 80.0) + 10.0;
+    svg.legend(80.0, y, "#1f77b4", "robustness > 0: met");
+    svg.legend(280.0, y, "#d62728", "robustness < 0: violated (the tail bin holds -inf: a diverged run)");
+    svg.finish()
+}
+
+/// The lowest normalised robustness any search of the law reached.
+pub fn lowest(r: &LawCampaign) -> f64 {
+    r.trials
+        .iter()
+        .flat_map(|(_, t)| t.iter())
+        .chain([&r.search, &r.sampling])
+        .map(|t| t.best_objective)
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn fmt_rho(x: f64) -> String {
+    if x.is_finite() { format!("{x:.4}") } else { format!("{x}") }
+}
+
+fn markdown(
+    scenario: &Scenario,
+    specs: &SpecSet,
+    s: &Settings,
+    results: &[LawCampaign],
+    wall_seconds: f64,
+    out_dir: &str,
+    command: &str,
+) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# Verification against requirements\n");
+    let _ = writeln!(md, "Generated by:\n\n{}\n", code_block("sh", command));
+    let sims: usize = results
+        .iter()
+        .map(|r| {
+            r.trials.iter().flat_map(|(_, t)| t).map(|t| t.simulations).sum::<usize>()
+                + r.search.simulations
+                + r.shrunk.as_ref().map_or(0, |x| x.2.simulations)
+                + r.sampling.simulations
+                + 1
+        })
+        .sum();
+    let steps: u64 = results
+        .iter()
+        .map(|r| r.trials.iter().flat_map(|(_, t)| t).map(|t| t.steps).sum::<u64>() + r.search.steps + r.sampling.steps)
+        .sum();
+    let _ = writeln!(
+        md,
+        "Scenario: {} (configuration hash `{}`). Specification: `{}`, {} requirements over the space {}. \
+         Campaign seed {}; {} simulations in {:.1} s wall ({:.2} M control steps/s, searches and samples).\n",
+        scenario.origin(),
+        scenario.config_hash(),
+        specs.origin,
+        specs.requirements.len(),
+        specs
+            .space
+            .ranges
+            .iter()
+            .map(|r| format!("`{}` in [{}, {}]", r.dim.name(), r.lo, r.hi))
+            .collect::<Vec<_>>()
+            .join(", "),
+        s.seed,
+        sims,
+        wall_seconds,
+        steps as f64 / wall_seconds.max(1e-9) / 1e6
+    );
+    let _ = writeln!(
+        md,
+        "Per law: {} falsification trials per method of at most {} simulations each, every trial stopping at its \
+         first counterexample (the ARCH-COMP falsification metrics: falsification rate, mean simulations to falsify); \
+         one CMA-ES search of {} simulations for the lowest robustness, its best point shrunk toward the nominal \
+         scenario and written as a replayable scenario file; {} independent uniform samples for the Clopper-Pearson \
+         bound at {} % confidence and the robustness histograms. The search objective is each requirement's \
+         robustness divided by its nominal robustness (table below), lowest over the set: 1 = as safe as nominal, \
+         <= 0 = a counterexample. Robustness in the tables is in the requirement's own units (deg, rad/s, m; the \
+         pinned signal is 0/1).\n",
+        s.trials,
+        s.budget,
+        s.budget,
+        s.samples,
+        s.confidence * 100.0
+    );
+    let _ = writeln!(md, "## Summary\n");
+    let _ = writeln!(
+        md,
+        "| law | verdict | lowest set robustness (normalised) | falsification rate random / sobol / cmaes | mean simulations to falsify random / sobol / cmaes | sampled violations | P(violation) upper bound |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for r in results {
+        let falsified = r.search.falsified()
+            || r.sampling.falsified()
+            || r.trials.iter().any(|(_, t)| t.iter().any(Search::falsified));
+        let rates: Vec<String> = r.trials.iter().map(|(_, t)| format!("{}/{}", metrics(t).0, t.len())).collect();
+        let means: Vec<String> =
+            r.trials.iter().map(|(_, t)| metrics(t).1.map_or("-".into(), |m| format!("{m:.1}"))).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} of {} | {:.3e} |",
+            r.law.name(),
+            if falsified { "**falsified**" } else { "no counterexample found" },
+            fmt_rho(lowest(r)),
+            rates.join(" / "),
+            means.join(" / "),
+            r.sampling.violations,
+            r.sampling.simulations,
+            clopper_pearson_upper(r.sampling.violations, r.sampling.simulations, s.confidence)
+        );
+    }
+    let _ = writeln!(md, "\n![Robustness against budget](budget.svg)\n");
+    let _ = writeln!(md, "## Requirements\n");
+    let _ = writeln!(
+        md,
+        "| requirement | formula | what it asks | {} |",
+        results.iter().map(|r| format!("nominal robustness, {} law", r.law.name())).collect::<Vec<_>>().join(" | ")
+    );
+    let _ = writeln!(md, "|---|---|---|{}", "---|".repeat(results.len()));
+    for (i, q) in specs.requirements.iter().enumerate() {
+        let _ = writeln!(
+            md,
+            "| {} | `{}` | {} | {} |",
+            q.name,
+            q.text.replace('|', "\\|"),
+            q.description,
+            results.iter().map(|r| fmt_rho(r.scales[i])).collect::<Vec<_>>().join(" | ")
+        );
+    }
+    for r in results {
+        let law = r.law.name();
+        let _ = writeln!(md, "\n## {law} law\n");
+        let _ = writeln!(md, "### Falsification trials\n");
+        let _ = writeln!(
+            md,
+            "| method | falsification rate | mean simulations to falsify | median | simulations flown | median lowest normalised robustness |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|---|");
+        for (m, ts) in &r.trials {
+            let (found, mean, median) = metrics(ts);
+            let mut best: Vec<f64> = ts.iter().map(|t| t.best_objective).collect();
+            best.sort_by(f64::total_cmp);
+            let _ = writeln!(
+                md,
+                "| {} | {found}/{} ({:.0} %) | {} | {} | {} | {} |",
+                m.name(),
+                ts.len(),
+                100.0 * found as f64 / ts.len().max(1) as f64,
+                mean.map_or("-".into(), |x| format!("{x:.1}")),
+                median.map_or("-".into(), |x| format!("{x:.1}")),
+                ts.iter().map(|t| t.simulations).sum::<usize>(),
+                if best.is_empty() { "-".into() } else { fmt_rho(quantile(&best, 0.5)) }
+            );
+        }
+        let _ = writeln!(md, "\n### Lowest robustness per requirement\n");
+        let _ = writeln!(
+            md,
+            "From the CMA-ES search ({} simulations) and the {} samples, whichever went lower:\n",
+            r.search.simulations, r.sampling.simulations
+        );
+        let _ = writeln!(md, "| requirement | lowest robustness | verdict | found by | at |");
+        let _ = writeln!(md, "|---|---|---|---|---|");
+        for (i, q) in specs.requirements.iter().enumerate() {
+            let (a, b) = (&r.search.worst[i], &r.sampling.worst[i]);
+            let (w, by) = if a.robustness[i] <= b.robustness[i] { (a, "cmaes") } else { (b, "sampling") };
+            let rho = w.robustness[i];
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {by} | {} |",
+                q.name,
+                fmt_rho(rho),
+                if rho > 0.0 { "met" } else { "**violated**" },
+                w.point
+            );
+        }
+        let _ = writeln!(md, "\n### Counterexample\n");
+        match (&r.shrunk, &r.counterexample) {
+            (Some((method, found, sh)), Some(_)) => {
+                let name = counterexample_name(law);
+                let heading = sh.judged.point.get(crate::spec::Dim::PsiDeg);
+                let _ = writeln!(
+                    md,
+                    "The lowest point of all this law's searches (found by {}; normalised robustness {}, breaking {}) \
+                     shrunk toward the nominal scenario in {} simulations: every coordinate moved to its nominal value, \
+                     or as near as bisection found while the set stays violated.\n\n- found at: {}\n- shrunk to: {}\n\
+                     - breaks: {}\n- set robustness: {}{}\n- scenario file: [{name}]({name}); replay it (same run, \
+                     same robustness to the bit):\n\n{}\n",
+                    method.name(),
+                    fmt_rho(lowest(r)),
+                    found.broken(specs).join(", "),
+                    sh.simulations,
+                    found.point,
+                    sh.judged.point,
+                    sh.judged.broken(specs).join(", "),
+                    fmt_rho(sh.judged.worst()),
+                    heading.map(|p| format!("\n- heading psi: {p:.2} deg")).unwrap_or_default(),
+                    code_block("sh", &format!("quadstep simulate --scenario {out_dir}/{name}"))
+                );
+            }
+            _ => {
+                let _ = writeln!(
+                    md,
+                    "None in any search: the lowest normalised robustness reached was {} (> 0).\n",
+                    fmt_rho(lowest(r))
+                );
+            }
+        }
+        let _ = writeln!(md, "### Statistical bound\n");
+        let k = r.sampling.violations;
+        let n = r.sampling.simulations;
+        let _ = writeln!(
+            md,
+            "{k} of {n} independent uniform samples of the space violate the set (estimate {:.3e}): \
+             P(violation) <= {:.3e} at {} % confidence (exact one-sided Clopper-Pearson bound{}). A bound for a \
+             smaller probability needs more samples: they shard (`quadstep verify --method random --shard i/N`, \
+             `quadstep verify-merge`), and the merge is exact.\n",
+            k as f64 / n.max(1) as f64,
+            clopper_pearson_upper(k, n, s.confidence),
+            s.confidence * 100.0,
+            if k == 0 { ", zero failures: 1 - (1 - c)^(1/n)" } else { "" }
+        );
+        let _ = writeln!(md, "![Sampled robustness, {law} law](robustness_{law}.svg)\n");
+    }
+    md
+}

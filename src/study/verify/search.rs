@@ -1,0 +1,485 @@
+//! Falsification: search the space for the point of lowest robustness.
+//!
+//! Three methods at the same simulation budget, every one seeded:
+//! - `random`: points uniform over the box, point `i` from its own stream
+//!   (seed, `i`), so a search is the same on any number of threads, a point
+//!   is reproducible alone, and the points are independent samples (the
+//!   statistical bound of [`super::bound`] needs that);
+//! - `sobol`: Owen-scrambled Sobol points (sobol_burley, f32 coordinates),
+//!   a different scrambling per seed, so repeated trials differ;
+//! - `cmaes`: CMA-ES (the cmaes crate) on the unit cube with IPOP restarts
+//!   (each restart from a fresh uniform mean with twice the population), on
+//!   the normalised objective of [`super::objective`]. A candidate outside
+//!   the cube is flown at its projection onto the cube and pays the squared
+//!   distance as a penalty, so the search is pulled back inside; only flown
+//!   points count.
+//!
+//! A search keeps, exactly and mergeably: the best point (lowest objective),
+//! the worst point per requirement, how many points violate the set, when
+//! the first did, the best-so-far objective at every improvement, and a
+//! histogram of each requirement's robustness. Random and Sobol points are
+//! flown in parallel chunks and folded in index order, so the result does
+//! not depend on the thread count; CMA-ES is sequential within a search
+//! ([`trials`] runs searches in parallel).
+
+use std::cell::RefCell;
+
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{Judged, Problem, objective};
+use crate::study::StudyError;
+use crate::study::shard::Shard;
+
+/// A search method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Uniform random points.
+    Random,
+    /// Owen-scrambled Sobol points.
+    Sobol,
+    /// CMA-ES with IPOP restarts.
+    Cmaes,
+}
+
+impl Method {
+    /// Every method.
+    pub const ALL: [Method; 3] = [Method::Random, Method::Sobol, Method::Cmaes];
+
+    /// Its name on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Random => "random",
+            Method::Sobol => "sobol",
+            Method::Cmaes => "cmaes",
+        }
+    }
+}
+
+/// When a search stops before its budget.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// At the first counterexample (the falsification competition's rule).
+    AtFirst,
+    /// Never: fly the whole budget, for the lowest robustness and the statistics.
+    Never,
+}
+
+/// Bins of the robustness histograms: a symmetric logarithmic scale, 10 bins
+/// per decade from 1e-3 to 1e4 on each side of zero, one bin for |r| < 1e-3
+/// on each side, one tail beyond 1e4 on each side (-inf falls in the lower
+/// tail). Fixed, so histograms of shards add exactly.
+pub const HISTOGRAM_BINS: usize = 2 * (HISTOGRAM_DECADES * HISTOGRAM_PER_DECADE + 2);
+const HISTOGRAM_DECADES: usize = 7;
+const HISTOGRAM_PER_DECADE: usize = 10;
+const HISTOGRAM_SMALLEST: f64 = 1e-3;
+
+/// The histogram bin of robustness `r` (NaN counts as -inf).
+pub fn histogram_bin(r: f64) -> usize {
+    let half = HISTOGRAM_BINS / 2;
+    let a = r.abs();
+    let k = if a.is_nan() || a.is_infinite() {
+        half - 1
+    } else if a < HISTOGRAM_SMALLEST {
+        0
+    } else {
+        let k = ((a / HISTOGRAM_SMALLEST).log10() * HISTOGRAM_PER_DECADE as f64).floor() as usize + 1;
+        k.min(half - 1)
+    };
+    if r > 0.0 || (r == 0.0 && r.is_sign_positive()) { half + k } else { half - 1 - k }
+}
+
+/// The lower and upper edges of histogram bin `b` (infinite for the tails).
+pub fn histogram_edges(b: usize) -> (f64, f64) {
+    let half = HISTOGRAM_BINS / 2;
+    let edge = |k: usize| -> f64 {
+        // Upper edge of magnitude bin k.
+        if k + 1 >= half {
+            f64::INFINITY
+        } else {
+            HISTOGRAM_SMALLEST * 10f64.powf(k as f64 / HISTOGRAM_PER_DECADE as f64)
+        }
+    };
+    let lower = |k: usize| if k == 0 { 0.0 } else { edge(k - 1) };
+    if b >= half {
+        let k = b - half;
+        (lower(k), edge(k))
+    } else {
+        let k = half - 1 - b;
+        (-edge(k), -lower(k))
+    }
+}
+
+/// What a search found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Search {
+    /// Method.
+    pub method: Method,
+    /// Seed of the search.
+    pub seed: u64,
+    /// Simulation budget.
+    pub budget: usize,
+    /// The slice of the budget this search flew (random only; the whole budget otherwise).
+    pub shard: Shard,
+    /// Points flown.
+    pub simulations: usize,
+    /// Simulations up to and including the first counterexample (in search order), if any.
+    pub first_falsified: Option<usize>,
+    /// Points that violate the set.
+    pub violations: usize,
+    /// The point of lowest objective.
+    pub best: Option<Judged>,
+    /// Its objective.
+    pub best_objective: f64,
+    /// `(simulations, best objective so far)` at every improvement.
+    pub improvements: Vec<(usize, f64)>,
+    /// Per requirement: the point of lowest robustness.
+    pub worst: Vec<Judged>,
+    /// Per requirement: counts of its robustness in the bins of [`histogram_bin`].
+    pub histograms: Vec<Vec<u64>>,
+    /// Control steps flown.
+    pub steps: u64,
+    /// Wall time (s); not part of the result's identity.
+    pub wall_seconds: f64,
+}
+
+impl Search {
+    fn new(method: Method, seed: u64, budget: usize, shard: Shard, requirements: usize) -> Self {
+        Self {
+            method,
+            seed,
+            budget,
+            shard,
+            simulations: 0,
+            first_falsified: None,
+            violations: 0,
+            best: None,
+            best_objective: f64::INFINITY,
+            improvements: Vec::new(),
+            worst: Vec::new(),
+            histograms: vec![vec![0; HISTOGRAM_BINS]; requirements],
+            steps: 0,
+            wall_seconds: 0.0,
+        }
+    }
+
+    /// Fold one flown point in (in search order).
+    fn add(&mut self, j: Judged, o: f64) {
+        self.simulations += 1;
+        let at = j.index + 1;
+        self.steps += j.steps;
+        if j.violates() {
+            self.violations += 1;
+            self.first_falsified = Some(self.first_falsified.map_or(at, |f| f.min(at)));
+        }
+        for (h, &r) in self.histograms.iter_mut().zip(&j.robustness) {
+            h[histogram_bin(r)] += 1;
+        }
+        if self.worst.is_empty() {
+            self.worst = vec![j.clone(); j.robustness.len()];
+        } else {
+            for (r, w) in self.worst.iter_mut().enumerate() {
+                if j.robustness[r] < w.robustness[r] {
+                    *w = j.clone();
+                }
+            }
+        }
+        if o < self.best_objective {
+            self.best_objective = o;
+            self.improvements.push((at, o));
+            self.best = Some(j);
+        }
+    }
+
+    /// Whether it found a counterexample.
+    pub fn falsified(&self) -> bool {
+        self.first_falsified.is_some()
+    }
+
+    /// The best objective after `n` simulations (infinity before the first).
+    pub fn best_after(&self, n: usize) -> f64 {
+        self.improvements.iter().take_while(|(at, _)| *at <= n).last().map_or(f64::INFINITY, |(_, o)| *o)
+    }
+
+    /// Merge the shards of one random search into the search the whole
+    /// budget would have given (wall time summed). Exact: every statistic
+    /// is a count, a minimum with ties broken by the lower index, or a
+    /// running minimum over the union of improvements.
+    pub fn merge(shards: &[Search]) -> Result<Search, crate::study::MergeError> {
+        use crate::study::MergeError;
+        let first = shards.first().ok_or(MergeError::Empty)?;
+        let count = first.shard.count;
+        let mut seen = vec![false; count];
+        for s in shards {
+            if (s.method, s.seed, s.budget, s.shard.count, s.histograms.len())
+                != (first.method, first.seed, first.budget, count, first.histograms.len())
+            {
+                return Err(MergeError::Mismatch("method, seed, budget, shard count or requirements"));
+            }
+            if s.shard.index >= count {
+                return Err(MergeError::Invalid {
+                    field: "shard.index".into(),
+                    found: s.shard.index.to_string(),
+                    expected: format!("below shard.count = {count}"),
+                });
+            }
+            if std::mem::replace(&mut seen[s.shard.index], true) {
+                return Err(MergeError::Duplicate(s.shard.index + 1));
+            }
+        }
+        let missing: Vec<String> = (0..count).filter(|&i| !seen[i]).map(|i| (i + 1).to_string()).collect();
+        if !missing.is_empty() {
+            return Err(MergeError::Missing { missing: missing.join(", "), count });
+        }
+        let mut m = Search::new(first.method, first.seed, first.budget, Shard::ALL, first.histograms.len());
+        let better = |a: &Judged, ra: f64, b: &Judged, rb: f64| ra < rb || (ra == rb && a.index < b.index);
+        let mut improvements: Vec<(usize, f64)> = Vec::new();
+        for s in shards {
+            m.simulations += s.simulations;
+            m.violations += s.violations;
+            m.steps += s.steps;
+            m.wall_seconds += s.wall_seconds;
+            m.first_falsified = match (m.first_falsified, s.first_falsified) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
+            };
+            for (h, sh) in m.histograms.iter_mut().zip(&s.histograms) {
+                for (c, sc) in h.iter_mut().zip(sh) {
+                    *c += sc;
+                }
+            }
+            if m.worst.is_empty() {
+                m.worst = s.worst.clone();
+            } else {
+                for (r, (w, sw)) in m.worst.iter_mut().zip(&s.worst).enumerate() {
+                    if better(sw, sw.robustness[r], w, w.robustness[r]) {
+                        *w = sw.clone();
+                    }
+                }
+            }
+            if let Some(b) = &s.best {
+                let replace = match &m.best {
+                    None => true,
+                    Some(mb) => better(b, s.best_objective, mb, m.best_objective),
+                };
+                if replace {
+                    m.best = Some(b.clone());
+                    m.best_objective = s.best_objective;
+                }
+            }
+            improvements.extend(&s.improvements);
+        }
+        improvements.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let mut low = f64::INFINITY;
+        for (at, o) in improvements {
+            if o < low {
+                low = o;
+                m.improvements.push((at, o));
+            }
+        }
+        Ok(m)
+    }
+}
+
+/// The unit-cube coordinates of point `i` of a random search seeded `seed`.
+pub fn random_point(seed: u64, i: usize, dims: usize) -> Vec<f64> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::sim::seed::run_seed(seed, 0, i));
+    (0..dims).map(|_| rng.random::<f64>()).collect()
+}
+
+/// The unit-cube coordinates of point `i` of a Sobol search seeded `seed`.
+pub fn sobol_point(seed: u64, i: usize, dims: usize) -> Vec<f64> {
+    let scramble = crate::sim::seed::run_seed(seed, 1, 0) as u32;
+    (0..dims).map(|d| f64::from(sobol_burley::sample(i as u32, d as u32, scramble))).collect()
+}
+
+/// The most points a Sobol search may take (its index is 32-bit) and the
+/// most dimensions (sobol_burley's table).
+pub const SOBOL_MAX_POINTS: usize = u32::MAX as usize;
+/// See [`SOBOL_MAX_POINTS`].
+pub const SOBOL_MAX_DIMS: usize = sobol_burley::NUM_DIMENSIONS as usize;
+
+/// Points flown per parallel chunk of a random or Sobol search.
+const CHUNK: usize = 64;
+
+/// Search the space of `problem` with `method` for at most `budget`
+/// simulations (of which this call flies the indices `shard` owns: random
+/// only), with objective scales `scales` ([`Problem::scales`]).
+/// `progress` is called once per point flown.
+#[allow(clippy::too_many_arguments)]
+pub fn falsify(
+    problem: &Problem,
+    scales: &[f64],
+    method: Method,
+    budget: usize,
+    seed: u64,
+    stop: Stop,
+    shard: Shard,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Search, StudyError> {
+    let start = std::time::Instant::now();
+    let dims = problem.specs.space.len();
+    let n_req = problem.specs.requirements.len();
+    if shard != Shard::ALL && method != Method::Random {
+        return Err(StudyError::Search(format!(
+            "--shard with method {}: only random searches shard (their points are independent)",
+            method.name()
+        )));
+    }
+    if method == Method::Sobol && (budget > SOBOL_MAX_POINTS || dims > SOBOL_MAX_DIMS) {
+        return Err(StudyError::Search(format!(
+            "a Sobol search takes at most {SOBOL_MAX_POINTS} points in at most {SOBOL_MAX_DIMS} dimensions"
+        )));
+    }
+    let mut search = Search::new(method, seed, budget, shard, n_req);
+    match method {
+        Method::Random | Method::Sobol => {
+            let owned: Vec<usize> = (0..budget).filter(|&i| shard.owns(i)).collect();
+            for chunk in owned.chunks(CHUNK) {
+                let judged: Vec<Judged> = chunk
+                    .par_iter()
+                    .map(|&i| {
+                        let u = if method == Method::Random {
+                            random_point(seed, i, dims)
+                        } else {
+                            sobol_point(seed, i, dims)
+                        };
+                        let j = problem.judge(i, problem.specs.space.point(&u));
+                        progress();
+                        j
+                    })
+                    .collect::<Result<_, _>>()?;
+                for j in judged {
+                    let o = objective(&j, scales);
+                    search.add(j, o);
+                    if stop == Stop::AtFirst && search.falsified() {
+                        break;
+                    }
+                }
+                if stop == Stop::AtFirst && search.falsified() {
+                    break;
+                }
+            }
+        }
+        Method::Cmaes => cmaes_search(problem, scales, budget, seed, stop, &mut search, progress)?,
+    }
+    search.wall_seconds = start.elapsed().as_secs_f64();
+    Ok(search)
+}
+
+/// Initial step size of CMA-ES in the unit cube.
+const CMAES_SIGMA: f64 = 0.3;
+
+fn cmaes_search(
+    problem: &Problem,
+    scales: &[f64],
+    budget: usize,
+    seed: u64,
+    stop: Stop,
+    search: &mut Search,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(), StudyError> {
+    let dims = problem.specs.space.len();
+    let state = RefCell::new((std::mem::replace(search, Search::new(Method::Cmaes, 0, 0, Shard::ALL, 0)), None));
+    let done = |s: &(Search, Option<StudyError>)| {
+        s.1.is_some() || s.0.simulations >= budget || (stop == Stop::AtFirst && s.0.falsified())
+    };
+    // CMA-ES needs at least 2 dimensions' worth of a population; a 1-D space works too.
+    let mut population = 4 + (3.0 * (dims as f64).ln()).floor() as usize;
+    let mut restart = 0usize;
+    while !done(&state.borrow()) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::sim::seed::run_seed(seed, 2, restart));
+        let mean: Vec<f64> = (0..dims).map(|_| rng.random::<f64>()).collect();
+        let objective_fn = |x: &cmaes::DVector<f64>| -> f64 {
+            let mut s = state.borrow_mut();
+            if done(&s) {
+                return f64::MAX;
+            }
+            let inside: Vec<f64> = x.iter().map(|v| v.clamp(0.0, 1.0)).collect();
+            let penalty: f64 = x.iter().zip(&inside).map(|(a, b)| (a - b) * (a - b)).sum();
+            let index = s.0.simulations;
+            match problem.judge(index, problem.specs.space.point(&inside)) {
+                Ok(j) => {
+                    let o = objective(&j, scales);
+                    s.0.add(j, o);
+                    progress();
+                    // The optimiser needs finite values; -inf (a diverged run) is the best there is.
+                    o.max(-1e9) + penalty
+                }
+                Err(e) => {
+                    s.1 = Some(e);
+                    f64::MAX
+                }
+            }
+        };
+        let mut cm = cmaes::CMAESOptions::new(mean, CMAES_SIGMA)
+            .population_size(population)
+            .seed(crate::sim::seed::run_seed(seed, 3, restart))
+            .build(objective_fn)
+            .map_err(|e| StudyError::Search(format!("CMA-ES options: {e:?}")))?;
+        loop {
+            let ended = cm.next().is_some();
+            if ended || done(&state.borrow()) {
+                break;
+            }
+        }
+        drop(cm);
+        population *= 2;
+        restart += 1;
+    }
+    let (s, err) = state.into_inner();
+    *search = s;
+    match err {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// `n` independent searches (trial `t` seeded `run_seed(seed, 4, t)`), each
+/// stopping at its first counterexample, run in parallel: the falsification
+/// rate is the fraction that found one, and the simulations to falsify are
+/// averaged over those.
+pub fn trials(
+    problem: &Problem,
+    scales: &[f64],
+    method: Method,
+    budget: usize,
+    n: usize,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<Search>, StudyError> {
+    (0..n)
+        .into_par_iter()
+        .map(|t| {
+            let s = crate::sim::seed::run_seed(seed, 4, t);
+            // Inside a trial, points are flown one after another: trials are the parallel unit.
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .map_err(|e| StudyError::Search(format!("thread pool: {e}")))?
+                .install(|| falsify(problem, scales, method, budget, s, Stop::AtFirst, Shard::ALL, progress))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn histogram_bins_cover_the_line_in_order() {
+        let mut last = 0;
+        for r in [f64::NEG_INFINITY, -1e9, -1e4, -5.0, -1e-3, -1e-9, -0.0, 0.0, 1e-9, 1e-3, 0.5, 7.0, 1e4, 1e9] {
+            let b = histogram_bin(r);
+            assert!(b < HISTOGRAM_BINS && b >= last, "{r}: bin {b} after {last}");
+            let (lo, hi) = histogram_edges(b);
+            assert!(lo <= r && r <= hi || r.is_infinite(), "{r} not in [{lo}, {hi}] (bin {b})");
+            last = b;
+        }
+        assert_eq!(histogram_bin(f64::NAN), 0);
+        assert!(histogram_bin(-1e-4) < histogram_bin(1e-4));
+    }
+}

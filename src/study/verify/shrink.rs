@@ -1,0 +1,61 @@
+//! Shrinking a counterexample toward the nominal scenario, as proptest
+//! shrinks a failing input.
+
+use super::{Judged, Problem, nominal};
+use crate::study::StudyError;
+
+/// A counterexample moved toward the nominal scenario while it stays one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shrunk {
+    /// The shrunk counterexample, judged.
+    pub judged: Judged,
+    /// Simulations the shrinking flew.
+    pub simulations: usize,
+}
+
+/// Shrink the counterexample `cex` (the set not met): each coordinate in
+/// turn goes to its nominal value if the point stays a counterexample
+/// there, otherwise as close to it as `steps` bisections find while it stays
+/// one. The seed and the error axis have no nominal value and are kept.
+/// Every accepted point was flown and judged, so the result is a
+/// counterexample by construction; a point that is not one comes back as is.
+pub fn shrink(problem: &Problem, cex: &Judged, steps: usize) -> Result<Shrunk, StudyError> {
+    let mut best = cex.clone();
+    let mut simulations = 0;
+    if !best.violates() {
+        return Ok(Shrunk { judged: best, simulations });
+    }
+    for k in 0..best.point.values.len() {
+        let (dim, from) = best.point.values[k];
+        let Some(to) = nominal(problem.scenario, dim) else { continue };
+        if from == to {
+            continue;
+        }
+        let at = |v: f64, best: &Judged| {
+            let mut p = best.point.clone();
+            p.values[k].1 = v;
+            p
+        };
+        // Straight to nominal first.
+        let j = problem.judge(cex.index, at(to, &best))?;
+        simulations += 1;
+        if j.violates() {
+            best = j;
+            continue;
+        }
+        // Bisect between the failing value (nearer `from`) and the passing one (`to`).
+        let (mut bad, mut good) = (from, to);
+        for _ in 0..steps {
+            let mid = 0.5 * (bad + good);
+            let j = problem.judge(cex.index, at(mid, &best))?;
+            simulations += 1;
+            if j.violates() {
+                bad = mid;
+                best = j;
+            } else {
+                good = mid;
+            }
+        }
+    }
+    Ok(Shrunk { judged: best, simulations })
+}
