@@ -18,9 +18,9 @@ use crate::study::verify::{Search, clopper_pearson_upper};
 
 const METHOD_COLORS: [&str; 3] = ["#1f77b4", "#2ca02c", "#d62728"];
 
-/// The name of a law's counterexample file in the report directory.
-pub fn counterexample_name(law: &str) -> String {
-    format!("cex-{law}.toml")
+/// The name of the counterexample file of a law and requirement in the report directory.
+pub fn counterexample_name(law: &str, requirement: &str) -> String {
+    format!("cex-{law}-{requirement}.toml")
 }
 
 /// Every file of the report.
@@ -39,8 +39,8 @@ pub fn render(
     let mut files = vec![ReportFile::text("budget.svg", budget_figure(results, settings.budget))];
     for r in results {
         files.push(ReportFile::text(format!("robustness_{}.svg", r.law.name()), histogram_figure(specs, r)));
-        if let Some(c) = &r.counterexample {
-            files.push(ReportFile::text(counterexample_name(r.law.name()), c.clone()));
+        for c in r.requirements.iter().filter_map(|q| q.counterexample.as_ref()) {
+            files.push(ReportFile::text(c.file_name.clone(), c.toml.clone()));
         }
     }
     files.push(ReportFile::text("trials.csv", trials_csv(results)?));
@@ -268,7 +268,11 @@ fn markdown(
         .map(|r| {
             r.trials.iter().flat_map(|(_, t)| t).map(|t| t.simulations).sum::<usize>()
                 + r.search.simulations
-                + r.shrunk.as_ref().map_or(0, |x| x.2.simulations)
+                + r.requirements
+                    .iter()
+                    .filter_map(|q| q.counterexample.as_ref())
+                    .map(|c| c.shrunk.simulations)
+                    .sum::<usize>()
                 + r.sampling.simulations
                 + 1
         })
@@ -385,55 +389,48 @@ fn markdown(
         let _ = writeln!(md, "\n### Lowest robustness per requirement\n");
         let _ = writeln!(
             md,
-            "From the CMA-ES search ({} simulations) and the {} samples, whichever went lower:\n",
+            "Over every point this law's searches flew (trials, the CMA-ES search of {} simulations, the {} samples). \
+             A violated requirement's lowest point is shrunk toward the nominal scenario while that requirement stays \
+             violated (every coordinate moved to its nominal value, or as near as bisection finds) and written as a \
+             scenario file; `quadstep simulate --scenario <file>` replays it, same run, same robustness to the bit.\n",
             r.search.simulations, r.sampling.simulations
         );
-        let _ = writeln!(md, "| requirement | lowest robustness | verdict | found by | at |");
-        let _ = writeln!(md, "|---|---|---|---|---|");
-        for (i, q) in specs.requirements.iter().enumerate() {
-            let (a, b) = (&r.search.worst[i], &r.sampling.worst[i]);
-            let (w, by) = if a.robustness[i] <= b.robustness[i] { (a, "cmaes") } else { (b, "sampling") };
-            let rho = w.robustness[i];
+        let _ = writeln!(
+            md,
+            "| requirement | lowest robustness | verdict | found by | shrunk counterexample | scenario file |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|---|");
+        for (i, (q, l)) in specs.requirements.iter().zip(&r.requirements).enumerate() {
+            let rho = l.found.robustness[i];
+            let (shrunk, file) = match &l.counterexample {
+                Some(c) => (
+                    format!(
+                        "{} (robustness {}; {} simulations)",
+                        c.shrunk.judged.point,
+                        fmt_rho(c.shrunk.judged.robustness[i]),
+                        c.shrunk.simulations
+                    ),
+                    format!("[{}]({})", c.file_name, c.file_name),
+                ),
+                None => (format!("- (lowest at {})", l.found.point), "-".to_string()),
+            };
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {by} | {} |",
+                "| {} | {} | {} | {} | {shrunk} | {file} |",
                 q.name,
                 fmt_rho(rho),
                 if rho > 0.0 { "met" } else { "**violated**" },
-                w.point
+                l.method.name(),
             );
         }
-        let _ = writeln!(md, "\n### Counterexample\n");
-        match (&r.shrunk, &r.counterexample) {
-            (Some((method, found, sh)), Some(_)) => {
-                let name = counterexample_name(law);
-                let heading = sh.judged.point.get(crate::spec::Dim::PsiDeg);
-                let _ = writeln!(
-                    md,
-                    "The lowest point of all this law's searches (found by {}; normalised robustness {}, breaking {}) \
-                     shrunk toward the nominal scenario in {} simulations: every coordinate moved to its nominal value, \
-                     or as near as bisection found while the set stays violated.\n\n- found at: {}\n- shrunk to: {}\n\
-                     - breaks: {}\n- set robustness: {}{}\n- scenario file: [{name}]({name}); replay it (same run, \
-                     same robustness to the bit):\n\n{}\n",
-                    method.name(),
-                    fmt_rho(lowest(r)),
-                    found.broken(specs).join(", "),
-                    sh.simulations,
-                    found.point,
-                    sh.judged.point,
-                    sh.judged.broken(specs).join(", "),
-                    fmt_rho(sh.judged.worst()),
-                    heading.map(|p| format!("\n- heading psi: {p:.2} deg")).unwrap_or_default(),
-                    code_block("sh", &format!("quadstep simulate --scenario {out_dir}/{name}"))
-                );
-            }
-            _ => {
-                let _ = writeln!(
-                    md,
-                    "None in any search: the lowest normalised robustness reached was {} (> 0).\n",
-                    fmt_rho(lowest(r))
-                );
-            }
+        if let Some(c) = r.requirements.iter().filter_map(|l| l.counterexample.as_ref()).next() {
+            let _ = writeln!(
+                md,
+                "\nFor example:\n\n{}\n",
+                code_block("sh", &format!("quadstep simulate --scenario {out_dir}/{}", c.file_name))
+            );
+        } else {
+            let _ = writeln!(md, "\nNo requirement was violated at any point flown: no counterexample.\n");
         }
         let _ = writeln!(md, "### Statistical bound\n");
         let k = r.sampling.violations;

@@ -439,26 +439,21 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
     let bar = progress_bar(a.quiet, total, "{bar:40} {pos}/{len} simulations at most, eta {eta}");
     let start = std::time::Instant::now();
     let out_dir = a.out.display().to_string();
-    let results =
-        campaign(&sc, &specs, &laws, &settings, &|l| format!("{out_dir}/{}", counterexample_name(l.name())), &|| {
-            bar.inc(1)
-        })?;
+    let results = campaign(&sc, &specs, &laws, &settings, &|l, q| counterexample_name(l.name(), q), &|| bar.inc(1))?;
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
     let files = render(&sc, &specs, &settings, &results, wall, &out_dir, &super::command_line())?;
     dir.commit(&files).with_context(|| format!("writing the report into {}", a.out.display()))?;
     for r in &results {
+        let broken: Vec<&str> =
+            r.requirements.iter().filter_map(|l| l.counterexample.as_ref()).map(|c| c.file_name.as_str()).collect();
         say!(
-            "{} law: lowest normalised robustness {:.4}, {} of {} samples violate{}",
+            "{} law: lowest normalised robustness {:.4}, {} of {} samples violate; counterexamples in {out_dir}: {}",
             r.law.name(),
             quadstep::report::verification::lowest(r),
             r.sampling.violations,
             r.sampling.simulations,
-            if r.counterexample.is_some() {
-                format!(", counterexample {out_dir}/{}", counterexample_name(r.law.name()))
-            } else {
-                String::new()
-            }
+            if broken.is_empty() { "none".to_string() } else { broken.join(", ") }
         );
     }
     say!("report: {} ({wall:.1} s)", a.out.join("README.md").display());

@@ -6,7 +6,7 @@
 //! the robustness distribution.
 
 use super::search::{Method, Search, Stop, falsify, trials};
-use super::shrink::{Shrunk, shrink};
+use super::shrink::{Shrunk, shrink_requirement};
 use super::{Judged, Problem, counterexample_toml};
 use crate::control::LawKind;
 use crate::params::Scenario;
@@ -51,13 +51,32 @@ pub struct LawCampaign {
     pub trials: Vec<(Method, Vec<Search>)>,
     /// The full-budget CMA-ES search for the lowest robustness.
     pub search: Search,
-    /// The lowest point of all this law's searches, if it is a counterexample:
-    /// the method that found it, the point, and the point shrunk toward nominal.
-    pub shrunk: Option<(Method, Judged, Shrunk)>,
-    /// The shrunk counterexample's scenario file.
-    pub counterexample: Option<String>,
     /// The independent random sample.
     pub sampling: Search,
+    /// Per requirement (spec file order): its lowest point over all searches.
+    pub requirements: Vec<Lowest>,
+}
+
+/// A requirement's lowest point over all of a law's searches.
+#[derive(Debug, Clone)]
+pub struct Lowest {
+    /// The method of the search that flew it.
+    pub method: Method,
+    /// The point.
+    pub found: Judged,
+    /// If it violates the requirement: shrunk toward nominal while it still does.
+    pub counterexample: Option<Counterexample>,
+}
+
+/// A shrunk counterexample to one requirement and its scenario file.
+#[derive(Debug, Clone)]
+pub struct Counterexample {
+    /// The shrunk point, judged.
+    pub shrunk: Shrunk,
+    /// File name given by the caller.
+    pub file_name: String,
+    /// The scenario file's text.
+    pub toml: String,
 }
 
 /// Run the campaign for each law; `progress(done)` is called with the
@@ -67,7 +86,7 @@ pub fn campaign(
     specs: &SpecSet,
     laws: &[LawKind],
     s: &Settings,
-    cex_name: &dyn Fn(LawKind) -> String,
+    cex_name: &dyn Fn(LawKind, &str) -> String,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<LawCampaign>, StudyError> {
     let mut out = Vec::new();
@@ -99,36 +118,46 @@ pub fn campaign(
             Shard::ALL,
             progress,
         )?;
-        // The lowest point any search of this law flew.
-        let lowest = t
-            .iter()
-            .flat_map(|(_, ts)| ts.iter())
-            .chain([&search, &sampling])
-            .filter(|x| x.best.is_some())
-            .min_by(|a, b| a.best_objective.total_cmp(&b.best_objective));
-        let (shrunk, counterexample) = match lowest.and_then(|x| x.best.as_ref().map(|b| (x, b))) {
-            Some((from, b)) if b.violates() => {
-                let sh = shrink(&problem, b, s.shrink_steps)?;
-                let name = cex_name(law);
+        // Per requirement: the lowest point any search of this law flew
+        // (first in the order full search, samples, trials on a tie).
+        let all: Vec<&Search> =
+            [&search, &sampling].into_iter().chain(t.iter().flat_map(|(_, ts)| ts.iter())).collect();
+        let mut requirements = Vec::new();
+        for (r, q) in specs.requirements.iter().enumerate() {
+            let Some((from, found)) = all
+                .iter()
+                .filter_map(|x| x.worst.get(r).map(|j| (*x, j)))
+                .reduce(|a, b| if b.1.robustness[r] < a.1.robustness[r] { b } else { a })
+            else {
+                continue;
+            };
+            let counterexample = if found.robustness[r] > 0.0 {
+                None
+            } else {
+                let shrunk = shrink_requirement(&problem, found, r, s.shrink_steps)?;
+                let name = cex_name(law, &q.name);
                 let header = format!(
-                    "Counterexample for the {} law, found by a {} search (simulation {} of {}, seed {}) and shrunk \
-                     toward the nominal scenario\n({} more simulations); written by `quadstep report verification`.\n\
-                     Point: {}\nBreaks: {}\nReplay: quadstep simulate --scenario {name}",
+                    "Counterexample to requirement {:?} ({}) for the {} law: the lowest point a {} search flew\n\
+                     (simulation {} of {}, seed {}), shrunk toward the nominal scenario in {} more simulations;\n\
+                     written by `quadstep report verification`.\nPoint: {}\nBreaks: {}\n\
+                     Replay: quadstep simulate --scenario <this file>",
+                    q.name,
+                    q.text,
                     law.name(),
                     from.method.name(),
-                    b.index + 1,
+                    found.index + 1,
                     from.simulations,
                     from.seed,
-                    sh.simulations,
-                    sh.judged.point,
-                    sh.judged.broken(specs).join(", "),
+                    shrunk.simulations,
+                    shrunk.judged.point,
+                    shrunk.judged.broken(specs).join(", "),
                 );
-                let text = counterexample_toml(&problem, &sh.judged, &header)?;
-                (Some((from.method, b.clone(), sh)), Some(text))
-            }
-            _ => (None, None),
-        };
-        out.push(LawCampaign { law, scales, trials: t, search, shrunk, counterexample, sampling });
+                let text = counterexample_toml(&problem, &shrunk.judged, &header)?;
+                Some(Counterexample { shrunk, file_name: name, toml: text })
+            };
+            requirements.push(Lowest { method: from.method, found: found.clone(), counterexample });
+        }
+        out.push(LawCampaign { law, scales, trials: t, search, sampling, requirements });
     }
     Ok(out)
 }

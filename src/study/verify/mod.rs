@@ -32,7 +32,7 @@ use crate::spec::{Dim, Monitor, Point, SignalContext, SpecSet};
 pub use bound::{clopper_pearson_upper, zero_failure_bound};
 pub use replay::{ReplayError, Replayed, counterexample_toml, replay};
 pub use search::{Method, Search, Stop, falsify, trials};
-pub use shrink::{Shrunk, shrink};
+pub use shrink::{Shrunk, shrink, shrink_requirement};
 
 /// The reference speed (m/s) of a point whose space does not vary it.
 pub const NOMINAL_SPEED: f64 = 1.0;

@@ -20,9 +20,24 @@ pub struct Shrunk {
 /// Every accepted point was flown and judged, so the result is a
 /// counterexample by construction; a point that is not one comes back as is.
 pub fn shrink(problem: &Problem, cex: &Judged, steps: usize) -> Result<Shrunk, StudyError> {
+    shrink_while(problem, cex, steps, &Judged::violates)
+}
+
+/// [`shrink`] for one requirement: the point moves toward nominal while
+/// requirement `r` (in the spec file's order) stays violated.
+pub fn shrink_requirement(problem: &Problem, cex: &Judged, r: usize, steps: usize) -> Result<Shrunk, StudyError> {
+    shrink_while(problem, cex, steps, &|j: &Judged| j.robustness.get(r).is_none_or(|x| *x <= 0.0 || x.is_nan()))
+}
+
+fn shrink_while(
+    problem: &Problem,
+    cex: &Judged,
+    steps: usize,
+    fails: &dyn Fn(&Judged) -> bool,
+) -> Result<Shrunk, StudyError> {
     let mut best = cex.clone();
     let mut simulations = 0;
-    if !best.violates() {
+    if !fails(&best) {
         return Ok(Shrunk { judged: best, simulations });
     }
     for k in 0..best.point.values.len() {
@@ -39,7 +54,7 @@ pub fn shrink(problem: &Problem, cex: &Judged, steps: usize) -> Result<Shrunk, S
         // Straight to nominal first.
         let j = problem.judge(cex.index, at(to, &best))?;
         simulations += 1;
-        if j.violates() {
+        if fails(&j) {
             best = j;
             continue;
         }
@@ -49,7 +64,7 @@ pub fn shrink(problem: &Problem, cex: &Judged, steps: usize) -> Result<Shrunk, S
             let mid = 0.5 * (bad + good);
             let j = problem.judge(cex.index, at(mid, &best))?;
             simulations += 1;
-            if j.violates() {
+            if fails(&j) {
                 bad = mid;
                 best = j;
             } else {
