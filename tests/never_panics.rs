@@ -72,6 +72,48 @@ proptest! {
         }
     }
 
+    /// A replayable scenario (the paper's file with `model_error.mass`, a
+    /// `[flight]` and a `[replay]` table, as `quadstep verify` writes one)
+    /// with any value in one or two of the added fields: refused with an
+    /// error, or replayed without a panic.
+    #[test]
+    fn any_replayable_scenario(picks in proptest::collection::vec((any::<prop::sample::Index>(), any_value()), 1..3)) {
+        let base = PAPER_TOML.replacen("relative = 0.01", "relative = 0.01\nmass = 0.0", 1);
+        let mut added: Vec<String> = [
+            "[flight]",
+            "speed = 1.0",
+            "seed = 3",
+            "initial_attitude = [0.0, 0.0, 0.0, 1.0]",
+            "initial_body_rate = [0.0, 0.0, 0.0]",
+            "duration = 0.05",
+            "[[replay.requirement]]",
+            "name = \"a\"",
+            "formula = \"always tilt < 30\"",
+            "robustness = 1.0",
+        ]
+        .map(str::to_string)
+        .to_vec();
+        let value_lines: Vec<usize> = (0..added.len()).filter(|&i| added[i].contains(" = ")).collect();
+        let mut mass = String::from("mass = 0.0");
+        for (index, value) in &picks {
+            let k = index.index(value_lines.len() + 1);
+            if k == value_lines.len() {
+                mass = format!("mass = {value}");
+            } else {
+                let i = value_lines[k];
+                let key = added[i].split(" = ").next().unwrap_or("").to_string();
+                added[i] = format!("{key} = {value}");
+            }
+        }
+        let text = format!("{}\n{}\n", base.replacen("mass = 0.0", &mass, 1), added.join("\n"));
+        if let Ok(sc) = Scenario::from_toml_str(&text, "cex.toml")
+            && let Some(Ok(sim)) = sc.flight_simulator()
+            && sim.steps_total() <= 2_000
+        {
+            let _ = quadstep::study::verify::replay(&sc);
+        }
+    }
+
     /// Any bit pattern as a demand, every allocator: an error, or speeds in
     /// the limits and a finite wrench.
     #[test]
