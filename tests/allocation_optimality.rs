@@ -96,6 +96,30 @@ proptest! {
         prop_assert!(ee - ec <= 1e-6 * scale, "wrench error {ee} vs {ec}");
     }
 
+    /// The lag-aware law's wrench-rate allocation: the same problem in a box
+    /// given per call (any signs: a rotor's speed rate may be negative), the
+    /// exact solver's `solve_scaled_within` against clarabel built on a copy
+    /// of the problem with that box.
+    #[test]
+    fn exact_in_a_moving_box_matches_clarabel(kind in 0usize..4, d in prop_oneof![demand(10.0), demand(100.0)], w in weights(), ends in prop::collection::vec((-1.0..1.0f64, -1.0..1.0f64), 8)) {
+        let g = geometry(kind);
+        let rho = if g.len() > 4 { 1e-4 } else { 1e-6 };
+        let mut ex = ExactSolver::new(&g, w, rho, 0.0, WMAX).unwrap();
+        let mut qp = ex.qp().clone();
+        for (i, &(a, b)) in ends.iter().enumerate().take(g.len()) {
+            qp.lower[i] = a.min(b);
+            qp.upper[i] = a.max(b);
+        }
+        let xe = ex.solve_scaled_within(&d, &qp.lower, &qp.upper);
+        let xc = ClarabelSolver::from_qp(qp.clone()).unwrap().solve_scaled(&d).unwrap();
+        for i in 0..g.len() {
+            prop_assert!(xe[i] >= qp.lower[i] && xe[i] <= qp.upper[i], "x{i} = {} outside [{}, {}]", xe[i], qp.lower[i], qp.upper[i]);
+        }
+        prop_assert!(qp.kkt_residual(&xe, &d) < 1e-9, "kkt {}", qp.kkt_residual(&xe, &d));
+        let (fe, fc) = (qp.objective(&xe, &d), qp.objective(&xc, &d));
+        prop_assert!(fe <= fc * (1.0 + 1e-12) + 1e-18, "exact objective {fe} above clarabel's {fc}");
+    }
+
     #[test]
     fn speeds_always_inside_limits(kind in 0usize..4, d in demand(20.0), w in weights()) {
         let g = geometry(kind);

@@ -19,6 +19,11 @@ pub struct ClipAllocator {
 }
 
 impl ClipAllocator {
+    /// The problem data.
+    pub fn qp(&self) -> &QpData {
+        &self.qp
+    }
+
     /// A clip allocator (weights only matter for the reported QP data).
     pub fn new(geometry: &RotorGeometry, speed_min: f64, speed_max: f64) -> Result<Self, AllocationError> {
         Self::with_limits(geometry, &RotorLimits::uniform(geometry.len(), speed_min, speed_max))
@@ -63,6 +68,11 @@ pub struct Px4Allocator {
 }
 
 impl Px4Allocator {
+    /// The problem data.
+    pub fn qp(&self) -> &QpData {
+        &self.qp
+    }
+
     /// A PX4-style allocator.
     pub fn new(geometry: &RotorGeometry, speed_min: f64, speed_max: f64) -> Result<Self, AllocationError> {
         Self::with_limits(geometry, &RotorLimits::uniform(geometry.len(), speed_min, speed_max))

@@ -30,6 +30,7 @@ pub mod exact;
 pub mod geometry;
 pub mod problem;
 pub mod qp;
+pub mod rate;
 
 use serde::{Deserialize, Serialize};
 
@@ -39,6 +40,7 @@ pub use exact::ExactSolver;
 pub use geometry::{MAX_ROTORS, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
 pub use problem::{AllocStatus, Allocation, AllocationError, Axes, QpData, RotorLimits};
 pub use qp::ClarabelSolver;
+pub use rate::RateAllocation;
 
 /// The standard demand set of `reports/allocation.md` and the allocation
 /// benchmark, for the paper's vehicle (hover thrust 11.77 N, all rotors at
@@ -183,6 +185,16 @@ impl Allocator {
         speed_max: f64,
     ) -> Result<Self, AllocationError> {
         Self::new(p.allocator, geometry, p.weights, p.regularization, speed_min, speed_max)
+    }
+
+    /// The problem data (mixer, weights, scales, limits).
+    pub fn qp(&self) -> &QpData {
+        match self {
+            Self::Exact(s) => s.qp(),
+            Self::Clarabel(s) => s.qp(),
+            Self::Clip(s) => s.qp(),
+            Self::Px4(s) => s.qp(),
+        }
     }
 
     /// Allocate the demand `[f, tau_x, tau_y, tau_z]` (N, N m, body).

@@ -208,9 +208,36 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
     /// The scaled optimum x (u = x Omega_max^2) for a checked demand.
     #[inline]
     pub fn solve_scaled(&mut self, d: &Wrench<T>) -> RotorVector<T> {
+        let (x, fell_back) = self.solve_box(d, &self.qp.lower, &self.qp.upper);
+        self.fallbacks += u64::from(fell_back);
+        x
+    }
+
+    /// The scaled optimum without the box: `K d`.
+    #[inline]
+    pub fn unconstrained_scaled(&self, d: &Wrench<T>) -> RotorVector<T> {
+        self.k * d
+    }
+
+    /// The same least-squares problem (same mixer, weights and regulariser)
+    /// in a box given per call: `lo <= x <= hi` entrywise (scaled like x;
+    /// `lo_i == hi_i` holds variable i fixed). The tables do not depend on
+    /// the box, so any box costs what the solver's own does. For boxes that
+    /// move with the state, such as rotor-speed rates (the lag-aware law).
+    /// The caller keeps `lo <= hi` and every entry finite.
+    #[inline]
+    pub fn solve_scaled_within(&mut self, d: &Wrench<T>, lo: &RotorVector<T>, hi: &RotorVector<T>) -> RotorVector<T> {
+        let (x, fell_back) = self.solve_box(d, lo, hi);
+        self.fallbacks += u64::from(fell_back);
+        x
+    }
+
+    /// The active-set iteration in the box `[lo, hi]`; true when it fell
+    /// back to enumeration.
+    #[inline]
+    fn solve_box(&self, d: &Wrench<T>, lo: &RotorVector<T>, hi: &RotorVector<T>) -> (RotorVector<T>, bool) {
         let n = self.qp.n;
         let x = self.k * d;
-        let (lo, hi) = (&self.qp.lower, &self.qp.upper);
         let mut set = [Bound::Free; MAX_ROTORS];
         let mut feasible = true;
         for i in 0..n {
@@ -227,11 +254,11 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
             }
         }
         if feasible {
-            return x;
+            return (x, false);
         }
         let g = self.qp.g(d);
         for _ in 0..4 * n {
-            let (x, grad) = self.solve_with(&set, d, &g);
+            let (x, grad) = self.solve_with(&set, d, &g, lo, hi);
             let mut changed = false;
             for i in 0..n {
                 if lo[i] == hi[i] {
@@ -250,11 +277,10 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 }
             }
             if !changed {
-                return x;
+                return (x, false);
             }
         }
-        self.fallbacks += 1;
-        self.enumerate(d, &g)
+        (self.enumerate(d, &g, lo, hi), true)
     }
 
     /// Solve with the given active set: returns x and the gradient H x - g,
@@ -266,14 +292,16 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         set: &[Bound; MAX_ROTORS],
         d: &Wrench<T>,
         g: &RotorVector<T>,
+        lo: &RotorVector<T>,
+        hi: &RotorVector<T>,
     ) -> (RotorVector<T>, RotorVector<T>) {
         let mut xa = RotorVector::zeros();
         let mut mask = 0usize;
         for i in 0..self.qp.n {
             match set[i] {
                 Bound::Free => mask |= 1 << i,
-                Bound::Lower => xa[i] = self.qp.lower[i],
-                Bound::Upper => xa[i] = self.qp.upper[i],
+                Bound::Lower => xa[i] = lo[i],
+                Bound::Upper => xa[i] = hi[i],
             }
         }
         // mask < 2^n <= the table's length, checked in from_qp.
@@ -285,7 +313,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
 
     /// Exhaustive search over all 3^n active sets for the KKT point (a
     /// fixed rotor only at its bound).
-    fn enumerate(&self, d: &Wrench<T>, g: &RotorVector<T>) -> RotorVector<T> {
+    fn enumerate(&self, d: &Wrench<T>, g: &RotorVector<T>, lo: &RotorVector<T>, hi: &RotorVector<T>) -> RotorVector<T> {
         let n = self.qp.n;
         let total = 3usize.pow(n as u32);
         let mut best: Option<(T, RotorVector<T>)> = None;
@@ -299,21 +327,21 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                     1 => Bound::Lower,
                     _ => Bound::Upper,
                 };
-                skip |= self.qp.lower[i] == self.qp.upper[i] && *s != Bound::Lower;
+                skip |= lo[i] == hi[i] && *s != Bound::Lower;
                 c /= 3;
             }
             if skip {
                 continue;
             }
-            let (x, grad) = self.solve_with(&set, d, g);
+            let (x, grad) = self.solve_with(&set, d, g, lo, hi);
             // KKT violation of this candidate.
             let mut viol = T::zero();
             for i in 0..n {
-                if self.qp.lower[i] == self.qp.upper[i] {
+                if lo[i] == hi[i] {
                     continue; // a fixed rotor has no multiplier sign to respect
                 }
                 viol = viol.max(match set[i] {
-                    Bound::Free => (self.qp.lower[i] - x[i]).max(x[i] - self.qp.upper[i]).max(T::zero()),
+                    Bound::Free => (lo[i] - x[i]).max(x[i] - hi[i]).max(T::zero()),
                     Bound::Lower => (-grad[i]).max(T::zero()),
                     Bound::Upper => grad[i].max(T::zero()),
                 });
