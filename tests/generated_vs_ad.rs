@@ -10,7 +10,7 @@
 use num_dual::{Dual64, DualNum};
 use proptest::prelude::*;
 use quadstep::control::reference;
-use quadstep::generated::{corrected_law, paper_law};
+use quadstep::generated::{corrected_law, lag_aware_law, paper_law};
 
 /// Paper alpha1 = k5 P(q_b)^T Q(conj q_d)^T z1, written directly from the
 /// equations, generic over the number type (for AD).
@@ -59,6 +59,37 @@ fn corrected_alpha1_generic<T: DualNum<Primitive = f64> + Copy>(qb: [T; 4], qd: 
         a[j] *= -k5;
     }
     a
+}
+
+/// The corrected tau_b = w x Jw - (1/2 + k5 k6) eps - k6 w - k5 J eps_dot,
+/// eps = S(q_b)^T q_d, eps_dot = S(q_b_dot)^T q_d, q_b_dot = -1/2 S(q_b) w,
+/// generic in q_b and w (for AD along a trajectory).
+fn corrected_tau_generic<T: DualNum<Primitive = f64> + Copy>(
+    qb: [T; 4],
+    qd: [f64; 4],
+    w: [T; 3],
+    j: &[f64; 6],
+    k5: f64,
+    k6: f64,
+) -> [T; 3] {
+    let s_of = |q: [T; 4]| {
+        let (q1, q2, q3, q4) = (q[0], q[1], q[2], q[3]);
+        [[-q4, q3, -q2], [-q3, -q4, q1], [q2, -q1, -q4], [q1, q2, q3]]
+    };
+    let st_qd = |s: [[T; 3]; 4]| -> [T; 3] {
+        std::array::from_fn(|c| (0..4).fold(T::from(0.0), |acc, r| acc + s[r][c] * qd[r]))
+    };
+    let s = s_of(qb);
+    let eps = st_qd(s);
+    let qbd: [T; 4] = std::array::from_fn(|r| (0..3).fold(T::from(0.0), |acc, c| acc + s[r][c] * w[c]) * (-0.5));
+    let eps_dot = st_qd(s_of(qbd));
+    let jm = [[j[0], j[3], j[4]], [j[3], j[1], j[5]], [j[4], j[5], j[2]]];
+    let mul =
+        |v: [T; 3]| -> [T; 3] { std::array::from_fn(|r| (0..3).fold(T::from(0.0), |acc, c| acc + v[c] * jm[r][c])) };
+    let jw = mul(w);
+    let jed = mul(eps_dot);
+    let cross = [w[1] * jw[2] - w[2] * jw[1], w[2] * jw[0] - w[0] * jw[2], w[0] * jw[1] - w[1] * jw[0]];
+    std::array::from_fn(|i| cross[i] - eps[i] * (0.5 + k5 * k6) - w[i] * k6 - jed[i] * k5)
 }
 
 fn unit(v: [f64; 4]) -> [f64; 4] {
@@ -111,6 +142,24 @@ proptest! {
         prop_assert!(close(&corrected_law::alpha1(&qb, &qd, k5), &reference::corrected_alpha1(&qb, &qd, k5), 1e-11));
         prop_assert!(close(&paper_law::tau_b(&qb, &qd, &w, &j, k5, k6), &reference::paper_tau_b(&qb, &qd, &w, &j, k5, k6), 1e-10));
         prop_assert!(close(&corrected_law::tau_b(&qb, &qd, &w, &j, k5, k6), &reference::corrected_tau_b(&qb, &qd, &w, &j, k5, k6), 1e-10));
+    }
+
+    /// The lag-aware law's tau_b_dot (step L2) is the time derivative of the
+    /// corrected tau_b along (q_b_dot, w_dot): forward-mode AD of tau_b in
+    /// the direction of the trajectory, independent of the derivation.
+    #[test]
+    fn lag_aware_tau_b_dot_is_the_rate_of_tau_b(qb in quat(), qd in quat(), w in prop::array::uniform3(-5.0..5.0f64), wd in prop::array::uniform3(-50.0..50.0f64), j in inertia(), k5 in 1.0..50.0f64, k6 in 0.3..20.0f64) {
+        let qbd = qb_dot(&qb, &w);
+        let x: [Dual64; 4] = std::array::from_fn(|k| Dual64::new(qb[k], qbd[k]));
+        let v: [Dual64; 3] = std::array::from_fn(|k| Dual64::new(w[k], wd[k]));
+        let t = corrected_tau_generic(x, qd, v, &j, k5, k6);
+        let tau = corrected_law::tau_b(&qb, &qd, &w, &j, k5, k6);
+        prop_assert!(close(&t.map(|d| d.re), &tau, 1e-10), "the generic tau_b is the generated one");
+        let ad = t.map(|d| d.eps);
+        let got = lag_aware_law::tau_b_dot(&qb, &qd, &w, &wd, &j, k5, k6);
+        // |tau_b_dot| reaches ~1e4 (k5 J eps_ddot with |w_dot| = 50): relative 1e-12.
+        let scale = 1.0 + ad.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        prop_assert!(close(&got, &ad, 1e-12 * scale), "{got:?} vs AD {ad:?}");
     }
 
     /// The corrected tau_b uses alpha1_dot = (d alpha1 / d q_b) q_b_dot: check

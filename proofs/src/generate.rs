@@ -225,6 +225,68 @@ pub fn corrected_law(c: &Ctx) -> Vec<Function> {
     vec![alpha1, jacobian, tau_f]
 }
 
+const WD: &str = "let [wd1, wd2, wd3] = *wd;";
+
+/// The lag-aware law's functions: the time derivative of the corrected
+/// law's torque along the loop (step L2), staged.
+pub fn lag_aware_law(c: &Ctx) -> Vec<Function> {
+    let k5 = parse!("k5");
+    let k6 = parse!("k6");
+    let half = Atom::num(1) / Atom::num(2);
+    let w = sym::vec3("w");
+    let wd = sym::vec3("wd");
+    let eps = c.eps();
+    let qbds = syms("qbd", 4);
+    let eps_dot = sym::s_matrix(&qbds).t().mul(&c.qd);
+    let qbdd = sym::s_matrix(&qbds).mul(&w).add(&c.s.mul(&wd)).scale(&-half.clone());
+    let qbdds = syms("qbdd", 4);
+    let eps_ddot = sym::s_matrix(&qbdds).t().mul(&c.qd);
+    let mut st_j = Vec::new();
+    let _ = tau_common(&mut st_j);
+    let jm = inertia_syms();
+    let jwd = jm.mul(&wd);
+    let jedd = jm.mul(&syms("edd", 3));
+    let c1 = &half + &k5 * &k6;
+    let out = sym::cross(&wd, &syms("jw", 3))
+        .add(&sym::cross(&w, &syms("jwd", 3)))
+        .sub(&syms("ed", 3).scale(&c1))
+        .sub(&wd.scale(&k6))
+        .sub(&syms("jedd", 3).scale(&k5));
+    let f = Function {
+        name: "tau_b_dot",
+        doc: vec![
+            "Lag-aware law: the time derivative of the corrected law's tau_b along the loop (step L2),".into(),
+            "w_dot x Jw + w x J w_dot - (1/2 + k5 k6) eps_dot - k6 w_dot - k5 J eps_ddot, for constant q_d.".into(),
+        ],
+        params: vec![
+            "qb: &[f64; 4]",
+            "qd: &[f64; 4]",
+            "w: &[f64; 3]",
+            "wd: &[f64; 3]",
+            "j: &[f64; 6]",
+            "k5: f64",
+            "k6: f64",
+        ],
+        prelude: vec![QB, QD, W, WD, J],
+        stages: vec![
+            named("qbd", &c.qb_dot),
+            named("ed", &eps_dot),
+            named("qbdd", &qbdd),
+            named("edd", &eps_ddot),
+            st_j,
+            named("jwd", &jwd),
+            named("jedd", &jedd),
+            named("t", &out),
+        ],
+        ret: "[f64; 3]",
+        ret_expr: "[t1, t2, t3]".into(),
+    };
+    let _ = eps;
+    let chain = crate::steps::tau_des_dot_chain(c, &c.corrected_tau(), &sym::vec3("wd"));
+    verify(&f, &["t1", "t2", "t3"], &chain.e);
+    vec![f]
+}
+
 /// The generated files: (path relative to the workspace root, contents).
 pub fn files() -> Vec<(&'static str, String)> {
     let c = Ctx::new();
@@ -240,13 +302,18 @@ pub fn files() -> Vec<(&'static str, String)> {
     let paper =
         module("The paper's attitude law (eq. 33 verbatim), emitted from its symbolic derivation.", paper_law(&c));
     let corrected = module("The corrected backstepping law, emitted from its symbolic derivation.", corrected_law(&c));
+    let lag_aware = module(
+        "The lag-aware law's third backstepping step (reports/derivation.md, L1-L4), emitted from its derivation.",
+        lag_aware_law(&c),
+    );
     let mut m = String::from(HEADER);
     m.push_str(
-        "//! Code emitted by the `proofs` crate from the symbolic derivation of section 4.2\n//! (see reports/derivation.md). Plain Rust on `[f64; N]` arrays: `qb`, `qd` are\n//! quaternions `[q1 q2 q3 q4]` (scalar last), `w` the body rate (rad/s), `j` the\n//! inertia entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]` (kg m^2).\n\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod corrected_law;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod paper_law;\n",
+        "//! Code emitted by the `proofs` crate from the symbolic derivation of section 4.2\n//! (see reports/derivation.md). Plain Rust on `[f64; N]` arrays: `qb`, `qd` are\n//! quaternions `[q1 q2 q3 q4]` (scalar last), `w` the body rate (rad/s), `j` the\n//! inertia entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]` (kg m^2).\n\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod corrected_law;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod lag_aware_law;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod paper_law;\n",
     );
     vec![
         ("src/generated/mod.rs", m),
         ("src/generated/paper_law.rs", paper),
         ("src/generated/corrected_law.rs", corrected),
+        ("src/generated/lag_aware_law.rs", lag_aware),
     ]
 }

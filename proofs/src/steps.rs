@@ -493,7 +493,95 @@ pub fn all_steps(c: &Ctx) -> Vec<Step> {
         "So the gains keep their meaning: k5 scales alpha1, k6 damps z2, and the paper's k5 = 12, k6 = 4 carry over unchanged.",
     ));
     out.push(linearisation(c));
+    out.extend(lag_aware_steps(c));
     out
+}
+
+/// The third backstepping step through the rotor lag (L1-L4): the rotors'
+/// torque is a state (rotor speeds measured), `z3 = tau_rotors - tau_des`
+/// with `tau_des` the corrected law's torque, `V3 = V2 + gamma/2 |z3|^2`.
+/// `w_dot` is the symbol vector `wd` with `J wd = tau_rotors - w x Jw`, so
+/// `z3 = J wd + w x Jw - tau_des` and every identity is polynomial.
+pub fn lag_aware_steps(c: &Ctx) -> Vec<Step> {
+    let mut out = Vec::new();
+    let wd = sym::vec3("wd");
+    let k7 = parse!("k7");
+    let gam = parse!("gam");
+    let eps = c.eps();
+    let a1 = c.corrected_alpha1();
+    let z2 = c.w.sub(&a1);
+    let tau_des = c.corrected_tau();
+    let jw = c.j.mul(&c.w);
+    let z3 = c.j.mul(&wd).add(&sym::cross(&c.w, &jw)).sub(&tau_des);
+    // V2 = 1/2 |z1|^2 + 1/2 z2^T J z2 differentiated along q_b_dot and w_dot = wd.
+    let v2_dot = c.z1.dot(&c.true_z1_dot()) + z2.dot(&c.j.mul(&wd.sub(&c.along(&a1))));
+    let v2_target = eps.dot(&eps) * (-half()) * &c.k5 - z2.dot(&z2) * &c.k6;
+    out.push(check(
+        "L1",
+        "33 + 16",
+        "with the rotors' torque tau = tau_des + z3 (J w_dot = tau - w x Jw, tau_des the corrected law), V2_dot = -1/2 k5 |eps|^2 - k6 |z2|^2 + z2^T z3",
+        &(v2_dot.clone() - (v2_target.clone() + z2.dot(&z3))),
+        "So the rotor lag enters the corrected law's Lyapunov function only through z3 = tau_rotors - tau_des: the cross term z2^T z3 is what the third step cancels.",
+    ));
+    // tau_des_dot: the exact chain rule, and the staged form the generated code uses.
+    let chain = tau_des_dot_chain(c, &tau_des, &wd);
+    let staged = tau_des_dot_staged(c, &wd);
+    out.push(check(
+        "L2",
+        "33 + 16",
+        "tau_des_dot = w_dot x Jw + w x J w_dot - (1/2 + k5 k6) eps_dot - k6 w_dot - k5 J eps_ddot, with eps_ddot = S(q_b_ddot)^T q_d and q_b_ddot = -1/2 (S(q_b_dot) w + S(q_b) w_dot), is the exact chain rule d tau_des/d q_b q_b_dot + d tau_des/d w w_dot",
+        &mat_residual(&staged, &chain),
+        "The law needs w_dot: with the rotor speeds measured it is J^-1 (tau_rotors - w x Jw), tau_rotors = M Omega^2 from the nominal mixer; no differentiation of a measured signal.",
+    ));
+    // nu = tau_des_dot - z2/gamma - k7 z3, written as gamma nu (polynomial).
+    let gamma_nu = chain.scale(&gam).sub(&z2).sub(&z3.scale(&(&gam * &k7)));
+    let v3_dot = v2_dot + z3.dot(&gamma_nu.sub(&chain.scale(&gam)));
+    let v3_target = v2_target + z3.dot(&z3) * (-(&gam * &k7));
+    out.push(check(
+        "L3",
+        "33 + 16",
+        "commanding the rotors' torque rate nu = tau_des_dot - z2/gamma - k7 z3 gives, for V3 = V2 + gamma/2 |z3|^2 along the true loop (tau_rotors_dot = nu), V3_dot = -1/2 k5 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2",
+        &(v3_dot - v3_target),
+        "For any constant q_d, symmetric J, k5, k6, k7 and gamma > 0: V3_dot is negative definite in (eps, z2, z3), so (q_b = q_d, w = 0, tau_rotors = tau_des) is asymptotically stable while the command is attainable. Assumptions: rotor speeds measured (ESC telemetry); nominal mixer, J and tau_m exact; no saturation (where the rotor command saturates the proof does not hold, and quadstep counts that time).",
+    ));
+    // Eq. 16 per rotor: tau_m Omega_dot = k_m u - Omega. The command u = (Omega + tau_m y / (2 Omega)) / k_m
+    // gives d(Omega^2)/dt = y, so M y = [f_dot; nu] makes the wrench rate what was asked.
+    let (om, y, tm, km) = (parse!("Om"), parse!("y"), parse!("taum"), parse!("km"));
+    let u = (&om + &tm * &y / (Atom::num(2) * &om)) / &km;
+    let omega_dot = (&km * &u - &om) / &tm;
+    out.push(check(
+        "L4",
+        "16",
+        "per rotor, u = (Omega + tau_m y / (2 Omega)) / k_m in tau_m Omega_dot = k_m u - Omega gives d(Omega^2)/dt = y (Omega > 0)",
+        &(Atom::num(2) * &om * omega_dot - &y),
+        "So the wrench rate d/dt (M Omega^2) = M y: the rotor commands solve M y = [f_dot_cmd; nu] for y, a box-constrained least-squares problem in the same mixer M (the box on u becomes a box on y that moves with Omega), solved by the exact allocator. Thrust: f_dot_cmd = k7 (f_des - f_rotors), a first-order tracking of the position loop's thrust (documented, not part of the attitude proof).",
+    ));
+    out
+}
+
+/// d tau_des / dt by the chain rule: along q_b_dot in q_b and along `wd` in w.
+pub fn tau_des_dot_chain(c: &Ctx, tau_des: &Mat, wd: &Mat) -> Mat {
+    tau_des.map(|a| {
+        let mut s = sym::directional(a, "qb", &c.qb_dot);
+        for i in 0..3 {
+            s += a.derivative(symbol!(&format!("w{}", i + 1))) * &wd.e[i];
+        }
+        s
+    })
+}
+
+/// d tau_des / dt in the staged form of the generated code.
+pub fn tau_des_dot_staged(c: &Ctx, wd: &Mat) -> Mat {
+    let eps_dot = sym::s_matrix(&c.qb_dot).t().mul(&c.qd);
+    let qb_ddot = sym::s_matrix(&c.qb_dot).mul(&c.w).add(&c.s.mul(wd)).scale(&-half());
+    let eps_ddot = sym::s_matrix(&qb_ddot).t().mul(&c.qd);
+    let jw = c.j.mul(&c.w);
+    let c1 = Atom::num(1) / Atom::num(2) + &c.k5 * &c.k6;
+    sym::cross(wd, &jw)
+        .add(&sym::cross(&c.w, &c.j.mul(wd)))
+        .sub(&eps_dot.scale(&c1))
+        .sub(&wd.scale(&c.k6))
+        .sub(&c.j.mul(&eps_ddot).scale(&c.k5))
 }
 
 /// True V1_dot with w free (constant q_d).

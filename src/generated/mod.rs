@@ -10,4 +10,7 @@
 pub mod corrected_law;
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]
+pub mod lag_aware_law;
+#[rustfmt::skip]
+#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]
 pub mod paper_law;
