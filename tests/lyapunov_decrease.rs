@@ -187,3 +187,126 @@ fn paper_law_is_unstable_at_heading_180_degrees() {
     let phi = quat::phi_quat(&q, &q_d).to_degrees();
     assert!(phi > 10.0, "paper law at psi = 180 deg: the 0.57 deg error grew only to {phi} deg");
 }
+
+/// The lag-aware law (reports/derivation.md, L1-L4): V3 = V2 + gamma/2 |z3|^2
+/// along sampled trajectories of the nominal model *with* rotor dynamics
+/// (eq. 16, `tau_m Omega_dot = k_m u - Omega`): the paper's vehicle, the law
+/// and its wrench-rate allocation (the exact solver in the moving box)
+/// evaluated at every RK4 stage, constant q_d. The proof holds while the
+/// command is attainable, so a trajectory is checked until a rotor target
+/// reaches a limit; most sampled ones never do (asserted, so the test
+/// cannot pass vacuously). The sampled errors are small (up to 5 deg, 0.2
+/// rad/s, rotors within 2 % of hover) because the torque the law asks for
+/// grows with k5 k6 and the rotors give at most about 2.3 N m.
+mod lag_aware {
+    use super::*;
+    use quadstep::allocation::{Allocator, RotorVector};
+    use quadstep::control::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeGains, AttitudeInput};
+    use quadstep::params::Scenario;
+
+    #[derive(Debug, Clone)]
+    pub struct LagCase {
+        q_d: Quat,
+        error_axis: Vector3<f64>,
+        error_deg: f64,
+        w: Vector3<f64>,
+        rotor_scale: [f64; 4],
+        tau_m: f64,
+        k5: f64,
+        k6: f64,
+    }
+
+    pub fn lag_case() -> impl Strategy<Value = LagCase> {
+        (
+            unit_quat(),
+            (-1.0..1.0f64, -1.0..1.0f64, 0.1..1.0f64),
+            0.0..5.0f64,
+            (-0.2..0.2f64, -0.2..0.2f64, -0.2..0.2f64),
+            prop::array::uniform4(0.98..1.02f64),
+            0.01..0.1f64,
+            2.0..15.0f64,
+            1.0..6.0f64,
+        )
+            .prop_map(|(q_d, a, error_deg, w, rotor_scale, tau_m, k5, k6)| LagCase {
+                q_d,
+                error_axis: Vector3::new(a.0, a.1, a.2),
+                error_deg,
+                w: Vector3::new(w.0, w.1, w.2),
+                rotor_scale,
+                tau_m,
+                k5,
+                k6,
+            })
+    }
+
+    /// `Err(k)` if V3 rose beyond the integrator bound at step k; `Ok(true)`
+    /// if the whole trajectory stayed unsaturated, `Ok(false)` if it was
+    /// checked up to its first saturated stage.
+    pub fn v3_check(c: &LagCase) -> Result<bool, (usize, f64, f64)> {
+        let sc = Scenario::paper();
+        let mut v = sc.vehicle().clone();
+        v.tau_m = c.tau_m;
+        let mut law = LawKind::LagAware.controller(&AttitudeGains::new(c.k5, c.k6), &v);
+        let a = sc.allocation();
+        let mut alloc = Allocator::new(a.allocator, &v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max)
+            .expect("paper allocator");
+        let (j, jinv) = (v.inertia, v.inertia.try_inverse().expect("SPD"));
+        let mixer = *v.geometry.mixer();
+        let thrust = v.mass * v.gravity;
+        let mut q = quat::product(&quat::from_axis_angle(&c.error_axis, c.error_deg.to_radians()), &c.q_d);
+        let mut w = c.w;
+        let mut om = RotorVector::zeros();
+        for i in 0..4 {
+            om[i] = v.hover_speed() * c.rotor_scale[i];
+        }
+        // The rate of (q, w, Omega), or None where the command saturates.
+        let mut rate = |q: &Quat, w: &Vector3<f64>, om: &RotorVector| -> Option<(Quat, Vector3<f64>, RotorVector)> {
+            let input = AttitudeInput { t: 0.0, q_b: *q, w: *w, q_d: c.q_d, thrust, rotor_speeds: *om };
+            let AttitudeCommand::WrenchRate { rate, tau_m, .. } = law.command(&input) else { return None };
+            let r = alloc.allocate_rate(&rate, om, tau_m).ok()?;
+            if r.saturated {
+                return None;
+            }
+            let produced = mixer * om.component_mul(om);
+            let tau = Vector3::new(produced[1], produced[2], produced[3]);
+            Some((quat::kinematics(q, w), jinv * (tau - w.cross(&(j * w))), (r.targets - om) / c.tau_m))
+        };
+        let law2 = LawKind::LagAware.controller(&AttitudeGains::new(c.k5, c.k6), &v);
+        let v3 = |q: &Quat, w: &Vector3<f64>, om: &RotorVector| law2.v3(q, w, &c.q_d, om);
+        let mut val = v3(&q, &w, &om);
+        for k in 0..STEPS {
+            let Some((a1, b1, c1)) = rate(&q, &w, &om) else { return Ok(false) };
+            let h2 = H / 2.0;
+            let Some((a2, b2, c2)) = rate(&(q + a1 * h2), &(w + b1 * h2), &(om + c1 * h2)) else { return Ok(false) };
+            let Some((a3, b3, c3)) = rate(&(q + a2 * h2), &(w + b2 * h2), &(om + c2 * h2)) else { return Ok(false) };
+            let Some((a4, b4, c4)) = rate(&(q + a3 * H), &(w + b3 * H), &(om + c3 * H)) else { return Ok(false) };
+            q = quat::normalize(&(q + (a1 + (a2 + a3) * 2.0 + a4) * (H / 6.0)));
+            w += (b1 + (b2 + b3) * 2.0 + b4) * (H / 6.0);
+            om += (c1 + (c2 + c3) * 2.0 + c4) * (H / 6.0);
+            let next = v3(&q, &w, &om);
+            if next - val > 5e-6 * val + 1e-12 {
+                return Err((k, val, next));
+            }
+            val = next;
+        }
+        Ok(true)
+    }
+}
+
+#[test]
+fn lag_aware_law_v3_never_rises_while_the_rotors_are_inside_their_limits() {
+    let mut runner = TestRunner::new(Config { cases: 64, failure_persistence: None, ..Config::default() });
+    let unsaturated = std::cell::Cell::new(0usize);
+    let result = runner.run(&lag_aware::lag_case(), |c| match lag_aware::v3_check(&c) {
+        Ok(whole) => {
+            unsaturated.set(unsaturated.get() + usize::from(whole));
+            Ok(())
+        }
+        Err((k, v, next)) => Err(TestCaseError::fail(format!(
+            "V3 rose from {v:.6e} to {next:.6e} at step {k} (t = {:.4} s)",
+            k as f64 * H
+        ))),
+    });
+    assert!(result.is_ok(), "{result:?}");
+    assert!(unsaturated.get() >= 32, "only {} of 64 trajectories stayed inside the limits", unsaturated.get());
+}

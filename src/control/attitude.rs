@@ -15,12 +15,23 @@
 //!   `alpha1 = -k5 eps`, `tau_b = w x Jw - (0.5 + k5 k6) eps - k6 w - k5 J eps_dot`,
 //!   `eps_dot = S(q_b_dot)^T q_d`. It gives `V2_dot = -k5/2 |eps|^2 - k6 |z2|^2`
 //!   for any constant `q_d` (proved in `reports/derivation.md`).
+//! * Lag-aware law ([`LawKind::LagAware`]): the corrected law's torque
+//!   `tau_des` is the virtual control of a third backstepping step through
+//!   the rotor lag (eq. 16). With the rotor speeds measured, the rotors'
+//!   torque `tau_r = M Omega^2` is a state; `z3 = tau_r - tau_des`,
+//!   `V3 = V2 + gamma/2 |z3|^2`, and the law commands the torque rate
+//!   `nu = tau_des_dot - z2 / gamma - k7 z3` (with `w_dot = J^-1 (tau_r - w x Jw)`)
+//!   and the thrust rate `(f_des - f_r) / tau_m`, which gives
+//!   `V3_dot = -k5/2 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2` while the
+//!   command is attainable (reports/derivation.md, L1-L4). The simulator
+//!   allocates that wrench rate ([`crate::allocation::rate`]).
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::allocation::RotorVector;
-use crate::generated::{corrected_law, paper_law};
+use crate::allocation::geometry::MixerMatrix;
+use crate::allocation::{RotorVector, Wrench};
+use crate::generated::{corrected_law, lag_aware_law, paper_law};
 use crate::plant::Vehicle;
 use crate::quat::Quat;
 
@@ -32,17 +43,31 @@ pub enum LawKind {
     Paper,
     /// The law re-derived in `proofs/` (negative V2_dot for any constant q_d).
     Corrected,
+    /// The corrected law with a third backstepping step through the rotor
+    /// lag (negative V3_dot while the rotor command is attainable).
+    #[serde(rename = "lag-aware")]
+    LagAware,
 }
+
+/// The lag-aware law's default k7 (1/s): z3 decays at 1/(40 ms) while the
+/// command is attainable. Chosen on the gain-region sweep (all-converged
+/// cells at tau_m = 10 / 20 / 50 / 100 ms): k7 = 20 gave 438 / 391 / 102 / 0,
+/// 25 gave 475 / 382 / 106 / 1, 35 gave 418 / 312 / 97 / 2, 50 gave
+/// 381 / 287 / 101 / -, 100 gave - / 286 / 105 / 5; 25 has the most at 10 and 50 ms.
+pub const DEFAULT_K7: f64 = 25.0;
+/// The lag-aware law's default gamma (1/(N m)^2).
+pub const DEFAULT_GAMMA: f64 = 1.0;
 
 impl LawKind {
     /// Every built-in law.
-    pub const ALL: [LawKind; 2] = [LawKind::Paper, LawKind::Corrected];
+    pub const ALL: [LawKind; 3] = [LawKind::Paper, LawKind::Corrected, LawKind::LagAware];
 
     /// The name used in configs, on the CLI and in reports.
     pub fn name(self) -> &'static str {
         match self {
             LawKind::Paper => "paper",
             LawKind::Corrected => "corrected",
+            LawKind::LagAware => "lag-aware",
         }
     }
 }
@@ -53,17 +78,28 @@ impl std::str::FromStr for LawKind {
         LawKind::ALL
             .into_iter()
             .find(|l| l.name() == s)
-            .ok_or_else(|| format!("unknown attitude law {s:?}; allowed: paper, corrected"))
+            .ok_or_else(|| format!("unknown attitude law {s:?}; allowed: paper, corrected, lag-aware"))
     }
 }
 
-/// The backstepping gains of section 4.2 (both > 0).
+/// The backstepping gains of section 4.2 (both > 0), and the lag-aware law's third step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeGains {
     /// k5: scales the virtual control alpha1.
     pub k5: f64,
     /// k6: damps z2.
     pub k6: f64,
+    /// k7 (1/s): decay of z3 (lag-aware law only).
+    pub k7: f64,
+    /// gamma (1/(N m)^2): weight of z3 in V3 (lag-aware law only).
+    pub gamma: f64,
+}
+
+impl AttitudeGains {
+    /// k5, k6 with the lag-aware law's defaults for k7 and gamma.
+    pub fn new(k5: f64, k6: f64) -> Self {
+        Self { k5, k6, k7: DEFAULT_K7, gamma: DEFAULT_GAMMA }
+    }
 }
 
 /// Attitude controller parameters (section 4.2): which built-in law and its gains.
@@ -75,13 +111,34 @@ pub struct AttitudeParams {
     pub k5: f64,
     /// k6 > 0.
     pub k6: f64,
+    /// k7 > 0 (1/s; lag-aware law).
+    pub k7: f64,
+    /// gamma > 0 (lag-aware law).
+    pub gamma: f64,
 }
 
 impl AttitudeParams {
     /// The gains alone.
     pub fn gains(&self) -> AttitudeGains {
-        AttitudeGains { k5: self.k5, k6: self.k6 }
+        AttitudeGains { k5: self.k5, k6: self.k6, k7: self.k7, gamma: self.gamma }
     }
+}
+
+/// What an attitude law commands for one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AttitudeCommand {
+    /// A body torque (N m), which the allocator turns into rotor speeds with the thrust.
+    Torque(Vector3<f64>),
+    /// A wrench rate through the rotor lag (the lag-aware law), which the
+    /// allocator turns into rotor targets ([`crate::allocation::rate`]).
+    WrenchRate {
+        /// `[f_dot, tau_dot]` (N/s, N m/s, body).
+        rate: Wrench,
+        /// The motor time constant the law assumes (s, > 0).
+        tau_m: f64,
+        /// The torque the law's virtual control asks for (N m; recorded in traces).
+        torque: Vector3<f64>,
+    },
 }
 
 /// What an attitude controller sees at one control step.
@@ -110,6 +167,13 @@ pub trait AttitudeController {
     /// The body torque tau_b (N m, body frame) for one control step.
     fn torque(&mut self, input: &AttitudeInput) -> Vector3<f64>;
 
+    /// What the law commands for one step: its torque (the default), or a
+    /// wrench rate through the rotor lag (the lag-aware law overrides this).
+    #[inline]
+    fn command(&mut self, input: &AttitudeInput) -> AttitudeCommand {
+        AttitudeCommand::Torque(self.torque(input))
+    }
+
     /// The law's Lyapunov function at `(q_b, w)` for the desired `q_d`, if it
     /// has one (recorded in traces as `v2`; NaN when it has none).
     fn lyapunov(&self, _q_b: &Quat, _w: &Vector3<f64>, _q_d: &Quat) -> f64 {
@@ -129,6 +193,13 @@ pub trait AttitudeDesign: Sync {
 
     /// A controller for `vehicle` (nominal values) with `gains`.
     fn controller(&self, gains: &AttitudeGains, vehicle: &Vehicle) -> Self::Controller;
+
+    /// The built-in law whose hover linearisation the gain-region report
+    /// shows beside this design's cells ([`crate::study::linear`]): by
+    /// default the corrected law's (a PD about hover, as the paper's is too).
+    fn linearisation(&self) -> LawKind {
+        LawKind::Corrected
+    }
 }
 
 impl AttitudeDesign for LawKind {
@@ -138,8 +209,16 @@ impl AttitudeDesign for LawKind {
         LawKind::name(*self).to_string()
     }
 
+    fn linearisation(&self) -> LawKind {
+        *self
+    }
+
     fn controller(&self, gains: &AttitudeGains, vehicle: &Vehicle) -> AttitudeLaw {
-        AttitudeLaw::new(*self, gains.k5, gains.k6, &vehicle.inertia)
+        let law = AttitudeLaw::new(*self, gains.k5, gains.k6, &vehicle.inertia);
+        match self {
+            LawKind::LagAware => law.with_rotors(gains.k7, gains.gamma, vehicle.geometry.mixer(), vehicle.tau_m),
+            _ => law,
+        }
     }
 }
 
@@ -154,6 +233,15 @@ pub struct AttitudeLaw {
     pub k6: f64,
     /// Nominal inertia tensor entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]` (kg m^2).
     pub j: [f64; 6],
+    /// Lag-aware law: k7 (1/s).
+    pub k7: f64,
+    /// Lag-aware law: gamma.
+    pub gamma: f64,
+    /// Lag-aware law: the motor time constant it assumes (s); 0 flies the corrected law.
+    pub tau_m: f64,
+    /// Lag-aware law: the nominal mixer (wrench of squared rotor speeds).
+    pub mixer: MixerMatrix,
+    j_inv: Matrix3<f64>,
 }
 
 /// The six independent entries of a symmetric inertia matrix, `[xx, yy, zz, xy, xz, yz]`.
@@ -173,8 +261,61 @@ fn arr3(w: &Vector3<f64>) -> [f64; 3] {
 
 impl AttitudeLaw {
     /// A law with the nominal inertia `j`.
+    /// The lag-aware law needs [`AttitudeLaw::with_rotors`] too; without
+    /// it (tau_m = 0) it flies the corrected law.
     pub fn new(kind: LawKind, k5: f64, k6: f64, j: &Matrix3<f64>) -> Self {
-        Self { kind, k5, k6, j: inertia_entries(j) }
+        Self {
+            kind,
+            k5,
+            k6,
+            j: inertia_entries(j),
+            k7: DEFAULT_K7,
+            gamma: DEFAULT_GAMMA,
+            tau_m: 0.0,
+            mixer: MixerMatrix::zeros(),
+            j_inv: j.try_inverse().unwrap_or_else(Matrix3::zeros),
+        }
+    }
+
+    /// The lag-aware law's third step: gains k7, gamma, the nominal mixer
+    /// and the motor time constant it assumes (s).
+    pub fn with_rotors(mut self, k7: f64, gamma: f64, mixer: &MixerMatrix, tau_m: f64) -> Self {
+        (self.k7, self.gamma, self.mixer, self.tau_m) = (k7, gamma, *mixer, tau_m);
+        self
+    }
+
+    /// The lag-aware law's command: the torque rate `nu = tau_des_dot -
+    /// z2 / gamma - k7 z3` (step L3) and the thrust rate `(f_des - f_r) /
+    /// tau_m`, the thrust going through the rotors at their own rate as it
+    /// does when a thrust is allocated directly (the position loop is not
+    /// part of the attitude proof).
+    #[inline]
+    pub fn lag_aware(&self, input: &AttitudeInput) -> AttitudeCommand {
+        let (qb, wb, qd) = (arr4(&input.q_b), arr3(&input.w), arr4(&input.q_d));
+        let om = &input.rotor_speeds;
+        let produced: Wrench = self.mixer * om.component_mul(om);
+        let tau_r = Vector3::new(produced[1], produced[2], produced[3]);
+        let jm = Matrix3::new(
+            self.j[0], self.j[3], self.j[4], self.j[3], self.j[1], self.j[5], self.j[4], self.j[5], self.j[2],
+        );
+        // w_dot from the measured rotor speeds: J w_dot = tau_r - w x Jw (nominal J, no disturbance).
+        let wd = self.j_inv * (tau_r - input.w.cross(&(jm * input.w)));
+        let t = corrected_law::tau_b(&qb, &qd, &wb, &self.j, self.k5, self.k6);
+        let tau_des = Vector3::new(t[0], t[1], t[2]);
+        let a = corrected_law::alpha1(&qb, &qd, self.k5);
+        let z2 = input.w - Vector3::new(a[0], a[1], a[2]);
+        let z3 = tau_r - tau_des;
+        let d = lag_aware_law::tau_b_dot(&qb, &qd, &wb, &arr3(&wd), &self.j, self.k5, self.k6);
+        let nu = Vector3::new(d[0], d[1], d[2]) - z2 / self.gamma - z3 * self.k7;
+        let f_dot = (input.thrust - produced[0]) / self.tau_m;
+        AttitudeCommand::WrenchRate { rate: Wrench::new(f_dot, nu.x, nu.y, nu.z), tau_m: self.tau_m, torque: tau_des }
+    }
+
+    /// The lag-aware law's V3 = V2 + gamma/2 |tau_r - tau_des|^2 at rotor speeds `rotor_speeds`.
+    pub fn v3(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat, rotor_speeds: &RotorVector) -> f64 {
+        let produced: Wrench = self.mixer * rotor_speeds.component_mul(rotor_speeds);
+        let z3 = Vector3::new(produced[1], produced[2], produced[3]) - self.tau_b(q_b, w, q_d);
+        self.v2(q_b, w, q_d) + 0.5 * self.gamma * z3.norm_squared()
     }
 
     /// Control torque tau_b (body, N m): eq. 33 or the corrected law.
@@ -183,7 +324,7 @@ impl AttitudeLaw {
         let (qb, wb, qd) = (arr4(q_b), arr3(w), arr4(q_d));
         let t = match self.kind {
             LawKind::Paper => paper_law::tau_b(&qb, &qd, &wb, &self.j, self.k5, self.k6),
-            LawKind::Corrected => corrected_law::tau_b(&qb, &qd, &wb, &self.j, self.k5, self.k6),
+            LawKind::Corrected | LawKind::LagAware => corrected_law::tau_b(&qb, &qd, &wb, &self.j, self.k5, self.k6),
         };
         Vector3::new(t[0], t[1], t[2])
     }
@@ -194,7 +335,7 @@ impl AttitudeLaw {
         let (qb, qd) = (arr4(q_b), arr4(q_d));
         let a = match self.kind {
             LawKind::Paper => paper_law::alpha1(&qb, &qd, self.k5),
-            LawKind::Corrected => corrected_law::alpha1(&qb, &qd, self.k5),
+            LawKind::Corrected | LawKind::LagAware => corrected_law::alpha1(&qb, &qd, self.k5),
         };
         Vector3::new(a[0], a[1], a[2])
     }
@@ -211,6 +352,15 @@ impl AttitudeController for AttitudeLaw {
     #[inline]
     fn torque(&mut self, input: &AttitudeInput) -> Vector3<f64> {
         self.tau_b(&input.q_b, &input.w, &input.q_d)
+    }
+
+    #[inline]
+    fn command(&mut self, input: &AttitudeInput) -> AttitudeCommand {
+        if self.kind == LawKind::LagAware && self.tau_m > 0.0 {
+            self.lag_aware(input)
+        } else {
+            AttitudeCommand::Torque(self.tau_b(&input.q_b, &input.w, &input.q_d))
+        }
     }
 
     #[inline]

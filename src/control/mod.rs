@@ -7,7 +7,8 @@ pub mod position;
 pub mod reference;
 
 pub use attitude::{
-    AttitudeController, AttitudeDesign, AttitudeGains, AttitudeInput, AttitudeLaw, AttitudeParams, LawKind,
+    AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeGains, AttitudeInput, AttitudeLaw, AttitudeParams,
+    LawKind,
 };
 pub use position::{
     PositionCommand, PositionControl, PositionController, PositionInput, PositionParams, choose_sign, desired_attitude,

@@ -21,10 +21,11 @@ pub enum BuildError {
 }
 
 impl Scenario {
-    /// The scenario's attitude law (built-in law, its gains, the nominal inertia).
+    /// The scenario's attitude law (built-in law, its gains, the nominal
+    /// inertia; the lag-aware law also the nominal rotors and tau_m).
     pub fn attitude_law(&self) -> AttitudeLaw {
-        let a = self.attitude();
-        AttitudeLaw::new(a.law, a.k5, a.k6, &self.vehicle().inertia)
+        use crate::control::AttitudeDesign as _;
+        self.attitude().law.controller(&self.attitude().gains(), self.vehicle())
     }
 
     /// The scenario's position controller (nominal mass and gravity).

@@ -217,6 +217,14 @@ pub struct AttitudeControlFile {
     pub k5: f64,
     /// k6 (-)
     pub k6: f64,
+    /// k7 (1/s): the lag-aware law's decay rate of z3 = tau_rotors - tau_des
+    /// (and of the thrust error); default [`crate::control::attitude::DEFAULT_K7`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k7: Option<f64>,
+    /// gamma (1/(N m)^2 in V3 = V2 + gamma/2 |z3|^2): the lag-aware law's
+    /// weight of z3; default [`crate::control::attitude::DEFAULT_GAMMA`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<f64>,
 }
 
 /// Allocation settings.
@@ -301,6 +309,10 @@ pub struct SimulationFile {
     pub max_position: f64,
     /// rad/s
     pub max_rate: f64,
+    /// s: transport delay in the actuator path, rounded to whole control
+    /// periods (rotor commands reach the motors this late; default none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuator_delay: Option<f64>,
 }
 
 /// Waypoint mission.

@@ -160,7 +160,7 @@ impl Default for GainRegionParams {
             k6_range: [0.3, 50.0],
             k5_points: 40,
             k6_points: 40,
-            tau_m: vec![0.0, 0.010, 0.020, 0.050],
+            tau_m: vec![0.0, 0.010, 0.020, 0.050, 0.100],
             horizon: 3.0,
             noise: false,
             seed: 7,

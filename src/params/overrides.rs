@@ -15,6 +15,8 @@ pub enum Override {
     K5(f64),
     /// `attitude_control.k6`.
     K6(f64),
+    /// `attitude_control.k7`.
+    K7(f64),
     /// `position_control.psi_deg` (deg).
     PsiDeg(f64),
     /// `rotors.tau_m` (s).
@@ -23,6 +25,8 @@ pub enum Override {
     ModelError(f64),
     /// `model_error.mass` (-).
     MassError(f64),
+    /// `simulation.actuator_delay` (s).
+    ActuatorDelay(f64),
     /// `allocation.allocator`.
     Allocator(AllocatorKind),
     /// `monte_carlo.runs`.
@@ -38,10 +42,12 @@ impl Override {
             Override::Law(l) => file.attitude_control.law = l,
             Override::K5(k) => file.attitude_control.k5 = k,
             Override::K6(k) => file.attitude_control.k6 = k,
+            Override::K7(k) => file.attitude_control.k7 = Some(k),
             Override::PsiDeg(p) => file.position_control.psi_deg = p,
             Override::TauM(t) => file.rotors.tau_m = t,
             Override::ModelError(m) => file.model_error.relative = m,
             Override::MassError(m) => file.model_error.mass = m,
+            Override::ActuatorDelay(d) => file.simulation.actuator_delay = Some(d),
             Override::Allocator(a) => file.allocation.allocator = a,
             Override::Runs(n) => file.monte_carlo.runs = n,
             Override::MonteCarloSeed(s) => file.monte_carlo.seed = s,
@@ -56,10 +62,12 @@ impl std::fmt::Display for Override {
             Override::Law(l) => write!(f, "attitude_control.law = {:?}", l.name()),
             Override::K5(k) => write!(f, "attitude_control.k5 = {k}"),
             Override::K6(k) => write!(f, "attitude_control.k6 = {k}"),
+            Override::K7(k) => write!(f, "attitude_control.k7 = {k}"),
             Override::PsiDeg(p) => write!(f, "position_control.psi_deg = {p}"),
             Override::TauM(t) => write!(f, "rotors.tau_m = {t}"),
             Override::ModelError(m) => write!(f, "model_error.relative = {m}"),
             Override::MassError(m) => write!(f, "model_error.mass = {m}"),
+            Override::ActuatorDelay(d) => write!(f, "simulation.actuator_delay = {d}"),
             Override::Allocator(a) => write!(f, "allocation.allocator = {:?}", a.name()),
             Override::Runs(n) => write!(f, "monte_carlo.runs = {n}"),
             Override::MonteCarloSeed(s) => write!(f, "monte_carlo.seed = {s}"),

@@ -123,6 +123,8 @@ pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, C
         law: ac.law,
         k5: gain("attitude_control.k5", ac.k5)?,
         k6: gain("attitude_control.k6", ac.k6)?,
+        k7: gain("attitude_control.k7", ac.k7.unwrap_or(crate::control::attitude::DEFAULT_K7))?,
+        gamma: gain("attitude_control.gamma", ac.gamma.unwrap_or(crate::control::attitude::DEFAULT_GAMMA))?,
     };
     let al = &file.allocation;
     let allocation = AllocationParams {
@@ -349,6 +351,16 @@ fn validate_simulation(file: &ScenarioFile) -> Result<SimulationParams, ConfigEr
         },
         max_position: positive("simulation.max_position", s.max_position)?,
         max_rate: positive("simulation.max_rate", s.max_rate)?,
+        actuator_delay_steps: match s.actuator_delay {
+            None => 0,
+            Some(d) => {
+                let d = non_negative("simulation.actuator_delay", d)?;
+                if d > 1.0 {
+                    return Err(invalid("simulation.actuator_delay", d, "in [0, 1] s"));
+                }
+                (d * control).round() as usize
+            }
+        },
     })
 }
 

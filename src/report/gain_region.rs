@@ -13,6 +13,7 @@ use crate::report::table::{self, Fixed, Hex, Plain};
 use crate::study::gain_region::{
     CONVERGED_HOLD_S, CONVERGED_PHI_DEG, CONVERGED_RATE, Cell, HOLD_POINT, Sweep, initial_conditions,
 };
+use crate::study::margins::Margins;
 use crate::units::RAD_S_TO_RPM;
 
 fn heat(svg: &mut Svg, ax: &Axes, s: &Sweep, value: &dyn Fn(&Cell) -> Option<f64>, lo: f64, hi: f64) {
@@ -126,6 +127,8 @@ struct CellRow<'a> {
 pub fn render(
     scenario: &Scenario,
     sweeps: &[Sweep],
+    mismatch: &[Sweep],
+    margins: &[(String, f64, [Margins; 3])],
     wall_seconds: f64,
     command: &str,
 ) -> Result<Vec<ReportFile>, RenderError> {
@@ -231,15 +234,19 @@ pub fn render(
         t
     };
     for tau in taus {
-        let pair: Vec<&Sweep> = sweeps.iter().filter(|s| s.tau_m == tau).collect();
-        if pair.len() == 2 {
+        let at: Vec<&Sweep> = sweeps.iter().filter(|s| s.tau_m == tau).collect();
+        for pair in at.windows(2) {
             let (a, b) = (pair[0], pair[1]);
             let differ = a.cells.iter().zip(&b.cells).filter(|(x, y)| x.converged != y.converged).count();
             let more = a.cells.iter().zip(&b.cells).filter(|(x, y)| y.converged > x.converged).count();
+            let fewer = a.cells.iter().zip(&b.cells).filter(|(x, y)| y.converged < x.converged).count();
             let _ = writeln!(
                 md,
-                "- tau_m = {} ms: {differ} of {} cells differ in how many initial conditions converge; in {more} the {} law converges from more.",
+                "- tau_m = {} ms, {} against {} law: {differ} of {} cells differ in how many initial conditions converge; \
+                 in {more} the {} law converges from more, in {fewer} from fewer.",
                 tau * 1000.0,
+                b.law,
+                a.law,
                 a.cells.len(),
                 b.law
             );
@@ -247,8 +254,10 @@ pub fn render(
     }
     let _ = writeln!(
         md,
-        "\nReading the figures: the linear analysis is about hover with q_d at the reference attitude, where both laws \
-         have the same linearisation, so its boundary (black squares) is the same for both. Cells it calls stable but \
+        "\nReading the figures: the linear analysis is about hover with q_d at the reference attitude, where the paper's \
+         and the corrected law have the same linearisation, so its boundary (black squares) is the same for both; the \
+         lag-aware law's is its own (its torque-rate command through the lag, src/study/linear.rs), and at tau_m = 0 it \
+         is the corrected law. Cells it calls stable but \
          where some initial condition did not converge are the nonlinear part of the story: large tilts and spins that \
          saturate the rotors, small gains too slow to settle within the horizon, and, for the paper law, the two initial \
          conditions at heading 180 degrees, where its alpha1 has the wrong sign along the axis of q_d \
@@ -260,6 +269,71 @@ pub fn render(
          that the 1 deg / 0.1 rad/s test does not reject. The linear verdict is the one to trust \
          there; the saturated-time column of cells.csv shows the chatter.\n"
     );
+    if !margins.is_empty() {
+        let a = scenario.attitude();
+        let _ = writeln!(md, "## Stability margins at the scenario's gains\n");
+        let _ = writeln!(
+            md,
+            "The hover linearisation (k5 = {}, k6 = {}; lag-aware k7 = {}, gamma = {}) per principal axis, loop broken \
+             at the actuator command, discrete time with the zero-order hold at {} Hz (src/study/margins.rs; the \
+             delay margin is checked there against the delayed loop's spectral radius). Each entry is the worst of \
+             the three axes; the disk margin is the balanced one (skew 0), with the simultaneous gain and phase \
+             change it guarantees.\n\n| law | tau_m (ms) | gain margin | phase margin (deg) | crossover (rad/s) | \
+             delay margin (ms) | disk margin alpha | disk gain range | disk phase (+- deg) |\n|---|---|---|---|---|---|---|---|---|",
+            a.k5,
+            a.k6,
+            a.k7,
+            a.gamma,
+            scenario.sim().control_rate_hz
+        );
+        for (law, tau, m) in margins {
+            let worst = |f: &dyn Fn(&Margins) -> f64| m.iter().map(f).fold(f64::INFINITY, f64::min);
+            let gm = worst(&|x| x.gain_margin);
+            let pm = worst(&|x| x.phase_margin_deg);
+            let dm = worst(&|x| x.delay_margin_s);
+            let k =
+                m.iter().enumerate().min_by(|a, b| a.1.disk_margin.total_cmp(&b.1.disk_margin)).map_or(0, |(i, _)| i);
+            let wc = m
+                .iter()
+                .min_by(|a, b| a.phase_margin_deg.total_cmp(&b.phase_margin_deg))
+                .map_or(f64::NAN, |x| x.crossover_rad_s);
+            let shown = |x: f64, d: usize| if x.is_finite() { format!("{x:.d$}") } else { "inf".to_string() };
+            let _ = writeln!(
+                md,
+                "| {law} | {} | {} | {} | {} | {} | {} | [{}, {}] | {} |",
+                tau * 1000.0,
+                if gm.is_finite() { format!("{gm:.2} ({:.1} dB)", 20.0 * gm.log10()) } else { "inf".into() },
+                shown(pm, 1),
+                shown(wc, 0),
+                shown(dm * 1000.0, 1),
+                shown(m[k].disk_margin, 3),
+                shown(m[k].disk_gain.0, 3),
+                shown(m[k].disk_gain.1, 3),
+                shown(m[k].disk_phase_deg, 1)
+            );
+        }
+        let _ = writeln!(md);
+    }
+    if !mismatch.is_empty() {
+        let _ = writeln!(md, "## Sensitivity to a wrong motor time constant\n");
+        let _ = writeln!(
+            md,
+            "The lag-aware law uses tau_m: here it is made for the assumed value while the plant's true tau_m is 0.5x to \
+             2x it (same grid, initial conditions and convergence test), beside the corrected law, which does not use \
+             tau_m, flying the same true plant.\n\n| assumed tau_m (ms) | true tau_m (ms) | true / assumed | law | cells where \
+             every IC converged | linearly stable cells |\n|---|---|---|---|---|---|"
+        );
+        for m in mismatch {
+            let all = m.cells.iter().filter(|c| c.converged == c.total).count();
+            let lin = m.cells.iter().filter(|c| c.linear_stable).count();
+            let assumed = if m.law == "lag-aware" { format!("{}", m.assumed_tau_m * 1000.0) } else { "-".to_string() };
+            let ratio =
+                if m.law == "lag-aware" { format!("{:.2}", m.tau_m / m.assumed_tau_m) } else { "-".to_string() };
+            let _ = writeln!(md, "| {assumed} | {:.1} | {ratio} | {} | {all} | {lin} |", m.tau_m * 1000.0, m.law);
+        }
+        let _ = writeln!(md);
+    }
+
     for s in sweeps {
         let name = format!("heatmap_{}_tau{}ms.svg", s.law, (s.tau_m * 1000.0).round());
         files.push(ReportFile::text(name.clone(), figure(s, scenario)));

@@ -54,6 +54,9 @@ pub struct SimulationParams {
     pub max_position: f64,
     /// Divergence bound on |w| (rad/s).
     pub max_rate: f64,
+    /// Transport delay in the actuator path, in control periods: each
+    /// rotor command reaches the motors this many periods late (0: none).
+    pub actuator_delay_steps: usize,
 }
 
 impl SimulationParams {
@@ -67,7 +70,14 @@ impl Default for SimulationParams {
     /// 1 kHz control, one RK4 step per control period, 5 s settle time,
     /// |r| <= 100 m, |w| <= 50 rad/s: the paper scenario's choices.
     fn default() -> Self {
-        Self { control_rate_hz: 1000.0, plant_substeps: 1, settle_time: 5.0, max_position: 100.0, max_rate: 50.0 }
+        Self {
+            control_rate_hz: 1000.0,
+            plant_substeps: 1,
+            settle_time: 5.0,
+            max_position: 100.0,
+            max_rate: 50.0,
+            actuator_delay_steps: 0,
+        }
     }
 }
 
@@ -269,6 +279,9 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
             max_position: t.max_position,
             max_rate: t.max_rate,
             n_rotors,
+            // Before the first command arrives the motors hold the initial speeds.
+            delay_line: vec![state.rotor / v.k_m; t.actuator_delay_steps],
+            delay_pos: 0,
         })
     }
 }

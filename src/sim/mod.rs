@@ -35,7 +35,8 @@ use thiserror::Error;
 
 use crate::allocation::{AllocStatus, AllocationError, Allocator, RotorVector, Wrench};
 use crate::control::{
-    AttitudeController, AttitudeInput, AttitudeLaw, PositionControl, PositionController, PositionInput, choose_sign,
+    AttitudeCommand, AttitudeController, AttitudeInput, AttitudeLaw, PositionControl, PositionController,
+    PositionInput, choose_sign,
 };
 use crate::plant::disturbance::GaussMarkov;
 use crate::plant::sensors::Sensors;
@@ -173,6 +174,10 @@ pub struct Simulator<A = AttitudeLaw, P = PositionController, R = WaypointPath> 
     max_position: f64,
     max_rate: f64,
     n_rotors: usize,
+    /// The actuator delay line: the commands still on their way to the
+    /// motors, oldest at `delay_pos` (empty without a delay).
+    delay_line: Vec<RotorVector>,
+    delay_pos: usize,
 }
 
 impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R> {
@@ -238,22 +243,35 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
         let m = self.sensors.measure(&s.r, &s.v, &s.q, &s.w, &mut self.rng);
         let pc = self.position.command(&PositionInput { t, r: m.r, v: m.v, r_d });
         let q_d = choose_sign(&pc.q_d, &m.q);
-        let tau =
-            self.attitude.torque(&AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor });
-        let demand = Wrench::new(pc.f, tau.x, tau.y, tau.z);
-        let alloc = match self.allocator.allocate(&demand) {
-            Ok(a) => a,
-            // An absurd demand is the loop running away, not a broken setup.
-            Err(AllocationError::NonFiniteDemand { .. } | AllocationError::DemandTooLarge { .. }) => {
-                return Err(SimError::Diverged {
-                    time: t,
-                    seed: self.seed,
-                    reason: Divergence::DemandBeyondReach { demand: [demand[0], demand[1], demand[2], demand[3]] },
-                });
+        let input = AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor };
+        let (tau, speeds, saturated) = match self.attitude.command(&input) {
+            AttitudeCommand::Torque(tau) => {
+                let demand = Wrench::new(pc.f, tau.x, tau.y, tau.z);
+                let alloc = match self.allocator.allocate(&demand) {
+                    Ok(a) => a,
+                    // An absurd demand is the loop running away, not a broken setup.
+                    Err(AllocationError::NonFiniteDemand { .. } | AllocationError::DemandTooLarge { .. }) => {
+                        return Err(self.beyond_reach(t, &demand));
+                    }
+                    Err(e) => return Err(e.into()),
+                };
+                (tau, alloc.speeds, alloc.status != AllocStatus::Exact)
             }
-            Err(e) => return Err(e.into()),
+            AttitudeCommand::WrenchRate { rate, tau_m, torque } => {
+                let a = match self.allocator.allocate_rate(&rate, &s.rotor, tau_m) {
+                    Ok(a) => a,
+                    Err(AllocationError::NonFiniteDemand { .. }) => return Err(self.beyond_reach(t, &rate)),
+                    Err(e) => return Err(e.into()),
+                };
+                (torque, a.targets, a.saturated)
+            }
         };
-        let cmd: RotorVector = alloc.speeds / self.k_m;
+        let mut cmd: RotorVector = speeds / self.k_m;
+        if !self.delay_line.is_empty() {
+            // The command issued now reaches the motors after the delay; the oldest one arrives.
+            std::mem::swap(&mut cmd, &mut self.delay_line[self.delay_pos]);
+            self.delay_pos = (self.delay_pos + 1) % self.delay_line.len();
+        }
         let target = self.plant.rotors.target(&cmd);
         let sample = Sample {
             t,
@@ -262,14 +280,14 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
             q: s.q,
             w: s.w,
             rotor: s.rotor,
-            rotor_cmd: alloc.speeds,
+            rotor_cmd: speeds,
             r_d,
             q_d,
             phi: quat::phi_quat(&s.q, &q_d),
             f: pc.f,
             tau,
             v2: self.attitude.lyapunov(&s.q, &s.w, &q_d),
-            saturated: alloc.status != AllocStatus::Exact,
+            saturated,
         };
         let h = self.dt / self.substeps as f64;
         for _ in 0..self.substeps {
@@ -282,6 +300,16 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
         self.step += 1;
         self.check(t + self.dt)?;
         Ok(sample)
+    }
+
+    /// The divergence of a demand (or demand rate) beyond any allocator's reach.
+    #[cold]
+    fn beyond_reach(&self, time: f64, demand: &Wrench) -> SimError {
+        SimError::Diverged {
+            time,
+            seed: self.seed,
+            reason: Divergence::DemandBeyondReach { demand: [demand[0], demand[1], demand[2], demand[3]] },
+        }
     }
 
     #[inline]

@@ -15,7 +15,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::control::AttitudeDesign;
+use crate::control::{AttitudeDesign, LawKind};
 use crate::params::{Override, Scenario};
 use crate::plant::PlantState;
 use crate::quat::{self, Quat};
@@ -138,8 +138,10 @@ pub struct Cell {
 pub struct Sweep {
     /// Law (a built-in law's name, or a user design's).
     pub law: String,
-    /// Motor time constant (s).
+    /// Motor time constant of the plant (s).
     pub tau_m: f64,
+    /// Motor time constant the law was made for (s; the plant's unless the sweep is mismatched).
+    pub assumed_tau_m: f64,
     /// k5 grid.
     pub k5: Vec<f64>,
     /// k6 grid.
@@ -171,6 +173,7 @@ struct RunFigures {
 fn fly<D: AttitudeDesign>(
     cell: &Scenario,
     design: &D,
+    assumed_tau_m: f64,
     ic: &InitialCondition,
     seed: u64,
     noise: bool,
@@ -188,7 +191,10 @@ fn fly<D: AttitudeDesign>(
         v2_rises: 0,
         steps: 0,
     };
-    let law = design.controller(&sc.attitude().gains(), sc.vehicle());
+    // The law is made for the motor lag it assumes; the plant flies the cell's.
+    let mut assumed = sc.vehicle().clone();
+    assumed.tau_m = assumed_tau_m;
+    let law = design.controller(&sc.attitude().gains(), &assumed);
     let dt = sc.sim().control_dt();
     let horizon_steps = (sc.gain_region().horizon / dt).round() as u64;
     // The hover attitude the position controller will ask for at this heading.
@@ -252,6 +258,14 @@ fn fly<D: AttitudeDesign>(
     Ok(fig)
 }
 
+/// The stability margins of `law` at the scenario's gains with motor lag
+/// `tau_m` (s), per principal axis (src/study/margins.rs).
+pub fn scenario_margins(scenario: &Scenario, law: LawKind, tau_m: f64) -> [crate::study::margins::Margins; 3] {
+    let j = scenario.vehicle().inertia.symmetric_eigenvalues();
+    let h = scenario.sim().control_dt();
+    crate::study::margins::margins(law, [j[0], j[1], j[2]], &scenario.attitude().gains(), tau_m, tau_m, h)
+}
+
 /// Run the sweep of the scenario's `[gain_region]` for the controllers
 /// `design` makes (a built-in [`crate::control::LawKind`] or a user's
 /// design) at motor time constant `tau_m` (s); `progress` is called once per
@@ -260,6 +274,20 @@ fn fly<D: AttitudeDesign>(
 pub fn sweep<D: AttitudeDesign>(
     scenario: &Scenario,
     design: &D,
+    tau_m: f64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Sweep, StudyError> {
+    sweep_mismatched(scenario, design, tau_m, tau_m, progress)
+}
+
+/// [`sweep`] with the controllers made for motor lag `assumed_tau_m` (s)
+/// while the plant's is `tau_m`: how a law that uses the motor time
+/// constant (the lag-aware law) degrades when it is wrong. The sweep's
+/// `tau_m` is the plant's; the linearisation uses both.
+pub fn sweep_mismatched<D: AttitudeDesign>(
+    scenario: &Scenario,
+    design: &D,
+    assumed_tau_m: f64,
     tau_m: f64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Sweep, StudyError> {
@@ -274,12 +302,14 @@ pub fn sweep<D: AttitudeDesign>(
     let cells = grid
         .par_iter()
         .map(|&(k5, k6)| -> Result<Cell, StudyError> {
-            let lin: LinearCell = linear::analyse([j[0], j[1], j[2]], k5, k6, tau_m, h);
+            let gains = crate::control::AttitudeGains { k5, k6, ..scenario.attitude().gains() };
+            let lin: LinearCell =
+                linear::analyse_mismatched(design.linearisation(), [j[0], j[1], j[2]], &gains, assumed_tau_m, tau_m, h);
             let cell = base.with(&[Override::K5(k5), Override::K6(k6)])?;
             let runs = ics
                 .iter()
                 .enumerate()
-                .map(|(i, ic)| fly(&cell, design, ic, g.seed ^ i as u64, g.noise))
+                .map(|(i, ic)| fly(&cell, design, assumed_tau_m, ic, g.seed ^ i as u64, g.noise))
                 .collect::<Result<Vec<RunFigures>, StudyError>>()?;
             let conv: Vec<&RunFigures> = runs.iter().filter(|r| r.converged).collect();
             let steps: u64 = runs.iter().map(|r| r.steps).sum();
@@ -310,5 +340,5 @@ pub fn sweep<D: AttitudeDesign>(
             })
         })
         .collect::<Result<Vec<Cell>, StudyError>>()?;
-    Ok(Sweep { law: design.name(), tau_m, k5: k5s, k6: k6s, cells })
+    Ok(Sweep { law: design.name(), tau_m, assumed_tau_m, k5: k5s, k6: k6s, cells })
 }

@@ -9,11 +9,20 @@
 //! `theta_dot = w`, `j w_dot = tau_a`, `tau_m tau_a_dot = u - tau_a` is
 //! discretised exactly with a zero-order hold over the control period `h`
 //! (matrix exponential of the augmented system) and closed with
-//! `u[k] = -K_p theta[k] - K_d w[k]`. A cell is stable when the spectral
+//! `u[k] = -K_p theta[k] - K_d w[k]`. The lag-aware law commands the torque
+//! rate `nu = tau_des_dot - z2 / gamma - k7 z3` through the lag, i.e. the
+//! torque target `u = tau_a + tau_m nu`; linearised (`tau_des = -K_p theta -
+//! K_d w`, `z2 = w + k5 theta / 2`, `z3 = tau_a - tau_des`, `w_dot = tau_a / j`)
+//! that is `u = F [theta, w, tau_a]` with
+//! `F = [tau_m a_theta, tau_m a_w, 1 + tau_m a_tau]`,
+//! `a_theta = -k5 / (2 gamma) - k7 K_p`, `a_w = -K_p - 1 / gamma - k7 K_d`,
+//! `a_tau = -K_d / j - k7` ([`analyse_law`]). A cell is stable when the spectral
 //! radius of the closed-loop matrix is below 1 on all three axes; its decay
 //! rate is `-ln(rho) / h` on the slowest axis.
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
+
+use crate::control::{AttitudeGains, LawKind};
 
 /// Linear analysis of one (k5, k6, tau_m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,34 +40,76 @@ impl LinearCell {
     }
 }
 
-/// Closed-loop matrix of one axis.
-fn closed_loop(j: f64, k5: f64, k6: f64, tau_m: f64, h: f64) -> Matrix3<f64> {
-    let kp = 0.5 * (0.5 + k5 * k6);
-    let kd = k6 + 0.5 * k5 * j;
+/// The linear feedback `u = F [theta, w, tau_a]` of one axis.
+pub(crate) fn feedback(law: LawKind, j: f64, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
+    let kp = 0.5 * (0.5 + g.k5 * g.k6);
+    let kd = g.k6 + 0.5 * g.k5 * j;
+    if law == LawKind::LagAware && tau_m > 0.0 {
+        let a_theta = -g.k5 / (2.0 * g.gamma) - g.k7 * kp;
+        let a_w = -kp - 1.0 / g.gamma - g.k7 * kd;
+        let a_tau = -kd / j - g.k7;
+        Vector3::new(tau_m * a_theta, tau_m * a_w, 1.0 + tau_m * a_tau)
+    } else {
+        Vector3::new(-kp, -kd, 0.0)
+    }
+}
+
+/// The exact zero-order-hold discretisation `x[k+1] = Phi x[k] + Gamma u[k]`
+/// of one axis, `x = [theta, w, tau_a]` (inertia `j`, motor lag `tau_m`,
+/// period `h`). Without lag `tau_a` is the input itself (its row is zero).
+pub(crate) fn plant_zoh(j: f64, tau_m: f64, h: f64) -> (Matrix3<f64>, Vector3<f64>) {
     if tau_m <= 0.0 {
         // theta, w with torque applied directly: exact ZOH of the double integrator.
         let phi = Matrix3::new(1.0, h, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
         let gamma = Vector3::new(h * h / (2.0 * j), h / j, 0.0);
-        return phi - gamma * Vector3::new(kp, kd, 0.0).transpose();
+        return (phi, gamma);
     }
     // Augmented [A B; 0 0] for x = [theta, w, tau_a], input u.
+    let e = (continuous(j, tau_m) * h).exp();
+    (e.fixed_view::<3, 3>(0, 0).into_owned(), e.fixed_view::<3, 1>(0, 3).into_owned())
+}
+
+/// `[A B; 0 0]` of one axis with motor lag (`tau_m > 0`).
+pub(crate) fn continuous(j: f64, tau_m: f64) -> Matrix4<f64> {
     let mut m = Matrix4::zeros();
     m[(0, 1)] = 1.0;
     m[(1, 2)] = 1.0 / j;
     m[(2, 2)] = -1.0 / tau_m;
     m[(2, 3)] = 1.0 / tau_m;
-    let e = (m * h).exp();
-    let phi = e.fixed_view::<3, 3>(0, 0).into_owned();
-    let gamma = e.fixed_view::<3, 1>(0, 3).into_owned();
-    phi - gamma * Vector3::new(kp, kd, 0.0).transpose()
+    m
 }
 
-/// Analyse gains `k5`, `k6` with motor lag `tau_m` (s), control period `h` (s)
-/// and principal inertias `j` (kg m^2).
+/// Closed-loop matrix of one axis: the law made for lag `assumed`, the plant's lag `tau_m`.
+fn closed_loop(law: LawKind, j: f64, g: &AttitudeGains, assumed: f64, tau_m: f64, h: f64) -> Matrix3<f64> {
+    let f = feedback(law, j, g, assumed);
+    let (phi, gamma) = plant_zoh(j, tau_m, h);
+    phi + gamma * f.transpose()
+}
+
+/// Analyse gains `k5`, `k6` of the paper's or the corrected law (the same
+/// about hover) with motor lag `tau_m` (s), control period `h` (s) and
+/// principal inertias `j` (kg m^2).
 pub fn analyse(j: [f64; 3], k5: f64, k6: f64, tau_m: f64, h: f64) -> LinearCell {
+    analyse_law(LawKind::Corrected, j, &AttitudeGains::new(k5, k6), tau_m, h)
+}
+
+/// Analyse `law` with `gains` (the lag-aware law's k7 and gamma included).
+pub fn analyse_law(law: LawKind, j: [f64; 3], gains: &AttitudeGains, tau_m: f64, h: f64) -> LinearCell {
+    analyse_mismatched(law, j, gains, tau_m, tau_m, h)
+}
+
+/// [`analyse_law`] with the law made for motor lag `assumed` (s) and the plant's `tau_m`.
+pub fn analyse_mismatched(
+    law: LawKind,
+    j: [f64; 3],
+    gains: &AttitudeGains,
+    assumed: f64,
+    tau_m: f64,
+    h: f64,
+) -> LinearCell {
     let mut rho: f64 = 0.0;
     for ji in j {
-        let a = closed_loop(ji, k5, k6, tau_m, h);
+        let a = closed_loop(law, ji, gains, assumed, tau_m, h);
         let r = a.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
         rho = rho.max(r);
     }
@@ -90,5 +141,18 @@ mod tests {
         let j = [0.0226, 0.0222, 0.0376];
         assert!(analyse(j, 12.0, 4.0, 0.02, 1e-3).stable());
         assert!(!analyse(j, 12.0, 4.0, 0.5, 1e-3).stable());
+    }
+
+    /// The lag-aware law's linearisation: at tau_m -> 0 it is the corrected
+    /// law's, and with the paper's gains it stays stable at lags where the
+    /// corrected law's does not.
+    #[test]
+    fn lag_aware_linearisation() {
+        let j = [0.0226, 0.0222, 0.0376];
+        let g = AttitudeGains::new(12.0, 4.0);
+        let a = analyse_law(LawKind::LagAware, j, &g, 0.0, 1e-3);
+        assert_eq!(a, analyse(j, 12.0, 4.0, 0.0, 1e-3));
+        assert!(!analyse(j, 12.0, 4.0, 0.5, 1e-3).stable());
+        assert!(analyse_law(LawKind::LagAware, j, &g, 0.5, 1e-3).stable());
     }
 }

@@ -5,6 +5,7 @@
 
 pub mod gain_region;
 pub mod linear;
+pub mod margins;
 pub mod merge;
 pub mod monte_carlo;
 pub mod shard;

@@ -95,6 +95,8 @@ enum LawArg {
     Paper,
     /// The law re-derived and proved in proofs/.
     Corrected,
+    /// The corrected law with a third backstepping step through the rotor lag.
+    LagAware,
 }
 
 impl From<LawArg> for LawKind {
@@ -102,6 +104,7 @@ impl From<LawArg> for LawKind {
         match l {
             LawArg::Paper => LawKind::Paper,
             LawArg::Corrected => LawKind::Corrected,
+            LawArg::LagAware => LawKind::LagAware,
         }
     }
 }
@@ -279,7 +282,7 @@ enum Command {
         #[arg(long)]
         runs: Option<usize>,
         /// Attitude laws, comma separated.
-        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected])]
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected, LawArg::LagAware])]
         laws: Vec<LawArg>,
         /// Output directory of the report [default: reports/monte-carlo], or of
         /// the shard files with --shard [default: shards].
@@ -307,7 +310,7 @@ enum Command {
         #[command(flatten)]
         config: ConfigArg,
         /// Attitude laws, comma separated.
-        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected])]
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected, LawArg::LagAware])]
         laws: Vec<LawArg>,
         /// Output directory.
         #[arg(long, default_value = "reports/gain-region")]
@@ -380,7 +383,7 @@ fn distinct_laws(laws: &[LawArg]) -> Result<Vec<LawKind>> {
         }
     }
     if out.is_empty() {
-        bail!("--laws is empty: give paper, corrected or both");
+        bail!("--laws is empty: give paper, corrected, lag-aware or several");
     }
     Ok(out)
 }
@@ -702,6 +705,12 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
     Ok(())
 }
 
+/// Motor time constants (s) the lag-aware law is made for in the gain-region
+/// report's sensitivity table, and the true/assumed ratios flown.
+const MISMATCH_ASSUMED: [f64; 2] = [0.02, 0.05];
+/// See [`MISMATCH_ASSUMED`].
+const MISMATCH_RATIOS: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
+
 fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &StudyArgs) -> Result<()> {
     start_threads(study.threads)?;
     let laws = distinct_laws(laws)?;
@@ -709,7 +718,14 @@ fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &Stud
     let dir = ReportDir::prepare(out, &config.inputs())?;
     let g = sc.gain_region();
     let cells = g.k5_points * g.k6_points;
-    let total = (cells * g.tau_m.len() * laws.len()) as u64;
+    // With the lag-aware law: its sensitivity to a wrong tau_m, the law made
+    // for each assumed value while the plant's is 0.5x to 2x it.
+    let mismatched: Vec<(f64, f64)> = if laws.contains(&LawKind::LagAware) {
+        MISMATCH_ASSUMED.iter().flat_map(|&a| MISMATCH_RATIOS.iter().map(move |&r| (a, a * r))).collect()
+    } else {
+        Vec::new()
+    };
+    let total = (cells * (g.tau_m.len() * laws.len() + 2 * mismatched.len())) as u64;
     let bar = progress_bar(study.quiet, total, "gain region [{bar:40}] {pos}/{len} cells {elapsed_precise} eta {eta}");
     let start = Instant::now();
     let mut sweeps = Vec::new();
@@ -718,9 +734,21 @@ fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &Stud
             sweeps.push(quadstep::study::gain_region::sweep(&sc, law, tau, &|| bar.inc(1))?);
         }
     }
+    let mut mismatch = Vec::new();
+    for &(assumed, truth) in &mismatched {
+        use quadstep::study::gain_region::{sweep, sweep_mismatched};
+        mismatch.push(sweep_mismatched(&sc, &LawKind::LagAware, assumed, truth, &|| bar.inc(1))?);
+        mismatch.push(sweep(&sc, &LawKind::Corrected, truth, &|| bar.inc(1))?);
+    }
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
-    dir.commit(&quadstep::report::gain_region::render(&sc, &sweeps, wall, &command_line())?)
+    let mut margins = Vec::new();
+    for law in &laws {
+        for &tau in &g.tau_m {
+            margins.push((law.name().to_string(), tau, quadstep::study::gain_region::scenario_margins(&sc, *law, tau)));
+        }
+    }
+    dir.commit(&quadstep::report::gain_region::render(&sc, &sweeps, &mismatch, &margins, wall, &command_line())?)
         .with_context(|| format!("writing the report into {}", out.display()))?;
     for s in &sweeps {
         let all = s.cells.iter().filter(|c| c.converged == c.total).count();

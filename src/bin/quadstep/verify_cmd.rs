@@ -379,7 +379,7 @@ pub struct ReportArgs {
     #[arg(long, default_value = "specs/paper.toml")]
     pub spec: PathBuf,
     /// Attitude laws, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected])]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected, LawArg::LagAware])]
     pub laws: Vec<LawArg>,
     /// Falsification trials per method and law.
     #[arg(long, default_value_t = 20)]
