@@ -1,6 +1,6 @@
 //! One 1 kHz control step of the full closed loop (sensors with noise,
 //! position control, attitude law, exact allocation, plant RK4 with rotor
-//! lag and disturbances), for both laws. Target: < 0.5 us on one core.
+//! lag and disturbances), for every built-in law. Target: < 0.5 us on one core.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use quadstep::control::LawKind;
@@ -8,7 +8,7 @@ use quadstep::params::{Override, Scenario};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    for law in [LawKind::Paper, LawKind::Corrected] {
+    for law in LawKind::ALL {
         let sc = Scenario::paper().with(&[Override::Law(law)]).unwrap();
         let mut sim = sc.run_builder(1.0).unwrap().seed(7).steps(u64::MAX).build().unwrap();
         // Fly into the mission so the state is not trivial.

@@ -119,3 +119,16 @@ fn the_delay_margin_holds_in_simulation() {
         );
     }
 }
+
+/// Found by `quadstep report verification` (its lowest point shrank to
+/// tau_m = 8 us): a motor far faster than the control period must not break
+/// the law. The rate is converted with the sampled-data time constant
+/// h / (1 - e^(-h/tau_m)), not tau_m, so over one held period the rotors
+/// move as commanded (with tau_m alone a 8 us motor moved 1/125 of it).
+#[test]
+fn a_motor_much_faster_than_the_control_period_does_not_break_the_law() {
+    for tau_m in [1e-5, 1e-4, 1e-3] {
+        let (peak, end, _) = fly(LawKind::LagAware, tau_m, 2.0);
+        assert!(end < 0.05 && peak < 40.0, "tau_m = {tau_m}: peak Phi {peak} deg, {end} m from P5");
+    }
+}

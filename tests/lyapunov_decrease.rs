@@ -262,7 +262,17 @@ mod lag_aware {
         // The rate of (q, w, Omega), or None where the command saturates.
         let mut rate = |q: &Quat, w: &Vector3<f64>, om: &RotorVector| -> Option<(Quat, Vector3<f64>, RotorVector)> {
             let input = AttitudeInput { t: 0.0, q_b: *q, w: *w, q_d: c.q_d, thrust, rotor_speeds: *om };
-            let AttitudeCommand::WrenchRate { rate, tau_m, .. } = law.command(&input) else { return None };
+            let AttitudeCommand::WrenchRate { thrust, torque_rate, tau_m, .. } = law.command(&input) else {
+                return None;
+            };
+            // Continuous time: the thrust reached at the rotors' rate, the torque rate as commanded.
+            let produced = mixer * om.component_mul(om);
+            let rate = quadstep::allocation::Wrench::new(
+                (thrust - produced[0]) / tau_m,
+                torque_rate.x,
+                torque_rate.y,
+                torque_rate.z,
+            );
             let r = alloc.allocate_rate(&rate, om, tau_m).ok()?;
             if r.saturated {
                 return None;

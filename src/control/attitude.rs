@@ -21,7 +21,7 @@
 //!   torque `tau_r = M Omega^2` is a state; `z3 = tau_r - tau_des`,
 //!   `V3 = V2 + gamma/2 |z3|^2`, and the law commands the torque rate
 //!   `nu = tau_des_dot - z2 / gamma - k7 z3` (with `w_dot = J^-1 (tau_r - w x Jw)`)
-//!   and the thrust rate `(f_des - f_r) / tau_m`, which gives
+//!   and the thrust rate `(f_des - f_r) / tau_eff`, which gives
 //!   `V3_dot = -k5/2 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2` while the
 //!   command is attainable (reports/derivation.md, L1-L4). The simulator
 //!   allocates that wrench rate ([`crate::allocation::rate`]).
@@ -129,11 +129,15 @@ impl AttitudeParams {
 pub enum AttitudeCommand {
     /// A body torque (N m), which the allocator turns into rotor speeds with the thrust.
     Torque(Vector3<f64>),
-    /// A wrench rate through the rotor lag (the lag-aware law), which the
-    /// allocator turns into rotor targets ([`crate::allocation::rate`]).
+    /// A torque rate through the rotor lag (the lag-aware law), with the
+    /// thrust it should reach: the simulator commands the thrust rate
+    /// `(thrust - f_r) / tau_eff` and allocates the wrench rate
+    /// ([`crate::allocation::rate`]).
     WrenchRate {
-        /// `[f_dot, tau_dot]` (N/s, N m/s, body).
-        rate: Wrench,
+        /// The thrust to reach (N): the position loop's.
+        thrust: f64,
+        /// `tau_dot` (N m/s, body).
+        torque_rate: Vector3<f64>,
         /// The motor time constant the law assumes (s, > 0).
         tau_m: f64,
         /// The torque the law's virtual control asks for (N m; recorded in traces).
@@ -285,10 +289,9 @@ impl AttitudeLaw {
     }
 
     /// The lag-aware law's command: the torque rate `nu = tau_des_dot -
-    /// z2 / gamma - k7 z3` (step L3) and the thrust rate `(f_des - f_r) /
-    /// tau_m`, the thrust going through the rotors at their own rate as it
-    /// does when a thrust is allocated directly (the position loop is not
-    /// part of the attitude proof).
+    /// z2 / gamma - k7 z3` (step L3) and the position loop's thrust, which
+    /// the simulator reaches at the rotors' own rate as when a thrust is
+    /// allocated directly (the position loop is not part of the attitude proof).
     #[inline]
     pub fn lag_aware(&self, input: &AttitudeInput) -> AttitudeCommand {
         let (qb, wb, qd) = (arr4(&input.q_b), arr3(&input.w), arr4(&input.q_d));
@@ -307,8 +310,7 @@ impl AttitudeLaw {
         let z3 = tau_r - tau_des;
         let d = lag_aware_law::tau_b_dot(&qb, &qd, &wb, &arr3(&wd), &self.j, self.k5, self.k6);
         let nu = Vector3::new(d[0], d[1], d[2]) - z2 / self.gamma - z3 * self.k7;
-        let f_dot = (input.thrust - produced[0]) / self.tau_m;
-        AttitudeCommand::WrenchRate { rate: Wrench::new(f_dot, nu.x, nu.y, nu.z), tau_m: self.tau_m, torque: tau_des }
+        AttitudeCommand::WrenchRate { thrust: input.thrust, torque_rate: nu, tau_m: self.tau_m, torque: tau_des }
     }
 
     /// The lag-aware law's V3 = V2 + gamma/2 |tau_r - tau_des|^2 at rotor speeds `rotor_speeds`.

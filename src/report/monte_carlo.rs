@@ -11,6 +11,7 @@ use crate::report::RenderError;
 use crate::report::output::{ReportFile, code_block};
 use crate::report::svg::{Axes, Svg};
 use crate::report::table::{self, Fixed, Plain};
+use crate::study::lag::LagStudy;
 use crate::study::monte_carlo::{RunOutcome, StudyResult};
 use crate::study::summary::{CORNER_WINDOW_S, SpeedSummary, claims, summarise};
 use crate::units::RAD_S_TO_RPM;
@@ -218,6 +219,18 @@ fn runs_csv(r: &StudyResult) -> Result<String, csv::Error> {
 /// The report's files for one result per law (README.md, figures, CSVs);
 /// `command` is the command line that produced it.
 pub fn render(scenario: &Scenario, results: &[StudyResult], command: &str) -> Result<Vec<ReportFile>, RenderError> {
+    render_with_lag(scenario, results, None, command)
+}
+
+/// [`render`] with the section "Where the motor lag bites" (its sweep, and
+/// the study at the lag where the corrected law's flight degrades, with its
+/// own Figure 5 overlay `fig5_lag_phi.svg`).
+pub fn render_with_lag(
+    scenario: &Scenario,
+    results: &[StudyResult],
+    lag: Option<&LagStudy>,
+    command: &str,
+) -> Result<Vec<ReportFile>, RenderError> {
     if results.is_empty() {
         return Err(RenderError::Empty);
     }
@@ -229,8 +242,90 @@ pub fn render(scenario: &Scenario, results: &[StudyResult], command: &str) -> Re
         files.push(ReportFile::text(format!("stats_{}.csv", r.law), stats_csv(r)?));
         files.push(ReportFile::text(format!("runs_{}.csv", r.law), runs_csv(r)?));
     }
-    files.push(ReportFile::text("README.md", markdown(scenario, results, command)));
+    let mut md = markdown(scenario, results, command);
+    if let Some(l) = lag {
+        md.push_str(&lag_section(l));
+        if !l.results.is_empty() {
+            files.push(ReportFile::text("fig5_lag_phi.svg", figure5(&l.results)));
+        }
+    }
+    files.push(ReportFile::text("README.md", md));
     Ok(files)
+}
+
+fn lag_section(l: &LagStudy) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "\n## Where the motor lag bites\n");
+    let _ = writeln!(
+        md,
+        "The {} law flies the mission at {} m/s, {} runs per motor time constant (the study's seeds, every \
+         uncertainty on). Its flight counts as degraded at the first lag where the mean peak Phi is more than {} times \
+         its value at {} ms, or a run diverges or misses P5.\n\n| tau_m (ms) | peak Phi mean +- std (deg) | max (deg) | \
+         diverged | reached P5 | mean time saturated (s) |\n|---|---|---|---|---|---|",
+        l.law.name(),
+        l.speed,
+        crate::study::lag::LAG_SWEEP_RUNS,
+        crate::study::lag::DEGRADED_FACTOR,
+        l.sweep.first().map_or(f64::NAN, |p| p.tau_m * 1000.0)
+    );
+    for p in &l.sweep {
+        let _ = writeln!(
+            md,
+            "| {:.0} | {:.2} +- {:.2} | {:.2} | {} | {}/{} | {:.3} |",
+            p.tau_m * 1000.0,
+            p.peak_phi.0,
+            p.peak_phi.1,
+            p.peak_phi_max,
+            p.diverged,
+            p.reached,
+            p.runs,
+            p.time_saturated
+        );
+    }
+    match l.degraded_at {
+        None => {
+            let _ = writeln!(md, "\nIt does not degrade in the swept range.\n");
+        }
+        Some(tau) => {
+            let _ = writeln!(
+                md,
+                "\nIt degrades at tau_m = {:.0} ms. The paper's study there, every law on the same seeds:\n\n| law | v (m/s) | \
+                 peak Phi mean +- std (deg) | max (deg) | RMS path deviation (m) | max deviation (m) | reached P5 | \
+                 diverged | mean time saturated (s) |\n|---|---|---|---|---|---|---|---|---|",
+                tau * 1000.0
+            );
+            for r in &l.results {
+                for (si, speed) in r.speeds.iter().enumerate() {
+                    let s = crate::study::summary::summarise(r, si);
+                    let _ = writeln!(
+                        md,
+                        "| {} | {speed} | {:.2} +- {:.2} | {:.2} | {:.4} | {:.4} | {}/{} | {} | {:.3} |",
+                        r.law,
+                        s.peak_phi.0,
+                        s.peak_phi.1,
+                        s.peak_phi_max,
+                        s.rms_dev,
+                        s.max_dev,
+                        s.reached,
+                        s.runs,
+                        s.diverged,
+                        s.time_saturated
+                    );
+                }
+            }
+            let _ = writeln!(
+                md,
+                "\nTime saturated: the allocator could not meet the demand; for the lag-aware law, the wrench rate it \
+                 commands (where its proof does not hold).\n"
+            );
+            let _ = writeln!(
+                md,
+                "\n![Figure 5 at tau_m = {:.0} ms: Phi mean and +-3 sigma band per speed, every law](fig5_lag_phi.svg)\n",
+                tau * 1000.0
+            );
+        }
+    }
+    md
 }
 
 fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> String {

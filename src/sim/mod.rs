@@ -257,8 +257,17 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
                 };
                 (tau, alloc.speeds, alloc.status != AllocStatus::Exact)
             }
-            AttitudeCommand::WrenchRate { rate, tau_m, torque } => {
-                let a = match self.allocator.allocate_rate(&rate, &s.rotor, tau_m) {
+            AttitudeCommand::WrenchRate { thrust, torque_rate, tau_m, torque } => {
+                // Sampled data: with the target held over the period h the
+                // rotor moves by (target - Omega)(1 - e^(-h/tau_m)), so the time
+                // constant that makes the period's mean rate the commanded one is
+                // tau_eff = h / (1 - e^(-h/tau_m)) (-> tau_m for h << tau_m, -> h
+                // for tau_m << h; reports/derivation.md, L4, is its limit).
+                let tau_eff = self.dt / -(-self.dt / tau_m).exp_m1();
+                let om = &s.rotor;
+                let f_r = (self.allocator.qp().mixer * om.component_mul(om))[0];
+                let rate = Wrench::new((thrust - f_r) / tau_eff, torque_rate.x, torque_rate.y, torque_rate.z);
+                let a = match self.allocator.allocate_rate(&rate, &s.rotor, tau_eff) {
                     Ok(a) => a,
                     Err(AllocationError::NonFiniteDemand { .. }) => return Err(self.beyond_reach(t, &rate)),
                     Err(e) => return Err(e.into()),

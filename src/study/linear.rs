@@ -16,7 +16,8 @@
 //! that is `u = F [theta, w, tau_a]` with
 //! `F = [tau_m a_theta, tau_m a_w, 1 + tau_m a_tau]`,
 //! `a_theta = -k5 / (2 gamma) - k7 K_p`, `a_w = -K_p - 1 / gamma - k7 K_d`,
-//! `a_tau = -K_d / j - k7` ([`analyse_law`]). A cell is stable when the spectral
+//! `a_tau = -K_d / j - k7` ([`analyse_law`]), with `tau_m` replaced by the
+//! simulator's sampled-data `tau_eff = h / (1 - e^(-h/tau_m))`. A cell is stable when the spectral
 //! radius of the closed-loop matrix is below 1 on all three axes; its decay
 //! rate is `-ln(rho) / h` on the slowest axis.
 
@@ -79,9 +80,28 @@ pub(crate) fn continuous(j: f64, tau_m: f64) -> Matrix4<f64> {
     m
 }
 
+/// The time constant the simulator converts the lag-aware law's rate with:
+/// `h / (1 - e^(-h/tau_m))` (the sampled-data form of derivation step L4).
+pub fn effective_tau(tau_m: f64, h: f64) -> f64 {
+    if tau_m > 0.0 { h / -(-h / tau_m).exp_m1() } else { 0.0 }
+}
+
+/// The feedback of one axis as the simulator applies it (the lag-aware
+/// law's rate converted with [`effective_tau`]).
+pub(crate) fn sampled_feedback(law: LawKind, j: f64, g: &AttitudeGains, assumed: f64, h: f64) -> Vector3<f64> {
+    if law == LawKind::LagAware && assumed > 0.0 {
+        let f = feedback(law, j, g, assumed);
+        // feedback() is tau_m * a (+ e_tau); the simulator uses tau_eff.
+        let k = effective_tau(assumed, h) / assumed;
+        Vector3::new(f.x * k, f.y * k, 1.0 + (f.z - 1.0) * k)
+    } else {
+        feedback(law, j, g, assumed)
+    }
+}
+
 /// Closed-loop matrix of one axis: the law made for lag `assumed`, the plant's lag `tau_m`.
 fn closed_loop(law: LawKind, j: f64, g: &AttitudeGains, assumed: f64, tau_m: f64, h: f64) -> Matrix3<f64> {
-    let f = feedback(law, j, g, assumed);
+    let f = sampled_feedback(law, j, g, assumed, h);
     let (phi, gamma) = plant_zoh(j, tau_m, h);
     phi + gamma * f.transpose()
 }

@@ -20,7 +20,7 @@
 
 use nalgebra::{Complex, Matrix3, Vector3};
 
-use super::linear::{feedback, plant_zoh};
+use super::linear::{plant_zoh, sampled_feedback};
 use crate::control::{AttitudeGains, LawKind};
 
 /// The margins of one axis.
@@ -61,7 +61,7 @@ fn loop_gain(phi: &Matrix3<f64>, gamma: &Vector3<f64>, f: &Vector3<f64>, w: f64,
 /// Margins of one axis (inertia `j`) of `law` with `gains`, made for motor
 /// lag `assumed` (s) on a plant with lag `tau_m` (s), control period `h` (s).
 pub fn axis_margins(law: LawKind, j: f64, gains: &AttitudeGains, assumed: f64, tau_m: f64, h: f64) -> Margins {
-    let f = feedback(law, j, gains, assumed);
+    let f = sampled_feedback(law, j, gains, assumed, h);
     let (phi, gamma) = plant_zoh(j, tau_m, h);
     let l = |w: f64| loop_gain(&phi, &gamma, &f, w, h);
     let w_high = std::f64::consts::PI / h * (1.0 - 1e-9);
@@ -177,7 +177,7 @@ pub fn margins(law: LawKind, j: [f64; 3], gains: &AttitudeGains, assumed: f64, t
 /// zero-order hold. A delay below the delay margin keeps it below 1.
 pub fn delayed_spectral_radius(law: LawKind, j: f64, gains: &AttitudeGains, tau_m: f64, h: f64, delay: f64) -> f64 {
     use nalgebra::{DMatrix, Matrix4};
-    let f = feedback(law, j, gains, tau_m);
+    let f = sampled_feedback(law, j, gains, tau_m, h);
     let steps = (delay / h).floor();
     let (d, frac) = (steps as usize, delay / h - steps);
     let (phi, g_full) = plant_zoh(j, tau_m, h);

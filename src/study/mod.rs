@@ -4,6 +4,7 @@
 //! [`crate::control::AttitudeDesign`], and returns results that reports render.
 
 pub mod gain_region;
+pub mod lag;
 pub mod linear;
 pub mod margins;
 pub mod merge;

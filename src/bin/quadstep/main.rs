@@ -646,7 +646,7 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
         Destination::Report(ReportDir::prepare(out, &inputs)?)
     };
     let mut results = Vec::new();
-    for law in laws {
+    for &law in &laws {
         let sc = base.with(&[Override::Law(law)])?;
         let total = (0..sc.mission().speeds.len() * sc.monte_carlo().runs).filter(|j| shard.owns(*j)).count();
         let bar = progress_bar(
@@ -694,7 +694,23 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
         }
         Destination::Report(dir) => {
             let rs: Vec<StudyResult> = results.into_iter().map(|(_, r)| r).collect();
-            dir.commit(&quadstep::report::monte_carlo::render(&base, &rs, &command_line())?)
+            // With the corrected law among the laws: where the motor lag bites.
+            let lag = if laws.contains(&LawKind::Corrected) {
+                let bar = progress_bar(a.study.quiet, 0, "{prefix:>10} {pos} runs {elapsed_precise}");
+                bar.set_prefix("lag study");
+                let l = quadstep::study::lag::lag_study(&base, &laws, &|| bar.inc(1))?;
+                bar.finish_and_clear();
+                log.push(format!(
+                    "lag study: the corrected law at {} m/s degrades at tau_m = {}; {} laws flown there",
+                    l.speed,
+                    l.degraded_at.map_or("- (not in 20-200 ms)".to_string(), |t| format!("{:.0} ms", t * 1000.0)),
+                    l.results.len()
+                ));
+                Some(l)
+            } else {
+                None
+            };
+            dir.commit(&quadstep::report::monte_carlo::render_with_lag(&base, &rs, lag.as_ref(), &command_line())?)
                 .with_context(|| format!("writing the report into {}", out.display()))?;
             written.push(format!("report: {}", out.join("README.md").display()));
         }
