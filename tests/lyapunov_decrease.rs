@@ -195,9 +195,10 @@ fn paper_law_is_unstable_at_heading_180_degrees() {
 /// evaluated at every RK4 stage, constant q_d. The proof holds while the
 /// command is attainable, so a trajectory is checked until a rotor target
 /// reaches a limit; most sampled ones never do (asserted, so the test
-/// cannot pass vacuously). The sampled errors are small (up to 5 deg, 0.2
-/// rad/s, rotors within 2 % of hover) because the torque the law asks for
-/// grows with k5 k6 and the rotors give at most about 2.3 N m.
+/// cannot pass vacuously). The sampled errors are small (up to 3 deg, 0.2
+/// rad/s, rotors within 1 % of hover, k5 k6 up to 60, k7 10 to 100) because
+/// the torque the law asks for grows with k5 k6 and the rotors give at most
+/// about 2.3 N m.
 mod lag_aware {
     use super::*;
     use quadstep::allocation::{Allocator, RotorVector};
@@ -214,20 +215,20 @@ mod lag_aware {
         tau_m: f64,
         k5: f64,
         k6: f64,
+        k7: f64,
     }
 
     pub fn lag_case() -> impl Strategy<Value = LagCase> {
         (
             unit_quat(),
             (-1.0..1.0f64, -1.0..1.0f64, 0.1..1.0f64),
-            0.0..5.0f64,
+            0.0..3.0f64,
             (-0.2..0.2f64, -0.2..0.2f64, -0.2..0.2f64),
-            prop::array::uniform4(0.98..1.02f64),
+            prop::array::uniform4(0.99..1.01f64),
             0.01..0.1f64,
-            2.0..15.0f64,
-            1.0..6.0f64,
+            (2.0..12.0f64, 1.0..5.0f64, 10.0..100.0f64),
         )
-            .prop_map(|(q_d, a, error_deg, w, rotor_scale, tau_m, k5, k6)| LagCase {
+            .prop_map(|(q_d, a, error_deg, w, rotor_scale, tau_m, (k5, k6, k7))| LagCase {
                 q_d,
                 error_axis: Vector3::new(a.0, a.1, a.2),
                 error_deg,
@@ -236,6 +237,7 @@ mod lag_aware {
                 tau_m,
                 k5,
                 k6,
+                k7,
             })
     }
 
@@ -246,7 +248,8 @@ mod lag_aware {
         let sc = Scenario::paper();
         let mut v = sc.vehicle().clone();
         v.tau_m = c.tau_m;
-        let mut law = LawKind::LagAware.controller(&AttitudeGains::new(c.k5, c.k6), &v);
+        let gains = AttitudeGains { k7: c.k7, ..AttitudeGains::new(c.k5, c.k6) };
+        let mut law = LawKind::LagAware.controller(&gains, &v);
         let a = sc.allocation();
         let mut alloc = Allocator::new(a.allocator, &v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max)
             .expect("paper allocator");
@@ -281,7 +284,7 @@ mod lag_aware {
             let tau = Vector3::new(produced[1], produced[2], produced[3]);
             Some((quat::kinematics(q, w), jinv * (tau - w.cross(&(j * w))), (r.targets - om) / c.tau_m))
         };
-        let law2 = LawKind::LagAware.controller(&AttitudeGains::new(c.k5, c.k6), &v);
+        let law2 = LawKind::LagAware.controller(&gains, &v);
         let v3 = |q: &Quat, w: &Vector3<f64>, om: &RotorVector| law2.v3(q, w, &c.q_d, om);
         let mut val = v3(&q, &w, &om);
         for k in 0..STEPS {

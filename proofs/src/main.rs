@@ -6,6 +6,10 @@ use std::path::PathBuf;
 fn main() -> std::process::ExitCode {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let start = std::time::Instant::now();
+    // The code first, then the steps: Symbolica orders a sum's terms by when
+    // each symbol was first made, so the two must run in the order the check
+    // in tests/generated_up_to_date.rs runs them, or the text differs.
+    let files = proofs::generate::files();
     let steps = proofs::steps::all_steps(&proofs::steps::Ctx::new());
     for s in &steps {
         let st = match &s.status {
@@ -17,7 +21,6 @@ fn main() -> std::process::ExitCode {
         };
         eprintln!("{:>5}  eq. {:<16} {st}", s.id, s.equation);
     }
-    let files = proofs::generate::files();
     let mut ok = true;
     for (path, text) in
         files.into_iter().chain(std::iter::once(("reports/derivation.md", proofs::report::markdown(&steps))))

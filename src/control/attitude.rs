@@ -49,12 +49,18 @@ pub enum LawKind {
     LagAware,
 }
 
-/// The lag-aware law's default k7 (1/s): z3 decays at 1/(40 ms) while the
-/// command is attainable. Chosen on the gain-region sweep (all-converged
-/// cells at tau_m = 10 / 20 / 50 / 100 ms): k7 = 20 gave 438 / 391 / 102 / 0,
-/// 25 gave 475 / 382 / 106 / 1, 35 gave 418 / 312 / 97 / 2, 50 gave
-/// 381 / 287 / 101 / -, 100 gave - / 286 / 105 / 5; 25 has the most at 10 and 50 ms.
-pub const DEFAULT_K7: f64 = 25.0;
+/// The lag-aware law's default k7 (1/s): z3 decays at 1/(10 ms) while the
+/// command is attainable. Chosen on two measures, with the simulator's
+/// sampled-data conversion: the gain-region sweep (all-converged cells at
+/// tau_m = 10 / 20 / 50 / 100 ms; the corrected law has 288 / 166 / 10 / 0)
+/// and the share of 500 random points of specs/paper.toml's space that break
+/// its requirements (the corrected law: 0.3 %):
+/// k7 = 25: 474 / 395 / 109 / 1 and 59.6 %; 50: 376 / 288 / 101 / 0 and
+/// 17.4 %; 100: 369 / 289 / 107 / 5 and 8.2 %. A small k7 tracks tau_des
+/// slowly, and the mission's corners (where q_d moves, which the proof does
+/// not cover) ring; 100 keeps the sweep's goal (10x the corrected law at 50 ms,
+/// no fewer cells at 0-20 ms) and breaks the requirements least.
+pub const DEFAULT_K7: f64 = 100.0;
 /// The lag-aware law's default gamma (1/(N m)^2).
 pub const DEFAULT_GAMMA: f64 = 1.0;
 

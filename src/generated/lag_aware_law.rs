@@ -28,14 +28,14 @@ pub fn tau_b_dot(qb: &[f64; 4], qd: &[f64; 4], w: &[f64; 3], wd: &[f64; 3], j: &
     let jw1 = (((w1 * jxx) + (w2 * jxy)) + (w3 * jxz));
     let jw2 = (((w1 * jxy) + (w2 * jyy)) + (w3 * jyz));
     let jw3 = (((w1 * jxz) + (w2 * jyz)) + (w3 * jzz));
-    let jwd1 = (((wd1 * jxx) + (wd2 * jxy)) + (wd3 * jxz));
-    let jwd2 = (((wd1 * jxy) + (wd2 * jyy)) + (wd3 * jyz));
-    let jwd3 = (((wd1 * jxz) + (wd2 * jyz)) + (wd3 * jzz));
+    let jwd1 = (((jxx * wd1) + (jxy * wd2)) + (jxz * wd3));
+    let jwd2 = (((jyy * wd2) + (jxy * wd1)) + (jyz * wd3));
+    let jwd3 = (((jzz * wd3) + (jxz * wd1)) + (jyz * wd2));
     let jedd1 = (((jxx * edd1) + (jxy * edd2)) + (jxz * edd3));
     let jedd2 = (((jyy * edd2) + (jxy * edd1)) + (jyz * edd3));
     let jedd3 = (((jzz * edd3) + (jxz * edd1)) + (jyz * edd2));
-    let t1 = ((((((((w2 * jwd3) - (w3 * jwd2)) - ((k5 * k6) * ed1)) - (k5 * jedd1)) - (k6 * wd1)) + (wd2 * jw3)) - (wd3 * jw2)) - (0.5 * ed1));
-    let t2 = ((((((((-(w1) * jwd3) + (w3 * jwd1)) - ((k5 * k6) * ed2)) - (k5 * jedd2)) - (k6 * wd2)) - (wd1 * jw3)) + (wd3 * jw1)) - (0.5 * ed2));
-    let t3 = ((((((((w1 * jwd2) - (w2 * jwd1)) - ((k5 * k6) * ed3)) - (k5 * jedd3)) - (k6 * wd3)) + (wd1 * jw2)) - (wd2 * jw1)) - (0.5 * ed3));
+    let t1 = ((((((((w2 * jwd3) - (w3 * jwd2)) - ((k5 * k6) * ed1)) - (k5 * jedd1)) - (k6 * wd1)) - (jw2 * wd3)) + (jw3 * wd2)) - (0.5 * ed1));
+    let t2 = ((((((((-(w1) * jwd3) + (w3 * jwd1)) - ((k5 * k6) * ed2)) - (k5 * jedd2)) - (k6 * wd2)) + (jw1 * wd3)) - (jw3 * wd1)) - (0.5 * ed2));
+    let t3 = ((((((((w1 * jwd2) - (w2 * jwd1)) - ((k5 * k6) * ed3)) - (k5 * jedd3)) - (k6 * wd3)) - (jw1 * wd2)) + (jw2 * wd1)) - (0.5 * ed3));
     [t1, t2, t3]
 }
