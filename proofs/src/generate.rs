@@ -235,7 +235,6 @@ pub fn lag_aware_law(c: &Ctx) -> Vec<Function> {
     let half = Atom::num(1) / Atom::num(2);
     let w = sym::vec3("w");
     let wd = sym::vec3("wd");
-    let eps = c.eps();
     let qbds = syms("qbd", 4);
     let eps_dot = sym::s_matrix(&qbds).t().mul(&c.qd);
     let qbdd = sym::s_matrix(&qbds).mul(&w).add(&c.s.mul(&wd)).scale(&-half.clone());
@@ -281,7 +280,6 @@ pub fn lag_aware_law(c: &Ctx) -> Vec<Function> {
         ret: "[f64; 3]",
         ret_expr: "[t1, t2, t3]".into(),
     };
-    let _ = eps;
     let chain = crate::steps::tau_des_dot_chain(c, &c.corrected_tau(), &sym::vec3("wd"));
     verify(&f, &["t1", "t2", "t3"], &chain.e);
     vec![f]

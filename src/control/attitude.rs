@@ -251,6 +251,7 @@ pub struct AttitudeLaw {
     pub tau_m: f64,
     /// Lag-aware law: the nominal mixer (wrench of squared rotor speeds).
     pub mixer: MixerMatrix,
+    j_matrix: Matrix3<f64>,
     j_inv: Matrix3<f64>,
 }
 
@@ -283,6 +284,7 @@ impl AttitudeLaw {
             gamma: DEFAULT_GAMMA,
             tau_m: 0.0,
             mixer: MixerMatrix::zeros(),
+            j_matrix: *j,
             j_inv: j.try_inverse().unwrap_or_else(Matrix3::zeros),
         }
     }
@@ -304,11 +306,8 @@ impl AttitudeLaw {
         let om = &input.rotor_speeds;
         let produced: Wrench = self.mixer * om.component_mul(om);
         let tau_r = Vector3::new(produced[1], produced[2], produced[3]);
-        let jm = Matrix3::new(
-            self.j[0], self.j[3], self.j[4], self.j[3], self.j[1], self.j[5], self.j[4], self.j[5], self.j[2],
-        );
         // w_dot from the measured rotor speeds: J w_dot = tau_r - w x Jw (nominal J, no disturbance).
-        let wd = self.j_inv * (tau_r - input.w.cross(&(jm * input.w)));
+        let wd = self.j_inv * (tau_r - input.w.cross(&(self.j_matrix * input.w)));
         let t = corrected_law::tau_b(&qb, &qd, &wb, &self.j, self.k5, self.k6);
         let tau_des = Vector3::new(t[0], t[1], t[2]);
         let a = corrected_law::alpha1(&qb, &qd, self.k5);

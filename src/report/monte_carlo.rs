@@ -253,6 +253,39 @@ pub fn render_with_lag(
     Ok(files)
 }
 
+/// The table of every law's figures at speed index `si`.
+fn speed_table(md: &mut String, results: &[StudyResult], si: usize) {
+    let _ = writeln!(
+        md,
+        "| law | runs | diverged | peak Phi mean +- std (deg) | peak Phi max (deg) | RMS path dev (m) | max path dev (m) | reached P5 | time to P5 (s) | time saturated (s) | max final dist (m) | rotor rpm range | thrust range (N) |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in results {
+        let s = summarise(r, si);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.3} +- {:.3} | {:.3} | {:.4} | {:.4} | {}/{} | {:.2} | {:.3} | {:.4} | {:.0}-{:.0} | {:.2}-{:.2} |",
+            r.law,
+            s.runs,
+            s.diverged,
+            s.peak_phi.0,
+            s.peak_phi.1,
+            s.peak_phi_max,
+            s.rms_dev,
+            s.max_dev,
+            s.reached,
+            s.runs,
+            s.time_to_p5,
+            s.time_saturated,
+            s.final_distance_max,
+            s.rotor_rpm.0,
+            s.rotor_rpm.1,
+            s.thrust.0,
+            s.thrust.1
+        );
+    }
+}
+
 fn lag_section(l: &LagStudy) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "\n## Where the motor lag bites\n");
@@ -289,28 +322,14 @@ fn lag_section(l: &LagStudy) -> String {
         Some(tau) => {
             let _ = writeln!(
                 md,
-                "\nIt degrades at tau_m = {:.0} ms. The paper's study there, every law on the same seeds:\n\n| law | v (m/s) | \
-                 peak Phi mean +- std (deg) | max (deg) | RMS path deviation (m) | max deviation (m) | reached P5 | \
-                 diverged | mean time saturated (s) |\n|---|---|---|---|---|---|---|---|---|",
+                "\nIt degrades at tau_m = {:.0} ms. The paper's study there, every law on the same seeds:\n",
                 tau * 1000.0
             );
-            for r in &l.results {
-                for (si, speed) in r.speeds.iter().enumerate() {
-                    let s = crate::study::summary::summarise(r, si);
-                    let _ = writeln!(
-                        md,
-                        "| {} | {speed} | {:.2} +- {:.2} | {:.2} | {:.4} | {:.4} | {}/{} | {} | {:.3} |",
-                        r.law,
-                        s.peak_phi.0,
-                        s.peak_phi.1,
-                        s.peak_phi_max,
-                        s.rms_dev,
-                        s.max_dev,
-                        s.reached,
-                        s.runs,
-                        s.diverged,
-                        s.time_saturated
-                    );
+            if let Some(r0) = l.results.first() {
+                for (si, speed) in r0.speeds.iter().enumerate() {
+                    let _ = writeln!(md, "### v = {speed} m/s at tau_m = {:.0} ms\n", tau * 1000.0);
+                    speed_table(&mut md, &l.results, si);
+                    let _ = writeln!(md);
                 }
             }
             let _ = writeln!(
@@ -352,35 +371,7 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
     );
     for (si, speed) in r0.speeds.iter().enumerate() {
         let _ = writeln!(md, "## v = {speed} m/s\n");
-        let _ = writeln!(
-            md,
-            "| law | runs | diverged | peak Phi mean +- std (deg) | peak Phi max (deg) | RMS path dev (m) | max path dev (m) | reached P5 | time to P5 (s) | time saturated (s) | max final dist (m) | rotor rpm range | thrust range (N) |"
-        );
-        let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-        for r in results {
-            let s = summarise(r, si);
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} | {:.3} +- {:.3} | {:.3} | {:.4} | {:.4} | {}/{} | {:.2} | {:.3} | {:.4} | {:.0}-{:.0} | {:.2}-{:.2} |",
-                r.law,
-                s.runs,
-                s.diverged,
-                s.peak_phi.0,
-                s.peak_phi.1,
-                s.peak_phi_max,
-                s.rms_dev,
-                s.max_dev,
-                s.reached,
-                s.runs,
-                s.time_to_p5,
-                s.time_saturated,
-                s.final_distance_max,
-                s.rotor_rpm.0,
-                s.rotor_rpm.1,
-                s.thrust.0,
-                s.thrust.1
-            );
-        }
+        speed_table(&mut md, results, si);
         let _ = writeln!(md);
     }
     let _ = writeln!(md, "## Section 5's claims, checked on these runs\n");

@@ -132,7 +132,7 @@ fn budget_figure(results: &[LawCampaign], budget: usize) -> String {
             "best normalised robustness so far",
         );
         svg.line(&ax, &[(1.0, 0.0), (ax.x.1, 0.0)], "#555", 1.0, Some("4 3"));
-        for (mi, (m, ts)) in r.trials.iter().enumerate() {
+        for (mi, (_, ts)) in r.trials.iter().enumerate() {
             let c = METHOD_COLORS[mi % METHOD_COLORS.len()];
             let (mut lo, mut mid, mut hi) = (vec![], vec![], vec![]);
             for &x in &xs {
@@ -146,7 +146,6 @@ fn budget_figure(results: &[LawCampaign], budget: usize) -> String {
             svg.band(&ax, &xs, &lo, &hi, c, 0.15);
             let pts: Vec<(f64, f64)> = xs.iter().copied().zip(mid).collect();
             svg.line(&ax, &pts, c, 1.8, None);
-            let _ = m;
         }
     }
     for (mi, m) in Method::ALL.iter().enumerate() {

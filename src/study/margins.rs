@@ -176,7 +176,7 @@ pub fn margins(law: LawKind, j: [f64; 3], gains: &AttitudeGains, assumed: f64, t
 /// `x[k+1] = Phi x[k] + Gamma_1 u[k-d-1] + Gamma_2 u[k-d]`, exact for the
 /// zero-order hold. A delay below the delay margin keeps it below 1.
 pub fn delayed_spectral_radius(law: LawKind, j: f64, gains: &AttitudeGains, tau_m: f64, h: f64, delay: f64) -> f64 {
-    use nalgebra::{DMatrix, Matrix4};
+    use nalgebra::DMatrix;
     let f = sampled_feedback(law, j, gains, tau_m, h);
     let steps = (delay / h).floor();
     let (d, frac) = (steps as usize, delay / h - steps);
@@ -188,7 +188,6 @@ pub fn delayed_spectral_radius(law: LawKind, j: f64, gains: &AttitudeGains, tau_
         }
         plant_zoh(j, tau_m, t)
     };
-    let _ = Matrix4::<f64>::zeros();
     // Input applied: u[k-d-1] on [0, f h), u[k-d] on [f h, h).
     let (phi_rest, g2) = gamma_over((1.0 - frac) * h);
     let (_, g_first) = gamma_over(frac * h);
