@@ -12,6 +12,7 @@
 //! The paper's scenario is compiled in ([`Scenario::paper`], [`PAPER_TOML`]):
 //! every command works from any directory without a file.
 
+pub mod annotate;
 pub mod build;
 pub mod file;
 pub mod overrides;

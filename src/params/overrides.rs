@@ -17,6 +17,16 @@ pub enum Override {
     K6(f64),
     /// `attitude_control.k7`.
     K7(f64),
+    /// `attitude_control.gamma`.
+    Gamma(f64),
+    /// `position_control.k1` (s^-2).
+    K1(f64),
+    /// `position_control.k2` (s^-1).
+    K2(f64),
+    /// `position_control.k3` (s^-2).
+    K3(f64),
+    /// `position_control.k4` (s^-1).
+    K4(f64),
     /// `position_control.psi_deg` (deg).
     PsiDeg(f64),
     /// `rotors.tau_m` (s).
@@ -43,6 +53,11 @@ impl Override {
             Override::K5(k) => file.attitude_control.k5 = k,
             Override::K6(k) => file.attitude_control.k6 = k,
             Override::K7(k) => file.attitude_control.k7 = Some(k),
+            Override::Gamma(g) => file.attitude_control.gamma = Some(g),
+            Override::K1(k) => file.position_control.k1 = k,
+            Override::K2(k) => file.position_control.k2 = k,
+            Override::K3(k) => file.position_control.k3 = k,
+            Override::K4(k) => file.position_control.k4 = k,
             Override::PsiDeg(p) => file.position_control.psi_deg = p,
             Override::TauM(t) => file.rotors.tau_m = t,
             Override::ModelError(m) => file.model_error.relative = m,
@@ -63,6 +78,11 @@ impl std::fmt::Display for Override {
             Override::K5(k) => write!(f, "attitude_control.k5 = {k}"),
             Override::K6(k) => write!(f, "attitude_control.k6 = {k}"),
             Override::K7(k) => write!(f, "attitude_control.k7 = {k}"),
+            Override::Gamma(g) => write!(f, "attitude_control.gamma = {g}"),
+            Override::K1(k) => write!(f, "position_control.k1 = {k}"),
+            Override::K2(k) => write!(f, "position_control.k2 = {k}"),
+            Override::K3(k) => write!(f, "position_control.k3 = {k}"),
+            Override::K4(k) => write!(f, "position_control.k4 = {k}"),
             Override::PsiDeg(p) => write!(f, "position_control.psi_deg = {p}"),
             Override::TauM(t) => write!(f, "rotors.tau_m = {t}"),
             Override::ModelError(m) => write!(f, "model_error.relative = {m}"),
