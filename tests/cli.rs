@@ -160,3 +160,46 @@ fn report_allocation_is_a_subcommand_and_a_one_of_one_shard_is_a_shard() {
     assert!(shards.join("shard-1-of-1-corrected.json").exists(), "{out}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn tune_writes_a_marked_scenario_file_and_refuses_bad_options() {
+    let dir = std::env::temp_dir().join(format!("quadstep-tune-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("tuned.toml");
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/paper.toml");
+    let (ok, stdout, err) = quadstep(&[
+        "tune",
+        "--spec",
+        spec,
+        "--gains",
+        "k5,k6",
+        "--budget",
+        "4",
+        "--scenarios",
+        "1",
+        "--held-out",
+        "3",
+        "--held-out-cmaes",
+        "0",
+        "--horizon",
+        "4",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("tuned:") && stdout.contains("held out"), "{stdout}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(text.lines().filter(|l| l.contains("[tuned]")).count(), 3, "law, k5, k6:\n{text}");
+    std::fs::remove_dir_all(&dir).ok();
+    fails_with(&["tune", "--spec", spec, "--range", "k5=5:1"], "0 < lo <= hi");
+    fails_with(&["tune", "--spec", spec, "--range", "k9=1:2"], "unknown gain \"k9\"");
+    fails_with(&["tune", "--spec", spec, "--range", "k5"], "expected NAME=LO:HI");
+    fails_with(&["tune", "--spec", spec, "--gains", "k7"], "not a gain of the corrected law");
+    fails_with(&["tune", "--spec", spec, "--gains", "k5", "--range", "k6=1:2"], "not among the gains tuned");
+    fails_with(&["tune", "--spec", spec, "--budget", "0"], "budget 0");
+    fails_with(&["tune", "--spec", spec, "--tau-m", "-1"], "--tau-m -1");
+    fails_with(&["tune", "--spec", spec, "--tau-m-uncertainty", "5"], "tau_m uncertainty 5");
+    fails_with(&["tune", "--spec", spec, "--min-phase-margin", "200"], "phase margin 200");
+    fails_with(&["tune", "--spec", spec, "--out", spec], "would overwrite the input");
+}

@@ -35,6 +35,13 @@ fn heat(svg: &mut Svg, ax: &Axes, s: &Sweep, value: &dyn Fn(&Cell) -> Option<f64
 }
 
 fn figure(s: &Sweep, scenario: &Scenario) -> String {
+    let (k5, k6) = (scenario.attitude().k5, scenario.attitude().k6);
+    figure_marked(s, scenario, &format!("scenario ({k5}, {k6})"), &[])
+}
+
+/// The heatmaps of one sweep with the scenario's (k5, k6) marked (labelled
+/// `label`) and the extra `(k5, k6, colour, label)` points too.
+pub fn figure_marked(s: &Sweep, scenario: &Scenario, label: &str, extra: &[(f64, f64, &str, String)]) -> String {
     let (pw, ph) = (360.0, 320.0);
     let mut svg = Svg::new(2.0 * pw + 290.0, ph + 120.0);
     let mk = |left: f64| Axes {
@@ -68,7 +75,12 @@ fn figure(s: &Sweep, scenario: &Scenario) -> String {
     let (k5p, k6p) = (scenario.attitude().k5, scenario.attitude().k6);
     for ax in [&a1, &a2] {
         if k5p >= ax.x.0 && k5p <= ax.x.1 && k6p >= ax.y.0 && k6p <= ax.y.1 {
-            svg.marker(ax, k5p, k6p, "#e08000", &format!("scenario ({k5p}, {k6p})"));
+            svg.marker(ax, k5p, k6p, "#e08000", label);
+        }
+        for (k5, k6, colour, label) in extra {
+            if *k5 >= ax.x.0 && *k5 <= ax.x.1 && *k6 >= ax.y.0 && *k6 <= ax.y.1 {
+                svg.marker(ax, *k5, *k6, colour, label);
+            }
         }
     }
     svg.text(

@@ -8,6 +8,7 @@ pub mod output;
 pub mod svg;
 pub mod table;
 pub mod trace;
+pub mod tuning;
 pub mod verification;
 
 /// Why a report could not be rendered.
@@ -22,6 +23,9 @@ pub enum RenderError {
     /// An allocation the report evaluates was refused.
     #[error(transparent)]
     Allocation(#[from] crate::allocation::AllocationError),
+    /// A scenario file the report writes was refused.
+    #[error(transparent)]
+    Config(#[from] crate::params::ConfigError),
     /// A rotor layout the report evaluates was refused.
     #[error(transparent)]
     Geometry(#[from] crate::allocation::geometry::GeometryError),

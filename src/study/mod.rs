@@ -12,6 +12,7 @@ pub mod monte_carlo;
 pub mod shard;
 pub mod stats;
 pub mod summary;
+pub mod tune;
 pub mod verify;
 
 use thiserror::Error;

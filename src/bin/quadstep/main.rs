@@ -41,6 +41,7 @@ macro_rules! say {
     };
 }
 
+mod tune_cmd;
 mod verify_cmd;
 
 /// The most worker threads a study may ask for: far more than any machine
@@ -253,6 +254,11 @@ enum Command {
     /// replayable scenario file; without one, bound the violation
     /// probability (random samples).
     Verify(verify_cmd::VerifyArgs),
+    /// Choose a law's gains (k1..k6, and k7, gamma for lag-aware) that meet the
+    /// specification set with the most margin over scenarios drawn from its
+    /// space, under phase, gain and delay margin constraints; judge them on
+    /// held-out scenarios beside the input gains; write the tuned scenario file.
+    Tune(tune_cmd::TuneArgs),
     /// Merge the shard files of `verify --shard` into one search and print its result.
     VerifyMerge {
         /// Shard JSON files (all shards of one search).
@@ -359,6 +365,10 @@ enum ReportCommand {
     /// reports/verification/: falsification trials of every method, the lowest
     /// robustness, shrunk counterexamples and the statistical bound, per law.
     Verification(verify_cmd::ReportArgs),
+    /// reports/tuning/: tune each law for each motor lag, and judge the tuned
+    /// gains beside the input's on held-out scenarios, margins, the Monte
+    /// Carlo study and the gain-region heatmap.
+    Tuning(tune_cmd::ReportArgs),
 }
 
 fn parse_torque(s: &str) -> Result<[f64; 3], String> {
@@ -891,8 +901,10 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Report(ReportCommand::Verification(a)) => verify_cmd::report_verification(&a),
+        Command::Report(ReportCommand::Tuning(a)) => tune_cmd::report_tuning(&a),
         Command::Simulate { config, flight, run, out } => simulate(&config, &flight, &run, out.as_deref()),
         Command::Verify(a) => verify_cmd::verify(&a),
+        Command::Tune(a) => tune_cmd::tune(&a),
         Command::VerifyMerge { files, config, spec, confidence, cex, shrink_steps } => {
             verify_cmd::verify_merge(&files, &config, &spec, confidence, &cex, shrink_steps)
         }

@@ -194,9 +194,23 @@ type RunFailure = Box<dyn std::error::Error + Send + Sync>;
 /// Fly the `[flight]` of a complete scenario and give each requirement's
 /// robustness, why the run stopped early (if it diverged) and the steps flown.
 pub(crate) fn fly(sc: &Scenario, specs: &SpecSet) -> Result<(Vec<f64>, Option<String>, u64), RunFailure> {
+    fly_observed(sc, specs, &mut |_, _| {})
+}
+
+/// [`fly`], handing `observe` every sample with the run's signal context
+/// (a study's own figure of the same run, e.g. the time a rotor is pinned).
+pub(crate) fn fly_observed(
+    sc: &Scenario,
+    specs: &SpecSet,
+    observe: &mut dyn FnMut(&crate::sim::Sample, &SignalContext),
+) -> Result<(Vec<f64>, Option<String>, u64), RunFailure> {
     let mut sim = sc.flight_simulator().ok_or("the scenario has no [flight] table")??;
-    let mut m = Monitor::new(specs.formulas(), SignalContext::of(&sim), sim.dt());
-    let stopped = match sim.run(|s| m.push(s)) {
+    let context = SignalContext::of(&sim);
+    let mut m = Monitor::new(specs.formulas(), context.clone(), sim.dt());
+    let stopped = match sim.run(|s| {
+        m.push(s);
+        observe(s, &context);
+    }) {
         Ok(_) => None,
         Err(e @ crate::sim::SimError::Diverged { .. }) => Some(e.to_string()),
         Err(e) => return Err(Box::new(e)),

@@ -1,0 +1,399 @@
+//! `quadstep tune`: choose a law's gains against a specification set under
+//! margin constraints, judge them on held-out scenarios beside the input
+//! gains, and write the tuned scenario file.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use quadstep::control::LawKind;
+use quadstep::params::{PAPER_TOML, Scenario};
+use quadstep::report::output::AtomicFile;
+use quadstep::spec::SpecSet;
+use quadstep::study::tune::{
+    self, Constraints, Evaluation, Gain, GainRange, HeldOut, TuneOptions, TuneSpace, Tuned, held_out_seed,
+};
+use quadstep::study::verify::clopper_pearson_upper;
+
+use super::{ConfigArg, LawArg, progress_bar, say_line, start_threads};
+
+/// The most held-out simulations per search.
+pub const MAX_HELD_OUT: usize = 10_000_000;
+
+/// The options of `quadstep tune`.
+#[derive(clap::Args)]
+pub struct TuneArgs {
+    #[command(flatten)]
+    pub config: ConfigArg,
+    /// Attitude law tuned.
+    #[arg(long, value_enum, default_value = "corrected")]
+    pub law: LawArg,
+    /// Specification file with a [space] table (it must not vary k5 or k6).
+    #[arg(long, default_value = "specs/paper.toml")]
+    pub spec: PathBuf,
+    /// Motor time constant tuned for (s; default the scenario's rotors.tau_m).
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    pub tau_m: Option<f64>,
+    /// Its uncertainty (s; default 20 % of it): the scenarios vary the lag over tau_m +- this,
+    /// and the delay margin must cover it.
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    pub tau_m_uncertainty: Option<f64>,
+    /// Gains tuned, comma-separated (default every gain of the law: k1..k6, and k7, gamma for lag-aware).
+    #[arg(long, value_delimiter = ',')]
+    pub gains: Option<Vec<String>>,
+    /// A gain's range, NAME=LO:HI (repeatable; default k1..k4 within a factor 4 of the scenario's,
+    /// k5 and k6 over the gain-region ranges, k7 10:1000, gamma 0.1:10).
+    #[arg(long = "range", value_name = "NAME=LO:HI")]
+    pub ranges: Vec<String>,
+    /// Least phase margin on every axis (deg).
+    #[arg(long, default_value_t = 45.0, allow_hyphen_values = true)]
+    pub min_phase_margin: f64,
+    /// Least gain margin on every axis (factor; 2 = 6 dB).
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+    pub min_gain_margin: f64,
+    /// The delay margin must be at least this many control periods plus the tau_m uncertainty.
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+    pub delay_periods: f64,
+    /// Longest time a rotor may be commanded at a speed limit in the nominal mission (s).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub max_pinned: f64,
+    /// Tuning scenarios drawn from the space (besides the nominal mission).
+    #[arg(long, default_value_t = 31)]
+    pub scenarios: usize,
+    /// Gain vectors evaluated.
+    #[arg(long, default_value_t = 150)]
+    pub budget: usize,
+    /// Seed of the tuning scenarios and the optimiser (the held-out scenarios use another stream).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Held-out random samples per gain vector (input and tuned).
+    #[arg(long, default_value_t = 1000)]
+    pub held_out: usize,
+    /// Held-out CMA-ES falsification budget per gain vector.
+    #[arg(long, default_value_t = 200)]
+    pub held_out_cmaes: usize,
+    /// Fly only the first SECONDS of each run (default: the whole mission and the settle time).
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    pub horizon: Option<f64>,
+    /// Where the tuned scenario file is written.
+    #[arg(long, default_value = "tuned.toml")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Parse `NAME=LO:HI`.
+fn parse_range(s: &str) -> Result<GainRange> {
+    let names = Gain::ALL.iter().map(|g| g.name()).collect::<Vec<_>>().join(", ");
+    let (name, span) =
+        s.split_once('=').with_context(|| format!("--range {s:?}: expected NAME=LO:HI, e.g. k5=2:50"))?;
+    let gain = Gain::from_name(name.trim())
+        .with_context(|| format!("--range {s:?}: unknown gain {name:?}: expected one of {names}"))?;
+    let (lo, hi) = span.split_once(':').with_context(|| format!("--range {s:?}: expected LO:HI after '='"))?;
+    let num = |t: &str| t.trim().parse::<f64>().with_context(|| format!("--range {s:?}: {t:?} is not a number"));
+    Ok(GainRange { gain, lo: num(lo)?, hi: num(hi)? })
+}
+
+/// The ranges the options give, over the defaults.
+pub fn ranges(sc: &Scenario, law: LawKind, gains: Option<&[String]>, given: &[String]) -> Result<Vec<GainRange>> {
+    let defaults = tune::default_ranges(sc, law);
+    let mut out: Vec<GainRange> = match gains {
+        None => defaults.clone(),
+        Some(list) => {
+            let mut v = Vec::new();
+            for name in list {
+                let g = Gain::from_name(name.trim()).with_context(|| {
+                    format!(
+                        "--gains: unknown gain {name:?}: the {} law has {}",
+                        law.name(),
+                        Gain::of_law(law).iter().map(|g| g.name()).collect::<Vec<_>>().join(", ")
+                    )
+                })?;
+                let d = defaults.iter().find(|r| r.gain == g).copied().with_context(|| {
+                    format!(
+                        "--gains: {name} is not a gain of the {} law: it has {}",
+                        law.name(),
+                        Gain::of_law(law).iter().map(|g| g.name()).collect::<Vec<_>>().join(", ")
+                    )
+                })?;
+                v.push(d);
+            }
+            v
+        }
+    };
+    for s in given {
+        let r = parse_range(s)?;
+        match out.iter_mut().find(|q| q.gain == r.gain) {
+            Some(q) => *q = r,
+            None => bail!("--range {s:?}: {} is not among the gains tuned (see --gains)", r.gain.name()),
+        }
+    }
+    Ok(out)
+}
+
+fn scenario_text(config: &ConfigArg) -> Result<(String, String)> {
+    match &config.config {
+        None => Ok((PAPER_TOML.to_string(), "configs/paper.toml (built in)".into())),
+        Some(p) => Ok((
+            std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?,
+            p.display().to_string(),
+        )),
+    }
+}
+
+fn gains_line(e: &Evaluation) -> String {
+    e.gains.iter().map(|(g, v)| format!("{} = {:.4}", g.name(), v)).collect::<Vec<_>>().join(", ")
+}
+
+fn margins_line(e: &Evaluation) -> String {
+    let m = &e.margins;
+    format!(
+        "{} | phase {:.1} deg, gain {:.2}, delay {:.2} ms, disk {:.3}",
+        if m.stable { "stable" } else { "UNSTABLE" },
+        m.phase_margin_deg,
+        m.gain_margin,
+        m.delay_margin_s * 1e3,
+        m.disk_margin
+    )
+}
+
+pub fn tune(a: &TuneArgs) -> Result<()> {
+    if a.held_out > MAX_HELD_OUT || a.held_out_cmaes > MAX_HELD_OUT {
+        bail!(
+            "--held-out {} / --held-out-cmaes {} is not allowed: 0 to {MAX_HELD_OUT} each",
+            a.held_out,
+            a.held_out_cmaes
+        );
+    }
+    if let Some(h) = a.horizon
+        && !(h.is_finite() && h > 0.0)
+    {
+        bail!("--horizon {h} is not allowed: a run length in seconds, finite and > 0");
+    }
+    if let Some(t) = a.tau_m
+        && !(t.is_finite() && t >= 0.0)
+    {
+        bail!("--tau-m {t} is not allowed: a motor time constant in seconds, finite and >= 0");
+    }
+    let specs = SpecSet::from_file(&a.spec)?;
+    if specs.space.is_empty() {
+        bail!("{}: no [space] table: tune draws its scenarios from the space it declares", specs.origin);
+    }
+    let input = a.config.load()?;
+    let (text, origin) = scenario_text(&a.config)?;
+    let law: LawKind = a.law.into();
+    let space = TuneSpace::new(&input, &specs, law, a.tau_m, a.tau_m_uncertainty, a.horizon)?;
+    let options = TuneOptions {
+        ranges: ranges(&space.scenario, law, a.gains.as_deref(), &a.ranges)?,
+        constraints: Constraints {
+            min_phase_margin_deg: a.min_phase_margin,
+            min_gain_margin: a.min_gain_margin,
+            delay_periods: a.delay_periods,
+            max_pinned_s: a.max_pinned,
+        },
+        scenarios: a.scenarios,
+        budget: a.budget,
+        seed: a.seed,
+    };
+    let mut inputs = a.config.inputs();
+    inputs.push(&a.spec);
+    // Refuse to overwrite an input before any work is done.
+    let out = AtomicFile::create(&a.out, &inputs)?;
+    start_threads(a.threads)?;
+    let start = std::time::Instant::now();
+    let total = (a.budget + 2 * (a.held_out + a.held_out_cmaes)) as u64;
+    let bar = progress_bar(a.quiet, total, "{bar:40} {pos}/{len} gain evaluations and held-out simulations, eta {eta}");
+    let t = tune::tune(&space, &options, &|| bar.inc(1))?;
+    let tuned_sc = space.scenario.with(&t.overrides())?;
+    let seed = held_out_seed(a.seed);
+    let inc = || bar.inc(1);
+    let before = tune::held_out(&space, &space.scenario, &t.scales, a.held_out, a.held_out_cmaes, seed, &inc)?;
+    let after = tune::held_out(&space, &tuned_sc, &t.scales, a.held_out, a.held_out_cmaes, seed, &inc)?;
+    bar.finish_and_clear();
+    print(&space, &specs, &t, &before, &after)?;
+    let body = t.scenario_file(&text, &origin, &input)?;
+    write(out, &a.out, &body)?;
+    say!("total {:.1} s wall (tune and held-out judgement)", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn write(mut out: AtomicFile, path: &Path, body: &str) -> Result<()> {
+    use std::io::Write as _;
+    out.write_all(body.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    out.commit()?;
+    say!("tuned scenario written to {} (every changed line is marked [tuned])", path.display());
+    Ok(())
+}
+
+fn print(space: &TuneSpace, specs: &SpecSet, t: &Tuned, before: &HeldOut, after: &HeldOut) -> Result<()> {
+    say!(
+        "law {} | tau_m {} ms +- {} ms | {} tuning scenarios | {} evaluations, {} simulations, {:.1} s",
+        t.law,
+        t.tau_m * 1e3,
+        t.tau_m_uncertainty * 1e3,
+        t.tuning_points.len(),
+        t.history.len(),
+        t.simulations,
+        t.wall_seconds
+    );
+    say!(
+        "constraints: phase margin >= {} deg, gain margin >= {}, delay margin >= {:.2} ms, pinned <= {} s in the nominal mission",
+        t.options.constraints.min_phase_margin_deg,
+        t.options.constraints.min_gain_margin,
+        t.min_delay_margin_s * 1e3,
+        t.options.constraints.max_pinned_s
+    );
+    for (name, e) in [("input", &t.input), ("tuned", &t.best)] {
+        say!("{name}: {}", gains_line(e));
+        say!(
+            "  {} | {} | objective {:.4} on the tuning scenarios",
+            margins_line(e),
+            if e.feasible() { "feasible".to_string() } else { format!("INFEASIBLE (violation {:.3})", e.violation) },
+            e.objective
+        );
+    }
+    if !t.best.feasible() {
+        say!("no gain vector met every constraint within the budget: the least infeasible is shown");
+    }
+    say!("held out (seed {}): lowest robustness per requirement, input -> tuned", before.random.seed);
+    let (wb, wa) = (before.worst(), after.worst());
+    for (r, q) in specs.requirements.iter().enumerate() {
+        say!("  {:<18} {:>12.6} -> {:>12.6}", q.name, wb[r], wa[r]);
+    }
+    for (name, h) in [("input", before), ("tuned", after)] {
+        let n = h.random.simulations;
+        let bound = if n > 0 { clopper_pearson_upper(h.random.violations, n, 0.99) } else { 1.0 };
+        say!(
+            "  {name}: {} of {n} random samples violate (P <= {bound:.3e} at 99 %); CMA-ES {}",
+            h.random.violations,
+            match h.cmaes.first_falsified {
+                Some(k) => format!("falsified after {k} simulations"),
+                None => format!("found no counterexample in {}", h.cmaes.simulations),
+            }
+        );
+    }
+    let _ = space;
+    Ok(())
+}
+
+/// The options of `quadstep report tuning`.
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    #[command(flatten)]
+    pub config: ConfigArg,
+    /// Specification file with a [space] table.
+    #[arg(long, default_value = "specs/paper.toml")]
+    pub spec: PathBuf,
+    /// Attitude laws tuned, comma separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Corrected, LawArg::LagAware])]
+    pub laws: Vec<LawArg>,
+    /// Motor time constants tuned for (s), comma separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.05])]
+    pub tau_m: Vec<f64>,
+    /// Tuning scenarios per case (besides the nominal mission).
+    #[arg(long, default_value_t = 31)]
+    pub scenarios: usize,
+    /// Gain vectors evaluated per case.
+    #[arg(long, default_value_t = 150)]
+    pub budget: usize,
+    /// Seed of every case.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Held-out random samples per gain vector.
+    #[arg(long, default_value_t = 1000)]
+    pub held_out: usize,
+    /// Held-out CMA-ES falsification budget per gain vector.
+    #[arg(long, default_value_t = 200)]
+    pub held_out_cmaes: usize,
+    /// Output directory.
+    #[arg(long, default_value = "reports/tuning")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The most cases one tuning report may run.
+const MAX_CASES: usize = 64;
+
+pub fn report_tuning(a: &ReportArgs) -> Result<()> {
+    use quadstep::report::output::ReportDir;
+    use quadstep::report::tuning::{Settings, render};
+    use quadstep::study::tune::case::HeldOutBudget;
+    if a.held_out == 0 || a.held_out > MAX_HELD_OUT || a.held_out_cmaes > MAX_HELD_OUT {
+        bail!(
+            "--held-out {} / --held-out-cmaes {}: 1 to {MAX_HELD_OUT} and 0 to {MAX_HELD_OUT}",
+            a.held_out,
+            a.held_out_cmaes
+        );
+    }
+    let laws = super::distinct_laws(&a.laws)?;
+    if a.tau_m.is_empty() || laws.len() * a.tau_m.len() > MAX_CASES {
+        bail!("{} laws x {} lags: give 1 to {MAX_CASES} cases", laws.len(), a.tau_m.len());
+    }
+    for &t in &a.tau_m {
+        if !(t.is_finite() && t >= 0.0) {
+            bail!("--tau-m {t} is not allowed: motor time constants in seconds, finite and >= 0");
+        }
+    }
+    let specs = SpecSet::from_file(&a.spec)?;
+    if specs.space.is_empty() {
+        bail!("{}: no [space] table: tune draws its scenarios from the space it declares", specs.origin);
+    }
+    let input = a.config.load()?;
+    let (text, origin) = scenario_text(&a.config)?;
+    let mut inputs = a.config.inputs();
+    inputs.push(a.spec.as_path());
+    let dir = ReportDir::prepare(&a.out, &inputs)?;
+    start_threads(a.threads)?;
+    let budget = HeldOutBudget { random: a.held_out, cmaes: a.held_out_cmaes };
+    let g = input.gain_region();
+    let per_case = a.budget
+        + 2 * (a.held_out + a.held_out_cmaes + 1)
+        + 2 * input.monte_carlo().runs * input.mission().speeds.len()
+        + g.k5_points * g.k6_points;
+    let bar = progress_bar(
+        a.quiet,
+        (per_case * laws.len() * a.tau_m.len()) as u64,
+        "{bar:40} {pos}/{len} at most, eta {eta}",
+    );
+    let start = std::time::Instant::now();
+    let mut cases = Vec::new();
+    for &law in &laws {
+        for &t in &a.tau_m {
+            let options = TuneOptions {
+                ranges: tune::default_ranges(&input, law),
+                constraints: Constraints::default(),
+                scenarios: a.scenarios,
+                budget: a.budget,
+                seed: a.seed,
+            };
+            cases.push(tune::tuning_case(&input, &specs, law, t, &options, budget, &|| bar.inc(1))?);
+        }
+    }
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    let settings = Settings { held_out: budget, confidence: 0.99 };
+    let files = render(&input, &text, &origin, &specs, &cases, &settings, wall, &super::command_line())?;
+    dir.commit(&files).with_context(|| format!("writing the report into {}", a.out.display()))?;
+    for c in &cases {
+        say!(
+            "{} law, tau_m = {} s: objective {:.3} -> {:.3}, held-out violations {} -> {}: {:?}",
+            c.tuned.law,
+            c.tuned.tau_m,
+            c.tuned.input.objective,
+            c.tuned.best.objective,
+            c.held_input.random.violations,
+            c.held_tuned.random.violations,
+            c.verdict()
+        );
+    }
+    say!("report: {} ({wall:.1} s)", a.out.join("README.md").display());
+    Ok(())
+}
