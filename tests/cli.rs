@@ -203,3 +203,33 @@ fn tune_writes_a_marked_scenario_file_and_refuses_bad_options() {
     fails_with(&["tune", "--spec", spec, "--min-phase-margin", "200"], "phase margin 200");
     fails_with(&["tune", "--spec", spec, "--out", spec], "would overwrite the input");
 }
+
+#[test]
+fn roa_certifies_checks_and_refuses() {
+    let dir = std::env::temp_dir().join(format!("quadstep-roa-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let (ok, out, err) = quadstep(&["roa", "--boxes", "20000", "--sat-boxes", "20000", "--out", d]);
+    assert!(ok, "{err}");
+    assert!(out.contains("c*_free = ") && out.contains("c*_sat = "), "{out}");
+    let free = dir.join("certificate-free.json");
+    let (ok, out, err) = quadstep(&["roa", "--check", free.to_str().unwrap()]);
+    assert!(ok && out.contains("holds"), "{out}{err}");
+    let (ok, out, err) = quadstep(&["roa", "--check", dir.join("certificate-sat.json").to_str().unwrap()]);
+    assert!(ok && out.contains("holds"), "{out}{err}");
+    // A raised level is refused, with the leaf that fails.
+    let text = std::fs::read_to_string(&free).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["level"] = serde_json::json!(v["level"].as_f64().unwrap() * 2.0);
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    fails_with(&["roa", "--check", bad.to_str().unwrap()], "certificate refused");
+    std::fs::write(&bad, "{\"kind\": \"x\"}").unwrap();
+    fails_with(&["roa", "--check", bad.to_str().unwrap()], "is not a certificate");
+    std::fs::write(&bad, "not json").unwrap();
+    fails_with(&["roa", "--check", bad.to_str().unwrap()], "not a JSON certificate");
+    std::fs::remove_dir_all(&dir).ok();
+    fails_with(&["roa", "--thrust", "5"], "expected LO:HI");
+    fails_with(&["roa", "--thrust", "9:3"], "0 <= LO <= HI");
+    fails_with(&["roa", "--gap", "2"], "--gap 2");
+    fails_with(&["roa", "--boxes", "0"], "box budget of 0");
+}

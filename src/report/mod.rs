@@ -5,6 +5,7 @@ pub mod allocation;
 pub mod gain_region;
 pub mod monte_carlo;
 pub mod output;
+pub mod roa;
 pub mod svg;
 pub mod table;
 pub mod trace;
@@ -23,6 +24,9 @@ pub enum RenderError {
     /// An allocation the report evaluates was refused.
     #[error(transparent)]
     Allocation(#[from] crate::allocation::AllocationError),
+    /// A certificate could not be serialised.
+    #[error("writing JSON: {0}")]
+    Json(String),
     /// A scenario file the report writes was refused.
     #[error(transparent)]
     Config(#[from] crate::params::ConfigError),

@@ -96,6 +96,15 @@ impl Svg {
         );
     }
 
+    /// Text in a colour (e.g. white on a dark cell).
+    pub fn text_in(&mut self, x: f64, y: f64, size: f64, anchor: &str, fill: &str, s: &str) {
+        let _ = writeln!(
+            self.body,
+            r#"<text x="{x:.1}" y="{y:.1}" font-size="{size}" text-anchor="{anchor}" font-family="sans-serif" fill="{fill}">{}</text>"#,
+            esc(s)
+        );
+    }
+
     /// Rotated text (for y labels).
     pub fn vtext(&mut self, x: f64, y: f64, size: f64, s: &str) {
         let _ = writeln!(

@@ -9,6 +9,7 @@ pub mod linear;
 pub mod margins;
 pub mod merge;
 pub mod monte_carlo;
+pub mod roa;
 pub mod shard;
 pub mod stats;
 pub mod summary;

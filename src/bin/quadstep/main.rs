@@ -41,6 +41,7 @@ macro_rules! say {
     };
 }
 
+mod roa_cmd;
 mod tune_cmd;
 mod verify_cmd;
 
@@ -259,6 +260,10 @@ enum Command {
     /// space, under phase, gain and delay margin constraints; judge them on
     /// held-out scenarios beside the input gains; write the tuned scenario file.
     Tune(tune_cmd::TuneArgs),
+    /// Certify the corrected law's region of attraction under rotor saturation
+    /// at the scenario's gains (c*_free and c*_sat, with certificates), or
+    /// re-check a certificate file (--check).
+    Roa(roa_cmd::RoaArgs),
     /// Merge the shard files of `verify --shard` into one search and print its result.
     VerifyMerge {
         /// Shard JSON files (all shards of one search).
@@ -369,6 +374,9 @@ enum ReportCommand {
     /// gains beside the input's on held-out scenarios, margins, the Monte
     /// Carlo study and the gain-region heatmap.
     Tuning(tune_cmd::ReportArgs),
+    /// reports/roa/: the certified levels with their certificates, the sampled
+    /// estimate, slices and the levels across the gains.
+    Roa(roa_cmd::ReportArgs),
 }
 
 fn parse_torque(s: &str) -> Result<[f64; 3], String> {
@@ -905,6 +913,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Simulate { config, flight, run, out } => simulate(&config, &flight, &run, out.as_deref()),
         Command::Verify(a) => verify_cmd::verify(&a),
         Command::Tune(a) => tune_cmd::tune(&a),
+        Command::Roa(a) => roa_cmd::roa(&a),
+        Command::Report(ReportCommand::Roa(a)) => roa_cmd::report_roa(&a),
         Command::VerifyMerge { files, config, spec, confidence, cex, shrink_steps } => {
             verify_cmd::verify_merge(&files, &config, &spec, confidence, &cex, shrink_steps)
         }

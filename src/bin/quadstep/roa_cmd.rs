@@ -1,0 +1,185 @@
+//! `quadstep roa` (certify the region of attraction of one gain cell, or
+//! re-check a certificate) and `quadstep report roa`.
+
+use std::io::Read as _;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use quadstep::report::output::{AtomicFile, ReportDir};
+use quadstep::study::roa::campaign::{CellSettings, StudySettings, certify_cell, plain_terms, roa_study};
+use quadstep::study::roa::saturated::{SAT_KIND, SatCertificate, check_sat};
+use quadstep::study::roa::{Certificate, FREE_KIND, SearchSettings, check};
+
+use super::{ConfigArg, progress_bar, say_line, start_threads};
+
+/// The largest certificate file read (bytes).
+const MAX_CERTIFICATE_BYTES: u64 = 256 << 20;
+/// The most boxes one search may take (memory: about 120 bytes per open box).
+const MAX_BOXES: usize = 50_000_000;
+
+/// The options of `quadstep roa`.
+#[derive(clap::Args)]
+pub struct RoaArgs {
+    #[command(flatten)]
+    pub config: ConfigArg,
+    /// Re-check a certificate file instead (either level), trusting nothing from the search.
+    #[arg(long, value_name = "FILE")]
+    pub check: Option<PathBuf>,
+    /// Thrust range LO:HI (N) over which the torque must be attainable (default: hover, m g).
+    #[arg(long, value_name = "LO:HI")]
+    pub thrust: Option<String>,
+    /// Box budget of the c*_free search.
+    #[arg(long, default_value_t = 4_000_000)]
+    pub boxes: usize,
+    /// Box budget of the c*_sat search.
+    #[arg(long, default_value_t = 4_000_000)]
+    pub sat_boxes: usize,
+    /// Stop a search when its certified level is within this fraction of the level of a state found outside.
+    #[arg(long, default_value_t = 0.05)]
+    pub gap: f64,
+    /// Directory the two certificates are written into.
+    #[arg(long, default_value = "roa")]
+    pub out: PathBuf,
+}
+
+fn parse_thrust(s: &str) -> Result<[f64; 2]> {
+    let (a, b) = s.split_once(':').with_context(|| format!("--thrust {s:?}: expected LO:HI in N, e.g. 8:16"))?;
+    let num = |t: &str| t.trim().parse::<f64>().with_context(|| format!("--thrust {s:?}: {t:?} is not a number"));
+    let (lo, hi) = (num(a)?, num(b)?);
+    if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+        bail!("--thrust {s:?} is not allowed: 0 <= LO <= HI, finite (N)");
+    }
+    Ok([lo, hi])
+}
+
+fn settings(boxes: usize, gap: f64) -> Result<SearchSettings> {
+    if !(1..=MAX_BOXES).contains(&boxes) {
+        bail!("a box budget of {boxes} is not allowed: 1 to {MAX_BOXES}");
+    }
+    if !(gap.is_finite() && gap > 0.0 && gap < 1.0) {
+        bail!("--gap {gap} is not allowed: a fraction in (0, 1), e.g. 0.05");
+    }
+    Ok(SearchSettings { rel_gap: gap, max_boxes: boxes })
+}
+
+fn check_file(path: &std::path::Path) -> Result<()> {
+    let f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut text = String::new();
+    f.take(MAX_CERTIFICATE_BYTES + 1)
+        .read_to_string(&mut text)
+        .with_context(|| format!("reading {}", path.display()))?;
+    if text.len() as u64 > MAX_CERTIFICATE_BYTES {
+        bail!("{} is larger than {MAX_CERTIFICATE_BYTES} bytes: not a certificate", path.display());
+    }
+    let kind: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not a JSON certificate", path.display()))?;
+    let start = std::time::Instant::now();
+    match kind.get("kind").and_then(|k| k.as_str()) {
+        Some(FREE_KIND) => {
+            let c: Certificate = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a c*_free certificate", path.display()))?;
+            let r = check(&c).with_context(|| format!("{}", path.display()))?;
+            say!(
+                "{}: holds: every state with V2 < {:.6e} commands an attainable torque ({} leaves: {} attainable, {} at level, {} outside; {:.2} s)",
+                path.display(),
+                r.level,
+                r.leaves,
+                r.attainable,
+                r.at_level,
+                r.outside,
+                start.elapsed().as_secs_f64()
+            );
+        }
+        Some(SAT_KIND) => {
+            let c: SatCertificate =
+                serde_json::from_str(&text).with_context(|| format!("{}: not a c*_sat certificate", path.display()))?;
+            let r = check_sat(&c).with_context(|| format!("{}", path.display()))?;
+            say!(
+                "{}: holds: V2_dot < 0 with the allocated torque at every state with V2 < {:.6e} but the equilibrium (leaves: {} attainable, {} decreasing, {} at level; {:.2} s)",
+                path.display(),
+                r.level,
+                r.claims[1],
+                r.claims[3],
+                r.claims[2],
+                start.elapsed().as_secs_f64()
+            );
+        }
+        other => bail!(
+            "{}: kind {:?} is not a certificate: expected {FREE_KIND:?} or {SAT_KIND:?}",
+            path.display(),
+            other.unwrap_or("(none)")
+        ),
+    }
+    Ok(())
+}
+
+pub fn roa(a: &RoaArgs) -> Result<()> {
+    if let Some(p) = &a.check {
+        return check_file(p);
+    }
+    let sc = a.config.load()?;
+    let thrust = a.thrust.as_deref().map(parse_thrust).transpose()?;
+    let s = CellSettings { free: settings(a.boxes, a.gap)?, sat: settings(a.sat_boxes, a.gap)?, sat_cap: 100.0 };
+    let free_path = a.out.join(quadstep::report::roa::FREE_CERTIFICATE);
+    let sat_path = a.out.join(quadstep::report::roa::SAT_CERTIFICATE);
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let (mut ff, mut fs) =
+        (AtomicFile::create(&free_path, &a.config.inputs())?, AtomicFile::create(&sat_path, &a.config.inputs())?);
+    let c = certify_cell(&sc, thrust, &s)?;
+    for (level, name, up, secs, boxes) in [
+        (c.free.certificate.level, "c*_free", c.free.upper, c.free_seconds, c.free.boxes),
+        (c.sat.certificate.level, "c*_sat", c.sat.upper, c.sat_seconds, c.sat.boxes),
+    ] {
+        let (deg, rate) = plain_terms(&sc, level);
+        say!(
+            "{name} = {level:.6e} (a state outside at V2 = {up:.4e}): from rest up to {deg:.2} deg of attitude error, at zero error up to {rate:.3} rad/s; {boxes} boxes, {:.1} s, re-checked in {:.1} s",
+            secs.0,
+            secs.1
+        );
+    }
+    use std::io::Write as _;
+    ff.write_all(serde_json::to_string(&c.free.certificate)?.as_bytes())?;
+    fs.write_all(serde_json::to_string(&c.sat.certificate)?.as_bytes())?;
+    ff.commit()?;
+    fs.commit()?;
+    say!("certificates: {} and {} (re-check with quadstep roa --check FILE)", free_path.display(), sat_path.display());
+    Ok(())
+}
+
+/// The options of `quadstep report roa`.
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    #[command(flatten)]
+    pub config: ConfigArg,
+    /// Output directory.
+    #[arg(long, default_value = "reports/roa")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn report_roa(a: &ReportArgs) -> Result<()> {
+    let sc = a.config.load()?;
+    let dir = ReportDir::prepare(&a.out, &a.config.inputs())?;
+    start_threads(a.threads)?;
+    let s = StudySettings::default();
+    let bar =
+        progress_bar(a.quiet, (3 + s.grid_size.0 * s.grid_size.0) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
+    let start = std::time::Instant::now();
+    let study = roa_study(&sc, &s, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    let files = quadstep::report::roa::render(&sc, &study, wall, &super::command_line())?;
+    dir.commit(&files).with_context(|| format!("writing the report into {}", a.out.display()))?;
+    say!(
+        "c*_free = {:.4e}, c*_sat = {:.4e}; report: {} ({wall:.1} s)",
+        study.cell.free.certificate.level,
+        study.cell.sat.certificate.level,
+        a.out.join("README.md").display()
+    );
+    Ok(())
+}

@@ -1,0 +1,400 @@
+//! The region-of-attraction report (`quadstep report roa`): the certified
+//! levels at the scenario's gains with their certificates, how conservative
+//! they are against the sampled estimate, slices of both regions, and the
+//! certified levels across the gains.
+
+use std::fmt::Write as _;
+
+use super::RenderError;
+use super::output::ReportFile;
+use super::svg::{Axes, Svg, blues};
+use crate::params::Scenario;
+use crate::study::roa::campaign::{RoaStudy, Slice, plain_terms};
+use crate::study::roa::sampled::bins;
+
+/// File names of the shipped certificates.
+pub const FREE_CERTIFICATE: &str = "certificate-free.json";
+/// See [`FREE_CERTIFICATE`].
+pub const SAT_CERTIFICATE: &str = "certificate-sat.json";
+
+const AXIS: [&str; 3] = ["roll (x)", "pitch (y)", "yaw (z)"];
+
+/// The rate interval `(lo, hi)` (rad/s) of `{V2 < level}` at attitude error
+/// `angle` (deg) about one principal axis of inertia `j`, if any.
+fn level_rates(level: f64, k5: f64, j: f64, angle: f64) -> Option<(f64, f64)> {
+    let s = (0.5 * angle.to_radians()).sin();
+    let rest = level - (1.0 - (0.5 * angle.to_radians()).cos());
+    if rest <= 0.0 {
+        return None;
+    }
+    let r = (2.0 * rest / j).sqrt();
+    Some((-k5 * s - r, -k5 * s + r))
+}
+
+fn slice_panel(svg: &mut Svg, ax: &Axes, sl: &Slice, levels: &[(f64, &str)], k5: f64) {
+    let n = sl.angles.len();
+    let (w, h) = (ax.width / n as f64, ax.height / sl.rates.len() as f64);
+    for (ri, _) in sl.rates.iter().enumerate() {
+        for (ai, _) in sl.angles.iter().enumerate() {
+            let k = ri * n + ai;
+            let x = ax.left + ai as f64 * w;
+            let y = ax.top + ax.height - (ri + 1) as f64 * h;
+            svg.rect(x, y, w + 0.3, h + 0.3, if sl.converged[k] { "#9ecae1" } else { "#f4b6a6" });
+            if !sl.attainable[k] {
+                svg.rect(x + 0.35 * w, y + 0.35 * h, 0.3 * w, 0.3 * h, "#333");
+            }
+        }
+    }
+    for &(level, colour) in levels {
+        let steps = 400;
+        let (mut top, mut bottom) = (Vec::new(), Vec::new());
+        for i in 0..=steps {
+            let a = ax.x.0 + (ax.x.1 - ax.x.0) * i as f64 / steps as f64;
+            if let Some((lo, hi)) = level_rates(level, k5, sl.inertia, a) {
+                top.push((a, hi.clamp(ax.y.0, ax.y.1)));
+                bottom.push((a, lo.clamp(ax.y.0, ax.y.1)));
+            }
+        }
+        bottom.reverse();
+        top.extend(bottom);
+        if let Some(&first) = top.first() {
+            top.push(first);
+        }
+        svg.line(ax, &top, colour, 2.0, None);
+    }
+}
+
+fn slices_figure(study: &RoaStudy, k5: f64) -> String {
+    let (pw, ph) = (330.0, 260.0);
+    let mut svg = Svg::new(2.0 * pw + 210.0, 2.0 * (ph + 90.0) + 80.0);
+    let levels = [(study.cell.free.certificate.level, "#e08000"), (study.cell.sat.certificate.level, "#2ca02c")];
+    for (i, sl) in study.slices.iter().enumerate() {
+        let (col, row) = (i % 2, i / 2);
+        let ax = Axes {
+            left: 80.0 + col as f64 * (pw + 110.0),
+            top: 40.0 + row as f64 * (ph + 90.0),
+            width: pw,
+            height: ph,
+            x: (
+                0.0,
+                sl.angles.last().copied().unwrap_or(1.0) * sl.angles.len() as f64 / (sl.angles.len() as f64 - 0.5),
+            ),
+            y: (sl.rates[0] - 0.5 * (sl.rates[1] - sl.rates[0]), -(sl.rates[0] - 0.5 * (sl.rates[1] - sl.rates[0]))),
+            log_x: false,
+            log_y: false,
+        };
+        slice_panel(&mut svg, &ax, sl, &levels, k5);
+        let what = if col == 0 { "near the certified set" } else { "full range" };
+        svg.axes(
+            &ax,
+            &format!("{} axis, {what}", AXIS[sl.axis]),
+            &format!("attitude error about {} (deg)", AXIS[sl.axis]),
+            &format!("body rate about {} (rad/s)", AXIS[sl.axis]),
+        );
+    }
+    let y = 2.0 * (ph + 90.0) + 30.0;
+    svg.legend(80.0, y, "#e08000", &format!("V2 = c*_free = {:.3e}", study.cell.free.certificate.level));
+    svg.legend(330.0, y, "#2ca02c", &format!("V2 = c*_sat = {:.3e}", study.cell.sat.certificate.level));
+    svg.rect(560.0, y - 6.0, 14.0, 10.0, "#9ecae1");
+    svg.text(578.0, y + 4.0, 11.0, "start", "converges (no lag, no noise)");
+    svg.rect(560.0, y + 12.0, 14.0, 10.0, "#f4b6a6");
+    svg.text(578.0, y + 22.0, 11.0, "start", "does not converge in 4 s");
+    svg.rect(80.0, y + 14.0, 6.0, 6.0, "#333");
+    svg.text(92.0, y + 22.0, 11.0, "start", "the law's torque is not attainable at this state");
+    svg.finish()
+}
+
+fn grid_figure(study: &RoaStudy, scenario: &Scenario) -> String {
+    let n = study.grid_size.0;
+    let (pw, ph) = (420.0, 380.0);
+    let mut svg = Svg::new(pw + 260.0, ph + 120.0);
+    let k5s: Vec<f64> = study.grid.iter().take(n).map(|c| c.k5).collect();
+    let k6s: Vec<f64> = study.grid.iter().step_by(n).map(|c| c.k6).collect();
+    let step = |v: &[f64]| if v.len() > 1 { (v[1] / v[0]).sqrt() } else { 2.0 };
+    let (s5, s6) = (step(&k5s), step(&k6s));
+    let ax = Axes {
+        left: 80.0,
+        top: 40.0,
+        width: pw,
+        height: ph,
+        x: (k5s[0] / s5, k5s[n - 1] * s5),
+        y: (k6s[0] / s6, k6s[n - 1] * s6),
+        log_x: true,
+        log_y: true,
+    };
+    let logs: Vec<f64> = study.grid.iter().map(|c| c.free.log10()).collect();
+    let lo = logs.iter().copied().fold(f64::INFINITY, f64::min).floor();
+    let hi = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max).ceil().max(lo + 1.0);
+    for (c, l) in study.grid.iter().zip(&logs) {
+        let (x0, y0) = ax.map(c.k5 / s5, c.k6 * s6);
+        let (x1, y1) = ax.map(c.k5 * s5, c.k6 / s6);
+        svg.rect(x0, y0, x1 - x0 + 0.3, y1 - y0 + 0.3, &blues((l - lo) / (hi - lo)));
+        if let Some(s) = c.sat {
+            let (cx, cy) = ax.map(c.k5, c.k6);
+            let dark = (l - lo) / (hi - lo) > 0.55;
+            svg.text_in(cx, cy + 4.0, 10.0, "middle", if dark { "white" } else { "black" }, &format!("{s:.1e}"));
+        }
+    }
+    svg.colour_scale(ax.left + pw + 10.0, ax.top, ph, (lo, hi), "log10 c*_free", &|v| blues((v - lo) / (hi - lo)));
+    svg.axes(&ax, "Certified levels across the gains (corrected law, hover)", "k5", "k6");
+    let (k5p, k6p) = (scenario.attitude().k5, scenario.attitude().k6);
+    svg.marker(&ax, k5p, k6p, "#e08000", &format!("scenario ({k5p}, {k6p})"));
+    svg.text(
+        80.0,
+        ph + 95.0,
+        11.0,
+        "start",
+        &format!(
+            "colour: c*_free per cell ({n} x {n} grid); numbers: c*_sat on every {} cell of each axis",
+            ordinal(study.grid_size.1)
+        ),
+    );
+    svg.finish()
+}
+
+/// The report's files: README.md, slices.svg, gains.svg and the two certificates.
+pub fn render(
+    scenario: &Scenario,
+    study: &RoaStudy,
+    wall_seconds: f64,
+    command: &str,
+) -> Result<Vec<ReportFile>, RenderError> {
+    let json = |e: serde_json::Error| RenderError::Json(e.to_string());
+    let free_json = serde_json::to_string(&study.cell.free.certificate).map_err(json)?;
+    let sat_json = serde_json::to_string(&study.cell.sat.certificate).map_err(json)?;
+    let mut md = String::new();
+    let c = &study.cell;
+    let (fl, sl) = (c.free.certificate.level, c.sat.certificate.level);
+    let _ = writeln!(md, "# A certified region of attraction under rotor saturation\n");
+    let _ = writeln!(
+        md,
+        "Generated by `{command}` in {wall_seconds:.0} s (scenario hash {}). Do not edit by hand.\n",
+        scenario.config_hash()
+    );
+    let _ = writeln!(
+        md,
+        "**Theorem** (reports/derivation.md, step C5). Take the corrected law at k5 = {}, k6 = {} on the scenario's \
+         vehicle, with `q_d` constant (by symmetry the reference attitude), its sign chosen so that `e4 >= 0`, no \
+         motor lag, no sensor noise or disturbance, the exact model, and the thrust held at hover ({:.3} N). Write the \
+         state as `(e, w)`, `e` the vector part of the attitude error, `w` the body rate, and `z = w + k5 e`. If every \
+         state with `V2 < c` commands a torque the rotors can deliver (0-{:.0} rpm), then `V2_dot = -k5/2 |e|^2 - k6 \
+         |z|^2` holds there, `{{V2 < c}}` is forward invariant, and every trajectory that starts in it converges. If \
+         instead `V2_dot < 0` holds at every state of `{{V2 < c}}` but the equilibrium, with the torque the allocator \
+         delivers (the box QP's solution, saturated where it must be), the same conclusion holds. c*_free and c*_sat \
+         are certified lower bounds of the largest such levels. One more assumption: where the law's torque is \
+         attainable, the allocator is taken to deliver it exactly (its 1e-9 regulariser moves it by about 1e-9 of \
+         full scale).\n",
+        c.free.certificate.problem.k5,
+        c.free.certificate.problem.k6,
+        c.free.certificate.problem.thrust[0],
+        scenario.vehicle().speed_max * crate::units::RAD_S_TO_RPM,
+    );
+    let (a_free, w_free) = plain_terms(scenario, fl);
+    let (a_sat, w_sat) = plain_terms(scenario, sl);
+    let _ = writeln!(md, "## At the scenario's gains\n");
+    let _ = writeln!(
+        md,
+        "| level | certified (lower bound) | lowest V2 of a state found outside it (upper bound) | largest attitude error from rest inside | largest rate at zero error inside | boxes | leaves: attainable / decreasing / at level | search (s) | check (s) | certificate |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| c*_free | {fl:.4e} | {:.4e} | {a_free:.2} deg | {w_free:.3} rad/s | {} | {} / - / {} | {:.1} | {:.1} | [{FREE_CERTIFICATE}]({FREE_CERTIFICATE}) ({} kB) |",
+        c.free.upper,
+        c.free.boxes,
+        c.free_check.attainable,
+        c.free_check.at_level,
+        c.free_seconds.0,
+        c.free_seconds.1,
+        free_json.len() / 1000
+    );
+    let _ = writeln!(
+        md,
+        "| c*_sat | {sl:.4e} | {} | {a_sat:.2} deg | {w_sat:.3} rad/s | {} | {} / {} / {} | {:.1} | {:.1} | [{SAT_CERTIFICATE}]({SAT_CERTIFICATE}) ({} kB) |",
+        c.sat.counterexample.map_or(format!("none found below {}", c.sat.upper), |_| format!("{:.4e}", c.sat.upper)),
+        c.sat.boxes,
+        c.sat_check.claims[1],
+        c.sat_check.claims[3],
+        c.sat_check.claims[2],
+        c.sat_seconds.0,
+        c.sat_seconds.1,
+        sat_json.len() / 1000
+    );
+    let _ = writeln!(
+        md,
+        "\nBoth levels at this cell took {:.1} s to certify and {:.1} s to re-check. The free search {}; the saturated \
+         search {} (its level is what its box budget reached: certifying `V2_dot < 0` needs finer boxes as the level \
+         grows, while the unattainable set starts at c*_free).\n",
+        c.free_seconds.0 + c.sat_seconds.0,
+        c.free_seconds.1 + c.sat_seconds.1,
+        if c.free.budget_hit { "stopped on its box budget" } else { "closed its gap to 5 %" },
+        if c.sat.from_free {
+            "ended below c*_free, so the c*_free certificate stands for c*_sat (its attainable leaves decrease by the theorem)"
+        } else if c.sat.budget_hit {
+            "stopped on its box budget"
+        } else {
+            "closed its gap to 5 %"
+        }
+    );
+    {
+        let x = c.free.upper_state;
+        let _ = writeln!(
+            md,
+            "Why the free level is small: at the paper's gains the law asks for `-k6 w` and more, and at hover the rotors \
+             give about {:.2} N m of roll or pitch torque, so a body rate of a few tenths of a rad/s already saturates \
+             them. The state found just outside: e = ({:.4}, {:.4}, {:.4}), w = ({:.3}, {:.3}, {:.3}) rad/s.\n",
+            crate::study::roa::campaign::roll_authority(scenario),
+            x[0],
+            x[1],
+            x[2],
+            x[3],
+            x[4],
+            x[5]
+        );
+    }
+    if let Some(x) = c.sat.counterexample {
+        let _ = writeln!(
+            md,
+            "A state where `V2` rises with the allocated torque (so no level above {:.4e} can be certified this way): \
+             e = ({:.3}, {:.3}, {:.3}), w = ({:.2}, {:.2}, {:.2}) rad/s.\n",
+            c.sat.upper, x[0], x[1], x[2], x[3], x[4], x[5]
+        );
+    }
+    let _ = writeln!(md, "## How conservative: the sampled estimate\n");
+    let _ = writeln!(
+        md,
+        "{} initial states per column, drawn at V2 levels log-uniform in [{}, {}], each flown {} s on the full attitude \
+         plant (rigid body, rotor limits, exact allocation) with `q_d` held at the reference attitude and the hover \
+         thrust; converged = Phi < 1 deg and |w| < 0.1 rad/s held for 0.25 s. Without lag or noise (the theorem's \
+         assumptions), and with the scenario's motor lag ({} ms), sensor noise and disturbances:\n",
+        study.samples.samples,
+        study.samples.levels.0,
+        study.samples.levels.1,
+        study.samples.horizon,
+        scenario.vehicle().tau_m * 1e3
+    );
+    let _ = writeln!(md, "| V2 level | states | converged, no lag or noise | converged, lag and noise | certified |");
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let bi = bins(&study.ideal, study.samples.levels, 12);
+    let br = bins(&study.realistic, study.samples.levels, 12);
+    for (a, b) in bi.iter().zip(&br) {
+        if a.2 == 0 {
+            continue;
+        }
+        let pct =
+            |k: usize, n: usize| if n == 0 { "-".to_string() } else { format!("{:.1} %", 100.0 * k as f64 / n as f64) };
+        let cert = if a.1 <= fl {
+            "inside c*_free"
+        } else if a.1 <= sl {
+            "inside c*_sat"
+        } else if a.0 < sl {
+            "partly"
+        } else {
+            ""
+        };
+        let _ =
+            writeln!(md, "| [{:.2e}, {:.2e}) | {} | {} | {} | {cert} |", a.0, a.1, a.2, pct(a.3, a.2), pct(b.3, b.2));
+    }
+    let first_fail = bi.iter().find(|b| b.2 > 0 && b.3 < b.2).map(|b| b.0);
+    let _ = writeln!(
+        md,
+        "\n{}\n",
+        match first_fail {
+            Some(l) => format!(
+                "Every sampled state below V2 = {l:.2e} converges: that is {:.0} times c*_sat. The certified sets are \
+                 small against what the closed loop recovers from, because a level set of V2 must exclude the first \
+                 state where the torque saturates, and saturation alone does not make the law diverge.",
+                l / sl
+            ),
+            None => "Every sampled state converges.".to_string(),
+        }
+    );
+    let _ = writeln!(md, "## Slices\n");
+    let _ = writeln!(
+        md,
+        "Attitude error about one body axis against the body rate about the same axis (the other components zero), \
+         each grid point flown as above without lag or noise; the curves are the certified level sets on the slice.\n"
+    );
+    let _ = writeln!(md, "![slices](slices.svg)\n");
+    let _ = writeln!(md, "## Across the gains\n");
+    let best = study.grid.iter().max_by(|a, b| a.free.total_cmp(&b.free));
+    let best_sat = study
+        .grid
+        .iter()
+        .filter(|c| c.sat.is_some())
+        .max_by(|a, b| a.sat.unwrap_or(0.0).total_cmp(&b.sat.unwrap_or(0.0)));
+    let _ = writeln!(
+        md,
+        "c*_free on a {n} x {n} log grid over the gain-region ranges (box budget {} per cell), c*_sat on every {} point \
+         of each axis (budget {}), {:.0} s in all on 2 threads.{}{} Small gains certify large regions because they \
+         command small torques: the certified level says where the proof holds, not how fast or how well the law \
+         flies (the gain-region and tuning reports judge that).\n",
+        300_000,
+        ordinal(study.grid_size.1),
+        600_000,
+        study.grid_seconds,
+        best.map_or(String::new(), |c| format!(
+            " The largest c*_free is {:.3e} at k5 = {:.2}, k6 = {:.2}.",
+            c.free, c.k5, c.k6
+        )),
+        best_sat.map_or(String::new(), |c| format!(
+            " The largest c*_sat is {:.3e} at k5 = {:.2}, k6 = {:.2}.",
+            c.sat.unwrap_or(0.0),
+            c.k5,
+            c.k6
+        )),
+        n = study.grid_size.0
+    );
+    let _ = writeln!(md, "![gains](gains.svg)\n");
+    let _ = writeln!(md, "| k5 | k6 | c*_free | c*_sat |\n|---|---|---|---|");
+    for g in &study.grid {
+        let _ = writeln!(
+            md,
+            "| {:.3} | {:.3} | {:.3e} | {} |",
+            g.k5,
+            g.k6,
+            g.free,
+            g.sat.map_or("-".into(), |s| format!("{s:.3e}"))
+        );
+    }
+    let _ = writeln!(md, "\n## Method\n");
+    let _ = writeln!(
+        md,
+        "Branch and bound over boxes of `(e, z)` (V2 separates in them), in interval arithmetic with outward rounding \
+         (src/study/roa/interval.rs: each bound rounded to nearest, then widened by one ulp). A leaf is proved outside \
+         the unit ball of e, attainable (`u = M^-1 [f; tau_b]` inside the squared-speed box, with both the natural \
+         interval form and the mean-value form around the box centre, and a rigorous bound on the float inverse of \
+         the mixer), decreasing (c*_sat only), or at `V2 >= level`. Boxes of lowest V2 bound are split first, at the \
+         midpoint of the dimension widest relative to the domain. The domain `|e_i| <= sqrt(c (2 - c))`, `|z_i| <= \
+         sqrt(2 c / lambda_min(J))` (Gershgorin) holds the whole level set.\n\n\
+         For c*_sat the allocated torque is enclosed through the QP's structure rather than sampled: its optimum is \
+         the H-norm projection of the unconstrained optimum `H^-1 B d` (affine in the demand) onto the box, and both \
+         the projection and its residual are non-expansive, so the torque error `tau - tau_b` moves from its value at \
+         the box centre by at most `sigma_k sqrt((d - d_c)^T B^T H^-1 B (d - d_c))`. The centre's solve is the exact \
+         solver's, its error bounded from its KKT residual; the eigenvalue bounds and `H^-1` behind these constants \
+         are computed in floating point and inflated by 1e-6 relative, the one part not carried in interval \
+         arithmetic.\n\n\
+         The certificate files hold the problem (gains, inertia, thrust, squared-speed limits, mixer, and for c*_sat \
+         the rotors and the QP weights), the level, the domain and the partition tree (one bit per node in preorder). \
+         `quadstep roa --check FILE` rebuilds every box from the tree and proves each leaf again, trusting nothing \
+         from the search; an edited level, tree, gain or domain is refused (tests/roa.rs).\n\n\
+         Not done: the lag-aware law (V3 with the rotor-speed command limits); a thrust range is supported by the \
+         library (`RoaProblem::of(scenario, Some([lo, hi]))`) but not reported here."
+    );
+    Ok(vec![
+        ReportFile::text("README.md", md),
+        ReportFile::text("slices.svg", slices_figure(study, scenario.attitude().k5)),
+        ReportFile::text("gains.svg", grid_figure(study, scenario)),
+        ReportFile::text(FREE_CERTIFICATE, free_json),
+        ReportFile::text(SAT_CERTIFICATE, sat_json),
+    ])
+}
+
+fn ordinal(k: usize) -> String {
+    match k {
+        1 => "".into(),
+        2 => "second".into(),
+        3 => "third".into(),
+        k => format!("{k}th"),
+    }
+}

@@ -1,0 +1,273 @@
+//! The region-of-attraction study: both certified levels at one gain cell
+//! with their certificates re-checked, the sampled outer estimate, slices of
+//! the certified and the sampled regions, and the certified levels across a
+//! grid of gains.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::sampled::{self, SampleSettings, SampledState};
+use super::saturated::{AllocatorModel, SatChecked, SatLevel, certify_sat_from, check_sat};
+use super::{Checked, FreeLevel, RoaError, RoaProblem, SearchSettings, certify_free, check};
+use crate::params::{Override, Scenario};
+use crate::study::StudyError;
+
+/// Both levels at one gain cell, each re-checked, with wall times (s).
+#[derive(Debug, Clone)]
+pub struct Cell {
+    /// The free level's search.
+    pub free: FreeLevel,
+    /// Its check.
+    pub free_check: Checked,
+    /// Search and check times (s).
+    pub free_seconds: (f64, f64),
+    /// The saturated level's search.
+    pub sat: SatLevel,
+    /// Its check.
+    pub sat_check: SatChecked,
+    /// Search and check times (s).
+    pub sat_seconds: (f64, f64),
+}
+
+/// Settings of the searches.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellSettings {
+    /// The free search.
+    pub free: SearchSettings,
+    /// The saturated search.
+    pub sat: SearchSettings,
+    /// The highest level the saturated search tries (V2).
+    pub sat_cap: f64,
+}
+
+impl Default for CellSettings {
+    fn default() -> Self {
+        Self {
+            free: SearchSettings { rel_gap: 0.05, max_boxes: 4_000_000 },
+            sat: SearchSettings { rel_gap: 0.05, max_boxes: 4_000_000 },
+            sat_cap: 100.0,
+        }
+    }
+}
+
+/// Certify both levels of the corrected law at `scenario`'s gains (hover
+/// thrust, or `thrust`) and re-check both certificates.
+pub fn certify_cell(scenario: &Scenario, thrust: Option<[f64; 2]>, s: &CellSettings) -> Result<Cell, RoaError> {
+    let problem = RoaProblem::of(scenario, thrust)?;
+    let t = Instant::now();
+    let free = certify_free(&problem, &s.free)?;
+    let t1 = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let free_check = check(&free.certificate)?;
+    let t2 = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let sat = certify_sat_from(&free.certificate, &AllocatorModel::of(scenario), s.sat_cap, &s.sat)?;
+    let t3 = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let sat_check = check_sat(&sat.certificate)?;
+    let t4 = t.elapsed().as_secs_f64();
+    Ok(Cell { free, free_check, free_seconds: (t1, t2), sat, sat_check, sat_seconds: (t3, t4) })
+}
+
+/// In plain terms: inside `{V2 < level}`, the largest attitude error from
+/// rest (deg) and the largest body rate at zero error (rad/s) that every
+/// axis allows (the worst principal axis).
+pub fn plain_terms(scenario: &Scenario, level: f64) -> (f64, f64) {
+    let j = scenario.vehicle().inertia.symmetric_eigenvalues();
+    let jmax = j.iter().copied().fold(0.0, f64::max);
+    let k5 = scenario.attitude().k5;
+    // At rest about axis a: V2 = 1 - cos(theta/2) + 1/2 J_a k5^2 sin^2(theta/2).
+    let v2 = |theta: f64| {
+        let s = (0.5 * theta).sin();
+        1.0 - (0.5 * theta).cos() + 0.5 * jmax * k5 * k5 * s * s
+    };
+    let (mut lo, mut hi) = (0.0, std::f64::consts::PI);
+    if v2(hi) < level {
+        lo = hi;
+    } else {
+        for _ in 0..80 {
+            let m = 0.5 * (lo + hi);
+            if v2(m) < level { lo = m } else { hi = m }
+        }
+    }
+    (lo.to_degrees(), (2.0 * level / jmax).sqrt())
+}
+
+/// One slice: a grid over (attitude error about a body axis, body rate
+/// about the same axis), each point flown and checked.
+#[derive(Debug, Clone)]
+pub struct Slice {
+    /// Body axis (0 roll, 1 pitch, 2 yaw).
+    pub axis: usize,
+    /// Attitude errors (deg).
+    pub angles: Vec<f64>,
+    /// Rates (rad/s).
+    pub rates: Vec<f64>,
+    /// Per (rate, angle), rate-major: converged without lag or noise.
+    pub converged: Vec<bool>,
+    /// Per point: the law's torque attainable.
+    pub attainable: Vec<bool>,
+    /// The principal inertia about the axis (kg m^2), for the level curves.
+    pub inertia: f64,
+}
+
+/// Fly the slice about `axis` over `[0, max_angle]` deg x `[-max_rate, max_rate]` rad/s.
+pub fn slice(scenario: &Scenario, axis: usize, max_angle: f64, max_rate: f64, n: usize) -> Result<Slice, StudyError> {
+    let angles: Vec<f64> = (0..n).map(|i| max_angle * (i as f64 + 0.5) / n as f64).collect();
+    let rates: Vec<f64> = (0..n).map(|i| -max_rate + 2.0 * max_rate * (i as f64 + 0.5) / n as f64).collect();
+    let mut points = Vec::with_capacity(n * n);
+    for &w in &rates {
+        for &a in &angles {
+            let mut x = [0.0; 6];
+            x[axis] = (0.5 * a.to_radians()).sin();
+            x[3 + axis] = w;
+            points.push(x);
+        }
+    }
+    let flown = sampled::fly_states(scenario, &points, 4.0, false, 7)?;
+    let problem = RoaProblem::of(scenario, None)?;
+    let pr = problem.prepare()?;
+    let attainable = points.iter().map(|x| pr.attainable_at(x)).collect();
+    let jm = scenario.vehicle().inertia;
+    Ok(Slice {
+        axis,
+        angles,
+        rates,
+        converged: flown.iter().map(|s| s.converged).collect(),
+        attainable,
+        inertia: jm[(axis, axis)],
+    })
+}
+
+/// One cell of the gain grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridCell {
+    /// k5.
+    pub k5: f64,
+    /// k6.
+    pub k6: f64,
+    /// c*_free.
+    pub free: f64,
+    /// c*_sat, on the coarser sub-grid.
+    pub sat: Option<f64>,
+}
+
+/// The certified levels over a `n x n` log grid of the gain region's (k5, k6)
+/// ranges (c*_sat on every `sat_every`-th point of each axis), each search
+/// with `settings`. Cells run in parallel.
+pub fn grid(
+    scenario: &Scenario,
+    n: usize,
+    sat_every: usize,
+    settings: &CellSettings,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<GridCell>, StudyError> {
+    let g = scenario.gain_region();
+    let k5s = crate::study::gain_region::log_grid(g.k5_range[0], g.k5_range[1], n);
+    let k6s = crate::study::gain_region::log_grid(g.k6_range[0], g.k6_range[1], n);
+    let cells: Vec<(usize, usize)> = (0..n).flat_map(|b| (0..n).map(move |a| (a, b))).collect();
+    cells
+        .par_iter()
+        .map(|&(a, b)| {
+            let sc = scenario.with(&[Override::K5(k5s[a]), Override::K6(k6s[b])])?;
+            let problem = RoaProblem::of(&sc, None)?;
+            let free = certify_free(&problem, &settings.free)?.certificate;
+            let sat = if a % sat_every == 0 && b % sat_every == 0 {
+                Some(
+                    certify_sat_from(&free, &AllocatorModel::of(&sc), settings.sat_cap, &settings.sat)?
+                        .certificate
+                        .level,
+                )
+            } else {
+                None
+            };
+            let free = free.level;
+            progress();
+            Ok(GridCell { k5: k5s[a], k6: k6s[b], free, sat })
+        })
+        .collect()
+}
+
+/// The whole study.
+#[derive(Debug, Clone)]
+pub struct RoaStudy {
+    /// The scenario's gain cell.
+    pub cell: Cell,
+    /// Sampled states without lag or noise.
+    pub ideal: Vec<SampledState>,
+    /// Sampled states with the scenario's motor lag, noise and disturbances.
+    pub realistic: Vec<SampledState>,
+    /// Their settings.
+    pub samples: SampleSettings,
+    /// Slices: roll and yaw, each near the certified set and over the full range.
+    pub slices: Vec<Slice>,
+    /// The gain grid.
+    pub grid: Vec<GridCell>,
+    /// Its size and the sub-grid step of c*_sat.
+    pub grid_size: (usize, usize),
+    /// Wall time of the grid (s).
+    pub grid_seconds: f64,
+}
+
+/// Settings of the whole study.
+#[derive(Debug, Clone, Copy)]
+pub struct StudySettings {
+    /// The scenario cell's searches.
+    pub cell: CellSettings,
+    /// The grid's searches (smaller budgets).
+    pub grid: CellSettings,
+    /// Grid points per axis, and the c*_sat sub-grid step.
+    pub grid_size: (usize, usize),
+    /// Sampled states per estimate.
+    pub samples: usize,
+}
+
+impl Default for StudySettings {
+    fn default() -> Self {
+        let small = SearchSettings { rel_gap: 0.05, max_boxes: 300_000 };
+        Self {
+            cell: CellSettings::default(),
+            grid: CellSettings {
+                free: small,
+                sat: SearchSettings { rel_gap: 0.05, max_boxes: 600_000 },
+                sat_cap: 100.0,
+            },
+            grid_size: (8, 2),
+            samples: 4000,
+        }
+    }
+}
+
+/// Run the study on `scenario` (the corrected law at its gains).
+pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + Sync)) -> Result<RoaStudy, StudyError> {
+    let cell = certify_cell(scenario, None, &s.cell)?;
+    progress();
+    let samples = SampleSettings { samples: s.samples, horizon: 4.0, levels: (1e-4, 1e2), seed: 1, realistic: false };
+    let ideal = sampled::sampled(scenario, &samples)?;
+    let realistic = sampled::sampled(scenario, &SampleSettings { realistic: true, ..samples })?;
+    progress();
+    let (a_free, w_free) = plain_terms(scenario, cell.sat.certificate.level);
+    let mut slices = Vec::new();
+    for axis in [0, 2] {
+        slices.push(slice(scenario, axis, 4.0 * a_free.max(0.5), 4.0 * w_free.max(0.05), 32)?);
+        slices.push(slice(scenario, axis, 180.0, 20.0, 32)?);
+        progress();
+    }
+    let t = Instant::now();
+    let grid = grid(scenario, s.grid_size.0, s.grid_size.1, &s.grid, progress)?;
+    let grid_seconds = t.elapsed().as_secs_f64();
+    Ok(RoaStudy { cell, ideal, realistic, samples, slices, grid, grid_size: s.grid_size, grid_seconds })
+}
+
+/// The largest roll (or pitch) torque at hover with the other axes at zero
+/// (N m): the hover squared speed can move by at most its distance to the
+/// nearer speed limit on the two rotors of the roll pair.
+pub fn roll_authority(scenario: &Scenario) -> f64 {
+    let v = scenario.vehicle();
+    let g = &v.geometry;
+    let k_f = g.rotors().first().map_or(0.0, |r| r.k_f);
+    let u_hover = v.mass * v.gravity / (g.len() as f64 * k_f);
+    let (umin, umax) = (v.speed_min * v.speed_min, v.speed_max * v.speed_max);
+    v.arm_length * k_f * 2.0 * (u_hover - umin).min(umax - u_hover)
+}

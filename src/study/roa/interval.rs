@@ -1,0 +1,169 @@
+//! Interval arithmetic with outward rounding, for the certified region of
+//! attraction.
+//!
+//! Every operation computes its bounds in round-to-nearest and then widens
+//! them by one unit in the last place (`f64::next_down` / `next_up`). IEEE 754
+//! `+ - * / sqrt` are correctly rounded (error at most half an ulp), so the
+//! widened interval always contains the exact result: an enclosure, never
+//! too small. This is looser than directed rounding by one ulp per operation,
+//! which is far below what the branch and bound resolves.
+//!
+//! Why not a crate: inari (the maintained IEEE 1788 implementation) needs a
+//! nightly toolchain and a Haswell target CPU; this workbench builds on stable
+//! for any x86-64 and aarch64, and needs only these few operations.
+
+use std::ops::{Add, Mul, Neg, Sub};
+
+/// A closed interval `[lo, hi]` of reals (`lo <= hi`, both finite or infinite).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interval {
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+}
+
+#[inline]
+fn down(x: f64) -> f64 {
+    if x.is_nan() { f64::NEG_INFINITY } else { x.next_down() }
+}
+
+#[inline]
+fn up(x: f64) -> f64 {
+    if x.is_nan() { f64::INFINITY } else { x.next_up() }
+}
+
+impl Interval {
+    /// `[lo, hi]`.
+    #[inline]
+    pub fn new(lo: f64, hi: f64) -> Self {
+        Self { lo, hi }
+    }
+
+    /// The point `x` (exact: a float is a real).
+    #[inline]
+    pub fn point(x: f64) -> Self {
+        Self { lo: x, hi: x }
+    }
+
+    /// Width (rounded up).
+    #[inline]
+    pub fn width(self) -> f64 {
+        up(self.hi - self.lo)
+    }
+
+    /// The midpoint (a float inside the interval).
+    #[inline]
+    pub fn mid(self) -> f64 {
+        self.lo + 0.5 * (self.hi - self.lo)
+    }
+
+    /// The square, tighter than `x * x` (never negative).
+    #[inline]
+    pub fn sqr(self) -> Self {
+        let (a, b) = (self.lo.abs(), self.hi.abs());
+        let lo = if self.lo <= 0.0 && self.hi >= 0.0 { 0.0 } else { down(a.min(b) * a.min(b)).max(0.0) };
+        Self { lo, hi: up(a.max(b) * a.max(b)) }
+    }
+
+    /// The square root of the part at or above zero (`[0, 0]` if none is).
+    #[inline]
+    pub fn sqrt_nonneg(self) -> Self {
+        let lo = if self.lo <= 0.0 { 0.0 } else { down(self.lo.sqrt()).max(0.0) };
+        let hi = if self.hi <= 0.0 { 0.0 } else { up(self.hi.sqrt()) };
+        Self { lo, hi }
+    }
+
+    /// `k * self` for a float `k`.
+    #[inline]
+    pub fn scale(self, k: f64) -> Self {
+        let (a, b) = (k * self.lo, k * self.hi);
+        Self { lo: down(a.min(b)), hi: up(a.max(b)) }
+    }
+
+    /// `1 / self` for an interval of positive numbers (`None` if it reaches 0).
+    #[inline]
+    pub fn recip_pos(self) -> Option<Self> {
+        (self.lo > 0.0).then(|| Self { lo: down(1.0 / self.hi), hi: up(1.0 / self.lo) })
+    }
+
+    /// The intersection with `o` (both enclose the same quantity).
+    #[inline]
+    pub fn meet(self, o: Self) -> Self {
+        Self { lo: self.lo.max(o.lo), hi: self.hi.min(o.hi) }
+    }
+
+    /// The largest magnitude.
+    #[inline]
+    pub fn mag(self) -> f64 {
+        self.lo.abs().max(self.hi.abs())
+    }
+}
+
+impl Add for Interval {
+    type Output = Interval;
+    #[inline]
+    fn add(self, o: Interval) -> Interval {
+        Interval { lo: down(self.lo + o.lo), hi: up(self.hi + o.hi) }
+    }
+}
+
+impl Sub for Interval {
+    type Output = Interval;
+    #[inline]
+    fn sub(self, o: Interval) -> Interval {
+        Interval { lo: down(self.lo - o.hi), hi: up(self.hi - o.lo) }
+    }
+}
+
+impl Neg for Interval {
+    type Output = Interval;
+    #[inline]
+    fn neg(self) -> Interval {
+        Interval { lo: -self.hi, hi: -self.lo }
+    }
+}
+
+impl Mul for Interval {
+    type Output = Interval;
+    #[inline]
+    fn mul(self, o: Interval) -> Interval {
+        let p = [self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi];
+        let (mut lo, mut hi) = (p[0], p[0]);
+        for &x in &p[1..] {
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+        // 0 * inf is NaN: an unbounded factor gives an unbounded product.
+        if p.iter().any(|x| x.is_nan()) {
+            return Interval { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
+        }
+        Interval { lo: down(lo), hi: up(hi) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn enclosures_contain_the_exact_results_of_sample_points() {
+        let a = Interval::new(-0.3, 0.7);
+        let b = Interval::new(1.1, 2.5);
+        for &x in &[-0.3, 0.0, 0.1, 0.7] {
+            for &y in &[1.1, 1.7, 2.5] {
+                let (s, d, p) = (a + b, a - b, a * b);
+                assert!(s.lo <= x + y && x + y <= s.hi);
+                assert!(d.lo <= x - y && x - y <= d.hi);
+                assert!(p.lo <= x * y && x * y <= p.hi);
+            }
+            assert!(a.sqr().lo <= x * x && x * x <= a.sqr().hi);
+        }
+        assert_eq!(a.sqr().lo, 0.0);
+        // 0.1 + 0.2 is not 0.3 in floats; the enclosure holds the real sum.
+        let s = Interval::point(0.1) + Interval::point(0.2);
+        assert!(s.lo < 0.3 && 0.3 < s.hi && s.lo < s.hi);
+        assert_eq!(Interval::new(-1.0, 4.0).sqrt_nonneg().lo, 0.0);
+        assert!(Interval::new(-1.0, 4.0).sqrt_nonneg().hi >= 2.0);
+    }
+}
