@@ -388,6 +388,13 @@ impl Prepared {
         [x[0], x[1], x[2], x[3] + k5 * x[0], x[4] + k5 * x[1], x[5] + k5 * x[2]]
     }
 
+    /// The state `(e, w)` at the centre of box `b` (in `(e, z)`).
+    pub fn state_at_centre(&self, b: &StateBox) -> [f64; 6] {
+        let c = b.map(|x| x.mid());
+        let k5 = self.p.k5;
+        [c[0], c[1], c[2], c[3] - k5 * c[0], c[4] - k5 * c[1], c[5] - k5 * c[2]]
+    }
+
     /// Whether the torque at the state `(e, w)` (floats, `|e| <= 1`) is attainable, by float arithmetic.
     pub fn attainable_at(&self, x: &[f64; 6]) -> bool {
         let b = self.coordinates(x).map(Interval::point);
@@ -563,57 +570,130 @@ pub fn certify_free(problem: &RoaProblem, settings: &SearchSettings) -> Result<F
     }
     let (eb, zb) = pr.bounds(upper);
     let dom = domain(eb, zb);
+    let mut prover = FreeProver { pr: &pr, at: upper_state };
+    let found = branch_and_bound(&mut prover, &dom, &mut upper, settings);
+    // The domain was sized for the first `upper`, and the level is below it, so it holds {V2 < level}.
+    let certificate = Certificate {
+        kind: FREE_KIND.into(),
+        problem: problem.clone(),
+        level: found.level,
+        e_bound: eb,
+        z_bound: zb,
+        tree: found.tree,
+    };
+    Ok(FreeLevel {
+        certificate,
+        upper,
+        upper_state: prover.at,
+        boxes: found.boxes,
+        leaves: found.claims.iter().sum(),
+        claims: [found.claims[0], found.claims[1], found.claims[2]],
+        budget_hit: found.budget_hit,
+    })
+}
+
+/// What one branch and bound proves of a box, and how it looks for counterexamples.
+pub(super) trait Prover {
+    /// The claim proved on `b` at `level`, if any.
+    fn classify(&mut self, b: &StateBox, level: f64) -> Option<Claim>;
+    /// Test the state at the centre of `b`; lower `upper` to its V2 if it is a counterexample.
+    fn probe(&mut self, b: &StateBox, upper: &mut f64);
+    /// A lower bound of V2 on `b`.
+    fn v2_lo(&self, b: &StateBox) -> f64;
+}
+
+/// What a branch and bound found.
+pub(super) struct Found {
+    /// The partition tree (hex preorder bits).
+    pub(super) tree: String,
+    /// The certified level: the lowest V2 bound of the boxes left open, at most `upper`.
+    pub(super) level: f64,
+    /// Leaves by claim (outside, attainable, level, decreasing).
+    pub(super) claims: [usize; 4],
+    /// Nodes of the tree.
+    pub(super) boxes: usize,
+    /// Whether the box budget stopped it.
+    pub(super) budget_hit: bool,
+}
+
+/// Best-first branch and bound over `dom`: split the open box of lowest V2
+/// bound until that bound is within `rel_gap` of `upper` (the lowest V2 of
+/// a counterexample found, lowered by the prover's probes) or the box budget
+/// is spent. Every box left open becomes a level leaf.
+pub(super) fn branch_and_bound(p: &mut impl Prover, dom: &StateBox, upper: &mut f64, s: &SearchSettings) -> Found {
     let mut nodes = vec![Node { split: false, kids: 0 }];
     let mut heap = BinaryHeap::new();
-    let mut counts = [0usize; 3];
-    let mut open = |i: u32, b: StateBox, heap: &mut BinaryHeap<Open>, upper: &mut f64, at: &mut [f64; 6]| match pr
-        .classify(&b, *upper)
-    {
-        Some(c) => counts[c as usize] += 1,
-        None => {
-            consider(b.map(|x| x.mid()), upper, at);
-            heap.push(Open(pr.v2(&b).lo, i, b));
-        }
-    };
-    open(0, dom, &mut heap, &mut upper, &mut upper_state);
+    let mut claims = [0usize; 4];
+    visit(p, 0, *dom, &mut heap, upper, &mut claims);
     let mut budget_hit = false;
     while let Some(Open(lo, i, b)) = heap.pop() {
-        if lo >= upper * (1.0 - settings.rel_gap) {
+        if lo >= *upper * (1.0 - s.rel_gap) {
             heap.push(Open(lo, i, b));
             break;
         }
-        if nodes.len() + 2 > settings.max_boxes {
+        if nodes.len() + 2 > s.max_boxes {
             heap.push(Open(lo, i, b));
             budget_hit = true;
             break;
         }
-        let (l, r) = split(&b, &dom);
+        let (l, r) = split(&b, dom);
         let k = nodes.len() as u32;
         nodes[i as usize] = Node { split: true, kids: k };
         nodes.push(Node { split: false, kids: 0 });
         nodes.push(Node { split: false, kids: 0 });
-        open(k, l, &mut heap, &mut upper, &mut upper_state);
-        open(k + 1, r, &mut heap, &mut upper, &mut upper_state);
+        visit(p, k, l, &mut heap, upper, &mut claims);
+        visit(p, k + 1, r, &mut heap, upper, &mut claims);
     }
-    // Every open box becomes a level leaf; the certified level is the lowest bound left.
-    let mut level = upper;
-    for Open(lo, ..) in heap.iter() {
-        level = level.min(*lo);
+    let level = heap.iter().map(|o| o.0).fold(*upper, f64::min);
+    claims[Claim::Level as usize] += heap.len();
+    Found { tree: encode(&nodes), level, claims, boxes: nodes.len(), budget_hit }
+}
+
+/// Classify a new box: a leaf with its claim, or open (probed, and queued by its V2 bound).
+fn visit<P: Prover>(
+    p: &mut P,
+    i: u32,
+    b: StateBox,
+    heap: &mut BinaryHeap<Open>,
+    upper: &mut f64,
+    claims: &mut [usize; 4],
+) {
+    match p.classify(&b, *upper) {
+        Some(c) => claims[c as usize] += 1,
+        None => {
+            p.probe(&b, upper);
+            heap.push(Open(p.v2_lo(&b), i, b));
+        }
     }
-    counts[Claim::Level as usize] += heap.len();
-    // The domain was sized for `upper`, and level <= upper, so it still holds {V2 < level}.
-    let tree = encode(&nodes);
-    let certificate =
-        Certificate { kind: FREE_KIND.into(), problem: problem.clone(), level, e_bound: eb, z_bound: zb, tree };
-    Ok(FreeLevel {
-        certificate,
-        upper,
-        upper_state,
-        boxes: nodes.len(),
-        leaves: counts.iter().sum(),
-        claims: counts,
-        budget_hit,
-    })
+}
+
+/// The free search's prover: attainability; a counterexample is a state
+/// whose torque is not attainable.
+struct FreeProver<'a> {
+    pr: &'a Prepared,
+    /// The counterexample of lowest V2 so far, `(e, w)`.
+    at: [f64; 6],
+}
+
+impl Prover for FreeProver<'_> {
+    fn classify(&mut self, b: &StateBox, level: f64) -> Option<Claim> {
+        self.pr.classify(b, level)
+    }
+
+    fn probe(&mut self, b: &StateBox, upper: &mut f64) {
+        let x = self.pr.state_at_centre(b);
+        if x[0] * x[0] + x[1] * x[1] + x[2] * x[2] <= 1.0 && !self.pr.attainable_at(&x) {
+            let v = self.pr.v2_at(&x);
+            if v < *upper {
+                *upper = v;
+                self.at = x;
+            }
+        }
+    }
+
+    fn v2_lo(&self, b: &StateBox) -> f64 {
+        self.pr.v2(b).lo
+    }
 }
 
 /// The tree's preorder bits (1 = split), packed most significant bit first, as hex.

@@ -19,13 +19,11 @@
 //! Leaves of the partition: outside, attainable (as for c*_free), V2
 //! decreasing (`V2_dot < 0` proved on the box), or `V2 >= level`.
 
-use std::collections::BinaryHeap;
-
 use nalgebra::{Matrix4, SymmetricEigen, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::interval::Interval;
-use super::{Claim, Open, Prepared, RoaError, RoaProblem, StateBox, domain, encode, split};
+use super::{Claim, Prepared, Prover, RoaError, RoaProblem, StateBox, branch_and_bound, domain};
 use crate::allocation::{ExactSolver, QpData, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
 use crate::params::Scenario;
 
@@ -318,26 +316,14 @@ pub fn certify_sat(
     cap: f64,
     settings: &super::SearchSettings,
 ) -> Result<SatLevel, RoaError> {
-    let mut sat = Saturated::new(problem, alloc)?;
     let mut upper = cap;
-    let mut counterexample = None;
-    let consider = |x: [f64; 6], sat: &mut Saturated, upper: &mut f64, cex: &mut Option<[f64; 6]>| {
-        // Where the torque is attainable V2_dot = -k5/2 |e|^2 - k6 |z|^2: only
-        // an unattainable state can be a counterexample.
-        if x[0] * x[0] + x[1] * x[1] + x[2] * x[2] < 1.0 && !sat.free().attainable_at(&x) && sat.v2_dot_at(&x) >= 0.0 {
-            let v = sat.free().v2_at(&x);
-            if v < *upper {
-                *upper = v;
-                *cex = Some(x);
-            }
-        }
-    };
+    let mut seeker = SatProver { sat: Saturated::new(problem, alloc)?, at: None };
     for d in 0..6 {
-        for s in [-1.0, 1.0] {
+        for sign in [-1.0, 1.0] {
             for k in 1..=400 {
                 let mut x = [0.0; 6];
-                x[d] = s * k as f64 * if d < 3 { 1.0 / 400.0 } else { 0.1 };
-                consider(x, &mut sat, &mut upper, &mut counterexample);
+                x[d] = sign * k as f64 * if d < 3 { 1.0 / 400.0 } else { 0.1 };
+                seeker.consider(x, &mut upper);
             }
         }
     }
@@ -349,66 +335,70 @@ pub fn certify_sat(
     };
     for _ in 0..20_000 {
         let x = [next(), next(), next(), 10.0 * next(), 10.0 * next(), 10.0 * next()];
-        consider(x, &mut sat, &mut upper, &mut counterexample);
+        seeker.consider(x, &mut upper);
     }
+    let SatProver { sat, at: counterexample } = seeker;
     let (eb, zb) = sat.free().bounds(upper);
     let dom = domain(eb, zb);
-    let mut nodes = vec![super::Node { split: false, kids: 0 }];
-    let mut heap = BinaryHeap::new();
-    let mut claims = [0usize; 4];
-    let mut open = |i: u32,
-                    b: StateBox,
-                    sat: &mut Saturated,
-                    heap: &mut BinaryHeap<Open>,
-                    upper: &mut f64,
-                    cex: &mut Option<[f64; 6]>| {
-        match sat.classify(&b, *upper) {
-            Some(c) => claims[c as usize] += 1,
-            None => {
-                let c = b.map(|x| x.mid());
-                let k5 = sat.free().problem().k5;
-                // Back to (e, w) for the point test.
-                let x = [c[0], c[1], c[2], c[3] - k5 * c[0], c[4] - k5 * c[1], c[5] - k5 * c[2]];
-                consider(x, sat, upper, cex);
-                heap.push(Open(sat.free().v2(&b).lo, i, b));
-            }
-        }
-    };
-    open(0, dom, &mut sat, &mut heap, &mut upper, &mut counterexample);
-    let mut budget_hit = false;
-    while let Some(Open(lo, i, b)) = heap.pop() {
-        if lo >= upper * (1.0 - settings.rel_gap) {
-            heap.push(Open(lo, i, b));
-            break;
-        }
-        if nodes.len() + 2 > settings.max_boxes {
-            heap.push(Open(lo, i, b));
-            budget_hit = true;
-            break;
-        }
-        let (l, r) = split(&b, &dom);
-        let k = nodes.len() as u32;
-        nodes[i as usize] = super::Node { split: true, kids: k };
-        nodes.push(super::Node { split: false, kids: 0 });
-        nodes.push(super::Node { split: false, kids: 0 });
-        open(k, l, &mut sat, &mut heap, &mut upper, &mut counterexample);
-        open(k + 1, r, &mut sat, &mut heap, &mut upper, &mut counterexample);
-    }
-    let mut level = upper;
-    for Open(lo, ..) in heap.iter() {
-        level = level.min(*lo);
-    }
-    claims[Claim::Level as usize] += heap.len();
+    let mut prover = SatProver { sat, at: counterexample };
+    let found = branch_and_bound(&mut prover, &dom, &mut upper, settings);
     let certificate = SatCertificate {
         kind: SAT_KIND.into(),
         problem: problem.clone(),
         allocator: alloc.clone(),
-        level,
+        level: found.level,
         e_bound: eb,
         z_bound: zb,
-        tree: encode(&nodes),
+        tree: found.tree,
     };
-    Ok(SatLevel { certificate, upper, counterexample, boxes: nodes.len(), claims, budget_hit, from_free: false })
+    Ok(SatLevel {
+        certificate,
+        upper,
+        counterexample: prover.at,
+        boxes: found.boxes,
+        claims: found.claims,
+        budget_hit: found.budget_hit,
+        from_free: false,
+    })
+}
+
+/// The saturated search's prover: a counterexample is an unattainable
+/// state where V2 rises with the allocated torque.
+struct SatProver {
+    sat: Saturated,
+    at: Option<[f64; 6]>,
+}
+
+impl SatProver {
+    fn consider(&mut self, x: [f64; 6], upper: &mut f64) {
+        // Where the torque is attainable V2_dot = -k5/2 |e|^2 - k6 |z|^2: only
+        // an unattainable state can be a counterexample.
+        if x[0] * x[0] + x[1] * x[1] + x[2] * x[2] < 1.0
+            && !self.sat.free().attainable_at(&x)
+            && self.sat.v2_dot_at(&x) >= 0.0
+        {
+            let v = self.sat.free().v2_at(&x);
+            if v < *upper {
+                *upper = v;
+                self.at = Some(x);
+            }
+        }
+    }
+}
+
+impl Prover for SatProver {
+    fn classify(&mut self, b: &StateBox, level: f64) -> Option<Claim> {
+        self.sat.classify(b, level)
+    }
+
+    fn probe(&mut self, b: &StateBox, upper: &mut f64) {
+        let x = self.sat.free().state_at_centre(b);
+        self.consider(x, upper);
+    }
+
+    fn v2_lo(&self, b: &StateBox) -> f64 {
+        self.sat.free().v2(b).lo
+    }
 }
 
 /// [`certify_sat`], never below the free level `free` certifies: where the
