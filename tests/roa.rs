@@ -24,7 +24,10 @@ fn levels() -> (f64, f64) {
         let s = SearchSettings { rel_gap: 0.05, max_boxes: 300_000 };
         let sc = Scenario::paper();
         let f = certify_free(&problem(), &s).unwrap().certificate.level;
-        let t = certify_sat(&problem(), &AllocatorModel::of(&sc), 100.0, &s).unwrap().certificate.level;
+        let t = certify_sat(&problem(), &AllocatorModel::of(&sc), quadstep::study::roa::MAX_LEVEL, &s)
+            .unwrap()
+            .certificate
+            .level;
         (f, t)
     })
 }
@@ -162,6 +165,12 @@ fn the_checker_refuses_edited_certificates() {
     let mut c = good.clone();
     c.kind = "something else".into();
     assert!(refused(&c), "another kind");
+    // Above V2 = 1 the sign choice of q_d is no longer guaranteed: such levels are refused outright.
+    let mut c = good.clone();
+    c.level = 1.5;
+    c.e_bound = 1.0;
+    c.z_bound = 1e3;
+    assert!(refused(&c), "a level above 1");
 }
 
 #[test]
@@ -173,7 +182,9 @@ fn a_coarse_search_never_certifies_more_than_a_fine_one() {
     assert!(fc.certificate.level <= ff.certificate.level, "{} > {}", fc.certificate.level, ff.certificate.level);
     assert!(ff.certificate.level <= ff.upper);
     let a = AllocatorModel::of(&sc);
-    let (sc_, sf) =
-        (certify_sat(&problem(), &a, 100.0, &coarse).unwrap(), certify_sat(&problem(), &a, 100.0, &fine).unwrap());
+    let (sc_, sf) = (
+        certify_sat(&problem(), &a, quadstep::study::roa::MAX_LEVEL, &coarse).unwrap(),
+        certify_sat(&problem(), &a, quadstep::study::roa::MAX_LEVEL, &fine).unwrap(),
+    );
     assert!(sc_.certificate.level <= sf.certificate.level, "{} > {}", sc_.certificate.level, sf.certificate.level);
 }

@@ -183,7 +183,10 @@ pub fn render(
          delivers (the box QP's solution, saturated where it must be), the same conclusion holds. c*_free and c*_sat \
          are certified lower bounds of the largest such levels. One more assumption: where the law's torque is \
          attainable, the allocator is taken to deliver it exactly (its 1e-9 regulariser moves it by about 1e-9 of \
-         full scale).\n",
+         full scale; the paper's symmetric vehicle hovers with no torque from it, but a vehicle whose regulariser \
+         shifts the hover torque would move the equilibrium by that much, and the attainable leaves of the c*_sat \
+         certificate do not bound it). Levels are certified up to V2 = 1: below it `e4 > 0`, so the sign choice \
+         of `q_d` is never crossed.\n",
         c.free.certificate.problem.k5,
         c.free.certificate.problem.k6,
         c.free.certificate.problem.thrust[0],

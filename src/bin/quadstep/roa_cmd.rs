@@ -119,7 +119,11 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
     }
     let sc = a.config.load()?;
     let thrust = a.thrust.as_deref().map(parse_thrust).transpose()?;
-    let s = CellSettings { free: settings(a.boxes, a.gap)?, sat: settings(a.sat_boxes, a.gap)?, sat_cap: 100.0 };
+    let s = CellSettings {
+        free: settings(a.boxes, a.gap)?,
+        sat: settings(a.sat_boxes, a.gap)?,
+        sat_cap: quadstep::study::roa::MAX_LEVEL,
+    };
     let free_path = a.out.join(quadstep::report::roa::FREE_CERTIFICATE);
     let sat_path = a.out.join(quadstep::report::roa::SAT_CERTIFICATE);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;

@@ -198,6 +198,10 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
         budget: a.budget,
         seed: a.seed,
     };
+    // The tuned file is the input's own text edited: refuse text that cannot be edited before any work.
+    let probe: Vec<_> =
+        options.ranges.iter().map(|r| (r.gain.set(r.gain.value(&space.scenario)), String::new())).collect();
+    quadstep::params::annotate::annotated(&text, &origin, &probe)?;
     let mut inputs = a.config.inputs();
     inputs.push(&a.spec);
     // Refuse to overwrite an input before any work is done.

@@ -46,7 +46,7 @@ impl Default for CellSettings {
         Self {
             free: SearchSettings { rel_gap: 0.05, max_boxes: 4_000_000 },
             sat: SearchSettings { rel_gap: 0.05, max_boxes: 4_000_000 },
-            sat_cap: 100.0,
+            sat_cap: super::MAX_LEVEL,
         }
     }
 }
@@ -231,7 +231,7 @@ impl Default for StudySettings {
             grid: CellSettings {
                 free: small,
                 sat: SearchSettings { rel_gap: 0.05, max_boxes: 600_000 },
-                sat_cap: 100.0,
+                sat_cap: super::MAX_LEVEL,
             },
             grid_size: (8, 2),
             samples: 4000,

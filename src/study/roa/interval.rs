@@ -160,9 +160,23 @@ mod tests {
             assert!(a.sqr().lo <= x * x && x * x <= a.sqr().hi);
         }
         assert_eq!(a.sqr().lo, 0.0);
-        // 0.1 + 0.2 is not 0.3 in floats; the enclosure holds the real sum.
-        let s = Interval::point(0.1) + Interval::point(0.2);
-        assert!(s.lo < 0.3 && 0.3 < s.hi && s.lo < s.hi);
+        // Against the exact rounding error of a sum (TwoSum) and a product (FMA):
+        // the real result s + err lies inside, strictly beyond s when err != 0.
+        let mut x = 0.1f64;
+        for _ in 0..1000 {
+            x = (x * 3.7 + 0.123).fract() - 0.5;
+            let y = (x * 1e3).sin() * 7.0;
+            let (a, b) = (Interval::point(x), Interval::point(y));
+            let s = x + y;
+            let bb = s - x;
+            let err = (x - (s - bb)) + (y - bb);
+            let sum = a + b;
+            assert!(sum.lo <= s && s <= sum.hi && (err <= 0.0 || sum.hi > s) && (err >= 0.0 || sum.lo < s));
+            let p = x * y;
+            let err = x.mul_add(y, -p);
+            let prod = a * b;
+            assert!(prod.lo <= p && p <= prod.hi && (err <= 0.0 || prod.hi > p) && (err >= 0.0 || prod.lo < p));
+        }
         assert_eq!(Interval::new(-1.0, 4.0).sqrt_nonneg().lo, 0.0);
         assert!(Interval::new(-1.0, 4.0).sqrt_nonneg().hi >= 2.0);
     }

@@ -415,7 +415,8 @@ impl Prepared {
     /// gives `|e|^2 <= level (2 - level)`, and `V2 >= lam_min / 2 |z|^2`.
     pub(super) fn bounds(&self, level: f64) -> (f64, f64) {
         let c = Interval::point(level.max(0.0));
-        let e = (c * (Interval::point(2.0) - c)).sqrt_nonneg().hi.min(1.0);
+        // 1 - e4 < c bounds |e| only while c < 1; at c >= 1 every |e| <= 1 is in the set.
+        let e = if level >= 1.0 { 1.0 } else { (c * (Interval::point(2.0) - c)).sqrt_nonneg().hi.min(1.0) };
         let lam = Interval::point(self.lam_min.next_down().max(f64::MIN_POSITIVE));
         let z = (Interval::point(2.0) * c * lam.recip_pos().unwrap_or(Interval::point(f64::INFINITY))).sqrt_nonneg();
         (e * (1.0 + 1e-12), z.hi * (1.0 + 1e-12))
@@ -467,6 +468,10 @@ pub struct Certificate {
     /// proved outside the unit ball of `e`, attainable, or at `V2 >= level`.
     pub tree: String,
 }
+
+/// The highest level certified: `V2 < 1` implies `1 - e4 < 1`, so `e4 > 0`
+/// and the sign choice of `q_d` (`e4 >= 0`) is never crossed.
+pub const MAX_LEVEL: f64 = 1.0;
 
 /// The kind string of a free-level certificate.
 pub const FREE_KIND: &str = "quadstep roa c_free v1";
@@ -568,6 +573,7 @@ pub fn certify_free(problem: &RoaProblem, settings: &SearchSettings) -> Result<F
             "no unattainable state found along the axes up to 100 rad/s: the rotors never saturate here".into(),
         ));
     }
+    let mut upper = upper.min(MAX_LEVEL);
     let (eb, zb) = pr.bounds(upper);
     let dom = domain(eb, zb);
     let mut prover = FreeProver { pr: &pr, at: upper_state };
@@ -776,8 +782,11 @@ pub fn check(c: &Certificate) -> Result<Checked, RoaError> {
         return refuse(format!("kind {:?}: expected {FREE_KIND:?}", c.kind));
     }
     let pr = c.problem.prepare()?;
-    if !(c.level.is_finite() && c.level > 0.0) {
-        return refuse(format!("level {} is not a positive number", c.level));
+    if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {
+        return refuse(format!(
+            "level {} is not allowed: in (0, {MAX_LEVEL}] (V2 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
+            c.level
+        ));
     }
     let (eb, zb) = pr.bounds(c.level);
     if !(c.e_bound >= eb && c.z_bound >= zb && c.e_bound.is_finite() && c.z_bound.is_finite()) {

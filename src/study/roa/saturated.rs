@@ -141,8 +141,12 @@ impl Saturated {
         let b = nalgebra::Matrix4::from_fn(|r, c| qp.b[(r, c)]);
         let hinv = h.try_inverse().ok_or_else(|| RoaError::Unsupported("the allocation Hessian is singular".into()))?;
         let k = b.transpose() * hinv * b;
+        // With A = M S, H = A^T W A / c + rho I and B = A^T W / c, so
+        // M S H^-1 B - I = -rho A H^-1 A^-1: computed in that form, its entries
+        // (about rho) keep their digits instead of cancelling against I.
         let ms = Matrix4::from_fn(|r, c| qp.mixer[(r, c)] * qp.scale[c]);
-        let leak = ms * hinv * b - Matrix4::identity();
+        let ms_inv = ms.try_inverse().ok_or_else(|| RoaError::Unsupported("the scaled mixer is singular".into()))?;
+        let leak = ms * hinv * ms_inv * (-qp.rho);
         let eig = SymmetricEigen::new(h).eigenvalues;
         let (mu, l) = (eig.min(), eig.max());
         if mu.is_nan() || mu <= 0.0 {
@@ -177,7 +181,8 @@ impl Saturated {
     fn allocated(&mut self, d: &Wrench) -> ([f64; 3], [f64; 3]) {
         let x = self.solver.solve_scaled(d);
         let r = self.qp.kkt_residual(&x, d);
-        let ex = self.err_gain * r + 1e-15;
+        // The residual is an infinity norm; the error bound takes its 2-norm (<= sqrt(n) times it).
+        let ex = self.err_gain * r * (self.qp.n as f64).sqrt() * (1.0 + 1e-9) + 1e-15;
         let mut tau = [0.0; 3];
         let mut err = [0.0; 3];
         for a in 0..3 {
@@ -285,8 +290,11 @@ fn qp_of(problem: &RoaProblem, alloc: &AllocatorModel) -> Result<QpData, RoaErro
     if g.len() != 4 || (0..4).any(|r| (0..4).any(|c| m[(r, c)] != problem.mixer[r][c])) {
         return Err(bad("the allocator's rotors do not give the problem's mixer".into()));
     }
-    QpData::new(&g, alloc.weights, alloc.regularization, alloc.speeds[0], alloc.speeds[1])
-        .map_err(|e| bad(e.to_string()))
+    let (lo, hi) = (alloc.speeds[0], alloc.speeds[1]);
+    if (lo * lo).next_up() != problem.u_min || (hi * hi).next_down() != problem.u_max {
+        return Err(bad("the allocator's speed limits are not the problem's squared-speed limits".into()));
+    }
+    QpData::new(&g, alloc.weights, alloc.regularization, lo, hi).map_err(|e| bad(e.to_string()))
 }
 
 /// What the saturated search found.
@@ -316,7 +324,7 @@ pub fn certify_sat(
     cap: f64,
     settings: &super::SearchSettings,
 ) -> Result<SatLevel, RoaError> {
-    let mut upper = cap;
+    let mut upper = cap.min(super::MAX_LEVEL);
     let mut seeker = SatProver { sat: Saturated::new(problem, alloc)?, at: None };
     for d in 0..6 {
         for sign in [-1.0, 1.0] {
@@ -433,8 +441,12 @@ pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
         return refuse(format!("kind {:?}: expected {SAT_KIND:?}", c.kind));
     }
     let mut sat = Saturated::new(&c.problem, &c.allocator)?;
-    if !(c.level.is_finite() && c.level > 0.0) {
-        return refuse(format!("level {} is not a positive number", c.level));
+    if !(c.level.is_finite() && c.level > 0.0 && c.level <= super::MAX_LEVEL) {
+        return refuse(format!(
+            "level {} is not allowed: in (0, {}] (V2 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
+            c.level,
+            super::MAX_LEVEL
+        ));
     }
     let (eb, zb) = sat.free().bounds(c.level);
     if !(c.e_bound >= eb && c.z_bound >= zb && c.e_bound.is_finite() && c.z_bound.is_finite()) {

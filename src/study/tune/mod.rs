@@ -122,6 +122,13 @@ impl TuneSpace {
                 hi: tau_m + du,
             });
         }
+        if specs.space.is_empty() {
+            return Err(StudyError::Search(format!(
+                "{}: no dimension is left in [space] once tau_m is set to {tau_m} s +- {du} s: add another, or give a \
+                 tau_m uncertainty > 0",
+                specs.origin
+            )));
+        }
         Ok(Self { scenario, specs, law, tau_m, tau_m_uncertainty: du, horizon })
     }
 
@@ -162,8 +169,9 @@ pub struct Evaluation {
     /// (s; `None` when not flown: a candidate short of a margin is not, the
     /// input always is).
     pub pinned_s: Option<f64>,
-    /// How far from feasible (0 = feasible): relative margin shortfalls plus
-    /// 10 if unstable plus the excess pinned time in s.
+    /// How far from feasible (0 = feasible): the relative margin shortfalls
+    /// (each at most 10), the excess pinned time in s (at most 10), and 100
+    /// if the linearisation is unstable.
     pub violation: f64,
     /// Per requirement, the lowest robustness over the nominal mission and
     /// the tuning scenarios (file units; empty when not flown).
@@ -303,7 +311,8 @@ impl Tuner<'_> {
         let margins = margin_summary(&sc, self.space.law);
         let c = &self.options.constraints;
         let short = |have: f64, want: f64| if have >= want { 0.0 } else { ((want - have) / want).min(10.0) };
-        let mut violation = if margins.stable { 0.0 } else { 10.0 };
+        // An unstable candidate ranks behind every stable one: each other term is at most 10.
+        let mut violation = if margins.stable { 0.0 } else { 100.0 };
         violation += short(margins.phase_margin_deg, c.min_phase_margin_deg);
         violation += short(margins.gain_margin, c.min_gain_margin);
         violation += short(margins.delay_margin_s, self.min_delay);
@@ -329,7 +338,7 @@ impl Tuner<'_> {
         let pinned = flown[0].1;
         e.pinned_s = Some(pinned);
         e.simulations = flown.len();
-        e.violation += (pinned - c.max_pinned_s).max(0.0);
+        e.violation += (pinned - c.max_pinned_s).clamp(0.0, 10.0);
         let n = self.space.specs.requirements.len();
         e.robustness =
             (0..n).map(|r| flown.iter().map(|(j, _)| j.robustness[r]).fold(f64::INFINITY, f64::min)).collect();
