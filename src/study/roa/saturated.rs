@@ -23,7 +23,8 @@ use nalgebra::{Matrix4, SymmetricEigen, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::interval::Interval;
-use super::{Claim, Prepared, Prover, RoaError, RoaProblem, StateBox, branch_and_bound, domain};
+use super::search::{Prover, branch_and_bound};
+use super::{Claim, Prepared, RoaError, RoaProblem, StateBox, domain};
 use crate::allocation::{ExactSolver, QpData, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
 use crate::params::Scenario;
 
@@ -458,7 +459,7 @@ pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
     let dom = domain(c.e_bound, c.z_bound);
     let mut claims = [0usize; 4];
     let mut leaves = 0usize;
-    super::walk(&c.tree, &dom, |b| {
+    super::certificate::walk(&c.tree, &dom, |b| {
         leaves += 1;
         match sat.classify(b, c.level) {
             Some(k) => {

@@ -1,0 +1,125 @@
+//! The c*_free certificate and its checker, which trusts nothing from the search.
+
+use serde::{Deserialize, Serialize};
+
+use super::problem::RoaProblem;
+use super::{Claim, RoaError, StateBox, domain, split};
+
+/// A partition of the state domain and what each leaf proves: anyone can
+/// re-check it with [`check`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Certificate {
+    /// What it certifies.
+    pub kind: String,
+    /// The problem.
+    pub problem: RoaProblem,
+    /// The certified level: every state with `V2 < level` commands an attainable torque.
+    pub level: f64,
+    /// Half-width of the domain in each `e_i`; outside it `V2 > level`.
+    pub e_bound: f64,
+    /// Half-width of the domain in each `z_i = w_i + k5 e_i` (rad/s); outside it `V2 > level`.
+    pub z_bound: f64,
+    /// The partition tree in preorder, one bit per node (1 = split, 0 =
+    /// leaf), packed most significant bit first, as hex. Every leaf must be
+    /// proved outside the unit ball of `e`, attainable, or at `V2 >= level`.
+    pub tree: String,
+}
+
+/// The highest level certified: `V2 < 1` implies `1 - e4 < 1`, so `e4 > 0`
+/// and the sign choice of `q_d` (`e4 >= 0`) is never crossed.
+pub const MAX_LEVEL: f64 = 1.0;
+
+/// The kind string of a free-level certificate.
+pub const FREE_KIND: &str = "quadstep roa c_free v1";
+
+/// Rebuild every leaf box of a preorder tree (hex bits, 1 = split) from the
+/// domain, splitting as the search does, and hand each to `leaf`. Refuses a
+/// tree that is not hexadecimal, ends early, or has bits left over.
+pub(super) fn walk(
+    tree: &str,
+    dom: &StateBox,
+    mut leaf: impl FnMut(&StateBox) -> Result<(), String>,
+) -> Result<(), String> {
+    let mut bits = tree.chars().flat_map(|h| {
+        let v = h.to_digit(16).map_or(16, |v| v as u8);
+        (0..4).map(move |k| if v > 15 { None } else { Some(v & (8 >> k) != 0) })
+    });
+    let mut stack = vec![*dom];
+    while let Some(b) = stack.pop() {
+        let Some(bit) = bits.next() else { return Err("the tree ends before the partition closes".into()) };
+        let Some(split_here) = bit else { return Err("the tree is not hexadecimal".into()) };
+        if split_here {
+            let (l, r) = split(&b, dom);
+            stack.push(r);
+            stack.push(l);
+        } else {
+            leaf(&b)?;
+        }
+    }
+    // Padding bits of the last hex digit must be zero.
+    if bits.any(|b| b != Some(false)) {
+        return Err("bits left after the partition closes".into());
+    }
+    Ok(())
+}
+
+/// What a successful check verified.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Checked {
+    /// The level certified.
+    pub level: f64,
+    /// Leaves verified.
+    pub leaves: usize,
+    /// Of which: attainable, level, outside.
+    pub attainable: usize,
+    /// See `attainable`.
+    pub at_level: usize,
+    /// See `attainable`.
+    pub outside: usize,
+}
+
+/// Re-verify a certificate without trusting the search: rebuild every box
+/// of the partition from the domain and the tree, and prove each leaf's
+/// claim again in interval arithmetic; check that the rate box bounds the
+/// level set. Any failure refuses the certificate.
+pub fn check(c: &Certificate) -> Result<Checked, RoaError> {
+    let refuse = |m: String| Err(RoaError::Refused(m));
+    if c.kind != FREE_KIND {
+        return refuse(format!("kind {:?}: expected {FREE_KIND:?}", c.kind));
+    }
+    let pr = c.problem.prepare()?;
+    if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {
+        return refuse(format!(
+            "level {} is not allowed: in (0, {MAX_LEVEL}] (V2 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
+            c.level
+        ));
+    }
+    let (eb, zb) = pr.bounds(c.level);
+    if !(c.e_bound >= eb && c.z_bound >= zb && c.e_bound.is_finite() && c.z_bound.is_finite()) {
+        return refuse(format!(
+            "domain |e_i| <= {}, |z_i| <= {} is smaller than the level set needs ({eb}, {zb}): states outside it could lie below the level",
+            c.e_bound, c.z_bound
+        ));
+    }
+    let dom = domain(c.e_bound, c.z_bound);
+    let mut out = Checked { level: c.level, leaves: 0, attainable: 0, at_level: 0, outside: 0 };
+    walk(&c.tree, &dom, |b| {
+        out.leaves += 1;
+        match pr.classify(b, c.level) {
+            Some(Claim::Outside) => out.outside += 1,
+            Some(Claim::Attainable) => out.attainable += 1,
+            Some(Claim::Level) => out.at_level += 1,
+            _ => {
+                return Err(format!(
+                    "leaf {} (box {:?}) is neither outside, attainable nor at V2 >= {}",
+                    out.leaves,
+                    b.map(|x| [x.lo, x.hi]),
+                    c.level
+                ));
+            }
+        }
+        Ok(())
+    })
+    .map_err(RoaError::Refused)?;
+    Ok(out)
+}
