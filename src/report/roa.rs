@@ -98,7 +98,13 @@ fn slices_figure(study: &RoaStudy, k5: f64) -> String {
     svg.rect(560.0, y - 6.0, 14.0, 10.0, "#9ecae1");
     svg.text(578.0, y + 4.0, 11.0, "start", "converges (no lag, no noise)");
     svg.rect(560.0, y + 12.0, 14.0, 10.0, "#f4b6a6");
-    svg.text(578.0, y + 22.0, 11.0, "start", "does not converge in 4 s");
+    svg.text(
+        578.0,
+        y + 22.0,
+        11.0,
+        "start",
+        &format!("does not converge in {} s", crate::study::roa::campaign::FLIGHT_S),
+    );
     svg.rect(80.0, y + 14.0, 6.0, 6.0, "#333");
     svg.text(92.0, y + 22.0, 11.0, "start", "the law's torque is not attainable at this state");
     svg.finish()
@@ -177,7 +183,7 @@ pub fn render(
          vehicle, with `q_d` constant (by symmetry the reference attitude), its sign chosen so that `e4 >= 0`, no \
          motor lag, no sensor noise or disturbance, the exact model, and the thrust held at hover ({:.3} N). Write the \
          state as `(e, w)`, `e` the vector part of the attitude error, `w` the body rate, and `z = w + k5 e`. If every \
-         state with `V2 < c` commands a torque the rotors can deliver (0-{:.0} rpm), then `V2_dot = -k5/2 |e|^2 - k6 \
+         state with `V2 < c` commands a torque the rotors can deliver ({:.0}-{:.0} rpm), then `V2_dot = -k5/2 |e|^2 - k6 \
          |z|^2` holds there, `{{V2 < c}}` is forward invariant, and every trajectory that starts in it converges. If \
          instead `V2_dot < 0` holds at every state of `{{V2 < c}}` but the equilibrium, with the torque the allocator \
          delivers (the box QP's solution, saturated where it must be), the same conclusion holds. c*_free and c*_sat \
@@ -190,6 +196,7 @@ pub fn render(
         c.free.certificate.problem.k5,
         c.free.certificate.problem.k6,
         c.free.certificate.problem.thrust[0],
+        scenario.vehicle().speed_min * crate::units::RAD_S_TO_RPM,
         scenario.vehicle().speed_max * crate::units::RAD_S_TO_RPM,
     );
     let (a_free, w_free) = plain_terms(scenario, fl);
@@ -230,13 +237,14 @@ pub fn render(
          grows, while the unattainable set starts at c*_free).\n",
         c.free_seconds.0 + c.sat_seconds.0,
         c.free_seconds.1 + c.sat_seconds.1,
-        if c.free.budget_hit { "stopped on its box budget" } else { "closed its gap to 5 %" },
+        if c.free.budget_hit { "stopped on its box budget".to_string() } else { gap(study.settings.cell.free.rel_gap) },
         if c.sat.from_free {
             "ended below c*_free, so the c*_free certificate stands for c*_sat (its attainable leaves decrease by the theorem)"
+                .to_string()
         } else if c.sat.budget_hit {
-            "stopped on its box budget"
+            "stopped on its box budget".to_string()
         } else {
-            "closed its gap to 5 %"
+            gap(study.settings.cell.sat.rel_gap)
         }
     );
     {
@@ -329,13 +337,14 @@ pub fn render(
     let _ = writeln!(
         md,
         "c*_free on a {n} x {n} log grid over the gain-region ranges (box budget {} per cell), c*_sat on every {} point \
-         of each axis (budget {}), {:.0} s in all on 2 threads.{}{} Small gains certify large regions because they \
+         of each axis (budget {}), {:.0} s in all on {} threads.{}{} Small gains certify large regions because they \
          command small torques: the certified level says where the proof holds, not how fast or how well the law \
          flies (the gain-region and tuning reports judge that).\n",
-        300_000,
+        study.settings.grid.free.max_boxes,
         ordinal(study.grid_size.1),
-        600_000,
+        study.settings.grid.sat.max_boxes,
         study.grid_seconds,
+        rayon::current_num_threads(),
         best.map_or(String::new(), |c| format!(
             " The largest c*_free is {:.3e} at k5 = {:.2}, k6 = {:.2}.",
             c.free, c.k5, c.k6
@@ -391,6 +400,10 @@ pub fn render(
         ReportFile::text(FREE_CERTIFICATE, free_json),
         ReportFile::text(SAT_CERTIFICATE, sat_json),
     ])
+}
+
+fn gap(rel: f64) -> String {
+    format!("closed its gap to {} %", rel * 100.0)
 }
 
 fn ordinal(k: usize) -> String {

@@ -359,7 +359,7 @@ fn markdown(
          logarithms of the gains ({}), started at the input gains, maximising the **lowest normalised robustness** of \
          the spec set's {} requirements over the nominal mission and {} tuning scenarios drawn from its space (each \
          requirement's robustness divided by its value at the nominal point with the input gains: 1 = as safe as the \
-         input nominally, <= 0 = violated). The space's lag range is replaced by tau_m +- its uncertainty (20 % of \
+         input nominally, <= 0 = violated). The space's lag range is replaced by tau_m +- its uncertainty ({} % of \
          tau_m; stated per case). Budget {} gain vectors, seed {}.\n",
         o.ranges
             .iter()
@@ -368,6 +368,11 @@ fn markdown(
             .join(", "),
         specs.requirements.len(),
         first.tuned.tuning_points.len() - 1,
+        if first.tuned.tau_m > 0.0 {
+            format!("{:.0}", 100.0 * first.tuned.tau_m_uncertainty / first.tuned.tau_m)
+        } else {
+            "-".into()
+        },
         o.budget,
         o.seed
     );

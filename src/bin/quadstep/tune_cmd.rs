@@ -19,6 +19,45 @@ use super::{ConfigArg, LawArg, progress_bar, say_line, start_threads};
 /// The most held-out simulations per search.
 pub const MAX_HELD_OUT: usize = 10_000_000;
 
+/// How much a tune does: shared by `quadstep tune` and `quadstep report tuning`.
+#[derive(clap::Args)]
+pub struct Effort {
+    /// Tuning scenarios drawn from the space (besides the nominal mission).
+    #[arg(long, default_value_t = 31)]
+    pub scenarios: usize,
+    /// Gain vectors evaluated (per tune).
+    #[arg(long, default_value_t = 150)]
+    pub budget: usize,
+    /// Seed of the tuning scenarios and the optimiser (the held-out scenarios use another stream).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Held-out random samples per gain vector (input and tuned).
+    #[arg(long, default_value_t = 1000)]
+    pub held_out: usize,
+    /// Held-out CMA-ES falsification budget per gain vector.
+    #[arg(long, default_value_t = 200)]
+    pub held_out_cmaes: usize,
+}
+
+impl Effort {
+    /// Refuse held-out budgets beyond the limit (the tune checks its own options).
+    fn check(&self) -> Result<()> {
+        if self.held_out > MAX_HELD_OUT || self.held_out_cmaes > MAX_HELD_OUT {
+            bail!(
+                "--held-out {} / --held-out-cmaes {} is not allowed: 0 to {MAX_HELD_OUT} each",
+                self.held_out,
+                self.held_out_cmaes
+            );
+        }
+        Ok(())
+    }
+
+    /// The tune's options with `ranges` and `constraints`.
+    fn options(&self, ranges: Vec<GainRange>, constraints: Constraints) -> TuneOptions {
+        TuneOptions { ranges, constraints, scenarios: self.scenarios, budget: self.budget, seed: self.seed }
+    }
+}
+
 /// The options of `quadstep tune`.
 #[derive(clap::Args)]
 pub struct TuneArgs {
@@ -56,21 +95,8 @@ pub struct TuneArgs {
     /// Longest time a rotor may be commanded at a speed limit in the nominal mission (s).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub max_pinned: f64,
-    /// Tuning scenarios drawn from the space (besides the nominal mission).
-    #[arg(long, default_value_t = 31)]
-    pub scenarios: usize,
-    /// Gain vectors evaluated.
-    #[arg(long, default_value_t = 150)]
-    pub budget: usize,
-    /// Seed of the tuning scenarios and the optimiser (the held-out scenarios use another stream).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Held-out random samples per gain vector (input and tuned).
-    #[arg(long, default_value_t = 1000)]
-    pub held_out: usize,
-    /// Held-out CMA-ES falsification budget per gain vector.
-    #[arg(long, default_value_t = 200)]
-    pub held_out_cmaes: usize,
+    #[command(flatten)]
+    pub effort: Effort,
     /// Fly only the first SECONDS of each run (default: the whole mission and the settle time).
     #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
     pub horizon: Option<f64>,
@@ -160,14 +186,17 @@ fn margins_line(e: &Evaluation) -> String {
     )
 }
 
-pub fn tune(a: &TuneArgs) -> Result<()> {
-    if a.held_out > MAX_HELD_OUT || a.held_out_cmaes > MAX_HELD_OUT {
-        bail!(
-            "--held-out {} / --held-out-cmaes {} is not allowed: 0 to {MAX_HELD_OUT} each",
-            a.held_out,
-            a.held_out_cmaes
-        );
+/// The specification file, which must declare the space the scenarios are drawn from.
+fn load_specs(path: &Path) -> Result<SpecSet> {
+    let specs = SpecSet::from_file(path)?;
+    if specs.space.is_empty() {
+        bail!("{}: no [space] table: tune draws its scenarios from the space it declares", specs.origin);
     }
+    Ok(specs)
+}
+
+pub fn tune(a: &TuneArgs) -> Result<()> {
+    a.effort.check()?;
     if let Some(h) = a.horizon
         && !(h.is_finite() && h > 0.0)
     {
@@ -178,26 +207,21 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
     {
         bail!("--tau-m {t} is not allowed: a motor time constant in seconds, finite and >= 0");
     }
-    let specs = SpecSet::from_file(&a.spec)?;
-    if specs.space.is_empty() {
-        bail!("{}: no [space] table: tune draws its scenarios from the space it declares", specs.origin);
-    }
+    let specs = load_specs(&a.spec)?;
     let input = a.config.load()?;
     let (text, origin) = scenario_text(&a.config)?;
     let law: LawKind = a.law.into();
     let space = TuneSpace::new(&input, &specs, law, a.tau_m, a.tau_m_uncertainty, a.horizon)?;
-    let options = TuneOptions {
-        ranges: ranges(&space.scenario, law, a.gains.as_deref(), &a.ranges)?,
-        constraints: Constraints {
+    let options = a.effort.options(
+        ranges(&space.scenario, law, a.gains.as_deref(), &a.ranges)?,
+        Constraints {
             min_phase_margin_deg: a.min_phase_margin,
             min_gain_margin: a.min_gain_margin,
             delay_periods: a.delay_periods,
             max_pinned_s: a.max_pinned,
         },
-        scenarios: a.scenarios,
-        budget: a.budget,
-        seed: a.seed,
-    };
+    );
+    let e = &a.effort;
     // The tuned file is the input's own text edited: refuse text that cannot be edited before any work.
     let probe: Vec<_> =
         options.ranges.iter().map(|r| (r.gain.set(r.gain.value(&space.scenario)), String::new())).collect();
@@ -208,14 +232,14 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
     let out = AtomicFile::create(&a.out, &inputs)?;
     start_threads(a.threads)?;
     let start = std::time::Instant::now();
-    let total = (a.budget + 2 * (a.held_out + a.held_out_cmaes)) as u64;
+    let total = (e.budget + 2 * (e.held_out + e.held_out_cmaes)) as u64;
     let bar = progress_bar(a.quiet, total, "{bar:40} {pos}/{len} gain evaluations and held-out simulations, eta {eta}");
     let t = tune::tune(&space, &options, &|| bar.inc(1))?;
     let tuned_sc = space.scenario.with(&t.overrides())?;
-    let seed = held_out_seed(a.seed);
+    let seed = held_out_seed(e.seed);
     let inc = || bar.inc(1);
-    let before = tune::held_out(&space, &space.scenario, &t.scales, a.held_out, a.held_out_cmaes, seed, &inc)?;
-    let after = tune::held_out(&space, &tuned_sc, &t.scales, a.held_out, a.held_out_cmaes, seed, &inc)?;
+    let before = tune::held_out(&space, &space.scenario, &t.scales, e.held_out, e.held_out_cmaes, seed, &inc)?;
+    let after = tune::held_out(&space, &tuned_sc, &t.scales, e.held_out, e.held_out_cmaes, seed, &inc)?;
     bar.finish_and_clear();
     print(&space, &specs, &t, &before, &after)?;
     let body = t.scenario_file(&text, &origin, &input)?;
@@ -297,21 +321,8 @@ pub struct ReportArgs {
     /// Motor time constants tuned for (s), comma separated.
     #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.05])]
     pub tau_m: Vec<f64>,
-    /// Tuning scenarios per case (besides the nominal mission).
-    #[arg(long, default_value_t = 31)]
-    pub scenarios: usize,
-    /// Gain vectors evaluated per case.
-    #[arg(long, default_value_t = 150)]
-    pub budget: usize,
-    /// Seed of every case.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Held-out random samples per gain vector.
-    #[arg(long, default_value_t = 1000)]
-    pub held_out: usize,
-    /// Held-out CMA-ES falsification budget per gain vector.
-    #[arg(long, default_value_t = 200)]
-    pub held_out_cmaes: usize,
+    #[command(flatten)]
+    pub effort: Effort,
     /// Output directory.
     #[arg(long, default_value = "reports/tuning")]
     pub out: PathBuf,
@@ -330,12 +341,10 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
     use quadstep::report::output::ReportDir;
     use quadstep::report::tuning::{Settings, render};
     use quadstep::study::tune::case::HeldOutBudget;
-    if a.held_out == 0 || a.held_out > MAX_HELD_OUT || a.held_out_cmaes > MAX_HELD_OUT {
-        bail!(
-            "--held-out {} / --held-out-cmaes {}: 1 to {MAX_HELD_OUT} and 0 to {MAX_HELD_OUT}",
-            a.held_out,
-            a.held_out_cmaes
-        );
+    let e = &a.effort;
+    e.check()?;
+    if e.held_out == 0 {
+        bail!("--held-out 0 is not allowed in the report: 1 to {MAX_HELD_OUT} (its bound needs samples)");
     }
     let laws = super::distinct_laws(&a.laws)?;
     if a.tau_m.is_empty() || laws.len() * a.tau_m.len() > MAX_CASES {
@@ -346,20 +355,17 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
             bail!("--tau-m {t} is not allowed: motor time constants in seconds, finite and >= 0");
         }
     }
-    let specs = SpecSet::from_file(&a.spec)?;
-    if specs.space.is_empty() {
-        bail!("{}: no [space] table: tune draws its scenarios from the space it declares", specs.origin);
-    }
+    let specs = load_specs(&a.spec)?;
     let input = a.config.load()?;
     let (text, origin) = scenario_text(&a.config)?;
     let mut inputs = a.config.inputs();
     inputs.push(a.spec.as_path());
     let dir = ReportDir::prepare(&a.out, &inputs)?;
     start_threads(a.threads)?;
-    let budget = HeldOutBudget { random: a.held_out, cmaes: a.held_out_cmaes };
+    let budget = HeldOutBudget { random: e.held_out, cmaes: e.held_out_cmaes };
     let g = input.gain_region();
-    let per_case = a.budget
-        + 2 * (a.held_out + a.held_out_cmaes + 1)
+    let per_case = e.budget
+        + 2 * (e.held_out + e.held_out_cmaes + 1)
         + 2 * input.monte_carlo().runs * input.mission().speeds.len()
         + g.k5_points * g.k6_points;
     let bar = progress_bar(
@@ -371,13 +377,7 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
     let mut cases = Vec::new();
     for &law in &laws {
         for &t in &a.tau_m {
-            let options = TuneOptions {
-                ranges: tune::default_ranges(&input, law),
-                constraints: Constraints::default(),
-                scenarios: a.scenarios,
-                budget: a.budget,
-                seed: a.seed,
-            };
+            let options = e.options(tune::default_ranges(&input, law), Constraints::default());
             cases.push(tune::tuning_case(&input, &specs, law, t, &options, budget, &|| bar.inc(1))?);
         }
     }

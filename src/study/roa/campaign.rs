@@ -94,6 +94,9 @@ pub fn plain_terms(scenario: &Scenario, level: f64) -> (f64, f64) {
     (lo.to_degrees(), (2.0 * level / jmax).sqrt())
 }
 
+/// Seconds each sampled or slice state is flown.
+pub const FLIGHT_S: f64 = 4.0;
+
 /// One slice: a grid over (attitude error about a body axis, body rate
 /// about the same axis), each point flown and checked.
 #[derive(Debug, Clone)]
@@ -125,7 +128,7 @@ pub fn slice(scenario: &Scenario, axis: usize, max_angle: f64, max_rate: f64, n:
             points.push(x);
         }
     }
-    let flown = sampled::fly_states(scenario, &points, 4.0, false, 7)?;
+    let flown = sampled::fly_states(scenario, &points, FLIGHT_S, false, 7)?;
     let problem = RoaProblem::of(scenario, None)?;
     let pr = problem.prepare()?;
     let attainable = points.iter().map(|x| pr.attainable_at(x)).collect();
@@ -208,6 +211,8 @@ pub struct RoaStudy {
     pub grid_size: (usize, usize),
     /// Wall time of the grid (s).
     pub grid_seconds: f64,
+    /// The settings it ran with.
+    pub settings: StudySettings,
 }
 
 /// Settings of the whole study.
@@ -243,7 +248,8 @@ impl Default for StudySettings {
 pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + Sync)) -> Result<RoaStudy, StudyError> {
     let cell = certify_cell(scenario, None, &s.cell)?;
     progress();
-    let samples = SampleSettings { samples: s.samples, horizon: 4.0, levels: (1e-4, 1e2), seed: 1, realistic: false };
+    let samples =
+        SampleSettings { samples: s.samples, horizon: FLIGHT_S, levels: (1e-4, 1e2), seed: 1, realistic: false };
     let ideal = sampled::sampled(scenario, &samples)?;
     let realistic = sampled::sampled(scenario, &SampleSettings { realistic: true, ..samples })?;
     progress();
@@ -257,7 +263,7 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
     let t = Instant::now();
     let grid = grid(scenario, s.grid_size.0, s.grid_size.1, &s.grid, progress)?;
     let grid_seconds = t.elapsed().as_secs_f64();
-    Ok(RoaStudy { cell, ideal, realistic, samples, slices, grid, grid_size: s.grid_size, grid_seconds })
+    Ok(RoaStudy { cell, ideal, realistic, samples, slices, grid, grid_size: s.grid_size, grid_seconds, settings: *s })
 }
 
 /// The largest roll (or pitch) torque at hover with the other axes at zero

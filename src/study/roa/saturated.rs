@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use super::interval::Interval;
 use super::search::{Prover, branch_and_bound};
 use super::{Claim, Prepared, RoaError, RoaProblem, StateBox, domain};
-use crate::allocation::{ExactSolver, QpData, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
+use crate::allocation::{ExactSolver, QpData, Rotor, RotorGeometry, Spin, Wrench};
 use crate::params::Scenario;
 
 /// One rotor of the allocator's geometry.
@@ -475,9 +475,4 @@ pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
     })
     .map_err(RoaError::Refused)?;
     Ok(SatChecked { level: c.level, claims })
-}
-
-/// The scaled-variable box of the allocation QP (for tests).
-pub fn qp_bounds(s: &Saturated) -> (RotorVector, RotorVector) {
-    (s.qp.lower, s.qp.upper)
 }

@@ -19,8 +19,6 @@ pub struct FreeLevel {
     pub upper_state: [f64; 6],
     /// Boxes evaluated.
     pub boxes: usize,
-    /// Leaves of the partition.
-    pub leaves: usize,
     /// Leaves by claim: outside, attainable, level.
     pub claims: [usize; 3],
     /// Whether the search stopped on its box budget before the gap closed.
@@ -123,7 +121,6 @@ pub fn certify_free(problem: &RoaProblem, settings: &SearchSettings) -> Result<F
         upper,
         upper_state: prover.at,
         boxes: found.boxes,
-        leaves: found.claims.iter().sum(),
         claims: [found.claims[0], found.claims[1], found.claims[2]],
         budget_hit: found.budget_hit,
     })
