@@ -192,10 +192,20 @@ impl Plant {
     /// Wrench `[f, tau_x, tau_y, tau_z]` (body) of the rotor speeds (rad/s), eqs. 14-15.
     #[inline]
     pub fn wrench(&self, speeds: &RotorVector) -> Wrench {
-        self.mixer * speeds.component_mul(speeds)
+        // M (Omega o Omega) over the rotors in use: the columns past `n` are
+        // zero, and they would only add +0.0 (nalgebra sums column by column
+        // in this same order, so the result is the same to the bit).
+        let n = self.rotors.n;
+        let mut w = self.mixer.column(0) * (speeds[0] * speeds[0]);
+        for i in 1..n {
+            w += self.mixer.column(i) * (speeds[i] * speeds[i]);
+        }
+        w
     }
 
-    #[inline]
+    // Always inlined: called four times per plant step, it was a separate
+    // function and a seventh of a control step (perf).
+    #[inline(always)]
     fn rate(
         &self,
         v: &Vector3<f64>,
@@ -239,12 +249,30 @@ impl Plant {
         f_p: &Vector3<f64>,
         tau_p: &Vector3<f64>,
     ) {
-        let wrench_start = self.wrench(&s.rotor);
+        self.step_from(s, &self.wrench(&s.rotor), target, h, (d_half, d_full), f_p, tau_p);
+    }
+
+    /// [`Plant::step_with_decay`] with the wrench of the rotors' speeds at
+    /// the start, `wrench_start = self.wrench(&s.rotor)`, given by the
+    /// caller (the end wrench of the previous step); returns the wrench of
+    /// the speeds at the end, for the next step.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub fn step_from(
+        &self,
+        s: &mut PlantState,
+        wrench_start: &Wrench,
+        target: &RotorVector,
+        h: f64,
+        (d_half, d_full): (f64, f64),
+        f_p: &Vector3<f64>,
+        tau_p: &Vector3<f64>,
+    ) -> Wrench {
         let rotor_half = self.rotors.advance(&s.rotor, target, d_half);
         let rotor_end = self.rotors.advance(&s.rotor, target, d_full);
         let wrench_half = self.wrench(&rotor_half);
         let wrench_end = self.wrench(&rotor_end);
-        let k1 = self.rate(&s.v, &s.q, &s.w, &wrench_start, f_p, tau_p);
+        let k1 = self.rate(&s.v, &s.q, &s.w, wrench_start, f_p, tau_p);
         let hh = 0.5 * h;
         let k2 = self.rate(&(s.v + k1.v * hh), &(s.q + k1.q * hh), &(s.w + k1.w * hh), &wrench_half, f_p, tau_p);
         let k3 = self.rate(&(s.v + k2.v * hh), &(s.q + k2.q * hh), &(s.w + k2.w * hh), &wrench_half, f_p, tau_p);
@@ -255,6 +283,7 @@ impl Plant {
         s.q = quat::normalize(&(s.q + (k1.q + (k2.q + k3.q) * 2.0 + k4.q) * h6));
         s.w += (k1.w + (k2.w + k3.w) * 2.0 + k4.w) * h6;
         s.rotor = rotor_end;
+        wrench_end
     }
 }
 

@@ -257,6 +257,7 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
             c.initial_state.unwrap_or_else(|| PlantState::at_rest(reference.position(0.0), v.hover_speed(), n_rotors));
         let decay = (plant.rotors.decay(0.5 * h), plant.rotors.decay(h));
         let steps_total = c.steps.unwrap_or_else(|| ((reference.duration() + t.settle_time) / dt).round() as u64);
+        let rotor_wrench = plant.wrench(&state.rotor);
         Ok(Simulator {
             plant,
             sensors,
@@ -282,6 +283,7 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
             // Before the first command arrives the motors hold the initial speeds.
             delay_line: vec![state.rotor / v.k_m; t.actuator_delay_steps],
             delay_pos: 0,
+            rotor_wrench,
         })
     }
 }

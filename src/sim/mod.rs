@@ -178,6 +178,9 @@ pub struct Simulator<A = AttitudeLaw, P = PositionController, R = WaypointPath> 
     /// motors, oldest at `delay_pos` (empty without a delay).
     delay_line: Vec<RotorVector>,
     delay_pos: usize,
+    /// `plant.wrench(&state.rotor)`: the plant step's end wrench is the next
+    /// step's start wrench, computed once.
+    rotor_wrench: Wrench,
 }
 
 impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R> {
@@ -304,7 +307,15 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
                 self.force.step(&mut self.rng);
                 self.torque.step(&mut self.rng);
             }
-            self.plant.step_with_decay(&mut self.state, &target, h, self.decay, &self.force.value, &self.torque.value);
+            self.rotor_wrench = self.plant.step_from(
+                &mut self.state,
+                &self.rotor_wrench,
+                &target,
+                h,
+                self.decay,
+                &self.force.value,
+                &self.torque.value,
+            );
         }
         self.step += 1;
         self.check(t + self.dt)?;
@@ -324,7 +335,10 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
     #[inline]
     fn check(&self, time: f64) -> Result<(), SimError> {
         let s = &self.state;
-        let finite = s.r.iter().chain(s.v.iter()).chain(s.q.iter()).chain(s.w.iter()).all(|x| x.is_finite());
+        let finite = s.r.iter().all(|x| x.is_finite())
+            && s.v.iter().all(|x| x.is_finite())
+            && s.q.iter().all(|x| x.is_finite())
+            && s.w.iter().all(|x| x.is_finite());
         let reason = if !finite {
             Some(Divergence::NonFinite)
         } else if s.r.norm() > self.max_position {
