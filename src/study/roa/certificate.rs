@@ -2,8 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::interval::Interval;
 use super::problem::RoaProblem;
-use super::{Claim, RoaError, StateBox, domain, split};
+use super::{Claim, RoaError, domain, split};
 
 /// A partition of the state domain and what each leaf proves: anyone can
 /// re-check it with [`check`].
@@ -35,10 +36,10 @@ pub const FREE_KIND: &str = "quadstep roa c_free v1";
 /// Rebuild every leaf box of a preorder tree (hex bits, 1 = split) from the
 /// domain, splitting as the search does, and hand each to `leaf`. Refuses a
 /// tree that is not hexadecimal, ends early, or has bits left over.
-pub(super) fn walk(
+pub(super) fn walk<const N: usize>(
     tree: &str,
-    dom: &StateBox,
-    mut leaf: impl FnMut(&StateBox) -> Result<(), String>,
+    dom: &[Interval; N],
+    mut leaf: impl FnMut(&[Interval; N]) -> Result<(), String>,
 ) -> Result<(), String> {
     let mut bits = tree.chars().flat_map(|h| {
         let v = h.to_digit(16).map_or(16, |v| v as u8);

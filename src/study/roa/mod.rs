@@ -30,9 +30,12 @@
 //! of the true level) and splits the boxes of lowest `V2` bound first. The
 //! partition is written as a [`Certificate`] that [`check`] re-verifies box
 //! by box without trusting the search.
+//!
+//! c*_sat (the allocator's saturated torque) is in [`saturated`].
 
 pub mod campaign;
 pub mod certificate;
+pub mod dual;
 pub mod interval;
 pub mod problem;
 pub mod sampled;
@@ -92,7 +95,7 @@ pub(super) fn domain(e: f64, z: f64) -> StateBox {
 
 /// The split of a box: the dimension widest relative to the domain, at its
 /// midpoint (ties to the lowest index). Shared by the search and the checker.
-pub(super) fn split(b: &StateBox, dom: &StateBox) -> (StateBox, StateBox) {
+pub(super) fn split<const N: usize>(b: &[Interval; N], dom: &[Interval; N]) -> ([Interval; N], [Interval; N]) {
     let mut d = 0;
     let mut best = -1.0;
     for (i, (x, y)) in b.iter().zip(dom).enumerate() {

@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::dual::Num;
 use super::interval::Interval;
 use super::{Claim, RoaError, StateBox};
 use crate::params::Scenario;
@@ -37,6 +38,11 @@ pub struct Prepared {
     minv_err: f64,
     /// A rigorous lower bound of J's smallest eigenvalue (Gershgorin).
     lam_min: f64,
+}
+
+/// `a x c`.
+pub(super) fn cross<T: Num>(a: &[T; 3], c: &[T; 3]) -> [T; 3] {
+    [a[1] * c[2] - a[2] * c[1], a[2] * c[0] - a[0] * c[2], a[0] * c[1] - a[1] * c[0]]
 }
 
 impl RoaProblem {
@@ -136,16 +142,17 @@ impl Prepared {
     }
 
     /// `|e|^2` over the box.
-    fn e_sq(b: &StateBox) -> Interval {
+    pub(super) fn e_sq<T: Num>(b: &[T]) -> T {
         b[0].sqr() + b[1].sqr() + b[2].sqr()
     }
 
-    /// `e4 = sqrt(1 - |e|^2)` over the part of the box inside the unit ball.
-    fn e4(b: &StateBox) -> Interval {
-        (Interval::point(1.0) - Self::e_sq(b)).sqrt_nonneg()
+    /// `e4 = sqrt(1 - |e|^2)` over the part of the box inside the unit ball
+    /// (`None` for a dual that reaches `|e| = 1`).
+    pub(super) fn e4<T: Num>(b: &[T]) -> Option<T> {
+        (T::constant(Interval::point(1.0)) - Self::e_sq(b)).sqrt()
     }
 
-    fn jmul(&self, v: &[Interval; 3]) -> [Interval; 3] {
+    pub(super) fn jmul<T: Num>(&self, v: &[T; 3]) -> [T; 3] {
         let [xx, yy, zz, xy, xz, yz] = self.p.j;
         [
             v[0].scale(xx) + v[1].scale(xy) + v[2].scale(xz),
@@ -155,7 +162,7 @@ impl Prepared {
     }
 
     /// The body rate `w = z - k5 e` over the box.
-    fn rate(&self, b: &StateBox) -> [Interval; 3] {
+    pub(super) fn rate<T: Num>(&self, b: &[T]) -> [T; 3] {
         let k5 = self.p.k5;
         [b[3] - b[0].scale(k5), b[4] - b[1].scale(k5), b[5] - b[2].scale(k5)]
     }
@@ -170,25 +177,28 @@ impl Prepared {
             + (z[0] * z[1]).scale(2.0 * xy)
             + (z[0] * z[2]).scale(2.0 * xz)
             + (z[1] * z[2]).scale(2.0 * yz);
-        (Interval::point(1.0) - Self::e4(b)) + quad.scale(0.5)
+        (Interval::point(1.0) - Self::e4(b).unwrap_or(Interval::point(0.0))) + quad.scale(0.5)
     }
 
     /// The corrected law's torque over the box.
     pub fn tau_b(&self, b: &StateBox) -> [Interval; 3] {
+        let e4 = Self::e4(b).unwrap_or(Interval::point(0.0));
+        self.tau_b_of(b, e4)
+    }
+
+    /// The corrected law's torque over the first six coordinates `(e, z)`
+    /// of `b`, with `e4` given, in any [`Num`].
+    pub(super) fn tau_b_of<T: Num>(&self, b: &[T], e4: T) -> [T; 3] {
         let (k5, k6) = (self.p.k5, self.p.k6);
         let e = [b[0], b[1], b[2]];
         let w = self.rate(b);
-        let e4 = Self::e4(b);
-        let cross = |a: &[Interval; 3], c: &[Interval; 3]| {
-            [a[1] * c[2] - a[2] * c[1], a[2] * c[0] - a[0] * c[2], a[0] * c[1] - a[1] * c[0]]
-        };
         let jw = self.jmul(&w);
         let wxjw = cross(&w, &jw);
         let exw = cross(&e, &w);
         let ed = [0, 1, 2].map(|i| (e4 * w[i] + exw[i]).scale(0.5));
         let jed = self.jmul(&ed);
         // The constant 1/2 + k5 k6 is a float product: enclose it.
-        let gi = Interval::point(0.5) + Interval::point(k5) * Interval::point(k6);
+        let gi = T::constant(Interval::point(0.5) + Interval::point(k5) * Interval::point(k6));
         [0, 1, 2].map(|i| wxjw[i] - gi * e[i] - w[i].scale(k6) - jed[i].scale(k5))
     }
 
@@ -202,14 +212,19 @@ impl Prepared {
 
     /// The squared rotor speeds `M^-1 [f; tau]` over the box (every thrust of the range).
     pub fn rotor_u(&self, tau: &[Interval; 3]) -> [Interval; 4] {
-        let d = [Interval::new(self.p.thrust[0], self.p.thrust[1]), tau[0], tau[1], tau[2]];
-        let slack = self.slack(tau);
+        self.apply_inverse(&[Interval::new(self.p.thrust[0], self.p.thrust[1]), tau[0], tau[1], tau[2]])
+    }
+
+    /// `M^-1 d` enclosed: the float inverse's product, widened by
+    /// `|M^-1 - minv| |d|` (every entry of the difference is at most `minv_err`).
+    pub(super) fn apply_inverse<T: Num>(&self, d: &[T; 4]) -> [T; 4] {
+        let slack = T::unknown_row(d, self.minv_err);
         [0, 1, 2, 3].map(|r| {
-            let mut s = Interval::point(0.0);
+            let mut s = T::constant(Interval::point(0.0));
             for (c, dc) in d.iter().enumerate() {
-                s = s + *dc * Interval::point(self.minv[r][c]);
+                s = s + *dc * T::constant(Interval::point(self.minv[r][c]));
             }
-            s + Interval::new(-slack, slack)
+            s + slack
         })
     }
 
@@ -220,11 +235,8 @@ impl Prepared {
         let p = Interval::point;
         let e = [b[0], b[1], b[2]];
         let w = self.rate(b);
-        let e4 = Self::e4(b);
+        let e4 = Self::e4(b)?;
         let inv_e4 = e4.recip_pos()?;
-        let cross = |a: &[Interval; 3], c: &[Interval; 3]| {
-            [a[1] * c[2] - a[2] * c[1], a[2] * c[0] - a[0] * c[2], a[0] * c[1] - a[1] * c[0]]
-        };
         let unit = |k: usize| [0, 1, 2].map(|i| p(if i == k { 1.0 } else { 0.0 }));
         let jw = self.jmul(&w);
         let gi = p(0.5) + p(k5) * p(k6);

@@ -395,7 +395,7 @@ impl SatProver {
     }
 }
 
-impl Prover for SatProver {
+impl Prover<6> for SatProver {
     fn classify(&mut self, b: &StateBox, level: f64) -> Option<Claim> {
         self.sat.classify(b, level)
     }
@@ -405,7 +405,7 @@ impl Prover for SatProver {
         self.consider(x, upper);
     }
 
-    fn v2_lo(&self, b: &StateBox) -> f64 {
+    fn v_lo(&self, b: &StateBox) -> f64 {
         self.sat.free().v2(b).lo
     }
 }

@@ -4,6 +4,7 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 use super::certificate::{Certificate, FREE_KIND, MAX_LEVEL};
+use super::interval::Interval;
 use super::problem::{Prepared, RoaProblem};
 use super::{Claim, RoaError, StateBox, domain, split};
 
@@ -49,22 +50,22 @@ pub(super) struct Node {
     pub(super) kids: u32,
 }
 
-/// An open box: its V2 lower bound, its node, the box.
-pub(super) struct Open(pub(super) f64, pub(super) u32, pub(super) StateBox);
+/// An open box: its lower bound of the Lyapunov function, its node, the box.
+pub(super) struct Open<const N: usize>(pub(super) f64, pub(super) u32, pub(super) [Interval; N]);
 
-impl PartialEq for Open {
+impl<const N: usize> PartialEq for Open<N> {
     fn eq(&self, o: &Self) -> bool {
         self.cmp(o) == Ordering::Equal
     }
 }
 
-impl Eq for Open {}
-impl PartialOrd for Open {
+impl<const N: usize> Eq for Open<N> {}
+impl<const N: usize> PartialOrd for Open<N> {
     fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
         Some(self.cmp(o))
     }
 }
-impl Ord for Open {
+impl<const N: usize> Ord for Open<N> {
     /// Lowest V2 bound first in a max-heap; ties to the lower node index.
     fn cmp(&self, o: &Self) -> Ordering {
         o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
@@ -127,13 +128,25 @@ pub fn certify_free(problem: &RoaProblem, settings: &SearchSettings) -> Result<F
 }
 
 /// What one branch and bound proves of a box, and how it looks for counterexamples.
-pub(super) trait Prover {
+pub(super) trait Prover<const N: usize> {
     /// The claim proved on `b` at `level`, if any.
-    fn classify(&mut self, b: &StateBox, level: f64) -> Option<Claim>;
-    /// Test the state at the centre of `b`; lower `upper` to its V2 if it is a counterexample.
-    fn probe(&mut self, b: &StateBox, upper: &mut f64);
-    /// A lower bound of V2 on `b`.
-    fn v2_lo(&self, b: &StateBox) -> f64;
+    fn classify(&mut self, b: &[Interval; N], level: f64) -> Option<Claim>;
+    /// Test the state at the centre of `b`; lower `upper` to its Lyapunov
+    /// value (V2, or V3 for the lag-aware law) if it is a counterexample.
+    fn probe(&mut self, b: &[Interval; N], upper: &mut f64);
+    /// A lower bound of the Lyapunov function on `b`.
+    fn v_lo(&self, b: &[Interval; N]) -> f64;
+    /// How many open boxes one round splits (1: split one, classify and
+    /// probe each child in turn; more: classify every child of the round
+    /// at the round's level with [`Prover::classify_batch`], then probe them
+    /// in order, so the result does not depend on the thread count).
+    fn batch(&self) -> usize {
+        1
+    }
+    /// The claims on `boxes` at `level`, in order (a prover may run them in parallel).
+    fn classify_batch(&mut self, boxes: &[[Interval; N]], level: f64) -> Vec<Option<Claim>> {
+        boxes.iter().map(|b| self.classify(b, level)).collect()
+    }
 }
 
 /// What a branch and bound found.
@@ -154,12 +167,20 @@ pub(super) struct Found {
 /// bound until that bound is within `rel_gap` of `upper` (the lowest V2 of
 /// a counterexample found, lowered by the prover's probes) or the box budget
 /// is spent. Every box left open becomes a level leaf.
-pub(super) fn branch_and_bound(p: &mut impl Prover, dom: &StateBox, upper: &mut f64, s: &SearchSettings) -> Found {
+pub(super) fn branch_and_bound<const N: usize>(
+    p: &mut impl Prover<N>,
+    dom: &[Interval; N],
+    upper: &mut f64,
+    s: &SearchSettings,
+) -> Found {
     let mut nodes = vec![Node { split: false, kids: 0 }];
     let mut heap = BinaryHeap::new();
     let mut claims = [0usize; 4];
     visit(p, 0, *dom, &mut heap, upper, &mut claims);
     let mut budget_hit = false;
+    if p.batch() > 1 {
+        budget_hit = rounds(p, dom, upper, s, &mut nodes, &mut heap, &mut claims);
+    }
     while let Some(Open(lo, i, b)) = heap.pop() {
         if lo >= *upper * (1.0 - s.rel_gap) {
             heap.push(Open(lo, i, b));
@@ -183,12 +204,61 @@ pub(super) fn branch_and_bound(p: &mut impl Prover, dom: &StateBox, upper: &mut 
     Found { tree: encode(&nodes), level, claims, boxes: nodes.len(), budget_hit }
 }
 
+/// The batched form of the branch and bound's loop (see [`Prover::batch`]);
+/// returns whether the box budget stopped it. It leaves the heap empty or
+/// stopped: the caller's loop then ends at once.
+fn rounds<const N: usize>(
+    p: &mut impl Prover<N>,
+    dom: &[Interval; N],
+    upper: &mut f64,
+    s: &SearchSettings,
+    nodes: &mut Vec<Node>,
+    heap: &mut BinaryHeap<Open<N>>,
+    claims: &mut [usize; 4],
+) -> bool {
+    loop {
+        let mut kids = Vec::new();
+        let mut ids = Vec::new();
+        while kids.len() < 2 * p.batch() {
+            let Some(Open(lo, i, b)) = heap.pop() else { break };
+            if lo >= *upper * (1.0 - s.rel_gap) || nodes.len() + 2 > s.max_boxes {
+                let budget = lo < *upper * (1.0 - s.rel_gap);
+                heap.push(Open(lo, i, b));
+                if kids.is_empty() {
+                    return budget;
+                }
+                break;
+            }
+            let (l, r) = split(&b, dom);
+            let k = nodes.len() as u32;
+            nodes[i as usize] = Node { split: true, kids: k };
+            nodes.push(Node { split: false, kids: 0 });
+            nodes.push(Node { split: false, kids: 0 });
+            kids.extend([l, r]);
+            ids.extend([k, k + 1]);
+        }
+        if kids.is_empty() {
+            return false;
+        }
+        let found = p.classify_batch(&kids, *upper);
+        for ((b, i), c) in kids.into_iter().zip(ids).zip(found) {
+            match c {
+                Some(c) => claims[c as usize] += 1,
+                None => {
+                    p.probe(&b, upper);
+                    heap.push(Open(p.v_lo(&b), i, b));
+                }
+            }
+        }
+    }
+}
+
 /// Classify a new box: a leaf with its claim, or open (probed, and queued by its V2 bound).
-fn visit<P: Prover>(
+fn visit<const N: usize, P: Prover<N>>(
     p: &mut P,
     i: u32,
-    b: StateBox,
-    heap: &mut BinaryHeap<Open>,
+    b: [Interval; N],
+    heap: &mut BinaryHeap<Open<N>>,
     upper: &mut f64,
     claims: &mut [usize; 4],
 ) {
@@ -196,7 +266,7 @@ fn visit<P: Prover>(
         Some(c) => claims[c as usize] += 1,
         None => {
             p.probe(&b, upper);
-            heap.push(Open(p.v2_lo(&b), i, b));
+            heap.push(Open(p.v_lo(&b), i, b));
         }
     }
 }
@@ -209,7 +279,7 @@ struct FreeProver<'a> {
     at: [f64; 6],
 }
 
-impl Prover for FreeProver<'_> {
+impl Prover<6> for FreeProver<'_> {
     fn classify(&mut self, b: &StateBox, level: f64) -> Option<Claim> {
         self.pr.classify(b, level)
     }
@@ -225,7 +295,7 @@ impl Prover for FreeProver<'_> {
         }
     }
 
-    fn v2_lo(&self, b: &StateBox) -> f64 {
+    fn v_lo(&self, b: &StateBox) -> f64 {
         self.pr.v2(b).lo
     }
 }
