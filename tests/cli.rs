@@ -227,6 +227,12 @@ fn roa_certifies_checks_and_refuses() {
     fails_with(&["roa", "--check", bad.to_str().unwrap()], "is not a certificate");
     std::fs::write(&bad, "not json").unwrap();
     fails_with(&["roa", "--check", bad.to_str().unwrap()], "not a JSON certificate");
+    // The lag-aware law's level, and its check.
+    fails_with(&["roa", "--law", "lag-aware", "--boxes", "500", "--out", d], "give a larger budget");
+    let (ok, out, err) = quadstep(&["roa", "--law", "lag-aware", "--boxes", "20000", "--out", d]);
+    assert!(ok && out.contains("c*_lag = "), "{out}{err}");
+    let (ok, out, err) = quadstep(&["roa", "--check", dir.join("certificate-lag.json").to_str().unwrap()]);
+    assert!(ok && out.contains("holds: every state with V3 <"), "{out}{err}");
     std::fs::remove_dir_all(&dir).ok();
     fails_with(&["roa", "--thrust", "5"], "expected LO:HI");
     fails_with(&["roa", "--thrust", "9:3"], "0 <= LO <= HI");

@@ -16,6 +16,8 @@ use crate::study::roa::sampled::bins;
 pub const FREE_CERTIFICATE: &str = "certificate-free.json";
 /// See [`FREE_CERTIFICATE`].
 pub const SAT_CERTIFICATE: &str = "certificate-sat.json";
+/// See [`FREE_CERTIFICATE`] (the lag-aware law's).
+pub const LAG_CERTIFICATE: &str = "certificate-lag.json";
 
 const AXIS: [&str; 3] = ["roll (x)", "pitch (y)", "yaw (z)"];
 
@@ -286,8 +288,8 @@ pub fn render(
     );
     let _ = writeln!(md, "| V2 level | states | converged, no lag or noise | converged, lag and noise | certified |");
     let _ = writeln!(md, "|---|---|---|---|---|");
-    let bi = bins(&study.ideal, study.samples.levels, 12);
-    let br = bins(&study.realistic, study.samples.levels, 12);
+    let bi = bins(study.ideal.iter().map(|s| (s.v2, s.converged)), study.samples.levels, 12);
+    let br = bins(study.realistic.iter().map(|s| (s.v2, s.converged)), study.samples.levels, 12);
     for (a, b) in bi.iter().zip(&br) {
         if a.2 == 0 {
             continue;
@@ -369,6 +371,7 @@ pub fn render(
             g.sat.map_or("-".into(), |s| format!("{s:.3e}"))
         );
     }
+    let lag_json = lag_section(&mut md, study, scenario)?;
     let _ = writeln!(md, "\n## Method\n");
     let _ = writeln!(
         md,
@@ -390,8 +393,13 @@ pub fn render(
          the rotors and the QP weights), the level, the domain and the partition tree (one bit per node in preorder). \
          `quadstep roa --check FILE` rebuilds every box from the tree and proves each leaf again, trusting nothing \
          from the search; an edited level, tree, gain or domain is refused (tests/roa.rs).\n\n\
-         Not done: the lag-aware law (V3 with the rotor-speed command limits); a thrust range is supported by the \
-         library (`RoaProblem::of(scenario, Some([lo, hi]))`) but not reported here."
+         For the lag-aware law the boxes are 9-dimensional, `(e, z, z3)`, and a leaf is proved outside (no state \
+         with speeds inside the limits), attainable, or at `V3 >= level`. Where the natural interval form fails, the \
+         mean-value form is built from interval dual numbers (src/study/roa/dual.rs: the same generic code carries \
+         the gradient of every quantity over the box), so the enclosure of each rotor's margin tightens with the \
+         square of the box width. The `J^-1` in `w_dot` is enclosed by Cramer's rule.\n\n\
+         Not done: c*_sat for the lag-aware law (V3 along the saturated rate allocation); a thrust range is \
+         supported by the library (`RoaProblem::of(scenario, Some([lo, hi]))`, `LagProblem::of`) but not reported here."
     );
     Ok(vec![
         ReportFile::text("README.md", md),
@@ -399,7 +407,128 @@ pub fn render(
         ReportFile::text("gains.svg", grid_figure(study, scenario)),
         ReportFile::text(FREE_CERTIFICATE, free_json),
         ReportFile::text(SAT_CERTIFICATE, sat_json),
-    ])
+    ]
+    .into_iter()
+    .chain(lag_json.map(|j| ReportFile::text(LAG_CERTIFICATE, j)))
+    .collect())
+}
+
+/// The lag-aware law's section; returns its certificate's JSON.
+fn lag_section(md: &mut String, study: &RoaStudy, scenario: &Scenario) -> Result<Option<String>, RenderError> {
+    let _ = writeln!(md, "\n## The lag-aware law\n");
+    let Some(lag) = &study.lag else {
+        let _ =
+            writeln!(md, "The scenario has no motor lag (tau_m = 0): the lag-aware law is the corrected law there.\n");
+        return Ok(None);
+    };
+    let json = serde_json::to_string(&lag.level.certificate).map_err(|e| RenderError::Json(e.to_string()))?;
+    let p = &lag.level.certificate.problem;
+    let lv = lag.level.certificate.level;
+    let _ = writeln!(
+        md,
+        "**Theorem** (reports/derivation.md, L1-L4). Take the lag-aware law at k5 = {}, k6 = {}, k7 = {}, gamma = {} \
+         with rotors of time constant tau_m = {} ms (the law's and the plant's), rotor speeds measured, the nominal \
+         model exact, no noise, the law in continuous time, `q_d` constant with `e4 >= 0`, and the thrust held at \
+         hover. Write `z3 = tau_r - tau_des`, the rotors' torque minus the corrected law's, and `V3 = V2 + gamma/2 \
+         |z3|^2`. If at every state of `{{V3 < c}}` whose rotor speeds lie inside their limits the rotor-speed \
+         targets `Omega + tau_m y / (2 Omega)` the law commands (`M y = [0; nu]`) lie inside `[{:.0}, {:.0}]` rpm, \
+         then `V3_dot = -k5/2 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2` holds there, the set is forward invariant (the \
+         speeds cannot leave their limits) and every trajectory that starts in it converges. c*_lag is a certified \
+         lower bound of the largest such level (levels up to V3 = 1, as for V2). The simulator runs the law sampled \
+         at {} Hz with the effective time constant of the held command; the theorem is about the continuous law.\n",
+        p.base.k5,
+        p.base.k6,
+        p.k7,
+        p.gamma,
+        p.tau_m * 1e3,
+        p.speed_min * crate::units::RAD_S_TO_RPM,
+        p.speed_max * crate::units::RAD_S_TO_RPM,
+        scenario.sim().control_rate_hz,
+    );
+    let (deg, rate) = plain_terms(scenario, lv);
+    let torque = (2.0 * lv / p.gamma).sqrt();
+    let _ = writeln!(
+        md,
+        "| level | certified (lower bound) | lowest V3 of a state found outside it (upper bound) | largest attitude error from rest (z3 = 0) | largest rate at zero error (z3 = 0) | largest torque error at rest | boxes | leaves: attainable / at level / outside | search (s) | check (s) | certificate |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| c*_lag | {lv:.4e} | {:.4e} | {deg:.2} deg | {rate:.3} rad/s | {torque:.4} N m | {} | {} / {} / {} | {:.1} | {:.1} | [{LAG_CERTIFICATE}]({LAG_CERTIFICATE}) ({} kB) |",
+        lag.level.upper,
+        lag.level.boxes,
+        lag.check.claims[1],
+        lag.check.claims[2],
+        lag.check.claims[0],
+        lag.seconds.0,
+        lag.seconds.1,
+        json.len() / 1000
+    );
+    let x = lag.level.upper_state;
+    let _ = writeln!(
+        md,
+        "\nThe search {} on {} threads (the boxes of one round are proved in parallel; the result does not depend on \
+         the thread count). c*_lag is {:.2} times the corrected law's c*_free at the same gains: the third step asks \
+         the rotors for torque *rates* `nu` that include `-k7 z3` and the derivative of the corrected law's torque, \
+         and at hover a rotor's speed can change by at most `(Omega_max - Omega) / tau_m`. The state found just \
+         outside: e = ({:.4}, {:.4}, {:.4}), w = ({:.3}, {:.3}, {:.3}) rad/s, z3 = ({:.4}, {:.4}, {:.4}) N m.\n",
+        if lag.level.budget_hit {
+            format!("stopped on its budget of {} boxes", study.settings.lag.max_boxes)
+        } else {
+            gap(study.settings.lag.rel_gap)
+        },
+        rayon::current_num_threads(),
+        lv / study.cell.free.certificate.level,
+        x[0],
+        x[1],
+        x[2],
+        x[3],
+        x[4],
+        x[5],
+        x[6],
+        x[7],
+        x[8]
+    );
+    let _ = writeln!(
+        md,
+        "Sampled estimate: {} states drawn at V3 levels log-uniform in [{:e}, {:e}] (directions in `(e, z, z3)`; a state \
+         whose rotor speeds would lie outside the limits is dropped), the rotors started at the speeds that give \
+         `tau_des + z3` at hover thrust, each flown {} s with the lag-aware law on the full attitude plant with the \
+         scenario's motor lag; without noise, and with sensor noise and disturbances:\n",
+        lag.samples.samples, lag.samples.levels.0, lag.samples.levels.1, lag.samples.horizon
+    );
+    let _ = writeln!(md, "| V3 level | states | converged, lag, no noise | converged, lag and noise | certified |");
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let bi = bins(lag.ideal.iter().map(|s| (s.v3, s.converged)), lag.samples.levels, 14);
+    let br = bins(lag.realistic.iter().map(|s| (s.v3, s.converged)), lag.samples.levels, 14);
+    for (a, b) in bi.iter().zip(&br) {
+        if a.2 == 0 {
+            continue;
+        }
+        let pct =
+            |k: usize, n: usize| if n == 0 { "-".to_string() } else { format!("{:.1} %", 100.0 * k as f64 / n as f64) };
+        let cert = if a.1 <= lv {
+            "inside c*_lag"
+        } else if a.0 < lv {
+            "partly"
+        } else {
+            ""
+        };
+        let _ =
+            writeln!(md, "| [{:.2e}, {:.2e}) | {} | {} | {} | {cert} |", a.0, a.1, a.2, pct(a.3, a.2), pct(b.3, b.2));
+    }
+    let first_fail = bi.iter().find(|b| b.2 > 0 && b.3 < b.2).map(|b| b.0);
+    let _ = writeln!(
+        md,
+        "\n{} {} of the {} states drawn had rotor speeds inside the limits and were flown.",
+        match first_fail {
+            Some(l) => format!("Every sampled state below V3 = {l:.2e} converges: {:.0} times c*_lag.", l / lv),
+            None => "Every sampled state converges, with the lag and with the noise.".to_string(),
+        },
+        lag.ideal.len(),
+        lag.samples.samples
+    );
+    Ok(Some(json))
 }
 
 fn gap(rel: f64) -> String {

@@ -6,7 +6,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use quadstep::report::output::{AtomicFile, ReportDir};
-use quadstep::study::roa::campaign::{CellSettings, StudySettings, certify_cell, plain_terms, roa_study};
+use quadstep::study::roa::campaign::{
+    CellSettings, StudySettings, certify_cell, certify_lag_cell, plain_terms, roa_study,
+};
+use quadstep::study::roa::lag::{LAG_KIND, LagCertificate, check_lag};
 use quadstep::study::roa::saturated::{SAT_KIND, SatCertificate, check_sat};
 use quadstep::study::roa::{Certificate, FREE_KIND, SearchSettings, check};
 
@@ -28,10 +31,16 @@ pub struct RoaArgs {
     /// Thrust range LO:HI (N) over which the torque must be attainable (default: hover, m g).
     #[arg(long, value_name = "LO:HI")]
     pub thrust: Option<String>,
-    /// Box budget of the c*_free search.
-    #[arg(long, default_value_t = 4_000_000)]
-    pub boxes: usize,
-    /// Box budget of the c*_sat search.
+    /// The law: corrected (c*_free and c*_sat of V2) or lag-aware (c*_lag of V3,
+    /// at the scenario's k7, gamma and tau_m).
+    #[arg(long, value_enum, default_value_t = RoaLaw::Corrected)]
+    pub law: RoaLaw,
+    /// Box budget of the c*_free search (default 4,000,000), or of the c*_lag
+    /// search with --law lag-aware (default 1,000,000: its 9-dimensional boxes
+    /// cost about 100 times more each).
+    #[arg(long)]
+    pub boxes: Option<usize>,
+    /// Box budget of the c*_sat search (corrected law).
     #[arg(long, default_value_t = 4_000_000)]
     pub sat_boxes: usize,
     /// Stop a search when its certified level is within this fraction of the level of a state found outside.
@@ -40,6 +49,15 @@ pub struct RoaArgs {
     /// Directory the two certificates are written into.
     #[arg(long, default_value = "roa")]
     pub out: PathBuf,
+}
+
+/// The laws `quadstep roa` certifies.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RoaLaw {
+    /// The corrected law: c*_free and c*_sat of V2.
+    Corrected,
+    /// The lag-aware law: c*_lag of V3.
+    LagAware,
 }
 
 fn parse_thrust(s: &str) -> Result<[f64; 2]> {
@@ -104,8 +122,22 @@ fn check_file(path: &std::path::Path) -> Result<()> {
                 start.elapsed().as_secs_f64()
             );
         }
+        Some(LAG_KIND) => {
+            let c: LagCertificate =
+                serde_json::from_str(&text).with_context(|| format!("{}: not a c*_lag certificate", path.display()))?;
+            let r = check_lag(&c).with_context(|| format!("{}", path.display()))?;
+            say!(
+                "{}: holds: every state with V3 < {:.6e} (rotor speeds inside their limits) commands rotor targets inside the limits (leaves: {} attainable, {} at level, {} outside; {:.2} s)",
+                path.display(),
+                r.level,
+                r.claims[1],
+                r.claims[2],
+                r.claims[0],
+                start.elapsed().as_secs_f64()
+            );
+        }
         other => bail!(
-            "{}: kind {:?} is not a certificate: expected {FREE_KIND:?} or {SAT_KIND:?}",
+            "{}: kind {:?} is not a certificate: expected {FREE_KIND:?}, {SAT_KIND:?} or {LAG_KIND:?}",
             path.display(),
             other.unwrap_or("(none)")
         ),
@@ -119,8 +151,11 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
     }
     let sc = a.config.load()?;
     let thrust = a.thrust.as_deref().map(parse_thrust).transpose()?;
+    if a.law == RoaLaw::LagAware {
+        return roa_lag(a, &sc, thrust);
+    }
     let s = CellSettings {
-        free: settings(a.boxes, a.gap)?,
+        free: settings(a.boxes.unwrap_or(4_000_000), a.gap)?,
         sat: settings(a.sat_boxes, a.gap)?,
         sat_cap: quadstep::study::roa::MAX_LEVEL,
     };
@@ -150,6 +185,34 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
     Ok(())
 }
 
+fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]>) -> Result<()> {
+    let s = settings(a.boxes.unwrap_or(1_000_000), a.gap)?;
+    if sc.vehicle().tau_m <= 0.0 {
+        bail!(
+            "the scenario's vehicle.tau_m is 0: the lag-aware law needs a motor lag (give a scenario with tau_m > 0)"
+        );
+    }
+    let path = a.out.join(quadstep::report::roa::LAG_CERTIFICATE);
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut f = AtomicFile::create(&path, &a.config.inputs())?;
+    let (level, checked, secs) = certify_lag_cell(sc, thrust, &s)?;
+    let lv = level.certificate.level;
+    let (deg, rate) = plain_terms(sc, lv);
+    say!(
+        "c*_lag = {lv:.6e} (a state outside at V3 = {:.4e}): with z3 = 0, from rest up to {deg:.2} deg of attitude error, at zero error up to {rate:.3} rad/s; {} boxes ({} leaves attainable), {:.1} s, re-checked in {:.1} s",
+        level.upper,
+        level.boxes,
+        checked.claims[1],
+        secs.0,
+        secs.1
+    );
+    use std::io::Write as _;
+    f.write_all(serde_json::to_string(&level.certificate)?.as_bytes())?;
+    f.commit()?;
+    say!("certificate: {} (re-check with quadstep roa --check FILE)", path.display());
+    Ok(())
+}
+
 /// The options of `quadstep report roa`.
 #[derive(clap::Args)]
 pub struct ReportArgs {
@@ -172,7 +235,7 @@ pub fn report_roa(a: &ReportArgs) -> Result<()> {
     start_threads(a.threads)?;
     let s = StudySettings::default();
     let bar =
-        progress_bar(a.quiet, (3 + s.grid_size.0 * s.grid_size.0) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
+        progress_bar(a.quiet, (4 + s.grid_size.0 * s.grid_size.0) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
     let start = std::time::Instant::now();
     let study = roa_study(&sc, &s, &|| bar.inc(1))?;
     bar.finish_and_clear();
@@ -180,9 +243,10 @@ pub fn report_roa(a: &ReportArgs) -> Result<()> {
     let files = quadstep::report::roa::render(&sc, &study, wall, &super::command_line())?;
     dir.commit(&files).with_context(|| format!("writing the report into {}", a.out.display()))?;
     say!(
-        "c*_free = {:.4e}, c*_sat = {:.4e}; report: {} ({wall:.1} s)",
+        "c*_free = {:.4e}, c*_sat = {:.4e}{}; report: {} ({wall:.1} s)",
         study.cell.free.certificate.level,
         study.cell.sat.certificate.level,
+        study.lag.as_ref().map_or(String::new(), |l| format!(", lag-aware c*_lag = {:.4e}", l.level.certificate.level)),
         a.out.join("README.md").display()
     );
     Ok(())

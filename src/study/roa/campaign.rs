@@ -7,7 +7,8 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::sampled::{self, SampleSettings, SampledState};
+use super::lag::{LagChecked, LagLevel, LagProblem, certify_lag, check_lag};
+use super::sampled::{self, SampleSettings, SampledLagState, SampledState};
 use super::saturated::{AllocatorModel, SatChecked, SatLevel, certify_sat_from, check_sat};
 use super::{Checked, FreeLevel, RoaError, RoaProblem, SearchSettings, certify_free, check};
 use crate::params::{Override, Scenario};
@@ -68,6 +69,41 @@ pub fn certify_cell(scenario: &Scenario, thrust: Option<[f64; 2]>, s: &CellSetti
     let sat_check = check_sat(&sat.certificate)?;
     let t4 = t.elapsed().as_secs_f64();
     Ok(Cell { free, free_check, free_seconds: (t1, t2), sat, sat_check, sat_seconds: (t3, t4) })
+}
+
+/// The lag-aware law's certified level at one gain cell, re-checked, with
+/// wall times (s), and its sampled estimate.
+#[derive(Debug, Clone)]
+pub struct LagCell {
+    /// The search.
+    pub level: LagLevel,
+    /// Its check.
+    pub check: LagChecked,
+    /// Search and check times (s).
+    pub seconds: (f64, f64),
+    /// Sampled states with the motor lag, no noise.
+    pub ideal: Vec<SampledLagState>,
+    /// Sampled states with the motor lag, sensor noise and disturbances.
+    pub realistic: Vec<SampledLagState>,
+    /// Their settings.
+    pub samples: SampleSettings,
+}
+
+/// Certify the lag-aware law's level at `scenario`'s gains and motor lag
+/// (hover thrust, or `thrust`) and re-check the certificate: `(search, check,
+/// (search s, check s))`.
+pub fn certify_lag_cell(
+    scenario: &Scenario,
+    thrust: Option<[f64; 2]>,
+    s: &SearchSettings,
+) -> Result<(LagLevel, LagChecked, (f64, f64)), RoaError> {
+    let problem = LagProblem::of(scenario, thrust)?;
+    let t = Instant::now();
+    let level = certify_lag(&problem, s)?;
+    let t1 = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let checked = check_lag(&level.certificate)?;
+    Ok((level, checked, (t1, t.elapsed().as_secs_f64())))
 }
 
 /// In plain terms: inside `{V2 < level}`, the largest attitude error from
@@ -213,6 +249,8 @@ pub struct RoaStudy {
     pub grid_seconds: f64,
     /// The settings it ran with.
     pub settings: StudySettings,
+    /// The lag-aware law at the scenario's gains (`None` when the scenario has no motor lag).
+    pub lag: Option<LagCell>,
 }
 
 /// Settings of the whole study.
@@ -226,6 +264,8 @@ pub struct StudySettings {
     pub grid_size: (usize, usize),
     /// Sampled states per estimate.
     pub samples: usize,
+    /// The lag-aware law's search.
+    pub lag: SearchSettings,
 }
 
 impl Default for StudySettings {
@@ -240,6 +280,7 @@ impl Default for StudySettings {
             },
             grid_size: (8, 2),
             samples: 4000,
+            lag: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
         }
     }
 }
@@ -263,7 +304,28 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
     let t = Instant::now();
     let grid = grid(scenario, s.grid_size.0, s.grid_size.1, &s.grid, progress)?;
     let grid_seconds = t.elapsed().as_secs_f64();
-    Ok(RoaStudy { cell, ideal, realistic, samples, slices, grid, grid_size: s.grid_size, grid_seconds, settings: *s })
+    let lag = if scenario.vehicle().tau_m > 0.0 {
+        let (level, check, seconds) = certify_lag_cell(scenario, None, &s.lag)?;
+        let samples = SampleSettings { levels: (1e-5, 1e2), seed: 2, ..samples };
+        let ideal = sampled::sampled_lag(scenario, &samples)?;
+        let realistic = sampled::sampled_lag(scenario, &SampleSettings { realistic: true, ..samples })?;
+        progress();
+        Some(LagCell { level, check, seconds, ideal, realistic, samples })
+    } else {
+        None
+    };
+    Ok(RoaStudy {
+        cell,
+        ideal,
+        realistic,
+        samples,
+        slices,
+        grid,
+        grid_size: s.grid_size,
+        grid_seconds,
+        settings: *s,
+        lag,
+    })
 }
 
 /// The largest roll (or pitch) torque at hover with the other axes at zero

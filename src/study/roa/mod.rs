@@ -31,12 +31,14 @@
 //! partition is written as a [`Certificate`] that [`check`] re-verifies box
 //! by box without trusting the search.
 //!
-//! c*_sat (the allocator's saturated torque) is in [`saturated`].
+//! c*_sat (the allocator's saturated torque) is in [`saturated`]; the
+//! lag-aware law's level of V3 over `(e, w, z3)`, c*_lag, in [`lag`].
 
 pub mod campaign;
 pub mod certificate;
 pub mod dual;
 pub mod interval;
+pub mod lag;
 pub mod problem;
 pub mod sampled;
 pub mod saturated;

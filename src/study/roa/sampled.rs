@@ -130,68 +130,16 @@ pub fn fly_states(
     realistic: bool,
     seed: u64,
 ) -> Result<Vec<SampledState>, StudyError> {
-    let mut o = vec![Override::Law(crate::control::LawKind::Corrected)];
-    if !realistic {
-        o.push(Override::TauM(0.0));
-    }
-    let sc = scenario.edit("roa sample", |f| {
-        for x in &o {
-            x.apply(f);
-        }
-        // The vehicle may fall while its attitude recovers: only the attitude is judged.
-        f.simulation.max_position = 1e7;
-    })?;
-    let v = sc.vehicle();
-    let k5 = sc.attitude().k5;
-    let j = v.inertia;
-    let dt = sc.sim().control_dt();
-    let steps = (horizon / dt).round() as u64;
-    let hold_steps = (CONVERGED_HOLD_S / dt).round() as u64;
-    let unc = Uncertainty { model_error: false, sensors: realistic, disturbances: realistic };
+    let flight = Flight::new(scenario, crate::control::LawKind::Corrected, horizon, !realistic, realistic)?;
+    let v = flight.sc.vehicle();
+    let (k5, j) = (flight.sc.attitude().k5, v.inertia);
     states
         .par_iter()
         .enumerate()
         .map(|(i, &x)| {
             let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
-            let hold = Vector3::new(0.0, 0.0, 10.0);
-            let mut state = PlantState::at_rest(hold, v.hover_speed(), v.geometry.len());
-            state.q = Quat::new(x[0], x[1], x[2], e4);
-            state.w = Vector3::new(x[3], x[4], x[5]);
-            let law = crate::control::AttitudeDesign::controller(
-                &crate::control::LawKind::Corrected,
-                &sc.attitude().gains(),
-                v,
-            );
-            let mut sim = sc
-                .run_builder_with(Hold(hold))
-                .attitude(law)
-                .position(FixedAttitude { f: v.mass * v.gravity, q_d: Quat::new(0.0, 0.0, 0.0, 1.0) })
-                .uncertainty(unc)
-                .seed(crate::sim::seed::run_seed(seed, 21, i))
-                .steps(steps)
-                .initial_state(state)
-                .build()
-                .map_err(|source| StudyError::Search(format!("roa sample {i}: {source}")))?;
-            let mut since: Option<u64> = None;
-            let mut k = 0u64;
-            let mut converged = false;
-            let r = sim.run_until(|s| {
-                k += 1;
-                if s.phi.to_degrees() < CONVERGED_PHI_DEG && s.w.norm() < CONVERGED_RATE {
-                    let at = *since.get_or_insert(k);
-                    if k - at >= hold_steps {
-                        converged = true;
-                        return std::ops::ControlFlow::Break(());
-                    }
-                } else {
-                    since = None;
-                }
-                std::ops::ControlFlow::Continue(())
-            });
-            match r {
-                Ok(_) | Err(SimError::Diverged { .. }) => {}
-                Err(e) => return Err(StudyError::Search(format!("roa sample {i}: {e}"))),
-            }
+            let rotor = PlantState::at_rest(Vector3::zeros(), v.hover_speed(), v.geometry.len()).rotor;
+            let converged = flight.converges(&x, rotor, crate::sim::seed::run_seed(seed, 21, i), i)?;
             let z = Vector3::new(x[3] + k5 * x[0], x[4] + k5 * x[1], x[5] + k5 * x[2]);
             let v2 = 1.0 - e4 + 0.5 * z.dot(&(j * z));
             Ok(SampledState { x, v2, converged })
@@ -199,19 +147,224 @@ pub fn fly_states(
         .collect()
 }
 
-/// Bin sampled states by V2 on a log scale: `(low edge, high edge, flown, converged)`.
-pub fn bins(states: &[SampledState], levels: (f64, f64), n: usize) -> Vec<(f64, f64, usize, usize)> {
+/// One flown initial state of the lag-aware law.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SampledLagState {
+    /// `(e1, e2, e3, w1, w2, w3, z3_1, z3_2, z3_3)` at t = 0, `z3` the rotors'
+    /// torque minus the corrected law's (N m).
+    pub x: [f64; 9],
+    /// V3 at t = 0.
+    pub v3: f64,
+    /// Converged, as for [`SampledState`].
+    pub converged: bool,
+}
+
+/// Fly `settings.samples` initial states of the lag-aware law at
+/// `scenario`'s gains and motor lag (always: the law is made for it), drawn
+/// as for [`sampled`] in `(e, z, z3)` (the z3 part scaled by
+/// `sqrt(J_max / gamma)`) and binned by V3. The rotors start at the speeds
+/// that give the state's torque `tau_des + z3` at hover thrust; a state
+/// whose speeds would lie outside the limits is not a state and is dropped.
+pub fn sampled_lag(scenario: &Scenario, settings: &SampleSettings) -> Result<Vec<SampledLagState>, StudyError> {
+    let flight = Flight::new(scenario, crate::control::LawKind::LagAware, settings.horizon, false, settings.realistic)?;
+    let sc = &flight.sc;
+    let v = sc.vehicle();
+    let a = sc.attitude();
+    let (k5, k6, gamma, j) = (a.k5, a.k6, a.gamma, v.inertia);
+    let jmax = j.symmetric_eigenvalues().iter().copied().fold(0.0, f64::max);
+    let je = [j[(0, 0)], j[(1, 1)], j[(2, 2)], j[(0, 1)], j[(0, 2)], j[(1, 2)]];
+    let minv = v.geometry.mixer_f64().fixed_view::<4, 4>(0, 0).into_owned().try_inverse();
+    let Some(minv) = minv else { return Err(StudyError::Search("the mixer is singular".into())) };
+    let n = v.geometry.len();
+    if n != 4 {
+        return Err(StudyError::Search(format!("the lag-aware sampled estimate needs 4 rotors, this vehicle has {n}")));
+    }
+    let v3 = |x: &[f64; 9]| {
+        let e = Vector3::new(x[0], x[1], x[2]);
+        let z = Vector3::new(x[3], x[4], x[5]) + e * k5;
+        let s = Vector3::new(x[6], x[7], x[8]);
+        1.0 - (1.0 - e.norm_squared()).max(0.0).sqrt() + 0.5 * z.dot(&(j * z)) + 0.5 * gamma * s.norm_squared()
+    };
+    let (l0, l1) = (settings.levels.0.ln(), settings.levels.1.ln());
+    let mut drawn = Vec::new();
+    for i in 0..settings.samples {
+        let mut s = crate::sim::seed::run_seed(settings.seed, 22, i);
+        let mut next = || {
+            s = crate::sim::seed::splitmix64(s);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let level = (l0 + (l1 - l0) * next()).exp();
+        let mut g = [0.0; 10];
+        for k in 0..5 {
+            let (u1, u2) = (next().max(1e-300), next());
+            let r = (-2.0 * u1.ln()).sqrt();
+            g[2 * k] = r * (std::f64::consts::TAU * u2).cos();
+            g[2 * k + 1] = r * (std::f64::consts::TAU * u2).sin();
+        }
+        let sz = (jmax / gamma).sqrt();
+        let dir = [g[0] / k5, g[1] / k5, g[2] / k5, g[3], g[4], g[5], g[6] * sz, g[7] * sz, g[8] * sz];
+        // In (e, z, z3): scale the direction onto the level set.
+        let at = |t: f64| {
+            let mut x = dir.map(|d| d * t);
+            for k in 0..3 {
+                x[3 + k] -= k5 * x[k];
+            }
+            x
+        };
+        let inside = |t: f64| {
+            let x = at(t);
+            x[0] * x[0] + x[1] * x[1] + x[2] * x[2] <= 1.0 && v3(&x) < level
+        };
+        let (mut lo, mut hi) = (0.0, 1.0);
+        while inside(hi) && hi < 1e6 {
+            hi *= 2.0;
+        }
+        for _ in 0..80 {
+            let m = 0.5 * (lo + hi);
+            if inside(m) { lo = m } else { hi = m }
+        }
+        let x = at(lo);
+        let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
+        let t = crate::generated::corrected_law::tau_b(
+            &[x[0], x[1], x[2], e4],
+            &[0.0, 0.0, 0.0, 1.0],
+            &[x[3], x[4], x[5]],
+            &je,
+            k5,
+            k6,
+        );
+        let u = minv * nalgebra::Vector4::new(v.mass * v.gravity, t[0] + x[6], t[1] + x[7], t[2] + x[8]);
+        if u.iter().any(|&ui| !(ui >= v.speed_min * v.speed_min && ui <= v.speed_max * v.speed_max)) {
+            continue;
+        }
+        let mut rotor = crate::allocation::RotorVector::zeros();
+        for k in 0..4 {
+            rotor[k] = u[k].sqrt();
+        }
+        drawn.push((i, x, rotor));
+    }
+    drawn
+        .par_iter()
+        .map(|&(i, x, rotor)| {
+            let converged =
+                flight.converges(&[x[0], x[1], x[2], x[3], x[4], x[5]], rotor, run_seed_of(settings.seed, i), i)?;
+            Ok(SampledLagState { x, v3: v3(&x), converged })
+        })
+        .collect()
+}
+
+fn run_seed_of(seed: u64, i: usize) -> u64 {
+    crate::sim::seed::run_seed(seed, 23, i)
+}
+
+/// What every sampled flight shares: the scenario edited for it, the law,
+/// the horizon and the uncertainty.
+struct Flight {
+    sc: Scenario,
+    law: crate::control::LawKind,
+    steps: u64,
+    hold_steps: u64,
+    unc: Uncertainty,
+}
+
+impl Flight {
+    fn new(
+        scenario: &Scenario,
+        law: crate::control::LawKind,
+        horizon: f64,
+        no_lag: bool,
+        noisy: bool,
+    ) -> Result<Self, StudyError> {
+        let mut o = vec![Override::Law(law)];
+        if no_lag {
+            o.push(Override::TauM(0.0));
+        }
+        let sc = scenario.edit("roa sample", |f| {
+            for x in &o {
+                x.apply(f);
+            }
+            // The vehicle may fall while its attitude recovers: only the attitude is judged.
+            f.simulation.max_position = 1e7;
+        })?;
+        let dt = sc.sim().control_dt();
+        Ok(Self {
+            law,
+            steps: (horizon / dt).round() as u64,
+            hold_steps: (CONVERGED_HOLD_S / dt).round() as u64,
+            unc: Uncertainty { model_error: false, sensors: noisy, disturbances: noisy },
+            sc,
+        })
+    }
+
+    /// Fly the state `(e, w)` with the rotors at `rotor`: converged within the horizon?
+    fn converges(
+        &self,
+        x: &[f64; 6],
+        rotor: crate::allocation::RotorVector,
+        seed: u64,
+        i: usize,
+    ) -> Result<bool, StudyError> {
+        let v = self.sc.vehicle();
+        let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
+        let hold = Vector3::new(0.0, 0.0, 10.0);
+        let mut state = PlantState::at_rest(hold, v.hover_speed(), v.geometry.len());
+        state.q = Quat::new(x[0], x[1], x[2], e4);
+        state.w = Vector3::new(x[3], x[4], x[5]);
+        state.rotor = rotor;
+        let law = crate::control::AttitudeDesign::controller(&self.law, &self.sc.attitude().gains(), v);
+        let mut sim = self
+            .sc
+            .run_builder_with(Hold(hold))
+            .attitude(law)
+            .position(FixedAttitude { f: v.mass * v.gravity, q_d: Quat::new(0.0, 0.0, 0.0, 1.0) })
+            .uncertainty(self.unc)
+            .seed(seed)
+            .steps(self.steps)
+            .initial_state(state)
+            .build()
+            .map_err(|source| StudyError::Search(format!("roa sample {i}: {source}")))?;
+        let mut since: Option<u64> = None;
+        let mut k = 0u64;
+        let mut converged = false;
+        let hold_steps = self.hold_steps;
+        let r = sim.run_until(|s| {
+            k += 1;
+            if s.phi.to_degrees() < CONVERGED_PHI_DEG && s.w.norm() < CONVERGED_RATE {
+                let at = *since.get_or_insert(k);
+                if k - at >= hold_steps {
+                    converged = true;
+                    return std::ops::ControlFlow::Break(());
+                }
+            } else {
+                since = None;
+            }
+            std::ops::ControlFlow::Continue(())
+        });
+        match r {
+            Ok(_) | Err(SimError::Diverged { .. }) => Ok(converged),
+            Err(e) => Err(StudyError::Search(format!("roa sample {i}: {e}"))),
+        }
+    }
+}
+
+/// Bin sampled states, given as `(level, converged)`, by their level on a
+/// log scale: `(low edge, high edge, flown, converged)`.
+pub fn bins(
+    states: impl IntoIterator<Item = (f64, bool)>,
+    levels: (f64, f64),
+    n: usize,
+) -> Vec<(f64, f64, usize, usize)> {
     let (l0, l1) = (levels.0.ln(), levels.1.ln());
     let mut out: Vec<(f64, f64, usize, usize)> = (0..n)
         .map(|b| {
             ((l0 + (l1 - l0) * b as f64 / n as f64).exp(), (l0 + (l1 - l0) * (b + 1) as f64 / n as f64).exp(), 0, 0)
         })
         .collect();
-    for s in states {
-        let t = ((s.v2.ln() - l0) / (l1 - l0) * n as f64).floor();
+    for (level, converged) in states {
+        let t = ((level.ln() - l0) / (l1 - l0) * n as f64).floor();
         if t >= 0.0 && (t as usize) < n {
             out[t as usize].2 += 1;
-            out[t as usize].3 += usize::from(s.converged);
+            out[t as usize].3 += usize::from(converged);
         }
     }
     out

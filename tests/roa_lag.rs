@@ -1,0 +1,162 @@
+//! The lag-aware law's certified level (src/study/roa/lag.rs): sampled
+//! states inside it get the rate they ask for from the real allocator and
+//! the generated law (floats, not the intervals), the checker accepts the
+//! shipped certificate and refuses edited ones, and a coarse search never
+//! certifies more than a fine one.
+
+use nalgebra::{Matrix4, Vector3, Vector4};
+use proptest::prelude::*;
+use quadstep::allocation::{Allocator, RotorVector, Wrench};
+use quadstep::control::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput, LawKind};
+use quadstep::generated::corrected_law;
+use quadstep::params::Scenario;
+use quadstep::study::roa::SearchSettings;
+use quadstep::study::roa::lag::{LagCertificate, LagProblem, certify_lag, check_lag};
+
+fn problem() -> LagProblem {
+    LagProblem::of(&Scenario::paper(), None).unwrap()
+}
+
+fn shipped() -> LagCertificate {
+    let path = format!("{}/reports/roa/certificate-lag.json", env!("CARGO_MANIFEST_DIR"));
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+/// V3 at `(e, w, z3)` from the law's definitions.
+fn v3(x: &[f64; 9]) -> f64 {
+    let sc = Scenario::paper();
+    let (k5, gamma, j) = (sc.attitude().k5, sc.attitude().gamma, sc.vehicle().inertia);
+    let e = Vector3::new(x[0], x[1], x[2]);
+    let z = Vector3::new(x[3], x[4], x[5]) + e * k5;
+    let s = Vector3::new(x[6], x[7], x[8]);
+    1.0 - (1.0 - e.norm_squared()).max(0.0).sqrt() + 0.5 * z.dot(&(j * z)) + 0.5 * gamma * s.norm_squared()
+}
+
+/// The state at `level` along direction `d` in `(e, w, z3)` (bisection on the scale).
+fn at_level(d: [f64; 9], level: f64) -> [f64; 9] {
+    let inside = |s: f64| {
+        let x = d.map(|v| v * s);
+        x[0] * x[0] + x[1] * x[1] + x[2] * x[2] < 1.0 && v3(&x) < level
+    };
+    let (mut lo, mut hi) = (0.0, 1.0);
+    while inside(hi) && hi < 1e6 {
+        hi *= 2.0;
+    }
+    for _ in 0..60 {
+        let m = 0.5 * (lo + hi);
+        if inside(m) { lo = m } else { hi = m }
+    }
+    d.map(|v| v * lo)
+}
+
+/// The squared rotor speeds that give the corrected law's torque plus `z3` at hover.
+fn squared_speeds(x: &[f64; 9]) -> Vector4<f64> {
+    let sc = Scenario::paper();
+    let v = sc.vehicle();
+    let jm = v.inertia;
+    let j = [jm[(0, 0)], jm[(1, 1)], jm[(2, 2)], jm[(0, 1)], jm[(0, 2)], jm[(1, 2)]];
+    let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
+    let (k5, k6) = (sc.attitude().k5, sc.attitude().k6);
+    let t = corrected_law::tau_b(&[x[0], x[1], x[2], e4], &[0.0, 0.0, 0.0, 1.0], &[x[3], x[4], x[5]], &j, k5, k6);
+    let m: Matrix4<f64> = v.geometry.mixer_f64().fixed_view::<4, 4>(0, 0).into_owned();
+    m.try_inverse().unwrap() * Vector4::new(v.mass * v.gravity, t[0] + x[6], t[1] + x[7], t[2] + x[8])
+}
+
+fn direction() -> impl Strategy<Value = [f64; 9]> {
+    // e scaled by 1/k5 and z3 by sqrt(J / gamma) ~ 0.15, so every part matters at every level.
+    proptest::array::uniform9(-1.0f64..1.0)
+        .prop_map(|d| [d[0] / 12.0, d[1] / 12.0, d[2] / 12.0, d[3], d[4], d[5], d[6] * 0.15, d[7] * 0.15, d[8] * 0.15])
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    /// Inside c*_lag the law's torque rate is delivered: the exact allocator's
+    /// rate allocation in the moving box meets it (the continuous law, tau_m
+    /// itself as the time constant, thrust rate zero at hover).
+    #[test]
+    fn no_state_inside_c_lag_commands_a_target_outside_the_limits(d in direction(), f in 0.0f64..0.999) {
+        let level = shipped().level;
+        let x = at_level(d, f * level);
+        let u = squared_speeds(&x);
+        let sc = Scenario::paper();
+        let v = sc.vehicle();
+        // A state whose speeds lie outside the limits is not a state of the plant.
+        prop_assume!(u.iter().all(|&ui| ui >= v.speed_min * v.speed_min && ui <= v.speed_max * v.speed_max));
+        let mut om = RotorVector::zeros();
+        for i in 0..4 {
+            om[i] = u[i].sqrt();
+        }
+        let mut law = LawKind::LagAware.controller(&sc.attitude().gains(), v);
+        let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
+        let input = AttitudeInput {
+            t: 0.0,
+            q_b: quadstep::quat::Quat::new(x[0], x[1], x[2], e4),
+            w: Vector3::new(x[3], x[4], x[5]),
+            q_d: quadstep::quat::identity(),
+            thrust: v.mass * v.gravity,
+            rotor_speeds: om,
+        };
+        let AttitudeCommand::WrenchRate { torque_rate: nu, tau_m, .. } = law.command(&input) else {
+            panic!("the lag-aware law commands a rate")
+        };
+        let a = sc.allocation();
+        let mut alloc = Allocator::from_params(a, &v.geometry, v.speed_min, v.speed_max).unwrap();
+        let r = alloc.allocate_rate(&Wrench::new(0.0, nu.x, nu.y, nu.z), &om, tau_m).unwrap();
+        let miss = (r.rate - r.demanded).norm() / (1.0 + r.demanded.norm());
+        prop_assert!(miss < 1e-6, "state {:?} at V3 = {} < {}: rate {:?} for {:?}", x, v3(&x), level, r.rate, r.demanded);
+        for i in 0..4 {
+            prop_assert!(r.targets[i] >= v.speed_min && r.targets[i] <= v.speed_max);
+        }
+    }
+}
+
+#[test]
+fn the_checker_accepts_the_shipped_certificate_of_the_paper_vehicle() {
+    let c = shipped();
+    assert_eq!(c.problem, problem(), "the certificate is for the paper's vehicle, gains and motor lag");
+    let r = check_lag(&c).unwrap();
+    assert_eq!(r.level, c.level);
+    assert!(r.claims[1] > 1000 && r.claims[2] > 0, "{r:?}");
+}
+
+#[test]
+fn the_checker_refuses_edited_certificates() {
+    let s = SearchSettings { rel_gap: 0.05, max_boxes: 20_000 };
+    let good = certify_lag(&problem(), &s).unwrap().certificate;
+    check_lag(&good).unwrap();
+    let refused = |c: &LagCertificate| check_lag(c).is_err();
+    let mut c = good.clone();
+    c.level *= 1.1;
+    assert!(refused(&c), "a raised level");
+    let mut c = good.clone();
+    c.problem.tau_m *= 4.0;
+    assert!(refused(&c), "a slower motor (a smaller rate box)");
+    let mut c = good.clone();
+    c.problem.k7 *= 4.0;
+    assert!(refused(&c), "another k7");
+    let mut c = good.clone();
+    c.s_bound *= 0.5;
+    assert!(refused(&c), "a torque-error domain too small for the level");
+    let mut c = good.clone();
+    c.tree.truncate(c.tree.len() / 2);
+    assert!(refused(&c), "a truncated tree");
+    let mut c = good.clone();
+    c.kind = "quadstep roa c_free v1".into();
+    assert!(refused(&c), "another kind");
+    let mut c = good.clone();
+    c.level = 1.5;
+    assert!(refused(&c), "a level above 1");
+    // Too small a budget certifies nothing, and says so.
+    let tiny = SearchSettings { rel_gap: 0.05, max_boxes: 500 };
+    assert!(certify_lag(&problem(), &tiny).is_err());
+}
+
+#[test]
+fn a_coarse_search_never_certifies_more_than_a_fine_one() {
+    let coarse = SearchSettings { rel_gap: 0.01, max_boxes: 20_000 };
+    let fine = SearchSettings { rel_gap: 0.01, max_boxes: 100_000 };
+    let (c, f) = (certify_lag(&problem(), &coarse).unwrap(), certify_lag(&problem(), &fine).unwrap());
+    assert!(c.certificate.level <= f.certificate.level, "{} > {}", c.certificate.level, f.certificate.level);
+    assert!(f.certificate.level <= f.upper);
+}
