@@ -232,7 +232,10 @@ fn roa_certifies_checks_and_refuses() {
     let (ok, out, err) = quadstep(&["roa", "--law", "lag-aware", "--boxes", "20000", "--out", d]);
     assert!(ok && out.contains("c*_lag = "), "{out}{err}");
     let (ok, out, err) = quadstep(&["roa", "--check", dir.join("certificate-lag.json").to_str().unwrap()]);
-    assert!(ok && out.contains("holds: every state with V3 <"), "{out}{err}");
+    assert!(
+        ok && out.contains("holds for the lag-aware law at k5 = 12") && out.contains("every state with V3 <"),
+        "{out}{err}"
+    );
     std::fs::remove_dir_all(&dir).ok();
     fails_with(&["roa", "--thrust", "5"], "expected LO:HI");
     fails_with(&["roa", "--thrust", "9:3"], "0 <= LO <= HI");

@@ -105,9 +105,8 @@ proptest! {
         let r = alloc.allocate_rate(&Wrench::new(0.0, nu.x, nu.y, nu.z), &om, tau_m).unwrap();
         let miss = (r.rate - r.demanded).norm() / (1.0 + r.demanded.norm());
         prop_assert!(miss < 1e-6, "state {:?} at V3 = {} < {}: rate {:?} for {:?}", x, v3(&x), level, r.rate, r.demanded);
-        for i in 0..4 {
-            prop_assert!(r.targets[i] >= v.speed_min && r.targets[i] <= v.speed_max);
-        }
+        // The box on the rate is not active: the solver's solution is its unconstrained one.
+        prop_assert!(!r.saturated, "state {:?} at V3 = {} < {}: the rate allocation saturates", x, v3(&x), level);
     }
 }
 

@@ -434,8 +434,12 @@ fn lag_section(md: &mut String, study: &RoaStudy, scenario: &Scenario) -> Result
          targets `Omega + tau_m y / (2 Omega)` the law commands (`M y = [0; nu]`) lie inside `[{:.0}, {:.0}]` rpm, \
          then `V3_dot = -k5/2 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2` holds there, the set is forward invariant (the \
          speeds cannot leave their limits) and every trajectory that starts in it converges. c*_lag is a certified \
-         lower bound of the largest such level (levels up to V3 = 1, as for V2). The simulator runs the law sampled \
-         at {} Hz with the effective time constant of the held command; the theorem is about the continuous law.\n",
+         lower bound of the largest such level (levels up to V3 = 1, as for V2). As for c*_free, the allocator is \
+         taken to deliver `y = M^-1 [0; nu]` exactly where it lies in the box (its 1e-9 regulariser moves it by \
+         about 1e-9 of itself). The simulator runs the law sampled at {} Hz with the held command's effective time \
+         constant `h / (1 - exp(-h / tau_m))`, about `tau_m + h/2`, so its targets reach a few per cent further \
+         than the continuous law's: the theorem covers the continuous law, and the sampled rows below marked inside \
+         c*_lag are flown by the sampled one.\n",
         p.base.k5,
         p.base.k6,
         p.k7,

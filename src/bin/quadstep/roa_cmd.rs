@@ -127,8 +127,15 @@ fn check_file(path: &std::path::Path) -> Result<()> {
                 serde_json::from_str(&text).with_context(|| format!("{}: not a c*_lag certificate", path.display()))?;
             let r = check_lag(&c).with_context(|| format!("{}", path.display()))?;
             say!(
-                "{}: holds: every state with V3 < {:.6e} (rotor speeds inside their limits) commands rotor targets inside the limits (leaves: {} attainable, {} at level, {} outside; {:.2} s)",
+                "{}: holds for the lag-aware law at k5 = {}, k6 = {}, k7 = {}, gamma = {}, tau_m = {} s, speeds {}-{} rad/s: every state with V3 < {:.6e} (rotor speeds inside their limits) commands rotor targets inside the limits (leaves: {} attainable, {} at level, {} outside; {:.2} s)",
                 path.display(),
+                c.problem.base.k5,
+                c.problem.base.k6,
+                c.problem.k7,
+                c.problem.gamma,
+                c.problem.tau_m,
+                c.problem.speed_min,
+                c.problem.speed_max,
                 r.level,
                 r.claims[1],
                 r.claims[2],

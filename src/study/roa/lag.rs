@@ -11,7 +11,10 @@
 //! their limits, so if every state of `{V3 < c}` with speeds inside the
 //! limits commands targets inside them, that set is forward invariant and
 //! every trajectory starting in it converges. `c*_lag` is a certified lower
-//! bound of the largest such `c`.
+//! bound of the largest such `c`. As for c*_free, the allocator is taken to
+//! deliver `y = M^-1 [0; nu]` where it lies in the box: the exact solver's
+//! regulariser (1e-9) moves its unconstrained solution by about 1e-9 of it,
+//! which the certificate does not bound.
 //!
 //! **State.** `x = (e, w, z3)`: `e` and `w` as for V2 ([`super`]), `z3 =
 //! tau_r - tau_des` the torque the rotors give minus the corrected law's
@@ -187,7 +190,7 @@ impl LagPrepared {
     /// `V3 = V2 + gamma/2 |z3|^2` over the box.
     pub fn v3(&self, b: &LagBox) -> Interval {
         let s2 = b[6].sqr() + b[7].sqr() + b[8].sqr();
-        self.pr.v2(&head(b)) + s2 * Interval::point(0.5 * self.p.gamma)
+        self.pr.v2(&head(b)) + s2 * (Interval::point(0.5) * Interval::point(self.p.gamma))
     }
 
     /// The squared speeds and the rotors' margins over `x = (e, z, z3)`.
@@ -571,6 +574,47 @@ mod tests {
     use crate::control::{AttitudeCommand, AttitudeController, AttitudeInput, AttitudeLaw, LawKind};
     use crate::params::Override;
     use nalgebra::Vector3;
+
+    /// Over small boxes, the mean-value enclosures (duals) of the squared
+    /// speeds, the margins and the speeds contain the values at sample points
+    /// of the box: a wrong partial derivative would show here.
+    #[test]
+    fn the_mean_value_form_encloses_sampled_points() {
+        let sc = Scenario::paper();
+        let pr = LagProblem::of(&sc, None).unwrap().prepare().unwrap();
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = crate::sim::seed::splitmix64(seed);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let scale = [0.01, 0.01, 0.01, 0.1, 0.1, 0.1, 0.01, 0.01, 0.01];
+        for _ in 0..200 {
+            let c: [f64; 9] = std::array::from_fn(|k| scale[k] * next());
+            let half: [f64; 9] = std::array::from_fn(|k| 0.05 * scale[k] * (1.0 + next()));
+            let b: LagBox = std::array::from_fn(|k| Interval::new(c[k] - half[k], c[k] + half[k]));
+            let mid = b.map(|x| x.mid());
+            let at_c = pr.evaluate(&mid.map(Interval::point));
+            let duals: [Dual<9>; 9] = std::array::from_fn(|k| Dual::variable(b[k], k));
+            let over = pr.evaluate(&duals);
+            let (Some(rc), Some(rd)) = (&at_c.rotor, &over.rotor) else { continue };
+            let enclose =
+                |fc: &[Interval; 4], df: &[Dual<9>; 4]| [0, 1, 2, 3].map(|i| centred(fc[i], &df[i], &b, &mid));
+            let (u, hi, lo, om) =
+                (enclose(&at_c.u, &over.u), enclose(&rc.hi, &rd.hi), enclose(&rc.lo, &rd.lo), enclose(&rc.om, &rd.om));
+            for _ in 0..20 {
+                let x: [f64; 9] = std::array::from_fn(|k| c[k] + half[k] * next());
+                let ev = pr.evaluate(&x.map(Interval::point));
+                let Some(r) = &ev.rotor else { continue };
+                for i in 0..4 {
+                    for (name, e, v) in
+                        [("u", u[i], ev.u[i]), ("hi", hi[i], r.hi[i]), ("lo", lo[i], r.lo[i]), ("om", om[i], r.om[i])]
+                    {
+                        assert!(e.lo <= v.hi && v.lo <= e.hi, "{name}[{i}] at {x:?}: {v:?} outside {e:?}");
+                    }
+                }
+            }
+        }
+    }
 
     /// At points, the interval evaluation of `nu` encloses the law's own
     /// torque rate (generated code, `AttitudeLaw::lag_aware`).

@@ -224,6 +224,10 @@ pub fn sampled_lag(scenario: &Scenario, settings: &SampleSettings) -> Result<Vec
             if inside(m) { lo = m } else { hi = m }
         }
         let x = at(lo);
+        if v3(&x) < level * (1.0 - 1e-6) {
+            // The ray left the unit ball of e before its level: dropped, as in [`sampled`].
+            continue;
+        }
         let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
         let t = crate::generated::corrected_law::tau_b(
             &[x[0], x[1], x[2], e4],
