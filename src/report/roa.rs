@@ -290,25 +290,7 @@ pub fn render(
     let _ = writeln!(md, "|---|---|---|---|---|");
     let bi = bins(study.ideal.iter().map(|s| (s.v2, s.converged)), study.samples.levels, 12);
     let br = bins(study.realistic.iter().map(|s| (s.v2, s.converged)), study.samples.levels, 12);
-    for (a, b) in bi.iter().zip(&br) {
-        if a.2 == 0 {
-            continue;
-        }
-        let pct =
-            |k: usize, n: usize| if n == 0 { "-".to_string() } else { format!("{:.1} %", 100.0 * k as f64 / n as f64) };
-        let cert = if a.1 <= fl {
-            "inside c*_free"
-        } else if a.1 <= sl {
-            "inside c*_sat"
-        } else if a.0 < sl {
-            "partly"
-        } else {
-            ""
-        };
-        let _ =
-            writeln!(md, "| [{:.2e}, {:.2e}) | {} | {} | {} | {cert} |", a.0, a.1, a.2, pct(a.3, a.2), pct(b.3, b.2));
-    }
-    let first_fail = bi.iter().find(|b| b.2 > 0 && b.3 < b.2).map(|b| b.0);
+    let first_fail = sampled_rows(&mut md, &bi, &br, &[(fl, "c*_free"), (sl, "c*_sat")]);
     let _ = writeln!(
         md,
         "\n{}\n",
@@ -505,23 +487,7 @@ fn lag_section(md: &mut String, study: &RoaStudy, scenario: &Scenario) -> Result
     let _ = writeln!(md, "|---|---|---|---|---|");
     let bi = bins(lag.ideal.iter().map(|s| (s.v3, s.converged)), lag.samples.levels, 14);
     let br = bins(lag.realistic.iter().map(|s| (s.v3, s.converged)), lag.samples.levels, 14);
-    for (a, b) in bi.iter().zip(&br) {
-        if a.2 == 0 {
-            continue;
-        }
-        let pct =
-            |k: usize, n: usize| if n == 0 { "-".to_string() } else { format!("{:.1} %", 100.0 * k as f64 / n as f64) };
-        let cert = if a.1 <= lv {
-            "inside c*_lag"
-        } else if a.0 < lv {
-            "partly"
-        } else {
-            ""
-        };
-        let _ =
-            writeln!(md, "| [{:.2e}, {:.2e}) | {} | {} | {} | {cert} |", a.0, a.1, a.2, pct(a.3, a.2), pct(b.3, b.2));
-    }
-    let first_fail = bi.iter().find(|b| b.2 > 0 && b.3 < b.2).map(|b| b.0);
+    let first_fail = sampled_rows(md, &bi, &br, &[(lv, "c*_lag")]);
     let _ = writeln!(
         md,
         "\n{} {} of the {} states drawn had rotor speeds inside the limits and were flown.",
@@ -533,6 +499,34 @@ fn lag_section(md: &mut String, study: &RoaStudy, scenario: &Scenario) -> Result
         lag.samples.samples
     );
     Ok(Some(json))
+}
+
+/// The rows of a sampled-estimate table, one per bin with states: the
+/// converged share without and with noise, and the certified level (lowest
+/// first) the bin lies inside. Returns the lower edge of the first bin where
+/// a state without noise did not converge.
+fn sampled_rows(
+    md: &mut String,
+    ideal: &[(f64, f64, usize, usize)],
+    realistic: &[(f64, f64, usize, usize)],
+    levels: &[(f64, &str)],
+) -> Option<f64> {
+    let pct =
+        |k: usize, n: usize| if n == 0 { "-".to_string() } else { format!("{:.1} %", 100.0 * k as f64 / n as f64) };
+    let top = levels.last().map_or(0.0, |l| l.0);
+    for (a, b) in ideal.iter().zip(realistic) {
+        if a.2 == 0 {
+            continue;
+        }
+        let cert = match levels.iter().find(|l| a.1 <= l.0) {
+            Some((_, name)) => format!("inside {name}"),
+            None if a.0 < top => "partly".into(),
+            None => String::new(),
+        };
+        let _ =
+            writeln!(md, "| [{:.2e}, {:.2e}) | {} | {} | {} | {cert} |", a.0, a.1, a.2, pct(a.3, a.2), pct(b.3, b.2));
+    }
+    ideal.iter().find(|b| b.2 > 0 && b.3 < b.2).map(|b| b.0)
 }
 
 fn gap(rel: f64) -> String {

@@ -90,6 +90,18 @@ fn state_at(level: f64, dir: [f64; 6], k5: f64, j: &nalgebra::Matrix3<f64>) -> O
     Some([e.x, e.y, e.z, w.x, w.y, w.z])
 }
 
+/// `N` (even) standard normal draws by Box-Muller from uniform draws `next()` in [0, 1).
+fn gaussians<const N: usize>(next: &mut impl FnMut() -> f64) -> [f64; N] {
+    let mut g = [0.0; N];
+    for k in 0..N / 2 {
+        let (u1, u2) = (next().max(1e-300), next());
+        let r = (-2.0 * u1.ln()).sqrt();
+        g[2 * k] = r * (std::f64::consts::TAU * u2).cos();
+        g[2 * k + 1] = r * (std::f64::consts::TAU * u2).sin();
+    }
+    g
+}
+
 /// Fly `settings.samples` initial states of the corrected law at `scenario`'s
 /// gains. The states' directions in `(e, z)` are Gaussian (the e part scaled
 /// by 1/k5, so e and z both matter at every level) and their levels
@@ -107,13 +119,7 @@ pub fn sampled(scenario: &Scenario, settings: &SampleSettings) -> Result<Vec<Sam
                 (s >> 11) as f64 / (1u64 << 53) as f64
             };
             let level = (l0 + (l1 - l0) * next()).exp();
-            let mut g = [0.0; 6];
-            for k in 0..3 {
-                let (u1, u2) = (next().max(1e-300), next());
-                let r = (-2.0 * u1.ln()).sqrt();
-                g[2 * k] = r * (std::f64::consts::TAU * u2).cos();
-                g[2 * k + 1] = r * (std::f64::consts::TAU * u2).sin();
-            }
+            let g: [f64; 6] = gaussians(&mut next);
             state_at(level, [g[0] / k5, g[1] / k5, g[2] / k5, g[3], g[4], g[5]], k5, &j)
         })
         .collect();
@@ -194,13 +200,7 @@ pub fn sampled_lag(scenario: &Scenario, settings: &SampleSettings) -> Result<Vec
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let level = (l0 + (l1 - l0) * next()).exp();
-        let mut g = [0.0; 10];
-        for k in 0..5 {
-            let (u1, u2) = (next().max(1e-300), next());
-            let r = (-2.0 * u1.ln()).sqrt();
-            g[2 * k] = r * (std::f64::consts::TAU * u2).cos();
-            g[2 * k + 1] = r * (std::f64::consts::TAU * u2).sin();
-        }
+        let g: [f64; 10] = gaussians(&mut next);
         let sz = (jmax / gamma).sqrt();
         let dir = [g[0] / k5, g[1] / k5, g[2] / k5, g[3], g[4], g[5], g[6] * sz, g[7] * sz, g[8] * sz];
         // In (e, z, z3): scale the direction onto the level set.
