@@ -35,11 +35,15 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::certificate::{MAX_LEVEL, walk};
+mod certificate;
+mod search;
+
+pub use certificate::{LagCertificate, LagChecked, check_lag};
+pub use search::{LagLevel, certify_lag};
+
 use super::dual::{Dual, Num, centred};
 use super::interval::Interval;
 use super::problem::cross;
-use super::search::{Prover, SearchSettings, branch_and_bound};
 use super::{Claim, Prepared, RoaError, RoaProblem, StateBox};
 use crate::allocation::rate::SPEED_FLOOR;
 use crate::params::Scenario;
@@ -362,211 +366,6 @@ fn lag_domain(e: f64, z: f64, s: f64) -> LagBox {
     let (ei, zi, si) = (Interval::new(-e, e), Interval::new(-z, z), Interval::new(-s, s));
     [ei, ei, ei, zi, zi, zi, si, si, si]
 }
-
-/// A partition of the lag-aware law's state domain and what each leaf
-/// proves: anyone can re-check it with [`check_lag`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LagCertificate {
-    /// What it certifies ([`LAG_KIND`]).
-    pub kind: String,
-    /// The problem.
-    pub problem: LagProblem,
-    /// The certified level: every state with `V3 < level` (speeds inside
-    /// the limits) commands rotor targets inside the limits.
-    pub level: f64,
-    /// Half-width of the domain in each `e_i`.
-    pub e_bound: f64,
-    /// Half-width in each `z_i = w_i + k5 e_i` (rad/s).
-    pub z_bound: f64,
-    /// Half-width in each `z3_i` (N m).
-    pub s_bound: f64,
-    /// The partition tree (preorder bits, 1 = split, hex), as for c*_free.
-    pub tree: String,
-}
-
-/// What the search found.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LagLevel {
-    /// The certificate (its `level` is c*_lag).
-    pub certificate: LagCertificate,
-    /// The lowest V3 found at a counterexample (float, not certified).
-    pub upper: f64,
-    /// Where, `(e, w, z3)`.
-    pub upper_state: [f64; 9],
-    /// Boxes evaluated.
-    pub boxes: usize,
-    /// Leaves by claim: outside, attainable, level.
-    pub claims: [usize; 3],
-    /// Whether the search stopped on its box budget before the gap closed.
-    pub budget_hit: bool,
-}
-
-struct LagProver<'a> {
-    pr: &'a LagPrepared,
-    at: [f64; 9],
-}
-
-impl Prover<9> for LagProver<'_> {
-    fn classify(&mut self, b: &LagBox, level: f64) -> Option<Claim> {
-        self.pr.classify(b, level)
-    }
-
-    fn probe(&mut self, b: &LagBox, upper: &mut f64) {
-        let x = self.pr.state_at_centre(b);
-        if self.pr.unattainable_at(&x) {
-            let v = self.pr.v3_at(&x);
-            if v < *upper {
-                *upper = v;
-                self.at = x;
-            }
-        }
-    }
-
-    fn v_lo(&self, b: &LagBox) -> f64 {
-        self.pr.v3(b).lo
-    }
-
-    fn batch(&self) -> usize {
-        256
-    }
-
-    fn classify_batch(&mut self, boxes: &[LagBox], level: f64) -> Vec<Option<Claim>> {
-        use rayon::prelude::*;
-        let pr = self.pr;
-        boxes.par_iter().map(|b| pr.classify(b, level)).collect()
-    }
-}
-
-/// Search for c*_lag: the largest level below which every state commands
-/// rotor targets inside the limits, certified.
-pub fn certify_lag(problem: &LagProblem, settings: &SearchSettings) -> Result<LagLevel, RoaError> {
-    let pr = problem.prepare()?;
-    let mut prover = LagProver { pr: &pr, at: [0.0; 9] };
-    // A first upper bound: counterexamples along the axes of e, w and z3.
-    let mut upper = f64::INFINITY;
-    for d in 0..9 {
-        let step = match d {
-            0..=2 => 1.0 / 400.0,
-            3..=5 => 0.25,
-            _ => 0.005,
-        };
-        for sign in [-1.0, 1.0] {
-            for k in 1..=400 {
-                let mut x = [0.0; 9];
-                x[d] = sign * k as f64 * step;
-                if pr.unattainable_at(&x) {
-                    let v = pr.v3_at(&x);
-                    if v < upper {
-                        upper = v;
-                        prover.at = x;
-                    }
-                }
-            }
-        }
-    }
-    if !upper.is_finite() {
-        return Err(RoaError::Unsupported(
-            "no state with a target outside the limits found along the axes: the rotors never saturate here".into(),
-        ));
-    }
-    let mut upper = upper.min(MAX_LEVEL);
-    let (eb, zb, sb) = pr.bounds(upper);
-    let dom = lag_domain(eb, zb, sb);
-    let found = branch_and_bound(&mut prover, &dom, &mut upper, settings);
-    if found.level <= 0.0 {
-        return Err(RoaError::Unsupported(format!(
-            "{} boxes certified no level above 0 (the boxes around the equilibrium are still too wide): give a larger budget",
-            found.boxes
-        )));
-    }
-    let certificate = LagCertificate {
-        kind: LAG_KIND.into(),
-        problem: problem.clone(),
-        level: found.level,
-        e_bound: eb,
-        z_bound: zb,
-        s_bound: sb,
-        tree: found.tree,
-    };
-    Ok(LagLevel {
-        certificate,
-        upper,
-        upper_state: prover.at,
-        boxes: found.boxes,
-        claims: [found.claims[0], found.claims[1], found.claims[2]],
-        budget_hit: found.budget_hit,
-    })
-}
-
-/// What a successful check verified: the level and the leaves by claim
-/// (outside, attainable, level).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LagChecked {
-    /// The level certified.
-    pub level: f64,
-    /// Leaves: outside, attainable, at level.
-    pub claims: [usize; 3],
-}
-
-/// Re-verify a lag-aware certificate without trusting the search.
-pub fn check_lag(c: &LagCertificate) -> Result<LagChecked, RoaError> {
-    let refuse = |m: String| Err(RoaError::Refused(m));
-    if c.kind != LAG_KIND {
-        return refuse(format!("kind {:?}: expected {LAG_KIND:?}", c.kind));
-    }
-    let pr = c.problem.prepare()?;
-    if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {
-        return refuse(format!(
-            "level {} is not allowed: in (0, {MAX_LEVEL}] (V3 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
-            c.level
-        ));
-    }
-    let (eb, zb, sb) = pr.bounds(c.level);
-    let bounds = [c.e_bound, c.z_bound, c.s_bound];
-    if !(bounds.iter().all(|x| x.is_finite()) && c.e_bound >= eb && c.z_bound >= zb && c.s_bound >= sb) {
-        return refuse(format!(
-            "domain |e_i| <= {}, |z_i| <= {}, |z3_i| <= {} is smaller than the level set needs ({eb}, {zb}, {sb})",
-            c.e_bound, c.z_bound, c.s_bound
-        ));
-    }
-    let dom = lag_domain(c.e_bound, c.z_bound, c.s_bound);
-    let mut out = LagChecked { level: c.level, claims: [0; 3] };
-    // Leaves are proved in parallel, a chunk at a time, in the tree's order.
-    let mut chunk: Vec<LagBox> = Vec::with_capacity(CHECK_CHUNK);
-    let mut done = 0usize;
-    let mut prove = |chunk: &mut Vec<LagBox>, done: &mut usize| -> Result<(), String> {
-        use rayon::prelude::*;
-        let claims: Vec<Option<Claim>> = chunk.par_iter().map(|b| pr.classify(b, c.level)).collect();
-        for (k, (b, claim)) in chunk.iter().zip(claims).enumerate() {
-            match claim {
-                Some(Claim::Outside) => out.claims[0] += 1,
-                Some(Claim::Attainable) => out.claims[1] += 1,
-                Some(Claim::Level) => out.claims[2] += 1,
-                _ => {
-                    return Err(format!(
-                        "leaf {} (box {:?}) is neither outside, attainable nor at V3 >= {}",
-                        *done + k + 1,
-                        b.map(|x| [x.lo, x.hi]),
-                        c.level
-                    ));
-                }
-            }
-        }
-        *done += chunk.len();
-        chunk.clear();
-        Ok(())
-    };
-    walk(&c.tree, &dom, |b| {
-        chunk.push(*b);
-        if chunk.len() == CHECK_CHUNK { prove(&mut chunk, &mut done) } else { Ok(()) }
-    })
-    .and_then(|()| prove(&mut chunk, &mut done))
-    .map_err(RoaError::Refused)?;
-    Ok(out)
-}
-
-/// Leaves the checker proves in parallel at a time.
-const CHECK_CHUNK: usize = 4096;
 
 #[cfg(test)]
 mod tests {
