@@ -229,13 +229,17 @@ fn roa_certifies_checks_and_refuses() {
     fails_with(&["roa", "--check", bad.to_str().unwrap()], "not a JSON certificate");
     // The lag-aware law's level, and its check.
     fails_with(&["roa", "--law", "lag-aware", "--boxes", "500", "--out", d], "give a larger budget");
-    let (ok, out, err) = quadstep(&["roa", "--law", "lag-aware", "--boxes", "20000", "--out", d]);
-    assert!(ok && out.contains("c*_lag = "), "{out}{err}");
+    fails_with(&["roa", "--law", "lag-aware", "--beta", "0", "--out", d], "--beta 0 is not allowed");
+    let (ok, out, err) =
+        quadstep(&["roa", "--law", "lag-aware", "--boxes", "20000", "--sat-boxes", "60000", "--out", d]);
+    assert!(ok && out.contains("c*_lag = ") && out.contains("c*_sat = "), "{out}{err}");
     let (ok, out, err) = quadstep(&["roa", "--check", dir.join("certificate-lag.json").to_str().unwrap()]);
     assert!(
         ok && out.contains("holds for the lag-aware law at k5 = 12") && out.contains("every state with V3 <"),
         "{out}{err}"
     );
+    let (ok, out, err) = quadstep(&["roa", "--check", dir.join("certificate-lag-sat.json").to_str().unwrap()]);
+    assert!(ok && out.contains("beta = 1") && out.contains("V4_dot < 0 with the delivered rates"), "{out}{err}");
     std::fs::remove_dir_all(&dir).ok();
     fails_with(&["roa", "--thrust", "5"], "expected LO:HI");
     fails_with(&["roa", "--thrust", "9:3"], "0 <= LO <= HI");

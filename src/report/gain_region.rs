@@ -16,7 +16,12 @@ use crate::study::gain_region::{
 use crate::study::margins::Margins;
 use crate::units::RAD_S_TO_RPM;
 
-fn heat(svg: &mut Svg, ax: &Axes, s: &Sweep, value: &dyn Fn(&Cell) -> Option<f64>, lo: f64, hi: f64) {
+/// One heatmap panel of a sweep: cell `(i5, i6)` fills the `i5`-th of
+/// `k5.len()` equal columns and the `i6`-th of `k6.len()` equal rows of `ax`
+/// (the grid is log-spaced, so the log axes' ticks fall where they belong),
+/// coloured by `value` on `[lo, hi]` (pink where it is `None`), with a black
+/// square where the hover linearisation is unstable.
+pub fn heat(svg: &mut Svg, ax: &Axes, s: &Sweep, value: &dyn Fn(&Cell) -> Option<f64>, lo: f64, hi: f64) {
     let (n5, n6) = (s.k5.len(), s.k6.len());
     let (w, h) = (ax.width / n5 as f64, ax.height / n6 as f64);
     for (idx, c) in s.cells.iter().enumerate() {

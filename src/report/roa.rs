@@ -7,9 +7,10 @@ use std::fmt::Write as _;
 
 use super::RenderError;
 use super::output::ReportFile;
-use super::svg::{Axes, Svg, blues};
+use super::svg::{Axes, Segment, Svg, blues};
+use super::table::{Fixed, Sci};
 use crate::params::Scenario;
-use crate::study::roa::campaign::{RoaStudy, Slice, plain_terms};
+use crate::study::roa::campaign::{GridCell, RoaStudy, Slice, plain_terms};
 use crate::study::roa::sampled::bins;
 
 /// File names of the shipped certificates.
@@ -18,6 +19,8 @@ pub const FREE_CERTIFICATE: &str = "certificate-free.json";
 pub const SAT_CERTIFICATE: &str = "certificate-sat.json";
 /// See [`FREE_CERTIFICATE`] (the lag-aware law's).
 pub const LAG_CERTIFICATE: &str = "certificate-lag.json";
+/// See [`FREE_CERTIFICATE`] (the lag-aware law's saturated level).
+pub const LAG_SAT_CERTIFICATE: &str = "certificate-lag-sat.json";
 
 const AXIS: [&str; 3] = ["roll (x)", "pitch (y)", "yaw (z)"];
 
@@ -112,51 +115,114 @@ fn slices_figure(study: &RoaStudy, k5: f64) -> String {
     svg.finish()
 }
 
+/// Colours of the decade boundaries of the gain figure, lowest decade first.
+const DECADE_COLOURS: [&str; 6] = ["#7f0000", "#d62728", "#ff7f0e", "#e7ba52", "#2ca02c", "#9467bd"];
+
+/// The boundaries where `value` crosses `threshold` on a grid of `cols x
+/// rows` blocks, block `(c, r)` spanning page x `xs[c]..xs[c + 1]` and page y
+/// `ys[r + 1]..ys[r]` (row 0 at the bottom): the edges between a block at or
+/// above the threshold and a neighbour below it.
+fn boundaries(
+    value: &dyn Fn(usize, usize) -> f64,
+    (cols, rows): (usize, usize),
+    xs: &[f64],
+    ys: &[f64],
+    threshold: f64,
+) -> Vec<Segment> {
+    let above = |c: usize, r: usize| value(c, r) >= threshold;
+    let mut segs = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            if c + 1 < cols && above(c, r) != above(c + 1, r) {
+                segs.push(((xs[c + 1], ys[r]), (xs[c + 1], ys[r + 1])));
+            }
+            if r + 1 < rows && above(c, r) != above(c, r + 1) {
+                segs.push(((xs[c], ys[r + 1]), (xs[c + 1], ys[r + 1])));
+            }
+        }
+    }
+    segs
+}
+
+/// The gain-region heatmap of the corrected law at tau_m = 0 (fraction of
+/// initial conditions converged) twice, with the decade boundaries of
+/// c*_free on the full grid over the left one and of c*_sat on its sub-grid
+/// over the right one.
 fn grid_figure(study: &RoaStudy, scenario: &Scenario) -> String {
-    let n = study.grid_size.0;
-    let (pw, ph) = (420.0, 380.0);
-    let mut svg = Svg::new(pw + 260.0, ph + 120.0);
-    let k5s: Vec<f64> = study.grid.iter().take(n).map(|c| c.k5).collect();
-    let k6s: Vec<f64> = study.grid.iter().step_by(n).map(|c| c.k6).collect();
-    let step = |v: &[f64]| if v.len() > 1 { (v[1] / v[0]).sqrt() } else { 2.0 };
-    let (s5, s6) = (step(&k5s), step(&k6s));
-    let ax = Axes {
-        left: 80.0,
-        top: 40.0,
+    let g = &study.grid;
+    let sw = &g.sweep;
+    let (n5, n6) = (sw.k5.len(), sw.k6.len());
+    let (pw, ph) = (360.0, 320.0);
+    let mut svg = Svg::new(2.0 * pw + 250.0, ph + 165.0);
+    let mk = |left: f64| Axes {
+        left,
+        top: 55.0,
         width: pw,
         height: ph,
-        x: (k5s[0] / s5, k5s[n - 1] * s5),
-        y: (k6s[0] / s6, k6s[n - 1] * s6),
+        x: (sw.k5[0], *sw.k5.last().unwrap_or(&1.0)),
+        y: (sw.k6[0], *sw.k6.last().unwrap_or(&1.0)),
         log_x: true,
         log_y: true,
     };
-    let logs: Vec<f64> = study.grid.iter().map(|c| c.free.log10()).collect();
-    let lo = logs.iter().copied().fold(f64::INFINITY, f64::min).floor();
-    let hi = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max).ceil().max(lo + 1.0);
-    for (c, l) in study.grid.iter().zip(&logs) {
-        let (x0, y0) = ax.map(c.k5 / s5, c.k6 * s6);
-        let (x1, y1) = ax.map(c.k5 * s5, c.k6 / s6);
-        svg.rect(x0, y0, x1 - x0 + 0.3, y1 - y0 + 0.3, &blues((l - lo) / (hi - lo)));
-        if let Some(s) = c.sat {
-            let (cx, cy) = ax.map(c.k5, c.k6);
-            let dark = (l - lo) / (hi - lo) > 0.55;
-            svg.text_in(cx, cy + 4.0, 10.0, "middle", if dark { "white" } else { "black" }, &format!("{s:.1e}"));
-        }
+    let panels = [mk(70.0), mk(70.0 + pw + 90.0)];
+    let total = sw.cells.first().map_or(1, |c| c.total) as f64;
+    for ax in &panels {
+        super::gain_region::heat(&mut svg, ax, sw, &|c| Some(c.converged as f64 / total), 0.0, 1.0);
     }
-    svg.colour_scale(ax.left + pw + 10.0, ax.top, ph, (lo, hi), "log10 c*_free", &|v| blues((v - lo) / (hi - lo)));
-    svg.axes(&ax, "Certified levels across the gains (corrected law, hover)", "k5", "k6");
+    let cell = |i5: usize, i6: usize| &g.cells[i6 * n5 + i5];
+    let step = g.sat_every.max(1);
+    let (b5, b6) = (n5.div_ceil(step), n6.div_ceil(step));
+    let edges = |ax: &Axes, n: usize, every: usize, blocks: usize, horizontal: bool| -> Vec<f64> {
+        (0..=blocks)
+            .map(|k| {
+                let i = (k * every).min(n) as f64 / n as f64;
+                if horizontal { ax.left + i * ax.width } else { ax.top + ax.height - i * ax.height }
+            })
+            .collect()
+    };
+    let logs = g.cells.iter().map(|c| c.free.log10()).chain(g.cells.iter().filter_map(|c| c.sat.map(f64::log10)));
+    let (lo, hi) = logs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), l| (a.min(l), b.max(l)));
+    let decades: Vec<i32> = if lo.is_finite() { (lo.ceil() as i32..=hi.floor() as i32).collect() } else { vec![] };
+    let [left, right] = &panels;
+    for (k, d) in decades.iter().enumerate() {
+        let colour = DECADE_COLOURS[k.min(DECADE_COLOURS.len() - 1)];
+        let t = 10f64.powi(*d);
+        let segs = boundaries(
+            &|c, r| cell(c, r).free,
+            (n5, n6),
+            &edges(left, n5, 1, n5, true),
+            &edges(left, n6, 1, n6, false),
+            t,
+        );
+        svg.segments(&segs, colour, 2.0);
+        let segs = boundaries(
+            &|c, r| cell(c * step, r * step).sat.unwrap_or(f64::NAN),
+            (b5, b6),
+            &edges(right, n5, step, b5, true),
+            &edges(right, n6, step, b6, false),
+            t,
+        );
+        svg.segments(&segs, colour, 2.0);
+        let x = 70.0 + (k % 3) as f64 * 150.0;
+        let y = ph + 113.0 + (k / 3) as f64 * 16.0;
+        svg.legend(x, y, colour, &format!("c* = 1e{d}"));
+    }
+    svg.colour_scale(right.left + pw + 8.0, right.top, ph, (0.0, 1.0), "fraction converged", &blues);
+    svg.axes(left, "c*_free boundaries (full grid)", "k5", "k6");
+    svg.axes(right, &format!("c*_sat boundaries (every {} point)", ordinal(step)), "k5", "k6");
     let (k5p, k6p) = (scenario.attitude().k5, scenario.attitude().k6);
-    svg.marker(&ax, k5p, k6p, "#e08000", &format!("scenario ({k5p}, {k6p})"));
+    for ax in &panels {
+        svg.marker(ax, k5p, k6p, "#000", &format!("scenario ({k5p}, {k6p})"));
+    }
     svg.text(
-        80.0,
-        ph + 95.0,
-        11.0,
+        70.0,
+        20.0,
+        12.0,
         "start",
-        &format!(
-            "colour: c*_free per cell ({n} x {n} grid); numbers: c*_sat on every {} cell of each axis",
-            ordinal(study.grid_size.1)
-        ),
+        "Certified levels over the gain-region heatmap of the corrected law at tau_m = 0 (colour: fraction of initial conditions converged)",
     );
+    svg.text(530.0, ph + 117.0, 11.0, "start", "a line at 1eK separates cells with c* >= 1eK (small gains)");
+    svg.text(530.0, ph + 133.0, 11.0, "start", "from cells below it; black square: linearly unstable");
     svg.finish()
 }
 
@@ -311,48 +377,7 @@ pub fn render(
          each grid point flown as above without lag or noise; the curves are the certified level sets on the slice.\n"
     );
     let _ = writeln!(md, "![slices](slices.svg)\n");
-    let _ = writeln!(md, "## Across the gains\n");
-    let best = study.grid.iter().max_by(|a, b| a.free.total_cmp(&b.free));
-    let best_sat = study
-        .grid
-        .iter()
-        .filter(|c| c.sat.is_some())
-        .max_by(|a, b| a.sat.unwrap_or(0.0).total_cmp(&b.sat.unwrap_or(0.0)));
-    let _ = writeln!(
-        md,
-        "c*_free on a {n} x {n} log grid over the gain-region ranges (box budget {} per cell), c*_sat on every {} point \
-         of each axis (budget {}), {:.0} s in all on {} threads.{}{} Small gains certify large regions because they \
-         command small torques: the certified level says where the proof holds, not how fast or how well the law \
-         flies (the gain-region and tuning reports judge that).\n",
-        study.settings.grid.free.max_boxes,
-        ordinal(study.grid_size.1),
-        study.settings.grid.sat.max_boxes,
-        study.grid_seconds,
-        rayon::current_num_threads(),
-        best.map_or(String::new(), |c| format!(
-            " The largest c*_free is {:.3e} at k5 = {:.2}, k6 = {:.2}.",
-            c.free, c.k5, c.k6
-        )),
-        best_sat.map_or(String::new(), |c| format!(
-            " The largest c*_sat is {:.3e} at k5 = {:.2}, k6 = {:.2}.",
-            c.sat.unwrap_or(0.0),
-            c.k5,
-            c.k6
-        )),
-        n = study.grid_size.0
-    );
-    let _ = writeln!(md, "![gains](gains.svg)\n");
-    let _ = writeln!(md, "| k5 | k6 | c*_free | c*_sat |\n|---|---|---|---|");
-    for g in &study.grid {
-        let _ = writeln!(
-            md,
-            "| {:.3} | {:.3} | {:.3e} | {} |",
-            g.k5,
-            g.k6,
-            g.free,
-            g.sat.map_or("-".into(), |s| format!("{s:.3e}"))
-        );
-    }
+    let gains_csv = gains_section(&mut md, study)?;
     let lag_json = lag_section(&mut md, study, scenario)?;
     let _ = writeln!(md, "\n## Method\n");
     let _ = writeln!(
@@ -379,24 +404,149 @@ pub fn render(
          with speeds inside the limits), attainable, or at `V3 >= level`. Where the natural interval form fails, the \
          mean-value form is built from interval dual numbers (src/study/roa/dual.rs: the same generic code carries \
          the gradient of every quantity over the box), so the enclosure of each rotor's margin tightens with the \
-         square of the box width. The `J^-1` in `w_dot` is enclosed by Cramer's rule.\n\n\
-         Not done: c*_sat for the lag-aware law (V3 along the saturated rate allocation); a thrust range is \
-         supported by the library (`RoaProblem::of(scenario, Some([lo, hi]))`, `LagProblem::of`) but not reported here."
+         square of the box width. The `J^-1` in `w_dot` is enclosed by Cramer's rule. Its saturated level adds the \
+         thrust error `d` as a tenth dimension; a leaf may also be proved decreasing, from the enclosures of each \
+         rotor's margins (how far the demanded rate lies outside its box) and of the demanded rates, with every \
+         speed above the allocator's floor.\n\n\
+         A thrust range is supported by the library (`RoaProblem::of(scenario, Some([lo, hi]))`, `LagProblem::of`, \
+         `quadstep roa --thrust LO:HI`) but not reported here."
     );
     Ok(vec![
         ReportFile::text("README.md", md),
         ReportFile::text("slices.svg", slices_figure(study, scenario.attitude().k5)),
         ReportFile::text("gains.svg", grid_figure(study, scenario)),
+        ReportFile::text("gains.csv", gains_csv),
         ReportFile::text(FREE_CERTIFICATE, free_json),
         ReportFile::text(SAT_CERTIFICATE, sat_json),
     ]
     .into_iter()
-    .chain(lag_json.map(|j| ReportFile::text(LAG_CERTIFICATE, j)))
+    .chain(
+        lag_json
+            .into_iter()
+            .flat_map(|(j, s)| [ReportFile::text(LAG_CERTIFICATE, j), ReportFile::text(LAG_SAT_CERTIFICATE, s)]),
+    )
     .collect())
 }
 
+/// One row of `gains.csv`: one cell of the gain grid.
+#[derive(serde::Serialize)]
+struct GainRow {
+    k5: Fixed<4>,
+    k6: Fixed<4>,
+    c_free: Sci<4>,
+    c_free_upper: Sci<4>,
+    c_sat: Option<Sci<4>>,
+    converged: usize,
+    total: usize,
+}
+
+/// `x` rounded to 6 decimals (a log grid's end points print as given).
+fn round6(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6
+}
+
+/// The section "Across the gains"; returns gains.csv.
+fn gains_section(md: &mut String, study: &RoaStudy) -> Result<String, RenderError> {
+    let g = &study.grid;
+    let sw = &g.sweep;
+    let (n5, n6) = (sw.k5.len(), sw.k6.len());
+    let all = |i: usize| sw.cells[i].converged == sw.cells[i].total;
+    let by = |f: &dyn Fn(&GridCell) -> f64, only_all: bool| {
+        g.cells
+            .iter()
+            .enumerate()
+            .filter(|&(i, c)| (!only_all || all(i)) && f(c).is_finite())
+            .max_by(|a, b| f(a.1).total_cmp(&f(b.1)))
+            .map(|(i, c)| (i, *c))
+    };
+    let free = |c: &GridCell| c.free;
+    let sat = |c: &GridCell| c.sat.unwrap_or(f64::NAN);
+    let at = |x: Option<(usize, GridCell)>, v: &dyn Fn(&GridCell) -> f64| {
+        x.map_or("none".to_string(), |(i, c)| {
+            format!(
+                "{:.3e} at k5 = {:.2}, k6 = {:.2} ({} of {} initial conditions converge there)",
+                v(&c),
+                c.k5,
+                c.k6,
+                sw.cells[i].converged,
+                sw.cells[i].total
+            )
+        })
+    };
+    let mut gaps: Vec<f64> = g.cells.iter().map(|c| c.free / c.free_upper).filter(|r| r.is_finite()).collect();
+    gaps.sort_by(f64::total_cmp);
+    let q = |p: f64| gaps.get(((gaps.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
+    let sat_cells = g.cells.iter().filter(|c| c.sat.is_some()).count();
+    let gain: Vec<f64> =
+        g.cells.iter().filter_map(|c| c.sat.map(|s| s / c.free)).filter(|r| r.is_finite()).collect::<Vec<_>>();
+    let gain_max = gain.iter().copied().fold(f64::NAN, f64::max);
+    let _ = writeln!(md, "## Across the gains\n");
+    let _ = writeln!(
+        md,
+        "c*_free on every cell of the gain-region grid ({n5} x {n6} = {} cells over k5 in [{}, {}], k6 in [{}, {}], \
+         box budget {} per cell), c*_sat on every {} point of each axis ({sat_cells} cells, budget {}): {:.0} s on {} \
+         threads. Under them, the gain-region sweep of the corrected law without motor lag (the theorem's setting) on \
+         the same grid and initial conditions as reports/gain-region ({:.0} s). The coarse budgets give lower bounds \
+         (a coarse search never certifies more than a fine one, tests/roa.rs): per cell, c*_free reaches a median of \
+         {:.0} % (5th percentile {:.0} %) of the lowest V2 found outside it.\n",
+        n5 * n6,
+        round6(sw.k5[0]),
+        round6(sw.k5[n5 - 1]),
+        round6(sw.k6[0]),
+        round6(sw.k6[n6 - 1]),
+        study.settings.grid.free.max_boxes,
+        ordinal(g.sat_every),
+        study.settings.grid.sat.max_boxes,
+        g.seconds,
+        rayon::current_num_threads(),
+        g.sweep_seconds,
+        100.0 * q(0.5),
+        100.0 * q(0.05),
+    );
+    let _ = writeln!(md, "![gains](gains.svg)\n");
+    let _ = writeln!(
+        md,
+        "- The largest c*_free: {}.\n- The largest c*_free where every initial condition converges: {}.\n\
+         - The largest c*_sat: {}.\n- The largest c*_sat where every initial condition converges: {}.\n\
+         - c*_sat over c*_free on the sub-grid: at most {:.2}.\n",
+        at(by(&free, false), &free),
+        at(by(&free, true), &free),
+        at(by(&sat, false), &sat),
+        at(by(&sat, true), &sat),
+        gain_max,
+    );
+    // The slope of log c*_free against log k6 along the smallest k5 (least squares).
+    let pts: Vec<(f64, f64)> = (0..n6).map(|i6| (sw.k6[i6].ln(), g.cells[i6 * n5].free.ln())).collect();
+    let (mx, my) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0 / n6 as f64, b + p.1 / n6 as f64));
+    let (sxy, sxx) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + (p.0 - mx) * (p.1 - my), b + (p.0 - mx).powi(2)));
+    let _ = writeln!(
+        md,
+        "Small gains certify large regions because they command small torques: along k5 = {:.2}, c*_free falls as \
+         k6^{:.2} (least squares over the column), since the law asks for `-k6 z` and the level set must exclude \
+         the first state where that torque saturates. The certified level says where the proof holds, not how fast \
+         or how well the law flies (the gain-region and tuning reports judge that). Every cell is in \
+         [gains.csv](gains.csv).\n",
+        sw.k5[0],
+        sxy / sxx,
+    );
+    let rows = g.cells.iter().zip(&sw.cells).map(|(c, s)| GainRow {
+        k5: Fixed(c.k5),
+        k6: Fixed(c.k6),
+        c_free: Sci(c.free),
+        c_free_upper: Sci(c.free_upper),
+        c_sat: c.sat.map(Sci),
+        converged: s.converged,
+        total: s.total,
+    });
+    Ok(super::table::to_string(rows)?)
+}
+
 /// The lag-aware law's section; returns its certificate's JSON.
-fn lag_section(md: &mut String, study: &RoaStudy, scenario: &Scenario) -> Result<Option<String>, RenderError> {
+fn lag_section(
+    md: &mut String,
+    study: &RoaStudy,
+    scenario: &Scenario,
+) -> Result<Option<(String, String)>, RenderError> {
     let _ = writeln!(md, "\n## The lag-aware law\n");
     let Some(lag) = &study.lag else {
         let _ =
@@ -404,6 +554,7 @@ fn lag_section(md: &mut String, study: &RoaStudy, scenario: &Scenario) -> Result
         return Ok(None);
     };
     let json = serde_json::to_string(&lag.level.certificate).map_err(|e| RenderError::Json(e.to_string()))?;
+    let sat_json = serde_json::to_string(&lag.sat.certificate).map_err(|e| RenderError::Json(e.to_string()))?;
     let p = &lag.level.certificate.problem;
     let lv = lag.level.certificate.level;
     let _ = writeln!(
@@ -475,6 +626,87 @@ fn lag_section(md: &mut String, study: &RoaStudy, scenario: &Scenario) -> Result
         x[7],
         x[8]
     );
+    let sat = &lag.sat;
+    let ls = sat.certificate.level;
+    let beta = sat.certificate.problem.beta;
+    let _ = writeln!(
+        md,
+        "**Under saturation.** Where the rate box is active, the delivered `M y*` has a thrust component, so the \
+         rotors' thrust `f_r` leaves the commanded `f`: a tenth state `d = f_r - f`, whose channel the law commands \
+         at `-d / tau_m`. Take `V4 = V3 + beta/2 d^2` (beta = {beta} 1/N^2). With the delivered rate `M y* = [-d / \
+         tau_m; nu] + r`, `V4_dot = -k5/2 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2 - beta/tau_m d^2 + gamma z3 . r_tau + \
+         beta d r_f`. If at every state of `{{V4 < c}}` with speeds inside the limits but the equilibrium the targets \
+         lie inside the limits or `V4_dot < 0` with the rates the allocator delivers (its box QP in the rate box, \
+         saturated where it must be), the set is forward invariant and every trajectory that starts in it converges \
+         to the equilibrium, thrust included. c*_sat is a certified lower bound of the largest such level (up to V4 = \
+         1). The residual is bounded through the QP's structure rather than sampled: the solver's optimum is no \
+         worse than the demand's own rates clipped to the box, so `|r|_W^2 <= |M (clip(y) - y)|_W^2 + c rho |clip(y) \
+         / S|^2`, and the residual terms are at most `|(beta d, gamma z3)|_(W^-1) |r|_W` (Cauchy-Schwarz). One more \
+         assumption than c*_lag: the solver returns its QP's minimiser (over the box as it computes it in floats, a \
+         few ulps from the exact one); where the targets are attainable, the allocator is taken to deliver them \
+         exactly, as for c*_lag.\n"
+    );
+    let (deg_s, rate_s) = plain_terms(scenario, ls);
+    let _ = writeln!(
+        md,
+        "| level | certified (lower bound) | lowest V4 of a state where it rises (upper bound) | largest attitude error from rest (z3 = 0, d = 0) | largest rate at zero error | largest torque error at rest | largest thrust error at rest | boxes | leaves: attainable / decreasing / at level / outside | search (s) | check (s) | certificate |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| c*_sat | {ls:.4e} | {} | {deg_s:.2} deg | {rate_s:.3} rad/s | {:.4} N m | {:.4} N | {} | {} / {} / {} / {} | {:.1} | {:.1} | [{LAG_SAT_CERTIFICATE}]({LAG_SAT_CERTIFICATE}) ({} kB) |",
+        match sat.counterexample {
+            Some(_) => format!("{:.4e}", sat.upper),
+            None => format!("none found below {:.4e}", sat.upper),
+        },
+        (2.0 * ls / p.gamma).sqrt(),
+        (2.0 * ls / beta).sqrt(),
+        sat.boxes,
+        lag.sat_check.claims[1],
+        lag.sat_check.claims[3],
+        lag.sat_check.claims[2],
+        lag.sat_check.claims[0],
+        lag.sat_seconds.0,
+        lag.sat_seconds.1,
+        sat_json.len() / 1000
+    );
+    let _ = writeln!(
+        md,
+        "\nThe saturated search {} in ten dimensions `(e, z, z3, d)`. c*_sat is {:.2} times c*_lag: its boxes have one \
+         more dimension at the same budget, and its set holds thrust errors that c*_lag's (at hover thrust) does \
+         not. Of {} states drawn inside it (speeds inside the limits, V4 in the top quarter of the level), {} have an \
+         active rate box{}. {} On the slice `d = 0`, `V4 = V3`, so the sampled rows below mark both levels.{}\n",
+        if sat.budget_hit {
+            format!("stopped on its budget of {} boxes", study.settings.lag_sat.max_boxes)
+        } else {
+            gap(study.settings.lag_sat.rel_gap)
+        },
+        ls / lv,
+        lag.sat_sampled.0,
+        lag.sat_sampled.1,
+        if lag.sat_sampled.1 == 0 {
+            ": at these gains the certified set appears to lie inside the attainable one, and its decreasing leaves \
+             are boxes whose attainability the intervals could not prove but whose `V4_dot < 0` they could"
+        } else {
+            ""
+        },
+        if sat.counterexample.is_some() {
+            format!(
+                "The lowest V4 found where V4 rises with the delivered rates, {:.3e}, is {:.2} times the lowest V3 \
+                 found outside c*_lag: past the first active rate box V4 soon stops falling, so no certificate of \
+                 this V4 reaches much beyond c*_lag's upper bound, whatever the budget.",
+                sat.upper,
+                sat.upper / lag.level.upper
+            )
+        } else {
+            String::new()
+        },
+        sat.counterexample.map_or(String::new(), |x| format!(
+            " A state where V4 rises with the delivered rates: e = ({:.4}, {:.4}, {:.4}), w = ({:.3}, {:.3}, {:.3}) \
+             rad/s, z3 = ({:.4}, {:.4}, {:.4}) N m, d = {:.4} N.",
+            x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9]
+        )),
+    );
     let _ = writeln!(
         md,
         "Sampled estimate: {} states drawn at V3 levels log-uniform in [{:e}, {:e}] (directions in `(e, z, z3)`; a state \
@@ -487,7 +719,7 @@ fn lag_section(md: &mut String, study: &RoaStudy, scenario: &Scenario) -> Result
     let _ = writeln!(md, "|---|---|---|---|---|");
     let bi = bins(lag.ideal.iter().map(|s| (s.v3, s.converged)), lag.samples.levels, 14);
     let br = bins(lag.realistic.iter().map(|s| (s.v3, s.converged)), lag.samples.levels, 14);
-    let first_fail = sampled_rows(md, &bi, &br, &[(lv, "c*_lag")]);
+    let first_fail = sampled_rows(md, &bi, &br, &[(lv, "c*_lag"), (ls, "c*_sat")]);
     let _ = writeln!(
         md,
         "\n{} {} of the {} states drawn had rotor speeds inside the limits and were flown.",
@@ -498,7 +730,7 @@ fn lag_section(md: &mut String, study: &RoaStudy, scenario: &Scenario) -> Result
         lag.ideal.len(),
         lag.samples.samples
     );
-    Ok(Some(json))
+    Ok(Some((json, sat_json)))
 }
 
 /// The rows of a sampled-estimate table, one per bin with states: the

@@ -207,6 +207,21 @@ impl Svg {
         }
     }
 
+    /// Straight segments `((x0, y0), (x1, y1))` in page coordinates, one path.
+    pub fn segments(&mut self, segs: &[Segment], color: &str, width: f64) {
+        if segs.is_empty() {
+            return;
+        }
+        let mut d = String::new();
+        for ((x0, y0), (x1, y1)) in segs {
+            let _ = write!(d, "M{x0:.1},{y0:.1}L{x1:.1},{y1:.1}");
+        }
+        let _ = writeln!(
+            self.body,
+            r#"<path d="{d}" fill="none" stroke="{color}" stroke-width="{width}" stroke-linecap="square"/>"#
+        );
+    }
+
     /// A filled rectangle in page coordinates.
     pub fn rect(&mut self, x: f64, y: f64, w: f64, h: f64, fill: &str) {
         let _ = writeln!(self.body, r#"<rect x="{x:.2}" y="{y:.2}" width="{w:.2}" height="{h:.2}" fill="{fill}"/>"#);
@@ -283,6 +298,9 @@ fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     }
     out
 }
+
+/// A straight segment `((x0, y0), (x1, y1))` in page coordinates.
+pub type Segment = ((f64, f64), (f64, f64));
 
 /// A colour on a white-to-blue scale for `t` in [0, 1].
 pub fn blues(t: f64) -> String {

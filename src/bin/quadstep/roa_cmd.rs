@@ -7,9 +7,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use quadstep::report::output::{AtomicFile, ReportDir};
 use quadstep::study::roa::campaign::{
-    CellSettings, StudySettings, certify_cell, certify_lag_cell, plain_terms, roa_study,
+    CellSettings, StudySettings, certify_cell, certify_lag_cell, certify_lag_sat_cell, plain_terms, roa_study,
 };
-use quadstep::study::roa::lag::{LAG_KIND, LagCertificate, check_lag};
+use quadstep::study::roa::lag::{LAG_KIND, LAG_SAT_KIND, LagCertificate, LagSatCertificate, check_lag, check_lag_sat};
 use quadstep::study::roa::saturated::{SAT_KIND, SatCertificate, check_sat};
 use quadstep::study::roa::{Certificate, FREE_KIND, SearchSettings, check};
 
@@ -31,8 +31,8 @@ pub struct RoaArgs {
     /// Thrust range LO:HI (N) over which the torque must be attainable (default: hover, m g).
     #[arg(long, value_name = "LO:HI")]
     pub thrust: Option<String>,
-    /// The law: corrected (c*_free and c*_sat of V2) or lag-aware (c*_lag of V3,
-    /// at the scenario's k7, gamma and tau_m).
+    /// The law: corrected (c*_free and c*_sat of V2) or lag-aware (c*_lag of V3
+    /// and c*_sat of V4 = V3 + beta/2 d^2, at the scenario's k7, gamma and tau_m).
     #[arg(long, value_enum, default_value_t = RoaLaw::Corrected)]
     pub law: RoaLaw,
     /// Box budget of the c*_free search (default 4,000,000), or of the c*_lag
@@ -40,9 +40,13 @@ pub struct RoaArgs {
     /// cost about 100 times more each).
     #[arg(long)]
     pub boxes: Option<usize>,
-    /// Box budget of the c*_sat search (corrected law).
-    #[arg(long, default_value_t = 4_000_000)]
-    pub sat_boxes: usize,
+    /// Box budget of the c*_sat search (default 4,000,000; with --law
+    /// lag-aware, 1,000,000 ten-dimensional boxes).
+    #[arg(long)]
+    pub sat_boxes: Option<usize>,
+    /// With --law lag-aware: the weight beta (1/N^2, > 0) of the thrust error d in V4 = V3 + beta/2 d^2.
+    #[arg(long, default_value_t = quadstep::study::roa::lag::DEFAULT_BETA)]
+    pub beta: f64,
     /// Stop a search when its certified level is within this fraction of the level of a state found outside.
     #[arg(long, default_value_t = 0.05)]
     pub gap: f64,
@@ -56,7 +60,7 @@ pub struct RoaArgs {
 pub enum RoaLaw {
     /// The corrected law: c*_free and c*_sat of V2.
     Corrected,
-    /// The lag-aware law: c*_lag of V3.
+    /// The lag-aware law: c*_lag of V3 and c*_sat of V4.
     LagAware,
 }
 
@@ -143,8 +147,32 @@ fn check_file(path: &std::path::Path) -> Result<()> {
                 start.elapsed().as_secs_f64()
             );
         }
+        Some(LAG_SAT_KIND) => {
+            let c: LagSatCertificate = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a lag-aware c*_sat certificate", path.display()))?;
+            let r = check_lag_sat(&c).with_context(|| format!("{}", path.display()))?;
+            let p = &c.problem.lag;
+            say!(
+                "{}: holds for the lag-aware law at k5 = {}, k6 = {}, k7 = {}, gamma = {}, tau_m = {} s, speeds {}-{} rad/s, beta = {}: at every state with V4 = V3 + beta/2 d^2 < {:.6e} (rotor speeds inside their limits) but the equilibrium, the rotor targets lie inside the limits or V4_dot < 0 with the delivered rates (leaves: {} attainable, {} decreasing, {} at level, {} outside; {:.2} s)",
+                path.display(),
+                p.base.k5,
+                p.base.k6,
+                p.k7,
+                p.gamma,
+                p.tau_m,
+                p.speed_min,
+                p.speed_max,
+                c.problem.beta,
+                r.level,
+                r.claims[1],
+                r.claims[3],
+                r.claims[2],
+                r.claims[0],
+                start.elapsed().as_secs_f64()
+            );
+        }
         other => bail!(
-            "{}: kind {:?} is not a certificate: expected {FREE_KIND:?}, {SAT_KIND:?} or {LAG_KIND:?}",
+            "{}: kind {:?} is not a certificate: expected {FREE_KIND:?}, {SAT_KIND:?}, {LAG_KIND:?} or {LAG_SAT_KIND:?}",
             path.display(),
             other.unwrap_or("(none)")
         ),
@@ -163,7 +191,7 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
     }
     let s = CellSettings {
         free: settings(a.boxes.unwrap_or(4_000_000), a.gap)?,
-        sat: settings(a.sat_boxes, a.gap)?,
+        sat: settings(a.sat_boxes.unwrap_or(4_000_000), a.gap)?,
         sat_cap: quadstep::study::roa::MAX_LEVEL,
     };
     let free_path = a.out.join(quadstep::report::roa::FREE_CERTIFICATE);
@@ -194,14 +222,20 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
 
 fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]>) -> Result<()> {
     let s = settings(a.boxes.unwrap_or(1_000_000), a.gap)?;
+    let s_sat = settings(a.sat_boxes.unwrap_or(1_000_000), a.gap)?;
+    if !(a.beta.is_finite() && a.beta > 0.0) {
+        bail!("--beta {} is not allowed: the thrust error's weight in V4 must be finite and > 0 (1/N^2)", a.beta);
+    }
     if sc.vehicle().tau_m <= 0.0 {
         bail!(
             "the scenario's vehicle.tau_m is 0: the lag-aware law needs a motor lag (give a scenario with tau_m > 0)"
         );
     }
     let path = a.out.join(quadstep::report::roa::LAG_CERTIFICATE);
+    let sat_path = a.out.join(quadstep::report::roa::LAG_SAT_CERTIFICATE);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut f = AtomicFile::create(&path, &a.config.inputs())?;
+    let mut fs = AtomicFile::create(&sat_path, &a.config.inputs())?;
     let (level, checked, secs) = certify_lag_cell(sc, thrust, &s)?;
     let lv = level.certificate.level;
     let (deg, rate) = plain_terms(sc, lv);
@@ -213,10 +247,29 @@ fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]
         secs.0,
         secs.1
     );
+    let (sat, sat_checked, sat_secs) =
+        certify_lag_sat_cell(sc, thrust, a.beta, quadstep::study::roa::MAX_LEVEL, &s_sat)?;
+    let ls = sat.certificate.level;
+    let (deg, rate) = plain_terms(sc, ls);
+    say!(
+        "c*_sat = {ls:.6e} of V4 = V3 + {}/2 d^2 ({}): with z3 = 0 and d = 0, from rest up to {deg:.2} deg, at zero error up to {rate:.3} rad/s; {} boxes ({} leaves attainable, {} decreasing), {:.1} s, re-checked in {:.1} s",
+        a.beta,
+        match sat.counterexample {
+            Some(_) => format!("a state where V4 rises at V4 = {:.4e}", sat.upper),
+            None => format!("no state where V4 rises found below {:.4e}", sat.upper),
+        },
+        sat.boxes,
+        sat_checked.claims[1],
+        sat_checked.claims[3],
+        sat_secs.0,
+        sat_secs.1
+    );
     use std::io::Write as _;
     f.write_all(serde_json::to_string(&level.certificate)?.as_bytes())?;
+    fs.write_all(serde_json::to_string(&sat.certificate)?.as_bytes())?;
     f.commit()?;
-    say!("certificate: {} (re-check with quadstep roa --check FILE)", path.display());
+    fs.commit()?;
+    say!("certificates: {} and {} (re-check with quadstep roa --check FILE)", path.display(), sat_path.display());
     Ok(())
 }
 
@@ -241,8 +294,9 @@ pub fn report_roa(a: &ReportArgs) -> Result<()> {
     let dir = ReportDir::prepare(&a.out, &a.config.inputs())?;
     start_threads(a.threads)?;
     let s = StudySettings::default();
+    let g = sc.gain_region();
     let bar =
-        progress_bar(a.quiet, (4 + s.grid_size.0 * s.grid_size.0) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
+        progress_bar(a.quiet, (4 + 2 * g.k5_points * g.k6_points) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
     let start = std::time::Instant::now();
     let study = roa_study(&sc, &s, &|| bar.inc(1))?;
     bar.finish_and_clear();

@@ -7,7 +7,10 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::lag::{LagChecked, LagLevel, LagProblem, certify_lag, check_lag};
+use super::lag::{
+    LagChecked, LagLevel, LagProblem, LagSatChecked, LagSatLevel, LagSatProblem, certify_lag, certify_lag_sat,
+    check_lag, check_lag_sat,
+};
 use super::sampled::{self, SampleSettings, SampledLagState, SampledState};
 use super::saturated::{AllocatorModel, SatChecked, SatLevel, certify_sat_from, check_sat};
 use super::{Checked, FreeLevel, RoaError, RoaProblem, SearchSettings, certify_free, check};
@@ -81,6 +84,15 @@ pub struct LagCell {
     pub check: LagChecked,
     /// Search and check times (s).
     pub seconds: (f64, f64),
+    /// The saturated level (of V4, with the thrust error).
+    pub sat: LagSatLevel,
+    /// Its check.
+    pub sat_check: LagSatChecked,
+    /// Its search and check times (s).
+    pub sat_seconds: (f64, f64),
+    /// States drawn inside it in the top quarter of the level: with speeds
+    /// inside the limits, and of those with an active rate box.
+    pub sat_sampled: (usize, usize),
     /// Sampled states with the motor lag, no noise.
     pub ideal: Vec<SampledLagState>,
     /// Sampled states with the motor lag, sensor noise and disturbances.
@@ -103,6 +115,25 @@ pub fn certify_lag_cell(
     let t1 = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let checked = check_lag(&level.certificate)?;
+    Ok((level, checked, (t1, t.elapsed().as_secs_f64())))
+}
+
+/// Certify the lag-aware law's saturated level of `V4 = V3 + beta/2 d^2`
+/// (at most `cap`) at `scenario`'s gains, motor lag and allocator (hover
+/// thrust, or `thrust`) and re-check the certificate.
+pub fn certify_lag_sat_cell(
+    scenario: &Scenario,
+    thrust: Option<[f64; 2]>,
+    beta: f64,
+    cap: f64,
+    s: &SearchSettings,
+) -> Result<(LagSatLevel, LagSatChecked, (f64, f64)), RoaError> {
+    let problem = LagSatProblem::of(scenario, thrust, beta)?;
+    let t = Instant::now();
+    let level = certify_lag_sat(&problem, cap, s)?;
+    let t1 = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let checked = check_lag_sat(&level.certificate)?;
     Ok((level, checked, (t1, t.elapsed().as_secs_f64())))
 }
 
@@ -188,44 +219,69 @@ pub struct GridCell {
     pub k6: f64,
     /// c*_free.
     pub free: f64,
+    /// The lowest V2 found outside it (float, not certified): an upper bound.
+    pub free_upper: f64,
     /// c*_sat, on the coarser sub-grid.
     pub sat: Option<f64>,
 }
 
-/// The certified levels over a `n x n` log grid of the gain region's (k5, k6)
-/// ranges (c*_sat on every `sat_every`-th point of each axis), each search
-/// with `settings`. Cells run in parallel.
+/// The gain grid: the certified levels on every cell of the gain-region
+/// sweep's grid, beside that sweep (the corrected law without motor lag,
+/// the theorem's setting) so that they can be overlaid on its heatmap.
+#[derive(Debug, Clone)]
+pub struct GainGrid {
+    /// Cells, k6-major as the sweep's: index = i6 * k5 points + i5.
+    pub cells: Vec<GridCell>,
+    /// The sub-grid step of c*_sat (every `sat_every`-th point of each axis).
+    pub sat_every: usize,
+    /// Wall time of the certified levels (s).
+    pub seconds: f64,
+    /// The gain-region sweep of the corrected law at tau_m = 0 on the same grid.
+    pub sweep: crate::study::gain_region::Sweep,
+    /// Its wall time (s).
+    pub sweep_seconds: f64,
+}
+
+/// The certified levels on every cell of the scenario's gain-region grid
+/// (c*_free; c*_sat on every `sat_every`-th point of each axis), each search
+/// with `settings`, and the gain-region sweep of the corrected law at
+/// tau_m = 0 on the same grid. Cells run in parallel; `progress` is called
+/// once per certified cell and once per swept cell.
 pub fn grid(
     scenario: &Scenario,
-    n: usize,
     sat_every: usize,
     settings: &CellSettings,
     progress: &(dyn Fn() + Sync),
-) -> Result<Vec<GridCell>, StudyError> {
+) -> Result<GainGrid, StudyError> {
     let g = scenario.gain_region();
-    let k5s = crate::study::gain_region::log_grid(g.k5_range[0], g.k5_range[1], n);
-    let k6s = crate::study::gain_region::log_grid(g.k6_range[0], g.k6_range[1], n);
-    let cells: Vec<(usize, usize)> = (0..n).flat_map(|b| (0..n).map(move |a| (a, b))).collect();
-    cells
+    let k5s = crate::study::gain_region::log_grid(g.k5_range[0], g.k5_range[1], g.k5_points);
+    let k6s = crate::study::gain_region::log_grid(g.k6_range[0], g.k6_range[1], g.k6_points);
+    let sat_every = sat_every.max(1);
+    let t = Instant::now();
+    let sweep = crate::study::gain_region::sweep(scenario, &crate::control::LawKind::Corrected, 0.0, progress)?;
+    let sweep_seconds = t.elapsed().as_secs_f64();
+    let at: Vec<(usize, usize)> = (0..k6s.len()).flat_map(|b| (0..k5s.len()).map(move |a| (a, b))).collect();
+    let t = Instant::now();
+    let cells = at
         .par_iter()
         .map(|&(a, b)| {
             let sc = scenario.with(&[Override::K5(k5s[a]), Override::K6(k6s[b])])?;
             let problem = RoaProblem::of(&sc, None)?;
-            let free = certify_free(&problem, &settings.free)?.certificate;
+            let free = certify_free(&problem, &settings.free)?;
             let sat = if a % sat_every == 0 && b % sat_every == 0 {
                 Some(
-                    certify_sat_from(&free, &AllocatorModel::of(&sc), settings.sat_cap, &settings.sat)?
+                    certify_sat_from(&free.certificate, &AllocatorModel::of(&sc), settings.sat_cap, &settings.sat)?
                         .certificate
                         .level,
                 )
             } else {
                 None
             };
-            let free = free.level;
             progress();
-            Ok(GridCell { k5: k5s[a], k6: k6s[b], free, sat })
+            Ok(GridCell { k5: k5s[a], k6: k6s[b], free: free.certificate.level, free_upper: free.upper, sat })
         })
-        .collect()
+        .collect::<Result<Vec<GridCell>, StudyError>>()?;
+    Ok(GainGrid { cells, sat_every, seconds: t.elapsed().as_secs_f64(), sweep, sweep_seconds })
 }
 
 /// The whole study.
@@ -242,11 +298,7 @@ pub struct RoaStudy {
     /// Slices: roll and yaw, each near the certified set and over the full range.
     pub slices: Vec<Slice>,
     /// The gain grid.
-    pub grid: Vec<GridCell>,
-    /// Its size and the sub-grid step of c*_sat.
-    pub grid_size: (usize, usize),
-    /// Wall time of the grid (s).
-    pub grid_seconds: f64,
+    pub grid: GainGrid,
     /// The settings it ran with.
     pub settings: StudySettings,
     /// The lag-aware law at the scenario's gains (`None` when the scenario has no motor lag).
@@ -260,27 +312,34 @@ pub struct StudySettings {
     pub cell: CellSettings,
     /// The grid's searches (smaller budgets).
     pub grid: CellSettings,
-    /// Grid points per axis, and the c*_sat sub-grid step.
-    pub grid_size: (usize, usize),
+    /// The c*_sat sub-grid step (every so many points of each axis of the gain-region grid).
+    pub sat_every: usize,
     /// Sampled states per estimate.
     pub samples: usize,
     /// The lag-aware law's search.
     pub lag: SearchSettings,
+    /// Its saturated search.
+    pub lag_sat: SearchSettings,
+    /// The weight beta of the thrust error in V4 (1/N^2).
+    pub beta: f64,
 }
 
 impl Default for StudySettings {
     fn default() -> Self {
-        let small = SearchSettings { rel_gap: 0.05, max_boxes: 300_000 };
         Self {
             cell: CellSettings::default(),
+            // Coarse budgets: a coarse search's level is a lower bound of a
+            // fine one's (tests/roa.rs), and the grid has 1,600 cells.
             grid: CellSettings {
-                free: small,
-                sat: SearchSettings { rel_gap: 0.05, max_boxes: 600_000 },
+                free: SearchSettings { rel_gap: 0.05, max_boxes: 30_000 },
+                sat: SearchSettings { rel_gap: 0.05, max_boxes: 300_000 },
                 sat_cap: super::MAX_LEVEL,
             },
-            grid_size: (8, 2),
+            sat_every: 4,
             samples: 4000,
             lag: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
+            lag_sat: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
+            beta: super::lag::DEFAULT_BETA,
         }
     }
 }
@@ -301,31 +360,21 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
         slices.push(slice(scenario, axis, 180.0, 20.0, 32)?);
         progress();
     }
-    let t = Instant::now();
-    let grid = grid(scenario, s.grid_size.0, s.grid_size.1, &s.grid, progress)?;
-    let grid_seconds = t.elapsed().as_secs_f64();
+    let grid = grid(scenario, s.sat_every, &s.grid, progress)?;
     let lag = if scenario.vehicle().tau_m > 0.0 {
         let (level, check, seconds) = certify_lag_cell(scenario, None, &s.lag)?;
+        let (sat, sat_check, sat_seconds) = certify_lag_sat_cell(scenario, None, s.beta, super::MAX_LEVEL, &s.lag_sat)?;
         let samples = SampleSettings { levels: (1e-5, 1e2), seed: 2, ..samples };
         let ideal = sampled::sampled_lag(scenario, &samples)?;
         let realistic = sampled::sampled_lag(scenario, &SampleSettings { realistic: true, ..samples })?;
         progress();
-        Some(LagCell { level, check, seconds, ideal, realistic, samples })
+        let sat_sampled =
+            LagSatProblem::of(scenario, None, s.beta)?.prepare()?.saturated_share(sat.certificate.level, 20_000, 3);
+        Some(LagCell { level, check, seconds, sat, sat_check, sat_seconds, sat_sampled, ideal, realistic, samples })
     } else {
         None
     };
-    Ok(RoaStudy {
-        cell,
-        ideal,
-        realistic,
-        samples,
-        slices,
-        grid,
-        grid_size: s.grid_size,
-        grid_seconds,
-        settings: *s,
-        lag,
-    })
+    Ok(RoaStudy { cell, ideal, realistic, samples, slices, grid, settings: *s, lag })
 }
 
 /// The largest roll (or pitch) torque at hover with the other axes at zero

@@ -274,7 +274,7 @@ impl Saturated {
 }
 
 /// The allocation QP of the allocator's rotors, whose mixer must be the problem's.
-fn qp_of(problem: &RoaProblem, alloc: &AllocatorModel) -> Result<QpData, RoaError> {
+pub(super) fn qp_of(problem: &RoaProblem, alloc: &AllocatorModel) -> Result<QpData, RoaError> {
     let bad = |m: String| RoaError::Unsupported(m);
     let rotors: Vec<Rotor> = alloc
         .rotors

@@ -2,8 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{LAG_KIND, LagBox, LagProblem, lag_domain};
+use super::{LAG_KIND, LagProblem, lag_domain};
 use crate::study::roa::certificate::{MAX_LEVEL, walk};
+use crate::study::roa::interval::Interval;
 use crate::study::roa::{Claim, RoaError};
 
 /// A partition of the lag-aware law's state domain and what each leaf
@@ -59,24 +60,40 @@ pub fn check_lag(c: &LagCertificate) -> Result<LagChecked, RoaError> {
         ));
     }
     let dom = lag_domain(c.e_bound, c.z_bound, c.s_bound);
-    let mut out = LagChecked { level: c.level, claims: [0; 3] };
-    // Leaves are proved in parallel, a chunk at a time, in the tree's order.
-    let mut chunk: Vec<LagBox> = Vec::with_capacity(CHECK_CHUNK);
+    let [o, a, l, _] =
+        prove_leaves(&c.tree, &dom, |b| pr.classify(b, c.level), "V3", c.level, false).map_err(RoaError::Refused)?;
+    Ok(LagChecked { level: c.level, claims: [o, a, l] })
+}
+
+/// Prove every leaf of `tree` over `dom` with `classify`, in parallel a
+/// chunk at a time in the tree's order: the leaves by claim (outside,
+/// attainable, at level, decreasing), or which leaf failed. A decreasing
+/// claim counts only where `decreasing` allows it; `v` names the Lyapunov
+/// function in the message.
+pub(super) fn prove_leaves<const N: usize>(
+    tree: &str,
+    dom: &[Interval; N],
+    classify: impl Fn(&[Interval; N]) -> Option<Claim> + Sync,
+    v: &str,
+    level: f64,
+    decreasing: bool,
+) -> Result<[usize; 4], String> {
+    let mut claims = [0usize; 4];
+    let mut chunk: Vec<[Interval; N]> = Vec::with_capacity(CHECK_CHUNK);
     let mut done = 0usize;
-    let mut prove = |chunk: &mut Vec<LagBox>, done: &mut usize| -> Result<(), String> {
+    let mut prove = |chunk: &mut Vec<[Interval; N]>, done: &mut usize| -> Result<(), String> {
         use rayon::prelude::*;
-        let claims: Vec<Option<Claim>> = chunk.par_iter().map(|b| pr.classify(b, c.level)).collect();
-        for (k, (b, claim)) in chunk.iter().zip(claims).enumerate() {
+        let found: Vec<Option<Claim>> = chunk.par_iter().map(&classify).collect();
+        for (k, (b, claim)) in chunk.iter().zip(found).enumerate() {
             match claim {
-                Some(Claim::Outside) => out.claims[0] += 1,
-                Some(Claim::Attainable) => out.claims[1] += 1,
-                Some(Claim::Level) => out.claims[2] += 1,
+                Some(c @ (Claim::Outside | Claim::Attainable | Claim::Level)) => claims[c as usize] += 1,
+                Some(Claim::Decreasing) if decreasing => claims[Claim::Decreasing as usize] += 1,
                 _ => {
                     return Err(format!(
-                        "leaf {} (box {:?}) is neither outside, attainable nor at V3 >= {}",
+                        "leaf {} (box {:?}) is neither outside, attainable{} nor at {v} >= {level}",
                         *done + k + 1,
                         b.map(|x| [x.lo, x.hi]),
-                        c.level
+                        if decreasing { ", decreasing" } else { "" },
                     ));
                 }
             }
@@ -85,13 +102,12 @@ pub fn check_lag(c: &LagCertificate) -> Result<LagChecked, RoaError> {
         chunk.clear();
         Ok(())
     };
-    walk(&c.tree, &dom, |b| {
+    walk(tree, dom, |b| {
         chunk.push(*b);
         if chunk.len() == CHECK_CHUNK { prove(&mut chunk, &mut done) } else { Ok(()) }
     })
-    .and_then(|()| prove(&mut chunk, &mut done))
-    .map_err(RoaError::Refused)?;
-    Ok(out)
+    .and_then(|()| prove(&mut chunk, &mut done))?;
+    Ok(claims)
 }
 
 /// Leaves the checker proves in parallel at a time.

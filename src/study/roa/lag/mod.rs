@@ -36,9 +36,14 @@
 use serde::{Deserialize, Serialize};
 
 mod certificate;
+mod saturated;
 mod search;
 
 pub use certificate::{LagCertificate, LagChecked, check_lag};
+pub use saturated::{
+    DEFAULT_BETA, LAG_SAT_KIND, LagSatBox, LagSatCertificate, LagSatChecked, LagSatLevel, LagSatPrepared,
+    LagSatProblem, certify_lag_sat, check_lag_sat,
+};
 pub use search::{LagLevel, certify_lag};
 
 use super::dual::{Dual, Num, centred};
@@ -128,8 +133,12 @@ impl LagProblem {
         let Some(inv_gamma) = Interval::point(gamma).recip_pos() else {
             return bad(format!("gamma = {gamma}: 1 / gamma is not finite"));
         };
+        let Some(inv_tau) = Interval::point(tau_m).recip_pos() else {
+            return bad(format!("tau_m = {tau_m} s: 1 / tau_m is not finite"));
+        };
         Ok(LagPrepared {
             inv_gamma,
+            neg_inv_tau: -inv_tau,
             p: self.clone(),
             pr,
             jinv,
@@ -155,6 +164,8 @@ pub struct LagPrepared {
     floor: f64,
     /// 1 / gamma, enclosed.
     inv_gamma: Interval,
+    /// -1 / tau_m, enclosed: the thrust channel's rate per newton of thrust error.
+    neg_inv_tau: Interval,
 }
 
 /// What the evaluation of a box gives, in plain intervals or duals.
@@ -176,9 +187,10 @@ struct Rotors<T> {
     lo: [T; 4],
     /// `Omega`.
     om: [T; 4],
-    /// The rate `y = M^-1 [0; nu]` (rad^2/s^3).
-    #[cfg_attr(not(test), allow(dead_code))] // the enclosure test reads it
+    /// The rate `y = M^-1 [f_dot; nu]` (rad^2/s^3).
     y: [T; 4],
+    /// The torque rate `nu` the law commands (N m/s).
+    nu: [T; 3],
 }
 
 fn head(b: &LagBox) -> StateBox {
@@ -197,13 +209,18 @@ impl LagPrepared {
         self.pr.v2(&head(b)) + s2 * (Interval::point(0.5) * Interval::point(self.p.gamma))
     }
 
-    /// The squared speeds and the rotors' margins over `x = (e, z, z3)`.
-    fn evaluate<T: Num>(&self, x: &[T; 9]) -> Evaluated<T> {
+    /// The squared speeds and the rotors' margins over `x = (e, z, z3)`,
+    /// with the rotors' thrust at the problem's (`d = None`, thrust rate
+    /// zero) or `d` above it (N), the thrust rate then `-d / tau_m`.
+    fn evaluate<T: Num>(&self, x: &[T; 9], d: Option<T>) -> Evaluated<T> {
         let p = &self.p;
         let (k5, k6) = (p.base.k5, p.base.k6);
         let k = |v: Interval| T::constant(v);
         let (e, z, s) = ([x[0], x[1], x[2]], [x[3], x[4], x[5]], [x[6], x[7], x[8]]);
-        let thrust = k(Interval::new(p.base.thrust[0], p.base.thrust[1]));
+        let mut thrust = k(Interval::new(p.base.thrust[0], p.base.thrust[1]));
+        if let Some(d) = d {
+            thrust = thrust + d;
+        }
         let Some(e4) = Prepared::e4(x) else {
             // Only a dual reaching |e| = 1 gets here; its u is not needed.
             let zero = k(Interval::point(0.0));
@@ -244,12 +261,12 @@ impl LagPrepared {
         let nu = [0, 1, 2].map(|i| {
             a[i] + c[i] - gi * ed[i] - wd[i].scale(k6) - jedd[i].scale(k5) - z[i] * inv_gamma - s[i].scale(p.k7)
         });
-        let zero = k(Interval::point(0.0));
-        let y = self.pr.apply_inverse(&[zero, nu[0], nu[1], nu[2]]);
+        let f_rate = d.map_or(k(Interval::point(0.0)), |d| d * k(self.neg_inv_tau));
+        let y = self.pr.apply_inverse(&[f_rate, nu[0], nu[1], nu[2]]);
         let tau = k(Interval::point(p.tau_m));
         let hi = [0, 1, 2, 3].map(|i| (om[i].scale(p.speed_max) - u[i]).scale(2.0) - tau * y[i]);
         let lo = [0, 1, 2, 3].map(|i| tau * y[i] - (om[i].scale(p.speed_min) - u[i]).scale(2.0));
-        Evaluated { u, rotor: Some(Rotors { hi, lo, om, y }) }
+        Evaluated { u, rotor: Some(Rotors { hi, lo, om, y, nu }) }
     }
 
     /// Whether every state of the box commands targets inside the limits,
@@ -267,7 +284,7 @@ impl LagPrepared {
         if Prepared::e_sq(b).lo > 1.0 {
             return Some(Claim::Outside);
         }
-        let ev = self.evaluate(b);
+        let ev = self.evaluate(b, None);
         // No rotor turns outside its limits: a box whose speeds lie outside them holds no state.
         if ev.u.iter().any(|x| x.hi < self.sq_min || x.lo > self.sq_max) {
             return Some(Claim::Outside);
@@ -289,9 +306,9 @@ impl LagPrepared {
         }
         // The mean-value form: the value at the centre plus the gradient over the box times the offset.
         let c = b.map(|x| x.mid());
-        let at_c = self.evaluate(&c.map(Interval::point));
+        let at_c = self.evaluate(&c.map(Interval::point), None);
         let duals: [Dual<9>; 9] = std::array::from_fn(|k| Dual::variable(b[k], k));
-        let over = self.evaluate(&duals);
+        let over = self.evaluate(&duals, None);
         if let (Some(rc), Some(rd)) = (&at_c.rotor, &over.rotor) {
             let mv = |fc: &[Interval; 4], df: &[Dual<9>; 4], natural: Option<&[Interval; 4]>| {
                 [0, 1, 2, 3].map(|i| {
@@ -338,7 +355,7 @@ impl LagPrepared {
             return false;
         }
         let b = self.coordinates(x).map(Interval::point);
-        let ev = self.evaluate(&b);
+        let ev = self.evaluate(&b, None);
         let u = ev.u.map(|v| v.mid());
         if u.iter().any(|&v| v < self.p.base.u_min || v > self.p.base.u_max) {
             return false;
@@ -392,9 +409,9 @@ mod tests {
             let half: [f64; 9] = std::array::from_fn(|k| 0.05 * scale[k] * (1.0 + next()));
             let b: LagBox = std::array::from_fn(|k| Interval::new(c[k] - half[k], c[k] + half[k]));
             let mid = b.map(|x| x.mid());
-            let at_c = pr.evaluate(&mid.map(Interval::point));
+            let at_c = pr.evaluate(&mid.map(Interval::point), None);
             let duals: [Dual<9>; 9] = std::array::from_fn(|k| Dual::variable(b[k], k));
-            let over = pr.evaluate(&duals);
+            let over = pr.evaluate(&duals, None);
             let (Some(rc), Some(rd)) = (&at_c.rotor, &over.rotor) else { continue };
             let enclose =
                 |fc: &[Interval; 4], df: &[Dual<9>; 4]| [0, 1, 2, 3].map(|i| centred(fc[i], &df[i], &b, &mid));
@@ -402,7 +419,7 @@ mod tests {
                 (enclose(&at_c.u, &over.u), enclose(&rc.hi, &rd.hi), enclose(&rc.lo, &rd.lo), enclose(&rc.om, &rd.om));
             for _ in 0..20 {
                 let x: [f64; 9] = std::array::from_fn(|k| c[k] + half[k] * next());
-                let ev = pr.evaluate(&x.map(Interval::point));
+                let ev = pr.evaluate(&x.map(Interval::point), None);
                 let Some(r) = &ev.rotor else { continue };
                 for i in 0..4 {
                     for (name, e, v) in
@@ -447,7 +464,7 @@ mod tests {
             ]
             .map(|v| v * 0.1);
             let b = pr.coordinates(&x).map(Interval::point);
-            let ev = pr.evaluate(&b);
+            let ev = pr.evaluate(&b, None);
             let y = ev.rotor.expect("speeds above the floor").y;
             // The law at the same state: rotor speeds from u, q_b = [e, e4], q_d = identity.
             let mut om = crate::allocation::RotorVector::zeros();
