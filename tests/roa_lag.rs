@@ -7,6 +7,7 @@
 
 use nalgebra::{Matrix4, Vector3, Vector4};
 use proptest::prelude::*;
+use quadstep::allocation::rate::RateAllocation;
 use quadstep::allocation::{Allocator, RotorVector, Wrench};
 use quadstep::control::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput, LawKind};
 use quadstep::generated::corrected_law;
@@ -62,12 +63,8 @@ fn at_level(d: [f64; 9], level: f64) -> [f64; 9] {
     d.map(|v| v * lo)
 }
 
-/// The squared rotor speeds that give the corrected law's torque plus `z3` at hover.
-fn squared_speeds(x: &[f64; 9]) -> Vector4<f64> {
-    squared_speeds_at(x, 0.0)
-}
-
-/// The same with the rotors' thrust `d` (N) above hover.
+/// The squared rotor speeds that give the corrected law's torque plus `z3`,
+/// with the rotors' thrust `d` (N) above hover.
 fn squared_speeds_at(x: &[f64; 9], d: f64) -> Vector4<f64> {
     let sc = Scenario::paper();
     let v = sc.vehicle();
@@ -96,31 +93,8 @@ proptest! {
     fn no_state_inside_c_lag_commands_a_target_outside_the_limits(d in direction(), f in 0.0f64..0.999) {
         let level = shipped().level;
         let x = at_level(d, f * level);
-        let u = squared_speeds(&x);
-        let sc = Scenario::paper();
-        let v = sc.vehicle();
         // A state whose speeds lie outside the limits is not a state of the plant.
-        prop_assume!(u.iter().all(|&ui| ui >= v.speed_min * v.speed_min && ui <= v.speed_max * v.speed_max));
-        let mut om = RotorVector::zeros();
-        for i in 0..4 {
-            om[i] = u[i].sqrt();
-        }
-        let mut law = LawKind::LagAware.controller(&sc.attitude().gains(), v);
-        let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
-        let input = AttitudeInput {
-            t: 0.0,
-            q_b: quadstep::quat::Quat::new(x[0], x[1], x[2], e4),
-            w: Vector3::new(x[3], x[4], x[5]),
-            q_d: quadstep::quat::identity(),
-            thrust: v.mass * v.gravity,
-            rotor_speeds: om,
-        };
-        let AttitudeCommand::WrenchRate { torque_rate: nu, tau_m, .. } = law.command(&input) else {
-            panic!("the lag-aware law commands a rate")
-        };
-        let a = sc.allocation();
-        let mut alloc = Allocator::from_params(a, &v.geometry, v.speed_min, v.speed_max).unwrap();
-        let r = alloc.allocate_rate(&Wrench::new(0.0, nu.x, nu.y, nu.z), &om, tau_m).unwrap();
+        let Some(r) = delivered(&x, 0.0) else { return Ok(()) };
         let miss = (r.rate - r.demanded).norm() / (1.0 + r.demanded.norm());
         prop_assert!(miss < 1e-6, "state {:?} at V3 = {} < {}: rate {:?} for {:?}", x, v3(&x), level, r.rate, r.demanded);
         // The box on the rate is not active: the solver's solution is its unconstrained one.
@@ -128,11 +102,11 @@ proptest! {
     }
 }
 
-/// `V4_dot` at `(e, w, z3)` with thrust error `d`, the lag-aware law's torque
-/// rate and the rate the real allocator delivers (continuous law: tau_m
-/// itself, the thrust channel commanded at `-d / tau_m`), from the law's
-/// definitions; `None` where the speeds lie outside the limits.
-fn v4_dot(x: &[f64; 9], d: f64, beta: f64) -> Option<f64> {
+/// The rate the exact allocator delivers for the lag-aware law's command at
+/// `(e, w, z3)` with the rotors' thrust `d` (N) above hover: the continuous
+/// law (tau_m itself as the time constant), the thrust channel commanded at
+/// `-d / tau_m`; `None` where the rotor speeds lie outside the limits.
+fn delivered(x: &[f64; 9], d: f64) -> Option<RateAllocation> {
     let sc = Scenario::paper();
     let v = sc.vehicle();
     let u = squared_speeds_at(x, d);
@@ -157,9 +131,18 @@ fn v4_dot(x: &[f64; 9], d: f64, beta: f64) -> Option<f64> {
         panic!("the lag-aware law commands a rate")
     };
     let demand = Wrench::new(-d / tau_m, nu.x, nu.y, nu.z);
-    let a = sc.allocation();
-    let mut alloc = Allocator::from_params(a, &v.geometry, v.speed_min, v.speed_max).unwrap();
-    let r = alloc.allocate_rate(&demand, &om, tau_m).unwrap();
+    let mut alloc = Allocator::from_params(sc.allocation(), &v.geometry, v.speed_min, v.speed_max).unwrap();
+    Some(alloc.allocate_rate(&demand, &om, tau_m).unwrap())
+}
+
+/// `V4_dot` at `(e, w, z3)` with thrust error `d`, the lag-aware law's torque
+/// rate and the rate the real allocator delivers (continuous law: tau_m
+/// itself, the thrust channel commanded at `-d / tau_m`), from the law's
+/// definitions; `None` where the speeds lie outside the limits.
+fn v4_dot(x: &[f64; 9], d: f64, beta: f64) -> Option<f64> {
+    let sc = Scenario::paper();
+    let r = delivered(x, d)?;
+    let (demand, tau_m) = (r.demanded, sc.vehicle().tau_m);
     let res = r.rate - demand;
     let at = sc.attitude();
     let e = Vector3::new(x[0], x[1], x[2]);

@@ -10,7 +10,8 @@ use super::output::ReportFile;
 use super::svg::{Axes, Segment, Svg, blues};
 use super::table::{Fixed, Sci};
 use crate::params::Scenario;
-use crate::study::roa::campaign::{GridCell, RoaStudy, Slice, plain_terms};
+use crate::study::gain_region::Sweep;
+use crate::study::roa::campaign::{GridCell, LagGainGrid, RoaStudy, Slice, plain_terms};
 use crate::study::roa::sampled::bins;
 
 /// File names of the shipped certificates.
@@ -44,8 +45,15 @@ fn slice_panel(svg: &mut Svg, ax: &Axes, sl: &Slice, levels: &[(f64, &str)], k5:
             let k = ri * n + ai;
             let x = ax.left + ai as f64 * w;
             let y = ax.top + ax.height - (ri + 1) as f64 * h;
-            svg.rect(x, y, w + 0.3, h + 0.3, if sl.converged[k] { "#9ecae1" } else { "#f4b6a6" });
-            if !sl.attainable[k] {
+            let fill = if !sl.state[k] {
+                "#d9d9d9"
+            } else if sl.converged[k] {
+                "#9ecae1"
+            } else {
+                "#f4b6a6"
+            };
+            svg.rect(x, y, w + 0.3, h + 0.3, fill);
+            if sl.state[k] && !sl.attainable[k] {
                 svg.rect(x + 0.35 * w, y + 0.35 * h, 0.3 * w, 0.3 * h, "#333");
             }
         }
@@ -144,6 +152,105 @@ fn boundaries(
     segs
 }
 
+/// The lag-aware law's slices at `z3 = 0` (where `V3 = V2` and, at `d = 0`,
+/// `V4 = V3`), with the curves of c*_lag and of its c*_sat.
+fn lag_slices_figure(slices: &[Slice], levels: [f64; 2], k5: f64, tau_ms: f64) -> String {
+    let (pw, ph) = (330.0, 260.0);
+    let mut svg = Svg::new(2.0 * pw + 210.0, ph + 170.0);
+    let curves = [(levels[0], "#e08000"), (levels[1], "#2ca02c")];
+    for (i, sl) in slices.iter().enumerate() {
+        let half = 0.5 * (sl.rates[1] - sl.rates[0]);
+        let ax = Axes {
+            left: 80.0 + i as f64 * (pw + 110.0),
+            top: 40.0,
+            width: pw,
+            height: ph,
+            x: (
+                0.0,
+                sl.angles.last().copied().unwrap_or(1.0) * sl.angles.len() as f64 / (sl.angles.len() as f64 - 0.5),
+            ),
+            y: (sl.rates[0] - half, -(sl.rates[0] - half)),
+            log_x: false,
+            log_y: false,
+        };
+        slice_panel(&mut svg, &ax, sl, &curves, k5);
+        svg.axes(
+            &ax,
+            &format!("{} axis, lag-aware law, tau_m = {tau_ms} ms, z3 = 0", AXIS[sl.axis]),
+            &format!("attitude error about {} (deg)", AXIS[sl.axis]),
+            &format!("body rate about {} (rad/s)", AXIS[sl.axis]),
+        );
+    }
+    let y = ph + 110.0;
+    svg.legend(80.0, y, "#e08000", &format!("V3 = c*_lag = {:.3e}", levels[0]));
+    svg.legend(330.0, y, "#2ca02c", &format!("V4 = c*_sat = {:.3e} (d = 0)", levels[1]));
+    svg.rect(580.0, y - 6.0, 14.0, 10.0, "#9ecae1");
+    svg.text(598.0, y + 4.0, 11.0, "start", "converges (lag, no noise)");
+    svg.rect(580.0, y + 12.0, 14.0, 10.0, "#f4b6a6");
+    svg.text(
+        598.0,
+        y + 22.0,
+        11.0,
+        "start",
+        &format!("does not converge in {} s", crate::study::roa::campaign::FLIGHT_S),
+    );
+    svg.rect(580.0, y + 30.0, 14.0, 10.0, "#d9d9d9");
+    svg.text(598.0, y + 40.0, 11.0, "start", "rotor speeds outside the limits");
+    svg.rect(80.0, y + 14.0, 6.0, 6.0, "#333");
+    svg.text(92.0, y + 22.0, 11.0, "start", "a rotor target outside the limits at this state");
+    svg.finish()
+}
+
+/// The axes of one gain panel over `sw`'s grid, its left edge at `left`.
+fn gain_axes(sw: &Sweep, left: f64) -> Axes {
+    Axes {
+        left,
+        top: 55.0,
+        width: 360.0,
+        height: 320.0,
+        x: (sw.k5[0], *sw.k5.last().unwrap_or(&1.0)),
+        y: (sw.k6[0], *sw.k6.last().unwrap_or(&1.0)),
+        log_x: true,
+        log_y: true,
+    }
+}
+
+/// The decades (log10) spanned by the positive `values`.
+fn decades(values: impl Iterator<Item = f64>) -> Vec<i32> {
+    let (lo, hi) = values
+        .filter(|v| *v > 0.0 && v.is_finite())
+        .map(f64::log10)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), l| (a.min(l), b.max(l)));
+    if lo.is_finite() { (lo.ceil() as i32..=hi.floor() as i32).collect() } else { vec![] }
+}
+
+/// One gain panel: `sw`'s heatmap (fraction of initial conditions
+/// converged) with the boundaries of each decade `10^d` of `value` drawn on
+/// blocks of `step` x `step` cells, block `(c, r)` taking the value of cell
+/// `(c step, r step)`.
+fn boundary_panel(svg: &mut Svg, ax: &Axes, sw: &Sweep, value: &dyn Fn(usize, usize) -> f64, step: usize, ds: &[i32]) {
+    let (n5, n6) = (sw.k5.len(), sw.k6.len());
+    let total = sw.cells.first().map_or(1, |c| c.total) as f64;
+    super::gain_region::heat(svg, ax, sw, &|c| Some(c.converged as f64 / total), 0.0, 1.0);
+    let (b5, b6) = (n5.div_ceil(step), n6.div_ceil(step));
+    let xs: Vec<f64> = (0..=b5).map(|k| ax.left + (k * step).min(n5) as f64 / n5 as f64 * ax.width).collect();
+    let ys: Vec<f64> =
+        (0..=b6).map(|k| ax.top + ax.height - (k * step).min(n6) as f64 / n6 as f64 * ax.height).collect();
+    for (k, d) in ds.iter().enumerate() {
+        let colour = DECADE_COLOURS[k.min(DECADE_COLOURS.len() - 1)];
+        let segs = boundaries(&|c, r| value(c * step, r * step), (b5, b6), &xs, &ys, 10f64.powi(*d));
+        svg.segments(&segs, colour, 2.0);
+    }
+}
+
+/// The legend of the decade boundaries, three to a row from page position `(x, y)`.
+fn decade_legend(svg: &mut Svg, x: f64, y: f64, ds: &[i32]) {
+    for (k, d) in ds.iter().enumerate() {
+        let colour = DECADE_COLOURS[k.min(DECADE_COLOURS.len() - 1)];
+        svg.legend(x + (k % 3) as f64 * 150.0, y + (k / 3) as f64 * 16.0, colour, &format!("c* = 1e{d}"));
+    }
+}
+
 /// The gain-region heatmap of the corrected law at tau_m = 0 (fraction of
 /// initial conditions converged) twice, with the decade boundaries of
 /// c*_free on the full grid over the left one and of c*_sat on its sub-grid
@@ -151,67 +258,20 @@ fn boundaries(
 fn grid_figure(study: &RoaStudy, scenario: &Scenario) -> String {
     let g = &study.grid;
     let sw = &g.sweep;
-    let (n5, n6) = (sw.k5.len(), sw.k6.len());
+    let n5 = sw.k5.len();
     let (pw, ph) = (360.0, 320.0);
     let mut svg = Svg::new(2.0 * pw + 250.0, ph + 165.0);
-    let mk = |left: f64| Axes {
-        left,
-        top: 55.0,
-        width: pw,
-        height: ph,
-        x: (sw.k5[0], *sw.k5.last().unwrap_or(&1.0)),
-        y: (sw.k6[0], *sw.k6.last().unwrap_or(&1.0)),
-        log_x: true,
-        log_y: true,
-    };
-    let panels = [mk(70.0), mk(70.0 + pw + 90.0)];
-    let total = sw.cells.first().map_or(1, |c| c.total) as f64;
-    for ax in &panels {
-        super::gain_region::heat(&mut svg, ax, sw, &|c| Some(c.converged as f64 / total), 0.0, 1.0);
-    }
+    let (left, right) = (gain_axes(sw, 70.0), gain_axes(sw, 70.0 + pw + 90.0));
     let cell = |i5: usize, i6: usize| &g.cells[i6 * n5 + i5];
-    let step = g.sat_every.max(1);
-    let (b5, b6) = (n5.div_ceil(step), n6.div_ceil(step));
-    let edges = |ax: &Axes, n: usize, every: usize, blocks: usize, horizontal: bool| -> Vec<f64> {
-        (0..=blocks)
-            .map(|k| {
-                let i = (k * every).min(n) as f64 / n as f64;
-                if horizontal { ax.left + i * ax.width } else { ax.top + ax.height - i * ax.height }
-            })
-            .collect()
-    };
-    let logs = g.cells.iter().map(|c| c.free.log10()).chain(g.cells.iter().filter_map(|c| c.sat.map(f64::log10)));
-    let (lo, hi) = logs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), l| (a.min(l), b.max(l)));
-    let decades: Vec<i32> = if lo.is_finite() { (lo.ceil() as i32..=hi.floor() as i32).collect() } else { vec![] };
-    let [left, right] = &panels;
-    for (k, d) in decades.iter().enumerate() {
-        let colour = DECADE_COLOURS[k.min(DECADE_COLOURS.len() - 1)];
-        let t = 10f64.powi(*d);
-        let segs = boundaries(
-            &|c, r| cell(c, r).free,
-            (n5, n6),
-            &edges(left, n5, 1, n5, true),
-            &edges(left, n6, 1, n6, false),
-            t,
-        );
-        svg.segments(&segs, colour, 2.0);
-        let segs = boundaries(
-            &|c, r| cell(c * step, r * step).sat.unwrap_or(f64::NAN),
-            (b5, b6),
-            &edges(right, n5, step, b5, true),
-            &edges(right, n6, step, b6, false),
-            t,
-        );
-        svg.segments(&segs, colour, 2.0);
-        let x = 70.0 + (k % 3) as f64 * 150.0;
-        let y = ph + 113.0 + (k / 3) as f64 * 16.0;
-        svg.legend(x, y, colour, &format!("c* = 1e{d}"));
-    }
+    let ds = decades(g.cells.iter().map(|c| c.free).chain(g.cells.iter().filter_map(|c| c.sat)));
+    boundary_panel(&mut svg, &left, sw, &|a, b| cell(a, b).free, 1, &ds);
+    boundary_panel(&mut svg, &right, sw, &|a, b| cell(a, b).sat.unwrap_or(f64::NAN), g.sat_every.max(1), &ds);
+    decade_legend(&mut svg, 70.0, ph + 113.0, &ds);
     svg.colour_scale(right.left + pw + 8.0, right.top, ph, (0.0, 1.0), "fraction converged", &blues);
-    svg.axes(left, "c*_free boundaries (full grid)", "k5", "k6");
-    svg.axes(right, &format!("c*_sat boundaries (every {} point)", ordinal(step)), "k5", "k6");
+    svg.axes(&left, "c*_free boundaries (full grid)", "k5", "k6");
+    svg.axes(&right, &format!("c*_sat boundaries (every {} point)", ordinal(g.sat_every)), "k5", "k6");
     let (k5p, k6p) = (scenario.attitude().k5, scenario.attitude().k6);
-    for ax in &panels {
+    for ax in [&left, &right] {
         svg.marker(ax, k5p, k6p, "#000", &format!("scenario ({k5p}, {k6p})"));
     }
     svg.text(
@@ -223,6 +283,48 @@ fn grid_figure(study: &RoaStudy, scenario: &Scenario) -> String {
     );
     svg.text(530.0, ph + 117.0, 11.0, "start", "a line at 1eK separates cells with c* >= 1eK (small gains)");
     svg.text(530.0, ph + 133.0, 11.0, "start", "from cells below it; black square: linearly unstable");
+    svg.finish()
+}
+
+/// The lag-aware law's gain-region heatmap at the scenario's motor lag with
+/// the decade boundaries of c*_lag on the sub-grid.
+fn lag_grid_figure(lg: &LagGainGrid, every: usize, scenario: &Scenario) -> String {
+    let sw = &lg.sweep;
+    let n5 = sw.k5.len();
+    let (pw, ph) = (360.0, 320.0);
+    let mut svg = Svg::new(pw + 300.0, ph + 165.0);
+    let ax = gain_axes(sw, 70.0);
+    let ds = decades(lg.levels.iter().flatten().copied());
+    boundary_panel(&mut svg, &ax, sw, &|a, b| lg.levels[b * n5 + a].unwrap_or(f64::NAN), every.max(1), &ds);
+    // A cross where the budget certified no positive level.
+    let (step, n6) = (every.max(1), sw.k6.len());
+    for (i, l) in lg.levels.iter().enumerate() {
+        if *l == Some(0.0) {
+            let (a, b) = (i % n5, i / n5);
+            let x = ax.left + ((a as f64 + 0.5 * step as f64).min(n5 as f64)) / n5 as f64 * ax.width;
+            let y = ax.top + ax.height - ((b as f64 + 0.5 * step as f64).min(n6 as f64)) / n6 as f64 * ax.height;
+            svg.text_in(x, y + 4.0, 11.0, "middle", "#7f0000", "x");
+        }
+    }
+    decade_legend(&mut svg, 70.0, ph + 113.0, &ds);
+    svg.colour_scale(ax.left + pw + 8.0, ax.top, ph, (0.0, 1.0), "fraction converged", &blues);
+    svg.axes(&ax, &format!("c*_lag boundaries (every {} point)", ordinal(every)), "k5", "k6");
+    let (k5p, k6p) = (scenario.attitude().k5, scenario.attitude().k6);
+    svg.marker(&ax, k5p, k6p, "#000", &format!("scenario ({k5p}, {k6p})"));
+    svg.text(
+        70.0,
+        20.0,
+        12.0,
+        "start",
+        &format!("Lag-aware law, tau_m = {} ms: c*_lag over its gain-region heatmap", sw.tau_m * 1e3),
+    );
+    svg.text(
+        70.0,
+        ph + 155.0,
+        11.0,
+        "start",
+        "a line at 1eK separates cells with c*_lag >= 1eK from cells below; x: none certified at this budget",
+    );
     svg.finish()
 }
 
@@ -420,6 +522,18 @@ pub fn render(
         ReportFile::text(SAT_CERTIFICATE, sat_json),
     ]
     .into_iter()
+    .chain(
+        study
+            .grid
+            .lag
+            .as_ref()
+            .map(|lg| ReportFile::text("gains-lag.svg", lag_grid_figure(lg, study.grid.sat_every, scenario))),
+    )
+    .chain(study.lag.as_ref().map(|l| {
+        let levels = [l.level.certificate.level, l.sat.certificate.level];
+        let tau_ms = l.level.certificate.problem.tau_m * 1e3;
+        ReportFile::text("slices-lag.svg", lag_slices_figure(&l.slices, levels, scenario.attitude().k5, tau_ms))
+    }))
     .chain(
         lag_json
             .into_iter()
@@ -730,6 +844,45 @@ fn lag_section(
         lag.ideal.len(),
         lag.samples.samples
     );
+    let _ = writeln!(
+        md,
+        "\nSlices at `z3 = 0` (the rotors started at the corrected law's torque), each point flown {} s with the \
+         lag-aware law and the motor lag, without noise; the curves are the certified level sets on the slice:\n\n\
+         ![lag-aware slices](slices-lag.svg)",
+        crate::study::roa::campaign::FLIGHT_S
+    );
+    if let Some(lg) = &study.grid.lag {
+        let sw = &lg.sweep;
+        let pts: Vec<(usize, f64)> = lg.levels.iter().enumerate().filter_map(|(i, l)| l.map(|l| (i, l))).collect();
+        let best = |only_all: bool| {
+            pts.iter()
+                .filter(|(i, _)| !only_all || sw.cells[*i].converged == sw.cells[*i].total)
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .map_or("none".to_string(), |&(i, l)| {
+                    format!(
+                        "{l:.3e} at k5 = {:.2}, k6 = {:.2} ({} of {} initial conditions converge there)",
+                        sw.cells[i].k5, sw.cells[i].k6, sw.cells[i].converged, sw.cells[i].total
+                    )
+                })
+        };
+        let none = pts.iter().filter(|(_, l)| *l <= 0.0).count();
+        let _ = writeln!(
+            md,
+            "\nAcross the gains: c*_lag on every {} point of each axis of the gain-region grid ({} cells, budget {} boxes \
+             each, so each level is a lower bound; {none} of them certified no positive level at that budget): {:.0} s \
+             on {} threads, over the gain-region sweep of the lag-aware law at tau_m = {} ms on the same grid ({:.0} s). \
+             The largest c*_lag: {}. Where every initial condition converges: {}.\n\n![gains-lag](gains-lag.svg)\n",
+            ordinal(study.grid.sat_every),
+            pts.len(),
+            study.settings.grid_lag.max_boxes,
+            lg.seconds,
+            rayon::current_num_threads(),
+            sw.tau_m * 1e3,
+            lg.sweep_seconds,
+            best(false),
+            best(true),
+        );
+    }
     Ok(Some((json, sat_json)))
 }
 

@@ -295,8 +295,10 @@ pub fn report_roa(a: &ReportArgs) -> Result<()> {
     start_threads(a.threads)?;
     let s = StudySettings::default();
     let g = sc.gain_region();
-    let bar =
-        progress_bar(a.quiet, (4 + 2 * g.k5_points * g.k6_points) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
+    // The cell, the samples, two slices, the lag-aware cell with its slices; two sweeps and the certified cells; the
+    // lag-aware sweep and its sub-grid.
+    let (n, sub) = (g.k5_points * g.k6_points, g.k5_points.div_ceil(s.sat_every) * g.k6_points.div_ceil(s.sat_every));
+    let bar = progress_bar(a.quiet, (6 + 3 * n + sub) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
     let start = std::time::Instant::now();
     let study = roa_study(&sc, &s, &|| bar.inc(1))?;
     bar.finish_and_clear();

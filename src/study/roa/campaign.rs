@@ -90,6 +90,8 @@ pub struct LagCell {
     pub sat_check: LagSatChecked,
     /// Its search and check times (s).
     pub sat_seconds: (f64, f64),
+    /// Slices at `z3 = 0`: roll and yaw near the certified set.
+    pub slices: Vec<Slice>,
     /// States drawn inside it in the top quarter of the level: with speeds
     /// inside the limits, and of those with an active rate box.
     pub sat_sampled: (usize, usize),
@@ -176,25 +178,18 @@ pub struct Slice {
     pub rates: Vec<f64>,
     /// Per (rate, angle), rate-major: converged without lag or noise.
     pub converged: Vec<bool>,
-    /// Per point: the law's torque attainable.
+    /// Per point: the law's torque (the lag-aware law: its rotor targets) attainable.
     pub attainable: Vec<bool>,
+    /// Per point: a state of the plant (the lag-aware law's slices start the
+    /// rotors at the corrected law's torque, which may lie outside the limits).
+    pub state: Vec<bool>,
     /// The principal inertia about the axis (kg m^2), for the level curves.
     pub inertia: f64,
 }
 
 /// Fly the slice about `axis` over `[0, max_angle]` deg x `[-max_rate, max_rate]` rad/s.
 pub fn slice(scenario: &Scenario, axis: usize, max_angle: f64, max_rate: f64, n: usize) -> Result<Slice, StudyError> {
-    let angles: Vec<f64> = (0..n).map(|i| max_angle * (i as f64 + 0.5) / n as f64).collect();
-    let rates: Vec<f64> = (0..n).map(|i| -max_rate + 2.0 * max_rate * (i as f64 + 0.5) / n as f64).collect();
-    let mut points = Vec::with_capacity(n * n);
-    for &w in &rates {
-        for &a in &angles {
-            let mut x = [0.0; 6];
-            x[axis] = (0.5 * a.to_radians()).sin();
-            x[3 + axis] = w;
-            points.push(x);
-        }
-    }
+    let (angles, rates, points) = slice_points(axis, max_angle, max_rate, n);
     let flown = sampled::fly_states(scenario, &points, FLIGHT_S, false, 7)?;
     let problem = RoaProblem::of(scenario, None)?;
     let pr = problem.prepare()?;
@@ -206,8 +201,51 @@ pub fn slice(scenario: &Scenario, axis: usize, max_angle: f64, max_rate: f64, n:
         rates,
         converged: flown.iter().map(|s| s.converged).collect(),
         attainable,
+        state: vec![true; points.len()],
         inertia: jm[(axis, axis)],
     })
+}
+
+/// [`slice`] for the lag-aware law with the scenario's motor lag, at `z3 = 0`
+/// (the rotors at the corrected law's torque), where `V3 = V2`.
+pub fn slice_lag(
+    scenario: &Scenario,
+    axis: usize,
+    max_angle: f64,
+    max_rate: f64,
+    n: usize,
+) -> Result<Slice, StudyError> {
+    let (angles, rates, points) = slice_points(axis, max_angle, max_rate, n);
+    let points9: Vec<[f64; 9]> =
+        points.iter().map(|x| std::array::from_fn(|k| if k < 6 { x[k] } else { 0.0 })).collect();
+    let flown = sampled::fly_lag_states(scenario, &points9, FLIGHT_S, 8)?;
+    let pr = LagProblem::of(scenario, None)?.prepare()?;
+    let jm = scenario.vehicle().inertia;
+    Ok(Slice {
+        axis,
+        angles,
+        rates,
+        converged: flown.iter().map(|f| f.unwrap_or(false)).collect(),
+        attainable: points9.iter().map(|x| !pr.unattainable_at(x)).collect(),
+        state: flown.iter().map(Option::is_some).collect(),
+        inertia: jm[(axis, axis)],
+    })
+}
+
+/// The grid of a slice: angles (deg), rates (rad/s) and the states `(e, w)`, rate-major.
+fn slice_points(axis: usize, max_angle: f64, max_rate: f64, n: usize) -> (Vec<f64>, Vec<f64>, Vec<[f64; 6]>) {
+    let angles: Vec<f64> = (0..n).map(|i| max_angle * (i as f64 + 0.5) / n as f64).collect();
+    let rates: Vec<f64> = (0..n).map(|i| -max_rate + 2.0 * max_rate * (i as f64 + 0.5) / n as f64).collect();
+    let mut points = Vec::with_capacity(n * n);
+    for &w in &rates {
+        for &a in &angles {
+            let mut x = [0.0; 6];
+            x[axis] = (0.5 * a.to_radians()).sin();
+            x[3 + axis] = w;
+            points.push(x);
+        }
+    }
+    (angles, rates, points)
 }
 
 /// One cell of the gain grid.
@@ -240,6 +278,23 @@ pub struct GainGrid {
     pub sweep: crate::study::gain_region::Sweep,
     /// Its wall time (s).
     pub sweep_seconds: f64,
+    /// The lag-aware law's level on the same sub-grid (`None` without motor lag).
+    pub lag: Option<LagGainGrid>,
+}
+
+/// The lag-aware law's certified level c*_lag on the sub-grid, beside its
+/// gain-region sweep at the scenario's motor lag.
+#[derive(Debug, Clone)]
+pub struct LagGainGrid {
+    /// Per cell of the grid (k6-major), c*_lag on the sub-grid points
+    /// (0 where the budget certified no positive level), `None` elsewhere.
+    pub levels: Vec<Option<f64>>,
+    /// Wall time of the levels (s).
+    pub seconds: f64,
+    /// The gain-region sweep of the lag-aware law at the scenario's motor lag.
+    pub sweep: crate::study::gain_region::Sweep,
+    /// Its wall time (s).
+    pub sweep_seconds: f64,
 }
 
 /// The certified levels on every cell of the scenario's gain-region grid
@@ -251,6 +306,7 @@ pub fn grid(
     scenario: &Scenario,
     sat_every: usize,
     settings: &CellSettings,
+    lag: &SearchSettings,
     progress: &(dyn Fn() + Sync),
 ) -> Result<GainGrid, StudyError> {
     let g = scenario.gain_region();
@@ -281,7 +337,35 @@ pub fn grid(
             Ok(GridCell { k5: k5s[a], k6: k6s[b], free: free.certificate.level, free_upper: free.upper, sat })
         })
         .collect::<Result<Vec<GridCell>, StudyError>>()?;
-    Ok(GainGrid { cells, sat_every, seconds: t.elapsed().as_secs_f64(), sweep, sweep_seconds })
+    let seconds = t.elapsed().as_secs_f64();
+    let tau_m = scenario.vehicle().tau_m;
+    let lag_grid = if tau_m > 0.0 {
+        let t = Instant::now();
+        let sweep = crate::study::gain_region::sweep(scenario, &crate::control::LawKind::LagAware, tau_m, progress)?;
+        let sweep_seconds = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let levels = at
+            .par_iter()
+            .map(|&(a, b)| {
+                if a % sat_every != 0 || b % sat_every != 0 {
+                    return Ok(None);
+                }
+                let sc = scenario.with(&[Override::K5(k5s[a]), Override::K6(k6s[b])])?;
+                let level = match certify_lag(&LagProblem::of(&sc, None)?, lag) {
+                    Ok(l) => l.certificate.level,
+                    // The budget certified no positive level: 0 is the lower bound it proves.
+                    Err(RoaError::Unsupported(_)) => 0.0,
+                    Err(e) => return Err(e.into()),
+                };
+                progress();
+                Ok(Some(level))
+            })
+            .collect::<Result<Vec<Option<f64>>, StudyError>>()?;
+        Some(LagGainGrid { levels, seconds: t.elapsed().as_secs_f64(), sweep, sweep_seconds })
+    } else {
+        None
+    };
+    Ok(GainGrid { cells, sat_every, seconds, sweep, sweep_seconds, lag: lag_grid })
 }
 
 /// The whole study.
@@ -320,6 +404,8 @@ pub struct StudySettings {
     pub lag: SearchSettings,
     /// Its saturated search.
     pub lag_sat: SearchSettings,
+    /// Its searches on the gain sub-grid.
+    pub grid_lag: SearchSettings,
     /// The weight beta of the thrust error in V4 (1/N^2).
     pub beta: f64,
 }
@@ -339,6 +425,7 @@ impl Default for StudySettings {
             samples: 4000,
             lag: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
             lag_sat: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
+            grid_lag: SearchSettings { rel_gap: 0.05, max_boxes: 20_000 },
             beta: super::lag::DEFAULT_BETA,
         }
     }
@@ -360,7 +447,7 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
         slices.push(slice(scenario, axis, 180.0, 20.0, 32)?);
         progress();
     }
-    let grid = grid(scenario, s.sat_every, &s.grid, progress)?;
+    let grid = grid(scenario, s.sat_every, &s.grid, &s.grid_lag, progress)?;
     let lag = if scenario.vehicle().tau_m > 0.0 {
         let (level, check, seconds) = certify_lag_cell(scenario, None, &s.lag)?;
         let (sat, sat_check, sat_seconds) = certify_lag_sat_cell(scenario, None, s.beta, super::MAX_LEVEL, &s.lag_sat)?;
@@ -370,7 +457,25 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
         progress();
         let sat_sampled =
             LagSatProblem::of(scenario, None, s.beta)?.prepare()?.saturated_share(sat.certificate.level, 20_000, 3);
-        Some(LagCell { level, check, seconds, sat, sat_check, sat_seconds, sat_sampled, ideal, realistic, samples })
+        let (a_lag, w_lag) = plain_terms(scenario, level.certificate.level);
+        let mut slices = Vec::new();
+        for axis in [0, 2] {
+            slices.push(slice_lag(scenario, axis, 4.0 * a_lag.max(0.1), 4.0 * w_lag.max(0.01), 32)?);
+        }
+        progress();
+        Some(LagCell {
+            level,
+            check,
+            seconds,
+            sat,
+            sat_check,
+            sat_seconds,
+            sat_sampled,
+            slices,
+            ideal,
+            realistic,
+            samples,
+        })
     } else {
         None
     };

@@ -176,9 +176,8 @@ pub fn sampled_lag(scenario: &Scenario, settings: &SampleSettings) -> Result<Vec
     let sc = &flight.sc;
     let v = sc.vehicle();
     let a = sc.attitude();
-    let (k5, k6, gamma, j) = (a.k5, a.k6, a.gamma, v.inertia);
+    let (k5, gamma, j) = (a.k5, a.gamma, v.inertia);
     let jmax = j.symmetric_eigenvalues().iter().copied().fold(0.0, f64::max);
-    let je = [j[(0, 0)], j[(1, 1)], j[(2, 2)], j[(0, 1)], j[(0, 2)], j[(1, 2)]];
     let minv = v.geometry.mixer_f64().fixed_view::<4, 4>(0, 0).into_owned().try_inverse();
     let Some(minv) = minv else { return Err(StudyError::Search("the mixer is singular".into())) };
     let n = v.geometry.len();
@@ -228,23 +227,7 @@ pub fn sampled_lag(scenario: &Scenario, settings: &SampleSettings) -> Result<Vec
             // The ray left the unit ball of e before its level: dropped, as in [`sampled`].
             continue;
         }
-        let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
-        let t = crate::generated::corrected_law::tau_b(
-            &[x[0], x[1], x[2], e4],
-            &[0.0, 0.0, 0.0, 1.0],
-            &[x[3], x[4], x[5]],
-            &je,
-            k5,
-            k6,
-        );
-        let u = minv * nalgebra::Vector4::new(v.mass * v.gravity, t[0] + x[6], t[1] + x[7], t[2] + x[8]);
-        if u.iter().any(|&ui| !(ui >= v.speed_min * v.speed_min && ui <= v.speed_max * v.speed_max)) {
-            continue;
-        }
-        let mut rotor = crate::allocation::RotorVector::zeros();
-        for k in 0..4 {
-            rotor[k] = u[k].sqrt();
-        }
+        let Some(rotor) = lag_rotors(sc, &minv, &x) else { continue };
         drawn.push((i, x, rotor));
     }
     drawn
@@ -253,6 +236,65 @@ pub fn sampled_lag(scenario: &Scenario, settings: &SampleSettings) -> Result<Vec
             let converged =
                 flight.converges(&[x[0], x[1], x[2], x[3], x[4], x[5]], rotor, run_seed_of(settings.seed, i), i)?;
             Ok(SampledLagState { x, v3: v3(&x), converged })
+        })
+        .collect()
+}
+
+/// The rotor speeds that give the state's torque `tau_des + z3` at hover
+/// thrust, if they lie inside the limits (`minv` the 4-rotor mixer's inverse).
+fn lag_rotors(sc: &Scenario, minv: &nalgebra::Matrix4<f64>, x: &[f64; 9]) -> Option<crate::allocation::RotorVector> {
+    let v = sc.vehicle();
+    let a = sc.attitude();
+    let j = v.inertia;
+    let je = [j[(0, 0)], j[(1, 1)], j[(2, 2)], j[(0, 1)], j[(0, 2)], j[(1, 2)]];
+    let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
+    let t = crate::generated::corrected_law::tau_b(
+        &[x[0], x[1], x[2], e4],
+        &[0.0, 0.0, 0.0, 1.0],
+        &[x[3], x[4], x[5]],
+        &je,
+        a.k5,
+        a.k6,
+    );
+    let u = minv * nalgebra::Vector4::new(v.mass * v.gravity, t[0] + x[6], t[1] + x[7], t[2] + x[8]);
+    if u.iter().any(|&ui| !(ui >= v.speed_min * v.speed_min && ui <= v.speed_max * v.speed_max)) {
+        return None;
+    }
+    let mut rotor = crate::allocation::RotorVector::zeros();
+    for k in 0..4 {
+        rotor[k] = u[k].sqrt();
+    }
+    Some(rotor)
+}
+
+/// Fly each state `(e, w, z3)` for `horizon` s with the lag-aware law and the
+/// scenario's motor lag, without noise, the rotors started as in
+/// [`sampled_lag`]: converged, or `None` where the rotor speeds would lie
+/// outside the limits (not a state).
+pub fn fly_lag_states(
+    scenario: &Scenario,
+    states: &[[f64; 9]],
+    horizon: f64,
+    seed: u64,
+) -> Result<Vec<Option<bool>>, StudyError> {
+    let flight = Flight::new(scenario, crate::control::LawKind::LagAware, horizon, false, false)?;
+    let v = flight.sc.vehicle();
+    if v.geometry.len() != 4 {
+        return Err(StudyError::Search(format!(
+            "lag-aware flights need 4 rotors, this vehicle has {}",
+            v.geometry.len()
+        )));
+    }
+    let minv = v.geometry.mixer_f64().fixed_view::<4, 4>(0, 0).into_owned().try_inverse();
+    let Some(minv) = minv else { return Err(StudyError::Search("the mixer is singular".into())) };
+    states
+        .par_iter()
+        .enumerate()
+        .map(|(i, x)| match lag_rotors(&flight.sc, &minv, x) {
+            Some(rotor) => flight
+                .converges(&[x[0], x[1], x[2], x[3], x[4], x[5]], rotor, crate::sim::seed::run_seed(seed, 24, i), i)
+                .map(Some),
+            None => Ok(None),
         })
         .collect()
 }

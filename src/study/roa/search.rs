@@ -136,6 +136,12 @@ pub(super) trait Prover<const N: usize> {
     fn probe(&mut self, b: &[Interval; N], upper: &mut f64);
     /// A lower bound of the Lyapunov function on `b`.
     fn v_lo(&self, b: &[Interval; N]) -> f64;
+    /// The counterexample of lowest value found so far (for [`size_domain`]).
+    fn counterexample(&self) -> Option<[f64; N]> {
+        None
+    }
+    /// Set it (for [`size_domain`]).
+    fn set_counterexample(&mut self, _x: Option<[f64; N]>) {}
     /// How many open boxes one round splits (1: split one, classify and
     /// probe each child in turn; more: classify every child of the round
     /// at the round's level with [`Prover::classify_batch`], then probe them
@@ -161,6 +167,42 @@ pub(super) struct Found {
     pub(super) boxes: usize,
     /// Whether the box budget stopped it.
     pub(super) budget_hit: bool,
+}
+
+/// Boxes of each short search that sizes a domain before the final one.
+pub const SIZING_BOXES: usize = 50_000;
+
+/// Size a search's domain: starting from `upper`, while a short search (at
+/// most [`SIZING_BOXES`] boxes, or the budget if smaller; at most 4 passes)
+/// over `dom(level)` finds a counterexample below half of `level`, take its
+/// value as the new level. Returns the level to size the final domain for
+/// (`upper` itself when no pass halved it, so that the final search starts
+/// exactly as it would without the passes), the lowest counterexample the
+/// passes found with its value, and the boxes they spent. A larger budget
+/// runs the same passes, so its final search continues the smaller one's.
+pub(super) fn size_domain<const N: usize>(
+    p: &mut impl Prover<N>,
+    upper: f64,
+    s: &SearchSettings,
+    dom: impl Fn(f64) -> [Interval; N],
+) -> (f64, Option<(f64, [f64; N])>, usize) {
+    let short = SearchSettings { max_boxes: SIZING_BOXES.min(s.max_boxes), ..*s };
+    let (mut level, mut boxes, mut best) = (upper, 0, None::<(f64, [f64; N])>);
+    for _ in 0..4 {
+        let mut u = level;
+        boxes += branch_and_bound(p, &dom(level), &mut u, &short).boxes;
+        if u < level
+            && best.is_none_or(|(b, _)| u < b)
+            && let Some(x) = p.counterexample()
+        {
+            best = Some((u, x));
+        }
+        if u > 0.5 * level {
+            break;
+        }
+        level = u;
+    }
+    (level, best, boxes)
 }
 
 /// Best-first branch and bound over `dom`: split the open box of lowest V2

@@ -42,7 +42,7 @@ use crate::study::roa::certificate::MAX_LEVEL;
 use crate::study::roa::dual::{Dual, centred};
 use crate::study::roa::interval::Interval;
 use crate::study::roa::saturated::{AllocatorModel, qp_of};
-use crate::study::roa::search::{Prover, SearchSettings, branch_and_bound};
+use crate::study::roa::search::{Prover, SearchSettings, branch_and_bound, size_domain};
 use crate::study::roa::{Claim, Prepared, RoaError};
 
 /// A box in `(e, z, z3, d)`: [`super::LagBox`] and the thrust error `d` (N).
@@ -384,9 +384,6 @@ pub(super) fn lag_sat_domain(e: f64, z: f64, s: f64, d: f64) -> LagSatBox {
     std::array::from_fn(|k| if k < 9 { h[k] } else { Interval::new(-d, d) })
 }
 
-/// Boxes of each short search that sizes the domain before the final one.
-pub const SIZING_BOXES: usize = 50_000;
-
 /// What the search found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LagSatLevel {
@@ -439,6 +436,10 @@ impl Prover<10> for LagSatProver<'_> {
 
     fn v_lo(&self, b: &LagSatBox) -> f64 {
         self.pr.v4(b).lo
+    }
+
+    fn counterexample(&self) -> Option<[f64; 10]> {
+        self.at
     }
 
     fn batch(&self) -> usize {
@@ -494,20 +495,16 @@ pub fn certify_lag_sat(problem: &LagSatProblem, cap: f64, settings: &SearchSetti
             prover.consider(dir.map(|c| c * t), &mut upper);
         }
     }
-    // The domain is sized for the upper bound; where a first short search
-    // finds a state where V4 rises far below it, size it again (each pass
-    // costs SIZING_BOXES, whatever the budget, so that a larger budget only
-    // continues the same final search), so the boxes near the equilibrium
-    // are not wasted on a level set far larger than the certified one.
-    let short = SearchSettings { max_boxes: SIZING_BOXES.min(settings.max_boxes), ..*settings };
-    let mut first_boxes = 0usize;
-    for _ in 0..4 {
-        let before = upper;
-        let (eb, zb, sb, db) = pr.bounds(upper);
-        first_boxes += branch_and_bound(&mut prover, &lag_sat_domain(eb, zb, sb, db), &mut upper, &short).boxes;
-        if upper > 0.5 * before {
-            break;
-        }
+    // The domain is sized for the upper bound; where short searches find a
+    // state where V4 rises far below it, size it for that, so the boxes near
+    // the equilibrium are not spent on a level set far larger than the
+    // certified one.
+    let (sized, best, first_boxes) = size_domain(&mut prover, upper, settings, |l| {
+        let (e, z, s, d) = pr.bounds(l);
+        lag_sat_domain(e, z, s, d)
+    });
+    if sized < upper {
+        upper = sized;
     }
     let (eb, zb, sb, db) = pr.bounds(upper);
     let dom = lag_sat_domain(eb, zb, sb, db);
@@ -517,6 +514,12 @@ pub fn certify_lag_sat(problem: &LagSatProblem, cap: f64, settings: &SearchSetti
             "{} boxes certified no level above 0 (the boxes around the equilibrium are still too wide): give a larger budget",
             found.boxes
         )));
+    }
+    if let Some((u, x)) = best
+        && u < upper
+    {
+        upper = u;
+        prover.at = Some(x);
     }
     let boxes = first_boxes + found.boxes;
     let certificate = LagSatCertificate {

@@ -4,7 +4,7 @@
 use super::certificate::LagCertificate;
 use super::{LAG_KIND, LagBox, LagPrepared, LagProblem, lag_domain};
 use crate::study::roa::certificate::MAX_LEVEL;
-use crate::study::roa::search::{Prover, SearchSettings, branch_and_bound};
+use crate::study::roa::search::{Prover, SearchSettings, branch_and_bound, size_domain};
 use crate::study::roa::{Claim, RoaError};
 
 /// What the search found.
@@ -16,7 +16,7 @@ pub struct LagLevel {
     pub upper: f64,
     /// Where, `(e, w, z3)`.
     pub upper_state: [f64; 9],
-    /// Boxes evaluated.
+    /// Boxes evaluated, the short searches that sized the domain included.
     pub boxes: usize,
     /// Leaves by claim: outside, attainable, level.
     pub claims: [usize; 3],
@@ -47,6 +47,16 @@ impl Prover<9> for LagProver<'_> {
 
     fn v_lo(&self, b: &LagBox) -> f64 {
         self.pr.v3(b).lo
+    }
+
+    fn counterexample(&self) -> Option<[f64; 9]> {
+        Some(self.at)
+    }
+
+    fn set_counterexample(&mut self, x: Option<[f64; 9]>) {
+        if let Some(x) = x {
+            self.at = x;
+        }
     }
 
     fn batch(&self) -> usize {
@@ -93,9 +103,24 @@ pub fn certify_lag(problem: &LagProblem, settings: &SearchSettings) -> Result<La
         ));
     }
     let mut upper = upper.min(MAX_LEVEL);
+    // Where the axes' first bound is far above the true one (small gains), size the domain by short searches.
+    let (sized, best, first_boxes) = size_domain(&mut prover, upper, settings, |l| {
+        let (e, z, s) = pr.bounds(l);
+        lag_domain(e, z, s)
+    });
+    if sized < upper {
+        upper = sized;
+    }
     let (eb, zb, sb) = pr.bounds(upper);
     let dom = lag_domain(eb, zb, sb);
     let found = branch_and_bound(&mut prover, &dom, &mut upper, settings);
+    // A lower counterexample from the sizing passes than the final search's.
+    if let Some((u, x)) = best
+        && u < upper
+    {
+        upper = u;
+        prover.set_counterexample(Some(x));
+    }
     if found.level <= 0.0 {
         return Err(RoaError::Unsupported(format!(
             "{} boxes certified no level above 0 (the boxes around the equilibrium are still too wide): give a larger budget",
@@ -115,7 +140,7 @@ pub fn certify_lag(problem: &LagProblem, settings: &SearchSettings) -> Result<La
         certificate,
         upper,
         upper_state: prover.at,
-        boxes: found.boxes,
+        boxes: first_boxes + found.boxes,
         claims: [found.claims[0], found.claims[1], found.claims[2]],
         budget_hit: found.budget_hit,
     })
