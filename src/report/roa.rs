@@ -509,7 +509,9 @@ pub fn render(
          square of the box width. The `J^-1` in `w_dot` is enclosed by Cramer's rule. Its saturated level adds the \
          thrust error `d` as a tenth dimension; a leaf may also be proved decreasing, from the enclosures of each \
          rotor's margins (how far the demanded rate lies outside its box) and of the demanded rates, with every \
-         speed above the allocator's floor.\n\n\
+         speed above the allocator's floor. Both lag-aware searches first run up to four short searches (50,000 \
+         boxes each, or the budget if smaller) and size the final domain for the counterexample they find when it \
+         lies below half of the first bound; otherwise the final search starts as it would without them.\n\n\
          A thrust range is supported by the library (`RoaProblem::of(scenario, Some([lo, hi]))`, `LagProblem::of`, \
          `quadstep roa --thrust LO:HI`) but not reported here."
     );
@@ -724,7 +726,11 @@ fn lag_section(
          and at hover a rotor's speed can change by at most `(Omega_max - Omega) / tau_m`. The state found just \
          outside: e = ({:.4}, {:.4}, {:.4}), w = ({:.3}, {:.3}, {:.3}) rad/s, z3 = ({:.4}, {:.4}, {:.4}) N m.\n",
         if lag.level.budget_hit {
-            format!("stopped on its budget of {} boxes", study.settings.lag.max_boxes)
+            format!(
+                "stopped on its budget of {} boxes (after {} boxes of short searches that sized its domain, \
+                 search::size_domain)",
+                study.settings.lag.max_boxes, lag.level.sizing_boxes
+            )
         } else {
             gap(study.settings.lag.rel_gap)
         },
@@ -791,7 +797,10 @@ fn lag_section(
          not. Of {} states drawn inside it (speeds inside the limits, V4 in the top quarter of the level), {} have an \
          active rate box{}. {} On the slice `d = 0`, `V4 = V3`, so the sampled rows below mark both levels.{}\n",
         if sat.budget_hit {
-            format!("stopped on its budget of {} boxes", study.settings.lag_sat.max_boxes)
+            format!(
+                "stopped on its budget of {} boxes (after {} boxes of short searches that sized its domain)",
+                study.settings.lag_sat.max_boxes, sat.sizing_boxes
+            )
         } else {
             gap(study.settings.lag_sat.rel_gap)
         },

@@ -176,7 +176,8 @@ pub struct Slice {
     pub angles: Vec<f64>,
     /// Rates (rad/s).
     pub rates: Vec<f64>,
-    /// Per (rate, angle), rate-major: converged without lag or noise.
+    /// Per (rate, angle), rate-major: converged without noise (and, for the
+    /// corrected law, without motor lag; the lag-aware law's slices fly it).
     pub converged: Vec<bool>,
     /// Per point: the law's torque (the lag-aware law: its rotor targets) attainable.
     pub attainable: Vec<bool>,

@@ -396,6 +396,8 @@ pub struct LagSatLevel {
     pub counterexample: Option<[f64; 10]>,
     /// Boxes evaluated, the short searches that sized the domain included.
     pub boxes: usize,
+    /// Of those, the short searches' ([`crate::study::roa::search::SIZING_BOXES`] each).
+    pub sizing_boxes: usize,
     /// Leaves by claim: outside, attainable, level, decreasing.
     pub claims: [usize; 4],
     /// Whether the search stopped on its box budget before the gap closed.
@@ -537,6 +539,7 @@ pub fn certify_lag_sat(problem: &LagSatProblem, cap: f64, settings: &SearchSetti
         upper,
         counterexample: prover.at,
         boxes,
+        sizing_boxes: first_boxes,
         claims: found.claims,
         budget_hit: found.budget_hit,
     })

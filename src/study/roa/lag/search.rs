@@ -18,6 +18,8 @@ pub struct LagLevel {
     pub upper_state: [f64; 9],
     /// Boxes evaluated, the short searches that sized the domain included.
     pub boxes: usize,
+    /// Of those, the short searches' ([`crate::study::roa::search::SIZING_BOXES`] each).
+    pub sizing_boxes: usize,
     /// Leaves by claim: outside, attainable, level.
     pub claims: [usize; 3],
     /// Whether the search stopped on its box budget before the gap closed.
@@ -141,6 +143,7 @@ pub fn certify_lag(problem: &LagProblem, settings: &SearchSettings) -> Result<La
         upper,
         upper_state: prover.at,
         boxes: first_boxes + found.boxes,
+        sizing_boxes: first_boxes,
         claims: [found.claims[0], found.claims[1], found.claims[2]],
         budget_hit: found.budget_hit,
     })
