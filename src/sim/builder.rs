@@ -284,6 +284,7 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
             delay_line: vec![state.rotor / v.k_m; t.actuator_delay_steps],
             delay_pos: 0,
             rotor_wrench,
+            tau_eff: (f64::NAN, f64::NAN),
         })
     }
 }

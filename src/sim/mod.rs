@@ -33,6 +33,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::allocation::geometry::mul_rotors;
 use crate::allocation::{AllocStatus, AllocationError, Allocator, RotorVector, Wrench};
 use crate::control::{
     AttitudeCommand, AttitudeController, AttitudeInput, AttitudeLaw, PositionControl, PositionController,
@@ -181,6 +182,8 @@ pub struct Simulator<A = AttitudeLaw, P = PositionController, R = WaypointPath> 
     /// `plant.wrench(&state.rotor)`: the plant step's end wrench is the next
     /// step's start wrench, computed once.
     rotor_wrench: Wrench,
+    /// The last `(tau_m, tau_eff)` of a wrench-rate command (NaN before the first).
+    tau_eff: (f64, f64),
 }
 
 impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R> {
@@ -266,9 +269,13 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
                 // constant that makes the period's mean rate the commanded one is
                 // tau_eff = h / (1 - e^(-h/tau_m)) (-> tau_m for h << tau_m, -> h
                 // for tau_m << h; reports/derivation.md, L4, is its limit).
-                let tau_eff = self.dt / -(-self.dt / tau_m).exp_m1();
+                if tau_m != self.tau_eff.0 {
+                    // A law's tau_m does not change within a run: one expm1 per run, not per step.
+                    self.tau_eff = (tau_m, self.dt / -(-self.dt / tau_m).exp_m1());
+                }
+                let tau_eff = self.tau_eff.1;
                 let om = &s.rotor;
-                let f_r = (self.allocator.qp().mixer * om.component_mul(om))[0];
+                let f_r = mul_rotors(&self.allocator.qp().mixer, &om.component_mul(om), self.n_rotors)[0];
                 let rate = Wrench::new((thrust - f_r) / tau_eff, torque_rate.x, torque_rate.y, torque_rate.z);
                 let a = match self.allocator.allocate_rate(&rate, &s.rotor, tau_eff) {
                     Ok(a) => a,

@@ -29,7 +29,7 @@ use core::fmt;
 
 use nalgebra::SMatrix;
 
-use crate::geometry::{MAX_ROTORS, RotorGeometry, RotorVector, Wrench};
+use crate::geometry::{MAX_ROTORS, RotorGeometry, RotorVector, Wrench, mul_rotors};
 use crate::problem::{Allocation, AllocationError, QpData, RotorLimits, RotorMatrix};
 use crate::real::Real;
 
@@ -306,8 +306,9 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         }
         // mask < 2^n <= the table's length, checked in from_qp.
         let e = &self.tables.as_ref()[mask];
-        let x = e.k * d + e.r * xa;
-        let grad = self.qp.h * x - g;
+        let n = self.qp.n;
+        let x = e.k * d + mul_rotors(&e.r, &xa, n);
+        let grad = mul_rotors(&self.qp.h, &x, n) - g;
         (x, grad)
     }
 

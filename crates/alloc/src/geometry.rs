@@ -57,6 +57,24 @@ pub type RotorVector<T = f64> = SVector<T, MAX_ROTORS>;
 /// The mixing matrix type: wrench = M u.
 pub type MixerMatrix<T = f64> = SMatrix<T, 4, MAX_ROTORS>;
 
+/// `m v` over the first `n` columns of `m`, the rotors in use: a rotor-space
+/// vector is zero past `n`, so the columns there would only add signed
+/// zeros. nalgebra forms `m v` column by column in this same order, so the
+/// result is the same to the bit (up to the sign of an exact zero); for a
+/// quadrotor it is half the work of the full product.
+#[inline(always)]
+pub fn mul_rotors<T: Real, const R: usize>(
+    m: &SMatrix<T, R, MAX_ROTORS>,
+    v: &RotorVector<T>,
+    n: usize,
+) -> SVector<T, R> {
+    let mut acc = m.column(0) * v[0];
+    for j in 1..n.min(MAX_ROTORS) {
+        acc += m.column(j) * v[j];
+    }
+    acc
+}
+
 /// Direction a propeller turns, seen from above (from `+z_b`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]

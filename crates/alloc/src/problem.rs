@@ -30,7 +30,7 @@ use core::fmt;
 use nalgebra::{ComplexField, SMatrix};
 use thiserror::Error;
 
-use crate::geometry::{MAX_ROTORS, MixerMatrix, RotorGeometry, RotorVector, Wrench};
+use crate::geometry::{MAX_ROTORS, MixerMatrix, RotorGeometry, RotorVector, Wrench, mul_rotors};
 use crate::real::Real;
 
 /// 8 x 8 matrix over the rotor variables.
@@ -414,7 +414,7 @@ impl<T: Real> QpData<T> {
                 at_max |= 1 << i;
             }
         }
-        let wrench = self.mixer * u;
+        let wrench = mul_rotors(&self.mixer, &u, self.n);
         let e = wrench - d;
         let tol = T::of(T::AXIS_TOLERANCE);
         let gave = |k: usize| e[k].abs() > tol * self.axis_scale[k];
