@@ -768,11 +768,26 @@ fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &Stud
             sweeps.push(quadstep::study::gain_region::sweep(&sc, law, tau, &|| bar.inc(1))?);
         }
     }
-    let mut mismatch = Vec::new();
+    // A sensitivity sweep whose law, plant lag and assumed lag equal a sweep
+    // already flown is the same computation (same inputs, deterministic):
+    // reuse it (6 of the 20 at the defaults) instead of flying it again.
+    let mut mismatch: Vec<quadstep::study::gain_region::Sweep> = Vec::new();
+    let mut reused = 0usize;
     for &(assumed, truth) in &mismatched {
-        use quadstep::study::gain_region::{sweep, sweep_mismatched};
-        mismatch.push(sweep_mismatched(&sc, &LawKind::LagAware, assumed, truth, &|| bar.inc(1))?);
-        mismatch.push(sweep(&sc, &LawKind::Corrected, truth, &|| bar.inc(1))?);
+        use quadstep::study::gain_region::{Sweep, sweep_mismatched};
+        for (law, assumed) in [(LawKind::LagAware, assumed), (LawKind::Corrected, truth)] {
+            let same = |s: &&Sweep| s.law == law.name() && s.tau_m == truth && s.assumed_tau_m == assumed;
+            let done = sweeps.iter().chain(mismatch.iter()).find(same).cloned();
+            let s = match done {
+                Some(s) => {
+                    reused += 1;
+                    bar.inc(cells as u64);
+                    s
+                }
+                None => sweep_mismatched(&sc, &law, assumed, truth, &|| bar.inc(1))?,
+            };
+            mismatch.push(s);
+        }
     }
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
@@ -801,6 +816,9 @@ fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &Stud
         g.initial_conditions,
         rayon::current_num_threads()
     );
+    if reused > 0 {
+        say!("{reused} sensitivity sweeps repeat a sweep already flown: reused, not flown again");
+    }
     say!("report: {}", out.join("README.md").display());
     Ok(())
 }
