@@ -192,8 +192,15 @@ impl Plant {
     /// Wrench `[f, tau_x, tau_y, tau_z]` (body) of the rotor speeds (rad/s), eqs. 14-15.
     #[inline]
     pub fn wrench(&self, speeds: &RotorVector) -> Wrench {
-        // M (Omega o Omega) over the rotors in use (the same to the bit as the full product).
-        crate::allocation::geometry::mul_rotors(&self.mixer, &speeds.component_mul(speeds), self.rotors.n)
+        // M (Omega o Omega) over the rotors in use: the columns past `n` are
+        // zero, and they would only add +0.0 (nalgebra sums column by column
+        // in this same order, so the result is the same to the bit).
+        let n = self.rotors.n;
+        let mut w = self.mixer.column(0) * (speeds[0] * speeds[0]);
+        for i in 1..n {
+            w += self.mixer.column(i) * (speeds[i] * speeds[i]);
+        }
+        w
     }
 
     // Always inlined: called four times per plant step, it was a separate
