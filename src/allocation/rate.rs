@@ -86,6 +86,6 @@ impl Allocator {
             targets[i] = (speeds[i] + tau_m * y[i] / (2.0 * om[i])).clamp(lmin[i], lmax[i]);
             saturated |= (x[i] - free[i]).abs() > 1e-9 * (1.0 + free[i].abs());
         }
-        Ok(RateAllocation { targets, rate: super::geometry::mul_rotors(&mixer, &y, n), demanded: *rate, saturated })
+        Ok(RateAllocation { targets, rate: mixer * y, demanded: *rate, saturated })
     }
 }

@@ -33,7 +33,6 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::allocation::geometry::mul_rotors;
 use crate::allocation::{AllocStatus, AllocationError, Allocator, RotorVector, Wrench};
 use crate::control::{
     AttitudeCommand, AttitudeController, AttitudeInput, AttitudeLaw, PositionControl, PositionController,
@@ -275,7 +274,7 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
                 }
                 let tau_eff = self.tau_eff.1;
                 let om = &s.rotor;
-                let f_r = mul_rotors(&self.allocator.qp().mixer, &om.component_mul(om), self.n_rotors)[0];
+                let f_r = (self.allocator.qp().mixer * om.component_mul(om))[0];
                 let rate = Wrench::new((thrust - f_r) / tau_eff, torque_rate.x, torque_rate.y, torque_rate.z);
                 let a = match self.allocator.allocate_rate(&rate, &s.rotor, tau_eff) {
                     Ok(a) => a,

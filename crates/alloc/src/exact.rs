@@ -216,7 +216,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
     /// The scaled optimum without the box: `K d`.
     #[inline]
     pub fn unconstrained_scaled(&self, d: &Wrench<T>) -> RotorVector<T> {
-        self.k * d
+        mul_k(&self.k, d, self.qp.n)
     }
 
     /// The same least-squares problem (same mixer, weights and regulariser)
@@ -237,7 +237,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
     #[inline]
     fn solve_box(&self, d: &Wrench<T>, lo: &RotorVector<T>, hi: &RotorVector<T>) -> (RotorVector<T>, bool) {
         let n = self.qp.n;
-        let x = self.k * d;
+        let x = mul_k(&self.k, d, n);
         let mut set = [Bound::Free; MAX_ROTORS];
         let mut feasible = true;
         for i in 0..n {
@@ -307,8 +307,8 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         // mask < 2^n <= the table's length, checked in from_qp.
         let e = &self.tables.as_ref()[mask];
         let n = self.qp.n;
-        let x = e.k * d + mul_rotors(&e.r, &xa, n);
-        let grad = mul_rotors(&self.qp.h, &x, n) - g;
+        let x = mul_k(&e.k, d, n) + mul_rr(&e.r, &xa, n);
+        let grad = mul_rr(&self.qp.h, &x, n) - g;
         (x, grad)
     }
 
@@ -352,6 +352,35 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
             }
         }
         best.map(|(_, x)| x).unwrap_or_else(RotorVector::zeros)
+    }
+}
+
+/// `k d` for a rotor-by-wrench matrix (rows past `n` zero): with at most 4
+/// rotors only its top 4 x 4 block is formed, half the work of the 8 x 4
+/// product for a quadrotor and the same to the bit in the rows in use
+/// (nalgebra sums column by column either way).
+#[inline(always)]
+fn mul_k<T: Real>(k: &SMatrix<T, MAX_ROTORS, 4>, d: &Wrench<T>, n: usize) -> RotorVector<T> {
+    if n <= 4 {
+        let mut out = RotorVector::zeros();
+        out.fixed_rows_mut::<4>(0).copy_from(&(k.fixed_view::<4, 4>(0, 0) * d));
+        out
+    } else {
+        k * d
+    }
+}
+
+/// `m v` for a rotor-by-rotor matrix and a rotor vector (both zero past
+/// `n`): with at most 4 rotors its top 4 x 4 block, else the first `n`
+/// columns ([`mul_rotors`]); the same to the bit in the rows in use.
+#[inline(always)]
+fn mul_rr<T: Real>(m: &RotorMatrix<T>, v: &RotorVector<T>, n: usize) -> RotorVector<T> {
+    if n <= 4 {
+        let mut out = RotorVector::zeros();
+        out.fixed_rows_mut::<4>(0).copy_from(&(m.fixed_view::<4, 4>(0, 0) * v.fixed_rows::<4>(0)));
+        out
+    } else {
+        mul_rotors(m, v, n)
     }
 }
 
