@@ -2,7 +2,7 @@
 //! eq. 17): the `f64` face of [`quadstep_alloc::geometry`], where the frames,
 //! the rotor numbering and the wrench map are documented.
 
-pub use quadstep_alloc::geometry::{GeometryError, MAX_ROTORS, Spin, mul_rotors};
+pub use quadstep_alloc::geometry::{GeometryError, MAX_ROTORS, Spin};
 
 /// A body wrench `[f, tau_x, tau_y, tau_z]` (N, N m, body axes).
 pub type Wrench = quadstep_alloc::Wrench<f64>;

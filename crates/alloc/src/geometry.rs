@@ -63,7 +63,7 @@ pub type MixerMatrix<T = f64> = SMatrix<T, 4, MAX_ROTORS>;
 /// result is the same to the bit (up to the sign of an exact zero); for a
 /// quadrotor it is half the work of the full product.
 #[inline(always)]
-pub fn mul_rotors<T: Real, const R: usize>(
+pub(crate) fn mul_rotors<T: Real, const R: usize>(
     m: &SMatrix<T, R, MAX_ROTORS>,
     v: &RotorVector<T>,
     n: usize,

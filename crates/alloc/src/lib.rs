@@ -38,9 +38,7 @@ pub mod real;
 #[cfg(feature = "alloc")]
 pub use exact::VecSolver;
 pub use exact::{ArraySolver, Entry, ExactSolver, Tables};
-pub use geometry::{
-    GeometryError, MAX_ROTORS, MixerMatrix, Rotor, RotorGeometry, RotorVector, Spin, Wrench, mul_rotors,
-};
+pub use geometry::{GeometryError, MAX_ROTORS, MixerMatrix, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
 pub use problem::{AllocStatus, Allocation, AllocationError, Axes, DEMAND_LIMIT, QpData, RotorLimits, RotorMatrix};
 pub use real::Real;
 
