@@ -15,6 +15,25 @@ use serde::{Deserialize, Serialize};
 const SCALE: f64 = 4_294_967_296.0; // 2^32
 const LIMIT: f64 = 2_147_483_647.0; // 2^31 - 1
 
+/// `y.round() as i64` (half away from zero; NaN gives 0) for |y| < 2^63,
+/// without libm's `round`: baseline x86-64 has no rounding instruction, so
+/// `f64::round` is a library call, three per Monte Carlo step. `y as i64`
+/// truncates toward zero; `y - t` is exact (for |y| >= 2^52, y is an
+/// integer and `t as f64 == y`), so the comparisons decide the rounding
+/// exactly as `round` does.
+#[inline]
+fn round_half_away(y: f64) -> i64 {
+    let t = y as i64;
+    let f = y - t as f64;
+    if f >= 0.5 {
+        t + 1
+    } else if f <= -0.5 {
+        t - 1
+    } else {
+        t
+    }
+}
+
 /// Exact count / sum / sum-of-squares accumulator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct ExactMoments {
@@ -30,7 +49,7 @@ impl ExactMoments {
     /// Add one sample.
     #[inline]
     pub fn push(&mut self, x: f64) {
-        let q = (x.clamp(-LIMIT, LIMIT) * SCALE).round() as i64 as i128;
+        let q = round_half_away(x.clamp(-LIMIT, LIMIT) * SCALE) as i128;
         self.n += 1;
         self.s1 += q;
         self.s2 += q * q;
@@ -92,6 +111,37 @@ impl ExactMoments {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The rounding gives what `f64::round` gives on the halves, their
+    /// neighbours one ulp away, the integers above 2^52, the clamp's ends,
+    /// NaN, and two million values: any bit pattern, and ones with a fraction.
+    #[test]
+    fn round_half_away_is_f64_round() {
+        let reference = |y: f64| y.round() as i64;
+        let mut edge = vec![0.0, -0.0, f64::NAN, 2f64.powi(52), 2f64.powi(53) + 2.0, LIMIT * SCALE, -LIMIT * SCALE];
+        for k in -4..=4 {
+            let half = k as f64 + 0.5;
+            edge.extend([half, half.next_up(), half.next_down(), -half, (-half).next_up(), (-half).next_down()]);
+        }
+        edge.extend([0.49999999999999994, -0.49999999999999994, 4503599627370495.5, -4503599627370495.5]);
+        for y in edge {
+            assert_eq!(round_half_away(y), reference(y), "y = {y:e}");
+        }
+        let mut bits = 0x9E37_79B9_7F4A_7C15u64;
+        for _ in 0..1_000_000 {
+            bits ^= bits << 13;
+            bits ^= bits >> 7;
+            bits ^= bits << 17;
+            // Any bit pattern, and one with its exponent moved into [2^-1, 2^53],
+            // where values have a fractional part to round.
+            let fractional = (bits & 0x800F_FFFF_FFFF_FFFF) | ((1022 + (bits >> 52) % 54) << 52);
+            for y in [f64::from_bits(bits), f64::from_bits(fractional)] {
+                if y.abs() < LIMIT * SCALE {
+                    assert_eq!(round_half_away(y), reference(y), "y = {y:e}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn matches_two_pass_and_merges_exactly() {
