@@ -25,13 +25,9 @@ const LIMIT: f64 = 2_147_483_647.0; // 2^31 - 1
 fn round_half_away(y: f64) -> i64 {
     let t = y as i64;
     let f = y - t as f64;
-    if f >= 0.5 {
-        t + 1
-    } else if f <= -0.5 {
-        t - 1
-    } else {
-        t
-    }
+    // Without branches: the remainder of a noisy sample is as likely above a
+    // half as below, so a branch on it would be mispredicted half the time.
+    t + i64::from(f >= 0.5) - i64::from(f <= -0.5)
 }
 
 /// Exact count / sum / sum-of-squares accumulator.
