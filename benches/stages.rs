@@ -13,7 +13,8 @@ use quadstep::plant::disturbance::GaussMarkov;
 use quadstep::plant::sensors::Sensors;
 use quadstep::plant::{Plant, PlantState};
 use quadstep::quat;
-use rand::SeedableRng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::hint::black_box;
 
@@ -91,6 +92,54 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.finish();
+
+    // The "draw noise in batches": a step's 12 Gaussian draws (gyro,
+    // Euler angles, force, torque) one at a time from the run's generator, as
+    // the loop draws them, against the same 12 values taken from a block of
+    // 64 drawn ahead in one loop. Measured side by side: no gain (performance.md).
+    let mut g = c.benchmark_group("gaussian_draws_12");
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+    g.bench_function("one_at_a_time", |b| {
+        b.iter(|| {
+            let mut x = [0.0; 12];
+            for v in &mut x {
+                *v = rng.sample(StandardNormal);
+            }
+            black_box(x)
+        })
+    });
+    let mut block = DrawnAhead { rng: Xoshiro256PlusPlus::seed_from_u64(7), values: [0.0; 64], next: 64 };
+    g.bench_function("from_a_block_of_64", |b| {
+        b.iter(|| {
+            let mut x = [0.0; 12];
+            for v in &mut x {
+                *v = block.draw();
+            }
+            black_box(x)
+        })
+    });
+    g.finish();
+}
+
+/// Standard normal draws made 64 at a time, handed out in the order drawn
+/// (the same sequence as drawing one at a time).
+struct DrawnAhead {
+    rng: Xoshiro256PlusPlus,
+    values: [f64; 64],
+    next: usize,
+}
+
+impl DrawnAhead {
+    fn draw(&mut self) -> f64 {
+        if self.next == self.values.len() {
+            for v in &mut self.values {
+                *v = self.rng.sample(StandardNormal);
+            }
+            self.next = 0;
+        }
+        self.next += 1;
+        self.values[self.next - 1]
+    }
 }
 
 criterion_group!(benches, bench);
