@@ -125,7 +125,7 @@ proptest! {
         };
         let sc = Scenario::paper();
         let (v, a) = (sc.vehicle(), sc.allocation());
-        for kind in [AllocatorKind::Exact, AllocatorKind::Clip, AllocatorKind::Px4] {
+        for kind in [AllocatorKind::Exact, AllocatorKind::ExactWls, AllocatorKind::Clip, AllocatorKind::Px4] {
             let mut alloc = Allocator::new(kind, &v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max).unwrap();
             if let Ok(r) = alloc.allocate(&d) {
                 prop_assert!(r.speeds.iter().all(|&w| w >= v.speed_min && w <= v.speed_max), "{kind:?} {d:?}");

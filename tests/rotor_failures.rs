@@ -8,7 +8,8 @@
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use quadstep::allocation::{
-    AllocStatus, Allocator, AllocatorKind, ExactSolver, Rotor, RotorGeometry, RotorLimits, Spin, Wrench, ranges,
+    AllocStatus, Allocator, AllocatorKind, ExactSolver, Rotor, RotorGeometry, RotorLimits, Spin, TorqueBounds, Wrench,
+    ranges,
 };
 
 const KF: f64 = 1.57e-5;
@@ -88,10 +89,10 @@ fn failure_ranges_shrink_the_healthy_ones() {
     for n in [4, 6, 8] {
         let g = if n == 4 { RotorGeometry::plus(0.277, KF, KT).unwrap() } else { ring(n) };
         let all = RotorLimits::uniform(n, 0.0, WMAX);
-        let healthy = ranges(&g, WEIGHTS, 1e-9, &all, HOVER).unwrap();
+        let healthy = ranges(&g, WEIGHTS, 1e-9, &all, TorqueBounds::Unbounded, HOVER).unwrap();
         assert_eq!(healthy.hover_gives_way, Default::default());
         for out in 0..n {
-            let r = ranges(&g, WEIGHTS, 1e-9, &all.with_failed(out), HOVER).unwrap();
+            let r = ranges(&g, WEIGHTS, 1e-9, &all.with_failed(out), TorqueBounds::Unbounded, HOVER).unwrap();
             assert!(r.thrust_max < healthy.thrust_max, "{n}/{out}");
             for ((lo, hi), (hlo, hhi)) in [(r.roll, healthy.roll), (r.pitch, healthy.pitch), (r.yaw, healthy.yaw)] {
                 assert!(lo >= hlo - 1e-9 && hi <= hhi + 1e-9, "{n}/{out}: [{lo}, {hi}] outside [{hlo}, {hhi}]");
@@ -138,7 +139,7 @@ proptest! {
             limits = limits.with_failed(f);
         }
         let d = Wrench::new(d.0, d.1, d.2, d.3);
-        for kind in [AllocatorKind::Exact, AllocatorKind::Clip, AllocatorKind::Px4] {
+        for kind in [AllocatorKind::Exact, AllocatorKind::ExactWls, AllocatorKind::Clip, AllocatorKind::Px4] {
             let mut a = Allocator::with_limits(kind, &g, WEIGHTS, 1e-9, &limits).unwrap();
             let r = a.allocate(&d).unwrap();
             prop_assert_eq!(r.demanded, d);

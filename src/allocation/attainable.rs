@@ -6,11 +6,13 @@
 //! Each figure is what the allocator returns for a demand beyond reach on
 //! one axis (10 times that axis' full scale) with the others held at hover:
 //! the best the weighted least-squares QP can do in its priority order, not
-//! the boundary of the attainable set along the axis alone.
+//! the boundary of the attainable set along the axis alone. With the torque
+//! bounds ([`TorqueBounds::ZeroToDemand`]) the other torque axes stay at
+//! zero, so each range is that of the axis alone at zero torque on the others.
 
 use super::exact::ExactSolver;
 use super::geometry::{RotorGeometry, Wrench};
-use super::problem::{AllocationError, Axes, RotorLimits};
+use super::problem::{AllocationError, Axes, QpData, RotorLimits, TorqueBounds};
 
 /// Ranges of one layout under one set of limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,15 +30,18 @@ pub struct AttainableRanges {
     pub hover_gives_way: Axes,
 }
 
-/// The ranges for `geometry` with `weights`, regulariser `rho` and `limits`, at hover thrust `thrust` (N).
+/// The ranges for `geometry` with `weights`, regulariser `rho`, `limits` and
+/// torque `bounds`, at hover thrust `thrust` (N).
 pub fn ranges(
     geometry: &RotorGeometry,
     weights: [f64; 4],
     rho: f64,
     limits: &RotorLimits,
+    bounds: TorqueBounds,
     thrust: f64,
 ) -> Result<AttainableRanges, AllocationError> {
-    let mut solver = ExactSolver::with_limits(geometry, weights, rho, limits)?;
+    let mut solver =
+        ExactSolver::from_qp(QpData::with_limits(geometry, weights, rho, limits)?.with_torque_bounds(bounds))?;
     let scale = solver.qp().axis_scale;
     let mut along = |axis: usize, sign: f64| -> Result<f64, AllocationError> {
         let mut d = Wrench::new(thrust, 0.0, 0.0, 0.0);

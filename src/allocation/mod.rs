@@ -2,10 +2,13 @@
 //! torque `tau_b` (N m) to rotor speeds inside their limits.
 //!
 //! The problem ([`problem`]) is a box-constrained weighted least-squares QP in
-//! `u = Omega^2` (squared rotor speeds). It has two solvers that return the same optimum: the exact
-//! active-set solver ([`ExactSolver`], the default, for flight code) and
-//! clarabel ([`ClarabelSolver`], the reference). Two baselines show what the
-//! QP buys: [`ClipAllocator`] and [`Px4Allocator`].
+//! `u = Omega^2` (squared rotor speeds), by default with each torque axis
+//! bounded between zero and its demand ([`TorqueBounds::ZeroToDemand`]: an
+//! axis that gives way is never reversed or enlarged; `exact`), or without
+//! those bounds (`exact-wls`). Each has two solvers that return the same
+//! optimum: the exact active-set solver ([`ExactSolver`], for flight code)
+//! and clarabel ([`ClarabelSolver`], the reference). Two baselines show what
+//! the QP buys: [`ClipAllocator`] and [`Px4Allocator`].
 //!
 //! ```
 //! use quadstep::allocation::{Allocator, AllocatorKind, RotorGeometry, Wrench, AllocStatus};
@@ -38,7 +41,7 @@ pub use attainable::{AttainableRanges, ranges};
 pub use baselines::{ClipAllocator, Px4Allocator};
 pub use exact::ExactSolver;
 pub use geometry::{MAX_ROTORS, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
-pub use problem::{AllocStatus, Allocation, AllocationError, Axes, QpData, RotorLimits};
+pub use problem::{AXIS_TOLERANCE, AllocStatus, Allocation, AllocationError, Axes, QpData, RotorLimits, TorqueBounds};
 pub use qp::ClarabelSolver;
 pub use rate::RateAllocation;
 
@@ -67,12 +70,20 @@ pub fn standard_demands() -> Vec<Wrench> {
 
 /// Allocator choice.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum AllocatorKind {
-    /// Box-constrained weighted least squares, exact active-set solver.
+    /// The default: the weighted least-squares QP with each torque axis
+    /// bounded between zero and its demand (never reversed, never
+    /// enlarged; [`TorqueBounds::ZeroToDemand`]), exact active-set solver.
     Exact,
-    /// The same QP solved by clarabel.
+    /// The same bounded QP solved by clarabel (the reference of `exact`).
     Clarabel,
+    /// The box-constrained weighted least-squares QP without the torque
+    /// bounds (the default before 0.2), exact active-set solver: an axis
+    /// that gives way may be reversed or enlarged to buy another.
+    ExactWls,
+    /// The unbounded QP solved by clarabel (the reference of `exact-wls`).
+    ClarabelWls,
     /// The exact inverse clipped to the speed limits.
     Clip,
     /// PX4-style sequential desaturation.
@@ -81,27 +92,49 @@ pub enum AllocatorKind {
 
 impl AllocatorKind {
     /// Every allocator.
-    pub const ALL: [AllocatorKind; 4] =
-        [AllocatorKind::Exact, AllocatorKind::Clarabel, AllocatorKind::Clip, AllocatorKind::Px4];
+    pub const ALL: [AllocatorKind; 6] = [
+        AllocatorKind::Exact,
+        AllocatorKind::Clarabel,
+        AllocatorKind::ExactWls,
+        AllocatorKind::ClarabelWls,
+        AllocatorKind::Clip,
+        AllocatorKind::Px4,
+    ];
 
     /// The name used in configs, on the CLI and in reports.
     pub fn name(self) -> &'static str {
         match self {
             AllocatorKind::Exact => "exact",
             AllocatorKind::Clarabel => "clarabel",
+            AllocatorKind::ExactWls => "exact-wls",
+            AllocatorKind::ClarabelWls => "clarabel-wls",
             AllocatorKind::Clip => "clip",
             AllocatorKind::Px4 => "px4",
         }
+    }
+
+    /// The torque bounds of the QP allocators (unbounded for the others,
+    /// whose QP data only carry limits and status).
+    pub fn torque_bounds(self) -> TorqueBounds {
+        match self {
+            AllocatorKind::Exact | AllocatorKind::Clarabel => TorqueBounds::ZeroToDemand,
+            _ => TorqueBounds::Unbounded,
+        }
+    }
+
+    /// Whether this allocator claims never to reverse or enlarge a torque
+    /// axis that gives way (`tests/allocation_sign.rs` checks the claim).
+    pub fn preserves_torque_signs(self) -> bool {
+        self.torque_bounds() == TorqueBounds::ZeroToDemand
     }
 }
 
 impl std::str::FromStr for AllocatorKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        AllocatorKind::ALL
-            .into_iter()
-            .find(|a| a.name() == s)
-            .ok_or_else(|| format!("unknown allocator {s:?}; allowed: exact, clarabel, clip, px4"))
+        AllocatorKind::ALL.into_iter().find(|a| a.name() == s).ok_or_else(|| {
+            format!("unknown allocator {s:?}; allowed: exact, clarabel, exact-wls, clarabel-wls, clip, px4")
+        })
     }
 }
 
@@ -148,14 +181,8 @@ impl Allocator {
         speed_min: f64,
         speed_max: f64,
     ) -> Result<Self, AllocationError> {
-        Ok(match kind {
-            AllocatorKind::Exact => Self::Exact(ExactSolver::new(geometry, weights, rho, speed_min, speed_max)?),
-            AllocatorKind::Clarabel => {
-                Self::Clarabel(Box::new(ClarabelSolver::new(geometry, weights, rho, speed_min, speed_max)?))
-            }
-            AllocatorKind::Clip => Self::Clip(ClipAllocator::new(geometry, speed_min, speed_max)?),
-            AllocatorKind::Px4 => Self::Px4(Px4Allocator::new(geometry, speed_min, speed_max)?),
-        })
+        let qp = QpData::new(geometry, weights, rho, speed_min, speed_max)?;
+        Self::with_limits(kind, geometry, weights, rho, &qp.limits)
     }
 
     /// The chosen allocator with limits of each rotor (rad/s; a failed rotor
@@ -167,10 +194,13 @@ impl Allocator {
         rho: f64,
         limits: &RotorLimits,
     ) -> Result<Self, AllocationError> {
+        let qp = || -> Result<QpData, AllocationError> {
+            Ok(QpData::with_limits(geometry, weights, rho, limits)?.with_torque_bounds(kind.torque_bounds()))
+        };
         Ok(match kind {
-            AllocatorKind::Exact => Self::Exact(ExactSolver::with_limits(geometry, weights, rho, limits)?),
-            AllocatorKind::Clarabel => {
-                Self::Clarabel(Box::new(ClarabelSolver::with_limits(geometry, weights, rho, limits)?))
+            AllocatorKind::Exact | AllocatorKind::ExactWls => Self::Exact(ExactSolver::from_qp(qp()?)?),
+            AllocatorKind::Clarabel | AllocatorKind::ClarabelWls => {
+                Self::Clarabel(Box::new(ClarabelSolver::from_qp(qp()?)?))
             }
             AllocatorKind::Clip => Self::Clip(ClipAllocator::with_limits(geometry, limits)?),
             AllocatorKind::Px4 => Self::Px4(Px4Allocator::with_limits(geometry, limits)?),

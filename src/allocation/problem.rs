@@ -21,11 +21,15 @@
 //! regularisation, relative: `c` is the mean diagonal of the scaled Hessian,
 //! so `rho = 1e-9` moves the optimum by about 1e-9 of full scale.
 //!
+//! The default allocator (`exact`) adds the torque bounds
+//! `min(0, d_k) <= (M u)_k <= max(0, d_k)` for roll, pitch and yaw
+//! ([`TorqueBounds::ZeroToDemand`]; the crate `quadstep-alloc` states why).
+//!
 //! Solvers work in the scaled variable `x in [x_lo, 1]`, with the objective
 //! divided by `c`, so the Hessian `H` has unit mean diagonal: that keeps the
 //! interior-point reference well conditioned and the KKT residual meaningful.
 
-pub use quadstep_alloc::problem::{AllocStatus, AllocationError, Axes, DEMAND_LIMIT};
+pub use quadstep_alloc::problem::{AllocStatus, AllocationError, Axes, DEMAND_LIMIT, TorqueBounds};
 
 /// 8 x 8 matrix over the rotor variables.
 pub type RotorMatrix = quadstep_alloc::RotorMatrix<f64>;

@@ -1,4 +1,5 @@
-//! The allocation QP solved by clarabel (an interior-point reference).
+//! The allocation QP solved by clarabel (an interior-point reference), with
+//! or without the torque bounds of [`TorqueBounds::ZeroToDemand`].
 //!
 //! One [`DefaultSolver`] is built at construction and reused: each call only
 //! updates the linear term `q = -B d` (presolve off, so data updates are
@@ -13,13 +14,88 @@ use clarabel::solver::{
 };
 
 use super::geometry::{RotorGeometry, RotorVector, Wrench};
-use super::problem::{Allocation, AllocationError, QpData, RotorLimits};
+use super::problem::{Allocation, AllocationError, QpData, RotorLimits, TorqueBounds};
 
 /// clarabel-backed solver of the allocation QP.
 pub struct ClarabelSolver {
     qp: QpData,
     solver: DefaultSolver<f64>,
     q: Vec<f64>,
+}
+
+/// The solved x, or the status as an error.
+fn solution(solver: &DefaultSolver<f64>, n: usize) -> Result<RotorVector, AllocationError> {
+    let status = solver.solution.status;
+    if status != SolverStatus::Solved {
+        return Err(AllocationError::Solver(status_name(status)));
+    }
+    let mut x = RotorVector::zeros();
+    for i in 0..n {
+        x[i] = solver.solution.x[i];
+    }
+    Ok(x)
+}
+
+/// P: the upper triangle of H, column by column.
+fn hessian(qp: &QpData) -> CscMatrix<f64> {
+    let n = qp.n;
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for j in 0..n {
+        for i in 0..=j {
+            rowval.push(i);
+            nzval.push(qp.h[(i, j)]);
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(n, n, colptr, rowval, nzval)
+}
+
+/// The constraints `A x + s = b`, `s` in the cones: first, with the torque
+/// bounds of demand `d`, one zero-cone row `(M S x)_k = 0` per torque axis
+/// demanded zero; then the box, `x <= upper` and `-x <= -lower`; then per
+/// other torque axis `(M S x)_k <= hi_k` and `-(M S x)_k <= -lo_k`. Without
+/// `d`, the box alone.
+fn constraints(qp: &QpData, d: Option<&Wrench>) -> (CscMatrix<f64>, Vec<f64>, Vec<SupportedConeT<f64>>) {
+    let n = qp.n;
+    let (lo, hi) = match d {
+        Some(d) => qp.axis_bounds(d),
+        None => (Wrench::repeat(f64::NEG_INFINITY), Wrench::repeat(f64::INFINITY)),
+    };
+    let equal: Vec<usize> = (1..4).filter(|&k| lo[k] == hi[k]).collect();
+    let slab: Vec<usize> = (1..4).filter(|&k| lo[k] < hi[k] && lo[k].is_finite() && hi[k].is_finite()).collect();
+    let ne = equal.len();
+    let rows = ne + 2 * n + 2 * slab.len();
+    let ms = |k: usize, j: usize| qp.mixer[(k, j)] * qp.scale[j];
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for j in 0..n {
+        for (r, &k) in equal.iter().enumerate() {
+            rowval.push(r);
+            nzval.push(ms(k, j));
+        }
+        rowval.extend_from_slice(&[ne + j, ne + n + j]);
+        nzval.extend_from_slice(&[1.0, -1.0]);
+        for (r, &k) in slab.iter().enumerate() {
+            rowval.extend_from_slice(&[ne + 2 * n + 2 * r, ne + 2 * n + 2 * r + 1]);
+            nzval.extend_from_slice(&[ms(k, j), -ms(k, j)]);
+        }
+        colptr.push(rowval.len());
+    }
+    let a = CscMatrix::new(rows, n, colptr, rowval, nzval);
+    let mut b = vec![0.0; rows];
+    for i in 0..n {
+        b[ne + i] = qp.upper[i];
+        b[ne + n + i] = -qp.lower[i];
+    }
+    for (r, &k) in slab.iter().enumerate() {
+        b[ne + 2 * n + 2 * r] = hi[k];
+        b[ne + 2 * n + 2 * r + 1] = -lo[k];
+    }
+    let mut cones = Vec::new();
+    if ne > 0 {
+        cones.push(SupportedConeT::ZeroConeT(ne));
+    }
+    cones.push(SupportedConeT::NonnegativeConeT(rows - ne));
+    (a, b, cones)
 }
 
 impl std::fmt::Debug for ClarabelSolver {
@@ -87,31 +163,9 @@ impl ClarabelSolver {
     /// A solver of already validated QP data.
     pub fn from_qp(qp: QpData) -> Result<Self, AllocationError> {
         let n = qp.n;
-        // P: upper triangle of H, column by column.
-        let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-        for j in 0..n {
-            for i in 0..=j {
-                rowval.push(i);
-                nzval.push(qp.h[(i, j)]);
-            }
-            colptr.push(rowval.len());
-        }
-        let p = CscMatrix::new(n, n, colptr, rowval, nzval);
-        // A = [I; -I], b = [upper; -lower]: x <= upper and -x <= -lower.
-        let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-        for j in 0..n {
-            rowval.extend_from_slice(&[j, n + j]);
-            nzval.extend_from_slice(&[1.0, -1.0]);
-            colptr.push(rowval.len());
-        }
-        let a = CscMatrix::new(2 * n, n, colptr, rowval, nzval);
-        let mut b = vec![0.0; 2 * n];
-        for i in 0..n {
-            b[i] = qp.upper[i];
-            b[n + i] = -qp.lower[i];
-        }
+        let p = hessian(&qp);
+        let (a, b, cones) = constraints(&qp, None);
         let q = vec![0.0; n];
-        let cones = [SupportedConeT::NonnegativeConeT(2 * n)];
         let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings())
             .map_err(|_| AllocationError::Solver("setup failed"))?;
         Ok(Self { qp, solver, q })
@@ -128,17 +182,20 @@ impl ClarabelSolver {
         for i in 0..self.qp.n {
             self.q[i] = -g[i];
         }
+        if self.qp.torque_bounds == TorqueBounds::ZeroToDemand {
+            // The torque rows depend on the demand, and a zero demand makes
+            // its axis an equality (a zero cone, which an interior point
+            // needs: two opposite inequalities have no interior), so the
+            // reference builds its problem afresh for each demand.
+            let (a, b, cones) = constraints(&self.qp, Some(d));
+            let mut solver = DefaultSolver::new(&hessian(&self.qp), &self.q, &a, &b, &cones, settings())
+                .map_err(|_| AllocationError::Solver("setup failed"))?;
+            solver.solve();
+            return solution(&solver, self.qp.n);
+        }
         self.solver.update_q(&self.q).map_err(|_| AllocationError::Solver("data update failed"))?;
         self.solver.solve();
-        let status = self.solver.solution.status;
-        if status != SolverStatus::Solved {
-            return Err(AllocationError::Solver(status_name(status)));
-        }
-        let mut x = RotorVector::zeros();
-        for i in 0..self.qp.n {
-            x[i] = self.solver.solution.x[i];
-        }
-        Ok(x)
+        solution(&self.solver, self.qp.n)
     }
 
     /// Allocate the demand `[f, tau_x, tau_y, tau_z]` (N, N m, body).

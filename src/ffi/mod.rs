@@ -1,5 +1,6 @@
 //! The C ABI of the allocator: create one from a rotor geometry, per-rotor
-//! speed limits and weights, allocate demands into caller-provided arrays
+//! speed limits and weights (the torque-bounded objective by default,
+//! `qs_allocator_set_objective` for the unbounded one), allocate demands into caller-provided arrays
 //! with a saturation status, free it. No global state (one allocator per
 //! thread); every function checks its pointers and returns an error code.
 //! Panics are caught at the boundary (with `panic = "unwind"`, the default;
@@ -18,7 +19,9 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use nalgebra::Vector3;
 
-use crate::allocation::{ExactSolver, MAX_ROTORS, Rotor, RotorGeometry, RotorLimits, Spin, Wrench};
+use crate::allocation::{
+    ExactSolver, MAX_ROTORS, QpData, Rotor, RotorGeometry, RotorLimits, Spin, TorqueBounds, Wrench,
+};
 
 /// Success.
 pub const QS_OK: i32 = 0;
@@ -127,8 +130,10 @@ pub unsafe extern "C" fn qs_allocator_new(
             limits = limits.with_rotor(i, lo[i], hi[i]);
         }
         let geometry = RotorGeometry::new(&rotors).map_err(|_| QS_ERR_GEOMETRY)?;
-        let solver =
-            ExactSolver::with_limits(&geometry, [w[0], w[1], w[2], w[3]], rho, &limits).map_err(|_| QS_ERR_SETTINGS)?;
+        let qp = QpData::with_limits(&geometry, [w[0], w[1], w[2], w[3]], rho, &limits)
+            .map_err(|_| QS_ERR_SETTINGS)?
+            .with_torque_bounds(TorqueBounds::ZeroToDemand);
+        let solver = ExactSolver::from_qp(qp).map_err(|_| QS_ERR_SETTINGS)?;
         Ok(Box::new(QsAllocator { solver, n: n_rotors }))
     });
     let (ptr, code) = match result {
@@ -197,6 +202,44 @@ pub unsafe extern "C" fn qs_allocate(
     })
 }
 
+/// The objective of [`qs_allocator_new`]: weighted least squares with each
+/// torque axis delivered between zero and its demand, never reversed or
+/// enlarged (the default).
+pub const QS_OBJECTIVE_BOUNDED: i32 = 0;
+/// Weighted least squares without the torque bounds (an axis that gives way
+/// may be reversed or enlarged to buy another).
+pub const QS_OBJECTIVE_WLS: i32 = 1;
+
+/// Choose the objective of `allocator`: [`QS_OBJECTIVE_BOUNDED`] (what
+/// [`qs_allocator_new`] makes) or [`QS_OBJECTIVE_WLS`]. Returns `QS_OK`,
+/// `QS_ERR_NULL`, or `QS_ERR_SETTINGS` for another value (then nothing changes).
+///
+/// # Safety
+/// `allocator` must be NULL or come from [`qs_allocator_new`] and not be
+/// freed, and not be in use by another thread.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn qs_allocator_set_objective(allocator: *mut QsAllocator, objective: i32) -> i32 {
+    guarded(QS_ERR_INTERNAL, || {
+        if allocator.is_null() {
+            return QS_ERR_NULL;
+        }
+        let bounds = match objective {
+            QS_OBJECTIVE_BOUNDED => TorqueBounds::ZeroToDemand,
+            QS_OBJECTIVE_WLS => TorqueBounds::Unbounded,
+            _ => return QS_ERR_SETTINGS,
+        };
+        // SAFETY: non-null, from qs_allocator_new, not aliased during this call.
+        let a = unsafe { &mut *allocator };
+        match ExactSolver::from_qp(a.solver.qp().clone().with_torque_bounds(bounds)) {
+            Ok(s) => {
+                a.solver = s;
+                QS_OK
+            }
+            Err(_) => QS_ERR_SETTINGS,
+        }
+    })
+}
+
 /// The number of rotors of `allocator` (0 for NULL).
 ///
 /// # Safety
@@ -230,7 +273,7 @@ pub extern "C" fn qs_error_message(code: i32) -> *const c_char {
         QS_ERR_NULL => b"a required pointer is NULL\0",
         QS_ERR_ROTORS => b"the rotor count must be 4 to 8\0",
         QS_ERR_GEOMETRY => b"unusable geometry: non-finite or degenerate positions or coefficients, or a spin not +1/-1\0",
-        QS_ERR_SETTINGS => b"speed limits (0 <= min <= max, finite, some rotor able to turn), weights (> 0) or rho (0..1e-2) out of range\0",
+        QS_ERR_SETTINGS => b"speed limits (0 <= min <= max, finite, some rotor able to turn), weights (> 0), rho (0..1e-2) or objective (QS_OBJECTIVE_BOUNDED or QS_OBJECTIVE_WLS) out of range\0",
         QS_ERR_DEMAND => b"demand not finite, negative thrust, or beyond 1e6 times what the rotors can give\0",
         _ => b"internal error\0",
     };

@@ -63,6 +63,19 @@
 #define QS_AXIS_YAW 8
 
 /**
+ * The objective of [`qs_allocator_new`]: weighted least squares with each
+ * torque axis delivered between zero and its demand, never reversed or
+ * enlarged (the default).
+ */
+#define QS_OBJECTIVE_BOUNDED 0
+
+/**
+ * Weighted least squares without the torque bounds (an axis that gives way
+ * may be reversed or enlarged to buy another).
+ */
+#define QS_OBJECTIVE_WLS 1
+
+/**
  * An allocator (opaque to C).
  */
 typedef struct QsAllocator QsAllocator;
@@ -137,6 +150,17 @@ int32_t qs_allocate(struct QsAllocator *allocator,
                     const double *demand,
                     double *speeds,
                     struct QsStatus *status);
+
+/**
+ * Choose the objective of `allocator`: [`QS_OBJECTIVE_BOUNDED`] (what
+ * [`qs_allocator_new`] makes) or [`QS_OBJECTIVE_WLS`]. Returns `QS_OK`,
+ * `QS_ERR_NULL`, or `QS_ERR_SETTINGS` for another value (then nothing changes).
+ *
+ * # Safety
+ * `allocator` must be NULL or come from [`qs_allocator_new`] and not be
+ * freed, and not be in use by another thread.
+ */
+int32_t qs_allocator_set_objective(struct QsAllocator *allocator, int32_t objective);
 
 /**
  * The number of rotors of `allocator` (0 for NULL).

@@ -1,20 +1,22 @@
 //! `reports/allocation.md`: how each allocator treats saturating demands,
-//! on the standard demand set ([`crate::allocation::standard_demands`]).
+//! on the standard demand set ([`crate::allocation::standard_demands`]),
+//! whether it reverses or enlarges a torque, and how the vehicle flies with
+//! it across motor lags (the study in [`crate::study::allocation`]).
 
 use std::fmt::Write as _;
 
 use nalgebra::Vector3;
 
 use crate::allocation::{
-    AllocStatus, Allocator, AllocatorKind, ExactSolver, Rotor, RotorGeometry, RotorLimits, Spin, Wrench, ranges,
-    standard_demands,
+    AllocStatus, AllocatorKind, ExactSolver, Rotor, RotorGeometry, RotorLimits, Spin, Wrench, ranges,
 };
+use crate::control::LawKind;
 use crate::params::Scenario;
 use crate::report::output::{ReportFile, code_block};
 use crate::report::svg::{Axes, Svg};
+use crate::study::allocation::{AllocationStudy, KINDS, LoopCell, LoopTable, SIGN_DEMANDS, SignCounts};
 use crate::units::RAD_S_TO_RPM;
 
-const KINDS: [AllocatorKind; 4] = AllocatorKind::ALL;
 const COLORS: [&str; 4] = ["#1f5fbf", "#7fb3ff", "#d2462d", "#2a9d3a"];
 const AXES: [&str; 4] = ["thrust f (N)", "roll tau_x (N m)", "pitch tau_y (N m)", "yaw tau_z (N m)"];
 const SWEEPS: [&str; 6] = [
@@ -59,11 +61,19 @@ fn failures(md: &mut String, scenario: &Scenario) -> Result<(), super::RenderErr
          {:.0}-{:.0} rpm, the weights above, exact allocator (`allocation::ranges`). Thrust: what it delivers for a \
          thrust beyond reach with zero torque demanded (the torques it then delivers need not be zero); torque ranges: delivered at the hover thrust {hover:.2} N for a demand beyond \
          reach on that axis alone; last column: the axes that give way (achieved off the demand by more than 1e-6 \
-         of the axis' full scale) when exactly hover is demanded. The hexa- and octocopter are rings with the \
+         of the axis' full scale) when exactly hover is demanded. With the scenario's allocator `{}`{}. The hexa- and octocopter are rings with the \
          vehicle's arm length {} m and rotor coefficients, spins alternating, rotor 1 on x_b.\n",
         v.speed_min * RAD_S_TO_RPM,
         v.speed_max * RAD_S_TO_RPM,
-        v.arm_length
+        v.arm_length,
+        a.allocator.name(),
+        if a.allocator.preserves_torque_signs() {
+            ", which never invents a torque: where no speeds give zero torque with thrust, hover's thrust gives way \
+             instead (a quadrotor with a rotor out has only zero speeds for zero torque; `exact-wls` keeps thrust \
+             and gives up yaw, which is what a rotor-failure controller that lets the vehicle spin needs)"
+        } else {
+            ""
+        }
     );
     let _ = writeln!(
         md,
@@ -78,7 +88,7 @@ fn failures(md: &mut String, scenario: &Scenario) -> Result<(), super::RenderErr
         let all = RotorLimits::uniform(g.len(), v.speed_min, v.speed_max);
         for out in std::iter::once(None).chain((0..g.len()).map(Some)) {
             let limits = out.map_or(all, |i| all.with_failed(i));
-            let r = ranges(g, a.weights, a.regularization, &limits, hover)?;
+            let r = ranges(g, a.weights, a.regularization, &limits, a.allocator.torque_bounds(), hover)?;
             let gave = r.hover_gives_way.to_string();
             let _ = writeln!(
                 md,
@@ -112,36 +122,161 @@ fn failures(md: &mut String, scenario: &Scenario) -> Result<(), super::RenderErr
     let ((soft, soft_most), (hard, hard_most)) = (share(a.weights)?, share(strict)?);
     let _ = writeln!(
         md,
-        "\nWith rotor 1 of the scenario's vehicle out, hover's error relative to each axis' full scale is {soft} with \
+        "\nWith rotor 1 of the scenario's vehicle out and `exact-wls`, hover's error relative to each axis' full scale is {soft} with \
          the weights above ({soft_most} gives way most; soft priorities let the other axes share the loss). With \
          near-strict weights {strict:?} it is {hard} ({hard_most} gives way most)."
     );
     Ok(())
 }
 
-/// One allocator's results: per demand (demanded, achieved, status).
-pub type AllocatorRows = (AllocatorKind, Vec<(Wrench, Wrench, AllocStatus)>);
+fn fmt_wrench(x: &Wrench) -> String {
+    format!("[{:.3}, {:.3}, {:.3}, {:.3}]", x[0], x[1], x[2], x[3])
+}
 
-/// Allocation results: per allocator, per demand, the achieved wrench.
-pub fn evaluate(scenario: &Scenario) -> Result<Vec<AllocatorRows>, crate::allocation::AllocationError> {
+/// The mechanism section: why the unbounded QP buys roll with yaw, with the
+/// vehicle's own numbers.
+fn mechanism(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
     let v = scenario.vehicle();
     let a = scenario.allocation();
-    let mut out = Vec::new();
-    for kind in KINDS {
-        let mut alloc = Allocator::new(kind, &v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max)?;
-        let mut rows = Vec::new();
-        for d in standard_demands() {
-            let r = alloc.allocate(&d)?;
-            rows.push((d, r.wrench, r.status));
+    let scale = st.axis_scale;
+    let r0 = &v.geometry.rotors()[0];
+    let ratio = r0.k_tau / r0.k_f;
+    let w = a.weights;
+    // Equal cost: w_x e_x^2 = w_z e_z^2, so one N m of roll buys sqrt(w_x / w_z) N m of yaw.
+    let exchange = (w[1] / w[3]).sqrt();
+    let _ = writeln!(
+        md,
+        "\n## Why weighted least squares reverses a torque\n\n\
+         The unbounded QP (`exact-wls`) minimises `sum_k W_k (achieved_k - demanded_k)^2` over the rotor speeds. \
+         Its weights are in the axes' own units (N, N m), and the axes' reach differs: on this vehicle \
+         k_tau/k_f = {ratio:.3} m against an arm of {:.3} m, so all rotors at full speed span {:.2} N m of yaw \
+         against {:.2} N m of roll (full scales, `QpData::axis_scale`: thrust {:.2} N, roll {:.2}, pitch {:.2}, yaw \
+         {:.2} N m). With roll weighted {} and yaw {}, a yaw error of {exchange:.0} N m costs what a roll error of 1 N m \
+         costs, and the yaw axis has room for errors that large: the QP gives up yaw torque nobody asked for, of \
+         either sign, wherever that buys a little roll, pitch or thrust.\n",
+        v.arm_length, scale[3], scale[1], scale[0], scale[1], scale[2], scale[3], w[1], w[3],
+    );
+    let _ = writeln!(
+        md,
+        "| demand [f; tau_x, tau_y, tau_z] | allocator | delivered | rotor speeds (rpm) |\n|---|---|---|---|"
+    );
+    for (what, d, rows) in &st.cases {
+        for (k, wrench, speeds) in rows {
+            let rpm: Vec<String> = (0..v.geometry.len()).map(|i| format!("{:.0}", speeds[i] * RAD_S_TO_RPM)).collect();
+            let _ = writeln!(
+                md,
+                "| {} ({what}) | {} | {} | {} |",
+                fmt_wrench(d),
+                k.name(),
+                fmt_wrench(wrench),
+                rpm.join(", ")
+            );
         }
-        out.push((kind, rows));
     }
-    Ok(out)
+    let first_wls = st.cases[0].2.iter().find(|r| r.0 == AllocatorKind::ExactWls).map_or(f64::NAN, |r| r.1[3]);
+    let _ = writeln!(
+        md,
+        "\nAt the first demand the rotors that give roll (on the y_b arm) go to their limits, and to hold thrust near \
+         hover (weight {}) the QP slows the other pair: the two pairs spin in opposite senses, so the yaw torque \
+         `(k_tau/k_f) (f_1 + f_3 - f_2 - f_4)` swings to {:.2} N m. Holding yaw at zero instead would need the \
+         other pair to carry as much thrust as the roll pair, and the QP finds thrust error ({}) dearer than yaw \
+         error ({}). At the second demand it goes further and reverses the demanded yaw. In the closed loop \
+         (below) that yaw torque spins the vehicle up at every saturated corner; the yaw error it leaves is then \
+         part of the attitude error the law answers, with more saturated demands, and the rotors sit pinned at \
+         their limits while the vehicle's heading runs away.\n\n\
+         The default `exact` solves the same QP with each torque axis bounded between zero and its demand \
+         (`TorqueBounds::ZeroToDemand`): an axis that gives way keeps its sign and is never enlarged, an \
+         attainable demand is still met exactly (it lies inside the bounds), the weights still set the priority \
+         among the axes that give way, and thrust may give way either way. Its exact solver is the same active \
+         set method with the axes' bounds in the active set (an active bound shifts the demand the box QP sees; \
+         crates/alloc/src/exact.rs), checked against clarabel solving the same constrained problem \
+         (tests/allocation_sign.rs).\n",
+        w[0], first_wls, w[0], w[3],
+    );
+}
+
+fn signs_table(md: &mut String, counts: &[SignCounts]) {
+    let _ = writeln!(
+        md,
+        "\n| allocator | saturating | some axis reversed | some axis enlarged | reversed or enlarged | of them on yaw |\n|---|---|---|---|---|---|"
+    );
+    for c in counts {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} ({:.1} %) | {} |",
+            c.kind.name(),
+            c.saturating,
+            c.reversed,
+            c.enlarged,
+            c.either,
+            if c.saturating > 0 { 100.0 * c.either as f64 / c.saturating as f64 } else { 0.0 },
+            c.yaw
+        );
+    }
+}
+
+fn cell_text(c: &LoopCell) -> String {
+    match c.peak_phi_deg {
+        Some(p) => format!("{p:.1}"),
+        None => "diverges".into(),
+    }
+}
+
+fn loop_section(md: &mut String, t: &LoopTable) {
+    let taus: Vec<String> = t.taus.iter().map(|x| format!("{:.0} ms", x * 1e3)).collect();
+    let _ = writeln!(
+        md,
+        "\n## In the closed loop\n\n\
+         The paper's mission at {} m/s, seed {}, every uncertainty on (`quadstep simulate --speed {} --seed {} \
+         --law L --allocator A` with `rotors.tau_m` set): peak Phi after the first second (deg), or `diverges`; \
+         below it the time the demand was not met (s) and the largest yaw rate (rad/s). Only the allocator \
+         changes along a column of one law, only the lag along a row.\n",
+        t.speed, t.seed, t.speed, t.seed
+    );
+    let _ = writeln!(md, "| law | allocator | {} |", taus.join(" | "));
+    let _ = writeln!(md, "|---|---|{}", "---|".repeat(taus.len()));
+    for (law, kind, cells) in &t.rows {
+        let c: Vec<String> = cells.iter().map(cell_text).collect();
+        let _ = writeln!(md, "| {} | {} | {} |", law.name(), kind.name(), c.join(" | "));
+    }
+    let _ = writeln!(md, "\n| law | allocator | {} |", taus.join(" | "));
+    let _ = writeln!(md, "|---|---|{}", "---|".repeat(taus.len()));
+    for (law, kind, cells) in &t.rows {
+        let c: Vec<String> =
+            cells.iter().map(|c| format!("{:.2} s, {:.1} rad/s", c.time_saturated, c.max_yaw_rate)).collect();
+        let _ = writeln!(md, "| {} | {} | {} |", law.name(), kind.name(), c.join(" | "));
+    }
+    // The claim the issue asks to hold: the default no worse than clip (within 1 deg) wherever clip flies.
+    let row = |law: LawKind, k: AllocatorKind| t.rows.iter().find(|(l, a, _)| *l == law && *a == k).map(|r| &r.2);
+    if let (Some(ex), Some(cl)) =
+        (row(LawKind::Corrected, AllocatorKind::Exact), row(LawKind::Corrected, AllocatorKind::Clip))
+    {
+        let mut worse = Vec::new();
+        let mut flown = 0;
+        for (i, (e, c)) in ex.iter().zip(cl).enumerate() {
+            if let Some(pc) = c.peak_phi_deg {
+                flown += 1;
+                match e.peak_phi_deg {
+                    Some(pe) if pe <= pc + 1.0 => {}
+                    _ => worse.push(format!("{} ({} against {pc:.1})", taus[i], cell_text(e))),
+                }
+            }
+        }
+        let _ = writeln!(
+            md,
+            "\nThe corrected law with `exact` against `clip` at the {flown} lags where clip flies: {}.",
+            if worse.is_empty() {
+                "no worse at any (peak Phi within 1 deg of clip's, or lower)".to_string()
+            } else {
+                format!("**worse** at {}", worse.join(", "))
+            }
+        );
+    }
 }
 
 /// The page and its figure (`allocation.md`, `allocation_errors.svg`).
-pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, super::RenderError> {
-    let res = evaluate(scenario)?;
+pub fn render(scenario: &Scenario, st: &AllocationStudy, command: &str) -> Result<Vec<ReportFile>, super::RenderError> {
+    let res = &st.sweeps;
     let n = res[0].1.len();
     // Figure: one panel per axis, error (achieved - demanded) against demand index.
     let (pw, ph) = (520.0, 200.0);
@@ -149,7 +284,7 @@ pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, sup
     for (k, name) in AXES.iter().enumerate() {
         let mut lo: f64 = -1e-3;
         let mut hi: f64 = 1e-3;
-        for (_, rows) in &res {
+        for (_, rows) in res {
             for (d, w, _) in rows {
                 lo = lo.min(w[k] - d[k]);
                 hi = hi.max(w[k] - d[k]);
@@ -179,13 +314,22 @@ pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, sup
     let figure = ReportFile::text("allocation_errors.svg", svg.finish());
     let mut md = String::new();
     let _ = writeln!(md, "# Rotor allocation under saturation\n\nGenerated by:\n\n{}\n", code_block("sh", command));
+    let gaps: Vec<String> =
+        st.reference_gap.iter().map(|(e, c, g)| format!("`{}` and `{}` {:.1e}", e.name(), c.name(), g)).collect();
     let _ = writeln!(
         md,
         "Configuration hash `{}`. {} rotors, rotor speeds {:.0}-{:.0} rpm, weights thrust {}, roll {}, pitch {}, \
-         yaw {} (roll and pitch over thrust over yaw), regularisation {:e}. `exact` and `clarabel` solve the same \
-         box-constrained weighted least-squares QP in u = w^2 (src/allocation/problem.rs); `clip` is the inverse of \
-         the mixing matrix clipped to the limits; `px4` is PX4-style sequential desaturation (thrust shifted first, \
-         then roll/pitch reduced, yaw reduced last).\n",
+         yaw {} (roll and pitch over thrust over yaw), regularisation {:e}; the scenario's allocator is `{}`. \
+         `exact` (the default) solves the box-constrained weighted least-squares QP in u = w^2 with each torque axis \
+         bounded between zero and its demand; `exact-wls` the same QP without those bounds (the default before); \
+         `clarabel` and `clarabel-wls` solve the same two problems by interior point, as references (largest \
+         achieved-wrench difference relative to full scale over the standard demands and every 50th demand of the \
+         sign study: {}); `clip` is the inverse of the mixing matrix clipped to the limits; `px4` is PX4's \
+         sequential desaturation with airmode off, PX4's default (ported from PX4-Autopilot's \
+         `ControlAllocationSequentialDesaturation::mixAirmodeDisabled` and `mixYaw`: thrust only ever reduced, \
+         roll and pitch shifted by unbounded gains, yaw added against limits raised 15 % and taken back out of \
+         thrust, then clipped; its own unit tests pass, src/allocation/baselines.rs). This page took \
+         {:.1} s on {} threads.\n",
         scenario.config_hash(),
         scenario.vehicle().geometry.len(),
         scenario.vehicle().speed_min * crate::units::RAD_S_TO_RPM,
@@ -194,9 +338,27 @@ pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, sup
         scenario.allocation().weights[1],
         scenario.allocation().weights[2],
         scenario.allocation().weights[3],
-        scenario.allocation().regularization
+        scenario.allocation().regularization,
+        scenario.allocation().allocator.name(),
+        gaps.join(", "),
+        st.wall,
+        st.threads,
     );
-    let _ = writeln!(md, "![wrench error per axis](allocation_errors.svg)\n");
+    mechanism(&mut md, scenario, st);
+    let _ = writeln!(
+        md,
+        "\n## Reversed or enlarged torques\n\n\
+         Uniform random demands, thrust 2-30 N, roll and pitch torque within +-4 N m, yaw within +-6 N m (a fixed \
+         stream, `study::allocation::sign_demands`). Of the demands an allocator cannot meet: how many had a torque \
+         axis that gave way (off its demand by more than 1e-6 of full scale) delivered with the opposite sign or \
+         non-zero where zero was asked (reversed), or larger than asked, same sign (enlarged). The first 400 \
+         demands:"
+    );
+    signs_table(&mut md, &st.signs_400);
+    let _ = writeln!(md, "\nAll {SIGN_DEMANDS} demands:");
+    signs_table(&mut md, &st.signs);
+    loop_section(&mut md, &st.table);
+    let _ = writeln!(md, "\n![wrench error per axis](allocation_errors.svg)\n");
     let _ = writeln!(md, "## RMS wrench error per sweep and axis (achieved - demanded)\n");
     let _ = writeln!(
         md,
@@ -205,7 +367,7 @@ pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, sup
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     let w = scenario.allocation().weights;
     for (s, sweep) in SWEEPS.iter().enumerate() {
-        for (kind, rows) in &res {
+        for (kind, rows) in res {
             let seg = &rows[s * 8..(s + 1) * 8];
             let mut rms = [0.0; 4];
             let mut cost = 0.0;
@@ -234,16 +396,14 @@ pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, sup
     let loss = |k: usize, axis: usize| (res[k].1[last].1[axis] - res[k].1[last].0[axis]).abs();
     let _ = writeln!(
         md,
-        "\nThe QP allocators give the lowest weighted cost on every sweep by construction (they minimise it); \
-         `exact` and `clarabel` agree (tests/allocation_optimality.rs). Clipping spreads the loss over all axes \
-         including roll and pitch; PX4-style desaturation protects roll and pitch by moving thrust, which costs \
-         altitude authority when thrust is what saturates. The QP's weights are soft priorities: it minimises \
-         `w_f e_f^2 + w_x e_x^2 + ...` in N and N m, so with weights {} : {} at the largest demand of sweep 4 it \
+        "\n`exact-wls` gives the lowest weighted cost on every sweep by construction (it minimises it); `exact` \
+         minimises the same cost under the torque bounds, so its cost is at least `exact-wls`'s and it never \
+         pays for it in a reversed or enlarged torque. Clipping spreads the loss over all axes including roll and \
+         pitch; PX4's desaturation protects roll and pitch by lowering thrust (never raising it), which costs \
+         altitude authority when thrust is what saturates. The weights are soft priorities: at the largest demand of sweep 4 `exact` \
          gives up {:.2} N m of roll and {:.2} N of thrust, where PX4's sequential scheme gives up {:.2} N m of roll \
          and {:.2} N of thrust. For a near-strict priority raise the roll and pitch weights (e.g. 1e4) in \
          `[allocation]`.\n",
-        w[0],
-        w[1],
         loss(0, 1),
         loss(0, 0),
         loss(3, 1),
@@ -251,8 +411,10 @@ pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, sup
     );
     failures(&mut md, scenario)?;
     let _ = writeln!(md, "\n## Every demand\n");
-    let _ =
-        writeln!(md, "| # | demand [f, tx, ty, tz] | exact | clip | px4 | exact status |\n|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| # | demand [f, tx, ty, tz] | exact | exact-wls | clip | px4 | exact status |\n|---|---|---|---|---|---|---|"
+    );
     for j in 0..n {
         let (d, e, st) = &res[0].1[j];
         let f = |x: &Wrench| format!("[{:.2}, {:.3}, {:.3}, {:.3}]", x[0], x[1], x[2], x[3]);
@@ -260,8 +422,15 @@ pub fn render(scenario: &Scenario, command: &str) -> Result<Vec<ReportFile>, sup
             AllocStatus::Exact => "exact".to_string(),
             AllocStatus::Saturated { axes } => format!("saturated ({})", axes),
         };
-        let _ =
-            writeln!(md, "| {j} | {} | {} | {} | {} | {status} |", f(d), f(e), f(&res[2].1[j].1), f(&res[3].1[j].1));
+        let _ = writeln!(
+            md,
+            "| {j} | {} | {} | {} | {} | {} | {status} |",
+            f(d),
+            f(e),
+            f(&res[1].1[j].1),
+            f(&res[2].1[j].1),
+            f(&res[3].1[j].1)
+        );
     }
     Ok(vec![figure, ReportFile::text("allocation.md", md)])
 }

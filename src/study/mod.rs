@@ -3,6 +3,7 @@
 //! runs from a validated scenario ([`crate::params`]) and any
 //! [`crate::control::AttitudeDesign`], and returns results that reports render.
 
+pub mod allocation;
 pub mod gain_region;
 pub mod lag;
 pub mod linear;

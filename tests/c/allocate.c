@@ -53,15 +53,25 @@ int main(void) {
     for (int i = 0; i < 4; i++) CHECK(speeds[i] >= 0 && speeds[i] <= wmax, "speed %d = %g", i, speeds[i]);
     qs_allocator_free(a);
 
-    /* Rotor 1 failed: held at 0, yaw gives way at hover. */
+    /* Rotor 1 failed: held at 0. The default objective invents no torque, and on a
+     * + quadrotor only zero speeds give zero torque, so hover's thrust gives way;
+     * the unbounded objective keeps thrust and gives up yaw instead. */
     hi[0] = 0.0;
     a = qs_allocator_new(4, pos, spin, k_f, k_tau, lo, hi, weights, 1e-9, &err);
     CHECK(a != NULL, "create with a failed rotor: %s", qs_error_message(err));
     const double still[4] = {11.772, 0.0, 0.0, 0.0};
     CHECK(qs_allocate(a, still, speeds, &st) == QS_OK, "allocate, rotor 1 out");
     CHECK(speeds[0] == 0.0, "failed rotor at %g", speeds[0]);
-    CHECK(st.gave_way & QS_AXIS_YAW, "yaw gives way: %d", st.gave_way);
+    CHECK(st.gave_way == QS_AXIS_THRUST, "bounded: only thrust gives way: %d", st.gave_way);
+    /* Within the bound's slack: 1e-6 of the yaw full scale (16.3 N m). */
+    CHECK(fabs(st.achieved[3]) <= 1.7e-5, "bounded: no yaw invented: %g", st.achieved[3]);
     CHECK((st.rotors_at_min & 1) && (st.rotors_at_max & 1), "a failed rotor is at both limits");
+    CHECK(qs_allocator_set_objective(a, QS_OBJECTIVE_WLS) == QS_OK, "set the unbounded objective");
+    CHECK(qs_allocator_set_objective(a, 7) == QS_ERR_SETTINGS, "an unknown objective");
+    CHECK(qs_allocator_set_objective(NULL, QS_OBJECTIVE_WLS) == QS_ERR_NULL, "NULL allocator, objective");
+    CHECK(qs_allocate(a, still, speeds, &st) == QS_OK, "allocate, rotor 1 out, unbounded");
+    CHECK(st.gave_way & QS_AXIS_YAW, "unbounded: yaw gives way: %d", st.gave_way);
+    CHECK(st.achieved[0] > 11.0, "unbounded: thrust mostly kept: %g", st.achieved[0]);
 
     /* Bad inputs: an error code, nothing written, nothing crashes. */
     const double nan_demand[4] = {NAN, 0, 0, 0};

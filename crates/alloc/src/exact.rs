@@ -30,7 +30,7 @@ use core::fmt;
 use nalgebra::SMatrix;
 
 use crate::geometry::{MAX_ROTORS, RotorGeometry, RotorVector, Wrench, mul_rotors};
-use crate::problem::{Allocation, AllocationError, QpData, RotorLimits, RotorMatrix};
+use crate::problem::{Allocation, AllocationError, QpData, RotorLimits, RotorMatrix, TorqueBounds};
 use crate::real::Real;
 
 /// State of one variable in the active-set iteration.
@@ -90,6 +90,11 @@ pub type VecSolver<T> = ExactSolver<T, alloc::vec::Vec<Entry<T>>>;
 pub struct ExactSolver<T: Real, S: Tables<T>> {
     /// `H^-1 B`: the unconstrained optimum is `k d`.
     k: SMatrix<T, MAX_ROTORS, 4>,
+    /// The scaled mixer `M S`: the wrench of a scaled x is `ms x`.
+    ms: SMatrix<T, 4, MAX_ROTORS>,
+    /// Whether some speeds inside the limits give zero torque, so that the
+    /// torque bounds always admit a solution.
+    zero_torque: bool,
     qp: QpData<T>,
     fallbacks: u64,
     /// One entry per free mask.
@@ -184,7 +189,27 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
             }
             *entry = Entry { k: kf.map(T::of), r: rf.map(T::of) };
         }
-        Ok(Self { k, qp, fallbacks: 0, tables })
+        let mut ms = q64.mixer;
+        for i in 0..MAX_ROTORS {
+            ms.column_mut(i).scale_mut(q64.scale[i]);
+        }
+        let mut solver = Self { k, ms: ms.map(T::of), zero_torque: true, qp, fallbacks: 0, tables };
+        if solver.qp.torque_bounds == TorqueBounds::ZeroToDemand {
+            // Zero torque with any thrust: the bounds' smallest case. When
+            // it is feasible every demand's bounds are (they contain zero).
+            let (_, viol) = solver.enumerate_bounded(&Wrench::zeros());
+            solver.zero_torque = viol <= T::of(BOUNDED_KKT_TOL);
+        }
+        Ok(solver)
+    }
+
+    /// Whether some speeds inside the limits give zero torque (always with
+    /// lower limits 0): then [`TorqueBounds::ZeroToDemand`] admits a
+    /// solution for every demand. When not (a rotor out with a positive
+    /// idle speed), a demand whose bounds no speeds meet is allocated by the
+    /// unbounded objective.
+    pub fn zero_torque_attainable(&self) -> bool {
+        self.zero_torque
     }
 
     /// The QP this solver solves.
@@ -205,10 +230,14 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         Ok(self.qp.finish(&x, d))
     }
 
-    /// The scaled optimum x (u = x Omega_max^2) for a checked demand.
+    /// The scaled optimum x (u = x Omega_max^2) for a checked demand, with
+    /// the torque bounds of the solver's QP.
     #[inline]
     pub fn solve_scaled(&mut self, d: &Wrench<T>) -> RotorVector<T> {
-        let (x, fell_back) = self.solve_box(d, &self.qp.lower, &self.qp.upper);
+        let (x, fell_back) = match self.qp.torque_bounds {
+            TorqueBounds::Unbounded => self.solve_box(d, &self.qp.lower, &self.qp.upper),
+            TorqueBounds::ZeroToDemand => self.solve_bounded(d),
+        };
         self.fallbacks += u64::from(fell_back);
         x
     }
@@ -219,7 +248,8 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         mul_k(&self.k, d, self.qp.n)
     }
 
-    /// The same least-squares problem (same mixer, weights and regulariser)
+    /// The same least-squares problem (same mixer, weights and regulariser,
+    /// never the torque bounds: a rate has no demand to keep the sign of)
     /// in a box given per call: `lo <= x <= hi` entrywise (scaled like x;
     /// `lo_i == hi_i` holds variable i fixed). The tables do not depend on
     /// the box, so any box costs what the solver's own does. For boxes that
@@ -230,6 +260,242 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         let (x, fell_back) = self.solve_box(d, lo, hi);
         self.fallbacks += u64::from(fell_back);
         x
+    }
+
+    /// The QP with the torque axes bounded between zero and the demand: a
+    /// primal-dual active set over the rotors' bounds and the axes' bounds
+    /// together; true when it fell back to enumeration.
+    ///
+    /// An active axis bound `(M S x)_k = b_k` enters the stationarity
+    /// condition as `nu_k (M S)_k^T`, and `(M S)_k^T = c / W_k B e_k`, so the
+    /// bounded QP's optimum is the box QP's optimum for the shifted demand
+    /// `d' = d + delta` with `delta_k = -c nu_k / W_k` on the active axes (of
+    /// the sign that pushes the axis back inside its bound). For a set of
+    /// free rotors F the box QP's free variables are affine in the demand
+    /// (`K_F d' + R_F x_A`), so the shift that puts each active axis on its
+    /// bound solves `P_AA delta_A = b_A - w0_A`, `P = M S K_F`: a system of
+    /// at most 3 equations. The same tables as the unbounded solver, no
+    /// more storage.
+    #[inline]
+    fn solve_bounded(&self, d: &Wrench<T>) -> (RotorVector<T>, bool) {
+        let n = self.qp.n;
+        let (lo, hi) = (&self.qp.lower, &self.qp.upper);
+        let (alo, ahi) = self.qp.axis_bounds(d);
+        let x = mul_k(&self.k, d, n);
+        let mut set = [Bound::Free; MAX_ROTORS];
+        let mut feasible = true;
+        for i in 0..n {
+            if lo[i] == hi[i] {
+                set[i] = Bound::Lower;
+                feasible &= x[i] == lo[i];
+            } else if x[i] < lo[i] {
+                set[i] = Bound::Lower;
+                feasible = false;
+            } else if x[i] > hi[i] {
+                set[i] = Bound::Upper;
+                feasible = false;
+            }
+        }
+        let mut axes = [Bound::Free; 4];
+        let w = mul_ms(&self.ms, &x, n);
+        for k in 1..4 {
+            if w[k] > ahi[k] {
+                axes[k] = Bound::Upper;
+                feasible = false;
+            } else if w[k] < alo[k] {
+                axes[k] = Bound::Lower;
+                feasible = false;
+            }
+        }
+        if feasible {
+            return (x, false);
+        }
+        let g = self.qp.g(d);
+        for _ in 0..4 * (n + 3) {
+            let Some(s) = self.solve_bounded_with(&set, &axes, d, &g, &alo, &ahi) else {
+                break;
+            };
+            let mut changed = false;
+            for i in 0..n {
+                if lo[i] == hi[i] {
+                    continue;
+                }
+                let next = match set[i] {
+                    Bound::Free if s.x[i] < lo[i] => Bound::Lower,
+                    Bound::Free if s.x[i] > hi[i] => Bound::Upper,
+                    Bound::Lower if s.grad[i] < T::zero() => Bound::Free,
+                    Bound::Upper if s.grad[i] > T::zero() => Bound::Free,
+                    b => b,
+                };
+                changed |= next != set[i];
+                set[i] = next;
+            }
+            for k in 1..4 {
+                let equality = alo[k] == ahi[k];
+                let next = match axes[k] {
+                    Bound::Free if s.w[k] > ahi[k] => Bound::Upper,
+                    Bound::Free if s.w[k] < alo[k] => Bound::Lower,
+                    Bound::Upper if !equality && s.delta[k] > T::zero() => Bound::Free,
+                    Bound::Lower if !equality && s.delta[k] < T::zero() => Bound::Free,
+                    b => b,
+                };
+                changed |= next != axes[k];
+                axes[k] = next;
+            }
+            if !changed {
+                return (s.x, false);
+            }
+        }
+        let (x, viol) = self.enumerate_bounded(d);
+        if viol <= T::of(BOUNDED_KKT_TOL) || self.zero_torque {
+            (x, true)
+        } else {
+            // No speeds meet these bounds (zero torque unattainable): the
+            // unbounded objective, as the solver's docs say.
+            (self.solve_box(d, lo, hi).0, true)
+        }
+    }
+
+    /// The bounded QP's stationary point for a joint active set (rotors at
+    /// their bounds, axes at theirs); `None` when the active axes' system is
+    /// singular (the free rotors cannot move those axes independently).
+    #[inline]
+    fn solve_bounded_with(
+        &self,
+        set: &[Bound; MAX_ROTORS],
+        axes: &[Bound; 4],
+        d: &Wrench<T>,
+        g: &RotorVector<T>,
+        alo: &Wrench<T>,
+        ahi: &Wrench<T>,
+    ) -> Option<BoundedPoint<T>> {
+        let n = self.qp.n;
+        let (lo, hi) = (&self.qp.lower, &self.qp.upper);
+        let mut xa = RotorVector::zeros();
+        let mut mask = 0usize;
+        for i in 0..n {
+            match set[i] {
+                Bound::Free => mask |= 1 << i,
+                Bound::Lower => xa[i] = lo[i],
+                Bound::Upper => xa[i] = hi[i],
+            }
+        }
+        let e = &self.tables.as_ref()[mask];
+        let mut x = mul_k(&e.k, d, n) + mul_rr(&e.r, &xa, n);
+        let mut w = mul_ms(&self.ms, &x, n);
+        let mut delta = Wrench::zeros();
+        // Active axes and their targets.
+        let mut act = [0usize; 3];
+        let mut m = 0;
+        for k in 1..4 {
+            if axes[k] != Bound::Free {
+                act[m] = k;
+                m += 1;
+            }
+        }
+        if m > 0 {
+            // Columns of P = M S K_F for the active axes.
+            let mut p = [[T::zero(); 3]; 3];
+            let mut rhs = [T::zero(); 3];
+            let mut cols = [RotorVector::<T>::zeros(); 3];
+            for (c, &k) in act.iter().enumerate().take(m) {
+                cols[c] = e.k.column(k).into_owned();
+                let pk = mul_ms(&self.ms, &cols[c], n);
+                for (r, &kr) in act.iter().enumerate().take(m) {
+                    p[r][c] = pk[kr];
+                }
+                let b = if axes[k] == Bound::Upper { ahi[k] } else { alo[k] };
+                rhs[c] = b - w[k];
+            }
+            let sol = solve_small(&mut p, &mut rhs, m)?;
+            for c in 0..m {
+                delta[act[c]] = sol[c];
+                x += cols[c] * sol[c];
+            }
+            w = mul_ms(&self.ms, &x, n);
+        }
+        let grad = mul_rr(&self.qp.h, &x, n) - g - mul_k(&self.qp.b, &delta, n);
+        Some(BoundedPoint { x, grad, w, delta })
+    }
+
+    /// Exhaustive search over every joint active set (`3^n` for the rotors
+    /// times at most `3^3` for the axes) for the bounded QP's KKT point:
+    /// the point of least KKT violation and that violation (rotor terms in
+    /// the scaled variable, axis terms relative to the axis' full scale).
+    fn enumerate_bounded(&self, d: &Wrench<T>) -> (RotorVector<T>, T) {
+        let n = self.qp.n;
+        let (lo, hi) = (&self.qp.lower, &self.qp.upper);
+        let (alo, ahi) = self.qp.axis_bounds(d);
+        let g = self.qp.g(d);
+        let total = 3usize.pow(n as u32);
+        let mut best: Option<(T, RotorVector<T>)> = None;
+        for axis_code in 0..27usize {
+            let mut axes = [Bound::Free; 4];
+            let mut c = axis_code;
+            let mut skip = false;
+            for (k, a) in axes.iter_mut().enumerate().skip(1) {
+                *a = match c % 3 {
+                    0 => Bound::Free,
+                    1 => Bound::Lower,
+                    _ => Bound::Upper,
+                };
+                // An unbounded axis is never active; an equality is "lower".
+                skip |= *a != Bound::Free && !(alo[k].is_finite() && ahi[k].is_finite());
+                skip |= *a == Bound::Upper && alo[k] == ahi[k];
+                c /= 3;
+            }
+            if skip {
+                continue;
+            }
+            for code in 0..total {
+                let mut set = [Bound::Free; MAX_ROTORS];
+                let mut c = code;
+                let mut skip = false;
+                for (i, s) in set.iter_mut().enumerate().take(n) {
+                    *s = match c % 3 {
+                        0 => Bound::Free,
+                        1 => Bound::Lower,
+                        _ => Bound::Upper,
+                    };
+                    skip |= lo[i] == hi[i] && *s != Bound::Lower;
+                    c /= 3;
+                }
+                if skip {
+                    continue;
+                }
+                let Some(s) = self.solve_bounded_with(&set, &axes, d, &g, &alo, &ahi) else {
+                    continue;
+                };
+                let mut viol = T::zero();
+                for i in 0..n {
+                    if lo[i] == hi[i] {
+                        continue;
+                    }
+                    viol = viol.max(match set[i] {
+                        Bound::Free => (lo[i] - s.x[i]).max(s.x[i] - hi[i]).max(T::zero()),
+                        Bound::Lower => (-s.grad[i]).max(T::zero()),
+                        Bound::Upper => s.grad[i].max(T::zero()),
+                    });
+                }
+                for k in 1..4 {
+                    let scale = self.qp.axis_scale[k];
+                    let v = match axes[k] {
+                        Bound::Free => (alo[k] - s.w[k]).max(s.w[k] - ahi[k]).max(T::zero()),
+                        _ if alo[k] == ahi[k] => T::zero(),
+                        Bound::Lower => (-s.delta[k]).max(T::zero()),
+                        Bound::Upper => s.delta[k].max(T::zero()),
+                    };
+                    viol = viol.max(v / scale);
+                }
+                if best.as_ref().is_none_or(|(v, _)| viol < *v) {
+                    best = Some((viol, s.x));
+                }
+            }
+        }
+        match best {
+            Some((v, x)) => (x, v),
+            None => (RotorVector::zeros(), T::of(f64::INFINITY)),
+        }
     }
 
     /// The active-set iteration in the box `[lo, hi]`; true when it fell
@@ -353,6 +619,76 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         }
         best.map(|(_, x)| x).unwrap_or_else(RotorVector::zeros)
     }
+}
+
+/// KKT violation (scaled variable; axes relative to full scale) below which
+/// an enumerated point of the bounded QP counts as its optimum.
+const BOUNDED_KKT_TOL: f64 = 1e-6;
+
+/// A stationary point of the bounded QP for one joint active set.
+#[derive(Clone, Copy)]
+struct BoundedPoint<T: Real> {
+    /// The scaled rotor variables.
+    x: RotorVector<T>,
+    /// The box multipliers' sign test: `H x - B (d + delta)`.
+    grad: RotorVector<T>,
+    /// The wrench `M S x`.
+    w: Wrench<T>,
+    /// The demand shift of the active axes (zero on the others).
+    delta: Wrench<T>,
+}
+
+/// `M S x` over the rotors in use: with at most 4 rotors the 4 x 4 block.
+#[inline(always)]
+fn mul_ms<T: Real>(ms: &SMatrix<T, 4, MAX_ROTORS>, x: &RotorVector<T>, n: usize) -> Wrench<T> {
+    if n <= 4 { ms.fixed_view::<4, 4>(0, 0) * x.fixed_rows::<4>(0) } else { mul_rotors(ms, x, n) }
+}
+
+/// Solve the `m x m` system (`m <= 3`) by Gaussian elimination with partial
+/// pivoting; `None` when a pivot is below 1e-10 of the largest entry (the active axes are not independent for these free rotors).
+#[inline]
+fn solve_small<T: Real>(a: &mut [[T; 3]; 3], b: &mut [T; 3], m: usize) -> Option<[T; 3]> {
+    let mut big = T::zero();
+    for row in a.iter().take(m) {
+        for v in row.iter().take(m) {
+            big = big.max(v.abs());
+        }
+    }
+    if big <= T::zero() {
+        return None;
+    }
+    let eps = big * T::of(1e-10);
+    for col in 0..m {
+        let mut piv = col;
+        for r in col + 1..m {
+            if a[r][col].abs() > a[piv][col].abs() {
+                piv = r;
+            }
+        }
+        if a[piv][col].abs() <= eps {
+            return None;
+        }
+        a.swap(col, piv);
+        b.swap(col, piv);
+        for r in col + 1..m {
+            let f = a[r][col] / a[col][col];
+            for c in col..m {
+                let v = a[col][c];
+                a[r][c] -= f * v;
+            }
+            let v = b[col];
+            b[r] -= f * v;
+        }
+    }
+    let mut x = [T::zero(); 3];
+    for col in (0..m).rev() {
+        let mut s = b[col];
+        for c in col + 1..m {
+            s -= a[col][c] * x[c];
+        }
+        x[col] = s / a[col][col];
+    }
+    Some(x)
 }
 
 /// `k d` for a rotor-by-wrench matrix (rows past `n` zero): with at most 4

@@ -39,7 +39,9 @@ pub mod real;
 pub use exact::VecSolver;
 pub use exact::{ArraySolver, Entry, ExactSolver, Tables};
 pub use geometry::{GeometryError, MAX_ROTORS, MixerMatrix, Rotor, RotorGeometry, RotorVector, Spin, Wrench};
-pub use problem::{AllocStatus, Allocation, AllocationError, Axes, DEMAND_LIMIT, QpData, RotorLimits, RotorMatrix};
+pub use problem::{
+    AllocStatus, Allocation, AllocationError, Axes, DEMAND_LIMIT, QpData, RotorLimits, RotorMatrix, TorqueBounds,
+};
 pub use real::Real;
 
 /// Either error of this crate, for code that builds a geometry and a solver in one go.

@@ -21,6 +21,18 @@
 //! regularisation, relative: `c` is the mean diagonal of the scaled Hessian,
 //! so `rho = 1e-9` moves the optimum by about 1e-9 of full scale.
 //!
+//! With [`TorqueBounds::ZeroToDemand`] (the workbench's default) the QP
+//! also bounds each torque axis between zero and its demand,
+//! `min(0, d_k) <= (M u)_k <= max(0, d_k)`, k = roll, pitch, yaw. Without
+//! it, weighted least squares buys a heavily weighted axis with any torque on
+//! a lightly weighted one: at hover with a roll the rotors cannot give it
+//! delivers a yaw torque nobody asked for, and it can reverse a demanded yaw
+//! (reports/allocation.md). With the bounds an axis that gives way keeps the
+//! sign of its demand and is never enlarged; an attainable demand still
+//! lies in the feasible set, so it is met as before. The bounds always
+//! admit a solution when some speeds inside the limits give zero torque (any
+//! layout whose lower limits are 0, a rotor out included).
+//!
 //! Solvers work in the scaled variable `x in [x_lo, 1]`, with the objective
 //! divided by `c`, so the Hessian `H` has unit mean diagonal: that keeps the
 //! interior-point reference well conditioned and the KKT residual meaningful.
@@ -203,11 +215,31 @@ impl<T: Real> Allocation<T> {
     }
 }
 
+/// Whether the delivered torque is bounded axis by axis (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum TorqueBounds {
+    /// The plain weighted least-squares QP: an axis that gives way may take
+    /// any value, of either sign, and may exceed its demand when that lowers
+    /// the weighted error of another axis (the workbench's `exact-wls`).
+    #[default]
+    Unbounded,
+    /// Each torque axis delivered between zero and its demand,
+    /// `min(0, d_k) <= (M u)_k <= max(0, d_k)` for `k` = roll, pitch, yaw,
+    /// to the tolerance at which an axis counts as met
+    /// ([`QpData::axis_bounds`]): never reversed, never enlarged; thrust
+    /// unbounded (the workbench's default, `exact`).
+    ZeroToDemand,
+}
+
 /// Validated data of the scaled QP (see the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct QpData<T: Real = f64> {
     /// Number of rotors.
     pub n: usize,
+    /// Whether each torque axis is bounded between zero and its demand.
+    pub torque_bounds: TorqueBounds,
     /// Nominal mixing matrix M.
     pub mixer: MixerMatrix<T>,
     /// Wrench weights W.
@@ -325,10 +357,38 @@ impl<T: Real> QpData<T> {
         Ok(qp.cast())
     }
 
+    /// This QP with the torque axes bounded (or not) between zero and the demand.
+    pub fn with_torque_bounds(mut self, bounds: TorqueBounds) -> Self {
+        self.torque_bounds = bounds;
+        self
+    }
+
+    /// The bounds `[lo_k, hi_k]` of each wrench axis for demand `d`: thrust
+    /// unbounded (infinite); with [`TorqueBounds::ZeroToDemand`] each torque
+    /// axis `[min(0, d_k) - t_k, max(0, d_k) + t_k]`, `t_k` the tolerance at
+    /// which an axis counts as met ([`Real::AXIS_TOLERANCE`] of its full
+    /// scale), else unbounded too. The slack keeps the bounds an interval
+    /// with an interior when `d_k = 0`, and an attainable demand strictly
+    /// inside them, so neither solver meets a degenerate bound.
+    #[inline]
+    pub fn axis_bounds(&self, d: &Wrench<T>) -> (Wrench<T>, Wrench<T>) {
+        let inf = T::of(f64::INFINITY);
+        let (mut lo, mut hi) = (Wrench::repeat(-inf), Wrench::repeat(inf));
+        if self.torque_bounds == TorqueBounds::ZeroToDemand {
+            let tol = T::of(T::AXIS_TOLERANCE);
+            for k in 1..4 {
+                let t = tol * self.axis_scale[k];
+                (lo[k], hi[k]) = (d[k].min(T::zero()) - t, d[k].max(T::zero()) + t);
+            }
+        }
+        (lo, hi)
+    }
+
     /// The same QP in `f64` (exact: every `T` converts to `f64` without loss).
     pub fn to_f64(&self) -> QpData<f64> {
         QpData {
             n: self.n,
+            torque_bounds: self.torque_bounds,
             mixer: self.mixer.map(T::to_f64),
             weights: self.weights.map(T::to_f64),
             scale: self.scale.map(T::to_f64),
@@ -510,6 +570,7 @@ impl QpData<f64> {
         let demand_limit = axis_scale * DEMAND_LIMIT;
         Ok(Self {
             n,
+            torque_bounds: TorqueBounds::Unbounded,
             mixer: *mixer,
             weights,
             scale,
@@ -529,6 +590,7 @@ impl QpData<f64> {
     pub fn cast<T: Real>(&self) -> QpData<T> {
         QpData {
             n: self.n,
+            torque_bounds: self.torque_bounds,
             mixer: self.mixer.map(T::of),
             weights: self.weights.map(T::of),
             scale: self.scale.map(T::of),

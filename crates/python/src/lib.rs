@@ -18,7 +18,10 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use quadstep::allocation::{AllocationError, ExactSolver, MAX_ROTORS, Rotor, RotorGeometry, RotorLimits, Spin, Wrench};
+use quadstep::allocation::{
+    AllocationError, AllocatorKind, ExactSolver, MAX_ROTORS, QpData, Rotor, RotorGeometry, RotorLimits, Spin,
+    TorqueBounds, Wrench,
+};
 use quadstep::control::attitude::LawKind;
 use quadstep::params::{Override, Scenario};
 use quadstep::sim::Uncertainty;
@@ -66,14 +69,25 @@ impl PyAllocator {
         speed_max: Vec<f64>,
         weights: (f64, f64, f64, f64),
         rho: f64,
+        objective: &str,
     ) -> PyResult<Self> {
+        let bounds = match objective {
+            "bounded" => TorqueBounds::ZeroToDemand,
+            "wls" => TorqueBounds::Unbounded,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "objective = {other:?}: allowed \"bounded\" (each torque axis between zero and its demand, the default) or \"wls\" (weighted least squares without those bounds)"
+                )));
+            }
+        };
         let n = geometry.len();
         let mut limits = RotorLimits::uniform(n, 0.0, 0.0);
         for i in 0..n {
             limits = limits.with_rotor(i, speed_min[i], speed_max[i]);
         }
         let w = [weights.0, weights.1, weights.2, weights.3];
-        let solver = ExactSolver::with_limits(&geometry, w, rho, &limits).map_err(value_error)?;
+        let qp = QpData::with_limits(&geometry, w, rho, &limits).map_err(value_error)?.with_torque_bounds(bounds);
+        let solver = ExactSolver::from_qp(qp).map_err(value_error)?;
         Ok(Self { solver, n })
     }
 
@@ -152,9 +166,12 @@ impl PyAllocator {
     /// spins: n of "cw"/"ccw" seen from above; k_f (N s^2), k_tau (N m s^2),
     /// speed_min, speed_max (rad/s): one number or one per rotor (a failed
     /// rotor has speed_min = speed_max = 0); weights: [thrust, roll, pitch,
-    /// yaw] priorities of the wrench error; rho: relative regulariser.
+    /// yaw] priorities of the wrench error; rho: relative regulariser;
+    /// objective: "bounded" (each torque axis delivered between zero and its
+    /// demand, never reversed or enlarged; the default) or "wls" (weighted
+    /// least squares without those bounds).
     #[new]
-    #[pyo3(signature = (positions, spins, k_f, k_tau, speed_max, speed_min = PerRotor::One(0.0), weights = DEFAULT_WEIGHTS, rho = 1e-9))]
+    #[pyo3(signature = (positions, spins, k_f, k_tau, speed_max, speed_min = PerRotor::One(0.0), weights = DEFAULT_WEIGHTS, rho = 1e-9, objective = "bounded"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         positions: PyArrayLike2<'_, f64, AllowTypeChange>,
@@ -165,6 +182,7 @@ impl PyAllocator {
         speed_min: PerRotor,
         weights: (f64, f64, f64, f64),
         rho: f64,
+        objective: &str,
     ) -> PyResult<Self> {
         let p = positions.as_array();
         let n = p.nrows();
@@ -200,13 +218,13 @@ impl PyAllocator {
             });
         }
         let geometry = RotorGeometry::new(&rotors).map_err(value_error)?;
-        Self::build(geometry, speed_min.get("speed_min", n)?, speed_max.get("speed_max", n)?, weights, rho)
+        Self::build(geometry, speed_min.get("speed_min", n)?, speed_max.get("speed_max", n)?, weights, rho, objective)
     }
 
     /// The `+` layout (rotor 1 on x_b, numbering clockwise seen from above,
     /// rotors 1 and 3 clockwise): arm length (m), k_f, k_tau, speed limits (rad/s).
     #[staticmethod]
-    #[pyo3(signature = (arm_length, k_f, k_tau, speed_max, speed_min = PerRotor::One(0.0), weights = DEFAULT_WEIGHTS, rho = 1e-9))]
+    #[pyo3(signature = (arm_length, k_f, k_tau, speed_max, speed_min = PerRotor::One(0.0), weights = DEFAULT_WEIGHTS, rho = 1e-9, objective = "bounded"))]
     fn plus(
         arm_length: f64,
         k_f: f64,
@@ -215,14 +233,15 @@ impl PyAllocator {
         speed_min: PerRotor,
         weights: (f64, f64, f64, f64),
         rho: f64,
+        objective: &str,
     ) -> PyResult<Self> {
         let g = RotorGeometry::plus(arm_length, k_f, k_tau).map_err(value_error)?;
-        Self::build(g, speed_min.get("speed_min", 4)?, speed_max.get("speed_max", 4)?, weights, rho)
+        Self::build(g, speed_min.get("speed_min", 4)?, speed_max.get("speed_max", 4)?, weights, rho, objective)
     }
 
     /// The `X` layout (the `+` layout turned by 45 degrees about z_b).
     #[staticmethod]
-    #[pyo3(signature = (arm_length, k_f, k_tau, speed_max, speed_min = PerRotor::One(0.0), weights = DEFAULT_WEIGHTS, rho = 1e-9))]
+    #[pyo3(signature = (arm_length, k_f, k_tau, speed_max, speed_min = PerRotor::One(0.0), weights = DEFAULT_WEIGHTS, rho = 1e-9, objective = "bounded"))]
     fn x(
         arm_length: f64,
         k_f: f64,
@@ -231,9 +250,10 @@ impl PyAllocator {
         speed_min: PerRotor,
         weights: (f64, f64, f64, f64),
         rho: f64,
+        objective: &str,
     ) -> PyResult<Self> {
         let g = RotorGeometry::x(arm_length, k_f, k_tau).map_err(value_error)?;
-        Self::build(g, speed_min.get("speed_min", 4)?, speed_max.get("speed_max", 4)?, weights, rho)
+        Self::build(g, speed_min.get("speed_min", 4)?, speed_max.get("speed_max", 4)?, weights, rho, objective)
     }
 
     /// The vehicle, limits and allocation weights of a scenario file, or of
@@ -245,7 +265,18 @@ impl PyAllocator {
         let (v, a) = (sc.vehicle(), sc.allocation());
         let n = v.geometry.len();
         let w = (a.weights[0], a.weights[1], a.weights[2], a.weights[3]);
-        Self::build(v.geometry.clone(), vec![v.speed_min; n], vec![v.speed_max; n], w, a.regularization)
+        // The scenario's allocator decides the objective (clip and px4 are not the exact solver: refused).
+        let objective = match a.allocator {
+            AllocatorKind::Exact | AllocatorKind::Clarabel => "bounded",
+            AllocatorKind::ExactWls | AllocatorKind::ClarabelWls => "wls",
+            AllocatorKind::Clip | AllocatorKind::Px4 => {
+                return Err(PyValueError::new_err(format!(
+                    "the scenario's allocator is {:?}: Allocator.from_scenario builds the exact solver, so allocation.allocator must be exact, exact-wls, clarabel or clarabel-wls",
+                    a.allocator.name()
+                )));
+            }
+        };
+        Self::build(v.geometry.clone(), vec![v.speed_min; n], vec![v.speed_max; n], w, a.regularization, objective)
     }
 
     /// Number of rotors.

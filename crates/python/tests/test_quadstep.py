@@ -45,8 +45,30 @@ def test_a_batch_is_the_same_as_one_demand_at_a_time():
             np.testing.assert_array_equal(one[key][0], batch[key][i])
 
 
-def test_a_quadrotor_with_a_rotor_out_gives_up_yaw_and_says_so():
-    a = quadstep.Allocator.plus(0.277, 1.57e-5, 7.6e-6, [WMAX, 0.0, WMAX, WMAX], speed_min=[0.0, 0.0, 0.0, 0.0])
+def test_no_torque_axis_is_reversed_or_enlarged_by_default():
+    a, wls = paper(), quadstep.Allocator.plus(0.277, 1.57e-5, 7.6e-6, WMAX, objective="wls")
+    rng = np.random.default_rng(11)
+    d = np.column_stack([rng.uniform(2, 30, 2000), rng.uniform(-4, 4, (2000, 2)), rng.uniform(-6, 6, 2000)])
+
+    def faults(r):
+        w, tol = r["wrench"][:, 1:], 1e-6 * a.axis_scale[1:] * (1 + 1e-9) + 1e-12
+        gave = np.abs(w - d[:, 1:]) > tol
+        outside = (w < np.minimum(d[:, 1:], 0) - tol) | (w > np.maximum(d[:, 1:], 0) + tol)
+        return int((gave & outside).any(axis=1).sum())
+
+    assert faults(a.allocate(d)) == 0
+    assert faults(wls.allocate(d)) > 100, "the unbounded objective does reverse or enlarge"
+    with pytest.raises(ValueError, match="objective"):
+        quadstep.Allocator.plus(0.277, 1.57e-5, 7.6e-6, WMAX, objective="fast")
+
+
+def test_a_quadrotor_with_a_rotor_out_keeps_torques_or_gives_up_yaw():
+    out = ([WMAX, 0.0, WMAX, WMAX], [0.0, 0.0, 0.0, 0.0])
+    # The default invents no torque: on a + quadrotor with a rotor out only zero speeds give zero torque.
+    b = quadstep.Allocator.plus(0.277, 1.57e-5, 7.6e-6, out[0], speed_min=out[1])
+    r = b.allocate([HOVER, 0.0, 0.0, 0.0])
+    assert r["gave_way"][0].tolist() == [True, False, False, False]
+    a = quadstep.Allocator.plus(0.277, 1.57e-5, 7.6e-6, out[0], speed_min=out[1], objective="wls")
     r = a.allocate([HOVER, 0.0, 0.0, 0.0])
     assert r["speeds"][0, 1] == 0.0
     assert r["at_min"][0, 1] and r["at_max"][0, 1], "a failed rotor sits at both limits"

@@ -114,10 +114,14 @@ impl From<LawArg> for LawKind {
 /// Allocators, as the CLI spells them.
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum AllocatorArg {
-    /// Box-constrained QP, exact active-set solver.
+    /// Weighted least squares with each torque axis between zero and its demand, exact solver (default).
     Exact,
-    /// The same QP solved by clarabel.
+    /// The same bounded QP solved by clarabel.
     Clarabel,
+    /// The box-constrained QP without torque bounds (the default before 0.2), exact solver.
+    ExactWls,
+    /// The unbounded QP solved by clarabel.
+    ClarabelWls,
     /// Inverse clipped to the speed limits.
     Clip,
     /// PX4-style sequential desaturation.
@@ -129,6 +133,8 @@ impl From<AllocatorArg> for AllocatorKind {
         match a {
             AllocatorArg::Exact => AllocatorKind::Exact,
             AllocatorArg::Clarabel => AllocatorKind::Clarabel,
+            AllocatorArg::ExactWls => AllocatorKind::ExactWls,
+            AllocatorArg::ClarabelWls => AllocatorKind::ClarabelWls,
             AllocatorArg::Clip => AllocatorKind::Clip,
             AllocatorArg::Px4 => AllocatorKind::Px4,
         }
@@ -920,7 +926,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Report(ReportCommand::Allocation { config, out }) => {
             let sc = config.load()?;
             // reports/ holds other reports too: each file is replaced atomically on its own.
-            for file in quadstep::report::allocation::render(&sc, &command_line())? {
+            let st = quadstep::study::allocation::study(&sc)?;
+            for file in quadstep::report::allocation::render(&sc, &st, &command_line())? {
                 write_file(&out, &file, &config.inputs())?;
             }
             say!("report: {}", out.join("allocation.md").display());
