@@ -3,10 +3,12 @@
 //! exact median <= 0.2 us per solve and >= 100x faster than clarabel.
 //! Each iteration solves the whole set; per-solve time = reported / 10,000.
 //! `exact_precision_10k_demands` runs the no_std core in f32 and f64 on the
-//! same demands.
+//! same demands. `exact` is the default, torque-bounded QP (each torque axis
+//! between zero and its demand); `exact_5k_demands/wls_*` is the unbounded
+//! QP (`exact-wls`, the default before) on the same demands, side by side.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use quadstep::allocation::{ClarabelSolver, ExactSolver, RotorGeometry, Wrench};
+use quadstep::allocation::{ClarabelSolver, ExactSolver, QpData, RotorGeometry, TorqueBounds, Wrench};
 use rand::{RngExt, SeedableRng};
 use std::hint::black_box;
 
@@ -40,8 +42,10 @@ fn bench(c: &mut Criterion) {
     let wmax = 7000.0 * std::f64::consts::PI / 30.0;
     let w = [10.0, 100.0, 100.0, 1.0];
     let ds = demands();
-    let mut ex = ExactSolver::new(&g, w, 1e-9, 0.0, wmax).unwrap();
-    let mut cl = ClarabelSolver::new(&g, w, 1e-9, 0.0, wmax).unwrap();
+    let bounded = QpData::new(&g, w, 1e-9, 0.0, wmax).unwrap().with_torque_bounds(TorqueBounds::ZeroToDemand);
+    let mut ex = ExactSolver::from_qp(bounded.clone()).unwrap();
+    let mut wls = ExactSolver::new(&g, w, 1e-9, 0.0, wmax).unwrap();
+    let mut cl = ClarabelSolver::from_qp(bounded).unwrap();
     let mut group = c.benchmark_group("allocation_10k_demands");
     group.sample_size(20);
     group.bench_function("exact", |b| {
@@ -74,6 +78,20 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             for d in &outside {
                 black_box(ex.allocate(black_box(d)).unwrap());
+            }
+        })
+    });
+    group.bench_function("wls_inside", |b| {
+        b.iter(|| {
+            for d in &inside {
+                black_box(wls.allocate(black_box(d)).unwrap());
+            }
+        })
+    });
+    group.bench_function("wls_saturating", |b| {
+        b.iter(|| {
+            for d in &outside {
+                black_box(wls.allocate(black_box(d)).unwrap());
             }
         })
     });

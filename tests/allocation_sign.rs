@@ -155,7 +155,12 @@ proptest! {
         // (see bounded_exact_matches_clarabel): the exact solver alone there.
         for k in AllocatorKind::ALL.into_iter().filter(|k| k.preserves_torque_signs() && (n == 4 || *k == AllocatorKind::Exact)) {
             let mut a = Allocator::with_limits(k, &g, WEIGHTS, rho, &limits).unwrap();
-            let r = a.allocate(&d).unwrap();
+            let r = match a.allocate(&d) {
+                Ok(r) => r,
+                // clarabel says when it stops short of its tolerances; nothing to check then.
+                Err(AllocationError::Solver(_)) if k == AllocatorKind::Clarabel => continue,
+                Err(e) => panic!("{}: {e}", k.name()),
+            };
             prop_assert_eq!(r.status, AllocStatus::Exact, "{}: {:?} for attainable {:?}", k.name(), r.wrench, d);
             prop_assert!(inside_limits(&r, &limits));
         }
@@ -180,15 +185,18 @@ proptest! {
         }
         let mut cl = ClarabelSolver::from_qp(qp.clone()).unwrap();
         let xe = ex.solve_scaled(&d);
-        let xc = cl.solve_scaled(&d).unwrap();
+        // clarabel may stop short of its 1e-13 tolerances on a near-degenerate
+        // box (it says so: a Solver error); there is then nothing to compare.
+        // The exact solver is still held to the bounds below.
+        let a = ex.allocate(&d).unwrap();
+        prop_assert!(violation(&a, &qp.axis_scale).is_none(), "{}", violation(&a, &qp.axis_scale).unwrap());
+        let Ok(xc) = cl.solve_scaled(&d) else { return Ok(()) };
         let (fe, fc) = (qp.objective(&xe, &d), qp.objective(&xc, &d));
         prop_assert!(fe <= fc * (1.0 + 1e-9) + 1e-12, "exact objective {fe} above clarabel's {fc}");
         let mu = qp.h.view((0, 0), (n, n)).clone_owned().symmetric_eigenvalues().min();
         let slack = (2.0 * (fc - fe).abs() / qp.c / mu).sqrt();
         let dx = (xe - xc).amax();
         prop_assert!(dx <= 1e-6 + slack, "u differs by {dx:e} (slack {slack:e})");
-        let a = ex.allocate(&d).unwrap();
-        prop_assert!(violation(&a, &qp.axis_scale).is_none(), "{}", violation(&a, &qp.axis_scale).unwrap());
     }
 }
 

@@ -42,7 +42,7 @@ fn allocate_refuses_bad_demands() {
     fails_with(&["allocate", "--thrust", "10", "--torque", "0,inf,0"], "tau_y");
     fails_with(
         &["allocate", "--thrust", "10", "--torque", "0,0,0", "--allocator", "magic"],
-        "possible values: exact, clarabel, clip, px4",
+        "possible values: exact, clarabel, exact-wls, clarabel-wls, clip, px4",
     );
 }
 

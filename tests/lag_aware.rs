@@ -1,15 +1,23 @@
 //! The lag-aware law in the simulator (issue 12): it flies the paper's
-//! mission, its rotor commands stay inside the limits, it recovers where the
-//! corrected law degrades under a long motor lag, and with tau_m = 0 it is
-//! the corrected law.
+//! mission, its rotor commands stay inside the limits, it holds up under a
+//! long motor lag, and with tau_m = 0 it is the corrected law. Its lead
+//! over the corrected law at 100 ms was mostly the unbounded allocator's
+//! doing (issue 28): with the torque-bounded default the corrected law flies
+//! that lag too, and the test pins both halves of that.
 
+use quadstep::allocation::AllocatorKind;
 use quadstep::control::LawKind;
 use quadstep::params::{Override, Scenario};
 use quadstep::sim::Uncertainty;
 
 /// Peak Phi (deg) and the final distance to P5 (m) of the mission at `speed`.
 fn fly(law: LawKind, tau_m: f64, speed: f64) -> (f64, f64, u64) {
-    let sc = Scenario::paper().with(&[Override::Law(law), Override::TauM(tau_m)]).unwrap();
+    fly_with(law, AllocatorKind::Exact, tau_m, speed)
+}
+
+/// As [`fly`] with the allocator `alloc`.
+fn fly_with(law: LawKind, alloc: AllocatorKind, tau_m: f64, speed: f64) -> (f64, f64, u64) {
+    let sc = Scenario::paper().with(&[Override::Law(law), Override::TauM(tau_m), Override::Allocator(alloc)]).unwrap();
     let mut sim = sc.run_builder(speed).unwrap().seed(1).build().unwrap();
     let (wmin, wmax) = (sc.vehicle().speed_min, sc.vehicle().speed_max);
     let (mut peak, mut saturated) = (0.0f64, 0u64);
@@ -32,9 +40,16 @@ fn fly(law: LawKind, tau_m: f64, speed: f64) -> (f64, f64, u64) {
 fn the_lag_aware_law_flies_the_mission_and_holds_up_under_a_long_motor_lag() {
     let (lag, lag_end, _) = fly(LawKind::LagAware, 0.1, 2.0);
     let (cor, cor_end, _) = fly(LawKind::Corrected, 0.1, 2.0);
-    assert!(lag_end < 0.05 && cor_end < 0.05, "both reach P5: {lag_end} m, {cor_end} m");
-    // At tau_m = 100 ms the corrected law's corners reach ~78 deg; the lag-aware law's ~34 deg.
-    assert!(lag < 0.6 * cor, "peak Phi: lag-aware {lag} deg, corrected {cor} deg");
+    let (wls, wls_end, _) = fly_with(LawKind::Corrected, AllocatorKind::ExactWls, 0.1, 2.0);
+    assert!(lag_end < 0.05 && cor_end < 0.05 && wls_end < 0.05, "all reach P5: {lag_end} m, {cor_end} m, {wls_end} m");
+    // At tau_m = 100 ms, seed 1 (measured): the lag-aware law 23.9 deg, the
+    // corrected law 24.3 with the bounded default and about 78 with the
+    // unbounded QP, whose reversed yaw torques spin the vehicle up.
+    assert!(lag < 0.6 * wls, "peak Phi: lag-aware {lag} deg, corrected with exact-wls {wls} deg");
+    assert!(cor < lag + 3.0, "peak Phi: corrected with exact {cor} deg, lag-aware {lag} deg");
+    // At 150 ms the lag-aware law still flies the corners.
+    let (lag150, lag150_end, _) = fly(LawKind::LagAware, 0.15, 2.0);
+    assert!(lag150 < 30.0 && lag150_end < 0.05, "lag-aware at 150 ms: {lag150} deg, {lag150_end} m");
 }
 
 #[test]

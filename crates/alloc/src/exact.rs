@@ -622,8 +622,10 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
 }
 
 /// KKT violation (scaled variable; axes relative to full scale) below which
-/// an enumerated point of the bounded QP counts as its optimum.
-const BOUNDED_KKT_TOL: f64 = 1e-6;
+/// an enumerated point of the bounded QP counts as its optimum. The axis
+/// bounds already carry the 1e-6 slack at which an axis counts as met, so a
+/// point outside them by more than rounding is not feasible.
+const BOUNDED_KKT_TOL: f64 = 1e-9;
 
 /// A stationary point of the bounded QP for one joint active set.
 #[derive(Clone, Copy)]

@@ -365,17 +365,19 @@ impl<T: Real> QpData<T> {
 
     /// The bounds `[lo_k, hi_k]` of each wrench axis for demand `d`: thrust
     /// unbounded (infinite); with [`TorqueBounds::ZeroToDemand`] each torque
-    /// axis `[min(0, d_k) - t_k, max(0, d_k) + t_k]`, `t_k` the tolerance at
-    /// which an axis counts as met ([`Real::AXIS_TOLERANCE`] of its full
-    /// scale), else unbounded too. The slack keeps the bounds an interval
-    /// with an interior when `d_k = 0`, and an attainable demand strictly
-    /// inside them, so neither solver meets a degenerate bound.
+    /// axis `[min(0, d_k) - t_k, max(0, d_k) + t_k]`, `t_k` half the
+    /// tolerance at which an axis counts as met (half of
+    /// [`Real::AXIS_TOLERANCE`] of its full scale), else unbounded too. The
+    /// slack keeps the bounds an interval with an interior when `d_k = 0`,
+    /// and an attainable demand strictly inside them, so neither solver meets
+    /// a degenerate bound; being half the tolerance, an axis held at its
+    /// bound on the demand's side still counts as met.
     #[inline]
     pub fn axis_bounds(&self, d: &Wrench<T>) -> (Wrench<T>, Wrench<T>) {
         let inf = T::of(f64::INFINITY);
         let (mut lo, mut hi) = (Wrench::repeat(-inf), Wrench::repeat(inf));
         if self.torque_bounds == TorqueBounds::ZeroToDemand {
-            let tol = T::of(T::AXIS_TOLERANCE);
+            let tol = T::of(0.5 * T::AXIS_TOLERANCE);
             for k in 1..4 {
                 let t = tol * self.axis_scale[k];
                 (lo[k], hi[k]) = (d[k].min(T::zero()) - t, d[k].max(T::zero()) + t);
