@@ -95,6 +95,11 @@ pub struct ExactSolver<T: Real, S: Tables<T>> {
     /// Whether some speeds inside the limits give zero torque, so that the
     /// torque bounds always admit a solution.
     zero_torque: bool,
+    /// Speeds (scaled) inside the limits that give zero torque, when
+    /// `zero_torque`: a feasible start for every demand's bounded QP.
+    x_zero: RotorVector<T>,
+    /// `H^-1` over the rotors in use (zero elsewhere), for the primal active set.
+    h_inv: RotorMatrix<T>,
     qp: QpData<T>,
     fallbacks: u64,
     /// One entry per free mask.
@@ -193,12 +198,36 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         for i in 0..MAX_ROTORS {
             ms.column_mut(i).scale_mut(q64.scale[i]);
         }
-        let mut solver = Self { k, ms: ms.map(T::of), zero_torque: true, qp, fallbacks: 0, tables };
+        // H^-1 over the rotors in use: the full mask's block, computed in f64.
+        let mut hn = h;
+        for i in n..MAX_ROTORS {
+            for j in 0..MAX_ROTORS {
+                hn[(i, j)] = 0.0;
+                hn[(j, i)] = 0.0;
+            }
+            hn[(i, i)] = 1.0;
+        }
+        let mut h_inv = hn.cholesky().map(|c| c.inverse()).unwrap_or_else(RotorMatrix::zeros);
+        for i in n..MAX_ROTORS {
+            h_inv[(i, i)] = 0.0;
+        }
+        let mut solver = Self {
+            k,
+            ms: ms.map(T::of),
+            zero_torque: true,
+            x_zero: RotorVector::zeros(),
+            h_inv: h_inv.map(T::of),
+            qp,
+            fallbacks: 0,
+            tables,
+        };
         if solver.qp.torque_bounds == TorqueBounds::ZeroToDemand {
             // Zero torque with any thrust: the bounds' smallest case. When
-            // it is feasible every demand's bounds are (they contain zero).
-            let (_, viol) = solver.enumerate_bounded(&Wrench::zeros());
+            // it is feasible every demand's bounds are (they contain zero),
+            // and its optimum is a feasible start for all of them.
+            let (x, viol) = solver.enumerate_bounded(&Wrench::zeros());
             solver.zero_torque = viol <= T::of(BOUNDED_KKT_TOL);
+            solver.x_zero = x;
         }
         Ok(solver)
     }
@@ -311,10 +340,27 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
             return (x, false);
         }
         let g = self.qp.g(d);
+        let mut guess = x;
+        let mut retried = 0;
         for _ in 0..4 * (n + 3) {
             let Some(s) = self.solve_bounded_with(&set, &axes, d, &g, &alo, &ahi) else {
-                break;
+                // More active bounds than the free rotors can hold: free every
+                // rotor that is not fixed and let the iteration pick again (up
+                // to three times; measured on random saturating demands of the
+                // paper's vehicle this leaves 11 % to the primal method, 27 %
+                // without it).
+                if retried >= 3 {
+                    break;
+                }
+                retried += 1;
+                for i in 0..n {
+                    if lo[i] != hi[i] {
+                        set[i] = Bound::Free;
+                    }
+                }
+                continue;
             };
+            guess = s.x;
             let mut changed = false;
             for i in 0..n {
                 if lo[i] == hi[i] {
@@ -346,6 +392,14 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 return (s.x, false);
             }
         }
+        // The primal-dual iteration can ask for more active bounds than free
+        // rotors (a singular system) or cycle: a primal active-set method
+        // from a feasible start settles it exactly.
+        if self.zero_torque
+            && let Some(x) = self.solve_primal(d, &guess)
+        {
+            return (x, true);
+        }
         let (x, viol) = self.enumerate_bounded(d);
         if viol <= T::of(BOUNDED_KKT_TOL) || self.zero_torque {
             (x, true)
@@ -354,6 +408,156 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
             // unbounded objective, as the solver's docs say.
             (self.solve_box(d, lo, hi).0, true)
         }
+    }
+
+    /// The bounded QP by a primal active-set method (Nocedal and Wright,
+    /// Numerical Optimization, 2nd ed., algorithm 16.3) from the feasible
+    /// zero-torque speeds: every iterate is feasible, each step solves the
+    /// equality-constrained problem of the working set through `H^-1`, a
+    /// blocking constraint joins the working set (its gradient is never in
+    /// the span of the others', so the set stays independent) and a
+    /// constraint with a negative multiplier leaves it. Constraints: each
+    /// rotor's two bounds and each torque axis' two bounds; a fixed rotor is
+    /// in the working set throughout. `None` when it has not settled in its
+    /// iteration cap (then the caller enumerates). It starts from the
+    /// feasible point nearest `guess` on the segment from the zero-torque
+    /// speeds (the last primal-dual iterate, usually close to the optimum).
+    fn solve_primal(&self, d: &Wrench<T>, guess: &RotorVector<T>) -> Option<RotorVector<T>> {
+        let n = self.qp.n;
+        let (lo, hi) = (&self.qp.lower, &self.qp.upper);
+        let (alo, ahi) = self.qp.axis_bounds(d);
+        let g = self.qp.g(d);
+        // Constraint j as `s_j c_j^T x <= s_j b_j`: j < 2n a rotor bound
+        // (j = 2i lower, 2i + 1 upper), else an axis bound (2n + 2(k - 1)
+        // lower, + 1 upper).
+        let m = 2 * n + 6;
+        let row = |j: usize| -> (RotorVector<T>, T) {
+            let mut c = RotorVector::zeros();
+            if j < 2 * n {
+                let i = j / 2;
+                if j % 2 == 0 {
+                    c[i] = -T::one();
+                    (c, -lo[i])
+                } else {
+                    c[i] = T::one();
+                    (c, hi[i])
+                }
+            } else {
+                let k = 1 + (j - 2 * n) / 2;
+                for i in 0..n {
+                    c[i] = self.ms[(k, i)];
+                }
+                if (j - 2 * n) % 2 == 0 { (-c, -alo[k]) } else { (c, ahi[k]) }
+            }
+        };
+        // The feasible set is convex and holds x_zero: go from there towards
+        // the guess as far as every constraint allows.
+        let dx = guess - self.x_zero;
+        let mut reach = T::one();
+        for j in 0..m {
+            let (c, b) = row(j);
+            let cd = c.dot(&dx);
+            if cd > T::zero() {
+                reach = reach.min(((b - c.dot(&self.x_zero)) / cd).max(T::zero()));
+            }
+        }
+        let mut x = self.x_zero + dx * reach;
+        let mut work = [usize::MAX; MAX_ROTORS];
+        let mut nw = 0;
+        for i in 0..n {
+            if lo[i] == hi[i] {
+                work[nw] = 2 * i;
+                nw += 1;
+            }
+        }
+        // A step this short (scaled variable) is no step: rounding of the working type.
+        let tiny = T::of(T::AT_BOUND);
+        for _ in 0..8 * (n + 3) {
+            // Step p: H p = -(H x - g) - C_W^T lambda, C_W p = 0.
+            let q = mul_rr(&self.qp.h, &x, n) - g;
+            let hq = mul_rr(&self.h_inv, &q, n);
+            let mut cw = [RotorVector::<T>::zeros(); MAX_ROTORS];
+            let mut hc = [RotorVector::<T>::zeros(); MAX_ROTORS];
+            for a in 0..nw {
+                cw[a] = row(work[a]).0;
+                hc[a] = mul_rr(&self.h_inv, &cw[a], n);
+            }
+            // (C_W H^-1 C_W^T) lambda = -C_W H^-1 q.
+            let mut sys = [[T::zero(); MAX_ROTORS]; MAX_ROTORS];
+            let mut rhs = [T::zero(); MAX_ROTORS];
+            for a in 0..nw {
+                for b in 0..nw {
+                    sys[a][b] = cw[a].dot(&hc[b]);
+                }
+                rhs[a] = -cw[a].dot(&hq);
+            }
+            let lambda = solve_dense(&mut sys, &mut rhs, nw)?;
+            let mut p = -hq;
+            for a in 0..nw {
+                p -= hc[a] * lambda[a];
+            }
+            if p.amax() <= tiny {
+                // Stationary on the working set: optimal when no inequality's
+                // multiplier is negative (fixed rotors are equalities).
+                let mut worst: Option<(usize, T)> = None;
+                for a in 0..nw {
+                    let fixed = work[a] < 2 * n && lo[work[a] / 2] == hi[work[a] / 2];
+                    if !fixed && lambda[a] < T::zero() && worst.is_none_or(|(_, l)| lambda[a] < l) {
+                        worst = Some((a, lambda[a]));
+                    }
+                }
+                match worst {
+                    None => return self.feasible(&x, &alo, &ahi).then_some(x),
+                    Some((a, _)) => {
+                        work[a] = work[nw - 1];
+                        nw -= 1;
+                    }
+                }
+                continue;
+            }
+            // The longest step along p that keeps every constraint.
+            let mut alpha = T::one();
+            let mut block = None;
+            for j in 0..m {
+                if work[..nw].contains(&j) {
+                    continue;
+                }
+                let (c, b) = row(j);
+                let cp = c.dot(&p);
+                if cp > tiny {
+                    let t = ((b - c.dot(&x)) / cp).max(T::zero());
+                    if t < alpha {
+                        alpha = t;
+                        block = Some(j);
+                    }
+                }
+            }
+            x += p * alpha;
+            if let Some(j) = block {
+                if nw == MAX_ROTORS.min(n) {
+                    return None;
+                }
+                work[nw] = j;
+                nw += 1;
+            }
+        }
+        None
+    }
+
+    /// Whether `x` keeps its box and the axis bounds `[alo, ahi]` to a quarter
+    /// of the met tolerance (the primal method's answer is only taken then:
+    /// in `f32` its steps can drift off a working constraint).
+    fn feasible(&self, x: &RotorVector<T>, alo: &Wrench<T>, ahi: &Wrench<T>) -> bool {
+        let n = self.qp.n;
+        let at = T::of(T::AT_BOUND);
+        let box_ok = (0..n).all(|i| x[i] >= self.qp.lower[i] - at && x[i] <= self.qp.upper[i] + at);
+        let w = mul_ms(&self.ms, x, n);
+        let q = T::of(0.25 * T::AXIS_TOLERANCE);
+        box_ok
+            && (1..4).all(|k| {
+                let e = q * self.qp.axis_scale[k];
+                w[k] >= alo[k] - e && w[k] <= ahi[k] + e
+            })
     }
 
     /// The bounded QP's stationary point for a joint active set (rotors at
@@ -683,6 +887,59 @@ fn solve_small<T: Real>(a: &mut [[T; 3]; 3], b: &mut [T; 3], m: usize) -> Option
         }
     }
     let mut x = [T::zero(); 3];
+    for col in (0..m).rev() {
+        let mut s = b[col];
+        for c in col + 1..m {
+            s -= a[col][c] * x[c];
+        }
+        x[col] = s / a[col][col];
+    }
+    Some(x)
+}
+
+/// Solve the `m x m` system (`m <= 8`) by Gaussian elimination with partial
+/// pivoting; `None` when a pivot is below 1e-12 of the largest entry.
+fn solve_dense<T: Real>(
+    a: &mut [[T; MAX_ROTORS]; MAX_ROTORS],
+    b: &mut [T; MAX_ROTORS],
+    m: usize,
+) -> Option<[T; MAX_ROTORS]> {
+    let mut big = T::zero();
+    for row in a.iter().take(m) {
+        for v in row.iter().take(m) {
+            big = big.max(v.abs());
+        }
+    }
+    let mut x = [T::zero(); MAX_ROTORS];
+    if m == 0 {
+        return Some(x);
+    }
+    if big <= T::zero() {
+        return None;
+    }
+    let eps = big * T::of(1e-12);
+    for col in 0..m {
+        let mut piv = col;
+        for r in col + 1..m {
+            if a[r][col].abs() > a[piv][col].abs() {
+                piv = r;
+            }
+        }
+        if a[piv][col].abs() <= eps {
+            return None;
+        }
+        a.swap(col, piv);
+        b.swap(col, piv);
+        for r in col + 1..m {
+            let f = a[r][col] / a[col][col];
+            for c in col..m {
+                let v = a[col][c];
+                a[r][c] -= f * v;
+            }
+            let v = b[col];
+            b[r] -= f * v;
+        }
+    }
     for col in (0..m).rev() {
         let mut s = b[col];
         for c in col + 1..m {
