@@ -6,6 +6,8 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use crate::allocation::AllocatorKind;
+use crate::control::LawKind;
 use crate::params::Scenario;
 use crate::report::RenderError;
 use crate::report::output::{ReportFile, code_block};
@@ -21,7 +23,9 @@ const COLORS: [&str; 3] = ["#1f5fbf", "#d2462d", "#2a9d3a"];
 fn figure5(results: &[StudyResult]) -> String {
     let speeds = &results[0].speeds;
     let (pw, ph) = (360.0, 260.0);
-    let mut svg = Svg::new(70.0 + pw * speeds.len() as f64 + 40.0 * (speeds.len() - 1) as f64 + 20.0, ph + 110.0);
+    // 70 px between panels: the next panel's y label and tick numbers sit in the gap, clear of this one.
+    let gap = 70.0;
+    let mut svg = Svg::new(70.0 + pw * speeds.len() as f64 + gap * (speeds.len() - 1) as f64 + 20.0, ph + 110.0);
     for (si, speed) in speeds.iter().enumerate() {
         let mut ymax: f64 = 1.0;
         let mut tmax: f64 = 1.0;
@@ -34,7 +38,7 @@ fn figure5(results: &[StudyResult]) -> String {
             }
         }
         let ax = Axes {
-            left: 70.0 + si as f64 * (pw + 40.0),
+            left: 70.0 + si as f64 * (pw + gap),
             top: 40.0,
             width: pw,
             height: ph,
@@ -286,17 +290,67 @@ fn speed_table(md: &mut String, results: &[StudyResult], si: usize) {
     }
 }
 
+/// The per-allocator sweep table: mean peak Phi per (law, allocator) and lag.
+fn allocator_table(md: &mut String, l: &LagStudy) {
+    let Some(first) = l.by_allocator.first() else { return };
+    let taus: Vec<String> = first.points.iter().map(|p| format!("{:.0}", p.tau_m * 1000.0)).collect();
+    let _ = writeln!(
+        md,
+        "\n### The lag's share and the allocator's\n\n\
+         The same sweep with each allocator ({} runs per cell, the same seeds): mean peak Phi (deg), with the \
+         runs that diverged or missed P5 in brackets, and the first lag where the flight degrades. Along a row only \
+         the lag changes; down a column of one law only the allocator. `exact` is the default (each torque axis \
+         between zero and its demand), `exact-wls` the unbounded QP that was the default before; the lag-aware law \
+         allocates a wrench rate, for which the two QPs are one problem, so it is flown with `exact` and `clip` \
+         only.\n",
+        crate::study::lag::LAG_SWEEP_RUNS
+    );
+    let _ = writeln!(md, "| law | allocator | {} ms | degrades at |", taus.join(" ms | "));
+    let _ = writeln!(md, "|---|---|{}---|", "---|".repeat(taus.len()));
+    for s in &l.by_allocator {
+        let cells: Vec<String> = s
+            .points
+            .iter()
+            .map(|p| {
+                let bad = p.diverged.max(p.runs - p.reached);
+                if bad > 0 { format!("{:.1} ({bad})", p.peak_phi.0) } else { format!("{:.1}", p.peak_phi.0) }
+            })
+            .collect();
+        let at = s.degraded_at.map_or("not in the range".to_string(), |t| format!("{:.0} ms", t * 1000.0));
+        let _ = writeln!(md, "| {} | {} | {} | {at} |", s.law.name(), s.allocator.name(), cells.join(" | "));
+    }
+    let find = |law: LawKind, a: AllocatorKind| l.by_allocator.iter().find(|s| s.law == law && s.allocator == a);
+    let at = |s: Option<&crate::study::lag::AllocatorSweep>| {
+        s.map_or("-".to_string(), |s| {
+            s.degraded_at.map_or("nowhere in the swept range".into(), |t| format!("at {:.0} ms", t * 1000.0))
+        })
+    };
+    let _ = writeln!(
+        md,
+        "\nThe corrected law degrades {} with `exact-wls`, {} with `exact`, {} with `clip` and {} with `px4`; the \
+         lag-aware law {} with `exact` and {} with `clip`. Where the corrected law's rows part at one \
+         lag, the difference is the allocator's; what the rows share is the lag's.\n",
+        at(find(LawKind::Corrected, AllocatorKind::ExactWls)),
+        at(find(LawKind::Corrected, AllocatorKind::Exact)),
+        at(find(LawKind::Corrected, AllocatorKind::Clip)),
+        at(find(LawKind::Corrected, AllocatorKind::Px4)),
+        at(find(LawKind::LagAware, AllocatorKind::Exact)),
+        at(find(LawKind::LagAware, AllocatorKind::Clip)),
+    );
+}
+
 fn lag_section(l: &LagStudy) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "\n## Where the motor lag bites\n");
     let _ = writeln!(
         md,
-        "The {} law flies the mission at {} m/s, {} runs per motor time constant (the study's seeds, every \
-         uncertainty on). Its flight counts as degraded at the first lag where the mean peak Phi is more than {} times \
-         its value at {} ms, or a run diverges or misses P5.\n\n| tau_m (ms) | peak Phi mean +- std (deg) | max (deg) | \
-         diverged | reached P5 | mean time saturated (s) |\n|---|---|---|---|---|---|",
+        "The {} law flies the mission at {} m/s with the scenario's allocator `{}`, {} runs per motor time constant \
+         (the study's seeds, every uncertainty on). Its flight counts as degraded at the first lag where the mean peak \
+         Phi is more than {} times its value at {} ms, or a run diverges or misses P5.\n\n| tau_m (ms) | peak Phi mean \
+         +- std (deg) | max (deg) | diverged | reached P5 | mean time saturated (s) |\n|---|---|---|---|---|---|",
         l.law.name(),
         l.speed,
+        l.allocator.name(),
         crate::study::lag::LAG_SWEEP_RUNS,
         crate::study::lag::DEGRADED_FACTOR,
         l.sweep.first().map_or(f64::NAN, |p| p.tau_m * 1000.0)
@@ -315,14 +369,17 @@ fn lag_section(l: &LagStudy) -> String {
             p.time_saturated
         );
     }
+    allocator_table(&mut md, l);
     match l.degraded_at {
         None => {
-            let _ = writeln!(md, "\nIt does not degrade in the swept range.\n");
+            let _ = writeln!(md, "\nWith `{}` it does not degrade in the swept range.\n", l.allocator.name());
         }
         Some(tau) => {
             let _ = writeln!(
                 md,
-                "\nIt degrades at tau_m = {:.0} ms. The paper's study there, every law on the same seeds:\n",
+                "\nWith `{}` it degrades at tau_m = {:.0} ms. The paper's study there, every law on the same seeds and \
+                 the same allocator:\n",
+                l.allocator.name(),
                 tau * 1000.0
             );
             if let Some(r0) = l.results.first() {

@@ -1,12 +1,15 @@
 //! Where the motor lag bites: the corrected law flies the mission at its
 //! fastest speed for a range of motor time constants, and the paper's study
 //! is then run for every law at the first lag where that flight degrades
-//! (the Monte Carlo report's last section).
+//! (the Monte Carlo report's last section). The same sweep is flown with
+//! each allocator, so that what the allocator does under saturation is
+//! told apart from what the lag does.
 
 use super::StudyError;
 use super::monte_carlo::{StudyResult, monte_carlo};
 use super::shard::Shard;
 use super::summary::summarise;
+use crate::allocation::AllocatorKind;
 use crate::control::LawKind;
 use crate::params::{Override, Scenario};
 
@@ -37,11 +40,42 @@ pub struct LagPoint {
     pub time_saturated: f64,
 }
 
+/// One law and allocator swept over the lags.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AllocatorSweep {
+    /// The law.
+    pub law: LawKind,
+    /// The allocator.
+    pub allocator: AllocatorKind,
+    /// The sweep, shortest lag first.
+    pub points: Vec<LagPoint>,
+    /// The first swept lag where this flight degraded.
+    pub degraded_at: Option<f64>,
+}
+
+/// The allocators each law is swept with: the corrected law with the
+/// torque-bounded QP, the unbounded QP, clipping and PX4's desaturation; the
+/// lag-aware law with the QP and clipping (it allocates a wrench rate, for
+/// which the two QPs are one problem and PX4's scheme is not defined, so
+/// exact-wls and px4 would repeat exact and clip).
+pub const SWEPT_ALLOCATORS: [(LawKind, AllocatorKind); 6] = [
+    (LawKind::Corrected, AllocatorKind::Exact),
+    (LawKind::Corrected, AllocatorKind::ExactWls),
+    (LawKind::Corrected, AllocatorKind::Clip),
+    (LawKind::Corrected, AllocatorKind::Px4),
+    (LawKind::LagAware, AllocatorKind::Exact),
+    (LawKind::LagAware, AllocatorKind::Clip),
+];
+
 /// The sweep and the study at the lag where it degrades.
 #[derive(Debug, Clone)]
 pub struct LagStudy {
     /// The law swept.
     pub law: LawKind,
+    /// The scenario's allocator, with which the sweep and the study are flown.
+    pub allocator: AllocatorKind,
+    /// Every (law, allocator) of [`SWEPT_ALLOCATORS`] swept the same way.
+    pub by_allocator: Vec<AllocatorSweep>,
     /// The speed flown in the sweep (m/s).
     pub speed: f64,
     /// The sweep, shortest lag first.
@@ -91,12 +125,24 @@ pub fn degraded_at(sweep: &[LagPoint]) -> Option<f64> {
 }
 
 /// The whole study: sweep the corrected law at the mission's fastest speed,
-/// then fly the paper's study at the lag where it degrades for each of `laws`.
+/// then fly the paper's study at the lag where it degrades for each of
+/// `laws`; and sweep every pair of [`SWEPT_ALLOCATORS`] the same way.
 pub fn lag_study(scenario: &Scenario, laws: &[LawKind], progress: &(dyn Fn() + Sync)) -> Result<LagStudy, StudyError> {
     let speed = scenario.mission().speeds.iter().copied().fold(f64::NAN, f64::max);
     let law = LawKind::Corrected;
+    let allocator = scenario.allocation().allocator;
     let points = sweep(scenario, law, speed, &LAG_SWEEP, LAG_SWEEP_RUNS, progress)?;
     let at = degraded_at(&points);
+    let mut by_allocator = Vec::new();
+    for (l, a) in SWEPT_ALLOCATORS {
+        let pts = if l == law && a == allocator {
+            points.clone()
+        } else {
+            sweep(&scenario.with(&[Override::Allocator(a)])?, l, speed, &LAG_SWEEP, LAG_SWEEP_RUNS, progress)?
+        };
+        let degraded_at = degraded_at(&pts);
+        by_allocator.push(AllocatorSweep { law: l, allocator: a, points: pts, degraded_at });
+    }
     let mut results = Vec::new();
     if let Some(tau) = at {
         for &l in laws {
@@ -104,5 +150,5 @@ pub fn lag_study(scenario: &Scenario, laws: &[LawKind], progress: &(dyn Fn() + S
             results.push(monte_carlo(&sc, Shard::ALL, progress)?);
         }
     }
-    Ok(LagStudy { law, speed, sweep: points, degraded_at: at, results })
+    Ok(LagStudy { law, allocator, by_allocator, speed, sweep: points, degraded_at: at, results })
 }
