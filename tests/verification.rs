@@ -285,27 +285,37 @@ fn mass_and_model_error_are_dimensions_of_the_space() {
 
 #[test]
 fn the_verification_report_writes_a_replayable_counterexample_per_broken_requirement() {
+    use quadstep::allocation::AllocatorKind;
     use quadstep::report::verification::{counterexample_name, render};
     use quadstep::study::verify::campaign::{Settings, campaign};
     use quadstep::study::verify::replay;
     let sc = Scenario::paper();
     let specs = specs();
     let settings = Settings { trials: 2, budget: 4, samples: 6, ..Settings::default() };
-    let results =
-        campaign(&sc, &specs, &[LawKind::Paper], &settings, &|l, q| counterexample_name(l.name(), q), &|| {}).unwrap();
+    let results = campaign(
+        &sc,
+        &specs,
+        &[AllocatorKind::Exact],
+        &[LawKind::Paper],
+        &settings,
+        &|l, a, q| counterexample_name(l.name(), a.name(), q),
+        &|| {},
+    )
+    .unwrap();
     let r = &results[0];
     assert_eq!(r.trials.len(), 3, "every method");
     assert!(r.trials.iter().all(|(_, t)| t.len() == 2 && t.iter().all(|s| s.simulations <= 4)));
     assert_eq!(r.sampling.simulations, 6);
     // The paper law misses P5 for headings beyond 90 deg: a shrunk, replayable counterexample.
     let arrival = r.requirements[0].counterexample.as_ref().expect("arrival is broken");
-    assert_eq!(arrival.file_name, "cex-paper-arrival.toml");
+    assert_eq!(arrival.file_name, "cex-paper-exact-arrival.toml");
     let back = Scenario::from_toml_str(&arrival.toml, "cex").unwrap();
     assert!(replay(&back).unwrap().iter().all(|x| x.identical()));
     assert!(arrival.shrunk.judged.robustness[0] <= 0.0);
     let files = render(&sc, &specs, &settings, &results, 1.0, "reports/verification", "test").unwrap();
     let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
-    for want in ["README.md", "budget.svg", "robustness_paper.svg", "trials.csv", "cex-paper-arrival.toml"] {
+    for want in ["README.md", "budget.svg", "robustness_paper-exact.svg", "trials.csv", "cex-paper-exact-arrival.toml"]
+    {
         assert!(names.contains(&want), "{want} missing from {names:?}");
     }
     let md = String::from_utf8(files.iter().find(|f| f.name == "README.md").unwrap().bytes.clone()).unwrap();

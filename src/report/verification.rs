@@ -18,9 +18,9 @@ use crate::study::verify::{Search, clopper_pearson_upper};
 
 const METHOD_COLORS: [&str; 3] = ["#1f77b4", "#2ca02c", "#d62728"];
 
-/// The name of the counterexample file of a law and requirement in the report directory.
-pub fn counterexample_name(law: &str, requirement: &str) -> String {
-    format!("cex-{law}-{requirement}.toml")
+/// The name of the counterexample file of a law, allocator and requirement in the report directory.
+pub fn counterexample_name(law: &str, allocator: &str, requirement: &str) -> String {
+    format!("cex-{law}-{allocator}-{requirement}.toml")
 }
 
 /// Every file of the report.
@@ -36,9 +36,10 @@ pub fn render(
     if results.is_empty() {
         return Err(RenderError::Empty);
     }
-    let mut files = vec![ReportFile::text("budget.svg", budget_figure(results, settings.budget))];
+    let first: Vec<LawCampaign> = results.iter().filter(|r| r.allocator == results[0].allocator).cloned().collect();
+    let mut files = vec![ReportFile::text("budget.svg", budget_figure(&first, settings.budget))];
     for r in results {
-        files.push(ReportFile::text(format!("robustness_{}.svg", r.law.name()), histogram_figure(specs, r)));
+        files.push(ReportFile::text(format!("robustness_{}.svg", r.stem()), histogram_figure(specs, r)));
         for c in r.requirements.iter().filter_map(|q| q.counterexample.as_ref()) {
             files.push(ReportFile::text(c.file_name.clone(), c.toml.clone()));
         }
@@ -54,6 +55,7 @@ pub fn render(
 #[derive(Serialize)]
 struct TrialRow<'a> {
     law: &'a str,
+    allocator: &'a str,
     method: &'a str,
     trial: usize,
     seed: u64,
@@ -69,6 +71,7 @@ fn trials_csv(results: &[LawCampaign]) -> Result<String, csv::Error> {
             for (i, t) in ts.iter().enumerate() {
                 rows.push(TrialRow {
                     law: r.law.name(),
+                    allocator: r.allocator.name(),
                     method: m.name(),
                     trial: i + 1,
                     seed: t.seed,
@@ -127,7 +130,7 @@ fn budget_figure(results: &[LawCampaign], budget: usize) -> String {
         };
         svg.axes(
             &ax,
-            &format!("{} law: {} trials per method", r.law.name(), r.trials.first().map_or(0, |t| t.1.len())),
+            &format!("{}: {} trials per method", r.label(), r.trials.first().map_or(0, |t| t.1.len())),
             "simulations",
             "best normalised robustness so far",
         );
@@ -236,6 +239,44 @@ fn histogram_figure(specs: &SpecSet, r: &LawCampaign) -> String {
     svg.finish()
 }
 
+/// Sampled violations per law and allocator side by side: the allocator's
+/// share of each law's failures.
+fn allocator_share(md: &mut String, results: &[LawCampaign]) {
+    let mut allocs: Vec<crate::allocation::AllocatorKind> = Vec::new();
+    let mut laws: Vec<crate::control::LawKind> = Vec::new();
+    for r in results {
+        if !allocs.contains(&r.allocator) {
+            allocs.push(r.allocator);
+        }
+        if !laws.contains(&r.law) {
+            laws.push(r.law);
+        }
+    }
+    if allocs.len() < 2 {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "\n### The allocator's share\n\nSampled violations of the set per law (rows) and allocator (columns), \
+         every allocator on the same samples of the space: along a row only the allocator changes.\n"
+    );
+    let names: Vec<&str> = allocs.iter().map(|a| a.name()).collect();
+    let _ = writeln!(md, "| law | {} |", names.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---|".repeat(allocs.len()));
+    for law in laws {
+        let cells: Vec<String> = allocs
+            .iter()
+            .map(|a| {
+                results
+                    .iter()
+                    .find(|r| r.law == law && r.allocator == *a)
+                    .map_or("-".into(), |r| format!("{} of {}", r.sampling.violations, r.sampling.simulations))
+            })
+            .collect();
+        let _ = writeln!(md, "| {} | {} |", law.name(), cells.join(" | "));
+    }
+}
+
 /// The lowest normalised robustness any search of the law reached.
 pub fn lowest(r: &LawCampaign) -> f64 {
     r.trials
@@ -302,7 +343,7 @@ fn markdown(
     );
     let _ = writeln!(
         md,
-        "Per law: {} falsification trials per method of at most {} simulations each, every trial stopping at its \
+        "Per law and allocator: {} falsification trials per method of at most {} simulations each, every trial stopping at its \
          first counterexample (the ARCH-COMP falsification metrics: falsification rate, mean simulations to falsify); \
          one CMA-ES search of {} simulations for the lowest robustness, its best point shrunk toward the nominal \
          scenario and written as a replayable scenario file; {} independent uniform samples for the Clopper-Pearson \
@@ -319,9 +360,9 @@ fn markdown(
     let _ = writeln!(md, "## Summary\n");
     let _ = writeln!(
         md,
-        "| law | verdict | lowest set robustness (normalised) | falsification rate random / sobol / cmaes | mean simulations to falsify random / sobol / cmaes | sampled violations | P(violation) upper bound |"
+        "| law | allocator | verdict | lowest set robustness (normalised) | falsification rate random / sobol / cmaes | mean simulations to falsify random / sobol / cmaes | sampled violations | P(violation) upper bound |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     for r in results {
         let falsified = r.search.falsified()
             || r.sampling.falsified()
@@ -331,8 +372,9 @@ fn markdown(
             r.trials.iter().map(|(_, t)| metrics(t).1.map_or("-".into(), |m| format!("{m:.1}"))).collect();
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} of {} | {:.3e} |",
+            "| {} | {} | {} | {} | {} | {} | {} of {} | {:.3e} |",
             r.law.name(),
+            r.allocator.name(),
             if falsified { "**falsified**" } else { "no counterexample found" },
             fmt_rho(lowest(r)),
             rates.join(" / "),
@@ -342,14 +384,18 @@ fn markdown(
             clopper_pearson_upper(r.sampling.violations, r.sampling.simulations, s.confidence)
         );
     }
-    let _ = writeln!(md, "\n![Robustness against budget](budget.svg)\n");
+    allocator_share(&mut md, results);
+    let first_alloc = results[0].allocator.name();
+    let _ = writeln!(md, "\n![Robustness against budget, allocator {first_alloc}](budget.svg)\n");
     let _ = writeln!(md, "## Requirements\n");
+    let _ = writeln!(md, "Nominal robustness with the allocator `{first_alloc}`.\n");
+    let first: Vec<&LawCampaign> = results.iter().filter(|r| r.allocator == results[0].allocator).collect();
     let _ = writeln!(
         md,
         "| requirement | formula | what it asks | {} |",
-        results.iter().map(|r| format!("nominal robustness, {} law", r.law.name())).collect::<Vec<_>>().join(" | ")
+        first.iter().map(|r| format!("nominal robustness, {} law", r.law.name())).collect::<Vec<_>>().join(" | ")
     );
-    let _ = writeln!(md, "|---|---|---|{}", "---|".repeat(results.len()));
+    let _ = writeln!(md, "|---|---|---|{}", "---|".repeat(first.len()));
     for (i, q) in specs.requirements.iter().enumerate() {
         let _ = writeln!(
             md,
@@ -357,12 +403,12 @@ fn markdown(
             q.name,
             q.text.replace('|', "\\|"),
             q.description,
-            results.iter().map(|r| fmt_rho(r.scales[i])).collect::<Vec<_>>().join(" | ")
+            first.iter().map(|r| fmt_rho(r.scales[i])).collect::<Vec<_>>().join(" | ")
         );
     }
     for r in results {
-        let law = r.law.name();
-        let _ = writeln!(md, "\n## {law} law\n");
+        let (label, stem) = (r.label(), r.stem());
+        let _ = writeln!(md, "\n## {label}\n");
         let _ = writeln!(md, "### Falsification trials\n");
         let _ = writeln!(
             md,
@@ -388,7 +434,7 @@ fn markdown(
         let _ = writeln!(md, "\n### Lowest robustness per requirement\n");
         let _ = writeln!(
             md,
-            "Over every point this law's searches flew (trials, the CMA-ES search of {} simulations, the {} samples). \
+            "Over every point this campaign's searches flew (trials, the CMA-ES search of {} simulations, the {} samples). \
              A violated requirement's lowest point is shrunk toward the nominal scenario while that requirement stays \
              violated (every coordinate moved to its nominal value, or as near as bisection finds) and written as a \
              scenario file; `quadstep simulate --scenario <file>` replays it, same run, same robustness to the bit.\n",
@@ -445,7 +491,7 @@ fn markdown(
             s.confidence * 100.0,
             if k == 0 { ", zero failures: 1 - (1 - c)^(1/n)" } else { "" }
         );
-        let _ = writeln!(md, "![Sampled robustness, {law} law](robustness_{law}.svg)\n");
+        let _ = writeln!(md, "![Sampled robustness, {label}](robustness_{stem}.svg)\n");
     }
     md
 }

@@ -113,7 +113,7 @@ impl From<LawArg> for LawKind {
 
 /// Allocators, as the CLI spells them.
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum AllocatorArg {
+pub(crate) enum AllocatorArg {
     /// Weighted least squares with each torque axis between zero and its demand, exact solver (default).
     Exact,
     /// The same bounded QP solved by clarabel.

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use quadstep::allocation::AllocatorKind;
 use quadstep::control::LawKind;
 use quadstep::params::Scenario;
 use quadstep::report::output::AtomicFile;
@@ -13,7 +14,7 @@ use quadstep::study::Shard;
 use quadstep::study::verify::{self, Method, Problem, Search, Stop};
 use serde::{Deserialize, Serialize};
 
-use super::{ConfigArg, LawArg, MAX_SHARD_BYTES, progress_bar, say_line, start_threads};
+use super::{AllocatorArg, ConfigArg, LawArg, MAX_SHARD_BYTES, progress_bar, say_line, start_threads};
 
 /// The most simulations one verify call may fly.
 pub const MAX_BUDGET: usize = 10_000_000;
@@ -381,6 +382,9 @@ pub struct ReportArgs {
     /// Attitude laws, comma separated.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected, LawArg::LagAware])]
     pub laws: Vec<LawArg>,
+    /// Allocators, comma separated: each law is verified with each, on the same samples.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [AllocatorArg::Exact, AllocatorArg::ExactWls, AllocatorArg::Clip, AllocatorArg::Px4])]
+    pub allocators: Vec<AllocatorArg>,
     /// Falsification trials per method and law.
     #[arg(long, default_value_t = 20)]
     pub trials: usize,
@@ -421,6 +425,17 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
         bail!("--confidence {} is not allowed: a number in (0, 1), e.g. 0.99", a.confidence);
     }
     let laws = super::distinct_laws(&a.laws)?;
+    let mut allocators: Vec<AllocatorKind> = Vec::new();
+    for &x in &a.allocators {
+        let k = AllocatorKind::from(x);
+        if allocators.contains(&k) {
+            bail!("--allocators names {} twice: give each allocator once", k.name());
+        }
+        allocators.push(k);
+    }
+    if allocators.is_empty() {
+        bail!("--allocators is empty: give exact, exact-wls, clarabel, clarabel-wls, clip or px4");
+    }
     let (sc, specs) = load(&a.config, &a.spec)?;
     let mut inputs = a.config.inputs();
     inputs.push(a.spec.as_path());
@@ -435,11 +450,19 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
         ..Settings::default()
     };
     // Trials stop at their first counterexample, so this is an upper bound of the work.
-    let total = (laws.len() * (3 * a.trials * a.budget + a.budget + a.samples)) as u64;
+    let total = (allocators.len() * laws.len() * (3 * a.trials * a.budget + a.budget + a.samples)) as u64;
     let bar = progress_bar(a.quiet, total, "{bar:40} {pos}/{len} simulations at most, eta {eta}");
     let start = std::time::Instant::now();
     let out_dir = a.out.display().to_string();
-    let results = campaign(&sc, &specs, &laws, &settings, &|l, q| counterexample_name(l.name(), q), &|| bar.inc(1))?;
+    let results = campaign(
+        &sc,
+        &specs,
+        &allocators,
+        &laws,
+        &settings,
+        &|l, al, q| counterexample_name(l.name(), al.name(), q),
+        &|| bar.inc(1),
+    )?;
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
     let files = render(&sc, &specs, &settings, &results, wall, &out_dir, &super::command_line())?;
@@ -448,8 +471,8 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
         let broken: Vec<&str> =
             r.requirements.iter().filter_map(|l| l.counterexample.as_ref()).map(|c| c.file_name.as_str()).collect();
         say!(
-            "{} law: lowest normalised robustness {:.4}, {} of {} samples violate; counterexamples in {out_dir}: {}",
-            r.law.name(),
+            "{}: lowest normalised robustness {:.4}, {} of {} samples violate; counterexamples in {out_dir}: {}",
+            r.label(),
             quadstep::report::verification::lowest(r),
             r.sampling.violations,
             r.sampling.simulations,

@@ -1,4 +1,6 @@
-//! The verification campaign of `quadstep report verification`: per law,
+//! The verification campaign of `quadstep report verification`: per
+//! allocator and law (the allocator a dimension of the report, so that what
+//! it does under saturation shows apart from the law),
 //! repeated falsification trials of every method (the falsification
 //! competition's metrics), one full-budget CMA-ES search for the lowest
 //! robustness with its counterexample shrunk and written as a replayable
@@ -8,8 +10,9 @@
 use super::search::{Method, Search, Stop, falsify, trials};
 use super::shrink::{Shrunk, shrink_requirement};
 use super::{Judged, Problem, counterexample_toml};
+use crate::allocation::AllocatorKind;
 use crate::control::LawKind;
-use crate::params::Scenario;
+use crate::params::{Override, Scenario};
 use crate::spec::SpecSet;
 use crate::study::StudyError;
 use crate::study::shard::Shard;
@@ -40,11 +43,13 @@ impl Default for Settings {
     }
 }
 
-/// What the campaign found for one law.
+/// What the campaign found for one law with one allocator.
 #[derive(Debug, Clone)]
 pub struct LawCampaign {
     /// The law.
     pub law: LawKind,
+    /// The allocator it flew with.
+    pub allocator: AllocatorKind,
     /// Each requirement's scale in the search objective (its nominal robustness).
     pub scales: Vec<f64>,
     /// Per method, its trials (each stopped at its first counterexample).
@@ -79,14 +84,46 @@ pub struct Counterexample {
     pub toml: String,
 }
 
-/// Run the campaign for each law; `progress(done)` is called with the
-/// number of simulations flown so far, roughly.
+impl LawCampaign {
+    /// `"corrected law, allocator exact"`.
+    pub fn label(&self) -> String {
+        format!("{} law, allocator {}", self.law.name(), self.allocator.name())
+    }
+
+    /// `"corrected-exact"`: the stem of this campaign's file names.
+    pub fn stem(&self) -> String {
+        format!("{}-{}", self.law.name(), self.allocator.name())
+    }
+}
+
+/// Run the campaign for each allocator and law (allocators outer, every
+/// allocator on the same seeds); `progress(done)` is called with the number
+/// of simulations flown so far, roughly.
 pub fn campaign(
     scenario: &Scenario,
     specs: &SpecSet,
+    allocators: &[AllocatorKind],
     laws: &[LawKind],
     s: &Settings,
-    cex_name: &dyn Fn(LawKind, &str) -> String,
+    cex_name: &dyn Fn(LawKind, AllocatorKind, &str) -> String,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<LawCampaign>, StudyError> {
+    let mut out = Vec::new();
+    for &allocator in allocators {
+        let sc = scenario.with(&[Override::Allocator(allocator)])?;
+        out.extend(law_campaigns(&sc, specs, allocator, laws, s, cex_name, progress)?);
+    }
+    Ok(out)
+}
+
+/// The campaigns of one allocator.
+fn law_campaigns(
+    scenario: &Scenario,
+    specs: &SpecSet,
+    allocator: AllocatorKind,
+    laws: &[LawKind],
+    s: &Settings,
+    cex_name: &dyn Fn(LawKind, AllocatorKind, &str) -> String,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<LawCampaign>, StudyError> {
     let mut out = Vec::new();
@@ -135,15 +172,17 @@ pub fn campaign(
                 None
             } else {
                 let shrunk = shrink_requirement(&problem, found, r, s.shrink_steps)?;
-                let name = cex_name(law, &q.name);
+                let name = cex_name(law, allocator, &q.name);
                 let header = format!(
-                    "Counterexample to requirement {:?} ({}) for the {} law: the lowest point a {} search flew\n\
+                    "Counterexample to requirement {:?} ({}) for the {} law with allocator {}: the lowest point a {} \
+                     search flew\n\
                      (simulation {} of {}, seed {}), shrunk toward the nominal scenario in {} more simulations;\n\
                      written by `quadstep report verification`.\nPoint: {}\nBreaks: {}\n\
                      Replay: quadstep simulate --scenario <this file>",
                     q.name,
                     q.text,
                     law.name(),
+                    allocator.name(),
                     from.method.name(),
                     found.index + 1,
                     from.simulations,
@@ -157,7 +196,7 @@ pub fn campaign(
             };
             requirements.push(Lowest { method: from.method, found: found.clone(), counterexample });
         }
-        out.push(LawCampaign { law, scales, trials: t, search, sampling, requirements });
+        out.push(LawCampaign { law, allocator, scales, trials: t, search, sampling, requirements });
     }
     Ok(out)
 }
