@@ -107,7 +107,7 @@ fn px4_mix(inverse: &SMatrix<f64, MAX_ROTORS, 4>, n: usize) -> ([RotorVector; 4]
     for (k, m) in mix.iter_mut().enumerate() {
         // PX4 divides only when the scale is > FLT_EPSILON; otherwise the
         // column (and so the setpoint) stays in physical units.
-        if !(scale[k] > f64::EPSILON) {
+        if scale[k].is_nan() || scale[k] <= f64::EPSILON {
             scale[k] = 1.0;
         }
         *m /= scale[k];

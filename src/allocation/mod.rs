@@ -157,8 +157,11 @@ impl Default for AllocationParams {
     }
 }
 
-/// Any of the allocators, chosen at run time.
+/// Any of the allocators, chosen at run time. One lives in each simulator,
+/// so its size (the exact solver's, a few KiB) is not worth a box and the
+/// pointer it would put on the allocation path.
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum Allocator {
     /// Exact active-set QP solver.
     Exact(ExactSolver),

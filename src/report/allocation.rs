@@ -160,8 +160,9 @@ fn mechanism(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
         md,
         "| demand [f; tau_x, tau_y, tau_z] | allocator | delivered | rotor speeds (rpm) |\n|---|---|---|---|"
     );
-    for (what, d, rows) in &st.cases {
-        for (k, wrench, speeds) in rows {
+    for case in &st.cases {
+        let (what, d) = (&case.what, &case.demand);
+        for (k, wrench, speeds) in &case.delivered {
             let rpm: Vec<String> = (0..v.geometry.len()).map(|i| format!("{:.0}", speeds[i] * RAD_S_TO_RPM)).collect();
             let _ = writeln!(
                 md,
@@ -173,7 +174,7 @@ fn mechanism(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
             );
         }
     }
-    let first_wls = st.cases[0].2.iter().find(|r| r.0 == AllocatorKind::ExactWls).map_or(f64::NAN, |r| r.1[3]);
+    let first_wls = st.cases[0].delivered.iter().find(|r| r.0 == AllocatorKind::ExactWls).map_or(f64::NAN, |r| r.1[3]);
     let _ = writeln!(
         md,
         "\nAt the first demand the rotors that give roll (on the y_b arm) go to their limits, and to hold thrust near \

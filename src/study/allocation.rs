@@ -216,14 +216,23 @@ pub fn evaluate(
     Ok(out)
 }
 
+/// A demand that shows the mechanism, and what each allocator did with it.
+pub struct MechanismCase {
+    /// What the demand is.
+    pub what: String,
+    /// The demand.
+    pub demand: Wrench,
+    /// Per allocator of [`KINDS`]: the delivered wrench and the rotor speeds (rad/s).
+    pub delivered: Vec<(AllocatorKind, Wrench, RotorVector)>,
+}
+
 /// Everything the page shows, computed: the standard sweeps, the sign
 /// study, the closed-loop table.
 pub struct AllocationStudy {
     /// Full scale of each wrench axis (N, N m).
     pub axis_scale: Wrench,
-    /// Two demands that show the mechanism: a name, the demand, per
-    /// allocator of [`KINDS`] the delivered wrench and rotor speeds (rad/s).
-    pub cases: Vec<(String, Wrench, Vec<(AllocatorKind, Wrench, RotorVector)>)>,
+    /// Two demands that show the mechanism.
+    pub cases: Vec<MechanismCase>,
     /// Per allocator of [`KINDS`], the standard demands.
     pub sweeps: Vec<AllocatorRows>,
     /// Largest |achieved wrench| difference between each exact solver and its
@@ -292,7 +301,7 @@ pub fn study(scenario: &Scenario) -> Result<AllocationStudy, StudyError> {
             let r = mk(k)?.allocate(&d).map_err(alloc_err)?;
             rows.push((k, r.wrench, r.speeds));
         }
-        cases.push((what.to_string(), d, rows));
+        cases.push(MechanismCase { what: what.to_string(), demand: d, delivered: rows });
     }
     Ok(AllocationStudy {
         axis_scale: mk(AllocatorKind::ExactWls)?.qp().axis_scale,

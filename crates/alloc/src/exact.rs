@@ -342,6 +342,8 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         let g = self.qp.g(d);
         let mut guess = x;
         let mut retried = 0;
+        // `retried` counts the singular restarts only, not the iterations.
+        #[allow(clippy::explicit_counter_loop)]
         for _ in 0..4 * (n + 3) {
             let Some(s) = self.solve_bounded_with(&set, &axes, d, &g, &alo, &ahi) else {
                 // More active bounds than the free rotors can hold: free every
@@ -435,7 +437,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
             let mut c = RotorVector::zeros();
             if j < 2 * n {
                 let i = j / 2;
-                if j % 2 == 0 {
+                if j.is_multiple_of(2) {
                     c[i] = -T::one();
                     (c, -lo[i])
                 } else {
@@ -447,7 +449,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 for i in 0..n {
                     c[i] = self.ms[(k, i)];
                 }
-                if (j - 2 * n) % 2 == 0 { (-c, -alo[k]) } else { (c, ahi[k]) }
+                if (j - 2 * n).is_multiple_of(2) { (-c, -alo[k]) } else { (c, ahi[k]) }
             }
         };
         // The feasible set is convex and holds x_zero: go from there towards
@@ -491,7 +493,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 }
                 rhs[a] = -cw[a].dot(&hq);
             }
-            let lambda = solve_dense(&mut sys, &mut rhs, nw)?;
+            let lambda = solve_dense(&mut sys, &mut rhs, nw, 1e-12)?;
             let mut p = -hq;
             for a in 0..nw {
                 p -= hc[a] * lambda[a];
@@ -591,16 +593,16 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         // Active axes and their targets.
         let mut act = [0usize; 3];
         let mut m = 0;
-        for k in 1..4 {
-            if axes[k] != Bound::Free {
+        for (k, a) in axes.iter().enumerate().skip(1) {
+            if *a != Bound::Free {
                 act[m] = k;
                 m += 1;
             }
         }
         if m > 0 {
             // Columns of P = M S K_F for the active axes.
-            let mut p = [[T::zero(); 3]; 3];
-            let mut rhs = [T::zero(); 3];
+            let mut p = [[T::zero(); MAX_ROTORS]; MAX_ROTORS];
+            let mut rhs = [T::zero(); MAX_ROTORS];
             let mut cols = [RotorVector::<T>::zeros(); 3];
             for (c, &k) in act.iter().enumerate().take(m) {
                 cols[c] = e.k.column(k).into_owned();
@@ -611,7 +613,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 let b = if axes[k] == Bound::Upper { ahi[k] } else { alo[k] };
                 rhs[c] = b - w[k];
             }
-            let sol = solve_small(&mut p, &mut rhs, m)?;
+            let sol = solve_dense(&mut p, &mut rhs, m, 1e-10)?;
             for c in 0..m {
                 delta[act[c]] = sol[c];
                 x += cols[c] * sol[c];
@@ -850,59 +852,15 @@ fn mul_ms<T: Real>(ms: &SMatrix<T, 4, MAX_ROTORS>, x: &RotorVector<T>, n: usize)
     if n <= 4 { ms.fixed_view::<4, 4>(0, 0) * x.fixed_rows::<4>(0) } else { mul_rotors(ms, x, n) }
 }
 
-/// Solve the `m x m` system (`m <= 3`) by Gaussian elimination with partial
-/// pivoting; `None` when a pivot is below 1e-10 of the largest entry (the active axes are not independent for these free rotors).
-#[inline]
-fn solve_small<T: Real>(a: &mut [[T; 3]; 3], b: &mut [T; 3], m: usize) -> Option<[T; 3]> {
-    let mut big = T::zero();
-    for row in a.iter().take(m) {
-        for v in row.iter().take(m) {
-            big = big.max(v.abs());
-        }
-    }
-    if big <= T::zero() {
-        return None;
-    }
-    let eps = big * T::of(1e-10);
-    for col in 0..m {
-        let mut piv = col;
-        for r in col + 1..m {
-            if a[r][col].abs() > a[piv][col].abs() {
-                piv = r;
-            }
-        }
-        if a[piv][col].abs() <= eps {
-            return None;
-        }
-        a.swap(col, piv);
-        b.swap(col, piv);
-        for r in col + 1..m {
-            let f = a[r][col] / a[col][col];
-            for c in col..m {
-                let v = a[col][c];
-                a[r][c] -= f * v;
-            }
-            let v = b[col];
-            b[r] -= f * v;
-        }
-    }
-    let mut x = [T::zero(); 3];
-    for col in (0..m).rev() {
-        let mut s = b[col];
-        for c in col + 1..m {
-            s -= a[col][c] * x[c];
-        }
-        x[col] = s / a[col][col];
-    }
-    Some(x)
-}
-
 /// Solve the `m x m` system (`m <= 8`) by Gaussian elimination with partial
-/// pivoting; `None` when a pivot is below 1e-12 of the largest entry.
+/// pivoting; `None` when a pivot is below `rel` of the largest entry (the
+/// rows are not independent). Index loops: the elimination reads clearest so.
+#[allow(clippy::needless_range_loop)]
 fn solve_dense<T: Real>(
     a: &mut [[T; MAX_ROTORS]; MAX_ROTORS],
     b: &mut [T; MAX_ROTORS],
     m: usize,
+    rel: f64,
 ) -> Option<[T; MAX_ROTORS]> {
     let mut big = T::zero();
     for row in a.iter().take(m) {
@@ -917,7 +875,7 @@ fn solve_dense<T: Real>(
     if big <= T::zero() {
         return None;
     }
-    let eps = big * T::of(1e-12);
+    let eps = big * T::of(rel);
     for col in 0..m {
         let mut piv = col;
         for r in col + 1..m {

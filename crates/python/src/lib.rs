@@ -225,6 +225,7 @@ impl PyAllocator {
     /// rotors 1 and 3 clockwise): arm length (m), k_f, k_tau, speed limits (rad/s).
     #[staticmethod]
     #[pyo3(signature = (arm_length, k_f, k_tau, speed_max, speed_min = PerRotor::One(0.0), weights = DEFAULT_WEIGHTS, rho = 1e-9, objective = "bounded"))]
+    #[allow(clippy::too_many_arguments)] // the Python signature: keyword arguments with defaults
     fn plus(
         arm_length: f64,
         k_f: f64,
@@ -242,6 +243,7 @@ impl PyAllocator {
     /// The `X` layout (the `+` layout turned by 45 degrees about z_b).
     #[staticmethod]
     #[pyo3(signature = (arm_length, k_f, k_tau, speed_max, speed_min = PerRotor::One(0.0), weights = DEFAULT_WEIGHTS, rho = 1e-9, objective = "bounded"))]
+    #[allow(clippy::too_many_arguments)] // the Python signature: keyword arguments with defaults
     fn x(
         arm_length: f64,
         k_f: f64,
