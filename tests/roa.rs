@@ -7,7 +7,7 @@
 use std::sync::OnceLock;
 
 use proptest::prelude::*;
-use quadstep::allocation::{AllocStatus, ExactSolver, Wrench};
+use quadstep::allocation::{AllocStatus, ExactSolver, QpData, TorqueBounds, Wrench};
 use quadstep::generated::corrected_law;
 use quadstep::params::Scenario;
 use quadstep::study::roa::saturated::{AllocatorModel, SatCertificate, certify_sat, check_sat};
@@ -17,19 +17,25 @@ fn problem() -> RoaProblem {
     RoaProblem::of(&Scenario::paper(), None).unwrap()
 }
 
-/// (c*_free, c*_sat) of a modest search, computed once.
-fn levels() -> (f64, f64) {
-    static L: OnceLock<(f64, f64)> = OnceLock::new();
+/// (c*_free, c*_sat of `exact-wls`, c*_sat of the bounded `exact`) of a modest search, computed once.
+fn all_levels() -> (f64, f64, f64) {
+    static L: OnceLock<(f64, f64, f64)> = OnceLock::new();
     *L.get_or_init(|| {
         let s = SearchSettings { rel_gap: 0.05, max_boxes: 300_000 };
         let sc = Scenario::paper();
         let f = certify_free(&problem(), &s).unwrap().certificate.level;
-        let t = certify_sat(&problem(), &AllocatorModel::of(&sc), quadstep::study::roa::MAX_LEVEL, &s)
-            .unwrap()
-            .certificate
-            .level;
-        (f, t)
+        let sat = |b: TorqueBounds| {
+            let m = AllocatorModel::of(&sc).with_torque_bounds(b);
+            certify_sat(&problem(), &m, quadstep::study::roa::MAX_LEVEL, &s).unwrap().certificate.level
+        };
+        (f, sat(TorqueBounds::Unbounded), sat(TorqueBounds::ZeroToDemand))
     })
+}
+
+/// (c*_free, c*_sat of `exact-wls`).
+fn levels() -> (f64, f64) {
+    let (f, s, _) = all_levels();
+    (f, s)
 }
 
 /// V2 at `(e, w)` for the paper's gains, from the law's definitions.
@@ -69,10 +75,17 @@ fn law_torque(x: &[f64; 6]) -> [f64; 3] {
     corrected_law::tau_b(&[x[0], x[1], x[2], e4], &[0.0, 0.0, 0.0, 1.0], &[x[3], x[4], x[5]], &j, k5, k6)
 }
 
+/// The scenario's allocation QP without torque bounds (`exact-wls`).
 fn solver() -> ExactSolver {
+    solver_with(TorqueBounds::Unbounded)
+}
+
+/// The scenario's allocation QP with torque bounds `b`.
+fn solver_with(b: TorqueBounds) -> ExactSolver {
     let sc = Scenario::paper();
     let (v, a) = (sc.vehicle(), sc.allocation());
-    ExactSolver::new(&v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max).unwrap()
+    let qp = QpData::new(&v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max).unwrap();
+    ExactSolver::from_qp(qp.with_torque_bounds(b)).unwrap()
 }
 
 fn direction() -> impl Strategy<Value = [f64; 6]> {
@@ -95,14 +108,16 @@ proptest! {
     }
 
     #[test]
-    fn no_state_inside_c_sat_has_v2_rising_with_the_allocated_torque(d in direction(), f in 0.001f64..0.999) {
-        let (_, sat) = levels();
+    fn no_state_inside_c_sat_has_v2_rising_with_the_allocated_torque(d in direction(), f in 0.001f64..0.999, bounded in any::<bool>()) {
+        // Each allocator's c*_sat with that allocator's torque.
+        let (_, wls, exact) = all_levels();
+        let (sat, b) = if bounded { (exact, TorqueBounds::ZeroToDemand) } else { (wls, TorqueBounds::Unbounded) };
         let x = at_level(d, f * sat);
         let tau_b = law_torque(&x);
         let sc = Scenario::paper();
         let (k5, k6) = (sc.attitude().k5, sc.attitude().k6);
         let hover = sc.vehicle().mass * sc.vehicle().gravity;
-        let a = solver().allocate(&Wrench::new(hover, tau_b[0], tau_b[1], tau_b[2])).unwrap();
+        let a = solver_with(b).allocate(&Wrench::new(hover, tau_b[0], tau_b[1], tau_b[2])).unwrap();
         let z = [x[3] + k5 * x[0], x[4] + k5 * x[1], x[5] + k5 * x[2]];
         let e2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
         let z2 = z.iter().map(|v| v * v).sum::<f64>();
@@ -124,11 +139,19 @@ fn the_checker_accepts_the_shipped_certificates_of_the_paper_vehicle() {
     let r = check(&free).unwrap();
     assert_eq!(r.level, free.level);
     assert!(r.leaves > 1000 && r.attainable > 0 && r.at_level > 0, "{r:?}");
-    let sat: SatCertificate = shipped("certificate-sat.json");
-    assert_eq!(sat.problem, problem());
-    assert_eq!(sat.allocator, AllocatorModel::of(&Scenario::paper()));
-    let r = check_sat(&sat).unwrap();
-    assert!(r.level >= free.level, "c*_sat {} < c*_free {}", r.level, free.level);
+    // c*_sat of the scenario's allocator (the bounded `exact`) and of `exact-wls`.
+    let model = AllocatorModel::of(&Scenario::paper());
+    assert_eq!(model.torque_bounds, TorqueBounds::ZeroToDemand);
+    for (file, m) in [
+        ("certificate-sat.json", model.clone()),
+        ("certificate-sat-wls.json", model.clone().with_torque_bounds(TorqueBounds::Unbounded)),
+    ] {
+        let sat: SatCertificate = shipped(file);
+        assert_eq!(sat.problem, problem());
+        assert_eq!(sat.allocator, m, "{file}");
+        let r = check_sat(&sat).unwrap();
+        assert!(r.level >= free.level, "{file}: c*_sat {} < c*_free {}", r.level, free.level);
+    }
 }
 
 #[test]

@@ -18,6 +18,14 @@ use crate::study::roa::sampled::bins;
 pub const FREE_CERTIFICATE: &str = "certificate-free.json";
 /// See [`FREE_CERTIFICATE`].
 pub const SAT_CERTIFICATE: &str = "certificate-sat.json";
+/// The c*_sat certificate of the other QP allocator than the scenario's:
+/// `certificate-sat-wls.json` for `exact-wls`, `certificate-sat-bounded.json` for `exact`.
+pub fn other_sat_certificate(other: &crate::study::roa::saturated::AllocatorModel) -> &'static str {
+    match other.torque_bounds {
+        crate::allocation::TorqueBounds::Unbounded => "certificate-sat-wls.json",
+        crate::allocation::TorqueBounds::ZeroToDemand => "certificate-sat-bounded.json",
+    }
+}
 /// See [`FREE_CERTIFICATE`] (the lag-aware law's).
 pub const LAG_CERTIFICATE: &str = "certificate-lag.json";
 /// See [`FREE_CERTIFICATE`] (the lag-aware law's saturated level).
@@ -338,6 +346,8 @@ pub fn render(
     let json = |e: serde_json::Error| RenderError::Json(e.to_string());
     let free_json = serde_json::to_string(&study.cell.free.certificate).map_err(json)?;
     let sat_json = serde_json::to_string(&study.cell.sat.certificate).map_err(json)?;
+    let other_json = serde_json::to_string(&study.cell.other.0.certificate).map_err(json)?;
+    let other_file = other_sat_certificate(&study.cell.other.0.certificate.allocator);
     let mut md = String::new();
     let c = &study.cell;
     let (fl, sl) = (c.free.certificate.level, c.sat.certificate.level);
@@ -356,8 +366,13 @@ pub fn render(
          state with `V2 < c` commands a torque the rotors can deliver ({:.0}-{:.0} rpm), then `V2_dot = -k5/2 |e|^2 - k6 \
          |z|^2` holds there, `{{V2 < c}}` is forward invariant, and every trajectory that starts in it converges. If \
          instead `V2_dot < 0` holds at every state of `{{V2 < c}}` but the equilibrium, with the torque the allocator \
-         delivers (the box QP's solution, saturated where it must be), the same conclusion holds. c*_free and c*_sat \
-         are certified lower bounds of the largest such levels. One more assumption: where the law's torque is \
+         delivers, saturated where it must be, the same conclusion holds. c*_free and c*_sat are certified lower \
+         bounds of the largest such levels; c*_sat is certified per allocator: for `exact-wls` the delivered torque \
+         is the box QP's solution, enclosed through the projection's non-expansiveness; for `exact` (the default) it \
+         is any torque whose every axis lies between zero and the demand, to 3/4 of the 1e-6 full-scale tolerance \
+         at which an axis counts as met (the allocator's defining property: its bounds carry half of it, and the \
+         solver accepts a primal step only within another quarter), so that certificate holds for any allocator \
+         with that property. One more assumption: where the law's torque is \
          attainable, the allocator is taken to deliver it exactly (its 1e-9 regulariser moves it by about 1e-9 of \
          full scale; the paper's symmetric vehicle hovers with no torque from it, but a vehicle whose regulariser \
          shifts the hover torque would move the equilibrium by that much, and the attainable leaves of the c*_sat \
@@ -371,6 +386,9 @@ pub fn render(
     );
     let (a_free, w_free) = plain_terms(scenario, fl);
     let (a_sat, w_sat) = plain_terms(scenario, sl);
+    let (o, o_check, o_seconds) = &c.other;
+    let ol = o.certificate.level;
+    let (a_o, w_o) = plain_terms(scenario, ol);
     let _ = writeln!(md, "## At the scenario's gains\n");
     let _ = writeln!(
         md,
@@ -390,7 +408,8 @@ pub fn render(
     );
     let _ = writeln!(
         md,
-        "| c*_sat | {sl:.4e} | {} | {a_sat:.2} deg | {w_sat:.3} rad/s | {} | {} / {} / {} | {:.1} | {:.1} | [{SAT_CERTIFICATE}]({SAT_CERTIFICATE}) ({} kB) |",
+        "| c*_sat, `{}` (the scenario's) | {sl:.4e} | {} | {a_sat:.2} deg | {w_sat:.3} rad/s | {} | {} / {} / {} | {:.1} | {:.1} | [{SAT_CERTIFICATE}]({SAT_CERTIFICATE}) ({} kB) |",
+        c.sat.certificate.allocator.name(),
         c.sat.counterexample.map_or(format!("none found below {}", c.sat.upper), |_| format!("{:.4e}", c.sat.upper)),
         c.sat.boxes,
         c.sat_check.claims[1],
@@ -399,6 +418,34 @@ pub fn render(
         c.sat_seconds.0,
         c.sat_seconds.1,
         sat_json.len() / 1000
+    );
+    let _ = writeln!(
+        md,
+        "| c*_sat, `{}` | {ol:.4e} | {} | {a_o:.2} deg | {w_o:.3} rad/s | {} | {} / {} / {} | {:.1} | {:.1} | [{other_file}]({other_file}) ({} kB) |",
+        o.certificate.allocator.name(),
+        o.counterexample.map_or(format!("none found below {}", o.upper), |_| format!("{:.4e}", o.upper)),
+        o.boxes,
+        o_check.claims[1],
+        o_check.claims[3],
+        o_check.claims[2],
+        o_seconds.0,
+        o_seconds.1,
+        other_json.len() / 1000
+    );
+    let _ = writeln!(
+        md,
+        "\nThe column \"lowest V2 of a state found outside it\" is, for c*_sat, the lowest V2 found (by sampling rays \
+         and random states, then at the centres of the search's boxes) at an unattainable state where V2 rises with \
+         that allocator's delivered torque: {} for `{}` and {} for `{}`.{}",
+        c.sat.counterexample.map_or("none".to_string(), |_| format!("{:.4e}", c.sat.upper)),
+        c.sat.certificate.allocator.name(),
+        o.counterexample.map_or("none".to_string(), |_| format!("{:.4e}", o.upper)),
+        o.certificate.allocator.name(),
+        if o.from_free || c.sat.from_free {
+            " A search that ended below c*_free keeps the c*_free certificate as its c*_sat (its attainable leaves decrease by the theorem)."
+        } else {
+            ""
+        }
     );
     let _ = writeln!(
         md,
@@ -522,6 +569,7 @@ pub fn render(
         ReportFile::text("gains.csv", gains_csv),
         ReportFile::text(FREE_CERTIFICATE, free_json),
         ReportFile::text(SAT_CERTIFICATE, sat_json),
+        ReportFile::text(other_file, other_json),
     ]
     .into_iter()
     .chain(

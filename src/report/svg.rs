@@ -57,7 +57,11 @@ fn fmt_tick(v: f64) -> String {
     if v == 0.0 {
         "0".into()
     } else if v.abs() >= 1000.0 || v.abs() < 0.01 {
-        format!("{v:.0e}")
+        // As few digits as name the value: 1500 is 1.5e3, not a second 2e3.
+        (0..4)
+            .map(|p| format!("{v:.p$e}"))
+            .find(|s| s.parse::<f64>().is_ok_and(|x| (x - v).abs() <= 1e-9 * v.abs()))
+            .unwrap_or_else(|| format!("{v:.3e}"))
     } else {
         let s = format!("{v:.3}");
         s.trim_end_matches('0').trim_end_matches('.').to_string()
@@ -314,6 +318,14 @@ pub fn blues(t: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tick_labels_name_their_values() {
+        assert_eq!(super::fmt_tick(1500.0), "1.5e3");
+        assert_eq!(super::fmt_tick(2000.0), "2e3");
+        assert_eq!(super::fmt_tick(0.0025), "2.5e-3");
+        assert_eq!(super::fmt_tick(0.5), "0.5");
+    }
 
     #[test]
     fn ticks_cover_the_range() {

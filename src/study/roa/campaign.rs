@@ -14,6 +14,7 @@ use super::lag::{
 use super::sampled::{self, SampleSettings, SampledLagState, SampledState};
 use super::saturated::{AllocatorModel, SatChecked, SatLevel, certify_sat_from, check_sat};
 use super::{Checked, FreeLevel, RoaError, RoaProblem, SearchSettings, certify_free, check};
+use crate::allocation::TorqueBounds;
 use crate::params::{Override, Scenario};
 use crate::study::StudyError;
 
@@ -32,6 +33,10 @@ pub struct Cell {
     pub sat_check: SatChecked,
     /// Search and check times (s).
     pub sat_seconds: (f64, f64),
+    /// The same saturated search with the other QP allocator (the unbounded
+    /// `exact-wls` when the scenario's is the bounded `exact`, and the other
+    /// way round): its level, check and times.
+    pub other: (SatLevel, SatChecked, (f64, f64)),
 }
 
 /// Settings of the searches.
@@ -66,12 +71,31 @@ pub fn certify_cell(scenario: &Scenario, thrust: Option<[f64; 2]>, s: &CellSetti
     let free_check = check(&free.certificate)?;
     let t2 = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let sat = certify_sat_from(&free.certificate, &AllocatorModel::of(scenario), s.sat_cap, &s.sat)?;
+    let model = AllocatorModel::of(scenario);
+    let sat = certify_sat_from(&free.certificate, &model, s.sat_cap, &s.sat)?;
     let t3 = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let sat_check = check_sat(&sat.certificate)?;
     let t4 = t.elapsed().as_secs_f64();
-    Ok(Cell { free, free_check, free_seconds: (t1, t2), sat, sat_check, sat_seconds: (t3, t4) })
+    let other_bounds = match model.torque_bounds {
+        TorqueBounds::ZeroToDemand => TorqueBounds::Unbounded,
+        TorqueBounds::Unbounded => TorqueBounds::ZeroToDemand,
+    };
+    let t = Instant::now();
+    let o = certify_sat_from(&free.certificate, &model.with_torque_bounds(other_bounds), s.sat_cap, &s.sat)?;
+    let t5 = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let o_check = check_sat(&o.certificate)?;
+    let t6 = t.elapsed().as_secs_f64();
+    Ok(Cell {
+        free,
+        free_check,
+        free_seconds: (t1, t2),
+        sat,
+        sat_check,
+        sat_seconds: (t3, t4),
+        other: (o, o_check, (t5, t6)),
+    })
 }
 
 /// The lag-aware law's certified level at one gain cell, re-checked, with

@@ -16,6 +16,16 @@
 //! the exact solver's; its error is bounded from its KKT residual `r` by
 //! `(1 + L) / mu r` (`mu`, `L` the extreme eigenvalues of `H`).
 //!
+//! With the torque-bounded allocator (`exact`, [`TorqueBounds::ZeroToDemand`])
+//! the feasible set moves with the demand and that projection argument does
+//! not apply. What it gives instead is its defining property: each delivered
+//! torque component lies between zero and the demanded one, to the bounds'
+//! slack (half the met tolerance) and the solver's acceptance (a quarter
+//! more). So `tau_k - tau_b,k` lies in the hull of `-tau_b,k` and 0, widened
+//! by `3/4` of `AXIS_TOLERANCE` of the axis' full scale and rounding, over
+//! any box of states, with no solve at all. Coarser than the projection
+//! bound, and sound for any allocator with the property.
+//!
 //! Leaves of the partition: outside, attainable (as for c*_free), V2
 //! decreasing (`V2_dot < 0` proved on the box), or `V2 >= level`.
 
@@ -25,7 +35,7 @@ use serde::{Deserialize, Serialize};
 use super::interval::Interval;
 use super::search::{Prover, branch_and_bound};
 use super::{Claim, Prepared, RoaError, RoaProblem, StateBox, domain};
-use crate::allocation::{ExactSolver, QpData, Rotor, RotorGeometry, Spin, Wrench};
+use crate::allocation::{AXIS_TOLERANCE, ExactSolver, QpData, Rotor, RotorGeometry, Spin, TorqueBounds, Wrench};
 use crate::params::Scenario;
 
 /// One rotor of the allocator's geometry.
@@ -52,10 +62,17 @@ pub struct AllocatorModel {
     pub regularization: f64,
     /// Rotor speed limits (rad/s).
     pub speeds: [f64; 2],
+    /// The torque bounds of the QP: `unbounded` (`exact-wls`, what the
+    /// certificates written before the bounded default prove, so an absent
+    /// field reads as that) or `zero-to-demand` (`exact`).
+    #[serde(default)]
+    pub torque_bounds: TorqueBounds,
 }
 
 impl AllocatorModel {
-    /// The scenario's allocation QP.
+    /// The scenario's allocation QP, with the torque bounds of the
+    /// scenario's allocator (clip and px4 are modelled by the unbounded QP,
+    /// as before the bounded default: c*_sat does not model them).
     pub fn of(scenario: &Scenario) -> Self {
         let a = scenario.allocation();
         let v = scenario.vehicle();
@@ -70,7 +87,27 @@ impl AllocatorModel {
                 k_tau: r.k_tau,
             })
             .collect();
-        Self { rotors, weights: a.weights, regularization: a.regularization, speeds: [v.speed_min, v.speed_max] }
+        Self {
+            rotors,
+            weights: a.weights,
+            regularization: a.regularization,
+            speeds: [v.speed_min, v.speed_max],
+            torque_bounds: a.allocator.torque_bounds(),
+        }
+    }
+
+    /// The same QP with torque bounds `bounds`.
+    pub fn with_torque_bounds(mut self, bounds: TorqueBounds) -> Self {
+        self.torque_bounds = bounds;
+        self
+    }
+
+    /// The allocator's name: `exact` (bounded) or `exact-wls`.
+    pub fn name(&self) -> &'static str {
+        match self.torque_bounds {
+            TorqueBounds::ZeroToDemand => "exact",
+            TorqueBounds::Unbounded => "exact-wls",
+        }
     }
 }
 
@@ -224,6 +261,9 @@ impl Saturated {
         if b[0].sqr().lo + b[1].sqr().lo + b[2].sqr().lo > 1.0 {
             return f64::INFINITY;
         }
+        if self.qp.torque_bounds == TorqueBounds::ZeroToDemand {
+            return self.v2_dot_hi_bounded(b);
+        }
         let tb_box = self.free.tau_b(b);
         let tb_c = self.free.tau_b(&centre);
         let p = self.free.problem().clone();
@@ -256,6 +296,27 @@ impl Saturated {
                 leak = leak + ddj.scale(self.leak[(1 + a, j)]);
             }
             let dtau = at_c + Interval::new(-w, w) + leak;
+            s = s + b[3 + a] * dtau;
+        }
+        s.hi
+    }
+
+    /// An upper bound of `V2_dot` over the box for the torque-bounded
+    /// allocator, from its property alone (module docs): `tau_k - tau_b,k`
+    /// in `[min(-hi_k, 0) - s_k, max(-lo_k, 0) + s_k]` for `tau_b,k` in
+    /// `[lo_k, hi_k]`, `s_k` = 3/4 of the met tolerance of axis k's full
+    /// scale plus rounding.
+    fn v2_dot_hi_bounded(&self, b: &StateBox) -> f64 {
+        let tb = self.free.tau_b(b);
+        let p = self.free.problem();
+        let (k5, k6) = (p.k5, p.k6);
+        let e2 = b[0].sqr() + b[1].sqr() + b[2].sqr();
+        let z2 = b[3].sqr() + b[4].sqr() + b[5].sqr();
+        let mut s = -(e2.scale(0.5 * k5)) - z2.scale(k6);
+        for a in 0..3 {
+            let slack = (0.75 * AXIS_TOLERANCE * self.qp.axis_scale[1 + a]) * (1.0 + 1e-9)
+                + 1e-12 * (self.qp.axis_scale[1 + a] + tb[a].lo.abs().max(tb[a].hi.abs()));
+            let dtau = Interval::new((-tb[a].hi).min(0.0) - slack, (-tb[a].lo).max(0.0) + slack);
             s = s + b[3 + a] * dtau;
         }
         s.hi
@@ -295,7 +356,9 @@ pub(super) fn qp_of(problem: &RoaProblem, alloc: &AllocatorModel) -> Result<QpDa
     if (lo * lo).next_up() != problem.u_min || (hi * hi).next_down() != problem.u_max {
         return Err(bad("the allocator's speed limits are not the problem's squared-speed limits".into()));
     }
-    QpData::new(&g, alloc.weights, alloc.regularization, lo, hi).map_err(|e| bad(e.to_string()))
+    Ok(QpData::new(&g, alloc.weights, alloc.regularization, lo, hi)
+        .map_err(|e| bad(e.to_string()))?
+        .with_torque_bounds(alloc.torque_bounds))
 }
 
 /// What the saturated search found.

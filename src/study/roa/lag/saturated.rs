@@ -36,7 +36,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::{LagPrepared, LagProblem, Rotors, lag_domain};
-use crate::allocation::{Allocator, ExactSolver, RotorVector, Wrench};
+use crate::allocation::{Allocator, ExactSolver, RotorVector, TorqueBounds, Wrench};
 use crate::params::Scenario;
 use crate::study::roa::certificate::MAX_LEVEL;
 use crate::study::roa::dual::{Dual, centred};
@@ -71,7 +71,11 @@ impl LagSatProblem {
     /// At `scenario`'s gains, vehicle, motor lag and allocator, hover thrust
     /// (or over `thrust`, N), with weight `beta`.
     pub fn of(scenario: &Scenario, thrust: Option<[f64; 2]>, beta: f64) -> Result<Self, RoaError> {
-        Ok(Self { lag: LagProblem::of(scenario, thrust)?, allocator: AllocatorModel::of(scenario), beta })
+        Ok(Self {
+            lag: LagProblem::of(scenario, thrust)?,
+            allocator: AllocatorModel::of(scenario).with_torque_bounds(TorqueBounds::Unbounded),
+            beta,
+        })
     }
 
     /// Check the values and derive the constants.
