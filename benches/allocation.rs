@@ -96,7 +96,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     group.finish();
-    eprintln!("exact solver fallbacks to enumeration: {}", ex.fallbacks());
+    eprintln!("bounded exact solver: solves that left the primal-dual iteration: {}", ex.fallbacks());
 
     // The no_std core in f32 (what firmware runs) beside f64, both with a
     // table sized for 4 rotors, on the same 10,000 demands rounded to f32.

@@ -173,15 +173,9 @@ pub fn loop_table(
             Ok(LoopCell { peak_phi_deg, time_saturated: pinned as f64 * dt, max_yaw_rate: yaw })
         })
         .collect();
-    let mut it = cells.into_iter();
-    let mut out = Vec::new();
-    for &(law, kind) in rows {
-        let mut row = Vec::new();
-        for _ in taus {
-            row.push(it.next().expect("one cell per job")?);
-        }
-        out.push((law, kind, row));
-    }
+    let cells: Vec<LoopCell> = cells.into_iter().collect::<Result<_, _>>()?;
+    let out =
+        rows.iter().zip(cells.chunks(taus.len().max(1))).map(|(&(law, kind), row)| (law, kind, row.to_vec())).collect();
     Ok(LoopTable { speed, seed, taus: taus.to_vec(), rows: out })
 }
 

@@ -24,6 +24,14 @@
 //! Hessians), the solver enumerates all `3^n` active sets and returns the
 //! one that satisfies the KKT conditions, which for a strictly convex QP is
 //! unique. [`ExactSolver::fallbacks`] counts how often that happened.
+//!
+//! With [`TorqueBounds::ZeroToDemand`] the same iteration runs over the
+//! rotors' bounds and the torque axes' bounds together (an active axis bound
+//! shifts the demand the box QP sees, so the same tables serve). Where it
+//! asks for more active bounds than there are free rotors, or does not
+//! settle, a primal active-set method from a feasible start decides, and the
+//! enumeration of every joint active set is the last resort; both count as
+//! fallbacks.
 
 use core::fmt;
 
@@ -246,7 +254,8 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         &self.qp
     }
 
-    /// How many solves needed the exhaustive fallback.
+    /// How many solves left the primal-dual iteration: to the exhaustive
+    /// enumeration or, with the torque bounds, to the primal active-set method.
     pub fn fallbacks(&self) -> u64 {
         self.fallbacks
     }
@@ -654,21 +663,9 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 continue;
             }
             for code in 0..total {
-                let mut set = [Bound::Free; MAX_ROTORS];
-                let mut c = code;
-                let mut skip = false;
-                for (i, s) in set.iter_mut().enumerate().take(n) {
-                    *s = match c % 3 {
-                        0 => Bound::Free,
-                        1 => Bound::Lower,
-                        _ => Bound::Upper,
-                    };
-                    skip |= lo[i] == hi[i] && *s != Bound::Lower;
-                    c /= 3;
-                }
-                if skip {
+                let Some(set) = rotor_set(code, n, lo, hi) else {
                     continue;
-                }
+                };
                 let Some(s) = self.solve_bounded_with(&set, &axes, d, &g, &alo, &ahi) else {
                     continue;
                 };
@@ -791,21 +788,9 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         let total = 3usize.pow(n as u32);
         let mut best: Option<(T, RotorVector<T>)> = None;
         for code in 0..total {
-            let mut set = [Bound::Free; MAX_ROTORS];
-            let mut c = code;
-            let mut skip = false;
-            for (i, s) in set.iter_mut().enumerate().take(n) {
-                *s = match c % 3 {
-                    0 => Bound::Free,
-                    1 => Bound::Lower,
-                    _ => Bound::Upper,
-                };
-                skip |= lo[i] == hi[i] && *s != Bound::Lower;
-                c /= 3;
-            }
-            if skip {
+            let Some(set) = rotor_set(code, n, lo, hi) else {
                 continue;
-            }
+            };
             let (x, grad) = self.solve_with(&set, d, g, lo, hi);
             // KKT violation of this candidate.
             let mut viol = T::zero();
@@ -906,6 +891,26 @@ fn solve_dense<T: Real>(
         x[col] = s / a[col][col];
     }
     Some(x)
+}
+
+/// The rotors' active set numbered `code` in base 3 (digit i: rotor i free,
+/// at its lower or at its upper bound); `None` when it frees or lifts a
+/// fixed rotor (`lo_i == hi_i`), which is only ever at its bound.
+fn rotor_set<T: Real>(code: usize, n: usize, lo: &RotorVector<T>, hi: &RotorVector<T>) -> Option<[Bound; MAX_ROTORS]> {
+    let mut set = [Bound::Free; MAX_ROTORS];
+    let mut c = code;
+    for (i, s) in set.iter_mut().enumerate().take(n) {
+        *s = match c % 3 {
+            0 => Bound::Free,
+            1 => Bound::Lower,
+            _ => Bound::Upper,
+        };
+        if lo[i] == hi[i] && *s != Bound::Lower {
+            return None;
+        }
+        c /= 3;
+    }
+    Some(set)
 }
 
 /// `k d` for a rotor-by-wrench matrix (rows past `n` zero): with at most 4
