@@ -320,20 +320,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         let (lo, hi) = (&self.qp.lower, &self.qp.upper);
         let (alo, ahi) = self.qp.axis_bounds(d);
         let x = mul_k(&self.k, d, n);
-        let mut set = [Bound::Free; MAX_ROTORS];
-        let mut feasible = true;
-        for i in 0..n {
-            if lo[i] == hi[i] {
-                set[i] = Bound::Lower;
-                feasible &= x[i] == lo[i];
-            } else if x[i] < lo[i] {
-                set[i] = Bound::Lower;
-                feasible = false;
-            } else if x[i] > hi[i] {
-                set[i] = Bound::Upper;
-                feasible = false;
-            }
-        }
+        let (mut set, mut feasible) = initial_set(&x, lo, hi, n);
         let mut axes = [Bound::Free; 4];
         let w = mul_ms(&self.ms, &x, n);
         for k in 1..4 {
@@ -372,21 +359,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 continue;
             };
             guess = s.x;
-            let mut changed = false;
-            for i in 0..n {
-                if lo[i] == hi[i] {
-                    continue;
-                }
-                let next = match set[i] {
-                    Bound::Free if s.x[i] < lo[i] => Bound::Lower,
-                    Bound::Free if s.x[i] > hi[i] => Bound::Upper,
-                    Bound::Lower if s.grad[i] < T::zero() => Bound::Free,
-                    Bound::Upper if s.grad[i] > T::zero() => Bound::Free,
-                    b => b,
-                };
-                changed |= next != set[i];
-                set[i] = next;
-            }
+            let mut changed = update_rotor_set(&mut set, &s.x, &s.grad, lo, hi, n);
             for k in 1..4 {
                 let equality = alo[k] == ahi[k];
                 let next = match axes[k] {
@@ -707,44 +680,14 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
     fn solve_box(&self, d: &Wrench<T>, lo: &RotorVector<T>, hi: &RotorVector<T>) -> (RotorVector<T>, bool) {
         let n = self.qp.n;
         let x = mul_k(&self.k, d, n);
-        let mut set = [Bound::Free; MAX_ROTORS];
-        let mut feasible = true;
-        for i in 0..n {
-            if lo[i] == hi[i] {
-                // A fixed rotor (failed, or held at one speed) is never free.
-                set[i] = Bound::Lower;
-                feasible &= x[i] == lo[i];
-            } else if x[i] < lo[i] {
-                set[i] = Bound::Lower;
-                feasible = false;
-            } else if x[i] > hi[i] {
-                set[i] = Bound::Upper;
-                feasible = false;
-            }
-        }
+        let (mut set, feasible) = initial_set(&x, lo, hi, n);
         if feasible {
             return (x, false);
         }
         let g = self.qp.g(d);
         for _ in 0..4 * n {
             let (x, grad) = self.solve_with(&set, d, &g, lo, hi);
-            let mut changed = false;
-            for i in 0..n {
-                if lo[i] == hi[i] {
-                    continue;
-                }
-                let next = match set[i] {
-                    Bound::Free if x[i] < lo[i] => Bound::Lower,
-                    Bound::Free if x[i] > hi[i] => Bound::Upper,
-                    Bound::Lower if grad[i] < T::zero() => Bound::Free,
-                    Bound::Upper if grad[i] > T::zero() => Bound::Free,
-                    s => s,
-                };
-                if next != set[i] {
-                    set[i] = next;
-                    changed = true;
-                }
-            }
+            let changed = update_rotor_set(&mut set, &x, &grad, lo, hi, n);
             if !changed {
                 return (x, false);
             }
@@ -891,6 +834,65 @@ fn solve_dense<T: Real>(
         x[col] = s / a[col][col];
     }
     Some(x)
+}
+
+/// The primal-dual iteration's first active set for the unconstrained
+/// optimum `x`: a rotor below (above) its box at its lower (upper) bound, a
+/// fixed rotor (failed, or held at one speed) always at its bound, never
+/// free; and whether `x` is already inside the box.
+#[inline(always)]
+fn initial_set<T: Real>(
+    x: &RotorVector<T>,
+    lo: &RotorVector<T>,
+    hi: &RotorVector<T>,
+    n: usize,
+) -> ([Bound; MAX_ROTORS], bool) {
+    let mut set = [Bound::Free; MAX_ROTORS];
+    let mut feasible = true;
+    for i in 0..n {
+        if lo[i] == hi[i] {
+            set[i] = Bound::Lower;
+            feasible &= x[i] == lo[i];
+        } else if x[i] < lo[i] {
+            set[i] = Bound::Lower;
+            feasible = false;
+        } else if x[i] > hi[i] {
+            set[i] = Bound::Upper;
+            feasible = false;
+        }
+    }
+    (set, feasible)
+}
+
+/// One primal-dual update of the rotors' active set (Hintermüller, Ito,
+/// Kunisch): a free rotor outside its box goes to that bound, a bound one
+/// whose multiplier (`grad`) has the wrong sign is freed; fixed rotors stay.
+/// Whether anything changed.
+#[inline(always)]
+fn update_rotor_set<T: Real>(
+    set: &mut [Bound; MAX_ROTORS],
+    x: &RotorVector<T>,
+    grad: &RotorVector<T>,
+    lo: &RotorVector<T>,
+    hi: &RotorVector<T>,
+    n: usize,
+) -> bool {
+    let mut changed = false;
+    for i in 0..n {
+        if lo[i] == hi[i] {
+            continue;
+        }
+        let next = match set[i] {
+            Bound::Free if x[i] < lo[i] => Bound::Lower,
+            Bound::Free if x[i] > hi[i] => Bound::Upper,
+            Bound::Lower if grad[i] < T::zero() => Bound::Free,
+            Bound::Upper if grad[i] > T::zero() => Bound::Free,
+            b => b,
+        };
+        changed |= next != set[i];
+        set[i] = next;
+    }
+    changed
 }
 
 /// The rotors' active set numbered `code` in base 3 (digit i: rotor i free,
