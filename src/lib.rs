@@ -30,5 +30,6 @@ pub mod quat;
 pub mod report;
 pub mod sim;
 pub mod spec;
+pub mod strict;
 pub mod study;
 pub mod units;

@@ -35,11 +35,20 @@ impl Scenario {
 
     /// The mission's waypoint path flown at `speed` (m/s, in (0, 50]).
     pub fn path(&self, speed: f64) -> Result<WaypointPath, ConfigError> {
+        self.path_flown(speed, true)
+    }
+
+    /// The mission's path at `speed`; its length is checked against the run
+    /// limit only if the run flies all of it (a `[flight]` with a duration
+    /// flies that long, whatever the path's length).
+    fn path_flown(&self, speed: f64, whole: bool) -> Result<WaypointPath, ConfigError> {
         if !(speed.is_finite() && speed > 0.0 && speed <= 50.0) {
             return Err(invalid("speed", speed, "a reference speed in (0, 50] m/s"));
         }
         let path = WaypointPath::new(&self.mission().waypoints, speed);
-        check_duration("speed", speed, path.duration() + self.sim().settle_time, self.sim())?;
+        if whole {
+            check_duration("speed", speed, path.duration() + self.sim().settle_time, self.sim())?;
+        }
         Ok(path)
     }
 
@@ -61,7 +70,7 @@ impl Scenario {
     pub fn flight_simulator(&self) -> Option<Result<Simulator, BuildError>> {
         let f = self.flight()?;
         Some((|| {
-            let path = self.path(f.speed)?;
+            let path = self.path_flown(f.speed, f.steps.is_none())?;
             let v = self.vehicle();
             let mut state = PlantState::at_rest(path.position(0.0), v.hover_speed(), v.geometry.len());
             state.q = f.initial_attitude;

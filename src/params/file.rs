@@ -59,8 +59,10 @@ pub struct FlightFile {
     /// Seed of the run's draws (model error, sensor bias and noise, disturbances).
     pub seed: u64,
     /// Initial attitude q_b (unit quaternion, scalar last).
+    #[serde(deserialize_with = "crate::strict::array")]
     pub initial_attitude: [f64; 4],
     /// Initial body rate (body, rad/s).
+    #[serde(deserialize_with = "crate::strict::array")]
     pub initial_body_rate: [f64; 3],
     /// Turn off model error, sensor errors and disturbances.
     #[serde(default)]
@@ -118,6 +120,7 @@ pub struct VehicleFile {
 #[serde(deny_unknown_fields)]
 pub struct RotorFile {
     /// Position [x, y, z] (m, body axes).
+    #[serde(deserialize_with = "crate::strict::array")]
     pub position: [f64; 3],
     /// "cw" or "ccw" seen from above.
     pub spin: Spin,
@@ -320,6 +323,7 @@ pub struct SimulationFile {
 #[serde(deny_unknown_fields)]
 pub struct MissionFile {
     /// m, inertial, z up
+    #[serde(deserialize_with = "crate::strict::vec_of_arrays")]
     pub waypoints: Vec<[f64; 3]>,
     /// m/s
     pub speeds: Vec<f64>,
@@ -344,8 +348,10 @@ pub struct MonteCarloFile {
 #[serde(deny_unknown_fields)]
 pub struct GainRegionFile {
     /// Smallest and largest k5 of the log-spaced grid.
+    #[serde(deserialize_with = "crate::strict::array")]
     pub k5_range: [f64; 2],
     /// Smallest and largest k6 of the log-spaced grid.
+    #[serde(deserialize_with = "crate::strict::array")]
     pub k6_range: [f64; 2],
     /// Grid points along k5.
     pub k5_points: usize,

@@ -240,6 +240,28 @@ impl Scenario {
         }
     }
 
+    /// The scenario or the paper's, as a configuration: a file with a
+    /// `[flight]` or `[replay]` table (a complete, replayable scenario) is
+    /// refused, since a command or call that flies its own runs would
+    /// silently ignore them; such a file is flown with `--scenario`.
+    pub fn configuration_or_paper(path: Option<&Path>) -> Result<Self, ConfigError> {
+        let sc = Self::from_file_or_paper(path)?;
+        let tables: Vec<&str> = [("[flight]", sc.source().flight.is_some()), ("[replay]", sc.source().replay.is_some())]
+            .into_iter()
+            .filter_map(|(t, present)| present.then_some(t))
+            .collect();
+        if tables.is_empty() {
+            return Ok(sc);
+        }
+        Err(ConfigError::Invalid {
+            field: tables.join(" and "),
+            value: format!("a table of {}", sc.origin()),
+            allowed: "only in a complete scenario, which is flown as one (`quadstep simulate --scenario FILE`); a \
+                      configuration (--config, config=) has no [flight] or [replay]: remove them to use the file as one"
+                .into(),
+        })
+    }
+
     /// Validate a parsed file (origin "<parsed>").
     pub fn from_parsed(file: ScenarioFile) -> Result<Self, ConfigError> {
         Self::from_parsed_at(file, "<parsed>")

@@ -398,7 +398,10 @@ fn validate_flight(f: &FlightFile, mission: &Mission, sim: &SimulationParams) ->
     if !(f.speed.is_finite() && f.speed > 0.0 && f.speed <= 50.0) {
         return Err(invalid("flight.speed", f.speed, "a reference speed in (0, 50] m/s"));
     }
-    check_duration("flight.speed", f.speed, length / f.speed + sim.settle_time, sim)?;
+    // A flight of a given duration flies that long, however long the mission would take.
+    if f.duration.is_none() {
+        check_duration("flight.speed", f.speed, length / f.speed + sim.settle_time, sim)?;
+    }
     let q = Quat::from(f.initial_attitude);
     if !(q.iter().all(|x| x.is_finite()) && (q.norm() - 1.0).abs() <= 1e-9) {
         return Err(invalid(

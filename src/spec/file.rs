@@ -15,6 +15,13 @@ use serde::Deserialize;
 
 use super::syntax::{Formula, SyntaxError, parse};
 
+/// The built-in specification set: the repository's specs/paper.toml,
+/// compiled in so every command works from any directory
+/// (`quadstep spec` prints it).
+pub const PAPER_SPEC: &str = include_str!("../../specs/paper.toml");
+/// The origin the built-in specification set is reported under.
+pub const PAPER_SPEC_ORIGIN: &str = "specs/paper.toml";
+
 /// The largest specification file read (bytes).
 pub const MAX_SPEC_FILE_BYTES: u64 = 1 << 20;
 /// The most requirements one file may hold.
@@ -174,6 +181,42 @@ impl SpecSet {
             return Err(SpecError::TooLarge { path: shown });
         }
         Self::from_toml_str(&text, &shown)
+    }
+
+    /// The built-in specification set ([`PAPER_SPEC`]).
+    pub fn paper() -> Result<Self, SpecError> {
+        Self::from_toml_str(PAPER_SPEC, PAPER_SPEC_ORIGIN)
+    }
+
+    /// The file at `path`, or the built-in set without one.
+    pub fn from_file_or_paper(path: Option<&Path>) -> Result<Self, SpecError> {
+        match path {
+            Some(p) => Self::from_file(p),
+            None => Self::paper(),
+        }
+    }
+
+    /// Refuse a requirement that reads a rotor the vehicle lacks
+    /// (`rotor8` on a quadrotor would read 0, so `always rotor8 < 1` would
+    /// be met and `rotor5_cmd > 100` violated by 100: neither means anything).
+    pub fn check_rotors(&self, n_rotors: usize) -> Result<(), SpecError> {
+        for q in &self.requirements {
+            for s in q.formula.signals() {
+                if let super::Signal::Rotor(i) | super::Signal::RotorCmd(i) = s
+                    && usize::from(i) > n_rotors
+                {
+                    return Err(SpecError::Invalid {
+                        origin: self.origin.clone(),
+                        message: format!(
+                            "requirement {:?}: signal {} reads rotor {i}, but the vehicle has {n_rotors} rotors: rotor1..rotor{n_rotors} and rotor1_cmd..rotor{n_rotors}_cmd",
+                            q.name,
+                            s.name()
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The formulas, in file order.

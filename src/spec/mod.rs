@@ -25,7 +25,7 @@ pub mod signals;
 pub mod space;
 pub mod syntax;
 
-pub use file::{Requirement, SpecError, SpecSet};
+pub use file::{PAPER_SPEC, PAPER_SPEC_ORIGIN, Requirement, SpecError, SpecSet};
 pub use monitor::Monitor;
 pub use robustness::{SignalSource, robustness, robustness_at_start, window};
 pub use signals::{Signal, SignalContext};

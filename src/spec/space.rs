@@ -136,6 +136,7 @@ impl<'de> Deserialize<'de> for Dim {
 
 /// A point of the box: one value per range, in the box's order.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Point {
     /// `(quantity, value)`, in the box's order.
     pub values: Vec<(Dim, f64)>,
@@ -194,17 +195,29 @@ impl Space {
 #[derive(Debug, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct SpaceFile {
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     psi_deg: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     attitude_error_deg: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     axis_azimuth_deg: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     axis_elevation_deg: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     body_rate: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     tau_m: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     k5: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     k6: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     speed: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     model_error: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     mass_error: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "crate::strict::option_array")]
     seed: Option<[f64; 2]>,
 }
 
@@ -214,10 +227,21 @@ impl SpaceFile {
         let mut ranges = Vec::new();
         let mut add = |key: &str, dims: &[Dim], r: Option<[f64; 2]>, allowed: (f64, f64)| -> Result<(), String> {
             let Some([lo, hi]) = r else { return Ok(()) };
+            let n = crate::units::readable;
             if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= allowed.0 && hi <= allowed.1) {
                 return Err(format!(
-                    "space.{key} = [{lo}, {hi}] is not allowed: need lo <= hi inside [{}, {}]",
-                    allowed.0, allowed.1
+                    "space.{key} = [{}, {}] is not allowed: need lo <= hi inside [{}, {}]",
+                    n(lo),
+                    n(hi),
+                    n(allowed.0),
+                    n(allowed.1)
+                ));
+            }
+            if dims == [Dim::Seed] && (lo.fract() != 0.0 || hi.fract() != 0.0) {
+                return Err(format!(
+                    "space.seed = [{}, {}] is not allowed: seeds are whole numbers, so give an integer range, e.g. [0, 1000000]",
+                    n(lo),
+                    n(hi)
                 ));
             }
             for &dim in dims {

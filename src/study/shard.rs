@@ -6,6 +6,7 @@ use thiserror::Error;
 
 /// A deterministic slice of a study: runs `i` of every `count`-th block.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Shard {
     /// 0-based index, `< count`.
     pub index: usize,
@@ -38,9 +39,15 @@ impl Shard {
         if self.index >= jobs { 0 } else { (jobs - self.index).div_ceil(self.count) }
     }
 
-    /// The file a shard's result for `law` is written to: `shard-<i>-of-<N>-<law>.json`.
+    /// The file a Monte Carlo shard's result for `law` is written to: `shard-<i>-of-<N>-<law>.json`.
     pub fn file_name(&self, law: &str) -> String {
         format!("shard-{}-of-{}-{law}.json", self.index + 1, self.count)
+    }
+
+    /// The file a verification shard's result for `law` is written to:
+    /// `verify-shard-<i>-of-<N>-<law>.json`, never a Monte Carlo shard's name.
+    pub fn verify_file_name(&self, law: &str) -> String {
+        format!("verify-{}", self.file_name(law))
     }
 }
 

@@ -226,6 +226,14 @@ impl<T: Real> RotorGeometry<T> {
     }
 
     fn from_azimuths(l: T, az_deg: [f64; 4], k_f: T, k_tau: T) -> Result<Self, GeometryError> {
+        // A negative arm would mirror the layout (rotors 1 and 3 swap places) without saying so.
+        let arm = l.to_f64();
+        if !arm.is_finite() {
+            return Err(GeometryError::NonFinite { rotor: 1, field: "arm_length", value: arm });
+        }
+        if arm <= 0.0 {
+            return Err(GeometryError::NonPositive { rotor: 1, field: "arm_length", value: arm });
+        }
         let mut rotors = [Rotor::unused(); 4];
         for (i, a) in az_deg.iter().enumerate() {
             let (s, c) = (<f64 as ComplexField>::sin(a.to_radians()), <f64 as ComplexField>::cos(a.to_radians()));

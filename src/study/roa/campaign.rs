@@ -60,12 +60,27 @@ impl Default for CellSettings {
     }
 }
 
+/// Refuse a search that certified no level > 0 (its budget is too small to
+/// split the domain far enough), saying so rather than handing a level <= 0
+/// to the checker.
+fn positive(level: f64, what: &str, boxes: usize) -> Result<(), RoaError> {
+    if level > 0.0 {
+        return Ok(());
+    }
+    Err(RoaError::Unsupported(format!(
+        "{what}: a budget of {boxes} boxes certified no level > 0 (the search needs more boxes to split the domain \
+         far enough): raise the box budget (e.g. the default, 4000000 for the corrected law, 1000000 for the lag-aware law)"
+    )))
+}
+
 /// Certify both levels of the corrected law at `scenario`'s gains (hover
 /// thrust, or `thrust`) and re-check both certificates.
 pub fn certify_cell(scenario: &Scenario, thrust: Option<[f64; 2]>, s: &CellSettings) -> Result<Cell, RoaError> {
     let problem = RoaProblem::of(scenario, thrust)?;
     let t = Instant::now();
+    problem.prepare()?;
     let free = certify_free(&problem, &s.free)?;
+    positive(free.certificate.level, "c*_free", s.free.max_boxes)?;
     let t1 = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let free_check = check(&free.certificate)?;
@@ -137,7 +152,9 @@ pub fn certify_lag_cell(
 ) -> Result<(LagLevel, LagChecked, (f64, f64)), RoaError> {
     let problem = LagProblem::of(scenario, thrust)?;
     let t = Instant::now();
+    problem.prepare()?;
     let level = certify_lag(&problem, s)?;
+    positive(level.certificate.level, "c*_lag", s.max_boxes)?;
     let t1 = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let checked = check_lag(&level.certificate)?;

@@ -11,6 +11,7 @@ use crate::params::Scenario;
 
 /// What is certified about a region.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RoaProblem {
     /// k5 of the corrected law.
     pub k5: f64,
@@ -93,7 +94,25 @@ impl RoaProblem {
         if !(self.thrust[0] <= self.thrust[1] && self.u_min >= 0.0 && self.u_min < self.u_max) {
             return bad(format!(
                 "thrust [{}, {}] N and squared speeds [{}, {}]: need lo <= hi and 0 <= u_min < u_max",
-                self.thrust[0], self.thrust[1], self.u_min, self.u_max
+                crate::units::readable(self.thrust[0]),
+                crate::units::readable(self.thrust[1]),
+                crate::units::readable(self.u_min),
+                crate::units::readable(self.u_max)
+            ));
+        }
+        // The thrust range must leave the rotors room on both sides: a torque
+        // about any axis needs some rotors faster and some slower.
+        let k_sum: f64 = self.mixer[0].iter().sum();
+        let (f_lo, f_hi) = (k_sum * self.u_min, k_sum * self.u_max);
+        if !(self.thrust[0] > f_lo && self.thrust[1] < f_hi) {
+            let n = crate::units::readable;
+            return bad(format!(
+                "thrust [{}, {}] N is not allowed: the rotors give {} to {} N in all, and a torque needs some rotors faster \
+                 and some slower, so the range must lie strictly inside",
+                n(self.thrust[0]),
+                n(self.thrust[1]),
+                n(f_lo),
+                n(f_hi)
             ));
         }
         // Gershgorin: every eigenvalue of J is at least J_ii - sum |J_ik| for some i.

@@ -40,6 +40,7 @@ use crate::params::Scenario;
 
 /// One rotor of the allocator's geometry.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RotorModel {
     /// Hub position, body axes (m).
     pub position: [f64; 3],
@@ -53,6 +54,7 @@ pub struct RotorModel {
 
 /// The allocator the torque goes through: the exact box QP's parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AllocatorModel {
     /// The rotors (their mixer must be the problem's).
     pub rotors: Vec<RotorModel>,
@@ -114,6 +116,7 @@ impl AllocatorModel {
 /// A saturated-level certificate: the free problem, the allocator, the
 /// level and the partition (leaves outside, attainable, decreasing or at level).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SatCertificate {
     /// What it certifies.
     pub kind: String,

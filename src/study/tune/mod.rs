@@ -129,7 +129,10 @@ impl TuneSpace {
                 specs.origin
             )));
         }
-        Ok(Self { scenario, specs, law, tau_m, tau_m_uncertainty: du, horizon })
+        let space = Self { scenario, specs, law, tau_m, tau_m_uncertainty: du, horizon };
+        // Every corner of the space (the lag band included) must build a run before the first one is flown.
+        space.problem().check_space()?;
+        Ok(space)
     }
 
     /// The verification problem of this space with the scenario's gains.
@@ -279,6 +282,23 @@ impl Tuned {
     /// the law and motor lag tuned for where they differ, each changed line
     /// marked with where its value came from.
     pub fn scenario_file(&self, text: &str, origin: &str, input: &Scenario) -> Result<String, ConfigError> {
+        self.scenario_file_by(text, origin, input, &self.note())
+    }
+
+    /// The provenance note of a tune run by `command` (the whole command
+    /// line that reproduces it): `[tuned] <command>: objective a -> b on n
+    /// tuning scenarios`.
+    pub fn note_by(&self, command: &str) -> String {
+        format!(
+            "[tuned] {command}: objective {:.3} -> {:.3} on {} tuning scenarios",
+            self.input.objective,
+            self.best.objective,
+            self.tuning_points.len()
+        )
+    }
+
+    /// [`Tuned::scenario_file`] with `note` on every tuned gain's line.
+    pub fn scenario_file_by(&self, text: &str, origin: &str, input: &Scenario, note: &str) -> Result<String, ConfigError> {
         let law = LawKind::ALL.into_iter().find(|l| l.name() == self.law).unwrap_or(input.attitude().law);
         let mut edits: Vec<(Override, String)> = Vec::new();
         if input.attitude().law != law {
@@ -287,8 +307,7 @@ impl Tuned {
         if input.vehicle().tau_m != self.tau_m {
             edits.push((Override::TauM(self.tau_m), "[tuned] the motor lag these gains were tuned for".into()));
         }
-        let n = self.note();
-        edits.extend(self.overrides().into_iter().map(|o| (o, n.clone())));
+        edits.extend(self.overrides().into_iter().map(|o| (o, note.to_string())));
         annotated(text, origin, &edits)
     }
 }

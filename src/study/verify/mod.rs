@@ -31,7 +31,7 @@ use crate::spec::{Dim, Monitor, Point, SignalContext, SpecSet};
 
 pub use bound::{clopper_pearson_upper, zero_failure_bound};
 pub use replay::{ReplayError, Replayed, counterexample_toml, replay};
-pub use search::{Method, Search, Stop, falsify, trials};
+pub use search::{MAX_BUDGET, Method, Search, Stop, falsify, trials};
 pub use shrink::{Shrunk, shrink, shrink_requirement};
 
 /// The reference speed (m/s) of a point whose space does not vary it.
@@ -53,6 +53,7 @@ pub struct Problem<'a> {
 
 /// One flown point and its robustness per requirement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Judged {
     /// Index of the point in its search (0-based, in search order).
     pub index: usize,
@@ -144,6 +145,47 @@ impl<'a> Problem<'a> {
         })
     }
 
+    /// Check, before the first simulation, that every point of the space
+    /// builds a run that can be flown (with the horizon that will be
+    /// flown): every corner of the box (the corners of its first 8
+    /// dimensions, the rest at both ends in turn, if it has more), and every
+    /// requirement's rotor signals against the vehicle. A value that fails
+    /// (a speed whose mission is too long to fly, a lag out of range) is
+    /// named with its corner.
+    pub fn check_space(&self) -> Result<(), StudyError> {
+        self.specs
+            .check_rotors(self.scenario.vehicle().geometry.len())
+            .map_err(|e| StudyError::Search(e.to_string()))?;
+        let ranges = &self.specs.space.ranges;
+        let full = ranges.len().min(8);
+        let mut corners: Vec<Vec<f64>> = (0..1usize << full)
+            .map(|c| (0..ranges.len()).map(|d| if d < full && c >> d & 1 == 1 { 1.0 } else { 0.0 }).collect())
+            .collect();
+        for d in full..ranges.len() {
+            let mut u = vec![0.0; ranges.len()];
+            u[d] = 1.0;
+            corners.push(u);
+        }
+        for u in corners {
+            let point = self.specs.space.point(&u);
+            let built = self
+                .scenario_of(&point)
+                .map_err(|e| e.to_string())
+                .and_then(|sc| match sc.flight_simulator() {
+                    Some(Ok(_)) => Ok(()),
+                    Some(Err(e)) => Err(e.to_string()),
+                    None => Err("no [flight] table".into()),
+                });
+            if let Err(e) = built {
+                return Err(StudyError::Search(format!(
+                    "the space cannot be flown at its corner {point}{}: {e}; narrow the [space] range (nothing was flown)",
+                    self.horizon.map(|h| format!(" with a horizon of {h} s")).unwrap_or_default()
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// Fly `point` and judge it against the specification set.
     pub fn judge(&self, index: usize, point: Point) -> Result<Judged, StudyError> {
         let fail = |e: Box<dyn std::error::Error + Send + Sync>| StudyError::Sample {
@@ -178,6 +220,117 @@ impl<'a> Problem<'a> {
         let j = self.judge(0, self.nominal_point())?;
         Ok(j.robustness.iter().map(|&r| if r.is_finite() && r > 0.0 { r } else { 1.0 }).collect())
     }
+}
+
+/// A shard of a random search as its file holds it (JSON): the study it
+/// belongs to (law, requirements, space, configuration hash, horizon) and
+/// the search. Unknown keys are refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VerifyShard {
+    /// [`VERIFY_SHARD_KIND`].
+    pub kind: String,
+    /// The law flown.
+    pub law: String,
+    /// Where the specification came from.
+    pub spec_origin: String,
+    /// `name: formula` per requirement: shards of different specs do not merge.
+    pub requirements: Vec<String>,
+    /// The space's ranges, as text.
+    pub space: String,
+    /// The configuration's hash ([`Scenario::config_hash`]).
+    pub config_hash: String,
+    /// Run length (s), if not the mission's.
+    pub horizon: Option<f64>,
+    /// The search.
+    pub search: Search,
+}
+
+/// The kind of a verify shard file.
+pub const VERIFY_SHARD_KIND: &str = "quadstep verify shard";
+
+impl VerifyShard {
+    /// The shard file of `search` on `problem`.
+    pub fn new(problem: &Problem, search: Search) -> Self {
+        Self {
+            kind: VERIFY_SHARD_KIND.into(),
+            law: problem.law.name().into(),
+            spec_origin: problem.specs.origin.clone(),
+            requirements: requirement_lines(problem.specs),
+            space: space_text(problem.specs),
+            config_hash: problem.scenario.config_hash(),
+            horizon: problem.horizon,
+            search,
+        }
+    }
+
+    /// Parse a shard file's text.
+    pub fn read(text: &str) -> Result<Self, serde_json::Error> {
+        serde_json::from_str(text)
+    }
+
+    /// The law of a shard of a search of `specs` on `scenario`, once its
+    /// kind, requirements, space, configuration and horizon are checked to
+    /// be that search's; `Err` names what differs.
+    pub fn law_of(&self, scenario: &Scenario, specs: &SpecSet) -> Result<LawKind, String> {
+        if self.kind != VERIFY_SHARD_KIND {
+            return Err(format!("kind {:?}, expected {VERIFY_SHARD_KIND:?}", self.kind));
+        }
+        if self.requirements != requirement_lines(specs) || self.space != space_text(specs) {
+            return Err(format!(
+                "the shard was run on other requirements or another space than {} (it names {})",
+                specs.origin, self.spec_origin
+            ));
+        }
+        if self.config_hash != scenario.config_hash() {
+            return Err(format!(
+                "the shard was run with configuration {} but {} hashes to {}",
+                self.config_hash,
+                scenario.origin(),
+                scenario.config_hash()
+            ));
+        }
+        if let Some(h) = self.horizon
+            && !(h.is_finite() && h > 0.0)
+        {
+            return Err(format!("horizon {h} is not allowed: a run length in seconds, finite and > 0"));
+        }
+        self.law.parse()
+    }
+}
+
+fn requirement_lines(specs: &SpecSet) -> Vec<String> {
+    specs.requirements.iter().map(|r| format!("{}: {}", r.name, r.text)).collect()
+}
+
+fn space_text(specs: &SpecSet) -> String {
+    specs.space.ranges.iter().map(|r| format!("{} = [{}, {}]", r.dim.name(), r.lo, r.hi)).collect::<Vec<_>>().join(", ")
+}
+
+/// Fly a recorded point again (from its index and point, as the search did)
+/// and compare what the record says with what the flight gives, bit for
+/// bit: robustness, why it stopped, steps. `Err` names the first field that
+/// differs; a record read from a file is believed only after this.
+pub fn check_record(problem: &Problem, j: &Judged) -> Result<(), StudyError> {
+    let again = problem.judge(j.index, j.point.clone())?;
+    let differs = |field: &str, recorded: String, flown: String| {
+        Err(StudyError::Search(format!(
+            "the record of sample {} ({}) does not replay: {field} is {recorded} in the record but {flown} when flown again",
+            j.index, j.point
+        )))
+    };
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let show = |v: &[f64]| format!("[{}]", v.iter().map(|&x| crate::units::readable(x)).collect::<Vec<_>>().join(", "));
+    if bits(&again.robustness) != bits(&j.robustness) {
+        return differs("robustness", show(&j.robustness), show(&again.robustness));
+    }
+    if again.stopped != j.stopped {
+        return differs("stopped", format!("{:?}", j.stopped), format!("{:?}", again.stopped));
+    }
+    if again.steps != j.steps {
+        return differs("steps", j.steps.to_string(), again.steps.to_string());
+    }
+    Ok(())
 }
 
 /// The search objective of a judged point: the lowest robustness over the

@@ -115,6 +115,7 @@ pub fn histogram_edges(b: usize) -> (f64, f64) {
 
 /// What a search found.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Search {
     /// Method.
     pub method: Method,
@@ -212,6 +213,20 @@ impl Search {
         use crate::study::MergeError;
         let first = shards.first().ok_or(MergeError::Empty)?;
         let count = first.shard.count;
+        if first.budget > MAX_BUDGET {
+            return Err(MergeError::Invalid {
+                field: "search.budget".into(),
+                found: first.budget.to_string(),
+                expected: format!("1 to {MAX_BUDGET} simulations"),
+            });
+        }
+        if count == 0 || count > first.budget {
+            return Err(MergeError::Invalid {
+                field: "shard.count".into(),
+                found: count.to_string(),
+                expected: format!("1 to budget = {}", first.budget),
+            });
+        }
         let mut seen = vec![false; count];
         for s in shards {
             if (s.method, s.seed, s.budget, s.shard.count, s.histograms.len())
@@ -230,9 +245,13 @@ impl Search {
                 return Err(MergeError::Duplicate(s.shard.index + 1));
             }
         }
-        let missing: Vec<String> = (0..count).filter(|&i| !seen[i]).map(|i| (i + 1).to_string()).collect();
+        let missing: Vec<usize> = (0..count).filter(|&i| !seen[i]).collect();
         if !missing.is_empty() {
-            return Err(MergeError::Missing { missing: missing.join(", "), count });
+            let mut listed: Vec<String> = missing.iter().take(20).map(|i| (i + 1).to_string()).collect();
+            if missing.len() > 20 {
+                listed.push(format!("and {} more", missing.len() - 20));
+            }
+            return Err(MergeError::Missing { missing: listed.join(", "), count });
         }
         let mut m = Search::new(first.method, first.seed, first.budget, Shard::ALL, first.histograms.len());
         let better = |a: &Judged, ra: f64, b: &Judged, rb: f64| ra < rb || (ra == rb && a.index < b.index);
@@ -255,7 +274,14 @@ impl Search {
                 m.worst = s.worst.clone();
             } else {
                 for (r, (w, sw)) in m.worst.iter_mut().zip(&s.worst).enumerate() {
-                    if better(sw, sw.robustness[r], w, w.robustness[r]) {
+                    let (Some(&rs), Some(&rw)) = (sw.robustness.get(r), w.robustness.get(r)) else {
+                        return Err(MergeError::Invalid {
+                            field: format!("search.worst[{r}].robustness"),
+                            found: "too few values".into(),
+                            expected: "one per requirement".into(),
+                        });
+                    };
+                    if better(sw, rs, w, rw) {
                         *w = sw.clone();
                     }
                 }
@@ -284,6 +310,197 @@ impl Search {
     }
 }
 
+impl Search {
+    /// Check a shard read from a file against everything its own search
+    /// implies, before [`Search::merge`] believes any of it: the shard owns
+    /// exactly its share of the budget, each index once, so `simulations` is
+    /// that share; every recorded point (best, worst per requirement,
+    /// improvements, first counterexample) is one of its indices and equals
+    /// the point that index and the seed generate; every vector has the
+    /// specification's length; the histograms sum to the simulations, the
+    /// violations lie between what the histograms force and allow, the
+    /// worst points sit in the lowest occupied bins, the best objective is
+    /// the recorded best point's objective (with `scales`) and no worst point
+    /// beats it, and wall time is finite and >= 0. What a file cannot prove
+    /// (the robustness of a recorded point) is re-flown by
+    /// [`super::check_record`].
+    pub fn check_shard(&self, problem: &Problem, scales: &[f64]) -> Result<(), crate::study::MergeError> {
+        use crate::study::MergeError;
+        let bad = |field: &str, found: String, expected: String| {
+            Err(MergeError::Invalid { field: field.into(), found, expected })
+        };
+        let n_req = problem.specs.requirements.len();
+        let dims = problem.specs.space.len();
+        if self.method != Method::Random {
+            return bad("search.method", self.method.name().into(), "random (only random searches shard)".into());
+        }
+        if !(1..=MAX_BUDGET).contains(&self.budget) {
+            return bad("search.budget", self.budget.to_string(), format!("1 to {MAX_BUDGET} simulations"));
+        }
+        let Shard { index, count } = self.shard;
+        if count == 0 || count > self.budget || index >= count {
+            return bad(
+                "search.shard",
+                format!("{}/{count}", index + 1),
+                format!("i/N with 1 <= i <= N <= budget = {}", self.budget),
+            );
+        }
+        let share = self.shard.jobs(self.budget);
+        if self.simulations != share {
+            return bad(
+                "search.simulations",
+                self.simulations.to_string(),
+                format!("{share}: shard {}/{count} of a {}-sample search flies exactly its share", index + 1, self.budget),
+            );
+        }
+        if self.violations > self.simulations {
+            return bad("search.violations", self.violations.to_string(), format!("at most simulations = {share}"));
+        }
+        if !(self.wall_seconds.is_finite() && self.wall_seconds >= 0.0) {
+            return bad("search.wall_seconds", crate::units::readable(self.wall_seconds), "a finite time >= 0 (s)".into());
+        }
+        // Every recorded point: an index this shard owns, the point it generates, one robustness per requirement.
+        let owned = |i: usize| i < self.budget && self.shard.owns(i);
+        let check = |field: &str, j: &Judged| -> Result<(), MergeError> {
+            if !owned(j.index) {
+                return bad(
+                    &format!("{field}.index"),
+                    j.index.to_string(),
+                    format!("an index below {} that shard {}/{count} owns", self.budget, index + 1),
+                );
+            }
+            let expected = problem.specs.space.point(&random_point(self.seed, j.index, dims));
+            let same = expected.values.len() == j.point.values.len()
+                && expected.values.iter().zip(&j.point.values).all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
+            if !same {
+                return bad(&format!("{field}.point"), j.point.to_string(), format!("{expected}, the point of index {} and seed {}", j.index, self.seed));
+            }
+            if j.robustness.len() != n_req {
+                return bad(
+                    &format!("{field}.robustness"),
+                    format!("{} values", j.robustness.len()),
+                    format!("{n_req}, one per requirement"),
+                );
+            }
+            Ok(())
+        };
+        if self.histograms.len() != n_req {
+            return bad("search.histograms", format!("{} histograms", self.histograms.len()), format!("{n_req}, one per requirement"));
+        }
+        let half = HISTOGRAM_BINS / 2;
+        let (mut forced, mut allowed) = (0u64, 0u64);
+        for (r, h) in self.histograms.iter().enumerate() {
+            if h.len() != HISTOGRAM_BINS {
+                return bad(&format!("search.histograms[{r}]"), format!("{} bins", h.len()), format!("{HISTOGRAM_BINS}"));
+            }
+            let sum = h.iter().try_fold(0u64, |a, &c| a.checked_add(c));
+            if sum != Some(share as u64) {
+                return bad(
+                    &format!("search.histograms[{r}]"),
+                    format!("counts summing to {}", sum.map_or("more than 2^64".into(), |s| s.to_string())),
+                    format!("counts summing to simulations = {share}"),
+                );
+            }
+            // Bins below `half` hold robustness < 0 (a violation); bin `half` holds [0, 1e-3), which may be 0.
+            forced = forced.max(h[..half].iter().sum());
+            allowed = allowed.saturating_add(h[..=half].iter().sum());
+        }
+        let v = self.violations as u64;
+        if v < forced || v > allowed.min(share as u64) {
+            return bad(
+                "search.violations",
+                self.violations.to_string(),
+                format!("between {forced} and {} as the histograms count", allowed.min(share as u64)),
+            );
+        }
+        if share == 0 {
+            if self.best.is_some() || !self.worst.is_empty() || !self.improvements.is_empty() || self.first_falsified.is_some() {
+                return bad("search", "recorded points".into(), "none: the shard owns no sample".into());
+            }
+            return Ok(());
+        }
+        if self.worst.len() != n_req {
+            return bad("search.worst", format!("{} points", self.worst.len()), format!("{n_req}, one per requirement"));
+        }
+        for (r, w) in self.worst.iter().enumerate() {
+            check(&format!("search.worst[{r}]"), w)?;
+            let lowest = self.histograms[r].iter().position(|&c| c > 0).unwrap_or(0);
+            if histogram_bin(w.robustness[r]) != lowest {
+                return bad(
+                    &format!("search.worst[{r}].robustness[{r}]"),
+                    crate::units::readable(w.robustness[r]),
+                    format!("a value in the lowest occupied bin of its histogram, {:?}", histogram_edges(lowest)),
+                );
+            }
+        }
+        match &self.first_falsified {
+            None if self.violations > 0 => {
+                return bad("search.first_falsified", "none".into(), format!("a simulation number: {} violate", self.violations));
+            }
+            Some(at) if self.violations == 0 || *at == 0 || !owned(at - 1) => {
+                return bad(
+                    "search.first_falsified",
+                    at.to_string(),
+                    if self.violations == 0 { "none: no sample violates".into() } else { "the 1-based number of a sample this shard owns".into() },
+                );
+            }
+            _ => {}
+        }
+        match &self.best {
+            Some(b) => {
+                check("search.best", b)?;
+                let o = super::objective(b, scales);
+                if o.to_bits() != self.best_objective.to_bits() {
+                    return bad(
+                        "search.best_objective",
+                        crate::units::readable(self.best_objective),
+                        format!("{}, the objective of the best point's robustness", crate::units::readable(o)),
+                    );
+                }
+                if b.violates() != (self.violations > 0) {
+                    return bad(
+                        "search.best",
+                        format!("a point that {} the set", if b.violates() { "violates" } else { "meets" }),
+                        format!("the lowest point of a shard where {} samples violate", self.violations),
+                    );
+                }
+                for (r, w) in self.worst.iter().enumerate() {
+                    if super::objective(w, scales) < o {
+                        return bad(&format!("search.worst[{r}]"), "a point below the best objective".into(), "none lower than the best".into());
+                    }
+                }
+            }
+            None => {
+                if self.best_objective != f64::INFINITY || self.worst.iter().any(|w| super::objective(w, scales) < f64::INFINITY) {
+                    return bad("search.best", "none".into(), "the point of lowest objective".into());
+                }
+            }
+        }
+        // Improvements: strictly later and strictly lower, each at a sample this shard owns, ending at the best.
+        let mut last: Option<(usize, f64)> = None;
+        for (k, &(at, o)) in self.improvements.iter().enumerate() {
+            let ordered = last.is_none_or(|(la, lo)| at > la && o < lo);
+            if at == 0 || !owned(at - 1) || !ordered || o.is_nan() {
+                return bad(
+                    &format!("search.improvements[{k}]"),
+                    format!("({at}, {})", crate::units::readable(o)),
+                    "a sample this shard owns, later and lower than the improvement before".into(),
+                );
+            }
+            last = Some((at, o));
+        }
+        let end = self.best.as_ref().map(|b| (b.index + 1, self.best_objective));
+        if last.map(|(a, o)| (a, o.to_bits())) != end.map(|(a, o)| (a, o.to_bits())) {
+            return bad(
+                "search.improvements",
+                format!("{} improvements ending at {last:?}", self.improvements.len()),
+                format!("the last at the best point, {end:?}"),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// The unit-cube coordinates of point `i` of a random search seeded `seed`.
 pub fn random_point(seed: u64, i: usize, dims: usize) -> Vec<f64> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::sim::seed::run_seed(seed, 0, i));
@@ -295,6 +512,10 @@ pub fn sobol_point(seed: u64, i: usize, dims: usize) -> Vec<f64> {
     let scramble = crate::sim::seed::run_seed(seed, 1, 0) as u32;
     (0..dims).map(|d| f64::from(sobol_burley::sample(i as u32, d as u32, scramble))).collect()
 }
+
+/// The most simulations one search may take: 10^7 runs is more than a day
+/// of flying on a workstation, and it bounds what a shard file may claim.
+pub const MAX_BUDGET: usize = 10_000_000;
 
 /// The most points a Sobol search may take (its index is 32-bit) and the
 /// most dimensions (sobol_burley's table).

@@ -10,6 +10,7 @@ use crate::study::roa::{Claim, RoaError};
 /// A partition of the lag-aware law's state domain and what each leaf
 /// proves: anyone can re-check it with [`check_lag`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LagCertificate {
     /// What it certifies ([`LAG_KIND`]).
     pub kind: String,

@@ -63,6 +63,7 @@ pub const LAG_KIND: &str = "quadstep roa c_lag v1";
 /// The lag-aware law's problem: the corrected law's (gains, inertia,
 /// thrust, mixer, squared limits) and its third step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LagProblem {
     /// The corrected law's part (V2, tau_des, the mixer and limits).
     pub base: RoaProblem,

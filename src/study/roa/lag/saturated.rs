@@ -58,6 +58,7 @@ pub const DEFAULT_BETA: f64 = 1.0;
 /// The lag-aware law's saturated problem: c*_lag's, the allocator's QP and
 /// the thrust error's weight.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LagSatProblem {
     /// The law, vehicle, thrust and motor lag.
     pub lag: LagProblem,
@@ -552,6 +553,7 @@ pub fn certify_lag_sat(problem: &LagSatProblem, cap: f64, settings: &SearchSetti
 /// A partition of the lag-aware law's ten-dimensional domain and what each
 /// leaf proves: anyone can re-check it with [`check_lag_sat`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LagSatCertificate {
     /// What it certifies ([`LAG_SAT_KIND`]).
     pub kind: String,
