@@ -246,10 +246,11 @@ impl Scenario {
     /// silently ignore them; such a file is flown with `--scenario`.
     pub fn configuration_or_paper(path: Option<&Path>) -> Result<Self, ConfigError> {
         let sc = Self::from_file_or_paper(path)?;
-        let tables: Vec<&str> = [("[flight]", sc.source().flight.is_some()), ("[replay]", sc.source().replay.is_some())]
-            .into_iter()
-            .filter_map(|(t, present)| present.then_some(t))
-            .collect();
+        let tables: Vec<&str> =
+            [("[flight]", sc.source().flight.is_some()), ("[replay]", sc.source().replay.is_some())]
+                .into_iter()
+                .filter_map(|(t, present)| present.then_some(t))
+                .collect();
         if tables.is_empty() {
             return Ok(sc);
         }

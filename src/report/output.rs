@@ -271,68 +271,135 @@ impl ReportDir {
     }
 }
 
-/// A file replaced atomically: written to `.<name>.tmp.<pid>.<ns>` beside it and
-/// renamed over it by [`AtomicFile::commit`]; dropped without a commit, the
-/// temporary file is removed and the old file is untouched.
+/// A file replaced atomically. The contents are kept in memory while the
+/// work runs; [`AtomicFile::commit`] writes them to `.<name>.tmp.<pid>.<ns>`
+/// beside the destination, syncs and renames over it. So an interrupt (a
+/// signal ends the process without unwinding) during the work leaves
+/// nothing behind, and one during the commit leaves a temporary file that
+/// the next write to the same destination removes (its process is gone).
+/// Dropped without a commit, nothing is written and the old file is untouched.
+///
+/// Two destinations are not files: `-` writes the contents to standard
+/// output at the commit, and `/dev/null` discards them (neither is renamed).
 #[derive(Debug)]
 pub struct AtomicFile {
-    path: PathBuf,
-    tmp: PathBuf,
-    file: Option<io::BufWriter<File>>,
+    dest: Dest,
+    buf: Vec<u8>,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Dest {
+    File(PathBuf),
+    Stdout,
+    Discard,
+}
+
+/// The path that names standard output as a destination.
+pub const STDOUT: &str = "-";
+
+/// Whether `path` names standard output (`-`).
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == STDOUT
+}
+
+/// Whether `path` is the null device (it discards what is written).
+pub fn is_null_device(path: &Path) -> bool {
+    path == Path::new("/dev/null") || fs::canonicalize(path).is_ok_and(|p| p == Path::new("/dev/null"))
+}
+
+/// Remove the temporary files that killed writers of `path` left beside it
+/// (`.<name>.tmp.<pid>.<ns>` whose process no longer runs).
+fn remove_stale_temporaries(path: &Path) {
+    let (Ok(name), parent) = (file_name(path), parent_of(path)) else { return };
+    let prefix = format!(".{name}.tmp.");
+    let Ok(entries) = fs::read_dir(&parent) else { return };
+    for e in entries.flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        let Some(rest) = n.strip_prefix(&prefix) else { continue };
+        let Some(pid) = rest.split('.').next().and_then(|p| p.parse::<u32>().ok()) else { continue };
+        let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
+        if !alive {
+            let _ = fs::remove_file(e.path());
+        }
+    }
 }
 
 impl AtomicFile {
-    /// Check `path` (a file) against the command's `inputs` and open the
-    /// temporary file. Call before the work that produces the contents.
+    /// Check `path` (a file, `-` or `/dev/null`) against the command's
+    /// `inputs`, prove that its directory takes a new file, and start
+    /// collecting the contents. Call before the work that produces them.
     pub fn create(path: &Path, inputs: &[&Path]) -> Result<Self, OutputError> {
+        if is_stdout(path) {
+            return Ok(Self { dest: Dest::Stdout, buf: Vec::new() });
+        }
+        if is_null_device(path) {
+            return Ok(Self { dest: Dest::Discard, buf: Vec::new() });
+        }
         check_destination(path, inputs)?;
         if fs::metadata(path).is_ok_and(|m| !m.is_file()) {
             return Err(OutputError::WrongKind { path: path.to_path_buf(), wanted: "regular file" });
         }
         let parent = parent_of(path);
         fs::create_dir_all(&parent).map_err(io_err("cannot create", &parent))?;
-        // pid and clock: a temporary file left by a killed run never blocks a new one.
-        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
-        let tmp = sibling(path, &format!("tmp.{}.{nanos}", std::process::id()))?;
-        let file = OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-            .map_err(io_err("cannot create a temporary file", &tmp))?;
-        Ok(Self { path: path.to_path_buf(), tmp, file: Some(io::BufWriter::new(file)) })
+        remove_stale_temporaries(path);
+        // Prove now that the directory takes a new file, not after the work.
+        let probe = Self::temporary(path)?;
+        File::create_new(&probe).map_err(io_err("cannot create a temporary file", &probe))?;
+        fs::remove_file(&probe).map_err(io_err("cannot remove", &probe))?;
+        Ok(Self { dest: Dest::File(path.to_path_buf()), buf: Vec::new() })
     }
 
-    /// Flush, sync and rename into place.
-    pub fn commit(mut self) -> Result<(), OutputError> {
-        if let Some(w) = self.file.take() {
-            let f = w.into_inner().map_err(|e| io_err("cannot write", &self.tmp)(e.into_error()))?;
-            f.sync_all().map_err(io_err("cannot write", &self.tmp))?;
+    /// `.<name>.tmp.<pid>.<ns>` beside `path`: pid and clock, so a file left
+    /// by a killed run never blocks a new one.
+    fn temporary(path: &Path) -> Result<PathBuf, OutputError> {
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
+        sibling(path, &format!("tmp.{}.{nanos}", std::process::id()))
+    }
+
+    /// Whether the contents go to standard output.
+    pub fn is_stdout(&self) -> bool {
+        self.dest == Dest::Stdout
+    }
+
+    /// Write the contents to a temporary file beside the destination, sync
+    /// it and rename it into place (or write them to standard output, or
+    /// discard them).
+    pub fn commit(self) -> Result<(), OutputError> {
+        let path = match &self.dest {
+            Dest::Discard => return Ok(()),
+            Dest::Stdout => {
+                let mut out = io::stdout().lock();
+                return out
+                    .write_all(&self.buf)
+                    .and_then(|()| out.flush())
+                    .map_err(io_err("cannot write to", Path::new("standard output")));
+            }
+            Dest::File(p) => p,
+        };
+        let tmp = Self::temporary(path)?;
+        let written = (|| {
+            let mut f = File::create_new(&tmp).map_err(io_err("cannot create a temporary file", &tmp))?;
+            f.write_all(&self.buf).map_err(io_err("cannot write", &tmp))?;
+            f.sync_all().map_err(io_err("cannot write", &tmp))
+        })();
+        let moved = written.and_then(|()| fs::rename(&tmp, path).map_err(io_err("cannot move into place", path)));
+        if moved.is_err() {
+            let _ = fs::remove_file(&tmp);
         }
-        fs::rename(&self.tmp, &self.path).map_err(io_err("cannot move into place", &self.path))
+        moved
     }
 }
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        match self.file.as_mut() {
-            Some(f) => f.write(buf),
-            None => Err(io::Error::other("file already committed")),
+        if self.dest != Dest::Discard {
+            self.buf.extend_from_slice(buf);
         }
+        Ok(buf.len())
     }
 
     fn flush(&mut self) -> io::Result<()> {
-        match self.file.as_mut() {
-            Some(f) => f.flush(),
-            None => Ok(()),
-        }
-    }
-}
-
-impl Drop for AtomicFile {
-    fn drop(&mut self) {
-        if self.file.take().is_some() {
-            let _ = fs::remove_file(&self.tmp);
-        }
+        Ok(())
     }
 }
 

@@ -124,15 +124,16 @@ struct Columns {
 }
 
 impl Columns {
-    fn new(rows: usize, n: usize) -> Self {
-        Self {
-            speeds: vec![0.0; rows * n],
-            wrench: vec![0.0; rows * 4],
-            gave_way: vec![false; rows * 4],
-            at_min: vec![false; rows * n],
-            at_max: vec![false; rows * n],
-            exact: vec![false; rows],
-        }
+    fn new(rows: usize, n: usize) -> PyResult<Self> {
+        let (rn, r4) = (rows.checked_mul(n), rows.checked_mul(4));
+        Ok(Self {
+            speeds: buffer(rn, "speeds", rows)?,
+            wrench: buffer(r4, "wrench", rows)?,
+            gave_way: buffer(r4, "gave_way", rows)?,
+            at_min: buffer(rn, "at_min", rows)?,
+            at_max: buffer(rn, "at_max", rows)?,
+            exact: buffer(Some(rows), "exact", rows)?,
+        })
     }
 }
 
@@ -144,11 +145,60 @@ fn rows_of(demands: &PyArrayLike2<'_, f64, AllowTypeChange>) -> PyResult<Vec<[f6
             view.shape()
         )));
     }
-    Ok(match view.as_slice() {
+    // The one copy of the batch: refused with MemoryError, not an abort, if it does not fit.
+    let mut rows: Vec<[f64; 4]> = Vec::new();
+    rows.try_reserve_exact(view.nrows()).map_err(|_| too_large("demands", view.nrows(), 32))?;
+    match view.as_slice() {
         // C-contiguous (what np.asarray gives): one pass over the buffer.
-        Some(flat) => flat.chunks_exact(4).map(|r| [r[0], r[1], r[2], r[3]]).collect(),
-        None => view.rows().into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect(),
-    })
+        Some(flat) => rows.extend(flat.chunks_exact(4).map(|r| [r[0], r[1], r[2], r[3]])),
+        None => rows.extend(view.rows().into_iter().map(|r| [r[0], r[1], r[2], r[3]])),
+    }
+    Ok(rows)
+}
+
+/// The MemoryError of a batch whose buffers do not fit: names the array and its size.
+fn too_large(what: &str, rows: usize, bytes_per_row: usize) -> PyErr {
+    pyo3::exceptions::PyMemoryError::new_err(format!(
+        "{what}: {rows} rows need {:.3e} bytes, more than this machine can give: allocate in smaller batches",
+        rows as f64 * bytes_per_row as f64
+    ))
+}
+
+/// A zeroed buffer of `len` values, or a MemoryError naming `what`.
+fn buffer<T: Clone + Default>(len: Option<usize>, what: &str, rows: usize) -> PyResult<Vec<T>> {
+    let len = len.ok_or_else(|| too_large(what, rows, usize::MAX / rows.max(1)))?;
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| too_large(what, rows, len / rows.max(1) * std::mem::size_of::<T>()))?;
+    v.resize(len, T::default());
+    Ok(v)
+}
+
+/// The demands a call gives, as rows: an (N, 4) array or one row of 4, of
+/// real numbers. A complex or masked array, or one of another shape, is
+/// refused with a ValueError naming it (numpy would drop the imaginary part
+/// or the mask silently).
+fn demand_rows(py: Python<'_>, demands: &Bound<'_, PyAny>) -> PyResult<Vec<[f64; 4]>> {
+    let np = py.import("numpy")?;
+    if np.getattr("ma")?.call_method1("isMaskedArray", (demands,))?.is_truthy()? {
+        return Err(PyValueError::new_err(
+            "demands is a masked array: give a plain (N, 4) array (the mask would be dropped); fill or drop the masked rows first",
+        ));
+    }
+    if np.call_method1("iscomplexobj", (demands,))?.is_truthy()? {
+        return Err(PyValueError::new_err(
+            "demands is complex: give real numbers [f, tau_x, tau_y, tau_z] in N and N m (the imaginary part would be dropped)",
+        ));
+    }
+    let arr = np.call_method1("atleast_2d", (np.call_method1("asarray", (demands, "float64"))?,))?;
+    let ndim: usize = arr.getattr("ndim")?.extract()?;
+    if ndim != 2 {
+        let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+        return Err(PyValueError::new_err(format!(
+            "demands has shape {shape:?}: give an (N, 4) array (or one row of 4) of [f, tau_x, tau_y, tau_z] in N and N m"
+        )));
+    }
+    let demands: PyArrayLike2<'_, f64, AllowTypeChange> = arr.extract()?;
+    rows_of(&demands)
 }
 
 /// A row-major buffer as an (rows, cols) array (its length is rows * cols by construction).
@@ -263,7 +313,7 @@ impl PyAllocator {
     #[staticmethod]
     #[pyo3(signature = (config = None))]
     fn from_scenario(config: Option<String>) -> PyResult<Self> {
-        let sc = Scenario::from_file_or_paper(config.as_deref().map(Path::new)).map_err(value_error)?;
+        let sc = Scenario::configuration_or_paper(config.as_deref().map(Path::new)).map_err(value_error)?;
         let (v, a) = (sc.vehicle(), sc.allocation());
         let n = v.geometry.len();
         let w = (a.weights[0], a.weights[1], a.weights[2], a.weights[3]);
@@ -299,12 +349,9 @@ impl PyAllocator {
     /// bool per axis [thrust, roll, pitch, yaw], `exact` (N,) bool,
     /// `at_min` / `at_max` (N, n) bool per rotor. The GIL is released while it runs.
     fn allocate<'py>(&mut self, py: Python<'py>, demands: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        let np = py.import("numpy")?;
-        let arr = np.call_method1("atleast_2d", (np.call_method1("asarray", (demands, "float64"))?,))?;
-        let demands: PyArrayLike2<'py, f64, AllowTypeChange> = arr.extract()?;
-        let rows = rows_of(&demands)?;
+        let rows = demand_rows(py, demands)?;
         let (n, len) = (self.n, rows.len());
-        let mut cols = Columns::new(len, n);
+        let mut cols = Columns::new(len, n)?;
         let result = py.detach(|| self.solve_all(&rows, &mut cols));
         if let Err((row, e)) = result {
             return Err(PyValueError::new_err(format!("demands row {row}: {e}")));
@@ -323,15 +370,17 @@ impl PyAllocator {
     /// the Rust solver alone takes for these demands, without numpy in the
     /// loop; the figure `allocate` is compared with.
     #[pyo3(signature = (demands, repeats = 5))]
-    fn native_ns_per_demand(
-        &mut self,
-        py: Python<'_>,
-        demands: PyArrayLike2<'_, f64, AllowTypeChange>,
-        repeats: usize,
-    ) -> PyResult<f64> {
-        let rows = rows_of(&demands)?;
+    fn native_ns_per_demand(&mut self, py: Python<'_>, demands: &Bound<'_, PyAny>, repeats: usize) -> PyResult<f64> {
+        let rows = demand_rows(py, demands)?;
         if rows.is_empty() || !(1..=1000).contains(&repeats) {
             return Err(PyValueError::new_err("give at least one demand and repeats in 1..=1000"));
+        }
+        // A time for demands that are not numbers would time the refusal, not the solver.
+        if let Some(i) = rows.iter().position(|r| !r.iter().all(|x| x.is_finite())) {
+            return Err(PyValueError::new_err(format!(
+                "demands row {i} = {:?} is not finite: the benchmark times the solver on finite demands",
+                rows[i]
+            )));
         }
         let solver = &mut self.solver;
         let times = py.detach(|| {
@@ -375,7 +424,7 @@ fn overrides(
 }
 
 fn scenario(config: Option<&str>, o: &[Override]) -> PyResult<Scenario> {
-    Scenario::from_file_or_paper(config.map(Path::new)).and_then(|s| s.with(o)).map_err(value_error)
+    Scenario::configuration_or_paper(config.map(Path::new)).and_then(|s| s.with(o)).map_err(value_error)
 }
 
 /// One simulated run's samples, one row per control step.

@@ -158,3 +158,43 @@ def test_monte_carlo_columns_are_ready_for_a_data_frame():
     assert (cols["peak_phi_deg"] >= 0).all()
     with pytest.raises(ValueError, match="runs"):
         quadstep.monte_carlo(runs=0)
+
+
+def test_inputs_numpy_would_coerce_silently_are_refused():
+    a = paper()
+    with pytest.raises(ValueError, match=r"shape \[2, 3, 4\]"):
+        a.allocate(np.zeros((2, 3, 4)))
+    with pytest.raises(ValueError, match="complex"):
+        a.allocate(np.array([[HOVER, 0, 0, 0]], dtype=complex))
+    with pytest.raises(ValueError, match="masked"):
+        a.allocate(np.ma.masked_array([[HOVER, 0, 0, 0]], mask=[[False, True, False, False]]))
+    with pytest.raises(ValueError, match="arm_length"):
+        quadstep.Allocator.plus(-0.277, 1.57e-5, 7.6e-6, WMAX)
+    with pytest.raises(ValueError, match="not finite"):
+        a.native_ns_per_demand(np.full((3, 4), np.nan))
+    assert a.native_ns_per_demand(np.array([[HOVER, 0, 0, 0]])) > 0
+
+
+def test_a_batch_too_large_for_memory_raises_memory_error():
+    # 2^44 rows that take no memory as a strided view; their copy cannot be made.
+    huge = np.lib.stride_tricks.as_strided(np.zeros(4), shape=(2**44, 4), strides=(0, 8))
+    with pytest.raises(MemoryError, match="smaller batches"):
+        paper().allocate(huge)
+
+
+def test_a_complete_scenario_is_not_taken_as_a_configuration(tmp_path):
+    text = quadstep_paper_toml() + (
+        "\n[flight]\nspeed = 1.0\nseed = 3\ninitial_attitude = [0.0, 0.0, 0.0, 1.0]\ninitial_body_rate = [0.0, 0.0, 0.0]\n"
+    )
+    p = tmp_path / "cex.toml"
+    p.write_text(text)
+    with pytest.raises(ValueError, match=r"\[flight\]"):
+        quadstep.simulate(1.0, config=str(p))
+    with pytest.raises(ValueError, match=r"\[flight\]"):
+        quadstep.Allocator.from_scenario(str(p))
+
+
+def quadstep_paper_toml():
+    import pathlib
+
+    return (pathlib.Path(__file__).resolve().parents[3] / "configs" / "paper.toml").read_text()

@@ -27,11 +27,39 @@ use quadstep::units::RAD_S_TO_RPM;
 /// other failure (a full disk behind `> out.json`) is an error, so the
 /// command exits 1 instead of reporting success with its output lost.
 fn say_line(args: std::fmt::Arguments) -> Result<()> {
-    let mut out = std::io::stdout().lock();
-    match out.write_fmt(args).and_then(|()| out.write_all(b"\n")) {
+    let written = if MESSAGES_TO_STDERR.load(std::sync::atomic::Ordering::Relaxed) {
+        let mut out = std::io::stderr().lock();
+        out.write_fmt(args).and_then(|()| out.write_all(b"\n"))
+    } else {
+        let mut out = std::io::stdout().lock();
+        out.write_fmt(args).and_then(|()| out.write_all(b"\n"))
+    };
+    match written {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e).context("writing to standard output"),
         _ => Ok(()),
     }
+}
+
+/// A robustness as the tables print it: six decimals, in exponent form
+/// outside 1e-4..1e9 (so `always tilt < 1e308` does not print 309 digits).
+fn robustness_text(r: f64) -> String {
+    let a = r.abs();
+    if r == 0.0 || !r.is_finite() || (1e-4..1e9).contains(&a) { format!("{r:.6}") } else { format!("{r:.6e}") }
+}
+
+/// Set when an output goes to standard output (`--out -`): the messages go
+/// to standard error instead, so the output stays clean.
+static MESSAGES_TO_STDERR: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Check an output file against the command's inputs and start it
+/// ([`AtomicFile::create`]); `-` is standard output (the messages then go
+/// to standard error), `/dev/null` discards.
+fn open_output(path: &Path, inputs: &[&Path]) -> Result<AtomicFile> {
+    let f = AtomicFile::create(path, inputs)?;
+    if f.is_stdout() {
+        MESSAGES_TO_STDERR.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+    Ok(f)
 }
 
 /// `println!` through [`say_line`]; returns from the enclosing function on error.
@@ -70,12 +98,32 @@ struct ConfigArg {
 
 impl ConfigArg {
     fn load(&self) -> Result<Scenario> {
-        Ok(Scenario::from_file_or_paper(self.config.as_deref())?)
+        Ok(Scenario::configuration_or_paper(self.config.as_deref())?)
     }
 
     /// The input file, if any (an output must not overwrite it).
     fn inputs(&self) -> Vec<&Path> {
         self.config.as_deref().into_iter().collect()
+    }
+}
+
+/// The specification file a command reads.
+#[derive(clap::Args, Clone)]
+struct SpecArg {
+    /// Specification file ([[requirement]] tables and a [space]; default: the
+    /// built-in specs/paper.toml, which `quadstep spec` prints).
+    #[arg(long)]
+    spec: Option<PathBuf>,
+}
+
+impl SpecArg {
+    fn load(&self) -> Result<SpecSet> {
+        Ok(SpecSet::from_file_or_paper(self.spec.as_deref())?)
+    }
+
+    /// The input file, if any (an output must not overwrite it).
+    fn inputs(&self) -> Vec<&Path> {
+        self.spec.as_deref().into_iter().collect()
     }
 }
 
@@ -250,9 +298,8 @@ enum Command {
         config: ConfigArg,
         #[command(flatten)]
         flight: FlightArgs,
-        /// Specification file ([[requirement]] tables; see README, "Requirements").
-        #[arg(long, default_value = "specs/paper.toml")]
-        spec: PathBuf,
+        #[command(flatten)]
+        spec: SpecArg,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -277,9 +324,8 @@ enum Command {
         files: Vec<PathBuf>,
         #[command(flatten)]
         config: ConfigArg,
-        /// Specification file the shards were run on.
-        #[arg(long, default_value = "specs/paper.toml")]
-        spec: PathBuf,
+        #[command(flatten)]
+        spec: SpecArg,
         /// Confidence of the bound on the violation probability, in (0, 1).
         #[arg(long, default_value_t = 0.99)]
         confidence: f64,
@@ -361,6 +407,14 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Print the built-in specification set (specs/paper.toml: the requirements
+    /// and the [space] that monitor, verify and tune use by default), or write
+    /// it to a file to start from.
+    Spec {
+        /// Write it here instead of printing it (an existing file is not overwritten).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -425,7 +479,11 @@ fn simulate(config: &ConfigArg, flight: &FlightArgs, run: &RunArgs, out: Option<
     let mut mon = replay.as_ref().map(|specs| Monitor::new(specs.formulas(), SignalContext::of(&sim), sim.dt()));
     let n = sim.n_rotors();
     let mut writer = match out {
-        Some(p) => Some(TraceWriter::new(AtomicFile::create(p, &config.inputs())?, n)),
+        Some(p) => {
+            let mut inputs = config.inputs();
+            inputs.extend(run.scenario.as_deref());
+            Some(TraceWriter::new(open_output(p, &inputs)?, n))
+        }
         None => None,
     };
     let (mut peak_phi, mut peak_t, mut saturated, mut steps) = (0.0_f64, 0.0, 0u64, 0u64);
@@ -505,9 +563,10 @@ fn simulate(config: &ConfigArg, flight: &FlightArgs, run: &RunArgs, out: Option<
     Ok(())
 }
 
-fn monitor(config: &ConfigArg, flight: &FlightArgs, spec: &Path, run: &RunArgs) -> Result<()> {
-    let specs = SpecSet::from_file(spec)?;
+fn monitor(config: &ConfigArg, flight: &FlightArgs, spec: &SpecArg, run: &RunArgs) -> Result<()> {
+    let specs = spec.load()?;
     let (sc, mut sim) = run.build(config, flight)?;
+    specs.check_rotors(sim.n_rotors())?;
     let mut m = Monitor::new(specs.formulas(), SignalContext::of(&sim), sim.dt());
     m.reserve(usize::try_from(sim.steps_total()).unwrap_or(0).min(1 << 24));
     let start = Instant::now();
@@ -537,7 +596,7 @@ fn monitor(config: &ConfigArg, flight: &FlightArgs, spec: &Path, run: &RunArgs) 
         } else {
             "boundary"
         };
-        say!("{:<width$}  {:>12.6}  {verdict:<9}  {}", r.name, rho, r.text);
+        say!("{:<width$}  {:>12}  {verdict:<9}  {}", r.name, robustness_text(rho), r.text);
     }
     say!(
         "{violated} of {} requirements violated ({}); run {:.3} s, robustness {:.3} ms",
@@ -596,8 +655,14 @@ fn allocate(config: &ConfigArg, thrust: f64, torque: [f64; 3], kind: AllocatorKi
     Ok(())
 }
 
+/// The command line this process was run with, each argument quoted for a
+/// POSIX shell where it needs it, so it can be pasted to run again.
 fn command_line() -> String {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let quote = |a: String| {
+        let plain = !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "_./:=,+-@%".contains(c));
+        if plain { a } else { format!("'{}'", a.replace('\'', "'\\''")) }
+    };
+    let args: Vec<String> = std::env::args().skip(1).map(quote).collect();
     format!("quadstep {}", args.join(" "))
 }
 
@@ -890,22 +955,25 @@ fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path) -> Result<()> {
     Ok(())
 }
 
-fn config_cmd(out: Option<&Path>) -> Result<()> {
+/// Print `text` (`what`, a built-in file), or write it to a new file at
+/// `out` (`-` prints; an existing file is not overwritten).
+fn print_or_create(text: &str, what: &str, out: Option<&Path>) -> Result<()> {
     match out {
-        None => match std::io::stdout().write_all(PAPER_TOML.as_bytes()) {
+        None => match std::io::stdout().write_all(text.as_bytes()) {
             Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
                 return Err(e).context("writing to standard output");
             }
             _ => {}
         },
+        Some(p) if quadstep::report::output::is_stdout(p) => return print_or_create(text, what, None),
         Some(p) => {
             let mut f = std::fs::OpenOptions::new()
                 .write(true)
                 .create_new(true)
                 .open(p)
                 .with_context(|| format!("cannot create {} (an existing file is not overwritten)", p.display()))?;
-            f.write_all(PAPER_TOML.as_bytes()).with_context(|| format!("writing {}", p.display()))?;
-            say!("wrote the paper scenario to {}", p.display());
+            f.write_all(text.as_bytes()).with_context(|| format!("writing {}", p.display()))?;
+            say!("wrote {what} to {}", p.display());
         }
     }
     Ok(())
@@ -947,7 +1015,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Allocate { config, thrust, torque, allocator, json } => {
             allocate(&config, thrust, torque, allocator.into(), json)
         }
-        Command::Config { out } => config_cmd(out.as_deref()),
+        Command::Config { out } => print_or_create(PAPER_TOML, "the paper scenario", out.as_deref()),
+        Command::Spec { out } => {
+            print_or_create(quadstep::spec::PAPER_SPEC, "the paper specification set", out.as_deref())
+        }
     }
 }
 

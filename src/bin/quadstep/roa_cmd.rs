@@ -9,9 +9,11 @@ use quadstep::report::output::{AtomicFile, ReportDir};
 use quadstep::study::roa::campaign::{
     CellSettings, StudySettings, certify_cell, certify_lag_cell, certify_lag_sat_cell, plain_terms, roa_study,
 };
-use quadstep::study::roa::lag::{LAG_KIND, LAG_SAT_KIND, LagCertificate, LagSatCertificate, check_lag, check_lag_sat};
-use quadstep::study::roa::saturated::{SAT_KIND, SatCertificate, check_sat};
-use quadstep::study::roa::{Certificate, FREE_KIND, SearchSettings, check};
+use quadstep::study::roa::lag::{
+    LAG_KIND, LAG_SAT_KIND, LagCertificate, LagProblem, LagSatCertificate, LagSatProblem, check_lag, check_lag_sat,
+};
+use quadstep::study::roa::saturated::{AllocatorModel, SAT_KIND, SatCertificate, check_sat};
+use quadstep::study::roa::{Certificate, FREE_KIND, RoaProblem, SearchSettings, check};
 
 use super::{ConfigArg, progress_bar, say_line, start_threads};
 
@@ -84,7 +86,85 @@ fn settings(boxes: usize, gap: f64) -> Result<SearchSettings> {
     Ok(SearchSettings { rel_gap: gap, max_boxes: boxes })
 }
 
-fn check_file(path: &std::path::Path) -> Result<()> {
+/// The fields (JSON paths) in which two problems differ.
+fn differences(found: &serde_json::Value, expected: &serde_json::Value, at: &str, out: &mut Vec<String>) {
+    use serde_json::Value;
+    match (found, expected) {
+        (Value::Object(a), Value::Object(b)) => {
+            for (k, v) in b {
+                let path = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                match a.get(k) {
+                    Some(x) => differences(x, v, &path, out),
+                    None => out.push(path),
+                }
+            }
+        }
+        (a, b) if a != b => out.push(format!("{at} ({a} in the certificate, {b} in the scenario)")),
+        _ => {}
+    }
+}
+
+/// The problem a certificate proves, in words: the law's gains, the
+/// inertia, the thrust range, the rotor limits and an identity hash of the
+/// whole problem (vehicle and mixer included).
+fn describe(p: &quadstep::study::roa::RoaProblem, whole: &impl serde::Serialize) -> String {
+    let rpm = |u: f64| u.max(0.0).sqrt() * quadstep::units::RAD_S_TO_RPM;
+    let n = quadstep::units::readable;
+    let text = serde_json::to_string(whole).unwrap_or_default();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!(
+        "k5 = {}, k6 = {}, J = diag [{}, {}, {}] kg m^2 (products {}, {}, {}), thrust [{}, {}] N, rotor speeds {:.1}-{:.1} rpm, problem hash {h:016x}",
+        n(p.k5),
+        n(p.k6),
+        n(p.j[0]),
+        n(p.j[1]),
+        n(p.j[2]),
+        n(p.j[3]),
+        n(p.j[4]),
+        n(p.j[5]),
+        n(p.thrust[0]),
+        n(p.thrust[1]),
+        rpm(p.u_min),
+        rpm(p.u_max)
+    )
+}
+
+/// With `--config`, refuse a certificate of another problem than the
+/// scenario's (at `--thrust` or hover, and `--beta`), naming the fields.
+fn same_problem(
+    path: &std::path::Path,
+    found: &impl serde::Serialize,
+    expected: Option<&impl serde::Serialize>,
+) -> Result<()> {
+    let Some(expected) = expected else { return Ok(()) };
+    let (a, b) = (serde_json::to_value(found)?, serde_json::to_value(expected)?);
+    let mut diff = Vec::new();
+    differences(&a, &b, "problem", &mut diff);
+    if !diff.is_empty() {
+        bail!(
+            "{}: the certificate proves another problem than the scenario's (with --config, at --thrust or hover thrust, and --beta): it differs in {}",
+            path.display(),
+            diff.join(", ")
+        );
+    }
+    Ok(())
+}
+
+fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
+    let thrust = a.thrust.as_deref().map(parse_thrust).transpose()?;
+    let sc = match &a.config.config {
+        Some(_) => Some(a.config.load()?),
+        None => None,
+    };
+    let scenario_note = if sc.is_some() {
+        "the scenario's problem"
+    } else {
+        "the problem the file states (give --config to check it is the scenario's)"
+    };
     let f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut text = String::new();
     f.take(MAX_CERTIFICATE_BYTES + 1)
@@ -100,7 +180,10 @@ fn check_file(path: &std::path::Path) -> Result<()> {
         Some(FREE_KIND) => {
             let c: Certificate = serde_json::from_str(&text)
                 .with_context(|| format!("{}: not a c*_free certificate", path.display()))?;
+            let expected = sc.as_ref().map(|sc| RoaProblem::of(sc, thrust)).transpose()?;
+            same_problem(path, &c.problem, expected.as_ref())?;
             let r = check(&c).with_context(|| format!("{}", path.display()))?;
+            say!("{}: corrected law, {scenario_note}: {}", path.display(), describe(&c.problem, &c.problem));
             say!(
                 "{}: holds: every state with V2 < {:.6e} commands an attainable torque ({} leaves: {} attainable, {} at level, {} outside; {:.2} s)",
                 path.display(),
@@ -115,7 +198,17 @@ fn check_file(path: &std::path::Path) -> Result<()> {
         Some(SAT_KIND) => {
             let c: SatCertificate =
                 serde_json::from_str(&text).with_context(|| format!("{}: not a c*_sat certificate", path.display()))?;
+            let expected =
+                sc.as_ref().map(|sc| RoaProblem::of(sc, thrust).map(|p| (p, AllocatorModel::of(sc)))).transpose()?;
+            same_problem(path, &(&c.problem, &c.allocator), expected.as_ref())?;
             let r = check_sat(&c).with_context(|| format!("{}", path.display()))?;
+            say!(
+                "{}: corrected law with the allocator's QP (torque bounds {:?}, weights {:?}), {scenario_note}: {}",
+                path.display(),
+                c.allocator.torque_bounds,
+                c.allocator.weights,
+                describe(&c.problem, &(&c.problem, &c.allocator))
+            );
             say!(
                 "{}: holds: V2_dot < 0 with the allocated torque at every state with V2 < {:.6e} but the equilibrium (leaves: {} attainable, {} decreasing, {} at level; {:.2} s)",
                 path.display(),
@@ -129,7 +222,10 @@ fn check_file(path: &std::path::Path) -> Result<()> {
         Some(LAG_KIND) => {
             let c: LagCertificate =
                 serde_json::from_str(&text).with_context(|| format!("{}: not a c*_lag certificate", path.display()))?;
+            let expected = sc.as_ref().map(|sc| LagProblem::of(sc, thrust)).transpose()?;
+            same_problem(path, &c.problem, expected.as_ref())?;
             let r = check_lag(&c).with_context(|| format!("{}", path.display()))?;
+            say!("{}: lag-aware law, {scenario_note}: {}", path.display(), describe(&c.problem.base, &c.problem));
             say!(
                 "{}: holds for the lag-aware law at k5 = {}, k6 = {}, k7 = {}, gamma = {}, tau_m = {} s, speeds {}-{} rad/s: every state with V3 < {:.6e} (rotor speeds inside their limits) commands rotor targets inside the limits (leaves: {} attainable, {} at level, {} outside; {:.2} s)",
                 path.display(),
@@ -150,7 +246,10 @@ fn check_file(path: &std::path::Path) -> Result<()> {
         Some(LAG_SAT_KIND) => {
             let c: LagSatCertificate = serde_json::from_str(&text)
                 .with_context(|| format!("{}: not a lag-aware c*_sat certificate", path.display()))?;
+            let expected = sc.as_ref().map(|sc| LagSatProblem::of(sc, thrust, a.beta)).transpose()?;
+            same_problem(path, &c.problem, expected.as_ref())?;
             let r = check_lag_sat(&c).with_context(|| format!("{}", path.display()))?;
+            say!("{}: lag-aware law, {scenario_note}: {}", path.display(), describe(&c.problem.lag.base, &c.problem));
             let p = &c.problem.lag;
             say!(
                 "{}: holds for the lag-aware law at k5 = {}, k6 = {}, k7 = {}, gamma = {}, tau_m = {} s, speeds {}-{} rad/s, beta = {}: at every state with V4 = V3 + beta/2 d^2 < {:.6e} (rotor speeds inside their limits) but the equilibrium, the rotor targets lie inside the limits or V4_dot < 0 with the delivered rates (leaves: {} attainable, {} decreasing, {} at level, {} outside; {:.2} s)",
@@ -182,7 +281,7 @@ fn check_file(path: &std::path::Path) -> Result<()> {
 
 pub fn roa(a: &RoaArgs) -> Result<()> {
     if let Some(p) = &a.check {
-        return check_file(p);
+        return check_file(p, a);
     }
     let sc = a.config.load()?;
     let thrust = a.thrust.as_deref().map(parse_thrust).transpose()?;

@@ -14,7 +14,7 @@ use quadstep::study::tune::{
 };
 use quadstep::study::verify::clopper_pearson_upper;
 
-use super::{ConfigArg, LawArg, progress_bar, say_line, start_threads};
+use super::{ConfigArg, LawArg, open_output, progress_bar, say_line, start_threads};
 
 /// The most held-out simulations per search.
 pub const MAX_HELD_OUT: usize = 10_000_000;
@@ -66,9 +66,10 @@ pub struct TuneArgs {
     /// Attitude law tuned.
     #[arg(long, value_enum, default_value = "corrected")]
     pub law: LawArg,
-    /// Specification file with a [space] table (it must not vary k5 or k6).
-    #[arg(long, default_value = "specs/paper.toml")]
-    pub spec: PathBuf,
+    /// Specification file with a [space] table (it must not vary k5 or k6;
+    /// default: the built-in specs/paper.toml).
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
     /// Motor time constant tuned for (s; default the scenario's rotors.tau_m).
     #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
     pub tau_m: Option<f64>,
@@ -150,8 +151,13 @@ pub fn ranges(sc: &Scenario, law: LawKind, gains: Option<&[String]>, given: &[St
             v
         }
     };
+    let mut seen: Vec<Gain> = Vec::new();
     for s in given {
         let r = parse_range(s)?;
+        if seen.contains(&r.gain) {
+            bail!("--range {s:?}: {} is given a range twice: give each gain's range once", r.gain.name());
+        }
+        seen.push(r.gain);
         match out.iter_mut().find(|q| q.gain == r.gain) {
             Some(q) => *q = r,
             None => bail!("--range {s:?}: {} is not among the gains tuned (see --gains)", r.gain.name()),
@@ -187,8 +193,8 @@ fn margins_line(e: &Evaluation) -> String {
 }
 
 /// The specification file, which must declare the space the scenarios are drawn from.
-fn load_specs(path: &Path) -> Result<SpecSet> {
-    let specs = SpecSet::from_file(path)?;
+fn load_specs(path: Option<&Path>) -> Result<SpecSet> {
+    let specs = SpecSet::from_file_or_paper(path)?;
     if specs.space.is_empty() {
         bail!("{}: no [space] table: tune draws its scenarios from the space it declares", specs.origin);
     }
@@ -207,7 +213,7 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
     {
         bail!("--tau-m {t} is not allowed: a motor time constant in seconds, finite and >= 0");
     }
-    let specs = load_specs(&a.spec)?;
+    let specs = load_specs(a.spec.as_deref())?;
     let input = a.config.load()?;
     let (text, origin) = scenario_text(&a.config)?;
     let law: LawKind = a.law.into();
@@ -227,9 +233,9 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
         options.ranges.iter().map(|r| (r.gain.set(r.gain.value(&space.scenario)), String::new())).collect();
     quadstep::params::annotate::annotated(&text, &origin, &probe)?;
     let mut inputs = a.config.inputs();
-    inputs.push(&a.spec);
+    inputs.extend(a.spec.as_deref());
     // Refuse to overwrite an input before any work is done.
-    let out = AtomicFile::create(&a.out, &inputs)?;
+    let out = open_output(&a.out, &inputs)?;
     start_threads(a.threads)?;
     let start = std::time::Instant::now();
     let total = (e.budget + 2 * (e.held_out + e.held_out_cmaes)) as u64;
@@ -242,7 +248,8 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
     let after = tune::held_out(&space, &tuned_sc, &t.scales, e.held_out, e.held_out_cmaes, seed, &inc)?;
     bar.finish_and_clear();
     print(&space, &specs, &t, &before, &after)?;
-    let body = t.scenario_file(&text, &origin, &input)?;
+    // The note gives the whole command line, which reproduces the file.
+    let body = t.scenario_file_by(&text, &origin, &input, &t.note_by(&super::command_line()))?;
     write(out, &a.out, &body)?;
     say!("total {:.1} s wall (tune and held-out judgement)", start.elapsed().as_secs_f64());
     Ok(())
@@ -289,7 +296,7 @@ fn print(space: &TuneSpace, specs: &SpecSet, t: &Tuned, before: &HeldOut, after:
     say!("held out (seed {}): lowest robustness per requirement, input -> tuned", before.random.seed);
     let (wb, wa) = (before.worst(), after.worst());
     for (r, q) in specs.requirements.iter().enumerate() {
-        say!("  {:<18} {:>12.6} -> {:>12.6}", q.name, wb[r], wa[r]);
+        say!("  {:<18} {:>12} -> {:>12}", q.name, super::robustness_text(wb[r]), super::robustness_text(wa[r]));
     }
     for (name, h) in [("input", before), ("tuned", after)] {
         let n = h.random.simulations;
@@ -312,9 +319,9 @@ fn print(space: &TuneSpace, specs: &SpecSet, t: &Tuned, before: &HeldOut, after:
 pub struct ReportArgs {
     #[command(flatten)]
     pub config: ConfigArg,
-    /// Specification file with a [space] table.
-    #[arg(long, default_value = "specs/paper.toml")]
-    pub spec: PathBuf,
+    /// Specification file with a [space] table (default: the built-in specs/paper.toml).
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
     /// Attitude laws tuned, comma separated.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Corrected, LawArg::LagAware])]
     pub laws: Vec<LawArg>,
@@ -355,11 +362,11 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
             bail!("--tau-m {t} is not allowed: motor time constants in seconds, finite and >= 0");
         }
     }
-    let specs = load_specs(&a.spec)?;
+    let specs = load_specs(a.spec.as_deref())?;
     let input = a.config.load()?;
     let (text, origin) = scenario_text(&a.config)?;
     let mut inputs = a.config.inputs();
-    inputs.push(a.spec.as_path());
+    inputs.extend(a.spec.as_deref());
     let dir = ReportDir::prepare(&a.out, &inputs)?;
     start_threads(a.threads)?;
     let budget = HeldOutBudget { random: e.held_out, cmaes: e.held_out_cmaes };

@@ -11,15 +11,18 @@ use quadstep::params::Scenario;
 use quadstep::report::output::AtomicFile;
 use quadstep::spec::SpecSet;
 use quadstep::study::Shard;
-use quadstep::study::verify::{self, Method, Problem, Search, Stop};
-use serde::{Deserialize, Serialize};
+use quadstep::study::verify::{self, Method, Problem, Search, Stop, VerifyShard};
 
-use super::{AllocatorArg, ConfigArg, LawArg, MAX_SHARD_BYTES, progress_bar, say_line, start_threads};
+use super::{
+    AllocatorArg, ConfigArg, LawArg, MAX_SHARD_BYTES, SpecArg, open_output, progress_bar, say_line, start_threads,
+};
 
-/// The most simulations one verify call may fly.
-pub const MAX_BUDGET: usize = 10_000_000;
+pub use verify::MAX_BUDGET;
 /// The most trials one verify call may run.
 pub const MAX_TRIALS: usize = 10_000;
+/// The most simulations one verify call may fly in all (budget times
+/// trials): 10^7 runs is more than a day of flying on a workstation.
+pub const MAX_SIMULATIONS: usize = 10_000_000;
 
 /// Search methods, as the CLI spells them.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -50,9 +53,8 @@ pub struct VerifyArgs {
     /// Attitude law.
     #[arg(long, value_enum, default_value = "corrected")]
     pub law: LawArg,
-    /// Specification file with a [space] table.
-    #[arg(long, default_value = "specs/paper.toml")]
-    pub spec: PathBuf,
+    #[command(flatten)]
+    pub spec: SpecArg,
     /// Search method.
     #[arg(long, value_enum, default_value = "random")]
     pub method: MethodArg,
@@ -72,7 +74,8 @@ pub struct VerifyArgs {
     /// Confidence of the bound on the violation probability, in (0, 1).
     #[arg(long, default_value_t = 0.99)]
     pub confidence: f64,
-    /// Where the shrunk counterexample's scenario file is written, if one is found.
+    /// Where the shrunk counterexample's scenario file is written, if one is
+    /// found (`-`: standard output, `/dev/null`: discard).
     #[arg(long, default_value = "cex.toml")]
     pub cex: PathBuf,
     /// Bisection steps per coordinate when shrinking (0: do not shrink).
@@ -92,33 +95,8 @@ pub struct VerifyArgs {
     pub quiet: bool,
 }
 
-/// A shard of a random search, as written to JSON.
-#[derive(Serialize, Deserialize)]
-struct ShardFile {
-    kind: String,
-    law: String,
-    spec_origin: String,
-    /// `name: formula` per requirement: shards of different specs do not merge.
-    requirements: Vec<String>,
-    /// The space's ranges, as text.
-    space: String,
-    config_hash: String,
-    horizon: Option<f64>,
-    search: Search,
-}
-
-const SHARD_KIND: &str = "quadstep verify shard";
-
-fn requirement_lines(specs: &SpecSet) -> Vec<String> {
-    specs.requirements.iter().map(|r| format!("{}: {}", r.name, r.text)).collect()
-}
-
-fn space_text(specs: &SpecSet) -> String {
-    specs.space.ranges.iter().map(|r| format!("{} = [{}, {}]", r.dim.name(), r.lo, r.hi)).collect::<Vec<_>>().join(", ")
-}
-
-fn load(config: &ConfigArg, spec: &Path) -> Result<(Scenario, SpecSet)> {
-    let specs = SpecSet::from_file(spec)?;
+fn load(config: &ConfigArg, spec: &SpecArg) -> Result<(Scenario, SpecSet)> {
+    let specs = spec.load()?;
     if specs.space.is_empty() {
         bail!(
             "{}: no [space] table: verify searches the uncertainty space it declares (see README, \"Requirements\")",
@@ -128,6 +106,14 @@ fn load(config: &ConfigArg, spec: &Path) -> Result<(Scenario, SpecSet)> {
     Ok((config.load()?, specs))
 }
 
+/// The files a verify command reads: no output may name one of them.
+fn inputs<'a>(config: &'a ConfigArg, spec: &'a SpecArg, more: &'a [PathBuf]) -> Vec<&'a Path> {
+    let mut v = config.inputs();
+    v.extend(spec.inputs());
+    v.extend(more.iter().map(PathBuf::as_path));
+    v
+}
+
 pub fn verify(a: &VerifyArgs) -> Result<()> {
     if !(1..=MAX_BUDGET).contains(&a.budget) {
         bail!("--budget {} is not allowed: 1 to {MAX_BUDGET} simulations", a.budget);
@@ -135,8 +121,33 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
     if !(1..=MAX_TRIALS).contains(&a.trials) {
         bail!("--trials {} is not allowed: 1 to {MAX_TRIALS}", a.trials);
     }
+    if a.budget.saturating_mul(a.trials) > MAX_SIMULATIONS {
+        bail!(
+            "--budget {} with --trials {} is {} simulations: at most {MAX_SIMULATIONS} in one call (more than a day of flying on a workstation); split the work with --seed",
+            a.budget,
+            a.trials,
+            a.budget.saturating_mul(a.trials)
+        );
+    }
     if a.trials > 1 && a.shard.is_some() {
         bail!("--shard with --trials {}: a shard is a slice of one random search; give --trials 1", a.trials);
+    }
+    if let Some(s) = a.shard {
+        if a.method != MethodArg::Random {
+            bail!(
+                "--shard with --method {}: only random searches shard (their points are independent)",
+                Method::from(a.method).name()
+            );
+        }
+        if s.count > a.budget {
+            bail!(
+                "--shard {}/{} is not allowed: a search of --budget {} has at most {} shards (one sample each)",
+                s.index + 1,
+                s.count,
+                a.budget,
+                a.budget
+            );
+        }
     }
     if !(a.confidence > 0.0 && a.confidence < 1.0) {
         bail!("--confidence {} is not allowed: a number in (0, 1), e.g. 0.99", a.confidence);
@@ -150,6 +161,14 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
     let law: LawKind = a.law.into();
     let method: Method = a.method.into();
     let problem = Problem::new(&sc, &specs, law).with_horizon(a.horizon);
+    let inputs = inputs(&a.config, &a.spec, &[]);
+    // Every destination is checked before the first simulation.
+    let (out_file, cex_file) = match a.shard {
+        Some(s) => (Some(open_output(&a.out.join(s.verify_file_name(law.name())), &inputs)?), None),
+        None if a.trials == 1 => (None, Some(open_output(&a.cex, &inputs)?)),
+        None => (None, None),
+    };
+    problem.check_space()?;
     start_threads(a.threads)?;
     // One nominal run gives each requirement's scale (it is not counted in the budget).
     let scales = problem.scales()?;
@@ -161,27 +180,14 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
         return print_trials(&problem, method, a, &t);
     }
     let shard = a.shard.unwrap_or(Shard::ALL);
-    let out_file = match a.shard {
-        Some(s) => Some(AtomicFile::create(&a.out.join(s.file_name(law.name())), &a.config.inputs())?),
-        None => None,
-    };
     let search = verify::falsify(&problem, &scales, method, a.budget, a.seed, Stop::Never, shard, &|| bar.inc(1))?;
     bar.finish_and_clear();
     if let (Some(mut f), Some(s)) = (out_file, a.shard) {
-        let file = ShardFile {
-            kind: SHARD_KIND.into(),
-            law: law.name().into(),
-            spec_origin: specs.origin.clone(),
-            requirements: requirement_lines(&specs),
-            space: space_text(&specs),
-            config_hash: sc.config_hash(),
-            horizon: a.horizon,
-            search,
-        };
+        let file = VerifyShard::new(&problem, search);
         serde_json::to_writer(&mut f, &file).context("writing the shard result")?;
         f.commit()?;
         say!(
-            "shard {}/{}: {} simulations, {} violate the set, {:.2} s; merge all shards with `quadstep verify-merge {}/*.json`",
+            "shard {}/{}: {} simulations, {} violate the set, {:.2} s; merge all shards with `quadstep verify-merge {}/verify-shard-*.json`",
             s.index + 1,
             s.count,
             file.search.simulations,
@@ -191,7 +197,8 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
         );
         return Ok(());
     }
-    report(&problem, &search, a.confidence, &a.cex, a.shrink_steps, &a.config)
+    let cex = cex_file.context("internal: the counterexample destination was not opened")?;
+    report(&problem, &search, a.confidence, (cex, &a.cex), a.shrink_steps)
 }
 
 /// Print what one search found; shrink and write its best counterexample.
@@ -199,9 +206,8 @@ fn report(
     problem: &Problem,
     s: &Search,
     confidence: f64,
-    cex: &Path,
+    (cex_file, cex): (AtomicFile, &Path),
     shrink_steps: usize,
-    config: &ConfigArg,
 ) -> Result<()> {
     let specs = problem.specs;
     say!(
@@ -217,7 +223,14 @@ fn report(
         s.steps as f64 / s.wall_seconds.max(1e-9) / 1e6
     );
     for (r, (q, w)) in specs.requirements.iter().zip(&s.worst).enumerate() {
-        say!("{:<18} worst robustness {:>12.6} at simulation {}: {}", q.name, w.robustness[r], w.index + 1, w.point);
+        let rob = w.robustness.get(r).copied().unwrap_or(f64::NAN);
+        say!(
+            "{:<18} worst robustness {:>12} at simulation {}: {}",
+            q.name,
+            super::robustness_text(rob),
+            w.index + 1,
+            w.point
+        );
     }
     match (&s.best, s.first_falsified) {
         (Some(best), Some(first)) => {
@@ -238,24 +251,26 @@ fn report(
             }
             let shrunk = verify::shrink(problem, best, shrink_steps)?;
             say!(
-                "shrunk toward nominal ({} simulations): {} | set robustness {:.6}, breaks {}",
+                "shrunk toward nominal ({} simulations): {} | set robustness {}, breaks {}",
                 shrunk.simulations,
                 shrunk.judged.point,
-                shrunk.judged.worst(),
+                super::robustness_text(shrunk.judged.worst()),
                 shrunk.judged.broken(specs).join(", ")
             );
+            // Written to standard output, the file has no name yet: the replay names a placeholder.
+            let file =
+                if quadstep::report::output::is_stdout(cex) { "FILE".to_string() } else { cex.display().to_string() };
             let header = format!(
-                "Counterexample found by `{}`.\nPoint: {}\nBreaks: {}\nReplay: quadstep simulate --scenario {}",
+                "Counterexample found by `{}`.\nPoint: {}\nBreaks: {}\nReplay: quadstep simulate --scenario {file}",
                 super::command_line(),
                 shrunk.judged.point,
                 shrunk.judged.broken(specs).join(", "),
-                cex.display()
             );
             let text = verify::counterexample_toml(problem, &shrunk.judged, &header)?;
-            let mut f = AtomicFile::create(cex, &config.inputs())?;
+            let mut f = cex_file;
             std::io::Write::write_all(&mut f, text.as_bytes()).context("writing the counterexample")?;
             f.commit()?;
-            say!("counterexample: {} (replay: quadstep simulate --scenario {})", cex.display(), cex.display());
+            say!("counterexample: {} (replay: quadstep simulate --scenario {file})", cex.display());
         }
         _ => {
             if s.method == Method::Random {
@@ -308,11 +323,16 @@ fn print_trials(problem: &Problem, method: Method, a: &VerifyArgs, t: &[Search])
 }
 
 /// `quadstep verify-merge`: merge the shard files of one random search and
-/// print its result as `verify` would have.
+/// print its result as `verify` would have. A shard file is believed only as
+/// far as it can be checked: its study (kind, law, spec, space, config,
+/// horizon), every count against its own share of the budget, every
+/// recorded point against the point its index and seed generate
+/// ([`Search::check_shard`]); the merged best and worst points are flown
+/// again and must give the recorded robustness to the bit.
 pub fn verify_merge(
     files: &[PathBuf],
     config: &ConfigArg,
-    spec: &Path,
+    spec: &SpecArg,
     confidence: f64,
     cex: &Path,
     shrink_steps: usize,
@@ -321,9 +341,11 @@ pub fn verify_merge(
         bail!("--confidence {confidence} is not allowed: a number in (0, 1), e.g. 0.99");
     }
     let (sc, specs) = load(config, spec)?;
+    let cex_file = open_output(cex, &inputs(config, spec, files))?;
     let mut law = None;
     let mut horizon = None;
     let mut parts = Vec::new();
+    let mut scales: Option<Vec<f64>> = None;
     for f in files {
         use std::io::Read as _;
         let file = std::fs::File::open(f).with_context(|| format!("cannot read {}", f.display()))?;
@@ -334,41 +356,43 @@ pub fn verify_merge(
         if text.len() as u64 > MAX_SHARD_BYTES {
             bail!("{} is larger than {MAX_SHARD_BYTES} bytes: not a verify shard result", f.display());
         }
-        let s: ShardFile =
-            serde_json::from_str(&text).with_context(|| format!("{} is not a verify shard result", f.display()))?;
-        if s.kind != SHARD_KIND {
-            bail!("{}: kind {:?}, expected {SHARD_KIND:?}", f.display(), s.kind);
-        }
-        if s.requirements != requirement_lines(&specs) || s.space != space_text(&specs) {
-            bail!(
-                "{}: the shard was run on other requirements or another space than {} (it names {})",
-                f.display(),
-                specs.origin,
-                s.spec_origin
-            );
-        }
-        if s.config_hash != sc.config_hash() {
-            bail!(
-                "{}: the shard was run with configuration {} but {} hashes to {}",
-                f.display(),
-                s.config_hash,
-                sc.origin(),
-                sc.config_hash()
-            );
-        }
-        let l: LawKind = s.law.parse().map_err(|e: String| anyhow::anyhow!("{}: {e}", f.display()))?;
+        let s = VerifyShard::read(&text).with_context(|| format!("{} is not a verify shard result", f.display()))?;
+        let l = s.law_of(&sc, &specs).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
         if law.is_some_and(|x| x != l) || (law.is_some() && horizon != s.horizon) {
             bail!("{}: shards of different laws or horizons do not merge", f.display());
         }
         law = Some(l);
         horizon = s.horizon;
-        parts.push(s.search);
+        let problem = Problem::new(&sc, &specs, l).with_horizon(s.horizon);
+        if scales.is_none() {
+            problem.check_space()?;
+            scales = Some(problem.scales()?);
+        }
+        let sc_ = scales.as_deref().unwrap_or_default();
+        s.search.check_shard(&problem, sc_).with_context(|| format!("{}: refused", f.display()))?;
+        parts.push((f.clone(), s.search));
     }
     let law = law.context("no shard files given")?;
-    let merged = Search::merge(&parts)?;
-    say!("merged {} shards", parts.len());
+    let searches: Vec<Search> = parts.iter().map(|(_, s)| s.clone()).collect();
+    let merged = Search::merge(&searches)?;
     let problem = Problem::new(&sc, &specs, law).with_horizon(horizon);
-    report(&problem, &merged, confidence, cex, shrink_steps, config)
+    // What is reported is flown again: the best point and each requirement's worst.
+    let file_of = |index: usize| {
+        parts.iter().find(|(_, s)| s.shard.owns(index)).map_or_else(
+            || "(no shard)".to_string(),
+            |(f, s)| format!("{} (shard {}/{})", f.display(), s.shard.index + 1, s.shard.count),
+        )
+    };
+    let mut flown = Vec::new();
+    for j in merged.best.iter().chain(&merged.worst) {
+        if flown.contains(&j.index) {
+            continue;
+        }
+        flown.push(j.index);
+        verify::check_record(&problem, j).with_context(|| format!("{}: refused", file_of(j.index)))?;
+    }
+    say!("merged {} shards; {} recorded points flown again and matched to the bit", parts.len(), flown.len());
+    report(&problem, &merged, confidence, (cex_file, cex), shrink_steps)
 }
 
 /// The options of `quadstep report verification`.
@@ -376,9 +400,8 @@ pub fn verify_merge(
 pub struct ReportArgs {
     #[command(flatten)]
     pub config: ConfigArg,
-    /// Specification file with a [space] table.
-    #[arg(long, default_value = "specs/paper.toml")]
-    pub spec: PathBuf,
+    #[command(flatten)]
+    pub spec: SpecArg,
     /// Attitude laws, comma separated.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected, LawArg::LagAware])]
     pub laws: Vec<LawArg>,
@@ -437,9 +460,10 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
         bail!("--allocators is empty: give exact, exact-wls, clarabel, clarabel-wls, clip or px4");
     }
     let (sc, specs) = load(&a.config, &a.spec)?;
-    let mut inputs = a.config.inputs();
-    inputs.push(a.spec.as_path());
-    let dir = ReportDir::prepare(&a.out, &inputs)?;
+    let dir = ReportDir::prepare(&a.out, &inputs(&a.config, &a.spec, &[]))?;
+    for &law in &laws {
+        Problem::new(&sc, &specs, law).check_space()?;
+    }
     start_threads(a.threads)?;
     let settings = Settings {
         trials: a.trials,

@@ -298,7 +298,13 @@ impl Tuned {
     }
 
     /// [`Tuned::scenario_file`] with `note` on every tuned gain's line.
-    pub fn scenario_file_by(&self, text: &str, origin: &str, input: &Scenario, note: &str) -> Result<String, ConfigError> {
+    pub fn scenario_file_by(
+        &self,
+        text: &str,
+        origin: &str,
+        input: &Scenario,
+        note: &str,
+    ) -> Result<String, ConfigError> {
         let law = LawKind::ALL.into_iter().find(|l| l.name() == self.law).unwrap_or(input.attitude().law);
         let mut edits: Vec<(Override, String)> = Vec::new();
         if input.attitude().law != law {

@@ -168,10 +168,8 @@ impl<'a> Problem<'a> {
         }
         for u in corners {
             let point = self.specs.space.point(&u);
-            let built = self
-                .scenario_of(&point)
-                .map_err(|e| e.to_string())
-                .and_then(|sc| match sc.flight_simulator() {
+            let built =
+                self.scenario_of(&point).map_err(|e| e.to_string()).and_then(|sc| match sc.flight_simulator() {
                     Some(Ok(_)) => Ok(()),
                     Some(Err(e)) => Err(e.to_string()),
                     None => Err("no [flight] table".into()),

@@ -350,14 +350,22 @@ impl Search {
             return bad(
                 "search.simulations",
                 self.simulations.to_string(),
-                format!("{share}: shard {}/{count} of a {}-sample search flies exactly its share", index + 1, self.budget),
+                format!(
+                    "{share}: shard {}/{count} of a {}-sample search flies exactly its share",
+                    index + 1,
+                    self.budget
+                ),
             );
         }
         if self.violations > self.simulations {
             return bad("search.violations", self.violations.to_string(), format!("at most simulations = {share}"));
         }
         if !(self.wall_seconds.is_finite() && self.wall_seconds >= 0.0) {
-            return bad("search.wall_seconds", crate::units::readable(self.wall_seconds), "a finite time >= 0 (s)".into());
+            return bad(
+                "search.wall_seconds",
+                crate::units::readable(self.wall_seconds),
+                "a finite time >= 0 (s)".into(),
+            );
         }
         // Every recorded point: an index this shard owns, the point it generates, one robustness per requirement.
         let owned = |i: usize| i < self.budget && self.shard.owns(i);
@@ -371,9 +379,17 @@ impl Search {
             }
             let expected = problem.specs.space.point(&random_point(self.seed, j.index, dims));
             let same = expected.values.len() == j.point.values.len()
-                && expected.values.iter().zip(&j.point.values).all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
+                && expected
+                    .values
+                    .iter()
+                    .zip(&j.point.values)
+                    .all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
             if !same {
-                return bad(&format!("{field}.point"), j.point.to_string(), format!("{expected}, the point of index {} and seed {}", j.index, self.seed));
+                return bad(
+                    &format!("{field}.point"),
+                    j.point.to_string(),
+                    format!("{expected}, the point of index {} and seed {}", j.index, self.seed),
+                );
             }
             if j.robustness.len() != n_req {
                 return bad(
@@ -385,13 +401,21 @@ impl Search {
             Ok(())
         };
         if self.histograms.len() != n_req {
-            return bad("search.histograms", format!("{} histograms", self.histograms.len()), format!("{n_req}, one per requirement"));
+            return bad(
+                "search.histograms",
+                format!("{} histograms", self.histograms.len()),
+                format!("{n_req}, one per requirement"),
+            );
         }
         let half = HISTOGRAM_BINS / 2;
         let (mut forced, mut allowed) = (0u64, 0u64);
         for (r, h) in self.histograms.iter().enumerate() {
             if h.len() != HISTOGRAM_BINS {
-                return bad(&format!("search.histograms[{r}]"), format!("{} bins", h.len()), format!("{HISTOGRAM_BINS}"));
+                return bad(
+                    &format!("search.histograms[{r}]"),
+                    format!("{} bins", h.len()),
+                    format!("{HISTOGRAM_BINS}"),
+                );
             }
             let sum = h.iter().try_fold(0u64, |a, &c| a.checked_add(c));
             if sum != Some(share as u64) {
@@ -414,13 +438,21 @@ impl Search {
             );
         }
         if share == 0 {
-            if self.best.is_some() || !self.worst.is_empty() || !self.improvements.is_empty() || self.first_falsified.is_some() {
+            if self.best.is_some()
+                || !self.worst.is_empty()
+                || !self.improvements.is_empty()
+                || self.first_falsified.is_some()
+            {
                 return bad("search", "recorded points".into(), "none: the shard owns no sample".into());
             }
             return Ok(());
         }
         if self.worst.len() != n_req {
-            return bad("search.worst", format!("{} points", self.worst.len()), format!("{n_req}, one per requirement"));
+            return bad(
+                "search.worst",
+                format!("{} points", self.worst.len()),
+                format!("{n_req}, one per requirement"),
+            );
         }
         for (r, w) in self.worst.iter().enumerate() {
             check(&format!("search.worst[{r}]"), w)?;
@@ -435,13 +467,21 @@ impl Search {
         }
         match &self.first_falsified {
             None if self.violations > 0 => {
-                return bad("search.first_falsified", "none".into(), format!("a simulation number: {} violate", self.violations));
+                return bad(
+                    "search.first_falsified",
+                    "none".into(),
+                    format!("a simulation number: {} violate", self.violations),
+                );
             }
             Some(at) if self.violations == 0 || *at == 0 || !owned(at - 1) => {
                 return bad(
                     "search.first_falsified",
                     at.to_string(),
-                    if self.violations == 0 { "none: no sample violates".into() } else { "the 1-based number of a sample this shard owns".into() },
+                    if self.violations == 0 {
+                        "none: no sample violates".into()
+                    } else {
+                        "the 1-based number of a sample this shard owns".into()
+                    },
                 );
             }
             _ => {}
@@ -466,12 +506,18 @@ impl Search {
                 }
                 for (r, w) in self.worst.iter().enumerate() {
                     if super::objective(w, scales) < o {
-                        return bad(&format!("search.worst[{r}]"), "a point below the best objective".into(), "none lower than the best".into());
+                        return bad(
+                            &format!("search.worst[{r}]"),
+                            "a point below the best objective".into(),
+                            "none lower than the best".into(),
+                        );
                     }
                 }
             }
             None => {
-                if self.best_objective != f64::INFINITY || self.worst.iter().any(|w| super::objective(w, scales) < f64::INFINITY) {
+                if self.best_objective != f64::INFINITY
+                    || self.worst.iter().any(|w| super::objective(w, scales) < f64::INFINITY)
+                {
                     return bad("search.best", "none".into(), "the point of lowest objective".into());
                 }
             }
