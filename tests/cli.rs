@@ -191,6 +191,11 @@ fn tune_writes_a_marked_scenario_file_and_refuses_bad_options() {
     assert!(stdout.contains("tuned:") && stdout.contains("held out"), "{stdout}");
     let text = std::fs::read_to_string(&out).unwrap();
     assert_eq!(text.lines().filter(|l| l.contains("[tuned]")).count(), 3, "law, k5, k6:\n{text}");
+    // The provenance is the whole command line, so the file can be made again.
+    let note = text.lines().find(|l| l.contains("k5 = ") && l.contains("[tuned]")).unwrap();
+    for part in ["--spec", "--gains k5,k6", "--budget 4", "--scenarios 1", "--held-out 3", "--horizon 4", "--out"] {
+        assert!(note.contains(part), "the [tuned] note gives {part}: {note}");
+    }
     std::fs::remove_dir_all(&dir).ok();
     fails_with(&["tune", "--spec", spec, "--range", "k5=5:1"], "0 < lo <= hi");
     fails_with(&["tune", "--spec", spec, "--range", "k9=1:2"], "unknown gain \"k9\"");

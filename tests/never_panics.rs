@@ -1,7 +1,10 @@
 //! Nothing panics on any input: arbitrary values in any field of the scenario
 //! file (parsed, validated, built and flown a few steps), arbitrary bit
-//! patterns as allocation demands for every allocator, and damaged shard
-//! files (parsed, checked, merged). The stable-toolchain companion of the
+//! patterns as allocation demands for every allocator, damaged Monte Carlo
+//! and verify shard files (parsed, checked, merged, the merged best flown
+//! again), specification files (parsed, checked against the vehicle, judged
+//! on a run), certificates (parsed and re-checked) and counterexample
+//! scenario files (replayed). The stable-toolchain companion of the
 //! cargo-fuzz targets in tests/fuzz/, run by the normal test command.
 
 use std::sync::OnceLock;
@@ -156,6 +159,165 @@ proptest! {
             if let Ok(merged) = StudyResult::merge(vec![r]) {
                 let _ = quadstep::report::monte_carlo::render(sc, &[merged], "quadstep merge");
             }
+        }
+    }
+}
+
+/// `bytes` with bytes changed, inserted or cut.
+fn damaged(text: &str, edits: &[(prop::sample::Index, u8, u8)]) -> Vec<u8> {
+    let mut bytes = text.as_bytes().to_vec();
+    for (at, byte, op) in edits {
+        let i = at.index(bytes.len() + 1);
+        match op {
+            0 if i < bytes.len() => bytes[i] = *byte,
+            1 => bytes.insert(i, *byte),
+            _ => bytes.truncate(i),
+        }
+    }
+    bytes
+}
+
+/// `text` with the value of one or two `key = value` lines replaced.
+fn with_values(text: &str, picks: &[(prop::sample::Index, String)]) -> String {
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let value_lines: Vec<usize> =
+        (0..lines.len()).filter(|&i| !lines[i].trim_start().starts_with('#') && lines[i].contains(" = ")).collect();
+    for (index, value) in picks {
+        let i = value_lines[index.index(value_lines.len())];
+        let key = lines[i].split(" = ").next().unwrap_or("").to_string();
+        lines[i] = format!("{key} = {value}");
+    }
+    lines.join("\n")
+}
+
+/// The small verification problem of tests/fuzz (a short mission, two
+/// requirements, a 3-D space), its two verify shards of a 6-sample search at
+/// a 0.2 s horizon as JSON, and a certificate of each kind (small budgets).
+struct Verification {
+    scenario: Scenario,
+    specs: quadstep::spec::SpecSet,
+    shards: Vec<String>,
+    certificates: Vec<String>,
+}
+
+fn verification() -> &'static Verification {
+    use quadstep::study::roa::campaign::{CellSettings, certify_cell, certify_lag_cell};
+    use quadstep::study::verify::{Problem, Search, Stop, VerifyShard, falsify};
+    static V: OnceLock<Verification> = OnceLock::new();
+    V.get_or_init(|| {
+        let scenario =
+            Scenario::from_toml_str(include_str!("fuzz/small.toml"), "small.toml").expect("small.toml is valid");
+        let specs = quadstep::spec::SpecSet::from_toml_str(include_str!("fuzz/small_spec.toml"), "small_spec.toml")
+            .expect("small_spec.toml is valid");
+        let problem = Problem::new(&scenario, &specs, LawKind::Corrected).with_horizon(Some(0.2));
+        let scales = problem.scales().unwrap();
+        let shards = (1..=2)
+            .map(|i| {
+                let shard = Shard::parse(&format!("{i}/2")).unwrap();
+                let s: Search = falsify(
+                    &problem,
+                    &scales,
+                    quadstep::study::verify::Method::Random,
+                    6,
+                    1,
+                    Stop::Never,
+                    shard,
+                    &|| {},
+                )
+                .unwrap();
+                serde_json::to_string(&VerifyShard::new(&problem, s)).unwrap()
+            })
+            .collect();
+        let paper = Scenario::paper();
+        let search = |boxes| quadstep::study::roa::SearchSettings { rel_gap: 0.05, max_boxes: boxes };
+        let cell =
+            certify_cell(&paper, None, &CellSettings { free: search(3000), sat: search(3000), sat_cap: 1.0 }).unwrap();
+        let (lag, _, _) = certify_lag_cell(&paper, None, &search(30000)).unwrap();
+        let certificates = vec![
+            serde_json::to_string(&cell.free.certificate).unwrap(),
+            serde_json::to_string(&cell.sat.certificate).unwrap(),
+            serde_json::to_string(&lag.certificate).unwrap(),
+        ];
+        Verification { scenario, specs, shards, certificates }
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 128,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(2027),
+        ..ProptestConfig::default()
+    })]
+
+    /// A specification file with any value in one or two fields (formulas,
+    /// names, ranges): refused with an error, or checked against the vehicle,
+    /// judged on a short run and its space sampled, never a panic.
+    #[test]
+    fn any_specification_file(picks in proptest::collection::vec((any::<prop::sample::Index>(), prop_oneof![
+        any_value(),
+        Just("\"always rotor8 < 1\"".to_string()),
+        Just("\"(eventually[0, 1e308] phi < 1e308) until[0, inf] not tilt >= -1e-300\"".to_string()),
+        Just("\"always[5, 1] phi < 1\"".to_string()),
+        Just("[0.5, 0.7]".to_string()),
+        Just("[1, 2, 3]".to_string()),
+        Just("[1e308, -1e308]".to_string()),
+    ]), 1..3)) {
+        let text = with_values(quadstep::spec::PAPER_SPEC, &picks);
+        if let Ok(specs) = quadstep::spec::SpecSet::from_toml_str(&text, "mutated.toml")
+            && specs.check_rotors(4).is_ok()
+        {
+            let sc = Scenario::paper();
+            let mut sim = sc.run_builder(1.0).unwrap().seed(1).steps(40).build().unwrap();
+            let mut m = quadstep::spec::Monitor::new(specs.formulas(), quadstep::spec::SignalContext::of(&sim), sim.dt());
+            let _ = sim.run(|s| m.push(s));
+            for f in specs.formulas() {
+                let _ = m.robustness(f);
+            }
+            let _ = specs.space.point(&vec![1.0; specs.space.len()]);
+        }
+    }
+
+    /// A verify shard file damaged anywhere: refused, or checked, merged and
+    /// its merged best flown again, never a panic or a hang.
+    #[test]
+    fn any_damaged_verify_shard(edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..6), which in 0usize..2) {
+        use quadstep::study::verify::{Problem, Search, VerifyShard, check_record};
+        let v = verification();
+        let bytes = damaged(&v.shards[which], &edits);
+        let Ok(text) = std::str::from_utf8(&bytes) else { return Ok(()) };
+        let Ok(shard) = VerifyShard::read(text) else { return Ok(()) };
+        let Ok(law) = shard.law_of(&v.scenario, &v.specs) else { return Ok(()) };
+        let problem = Problem::new(&v.scenario, &v.specs, law).with_horizon(shard.horizon);
+        let fly = shard.horizon.is_some_and(|h| h <= 0.2);
+        let scales = if fly { problem.scales().unwrap_or_else(|_| vec![1.0; 2]) } else { vec![1.0; 2] };
+        if shard.search.check_shard(&problem, &scales).is_ok() {
+            let _ = Search::merge(&[shard.search.clone(), shard.search.clone()]);
+            if let Ok(m) = Search::merge(std::slice::from_ref(&shard.search))
+                && fly
+                && let Some(b) = &m.best
+            {
+                let _ = check_record(&problem, b);
+            }
+        }
+    }
+
+    /// A certificate damaged anywhere: refused, or re-checked, never a panic,
+    /// an abort or an unbounded allocation.
+    #[test]
+    fn any_damaged_certificate(edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..6), which in 0usize..3) {
+        use quadstep::study::roa::lag::{LagCertificate, check_lag};
+        use quadstep::study::roa::saturated::{SatCertificate, check_sat};
+        use quadstep::study::roa::{Certificate, check};
+        let bytes = damaged(&verification().certificates[which], &edits);
+        if let Ok(c) = serde_json::from_slice::<Certificate>(&bytes) {
+            let _ = check(&c);
+        }
+        if let Ok(c) = serde_json::from_slice::<SatCertificate>(&bytes) {
+            let _ = check_sat(&c);
+        }
+        if let Ok(c) = serde_json::from_slice::<LagCertificate>(&bytes) {
+            let _ = check_lag(&c);
         }
     }
 }

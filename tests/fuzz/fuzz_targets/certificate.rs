@@ -1,0 +1,28 @@
+//! A region-of-attraction certificate from arbitrary bytes, as `quadstep
+//! roa --check` reads it: parse it as each kind and re-check it (rebuild the
+//! partition from its tree and prove every leaf again). Nothing may panic,
+//! abort or allocate without bound; a refused certificate is fine. Seeds:
+//! `seeds/certificate`, certificates of `quadstep roa --boxes 3000
+//! --sat-boxes 3000` (and of the lag-aware law), shrunk for speed.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use quadstep::study::roa::lag::{LagCertificate, LagSatCertificate, check_lag, check_lag_sat};
+use quadstep::study::roa::saturated::{SatCertificate, check_sat};
+use quadstep::study::roa::{Certificate, check};
+
+fuzz_target!(|data: &[u8]| {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    if let Ok(c) = serde_json::from_str::<Certificate>(text) {
+        let _ = check(&c);
+    }
+    if let Ok(c) = serde_json::from_str::<SatCertificate>(text) {
+        let _ = check_sat(&c);
+    }
+    if let Ok(c) = serde_json::from_str::<LagCertificate>(text) {
+        let _ = check_lag(&c);
+    }
+    if let Ok(c) = serde_json::from_str::<LagSatCertificate>(text) {
+        let _ = check_lag_sat(&c);
+    }
+});
