@@ -26,3 +26,13 @@ mod readable_tests {
         assert_eq!(super::readable(f64::NEG_INFINITY), "-inf");
     }
 }
+
+/// A number that displays as [`readable`] does: `format!("{}", Readable(x))`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Readable(pub f64);
+
+impl std::fmt::Display for Readable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&readable(self.0))
+    }
+}

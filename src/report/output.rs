@@ -297,9 +297,9 @@ enum Dest {
 /// The path that names standard output as a destination.
 pub const STDOUT: &str = "-";
 
-/// Whether `path` names standard output (`-`).
+/// Whether `path` names standard output (`-`, or `/dev/stdout`).
 pub fn is_stdout(path: &Path) -> bool {
-    path.as_os_str() == STDOUT
+    path.as_os_str() == STDOUT || path == Path::new("/dev/stdout")
 }
 
 /// Whether `path` is the null device (it discards what is written).

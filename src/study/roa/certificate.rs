@@ -1,5 +1,6 @@
 //! The c*_free certificate and its checker, which trusts nothing from the search.
 
+use crate::units::Readable as R;
 use serde::{Deserialize, Serialize};
 
 use super::interval::Interval;
@@ -124,14 +125,17 @@ pub fn check(c: &Certificate) -> Result<Checked, RoaError> {
     if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {
         return refuse(format!(
             "level {} is not allowed: in (0, {MAX_LEVEL}] (V2 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
-            c.level
+            R(c.level)
         ));
     }
     let (eb, zb) = pr.bounds(c.level);
     if !(c.e_bound >= eb && c.z_bound >= zb && c.e_bound.is_finite() && c.z_bound.is_finite()) {
         return refuse(format!(
-            "domain |e_i| <= {}, |z_i| <= {} is smaller than the level set needs ({eb}, {zb}): states outside it could lie below the level",
-            c.e_bound, c.z_bound
+            "domain |e_i| <= {}, |z_i| <= {} is smaller than the level set needs ({}, {}): states outside it could lie below the level",
+            R(c.e_bound),
+            R(c.z_bound),
+            R(eb),
+            R(zb)
         ));
     }
     let dom = domain(c.e_bound, c.z_bound);

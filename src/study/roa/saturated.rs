@@ -29,6 +29,7 @@
 //! Leaves of the partition: outside, attainable (as for c*_free), V2
 //! decreasing (`V2_dot < 0` proved on the box), or `V2 >= level`.
 
+use crate::units::Readable as R;
 use nalgebra::{Matrix4, SymmetricEigen, Vector4};
 use serde::{Deserialize, Serialize};
 
@@ -511,15 +512,18 @@ pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
     if !(c.level.is_finite() && c.level > 0.0 && c.level <= super::MAX_LEVEL) {
         return refuse(format!(
             "level {} is not allowed: in (0, {}] (V2 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
-            c.level,
+            R(c.level),
             super::MAX_LEVEL
         ));
     }
     let (eb, zb) = sat.free().bounds(c.level);
     if !(c.e_bound >= eb && c.z_bound >= zb && c.e_bound.is_finite() && c.z_bound.is_finite()) {
         return refuse(format!(
-            "domain |e_i| <= {}, |z_i| <= {} is smaller than the level set needs ({eb}, {zb})",
-            c.e_bound, c.z_bound
+            "domain |e_i| <= {}, |z_i| <= {} is smaller than the level set needs ({}, {})",
+            R(c.e_bound),
+            R(c.z_bound),
+            R(eb),
+            R(zb)
         ));
     }
     let dom = domain(c.e_bound, c.z_bound);

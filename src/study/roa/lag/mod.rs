@@ -33,6 +33,7 @@
 //! boxes in `(e, z, z3)`, `z = w + k5 e`; a leaf is outside (no state with
 //! `|e| <= 1` and speeds inside the limits), attainable, or at `V3 >= level`.
 
+use crate::units::Readable as R;
 use serde::{Deserialize, Serialize};
 
 mod certificate;
@@ -101,21 +102,24 @@ impl LagProblem {
         let pr = self.base.prepare()?;
         let (k7, gamma, tau_m) = (self.k7, self.gamma, self.tau_m);
         if !(k7.is_finite() && k7 > 0.0 && gamma.is_finite() && gamma > 0.0) {
-            return bad(format!("k7 = {k7}, gamma = {gamma}: both must be finite and > 0"));
+            return bad(format!("k7 = {}, gamma = {}: both must be finite and > 0", R(k7), R(gamma)));
         }
         if !(tau_m.is_finite() && tau_m > 0.0) {
-            return bad(format!("tau_m = {tau_m} s: the lag-aware law needs a motor time constant > 0"));
+            return bad(format!("tau_m = {} s: the lag-aware law needs a motor time constant > 0", R(tau_m)));
         }
         let (smin, smax) = (self.speed_min, self.speed_max);
         if !(smin.is_finite() && smax.is_finite() && 0.0 <= smin && smin < smax) {
-            return bad(format!("speed limits [{smin}, {smax}] rad/s: need 0 <= min < max, finite"));
+            return bad(format!("speed limits [{}, {}] rad/s: need 0 <= min < max, finite", R(smin), R(smax)));
         }
         // The squared limits of the base problem must lie inside the speed limits' squares.
         let (sq_min, sq_max) = (Interval::point(smin).sqr(), Interval::point(smax).sqr());
         if !(self.base.u_min >= sq_min.hi && self.base.u_max <= sq_max.lo) {
             return bad(format!(
-                "squared speed limits [{}, {}] do not lie inside the squares of [{smin}, {smax}] rad/s",
-                self.base.u_min, self.base.u_max
+                "squared speed limits [{}, {}] do not lie inside the squares of [{}, {}] rad/s",
+                R(self.base.u_min),
+                R(self.base.u_max),
+                R(smin),
+                R(smax)
             ));
         }
         let [xx, yy, zz, xy, xz, yz] = self.base.j.map(Interval::point);

@@ -32,6 +32,7 @@
 //! limits) is forward invariant and every trajectory that starts in it
 //! converges to the equilibrium (LaSalle, `V4_dot = 0` only there).
 
+use crate::units::Readable as R;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -85,15 +86,19 @@ impl LagSatProblem {
         let beta = self.beta;
         if !(beta.is_finite() && beta > 0.0) {
             return Err(RoaError::Unsupported(format!(
-                "beta = {beta}: the thrust error's weight must be finite and > 0"
+                "beta = {}: the thrust error's weight must be finite and > 0",
+                R(beta)
             )));
         }
         let qp = qp_of(&self.lag.base, &self.allocator)?;
         let [s_min, s_max] = self.allocator.speeds;
         if s_min != self.lag.speed_min || s_max != self.lag.speed_max {
             return Err(RoaError::Unsupported(format!(
-                "the allocator's speed limits [{s_min}, {s_max}] rad/s are not the problem's [{}, {}]",
-                self.lag.speed_min, self.lag.speed_max
+                "the allocator's speed limits [{}, {}] rad/s are not the problem's [{}, {}]",
+                R(s_min),
+                R(s_max),
+                R(self.lag.speed_min),
+                R(self.lag.speed_max)
             )));
         }
         // One scale for every variable (QpData: the top speed squared).
@@ -595,7 +600,7 @@ pub fn check_lag_sat(c: &LagSatCertificate) -> Result<LagSatChecked, RoaError> {
     if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {
         return refuse(format!(
             "level {} is not allowed: in (0, {MAX_LEVEL}] (V4 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
-            c.level
+            R(c.level)
         ));
     }
     let (eb, zb, sb, db) = pr.bounds(c.level);
@@ -607,8 +612,15 @@ pub fn check_lag_sat(c: &LagSatCertificate) -> Result<LagSatChecked, RoaError> {
         && c.d_bound >= db)
     {
         return refuse(format!(
-            "domain |e_i| <= {}, |z_i| <= {}, |z3_i| <= {}, |d| <= {} is smaller than the level set needs ({eb}, {zb}, {sb}, {db})",
-            c.e_bound, c.z_bound, c.s_bound, c.d_bound
+            "domain |e_i| <= {}, |z_i| <= {}, |z3_i| <= {}, |d| <= {} is smaller than the level set needs ({}, {}, {}, {})",
+            R(c.e_bound),
+            R(c.z_bound),
+            R(c.s_bound),
+            R(c.d_bound),
+            R(eb),
+            R(zb),
+            R(sb),
+            R(db)
         ));
     }
     let dom = lag_sat_domain(c.e_bound, c.z_bound, c.s_bound, c.d_bound);
