@@ -28,6 +28,44 @@ pub fn vec_of_arrays<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<
     Vec::<Vec<f64>>::deserialize(d)?.iter().map(|v| exact(v)).collect()
 }
 
+/// Refuse a JSON file in which a value at one of `paths` is not an object
+/// (`a.b` a nested key, `a[]` every element of the array `a`, `""` the
+/// root; a missing or null value is left to the parser): serde reads a
+/// struct from an array of its fields in order too, which no writer here
+/// produces and a reader should not guess at.
+pub fn objects_at(v: &serde_json::Value, paths: &[&str]) -> Result<(), String> {
+    fn at<'a>(v: &'a serde_json::Value, path: &str, shown: &str, out: &mut Vec<(String, &'a serde_json::Value)>) {
+        if path.is_empty() {
+            out.push((shown.to_string(), v));
+            return;
+        }
+        let (head, rest) = path.split_once('.').unwrap_or((path, ""));
+        let (key, each) = head.strip_suffix("[]").map_or((head, false), |k| (k, true));
+        let Some(x) = v.get(key) else { return };
+        let name = if shown.is_empty() { key.to_string() } else { format!("{shown}.{key}") };
+        if each {
+            for (i, e) in x.as_array().into_iter().flatten().enumerate() {
+                at(e, rest, &format!("{name}[{i}]"), out);
+            }
+        } else {
+            at(x, rest, &name, out);
+        }
+    }
+    for p in paths {
+        let mut found = Vec::new();
+        at(v, p, "", &mut found);
+        for (name, x) in found {
+            if !(x.is_object() || x.is_null()) {
+                let name = if name.is_empty() { "the file".to_string() } else { name };
+                return Err(format!(
+                    "{name} is not a JSON object with named fields: write it as {{\"key\": value, ...}}"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     #[derive(serde::Deserialize, Debug)]

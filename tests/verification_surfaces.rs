@@ -163,6 +163,47 @@ fn a_merged_claim_cannot_be_forged() {
         ("a worst point of another shard", |s| s[0]["search"]["worst"][2]["index"] = 1.into(), "search.worst[2].index"),
         ("an unknown key", |s| s[0]["search"]["note"] = "hand-made".into(), "unknown field"),
         (
+            "one sample recorded twice, differently",
+            |s| {
+                let i = s[0]["search"]["best"]["index"].clone();
+                let w = s[0]["search"]["worst"].as_array_mut().unwrap().iter_mut().find(|w| w["index"] == i).unwrap();
+                w["steps"] = 7.into();
+            },
+            "recorded differently",
+        ),
+        (
+            "histogram counts moved between bins with the violations",
+            |s| {
+                let h = s[0]["search"]["histograms"][0].as_array_mut().unwrap();
+                let from = h.iter().position(|c| c.as_u64().unwrap() > 0).unwrap();
+                let c = h[from].as_u64().unwrap();
+                h[from] = 0.into();
+                h[140] = (h[140].as_u64().unwrap() + c).into();
+            },
+            "search.",
+        ),
+        (
+            "the first counterexample moved earlier",
+            |s| {
+                for x in s.iter_mut() {
+                    let own = x["search"]["shard"]["index"].as_u64().unwrap() + 1;
+                    x["search"]["first_falsified"] = own.into();
+                }
+                s[0]["search"]["samples"] = Value::String(String::new());
+            },
+            "search.samples",
+        ),
+        ("the steps wrapped", |s| s[0]["search"]["steps"] = u64::MAX.into(), "search.steps"),
+        ("a wall time of 1e300 s", |s| s[0]["search"]["wall_seconds"] = 1e300.into(), "search.wall_seconds"),
+        (
+            "a shard written as an array",
+            |s| {
+                let fields: Vec<Value> = s[0].as_object().unwrap().values().cloned().collect();
+                s[0] = Value::Array(fields);
+            },
+            "not a JSON object",
+        ),
+        (
             "a shard count beyond the budget",
             |s| {
                 for x in s.iter_mut() {
@@ -202,7 +243,13 @@ fn a_merged_claim_cannot_be_forged() {
     let mut s = base.clone();
     for x in s.iter_mut() {
         let n = x["search"]["best"]["steps"].as_u64().unwrap();
+        let i = x["search"]["best"]["index"].clone();
         x["search"]["best"]["steps"] = (n + 1).into();
+        for w in x["search"]["worst"].as_array_mut().unwrap() {
+            if w["index"] == i {
+                w["steps"] = (n + 1).into();
+            }
+        }
     }
     for (i, x) in s.iter().enumerate() {
         std::fs::write(dir.join(format!("f{i}.json")), x.to_string()).unwrap();
@@ -507,4 +554,57 @@ fn walk(dir: &Path) -> Vec<String> {
         }
     }
     out
+}
+
+// Found by hostile testing beside the listed cases.
+
+#[test]
+fn options_that_would_be_ignored_or_mean_nothing_are_refused() {
+    let dir = temp("ignored");
+    std::fs::write(dir.join("ff"), "a file").unwrap();
+    for args in [
+        vec!["verify", "--budget", "100000", "--cex", "ff/x.toml"],
+        vec!["tune", "--out", "ff/t.toml", "--budget", "100000"],
+    ] {
+        refused(&dir, &args, &["ff exists and is not a directory"]);
+    }
+    refused(&dir, &["verify", "--budget", "4", "--horizon", "1e-300"], &["flight.duration", "one control period"]);
+    refused(&dir, &["verify", "--budget", "4", "--horizon", "1e300"], &["1e300"]);
+    refused(&dir, &["tune", "--tau-m", "0.02", "--tau-m-uncertainty", "0.05"], &["at most tau_m", "below zero"]);
+    refused(&dir, &["roa", "--beta", "2"], &["--beta", "--law lag-aware"]);
+    refused(&dir, &["roa", "--check", "x.json", "--out", "y"], &["cannot be used with"]);
+    refused(&dir, &["roa", "--check", "x.json", "--boxes", "5"], &["cannot be used with"]);
+    refused(&dir, &["roa", "--check", "x.json", "--law", "lag-aware"], &["cannot be used with"]);
+    refused(&dir, &["roa", "--check", "x.json", "--thrust", "1:30"], &["--thrust with --check", "--config"]);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_monte_carlo_merge_flies_runs_of_each_shard_again() {
+    let dir = temp("mc-audit");
+    for i in 1..=2 {
+        let shard = format!("{i}/2");
+        let (ok, _, err) = quadstep(
+            &dir,
+            &["monte-carlo", "--runs", "1", "--laws", "corrected", "--shard", &shard, "--out", "m", "--quiet"],
+        );
+        assert!(ok, "{err}");
+    }
+    let (ok, out, err) =
+        quadstep(&dir, &["merge", "m/shard-1-of-2-corrected.json", "m/shard-2-of-2-corrected.json", "--out", "r"]);
+    assert!(ok && out.contains("3 runs picked at random flown again"), "{out}{err}");
+    // Every run of this small study is audited, so an edited record is always caught.
+    let path = dir.join("m/shard-1-of-2-corrected.json");
+    // Edited as text: the file's integer accumulators exceed what serde_json's Value holds.
+    let text = std::fs::read_to_string(&path).unwrap();
+    let at = text.find("\"peak_phi_deg\":").unwrap() + "\"peak_phi_deg\":".len();
+    let end = at + text[at..].find(',').unwrap();
+    let p: f64 = text[at..end].parse().unwrap();
+    std::fs::write(dir.join("edited.json"), format!("{}{}{}", &text[..at], p * 0.5, &text[end..])).unwrap();
+    refused(
+        &dir,
+        &["merge", "edited.json", "m/shard-2-of-2-corrected.json", "--out", "r2"],
+        &["does not replay", "peak_phi_deg", "edited.json"],
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

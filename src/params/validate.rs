@@ -422,8 +422,13 @@ fn validate_flight(f: &FlightFile, mission: &Mission, sim: &SimulationParams) ->
     let steps = match f.duration {
         None => None,
         Some(d) => {
-            if !(d.is_finite() && d > 0.0) {
-                return Err(invalid("flight.duration", d, "a run length in seconds, finite and > 0"));
+            let period = 1.0 / sim.control_rate_hz;
+            if !(d.is_finite() && d >= period) {
+                return Err(invalid(
+                    "flight.duration",
+                    d,
+                    &format!("a run length in seconds, finite and at least one control period ({period} s)"),
+                ));
             }
             check_duration("flight.duration", d, d, sim)?;
             Some(((d * sim.control_rate_hz).round() as u64).max(1))

@@ -120,6 +120,16 @@ fn sibling(path: &Path, tag: &str) -> Result<PathBuf, OutputError> {
     Ok(parent_of(path).join(format!(".{}.{tag}", file_name(path)?)))
 }
 
+/// Refuse a destination whose directory, or one above it, is a file.
+fn directory_or_absent(dir: &Path) -> Result<(), OutputError> {
+    for d in dir.ancestors() {
+        if fs::metadata(d).is_ok_and(|m| !m.is_dir()) {
+            return Err(OutputError::WrongKind { path: d.to_path_buf(), wanted: "directory" });
+        }
+    }
+    Ok(())
+}
+
 /// Refuse a symlink at `path` and any input that `path` is, or contains.
 fn check_destination(path: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
     if fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
@@ -188,6 +198,7 @@ impl ReportDir {
             return Err(OutputError::WrongKind { path: out.to_path_buf(), wanted: "directory" });
         }
         let parent = parent_of(out);
+        directory_or_absent(&parent)?;
         fs::create_dir_all(&parent).map_err(io_err("cannot create", &parent))?;
         let lock = Lock::take(out)?;
         let dir = Self { out: out.to_path_buf(), _lock: lock };
@@ -340,6 +351,7 @@ impl AtomicFile {
             return Err(OutputError::WrongKind { path: path.to_path_buf(), wanted: "regular file" });
         }
         let parent = parent_of(path);
+        directory_or_absent(&parent)?;
         fs::create_dir_all(&parent).map_err(io_err("cannot create", &parent))?;
         remove_stale_temporaries(path);
         // Prove now that the directory takes a new file, not after the work.

@@ -133,8 +133,10 @@ impl StudyResult {
                 return Err(bad(format!("paths[{k}]"), "a non-finite point", "finite positions"));
             }
         }
-        if !(self.wall_seconds.is_finite() && self.wall_seconds >= 0.0) {
-            return Err(bad("wall_seconds", self.wall_seconds, "a finite time >= 0"));
+        if !(self.wall_seconds.is_finite()
+            && (0.0..=crate::study::verify::search::MAX_WALL_SECONDS).contains(&self.wall_seconds))
+        {
+            return Err(bad("wall_seconds", crate::units::readable(self.wall_seconds), "a time from 0 to 1e9 s"));
         }
         Ok(())
     }

@@ -317,6 +317,44 @@ pub fn monte_carlo_with<D: AttitudeDesign>(
     Ok(result)
 }
 
+/// Fly the run a shard records as `rec` again on `scenario` (the study's
+/// scenario with its law) and compare every field of the record with the
+/// flight's, to the bit: a shard's runs carry their seeds, so a merge can
+/// check any of them. `Err` names the run and the fields that differ.
+pub fn audit_run(scenario: &Scenario, rec: &RunRecord) -> Result<(), StudyError> {
+    let speeds = &scenario.mission().speeds;
+    if rec.speed_index >= speeds.len() {
+        return Err(StudyError::Search(format!(
+            "run record at speed index {}: the study has {} speeds",
+            rec.speed_index,
+            speeds.len()
+        )));
+    }
+    let nbins = speeds.iter().map(|&v| bin_count(scenario, v)).collect::<Result<Vec<usize>, _>>()?;
+    let mut acc = Partial::new(&nbins);
+    fly(scenario, &scenario.attitude().law, rec.speed_index, rec.run, &mut acc)?;
+    let flown = acc.runs.first().ok_or_else(|| StudyError::Search("the audit flew no run".into()))?;
+    let (a, b) = (serde_json::to_value(flown), serde_json::to_value(rec));
+    let (Ok(serde_json::Value::Object(a)), Ok(serde_json::Value::Object(b))) = (a, b) else {
+        return Err(StudyError::Search("a run record that is not an object".into()));
+    };
+    let differ: Vec<String> = a
+        .iter()
+        .filter(|(k, v)| b.get(*k) != Some(v))
+        .map(|(k, v)| format!("{k} ({} recorded, {v} flown)", b.get(k).map_or("none".into(), |x| x.to_string())))
+        .collect();
+    if !differ.is_empty() {
+        return Err(StudyError::Search(format!(
+            "run {} at speed {} m/s (seed {}) does not replay: {}",
+            rec.run,
+            speeds[rec.speed_index],
+            rec.seed,
+            differ.join(", ")
+        )));
+    }
+    Ok(())
+}
+
 impl StudyResult {
     fn sort(&mut self) {
         self.runs.sort_by_key(|r| (r.speed_index, r.run));

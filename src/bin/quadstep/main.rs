@@ -27,12 +27,13 @@ use quadstep::units::RAD_S_TO_RPM;
 /// other failure (a full disk behind `> out.json`) is an error, so the
 /// command exits 1 instead of reporting success with its output lost.
 fn say_line(args: std::fmt::Arguments) -> Result<()> {
+    let line = short_numbers(&args.to_string());
     let written = if MESSAGES_TO_STDERR.load(std::sync::atomic::Ordering::Relaxed) {
         let mut out = std::io::stderr().lock();
-        out.write_fmt(args).and_then(|()| out.write_all(b"\n"))
+        out.write_all(line.as_bytes()).and_then(|()| out.write_all(b"\n"))
     } else {
         let mut out = std::io::stdout().lock();
-        out.write_fmt(args).and_then(|()| out.write_all(b"\n"))
+        out.write_all(line.as_bytes()).and_then(|()| out.write_all(b"\n"))
     };
     match written {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e).context("writing to standard output"),
@@ -45,6 +46,39 @@ fn say_line(args: std::fmt::Arguments) -> Result<()> {
 fn robustness_text(r: f64) -> String {
     let a = r.abs();
     if r == 0.0 || !r.is_finite() || (1e-4..1e9).contains(&a) { format!("{r:.6}") } else { format!("{r:.6e}") }
+}
+
+/// `text` with every decimal number longer than 24 characters (a float
+/// printed without an exponent: `1e300` as 301 digits, `5e-324` as 326)
+/// written as [`quadstep::units::readable`] writes it. The safety net under
+/// every message: a value a user gives, however extreme, reads short.
+fn short_numbers(text: &str) -> String {
+    let b = text.as_bytes();
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < b.len() {
+        let starts = b[i].is_ascii_digit() && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'.'));
+        if starts {
+            let mut j = i;
+            while j < b.len() && (b[j].is_ascii_digit() || b[j] == b'.') {
+                j += 1;
+            }
+            let num = &text[i..j];
+            if j - i > 24
+                && let Ok(x) = num.parse::<f64>()
+            {
+                out.push_str(&quadstep::units::readable(x));
+            } else {
+                out.push_str(num);
+            }
+            i = j;
+        } else {
+            let c = text[i..].chars().next().unwrap_or(' ');
+            out.push(c);
+            i += c.len_utf8();
+        }
+    }
+    out
 }
 
 /// Set when an output goes to standard output (`--out -`): the messages go
@@ -335,6 +369,10 @@ enum Command {
         /// Bisection steps per coordinate when shrinking (0: do not shrink).
         #[arg(long, default_value_t = 8)]
         shrink_steps: usize,
+        /// Samples per shard, picked at random, flown again and compared with
+        /// the shard's per-sample record (0 to 1000).
+        #[arg(long, default_value_t = 4)]
+        audit: usize,
     },
     /// The paper's Monte Carlo study (the main job): runs per speed, each law
     /// on the same seeds, report with Figures 5 and 6.
@@ -367,6 +405,9 @@ enum Command {
         /// Output directory of the report.
         #[arg(long, default_value = "reports/monte-carlo")]
         out: PathBuf,
+        /// Runs per shard, picked at random, flown again and compared with their records (0 to 1000).
+        #[arg(long, default_value_t = 4)]
+        audit: usize,
     },
     /// Sweep (k5, k6) for each motor time constant and law; heatmaps and summary.
     GainRegion {
@@ -925,12 +966,33 @@ fn read_shard(f: &Path, base: &Scenario) -> Result<StudyResult> {
     Ok(r)
 }
 
-fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path) -> Result<()> {
+fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path, audit: usize) -> Result<()> {
+    if audit > verify_cmd::MAX_AUDIT {
+        bail!("--audit {audit} is not allowed: 0 to {} runs per shard", verify_cmd::MAX_AUDIT);
+    }
     let base = config.load()?;
     let mut inputs = config.inputs();
     inputs.extend(files.iter().map(PathBuf::as_path));
     let dir = ReportDir::prepare(out, &inputs)?;
     let parts = files.iter().map(|f| read_shard(f, &base)).collect::<Result<Vec<_>>>()?;
+    // Runs picked at random in each shard are flown again: a record is believed only as far as a flight confirms.
+    let mut audited = 0;
+    for (f, r) in files.iter().zip(&parts) {
+        let law: LawKind = r.law.parse().map_err(|e: String| anyhow::anyhow!("{}: {e}", f.display()))?;
+        let sc = base.with(&[Override::Law(law), Override::Runs(r.runs_per_speed)])?;
+        let mut picked: Vec<usize> = Vec::new();
+        while picked.len() < audit.min(r.runs.len()) {
+            let k = (verify_cmd::random_u64() % r.runs.len() as u64) as usize;
+            if !picked.contains(&k) {
+                picked.push(k);
+            }
+        }
+        for k in picked {
+            quadstep::study::monte_carlo::audit_run(&sc, &r.runs[k])
+                .with_context(|| format!("{}: refused", f.display()))?;
+            audited += 1;
+        }
+    }
     let merged = StudyResult::merge_studies(parts)?;
     if let Some(r) = merged.iter().find(|r| r.runs_per_speed != merged[0].runs_per_speed) {
         bail!(
@@ -951,6 +1013,7 @@ fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path) -> Result<()> {
     let sc = scenario.context("no shard files given")?;
     dir.commit(&quadstep::report::monte_carlo::render(&sc, &merged, &command_line())?)
         .with_context(|| format!("writing the report into {}", out.display()))?;
+    say!("{audited} runs picked at random flown again and matched their records to the bit");
     say!("report: {}", out.join("README.md").display());
     Ok(())
 }
@@ -989,7 +1052,7 @@ fn run(cli: Cli) -> Result<()> {
             shard,
             study: &study,
         }),
-        Command::Merge { files, config, out } => merge_cmd(&files, &config, &out),
+        Command::Merge { files, config, out, audit } => merge_cmd(&files, &config, &out, audit),
         Command::GainRegion { config, laws, out, study } => gain_region_cmd(&config, &laws, &out, &study),
         Command::Report(ReportCommand::Allocation { config, out }) => {
             let sc = config.load()?;
@@ -1008,8 +1071,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Tune(a) => tune_cmd::tune(&a),
         Command::Roa(a) => roa_cmd::roa(&a),
         Command::Report(ReportCommand::Roa(a)) => roa_cmd::report_roa(&a),
-        Command::VerifyMerge { files, config, spec, confidence, cex, shrink_steps } => {
-            verify_cmd::verify_merge(&files, &config, &spec, confidence, &cex, shrink_steps)
+        Command::VerifyMerge { files, config, spec, confidence, cex, shrink_steps, audit } => {
+            verify_cmd::verify_merge(&files, &config, &spec, confidence, &cex, shrink_steps, audit)
         }
         Command::Monitor { config, flight, spec, run } => monitor(&config, &flight, &spec, &run),
         Command::Allocate { config, thrust, torque, allocator, json } => {
@@ -1023,7 +1086,14 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // A bad command line is a bad input like any other: exit 1 (clap's own is 2), help and version 0.
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { ExitCode::FAILURE } else { ExitCode::SUCCESS };
+        }
+    };
     let result = run(cli).and_then(|()| match std::io::stdout().flush() {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e).context("writing to standard output"),
         _ => Ok(()),
@@ -1031,7 +1101,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", short_numbers(&format!("{e:#}")));
             ExitCode::FAILURE
         }
     }

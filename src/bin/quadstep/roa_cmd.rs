@@ -28,7 +28,7 @@ pub struct RoaArgs {
     #[command(flatten)]
     pub config: ConfigArg,
     /// Re-check a certificate file instead (either level), trusting nothing from the search.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["boxes", "sat_boxes", "gap", "out", "law"])]
     pub check: Option<PathBuf>,
     /// Thrust range LO:HI (N) over which the torque must be attainable (default: hover, m g).
     #[arg(long, value_name = "LO:HI")]
@@ -47,8 +47,9 @@ pub struct RoaArgs {
     #[arg(long)]
     pub sat_boxes: Option<usize>,
     /// With --law lag-aware: the weight beta (1/N^2, > 0) of the thrust error d in V4 = V3 + beta/2 d^2.
-    #[arg(long, default_value_t = quadstep::study::roa::lag::DEFAULT_BETA)]
-    pub beta: f64,
+    /// [default: 1]
+    #[arg(long)]
+    pub beta: Option<f64>,
     /// Stop a search when its certified level is within this fraction of the level of a state found outside.
     #[arg(long, default_value_t = 0.05)]
     pub gap: f64,
@@ -175,6 +176,21 @@ fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
     }
     let kind: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: not a JSON certificate", path.display()))?;
+    quadstep::strict::objects_at(
+        &kind,
+        &[
+            "",
+            "problem",
+            "problem.base",
+            "problem.lag",
+            "problem.lag.base",
+            "problem.allocator",
+            "problem.allocator.rotors[]",
+            "allocator",
+            "allocator.rotors[]",
+        ],
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let start = std::time::Instant::now();
     match kind.get("kind").and_then(|k| k.as_str()) {
         Some(FREE_KIND) => {
@@ -246,7 +262,8 @@ fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
         Some(LAG_SAT_KIND) => {
             let c: LagSatCertificate = serde_json::from_str(&text)
                 .with_context(|| format!("{}: not a lag-aware c*_sat certificate", path.display()))?;
-            let expected = sc.as_ref().map(|sc| LagSatProblem::of(sc, thrust, a.beta)).transpose()?;
+            let beta = a.beta.unwrap_or(quadstep::study::roa::lag::DEFAULT_BETA);
+            let expected = sc.as_ref().map(|sc| LagSatProblem::of(sc, thrust, beta)).transpose()?;
             same_problem(path, &c.problem, expected.as_ref())?;
             let r = check_lag_sat(&c).with_context(|| format!("{}", path.display()))?;
             say!("{}: lag-aware law, {scenario_note}: {}", path.display(), describe(&c.problem.lag.base, &c.problem));
@@ -280,6 +297,15 @@ fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
 }
 
 pub fn roa(a: &RoaArgs) -> Result<()> {
+    // An option that would be ignored is refused (clap refuses the search options beside --check).
+    if a.check.is_some() && a.thrust.is_some() && a.config.config.is_none() {
+        bail!(
+            "--thrust with --check compares the certificate with a scenario's problem at that thrust: give --config too"
+        );
+    }
+    if a.beta.is_some() && a.law == RoaLaw::Corrected && a.check.is_none() {
+        bail!("--beta weighs the thrust error of the lag-aware law's V4: give --law lag-aware, or leave --beta out");
+    }
     if let Some(p) = &a.check {
         return check_file(p, a);
     }
@@ -322,8 +348,9 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
 fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]>) -> Result<()> {
     let s = settings(a.boxes.unwrap_or(1_000_000), a.gap)?;
     let s_sat = settings(a.sat_boxes.unwrap_or(1_000_000), a.gap)?;
-    if !(a.beta.is_finite() && a.beta > 0.0) {
-        bail!("--beta {} is not allowed: the thrust error's weight in V4 must be finite and > 0 (1/N^2)", a.beta);
+    let beta = a.beta.unwrap_or(quadstep::study::roa::lag::DEFAULT_BETA);
+    if !(beta.is_finite() && beta > 0.0) {
+        bail!("--beta {} is not allowed: the thrust error's weight in V4 must be finite and > 0 (1/N^2)", beta);
     }
     if sc.vehicle().tau_m <= 0.0 {
         bail!(
@@ -346,13 +373,12 @@ fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]
         secs.0,
         secs.1
     );
-    let (sat, sat_checked, sat_secs) =
-        certify_lag_sat_cell(sc, thrust, a.beta, quadstep::study::roa::MAX_LEVEL, &s_sat)?;
+    let (sat, sat_checked, sat_secs) = certify_lag_sat_cell(sc, thrust, beta, quadstep::study::roa::MAX_LEVEL, &s_sat)?;
     let ls = sat.certificate.level;
     let (deg, rate) = plain_terms(sc, ls);
     say!(
         "c*_sat = {ls:.6e} of V4 = V3 + {}/2 d^2 ({}): with z3 = 0 and d = 0, from rest up to {deg:.2} deg, at zero error up to {rate:.3} rad/s; {} boxes ({} leaves attainable, {} decreasing), {:.1} s, re-checked in {:.1} s",
-        a.beta,
+        beta,
         match sat.counterexample {
             Some(_) => format!("a state where V4 rises at V4 = {:.4e}", sat.upper),
             None => format!("no state where V4 rises found below {:.4e}", sat.upper),

@@ -336,9 +336,13 @@ pub fn verify_merge(
     confidence: f64,
     cex: &Path,
     shrink_steps: usize,
+    audit: usize,
 ) -> Result<()> {
     if !(confidence > 0.0 && confidence < 1.0) {
         bail!("--confidence {confidence} is not allowed: a number in (0, 1), e.g. 0.99");
+    }
+    if audit > MAX_AUDIT {
+        bail!("--audit {audit} is not allowed: 0 to {MAX_AUDIT} samples per shard");
     }
     let (sc, specs) = load(config, spec)?;
     let cex_file = open_output(cex, &inputs(config, spec, files))?;
@@ -356,7 +360,8 @@ pub fn verify_merge(
         if text.len() as u64 > MAX_SHARD_BYTES {
             bail!("{} is larger than {MAX_SHARD_BYTES} bytes: not a verify shard result", f.display());
         }
-        let s = VerifyShard::read(&text).with_context(|| format!("{} is not a verify shard result", f.display()))?;
+        let s = VerifyShard::read(&text)
+            .map_err(|e| anyhow::anyhow!("{} is not a verify shard result: {e}", f.display()))?;
         let l = s.law_of(&sc, &specs).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
         if law.is_some_and(|x| x != l) || (law.is_some() && horizon != s.horizon) {
             bail!("{}: shards of different laws or horizons do not merge", f.display());
@@ -391,8 +396,46 @@ pub fn verify_merge(
         flown.push(j.index);
         verify::check_record(&problem, j).with_context(|| format!("{}: refused", file_of(j.index)))?;
     }
-    say!("merged {} shards; {} recorded points flown again and matched to the bit", parts.len(), flown.len());
+    // What the records say of the improvements, and of samples picked at random where no one could know which.
+    let scales = scales.unwrap_or_default();
+    for &(at, o) in &merged.improvements {
+        verify::audit_improvement(&problem, &scales, merged.seed, at, o)
+            .with_context(|| format!("{}: refused", file_of(at.saturating_sub(1))))?;
+    }
+    let mut audited = 0;
+    for (f, s) in &parts {
+        let n = s.simulations;
+        let mut picked: Vec<usize> = Vec::new();
+        while picked.len() < audit.min(n) {
+            let p = (random_u64() % n as u64) as usize;
+            if !picked.contains(&p) {
+                picked.push(p);
+            }
+        }
+        for p in picked {
+            verify::audit_sample(&problem, s, p).with_context(|| format!("{}: refused", f.display()))?;
+            audited += 1;
+        }
+    }
+    say!(
+        "merged {} shards; {} recorded points, {} improvements and {audited} samples picked at random flown again and matched to the bit",
+        parts.len(),
+        flown.len(),
+        merged.improvements.len()
+    );
     report(&problem, &merged, confidence, (cex_file, cex), shrink_steps)
+}
+
+/// The most samples per shard `verify-merge --audit` flies again.
+pub const MAX_AUDIT: usize = 1000;
+
+/// A random number no shard writer can predict (the OS-seeded hasher of the
+/// standard library), for picking the samples an audit flies again.
+pub fn random_u64() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u128(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos()));
+    h.finish()
 }
 
 /// The options of `quadstep report verification`.

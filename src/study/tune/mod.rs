@@ -113,6 +113,12 @@ impl TuneSpace {
                 "tau_m uncertainty {du} s is not allowed: 0 to 1 s (it widens the lag range the gains are tuned over)"
             )));
         }
+        if du > tau_m {
+            return Err(StudyError::Search(format!(
+                "tau_m uncertainty {du} s is not allowed at tau_m = {tau_m} s: at most tau_m, so the lag range tau_m +- \
+                 uncertainty stays >= 0 (a lag below zero does not exist)"
+            )));
+        }
         let mut specs = specs.clone();
         specs.space.ranges.retain(|r| r.dim != Dim::TauM);
         if du > 0.0 {

@@ -262,9 +262,24 @@ impl VerifyShard {
         }
     }
 
-    /// Parse a shard file's text.
-    pub fn read(text: &str) -> Result<Self, serde_json::Error> {
-        serde_json::from_str(text)
+    /// Parse a shard file's text: JSON objects where the file has tables
+    /// (serde would also take a struct written as an array of its values in
+    /// order: refused, as the writer never writes one), unknown keys refused.
+    pub fn read(text: &str) -> Result<Self, String> {
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        crate::strict::objects_at(
+            &v,
+            &[
+                "",
+                "search",
+                "search.shard",
+                "search.best",
+                "search.best.point",
+                "search.worst[]",
+                "search.worst[].point",
+            ],
+        )?;
+        serde_json::from_value(v).map_err(|e| e.to_string())
     }
 
     /// The law of a shard of a search of `specs` on `scenario`, once its
@@ -327,6 +342,42 @@ pub fn check_record(problem: &Problem, j: &Judged) -> Result<(), StudyError> {
     }
     if again.steps != j.steps {
         return differs("steps", j.steps.to_string(), again.steps.to_string());
+    }
+    Ok(())
+}
+
+/// Fly sample `position` (0-based, in the shard's own order) of a random
+/// search's shard again and compare it with the shard's per-sample record
+/// (each requirement's histogram bin and the verdict). `Err` names the sample.
+pub fn audit_sample(problem: &Problem, search: &Search, position: usize) -> Result<(), StudyError> {
+    let index = search.shard.index + position * search.shard.count;
+    let point = problem.specs.space.point(&search::random_point(search.seed, index, problem.specs.space.len()));
+    let j = problem.judge(index, point)?;
+    let width = problem.specs.requirements.len() + 1;
+    let flown: Vec<u8> = search::sample_record(&j).collect();
+    let recorded = search.samples.get(position * width..(position + 1) * width);
+    if recorded != Some(&flown[..]) {
+        return Err(StudyError::Search(format!(
+            "sample {index} ({}) does not replay: its record {recorded:?} (bins and verdict) but {flown:?} when flown again",
+            j.point
+        )));
+    }
+    Ok(())
+}
+
+/// Fly the sample of improvement `(at, objective)` (1-based) of a random
+/// search seeded `seed` again: its objective must be the recorded one to the bit.
+pub fn audit_improvement(problem: &Problem, scales: &[f64], seed: u64, at: usize, o: f64) -> Result<(), StudyError> {
+    let index = at.checked_sub(1).ok_or_else(|| StudyError::Search("an improvement at simulation 0".into()))?;
+    let point = problem.specs.space.point(&search::random_point(seed, index, problem.specs.space.len()));
+    let j = problem.judge(index, point)?;
+    let flown = objective(&j, scales);
+    if flown.to_bits() != o.to_bits() {
+        return Err(StudyError::Search(format!(
+            "the improvement at simulation {at} does not replay: objective {} in the record but {} when flown again",
+            crate::units::readable(o),
+            crate::units::readable(flown)
+        )));
     }
     Ok(())
 }

@@ -145,6 +145,38 @@ pub struct Search {
     pub steps: u64,
     /// Wall time (s); not part of the result's identity.
     pub wall_seconds: f64,
+    /// Every flown sample, in search order: the histogram bin of each
+    /// requirement's robustness and a verdict byte (1: violates the set),
+    /// `requirements + 1` bytes per sample, as hex. The counts above are
+    /// re-derived from it when a shard is merged, and a merge flies samples
+    /// picked at random again to compare with it ([`Search::check_shard`]).
+    #[serde(with = "hex_bytes")]
+    pub samples: Vec<u8>,
+}
+
+/// Serde for byte records: a lowercase hex string.
+mod hex_bytes {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[u8], s: S) -> Result<S::Ok, S::Error> {
+        let mut t = String::with_capacity(2 * v.len());
+        for b in v {
+            t.push_str(&format!("{b:02x}"));
+        }
+        s.serialize_str(&t)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
+        let t = String::deserialize(d)?;
+        if t.len() % 2 != 0 || !t.bytes().all(|c| c.is_ascii_digit() || (b'a'..=b'f').contains(&c)) {
+            return Err(serde::de::Error::custom("samples: expected lowercase hex digits, two per byte"));
+        }
+        Ok(t.as_bytes().chunks(2).map(|p| (hex(p[0]) << 4) | hex(p[1])).collect())
+    }
+
+    fn hex(c: u8) -> u8 {
+        if c.is_ascii_digit() { c - b'0' } else { c - b'a' + 10 }
+    }
 }
 
 impl Search {
@@ -164,6 +196,7 @@ impl Search {
             histograms: vec![vec![0; HISTOGRAM_BINS]; requirements],
             steps: 0,
             wall_seconds: 0.0,
+            samples: Vec::new(),
         }
     }
 
@@ -179,6 +212,7 @@ impl Search {
         for (h, &r) in self.histograms.iter_mut().zip(&j.robustness) {
             h[histogram_bin(r)] += 1;
         }
+        self.samples.extend(sample_record(&j));
         if self.worst.is_empty() {
             self.worst = vec![j.clone(); j.robustness.len()];
         } else {
@@ -256,10 +290,15 @@ impl Search {
         let mut m = Search::new(first.method, first.seed, first.budget, Shard::ALL, first.histograms.len());
         let better = |a: &Judged, ra: f64, b: &Judged, rb: f64| ra < rb || (ra == rb && a.index < b.index);
         let mut improvements: Vec<(usize, f64)> = Vec::new();
+        let overflow = |field: &str| MergeError::Invalid {
+            field: field.into(),
+            found: "a sum beyond 2^64".into(),
+            expected: "counts a search of at most 10^7 samples can reach".into(),
+        };
         for s in shards {
-            m.simulations += s.simulations;
-            m.violations += s.violations;
-            m.steps += s.steps;
+            m.simulations = m.simulations.checked_add(s.simulations).ok_or_else(|| overflow("search.simulations"))?;
+            m.violations = m.violations.checked_add(s.violations).ok_or_else(|| overflow("search.violations"))?;
+            m.steps = m.steps.checked_add(s.steps).ok_or_else(|| overflow("search.steps"))?;
             m.wall_seconds += s.wall_seconds;
             m.first_falsified = match (m.first_falsified, s.first_falsified) {
                 (Some(a), Some(b)) => Some(a.min(b)),
@@ -298,6 +337,27 @@ impl Search {
             }
             improvements.extend(&s.improvements);
         }
+        // The samples in index order: sample i is shard (i mod count)'s sample i div count.
+        let width = first.histograms.len() + 1;
+        let mut by_index: Vec<&Search> = shards.iter().collect();
+        by_index.sort_by_key(|s| s.shard.index);
+        let mut samples = Vec::with_capacity(shards.iter().map(|s| s.samples.len()).sum());
+        for i in 0..first.budget {
+            let s = by_index[i % count];
+            let at = (i / count) * width;
+            match s.samples.get(at..at + width) {
+                Some(rec) => samples.extend_from_slice(rec),
+                None if at >= s.samples.len() => {}
+                None => {
+                    return Err(MergeError::Invalid {
+                        field: "search.samples".into(),
+                        found: format!("{} bytes", s.samples.len()),
+                        expected: format!("{width} per sample"),
+                    });
+                }
+            }
+        }
+        m.samples = samples;
         improvements.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
         let mut low = f64::INFINITY;
         for (at, o) in improvements {
@@ -360,11 +420,24 @@ impl Search {
         if self.violations > self.simulations {
             return bad("search.violations", self.violations.to_string(), format!("at most simulations = {share}"));
         }
-        if !(self.wall_seconds.is_finite() && self.wall_seconds >= 0.0) {
+        if !(self.wall_seconds.is_finite() && (0.0..=MAX_WALL_SECONDS).contains(&self.wall_seconds)) {
             return bad(
                 "search.wall_seconds",
                 crate::units::readable(self.wall_seconds),
-                "a finite time >= 0 (s)".into(),
+                format!("a time from 0 to {MAX_WALL_SECONDS:e} s"),
+            );
+        }
+        // The steps of the recorded runs are flown again; the total is bounded by them and by the run limit.
+        let most_steps = (share as u64).saturating_mul(crate::params::MAX_RUN_STEPS);
+        let least_steps = self.best.iter().chain(&self.worst).map(|j| j.steps).max().unwrap_or(0);
+        if self.steps < least_steps || self.steps > most_steps {
+            return bad(
+                "search.steps",
+                self.steps.to_string(),
+                format!(
+                    "{least_steps} (the longest recorded run) to {most_steps} ({} control steps per run at most)",
+                    crate::params::MAX_RUN_STEPS
+                ),
             );
         }
         // Every recorded point: an index this shard owns, the point it generates, one robustness per requirement.
@@ -437,6 +510,64 @@ impl Search {
                 format!("between {forced} and {} as the histograms count", allowed.min(share as u64)),
             );
         }
+        // The per-sample records: every count above is re-derived from them.
+        let width = n_req + 1;
+        if self.samples.len() != share * width {
+            return bad(
+                "search.samples",
+                format!("{} bytes", self.samples.len()),
+                format!("{} bytes: {width} per sample ({n_req} bins and a verdict) for {share} samples", share * width),
+            );
+        }
+        let index_of = |p: usize| index + p * count;
+        let mut hist = vec![vec![0u64; HISTOGRAM_BINS]; n_req];
+        let (mut viol, mut first) = (0usize, None);
+        for (p, rec) in self.samples.chunks(width).enumerate() {
+            let (bins, verdict) = rec.split_at(n_req);
+            let violates = verdict[0] == 1;
+            let consistent = verdict[0] <= 1
+                && bins.iter().all(|&b| usize::from(b) < HISTOGRAM_BINS)
+                // Below `half` a robustness is < 0 (a violation); at `half` it may be 0.
+                && (violates || bins.iter().all(|&b| usize::from(b) >= half))
+                && (!violates || bins.iter().any(|&b| usize::from(b) <= half));
+            if !consistent {
+                return bad(
+                    &format!("search.samples (sample {})", index_of(p)),
+                    format!("{rec:?}"),
+                    format!("{n_req} histogram bins below {HISTOGRAM_BINS} and a verdict 0 or 1 that the bins allow"),
+                );
+            }
+            for (h, &b) in hist.iter_mut().zip(bins) {
+                h[usize::from(b)] += 1;
+            }
+            if violates {
+                viol += 1;
+                first = first.or(Some(index_of(p) + 1));
+            }
+        }
+        if hist != self.histograms {
+            let r = hist.iter().zip(&self.histograms).position(|(a, b)| a != b).unwrap_or(0);
+            return bad(&format!("search.histograms[{r}]"), "counts".into(), "the counts of search.samples".into());
+        }
+        if viol != self.violations {
+            return bad("search.violations", self.violations.to_string(), format!("{viol}, as search.samples count"));
+        }
+        if first != self.first_falsified {
+            return bad(
+                "search.first_falsified",
+                format!("{:?}", self.first_falsified),
+                format!("{first:?}, the first violating sample of search.samples"),
+            );
+        }
+        // A recorded point is one of the samples: its bins and verdict are that sample's record.
+        let matches_sample = |field: &str, j: &Judged| -> Result<(), MergeError> {
+            let p = (j.index - index) / count;
+            let rec: Vec<u8> = sample_record(j).collect();
+            if self.samples.get(p * width..(p + 1) * width) != Some(&rec[..]) {
+                return bad(field, format!("sample {}", j.index), "a record that agrees with search.samples".into());
+            }
+            Ok(())
+        };
         if share == 0 {
             if self.best.is_some()
                 || !self.worst.is_empty()
@@ -456,6 +587,7 @@ impl Search {
         }
         for (r, w) in self.worst.iter().enumerate() {
             check(&format!("search.worst[{r}]"), w)?;
+            matches_sample(&format!("search.worst[{r}]"), w)?;
             let lowest = self.histograms[r].iter().position(|&c| c > 0).unwrap_or(0);
             if histogram_bin(w.robustness[r]) != lowest {
                 return bad(
@@ -489,6 +621,7 @@ impl Search {
         match &self.best {
             Some(b) => {
                 check("search.best", b)?;
+                matches_sample("search.best", b)?;
                 let o = super::objective(b, scales);
                 if o.to_bits() != self.best_objective.to_bits() {
                     return bad(
@@ -522,6 +655,27 @@ impl Search {
                 }
             }
         }
+        // Two records of one sample are one record: all of it the same (one of them is flown again).
+        let records: Vec<(String, &Judged)> = self
+            .best
+            .iter()
+            .map(|b| ("search.best".to_string(), b))
+            .chain(self.worst.iter().enumerate().map(|(r, w)| (format!("search.worst[{r}]"), w)))
+            .collect();
+        for (k, (fa, a)) in records.iter().enumerate() {
+            for (fb, b) in &records[k + 1..] {
+                let same = a.robustness.iter().map(|x| x.to_bits()).eq(b.robustness.iter().map(|x| x.to_bits()))
+                    && a.stopped == b.stopped
+                    && a.steps == b.steps;
+                if a.index == b.index && !same {
+                    return bad(
+                        fb,
+                        format!("sample {} recorded differently", b.index),
+                        format!("the same record as {fa}"),
+                    );
+                }
+            }
+        }
         // Improvements: strictly later and strictly lower, each at a sample this shard owns, ending at the best.
         let mut last: Option<(usize, f64)> = None;
         for (k, &(at, o)) in self.improvements.iter().enumerate() {
@@ -546,6 +700,15 @@ impl Search {
         Ok(())
     }
 }
+
+/// The record of one flown sample in [`Search::samples`]: the histogram bin
+/// of each requirement's robustness, then 1 if it violates the set, else 0.
+pub fn sample_record(j: &Judged) -> impl Iterator<Item = u8> + '_ {
+    j.robustness.iter().map(|&r| histogram_bin(r) as u8).chain(std::iter::once(u8::from(j.violates())))
+}
+
+/// The most wall time a shard may claim (s): more than 30 years.
+pub const MAX_WALL_SECONDS: f64 = 1e9;
 
 /// The unit-cube coordinates of point `i` of a random search seeded `seed`.
 pub fn random_point(seed: u64, i: usize, dims: usize) -> Vec<f64> {
