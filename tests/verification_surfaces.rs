@@ -576,6 +576,23 @@ fn options_that_would_be_ignored_or_mean_nothing_are_refused() {
     refused(&dir, &["roa", "--check", "x.json", "--boxes", "5"], &["cannot be used with"]);
     refused(&dir, &["roa", "--check", "x.json", "--law", "lag-aware"], &["cannot be used with"]);
     refused(&dir, &["roa", "--check", "x.json", "--thrust", "1:30"], &["--thrust with --check", "--config"]);
+    refused(&dir, &["roa", "--check", "x.json", "--beta=-1"], &["--beta -1 with --check"]);
+    refused(&dir, &["verify", "--budget", "4", "--shard", "1/2", "--cex", "x.toml"], &["cannot be used with"]);
+    refused(&dir, &["verify", "--budget", "4", "--shard", "1/2", "--confidence", "0.5"], &["cannot be used with"]);
+    refused(&dir, &["tune", "--gains", "k1,k1"], &["k1 is tuned twice"]);
+    let (ok, _, err) = quadstep(&dir, &["spec", "--out", "/dev/null"]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = quadstep(&dir, &["config", "--out", "newd/x/y.toml"]);
+    assert!(ok && dir.join("newd/x/y.toml").exists(), "{err}");
+    // A replayable scenario's [replay] is checked by monitor as by simulate.
+    let (ok, _, err) = quadstep(&dir, &["verify", "--budget", "6", "--horizon", "0.5", "--quiet", "--cex", "cex.toml"]);
+    assert!(ok, "{err}");
+    let cex = std::fs::read_to_string(dir.join("cex.toml")).unwrap();
+    let at = cex.find("robustness = ").unwrap() + "robustness = ".len();
+    let end = at + cex[at..].find('\n').unwrap();
+    let r: f64 = cex[at..end].parse().unwrap();
+    std::fs::write(dir.join("edited.toml"), format!("{}{}{}", &cex[..at], r + 0.125, &cex[end..])).unwrap();
+    refused(&dir, &["monitor", "--scenario", "edited.toml"], &["replayed to a different robustness"]);
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -604,7 +621,29 @@ fn a_monte_carlo_merge_flies_runs_of_each_shard_again() {
     refused(
         &dir,
         &["merge", "edited.json", "m/shard-2-of-2-corrected.json", "--out", "r2"],
-        &["does not replay", "peak_phi_deg", "edited.json"],
+        &["does not replay", "edited.json"],
     );
+    // Figure 5's sums: the whole shard is flown again when the audit covers it.
+    let at = text.find("\"s1\":").unwrap() + 5;
+    let end = at + text[at..].find(',').unwrap();
+    let s1: u128 = text[at..end].parse().unwrap();
+    std::fs::write(dir.join("bins.json"), format!("{}{}{}", &text[..at], s1 + 1, &text[end..])).unwrap();
+    refused(
+        &dir,
+        &["merge", "bins.json", "m/shard-2-of-2-corrected.json", "--out", "r3"],
+        &["does not replay", "bins"],
+    );
+    // Figure 6's paths: none may be dropped.
+    let at = text.find("\"paths\":[").unwrap() + "\"paths\":[".len();
+    let close = at + text[at..].find("]]}").unwrap() + 3;
+    let rest = text[close..].trim_start_matches(',');
+    std::fs::write(dir.join("paths.json"), format!("{}{}", &text[..at], rest)).unwrap();
+    refused(&dir, &["merge", "paths.json", "m/shard-2-of-2-corrected.json", "--out", "r4"], &["paths"]);
+    // With a smaller audit than the shard, runs picked at random are flown with their paths.
+    let (ok, out, err) = quadstep(
+        &dir,
+        &["merge", "m/shard-1-of-2-corrected.json", "m/shard-2-of-2-corrected.json", "--out", "r5", "--audit", "1"],
+    );
+    assert!(ok && out.contains("2 runs picked at random"), "{out}{err}");
     std::fs::remove_dir_all(&dir).ok();
 }

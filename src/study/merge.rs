@@ -133,6 +133,17 @@ impl StudyResult {
                 return Err(bad(format!("paths[{k}]"), "a non-finite point", "finite positions"));
             }
         }
+        // Figure 6's paths: run 0 of every speed the shard owns, each once, none dropped.
+        let expected: Vec<usize> = (0..speeds.len()).filter(|&si| mc.runs > 0 && owned(si, 0)).collect();
+        let mut found: Vec<usize> = self.paths.iter().map(|p| p.speed_index).collect();
+        found.sort_unstable();
+        if found != expected {
+            return Err(bad(
+                "paths",
+                format!("paths of speeds {found:?}"),
+                format!("one path per speed whose run 0 the shard owns: speeds {expected:?}"),
+            ));
+        }
         if !(self.wall_seconds.is_finite()
             && (0.0..=crate::study::verify::search::MAX_WALL_SECONDS).contains(&self.wall_seconds))
         {

@@ -321,7 +321,7 @@ pub fn monte_carlo_with<D: AttitudeDesign>(
 /// scenario with its law) and compare every field of the record with the
 /// flight's, to the bit: a shard's runs carry their seeds, so a merge can
 /// check any of them. `Err` names the run and the fields that differ.
-pub fn audit_run(scenario: &Scenario, rec: &RunRecord) -> Result<(), StudyError> {
+pub fn audit_run(scenario: &Scenario, rec: &RunRecord, path: Option<&FlownPath>) -> Result<(), StudyError> {
     let speeds = &scenario.mission().speeds;
     if rec.speed_index >= speeds.len() {
         return Err(StudyError::Search(format!(
@@ -343,6 +343,11 @@ pub fn audit_run(scenario: &Scenario, rec: &RunRecord) -> Result<(), StudyError>
         .filter(|(k, v)| b.get(*k) != Some(v))
         .map(|(k, v)| format!("{k} ({} recorded, {v} flown)", b.get(k).map_or("none".into(), |x| x.to_string())))
         .collect();
+    let mut differ = differ;
+    // The run's path for Figure 6, if the shard records one for it.
+    if acc.paths.first().map(|p| &p.points) != path.map(|p| &p.points) {
+        differ.push("its path of Figure 6".into());
+    }
     if !differ.is_empty() {
         return Err(StudyError::Search(format!(
             "run {} at speed {} m/s (seed {}) does not replay: {}",

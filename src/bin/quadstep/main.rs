@@ -608,6 +608,24 @@ fn monitor(config: &ConfigArg, flight: &FlightArgs, spec: &SpecArg, run: &RunArg
     let specs = spec.load()?;
     let (sc, mut sim) = run.build(config, flight)?;
     specs.check_rotors(sim.n_rotors())?;
+    // A replayable scenario's own [replay] is checked first, as simulate checks it: its record must replay.
+    if run.scenario.is_some() && sc.source().replay.is_some() {
+        let replayed = quadstep::study::verify::replay(&sc)?;
+        let bad: Vec<String> = replayed
+            .iter()
+            .filter(|r| !r.identical())
+            .map(|r| format!("{} (recorded {}, replayed {})", r.name, r.recorded, r.replayed))
+            .collect();
+        if !bad.is_empty() {
+            bail!(
+                "{}: {} of {} requirements replayed to a different robustness: {} (the file was edited, or made by another build)",
+                sc.origin(),
+                bad.len(),
+                replayed.len(),
+                bad.join(", ")
+            );
+        }
+    }
     let mut m = Monitor::new(specs.formulas(), SignalContext::of(&sim), sim.dt());
     m.reserve(usize::try_from(sim.steps_total()).unwrap_or(0).min(1 << 24));
     let start = Instant::now();
@@ -799,6 +817,10 @@ fn monte_carlo_cmd(a: MonteCarloArgs) -> Result<()> {
         ));
         for (si, speed) in sc.mission().speeds.iter().enumerate() {
             let s = quadstep::study::summary::summarise(&result, si);
+            if s.runs == 0 {
+                log.push(format!("           v = {speed} m/s: no runs in this shard"));
+                continue;
+            }
             log.push(format!(
                 "           v = {speed} m/s: peak Phi {:.2} +- {:.2} deg (max {:.2}), RMS path dev {:.4} m, max dev {:.4} m, reached P5 {}/{}",
                 s.peak_phi.0,
@@ -980,6 +1002,19 @@ fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path, audit: usize) ->
     for (f, r) in files.iter().zip(&parts) {
         let law: LawKind = r.law.parse().map_err(|e: String| anyhow::anyhow!("{}: {e}", f.display()))?;
         let sc = base.with(&[Override::Law(law), Override::Runs(r.runs_per_speed)])?;
+        if audit > 0 && audit >= r.runs.len() {
+            // The audit covers the whole shard: fly it again and compare everything, bins and paths included.
+            let shard = Shard { index: r.shards.first().copied().unwrap_or(0), count: r.shard_count };
+            let again = monte_carlo(&sc, shard, &|| {})?;
+            if !again.same_statistics(r) {
+                bail!(
+                    "{}: refused: the shard does not replay: flown again, its runs, bins (Figure 5) or paths (Figure 6) differ from the file's",
+                    f.display()
+                );
+            }
+            audited += r.runs.len();
+            continue;
+        }
         let mut picked: Vec<usize> = Vec::new();
         while picked.len() < audit.min(r.runs.len()) {
             let k = (verify_cmd::random_u64() % r.runs.len() as u64) as usize;
@@ -988,7 +1023,9 @@ fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path, audit: usize) ->
             }
         }
         for k in picked {
-            quadstep::study::monte_carlo::audit_run(&sc, &r.runs[k])
+            let rec = &r.runs[k];
+            let path = r.paths.iter().find(|p| p.speed_index == rec.speed_index && p.run == rec.run);
+            quadstep::study::monte_carlo::audit_run(&sc, rec, path)
                 .with_context(|| format!("{}: refused", f.display()))?;
             audited += 1;
         }
@@ -1029,7 +1066,12 @@ fn print_or_create(text: &str, what: &str, out: Option<&Path>) -> Result<()> {
             _ => {}
         },
         Some(p) if quadstep::report::output::is_stdout(p) => return print_or_create(text, what, None),
+        Some(p) if quadstep::report::output::is_null_device(p) => {}
         Some(p) => {
+            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("cannot create the directory {}", dir.display()))?;
+            }
             let mut f = std::fs::OpenOptions::new()
                 .write(true)
                 .create_new(true)

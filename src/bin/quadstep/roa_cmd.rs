@@ -117,8 +117,14 @@ fn describe(p: &quadstep::study::roa::RoaProblem, whole: &impl serde::Serialize)
         h ^= u64::from(b);
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
+    let mixer = p
+        .mixer
+        .iter()
+        .map(|row| format!("[{}]", row.iter().map(|&x| n(x)).collect::<Vec<_>>().join(", ")))
+        .collect::<Vec<_>>()
+        .join(", ");
     format!(
-        "k5 = {}, k6 = {}, J = diag [{}, {}, {}] kg m^2 (products {}, {}, {}), thrust [{}, {}] N, rotor speeds {:.1}-{:.1} rpm, problem hash {h:016x}",
+        "k5 = {}, k6 = {}, J = diag [{}, {}, {}] kg m^2 (products {}, {}, {}), thrust [{}, {}] N, rotor speeds {:.1}-{:.1} rpm, mixer [f; tau] = M u with M = [{mixer}] (N, N m per rad^2/s^2), problem hash {h:016x}",
         n(p.k5),
         n(p.k6),
         n(p.j[0]),
@@ -219,10 +225,12 @@ fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
             same_problem(path, &(&c.problem, &c.allocator), expected.as_ref())?;
             let r = check_sat(&c).with_context(|| format!("{}", path.display()))?;
             say!(
-                "{}: corrected law with the allocator's QP (torque bounds {:?}, weights {:?}), {scenario_note}: {}",
+                "{}: corrected law with the allocator's QP ({} rotors, torque bounds {:?}, weights {:?}, regularization {}), {scenario_note}: {}",
                 path.display(),
+                c.allocator.rotors.len(),
                 c.allocator.torque_bounds,
                 c.allocator.weights,
+                quadstep::units::readable(c.allocator.regularization),
                 describe(&c.problem, &(&c.problem, &c.allocator))
             );
             say!(
@@ -305,6 +313,14 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
     }
     if a.beta.is_some() && a.law == RoaLaw::Corrected && a.check.is_none() {
         bail!("--beta weighs the thrust error of the lag-aware law's V4: give --law lag-aware, or leave --beta out");
+    }
+    if let (Some(p), Some(beta)) = (&a.check, a.beta) {
+        let lag_sat = std::fs::read_to_string(p).is_ok_and(|t| t.contains(LAG_SAT_KIND));
+        if a.config.config.is_none() || !lag_sat || !(beta.is_finite() && beta > 0.0) {
+            bail!(
+                "--beta {beta} with --check: beta is compared only for a lag-aware c*_sat certificate checked against a scenario (--config), and must be finite and > 0"
+            );
+        }
     }
     if let Some(p) = &a.check {
         return check_file(p, a);

@@ -82,7 +82,7 @@ pub struct VerifyArgs {
     #[arg(long, default_value_t = 8)]
     pub shrink_steps: usize,
     /// Fly only shard i of N of a random search (1-based, i/N) and write its result as JSON for `verify-merge`.
-    #[arg(long, value_parser = Shard::parse)]
+    #[arg(long, value_parser = Shard::parse, conflicts_with_all = ["cex", "confidence", "shrink_steps"])]
     pub shard: Option<Shard>,
     /// Directory of the shard result files.
     #[arg(long, default_value = "shards")]

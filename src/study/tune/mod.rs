@@ -418,7 +418,9 @@ fn check(space: &TuneSpace, o: &TuneOptions) -> Result<(), StudyError> {
             ));
         }
         if o.ranges[..i].iter().any(|q| q.gain == r.gain) {
-            return bad(format!("{name} has two ranges: give one"));
+            return bad(format!(
+                "{name} is tuned twice (named twice in --gains or given two ranges): name each gain once"
+            ));
         }
         if !(r.lo.is_finite() && r.hi.is_finite() && r.lo > 0.0 && r.lo <= r.hi && r.hi <= crate::params::MAX_GAIN) {
             return bad(format!(
