@@ -647,3 +647,35 @@ fn a_monte_carlo_merge_flies_runs_of_each_shard_again() {
     assert!(ok && out.contains("2 runs picked at random"), "{out}{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_long_output_spills_to_its_temporary_file_and_commits_whole() {
+    use quadstep::report::output::{AtomicFile, SPILL_BYTES};
+    use std::io::Write as _;
+    let dir = temp("spill");
+    let path = dir.join("trace.csv");
+    std::fs::write(&path, "old").unwrap();
+    let chunk = vec![b'x'; 1 << 20];
+    // Dropped without a commit after spilling: the old file stays, no temporary file is left.
+    let mut f = AtomicFile::create(&path, &[]).unwrap();
+    for _ in 0..(SPILL_BYTES >> 20) + 2 {
+        f.write_all(&chunk).unwrap();
+    }
+    assert!(walk(&dir).iter().any(|n| n.contains(".tmp.")), "past the limit the contents go on into the file");
+    drop(f);
+    assert_eq!(std::fs::read(&path).unwrap(), b"old");
+    assert_eq!(walk(&dir), vec!["trace.csv".to_string()]);
+    // Committed: every byte, in order.
+    let mut f = AtomicFile::create(&path, &[]).unwrap();
+    let n = (SPILL_BYTES >> 20) + 2;
+    for _ in 0..n {
+        f.write_all(&chunk).unwrap();
+    }
+    f.write_all(b"end").unwrap();
+    f.commit().unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(bytes.len(), n * chunk.len() + 3);
+    assert!(bytes.ends_with(b"xend"));
+    assert_eq!(walk(&dir), vec!["trace.csv".to_string()]);
+    std::fs::remove_dir_all(&dir).ok();
+}

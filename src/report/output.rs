@@ -283,12 +283,14 @@ impl ReportDir {
 }
 
 /// A file replaced atomically. The contents are kept in memory while the
-/// work runs; [`AtomicFile::commit`] writes them to `.<name>.tmp.<pid>.<ns>`
-/// beside the destination, syncs and renames over it. So an interrupt (a
-/// signal ends the process without unwinding) during the work leaves
-/// nothing behind, and one during the commit leaves a temporary file that
-/// the next write to the same destination removes (its process is gone).
-/// Dropped without a commit, nothing is written and the old file is untouched.
+/// work runs (up to [`SPILL_BYTES`]; a longer output, a long trace, goes on
+/// into the temporary file); [`AtomicFile::commit`] writes them to
+/// `.<name>.tmp.<pid>.<ns>` beside the destination, syncs and renames over
+/// it. So an interrupt (a signal ends the process without unwinding) during
+/// the work leaves nothing behind, and one during the commit (or after a
+/// spill) leaves a temporary file that the next write to the same
+/// destination removes (its process is gone). Dropped without a commit, the
+/// temporary file (if any) is removed and the old file is untouched.
 ///
 /// Two destinations are not files: `-` writes the contents to standard
 /// output at the commit, and `/dev/null` discards them (neither is renamed).
@@ -296,7 +298,13 @@ impl ReportDir {
 pub struct AtomicFile {
     dest: Dest,
     buf: Vec<u8>,
+    /// The temporary file, once the contents outgrew [`SPILL_BYTES`].
+    spill: Option<(PathBuf, io::BufWriter<File>)>,
 }
+
+/// The most bytes an [`AtomicFile`] keeps in memory before it writes on into
+/// its temporary file: the size of a long trace, not of a report.
+pub const SPILL_BYTES: usize = 64 << 20;
 
 #[derive(Debug, Clone, PartialEq, Eq)]
 enum Dest {
@@ -341,10 +349,10 @@ impl AtomicFile {
     /// collecting the contents. Call before the work that produces them.
     pub fn create(path: &Path, inputs: &[&Path]) -> Result<Self, OutputError> {
         if is_stdout(path) {
-            return Ok(Self { dest: Dest::Stdout, buf: Vec::new() });
+            return Ok(Self { dest: Dest::Stdout, buf: Vec::new(), spill: None });
         }
         if is_null_device(path) {
-            return Ok(Self { dest: Dest::Discard, buf: Vec::new() });
+            return Ok(Self { dest: Dest::Discard, buf: Vec::new(), spill: None });
         }
         check_destination(path, inputs)?;
         if fs::metadata(path).is_ok_and(|m| !m.is_file()) {
@@ -358,7 +366,7 @@ impl AtomicFile {
         let probe = Self::temporary(path)?;
         File::create_new(&probe).map_err(io_err("cannot create a temporary file", &probe))?;
         fs::remove_file(&probe).map_err(io_err("cannot remove", &probe))?;
-        Ok(Self { dest: Dest::File(path.to_path_buf()), buf: Vec::new() })
+        Ok(Self { dest: Dest::File(path.to_path_buf()), buf: Vec::new(), spill: None })
     }
 
     /// `.<name>.tmp.<pid>.<ns>` beside `path`: pid and clock, so a file left
@@ -376,7 +384,7 @@ impl AtomicFile {
     /// Write the contents to a temporary file beside the destination, sync
     /// it and rename it into place (or write them to standard output, or
     /// discard them).
-    pub fn commit(self) -> Result<(), OutputError> {
+    pub fn commit(mut self) -> Result<(), OutputError> {
         let path = match &self.dest {
             Dest::Discard => return Ok(()),
             Dest::Stdout => {
@@ -386,14 +394,27 @@ impl AtomicFile {
                     .and_then(|()| out.flush())
                     .map_err(io_err("cannot write to", Path::new("standard output")));
             }
-            Dest::File(p) => p,
+            Dest::File(p) => p.clone(),
         };
-        let tmp = Self::temporary(path)?;
-        let written = (|| {
-            let mut f = File::create_new(&tmp).map_err(io_err("cannot create a temporary file", &tmp))?;
-            f.write_all(&self.buf).map_err(io_err("cannot write", &tmp))?;
-            f.sync_all().map_err(io_err("cannot write", &tmp))
-        })();
+        let path = &path;
+        let (tmp, written) = match self.spill.take() {
+            Some((tmp, w)) => {
+                let done = w
+                    .into_inner()
+                    .map_err(|e| io_err("cannot write", &tmp)(e.into_error()))
+                    .and_then(|f| f.sync_all().map_err(io_err("cannot write", &tmp)));
+                (tmp, done)
+            }
+            None => {
+                let tmp = Self::temporary(path)?;
+                let done = (|| {
+                    let mut f = File::create_new(&tmp).map_err(io_err("cannot create a temporary file", &tmp))?;
+                    f.write_all(&self.buf).map_err(io_err("cannot write", &tmp))?;
+                    f.sync_all().map_err(io_err("cannot write", &tmp))
+                })();
+                (tmp, done)
+            }
+        };
         let moved = written.and_then(|()| fs::rename(&tmp, path).map_err(io_err("cannot move into place", path)));
         if moved.is_err() {
             let _ = fs::remove_file(&tmp);
@@ -404,14 +425,36 @@ impl AtomicFile {
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        if self.dest != Dest::Discard {
-            self.buf.extend_from_slice(buf);
+        if let Some((_, w)) = self.spill.as_mut() {
+            return w.write(buf);
+        }
+        match &self.dest {
+            Dest::Discard => {}
+            Dest::File(path) if self.buf.len() + buf.len() > SPILL_BYTES => {
+                let tmp = Self::temporary(path).map_err(io::Error::other)?;
+                let mut w = io::BufWriter::new(File::create_new(&tmp)?);
+                let spilled = w.write_all(&self.buf).and_then(|()| w.write_all(buf));
+                self.spill = Some((tmp, w));
+                spilled?;
+                self.buf = Vec::new();
+            }
+            _ => self.buf.extend_from_slice(buf),
         }
         Ok(buf.len())
     }
 
     fn flush(&mut self) -> io::Result<()> {
         Ok(())
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        // Not committed: the spilled temporary file goes, the old file stays.
+        if let Some((tmp, w)) = self.spill.take() {
+            drop(w);
+            let _ = fs::remove_file(tmp);
+        }
     }
 }
 
