@@ -469,6 +469,11 @@ fn a_certificate_check_says_which_problem_it_proved() {
         &["roa", "--check", "c/certificate-free.json", "--config", "paper.toml", "--thrust", "8:16"],
         &["problem.thrust"],
     );
+    refused(
+        &dir,
+        &["roa", "--check", "c/certificate-free.json", "--config", "paper.toml", "--beta", "2"],
+        &["lag-aware c*_sat"],
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -576,7 +581,7 @@ fn options_that_would_be_ignored_or_mean_nothing_are_refused() {
     refused(&dir, &["roa", "--check", "x.json", "--boxes", "5"], &["cannot be used with"]);
     refused(&dir, &["roa", "--check", "x.json", "--law", "lag-aware"], &["cannot be used with"]);
     refused(&dir, &["roa", "--check", "x.json", "--thrust", "1:30"], &["--thrust with --check", "--config"]);
-    refused(&dir, &["roa", "--check", "x.json", "--beta=-1"], &["--beta -1 with --check"]);
+    refused(&dir, &["roa", "--check", "x.json", "--beta=-1"], &["--beta -1 is not allowed"]);
     refused(&dir, &["verify", "--budget", "4", "--shard", "1/2", "--cex", "x.toml"], &["cannot be used with"]);
     refused(&dir, &["verify", "--budget", "4", "--shard", "1/2", "--confidence", "0.5"], &["cannot be used with"]);
     refused(&dir, &["tune", "--gains", "k1,k1"], &["k1 is tuned twice"]);

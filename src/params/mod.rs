@@ -378,13 +378,19 @@ impl Scenario {
     /// A 64-bit FNV-1a hash of the canonical TOML, printed in hex in reports so
     /// a reader can tell which configuration produced them.
     pub fn config_hash(&self) -> String {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in self.source_toml().bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        format!("{h:016x}")
+        fnv1a_hex(self.source_toml().as_bytes())
     }
+}
+
+/// The 64-bit FNV-1a hash of `bytes` as 16 hex digits: the identity a
+/// configuration (and a certificate's problem) is named by.
+pub fn fnv1a_hex(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
 }
 
 impl ScenarioFile {

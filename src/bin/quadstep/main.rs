@@ -1015,14 +1015,7 @@ fn merge_cmd(files: &[PathBuf], config: &ConfigArg, out: &Path, audit: usize) ->
             audited += r.runs.len();
             continue;
         }
-        let mut picked: Vec<usize> = Vec::new();
-        while picked.len() < audit.min(r.runs.len()) {
-            let k = (verify_cmd::random_u64() % r.runs.len() as u64) as usize;
-            if !picked.contains(&k) {
-                picked.push(k);
-            }
-        }
-        for k in picked {
+        for k in verify_cmd::pick_at_random(audit, r.runs.len()) {
             let rec = &r.runs[k];
             let path = r.paths.iter().find(|p| p.speed_index == rec.speed_index && p.run == rec.run);
             quadstep::study::monte_carlo::audit_run(&sc, rec, path)

@@ -111,12 +111,7 @@ fn differences(found: &serde_json::Value, expected: &serde_json::Value, at: &str
 fn describe(p: &quadstep::study::roa::RoaProblem, whole: &impl serde::Serialize) -> String {
     let rpm = |u: f64| u.max(0.0).sqrt() * quadstep::units::RAD_S_TO_RPM;
     let n = quadstep::units::readable;
-    let text = serde_json::to_string(whole).unwrap_or_default();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
+    let h = quadstep::params::fnv1a_hex(serde_json::to_string(whole).unwrap_or_default().as_bytes());
     let mixer = p
         .mixer
         .iter()
@@ -124,7 +119,7 @@ fn describe(p: &quadstep::study::roa::RoaProblem, whole: &impl serde::Serialize)
         .collect::<Vec<_>>()
         .join(", ");
     format!(
-        "k5 = {}, k6 = {}, J = diag [{}, {}, {}] kg m^2 (products {}, {}, {}), thrust [{}, {}] N, rotor speeds {:.1}-{:.1} rpm, mixer [f; tau] = M u with M = [{mixer}] (N, N m per rad^2/s^2), problem hash {h:016x}",
+        "k5 = {}, k6 = {}, J = diag [{}, {}, {}] kg m^2 (products {}, {}, {}), thrust [{}, {}] N, rotor speeds {:.1}-{:.1} rpm, mixer [f; tau] = M u with M = [{mixer}] (N, N m per rad^2/s^2), problem hash {h}",
         n(p.k5),
         n(p.k6),
         n(p.j[0]),
@@ -197,8 +192,17 @@ fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
         ],
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let kind_name = kind.get("kind").and_then(|k| k.as_str());
+    // --beta is compared only where it is part of the problem (roa checked its value and --config).
+    if let Some(beta) = a.beta
+        && kind_name != Some(LAG_SAT_KIND)
+    {
+        bail!(
+            "--beta {beta} with --check: beta is part of a lag-aware c*_sat certificate's problem only, not of this one"
+        );
+    }
     let start = std::time::Instant::now();
-    match kind.get("kind").and_then(|k| k.as_str()) {
+    match kind_name {
         Some(FREE_KIND) => {
             let c: Certificate = serde_json::from_str(&text)
                 .with_context(|| format!("{}: not a c*_free certificate", path.display()))?;
@@ -311,16 +315,16 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
             "--thrust with --check compares the certificate with a scenario's problem at that thrust: give --config too"
         );
     }
+    if let Some(beta) = a.beta
+        && !(beta.is_finite() && beta > 0.0)
+    {
+        bail!("--beta {beta} is not allowed: the thrust error's weight in V4 must be finite and > 0 (1/N^2)");
+    }
+    if a.beta.is_some() && a.check.is_some() && a.config.config.is_none() {
+        bail!("--beta with --check compares the certificate with a scenario's problem at that beta: give --config too");
+    }
     if a.beta.is_some() && a.law == RoaLaw::Corrected && a.check.is_none() {
         bail!("--beta weighs the thrust error of the lag-aware law's V4: give --law lag-aware, or leave --beta out");
-    }
-    if let (Some(p), Some(beta)) = (&a.check, a.beta) {
-        let lag_sat = std::fs::read_to_string(p).is_ok_and(|t| t.contains(LAG_SAT_KIND));
-        if a.config.config.is_none() || !lag_sat || !(beta.is_finite() && beta > 0.0) {
-            bail!(
-                "--beta {beta} with --check: beta is compared only for a lag-aware c*_sat certificate checked against a scenario (--config), and must be finite and > 0"
-            );
-        }
     }
     if let Some(p) = &a.check {
         return check_file(p, a);
@@ -364,10 +368,8 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
 fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]>) -> Result<()> {
     let s = settings(a.boxes.unwrap_or(1_000_000), a.gap)?;
     let s_sat = settings(a.sat_boxes.unwrap_or(1_000_000), a.gap)?;
+    // Its value was checked by roa before any work.
     let beta = a.beta.unwrap_or(quadstep::study::roa::lag::DEFAULT_BETA);
-    if !(beta.is_finite() && beta > 0.0) {
-        bail!("--beta {} is not allowed: the thrust error's weight in V4 must be finite and > 0 (1/N^2)", beta);
-    }
     if sc.vehicle().tau_m <= 0.0 {
         bail!(
             "the scenario's vehicle.tau_m is 0: the lag-aware law needs a motor lag (give a scenario with tau_m > 0)"

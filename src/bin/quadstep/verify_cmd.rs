@@ -404,15 +404,7 @@ pub fn verify_merge(
     }
     let mut audited = 0;
     for (f, s) in &parts {
-        let n = s.simulations;
-        let mut picked: Vec<usize> = Vec::new();
-        while picked.len() < audit.min(n) {
-            let p = (random_u64() % n as u64) as usize;
-            if !picked.contains(&p) {
-                picked.push(p);
-            }
-        }
-        for p in picked {
+        for p in pick_at_random(audit, s.simulations) {
             verify::audit_sample(&problem, s, p).with_context(|| format!("{}: refused", f.display()))?;
             audited += 1;
         }
@@ -429,9 +421,22 @@ pub fn verify_merge(
 /// The most samples per shard `verify-merge --audit` flies again.
 pub const MAX_AUDIT: usize = 1000;
 
+/// `k` distinct positions below `n` (all of them if `k >= n`), picked where
+/// no shard writer can predict them: what an audit flies again.
+pub fn pick_at_random(k: usize, n: usize) -> Vec<usize> {
+    let mut picked: Vec<usize> = Vec::new();
+    while picked.len() < k.min(n) {
+        let p = (random_u64() % n as u64) as usize;
+        if !picked.contains(&p) {
+            picked.push(p);
+        }
+    }
+    picked
+}
+
 /// A random number no shard writer can predict (the OS-seeded hasher of the
-/// standard library), for picking the samples an audit flies again.
-pub fn random_u64() -> u64 {
+/// standard library).
+fn random_u64() -> u64 {
     use std::hash::{BuildHasher, Hasher};
     let mut h = std::collections::hash_map::RandomState::new().build_hasher();
     h.write_u128(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos()));

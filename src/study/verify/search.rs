@@ -374,16 +374,17 @@ impl Search {
     /// Check a shard read from a file against everything its own search
     /// implies, before [`Search::merge`] believes any of it: the shard owns
     /// exactly its share of the budget, each index once, so `simulations` is
-    /// that share; every recorded point (best, worst per requirement,
-    /// improvements, first counterexample) is one of its indices and equals
-    /// the point that index and the seed generate; every vector has the
-    /// specification's length; the histograms sum to the simulations, the
-    /// violations lie between what the histograms force and allow, the
-    /// worst points sit in the lowest occupied bins, the best objective is
-    /// the recorded best point's objective (with `scales`) and no worst point
-    /// beats it, and wall time is finite and >= 0. What a file cannot prove
-    /// (the robustness of a recorded point) is re-flown by
-    /// [`super::check_record`].
+    /// that share; its per-sample records ([`Search::samples`]) give the
+    /// histograms, the violations and the first counterexample, which must be
+    /// the file's; every recorded point (best, worst per requirement,
+    /// improvements) is one of its indices, equals the point that index and
+    /// the seed generate and agrees with its sample's record; two records of
+    /// one sample are identical; the worst points sit in the lowest occupied
+    /// bins, the best objective is the recorded best point's objective (with
+    /// `scales`) and no worst point beats it; steps and wall time are bounded.
+    /// What a file cannot prove (the robustness of a recorded point, the
+    /// record of a sample) is flown again by [`super::check_record`] and
+    /// [`super::audit_sample`].
     pub fn check_shard(&self, problem: &Problem, scales: &[f64]) -> Result<(), crate::study::MergeError> {
         use crate::study::MergeError;
         let bad = |field: &str, found: String, expected: String| {
@@ -481,36 +482,7 @@ impl Search {
             );
         }
         let half = HISTOGRAM_BINS / 2;
-        let (mut forced, mut allowed) = (0u64, 0u64);
-        for (r, h) in self.histograms.iter().enumerate() {
-            if h.len() != HISTOGRAM_BINS {
-                return bad(
-                    &format!("search.histograms[{r}]"),
-                    format!("{} bins", h.len()),
-                    format!("{HISTOGRAM_BINS}"),
-                );
-            }
-            let sum = h.iter().try_fold(0u64, |a, &c| a.checked_add(c));
-            if sum != Some(share as u64) {
-                return bad(
-                    &format!("search.histograms[{r}]"),
-                    format!("counts summing to {}", sum.map_or("more than 2^64".into(), |s| s.to_string())),
-                    format!("counts summing to simulations = {share}"),
-                );
-            }
-            // Bins below `half` hold robustness < 0 (a violation); bin `half` holds [0, 1e-3), which may be 0.
-            forced = forced.max(h[..half].iter().sum());
-            allowed = allowed.saturating_add(h[..=half].iter().sum());
-        }
-        let v = self.violations as u64;
-        if v < forced || v > allowed.min(share as u64) {
-            return bad(
-                "search.violations",
-                self.violations.to_string(),
-                format!("between {forced} and {} as the histograms count", allowed.min(share as u64)),
-            );
-        }
-        // The per-sample records: every count above is re-derived from them.
+        // The per-sample records: the histograms, violations and first counterexample are re-derived from them.
         let width = n_req + 1;
         if self.samples.len() != share * width {
             return bad(
@@ -545,9 +517,13 @@ impl Search {
                 first = first.or(Some(index_of(p) + 1));
             }
         }
-        if hist != self.histograms {
-            let r = hist.iter().zip(&self.histograms).position(|(a, b)| a != b).unwrap_or(0);
-            return bad(&format!("search.histograms[{r}]"), "counts".into(), "the counts of search.samples".into());
+        if let Some(r) = (0..n_req).find(|&r| hist[r] != self.histograms[r]) {
+            let h = &self.histograms[r];
+            return bad(
+                &format!("search.histograms[{r}]"),
+                format!("{} bins counting {}", h.len(), h.iter().fold(0u64, |a, &c| a.saturating_add(c))),
+                format!("{HISTOGRAM_BINS} bins counting the {share} samples of search.samples"),
+            );
         }
         if viol != self.violations {
             return bad("search.violations", self.violations.to_string(), format!("{viol}, as search.samples count"));
@@ -596,27 +572,6 @@ impl Search {
                     format!("a value in the lowest occupied bin of its histogram, {:?}", histogram_edges(lowest)),
                 );
             }
-        }
-        match &self.first_falsified {
-            None if self.violations > 0 => {
-                return bad(
-                    "search.first_falsified",
-                    "none".into(),
-                    format!("a simulation number: {} violate", self.violations),
-                );
-            }
-            Some(at) if self.violations == 0 || *at == 0 || !owned(at - 1) => {
-                return bad(
-                    "search.first_falsified",
-                    at.to_string(),
-                    if self.violations == 0 {
-                        "none: no sample violates".into()
-                    } else {
-                        "the 1-based number of a sample this shard owns".into()
-                    },
-                );
-            }
-            _ => {}
         }
         match &self.best {
             Some(b) => {
