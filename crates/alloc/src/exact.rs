@@ -7,7 +7,8 @@
 //! matrix-vector products and no factorisation. The table has an entry per
 //! subset, `2^n` of 768 bytes in `f64` (384 in `f32`), held in storage the
 //! user chooses ([`Tables`]): a fixed array for firmware (a quadrotor's
-//! [`ArraySolver<f32, 16>`] holds 6 KiB, no heap) or, with the `alloc`
+//! [`ArraySolver<f32, 16>`] holds 6 KiB of it, 8.3 KiB in all with the dual
+//! method's 1 KiB table, no heap) or, with the `alloc`
 //! feature, a `Vec` ([`VecSolver`]), so that even an octocopter's 192 KiB
 //! never sits on the stack. Inside the attainable set (the common case in flight) the
 //! first iterate, `x = H^-1 B d`, is already feasible and the solve is one
@@ -25,17 +26,25 @@
 //! one that satisfies the KKT conditions, which for a strictly convex QP is
 //! unique. [`ExactSolver::fallbacks`] counts how often that happened.
 //!
-//! With [`TorqueBounds::ZeroToDemand`] the same iteration runs over the
-//! rotors' bounds and the torque axes' bounds together (an active axis bound
-//! shifts the demand the box QP sees, so the same tables serve). Where it
-//! asks for more active bounds than there are free rotors, or does not
-//! settle, a primal active-set method from a feasible start decides, and the
-//! enumeration of every joint active set is the last resort; both count as
-//! fallbacks.
+//! With [`TorqueBounds::ZeroToDemand`] (each torque axis between zero and
+//! its demand) a quadrotor's QP is solved by the dual active-set method of
+//! Goldfarb and Idnani (`ExactSolver::solve_dual`): from the unconstrained
+//! optimum it adds one violated constraint at a time, its dual objective
+//! rises at every step, so it cannot cycle, and its active normals stay
+//! independent. It reads a table of `a_j^T H^-1 a_l` over the 14 rotor and
+//! axis bounds, built with the solver. With more than 4 rotors (`H^-1` is
+//! then `1/rho` along the wrench's null space), or where it does not
+//! settle, the primal-dual iteration runs over the rotors' bounds and the
+//! torque axes' bounds together (an active axis bound shifts the demand the
+//! box QP sees, so the same tables serve). Where that asks for more active
+//! bounds than there are free rotors, or does not settle, a primal
+//! active-set method from a feasible start decides, and the enumeration of
+//! every joint active set is the last resort; leaving the first method
+//! counts as a fallback.
 
 use core::fmt;
 
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, Vector4};
 
 use crate::geometry::{MAX_ROTORS, RotorGeometry, RotorVector, Wrench, mul_rotors};
 use crate::problem::{Allocation, AllocationError, QpData, RotorLimits, RotorMatrix, TorqueBounds};
@@ -108,6 +117,10 @@ pub struct ExactSolver<T: Real, S: Tables<T>> {
     x_zero: RotorVector<T>,
     /// `H^-1` over the rotors in use (zero elsewhere), for the primal active set.
     h_inv: RotorMatrix<T>,
+    /// The bounded QP's constraint data for the dual active set, where it is
+    /// used (at most 4 rotors and `H` well conditioned in `T`; see
+    /// [`Self::solve_dual`]).
+    dual: Option<DualTables<T>>,
     qp: QpData<T>,
     fallbacks: u64,
     /// One entry per free mask.
@@ -219,12 +232,25 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         for i in n..MAX_ROTORS {
             h_inv[(i, i)] = 0.0;
         }
+        // The dual method applies H^-1 itself (not the tables' bounded
+        // products), so it is used where that is accurate in T: at most 4
+        // rotors (with more, H^-1 is 1/rho along the wrench's null space) and
+        // a condition number (Frobenius estimate) below 1e-4 / eps of T.
+        let condition = hn.norm() * h_inv.norm();
+        let eps = T::default_epsilon().to_f64();
+        let dual = (qp.torque_bounds == TorqueBounds::ZeroToDemand
+            && n <= 4
+            && h_inv.norm() > 0.0
+            && condition.is_finite()
+            && condition * eps < 1e-4)
+            .then(|| DualTables::new(&h_inv, &ms));
         let mut solver = Self {
             k,
             ms: ms.map(T::of),
             zero_torque: true,
             x_zero: RotorVector::zeros(),
             h_inv: h_inv.map(T::of),
+            dual,
             qp,
             fallbacks: 0,
             tables,
@@ -254,8 +280,10 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         &self.qp
     }
 
-    /// How many solves left the primal-dual iteration: to the exhaustive
-    /// enumeration or, with the torque bounds, to the primal active-set method.
+    /// How many solves left their first method: the box QP's primal-dual
+    /// iteration for the exhaustive enumeration; with the torque bounds, the
+    /// dual active set (where it is used, see [`Self::solve_dual`]) for the
+    /// primal-dual path, or that path for the primal active-set method.
     pub fn fallbacks(&self) -> u64 {
         self.fallbacks
     }
@@ -274,7 +302,15 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
     pub fn solve_scaled(&mut self, d: &Wrench<T>) -> RotorVector<T> {
         let (x, fell_back) = match self.qp.torque_bounds {
             TorqueBounds::Unbounded => self.solve_box(d, &self.qp.lower, &self.qp.upper),
-            TorqueBounds::ZeroToDemand => self.solve_bounded(d),
+            TorqueBounds::ZeroToDemand => match &self.dual {
+                Some(tables) => match self.solve_dual(tables, d) {
+                    Some(x) => (x, false),
+                    // Not settled by the dual method: the primal-dual path,
+                    // which counts as a fallback whatever path it takes.
+                    None => (self.solve_bounded(d).0, true),
+                },
+                None => self.solve_bounded(d),
+            },
         };
         self.fallbacks += u64::from(fell_back);
         x
@@ -298,6 +334,186 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         let (x, fell_back) = self.solve_box(d, lo, hi);
         self.fallbacks += u64::from(fell_back);
         x
+    }
+
+    /// The bounded QP by the dual active-set method of Goldfarb and Idnani
+    /// ("A numerically stable dual method for solving strictly convex
+    /// quadratic programs", Math. Programming 27, 1983), in its explicit form
+    /// for at most 4 rotors; `None` when it reports the problem infeasible
+    /// or has not settled in its iteration cap (then the primal-dual path
+    /// decides, see [`Self::solve_bounded`]).
+    ///
+    /// It starts at the unconstrained optimum `K d` (inside the attainable
+    /// set that is the answer, one product) and adds one violated
+    /// constraint at a time, the most violated (rotor bounds in the scaled
+    /// variable, axis bounds relative to the axis' full scale). Adding
+    /// constraint `p` (`a_p^T x <= b_p`) moves the point along
+    /// `x(t) = x - t z`, `z = H^-1 a_p - H^-1 N r`, and the active
+    /// multipliers along `u(t) = u - t r`, `u_p = t`, where
+    /// `(N^T H^-1 N) r = N^T H^-1 a_p`: stationarity holds all along and the
+    /// active constraints stay active. The step stops where `p` is met (then
+    /// it joins the active set) or where an active multiplier reaches zero
+    /// (that constraint leaves and the step goes on). The dual objective
+    /// rises strictly at every step, so no active set repeats: the method
+    /// cannot cycle, and the active normals stay independent, so the
+    /// singular systems of the primal-dual iteration never arise. Fixed
+    /// rotors (`lo_i == hi_i`) enter first as equalities, whose multipliers
+    /// have no sign and which never leave. When every constraint holds to
+    /// the met tolerance (rotors within [`Real::AT_BOUND`], axes within a
+    /// quarter of [`Real::AXIS_TOLERANCE`] of their slackened bounds) the
+    /// point is stationary with non-negative multipliers: the KKT point.
+    ///
+    /// Per step: a system of at most 4 equations whose matrix is read from
+    /// the table of `a_j^T H^-1 a_l` ([`DualTables`]), and 4-vector updates.
+    fn solve_dual(&self, tab: &DualTables<T>, d: &Wrench<T>) -> Option<RotorVector<T>> {
+        let n = self.qp.n;
+        let (lo, hi) = (&self.qp.lower, &self.qp.upper);
+        let (alo, ahi) = self.qp.axis_bounds(d);
+        let x8 = mul_k(&self.k, d, n);
+        // Inside the attainable set (the common case) the unconstrained
+        // optimum keeps every bound: one product and the comparisons.
+        let w8 = mul_ms(&self.ms, &x8, n);
+        if (0..n).all(|i| x8[i] >= lo[i] && x8[i] <= hi[i] && (lo[i] != hi[i] || x8[i] == lo[i]))
+            && (1..4).all(|k| w8[k] >= alo[k] && w8[k] <= ahi[k])
+        {
+            return Some(x8);
+        }
+        let mut x: Vector4<T> = x8.fixed_rows::<4>(0).into_owned();
+        let ms = self.ms.fixed_view::<4, 4>(0, 0);
+        // b_j of each constraint `a_j^T x <= b_j`, numbered as in [`DualTables`].
+        let mut b = [T::zero(); DUAL_CONSTRAINTS];
+        for i in 0..n {
+            (b[2 * i], b[2 * i + 1]) = (-lo[i], hi[i]);
+        }
+        for k in 1..4 {
+            (b[6 + 2 * k], b[7 + 2 * k]) = (-alo[k], ahi[k]);
+        }
+        // a_j^T x - b_j: rotors from x, axes from the wrench M S x.
+        let slack = |x: &Vector4<T>, j: usize| -> T {
+            let along = if j < 8 { x[j / 2] } else { ms.row(1 + (j - 8) / 2).transpose().dot(x) };
+            (if j.is_multiple_of(2) { -along } else { along }) - b[j]
+        };
+        // The active set: constraint numbers and multipliers; the first `eq`
+        // are the fixed rotors' equalities. At most 4 entries.
+        let mut act = [0usize; 4];
+        let mut u = [T::zero(); 4];
+        let (mut q, mut eq) = (0usize, 0usize);
+        // The step for adding p: (z, r, a_p^T z) with (N^T H^-1 N) r = N^T H^-1 a_p.
+        let direction = |act: &[usize; 4], q: usize, p: usize| -> Option<(Vector4<T>, [T; 4], T)> {
+            let mut sys = [[T::zero(); 4]; 4];
+            let mut r = [T::zero(); 4];
+            for a in 0..q {
+                for c in 0..q {
+                    sys[a][c] = tab.gram[act[a]][act[c]];
+                }
+                r[a] = tab.gram[act[a]][p];
+            }
+            cholesky_solve(&mut sys, &mut r, q)?;
+            let mut z = tab.h_inv_normal[p];
+            let mut az = tab.gram[p][p];
+            for a in 0..q {
+                z -= tab.h_inv_normal[act[a]] * r[a];
+                az -= tab.gram[act[a]][p] * r[a];
+            }
+            Some((z, r, az))
+        };
+        for i in 0..n {
+            if lo[i] == hi[i] {
+                let p = 2 * i;
+                let (z, r, az) = direction(&act, q, p)?;
+                if az <= T::zero() {
+                    return None;
+                }
+                let t = slack(&x, p) / az;
+                x -= z * t;
+                for a in 0..q {
+                    u[a] -= t * r[a];
+                }
+                (act[q], u[q]) = (p, t);
+                q += 1;
+                eq += 1;
+            }
+        }
+        // A normal whose H^-1-distance from the active normals' span is below
+        // this share of its length is in that span (rounding of T).
+        let dependent = T::of(T::AXIS_TOLERANCE);
+        let at = T::of(T::AT_BOUND);
+        let axis_tol = T::of(0.25 * T::AXIS_TOLERANCE);
+        let mut steps = 0;
+        loop {
+            // The most violated constraint not in the active set.
+            let mut pick: Option<(usize, T)> = None;
+            let mut consider = |j: usize, s: T, tol: T, scale: T| {
+                if s > tol && !act[..q].contains(&j) {
+                    let rel = s / scale;
+                    if pick.is_none_or(|(_, w)| rel > w) {
+                        pick = Some((j, rel));
+                    }
+                }
+            };
+            for i in 0..n {
+                if lo[i] != hi[i] {
+                    consider(2 * i, lo[i] - x[i], at, T::one());
+                    consider(2 * i + 1, x[i] - hi[i], at, T::one());
+                }
+            }
+            let w = ms * x;
+            for k in 1..4 {
+                let scale = self.qp.axis_scale[k];
+                consider(6 + 2 * k, alo[k] - w[k], axis_tol * scale, scale);
+                consider(7 + 2 * k, w[k] - ahi[k], axis_tol * scale, scale);
+            }
+            let Some((p, _)) = pick else {
+                let mut out = RotorVector::zeros();
+                out.fixed_rows_mut::<4>(0).copy_from(&x);
+                return Some(out);
+            };
+            let mut up = T::zero();
+            loop {
+                steps += 1;
+                if steps > 4 * DUAL_CONSTRAINTS {
+                    return None;
+                }
+                let (z, r, az) = direction(&act, q, p)?;
+                // Partial step: the first active inequality whose multiplier reaches zero.
+                let mut t1: Option<(T, usize)> = None;
+                for a in eq..q {
+                    if r[a] > T::zero() {
+                        let t = u[a] / r[a];
+                        if t1.is_none_or(|(c, _)| t < c) {
+                            t1 = Some((t, a));
+                        }
+                    }
+                }
+                let full = (az > dependent * tab.gram[p][p]).then(|| slack(&x, p) / az);
+                let (t, drop) = match (full, t1) {
+                    (None, None) => return None,
+                    (Some(t2), Some((t1, a))) if t1 < t2 => (t1, Some(a)),
+                    (None, Some((t1, a))) => (t1, Some(a)),
+                    (Some(t2), _) => (t2, None),
+                };
+                x -= z * t;
+                for a in 0..q {
+                    u[a] -= t * r[a];
+                }
+                up += t;
+                match drop {
+                    None => {
+                        if q == 4 {
+                            return None;
+                        }
+                        (act[q], u[q]) = (p, up);
+                        q += 1;
+                        break;
+                    }
+                    Some(a) => {
+                        q -= 1;
+                        act[a] = act[q];
+                        u[a] = u[q];
+                    }
+                }
+            }
+        }
     }
 
     /// The QP with the torque axes bounded between zero and the demand: a
@@ -755,6 +971,86 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
     }
 }
 
+/// Constraints of the bounded QP for at most 4 rotors, as `a_j^T x <= b_j`:
+/// `j = 2i` rotor i's lower bound (`a = -e_i`), `2i + 1` its upper (`+e_i`),
+/// for i < 4 (unused past the rotor count); `6 + 2k` torque axis k's lower
+/// bound (`a = -(M S)_k`), `7 + 2k` its upper, for k = 1..3.
+const DUAL_CONSTRAINTS: usize = 14;
+
+/// What the dual active set reads: `H^-1 a_j` and `a_j^T H^-1 a_l` for every
+/// pair of constraints (computed in f64, rounded once). They do not depend
+/// on the demand, which only moves the `b_j`.
+#[derive(Clone, Debug)]
+struct DualTables<T: Real> {
+    h_inv_normal: [Vector4<T>; DUAL_CONSTRAINTS],
+    gram: [[T; DUAL_CONSTRAINTS]; DUAL_CONSTRAINTS],
+}
+
+impl<T: Real> DualTables<T> {
+    fn new(h_inv: &RotorMatrix<f64>, ms: &SMatrix<f64, 4, MAX_ROTORS>) -> Self {
+        let normal = |j: usize| -> Vector4<f64> {
+            let mut a = Vector4::zeros();
+            if j < 8 {
+                a[j / 2] = 1.0;
+            } else {
+                a = ms.fixed_view::<1, 4>(1 + (j - 8) / 2, 0).transpose();
+            }
+            if j.is_multiple_of(2) { -a } else { a }
+        };
+        let h4 = h_inv.fixed_view::<4, 4>(0, 0).into_owned();
+        let hn: [Vector4<f64>; DUAL_CONSTRAINTS] = core::array::from_fn(|j| h4 * normal(j));
+        Self {
+            h_inv_normal: hn.map(|v| v.map(T::of)),
+            gram: core::array::from_fn(|j| core::array::from_fn(|l| T::of(normal(j).dot(&hn[l])))),
+        }
+    }
+}
+
+/// Solve `G r = rhs` in place for the `m x m` (`m <= 4`) symmetric positive
+/// definite `G` by Cholesky; `None` when a pivot is not positive beyond
+/// rounding (the active normals would not be independent).
+#[allow(clippy::needless_range_loop)]
+fn cholesky_solve<T: Real>(g: &mut [[T; 4]; 4], rhs: &mut [T; 4], m: usize) -> Option<()> {
+    let mut big = T::zero();
+    for i in 0..m {
+        big = big.max(g[i][i]);
+    }
+    let eps = big * T::of(1e-12);
+    for j in 0..m {
+        let mut d = g[j][j];
+        for k in 0..j {
+            d -= g[j][k] * g[j][k];
+        }
+        if !d.is_finite() || d <= eps {
+            return None;
+        }
+        let l = d.sqrt();
+        g[j][j] = l;
+        for i in j + 1..m {
+            let mut s = g[i][j];
+            for k in 0..j {
+                s -= g[i][k] * g[j][k];
+            }
+            g[i][j] = s / l;
+        }
+    }
+    for i in 0..m {
+        let mut s = rhs[i];
+        for k in 0..i {
+            s -= g[i][k] * rhs[k];
+        }
+        rhs[i] = s / g[i][i];
+    }
+    for i in (0..m).rev() {
+        let mut s = rhs[i];
+        for k in i + 1..m {
+            s -= g[k][i] * rhs[k];
+        }
+        rhs[i] = s / g[i][i];
+    }
+    Some(())
+}
+
 /// KKT violation (scaled variable; axes relative to full scale) below which
 /// an enumerated point of the bounded QP counts as its optimum. The axis
 /// bounds already carry the 1e-6 slack at which an axis counts as met, so a
@@ -974,4 +1270,67 @@ fn push_through(
 
 fn f64_sqrt(x: f64) -> f64 {
     <f64 as nalgebra::ComplexField>::sqrt(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problem::RotorLimits;
+
+    /// Demands from a fixed linear congruential sequence: thrust 0-45 N,
+    /// roll and pitch within 4 N m, yaw within 10 N m (most saturate).
+    fn demands(count: usize) -> impl Iterator<Item = Wrench<f64>> {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..count)
+            .map(move |_| Wrench::new(45.0 * next(), 8.0 * next() - 4.0, 8.0 * next() - 4.0, 20.0 * next() - 10.0))
+    }
+
+    /// The dual active set and the primal-dual path solve the same strictly
+    /// convex QP, so they agree on its unique optimum: plus and x quadrotors,
+    /// healthy, with a rotor out, with idle speeds (zero torque then
+    /// unattainable with a rotor out) and uneven limits.
+    #[test]
+    fn dual_active_set_agrees_with_the_primal_dual_path() {
+        let wmax = 733.0;
+        for geometry in [RotorGeometry::plus(0.277, 1.57e-5, 7.6e-6), RotorGeometry::x(0.2, 1.2e-5, 3e-7)] {
+            let g = geometry.unwrap();
+            let cases = [
+                RotorLimits::uniform(4, 0.0, wmax),
+                RotorLimits::uniform(4, 0.0, wmax).with_failed(1),
+                RotorLimits::uniform(4, 150.0, wmax),
+                RotorLimits::uniform(4, 150.0, wmax).with_failed(3),
+                RotorLimits::uniform(4, 0.0, wmax).with_rotor(2, 100.0, 500.0),
+            ];
+            for limits in cases {
+                let qp = QpData::with_limits(&g, [10.0, 100.0, 100.0, 1.0], 1e-9, &limits)
+                    .unwrap()
+                    .with_torque_bounds(TorqueBounds::ZeroToDemand);
+                let solver = ArraySolver::<f64, 16>::from_qp(qp).unwrap();
+                let tables = solver.dual.as_ref().expect("a quadrotor's H is well conditioned");
+                let (mut settled, mut total) = (0, 0);
+                for d in demands(20_000) {
+                    total += 1;
+                    let Some(x) = solver.solve_dual(tables, &d) else {
+                        continue;
+                    };
+                    settled += 1;
+                    let (y, _) = solver.solve_bounded(&d);
+                    let (jx, jy) = (solver.qp.objective(&x, &d), solver.qp.objective(&y, &d));
+                    assert!((x - y).amax() < 1e-7, "{d:?}: dual {x:?} against {y:?}");
+                    assert!(jx <= jy * (1.0 + 1e-9) + 1e-12, "{d:?}: objective {jx} against {jy}");
+                }
+                // Where zero torque is attainable every demand is feasible and
+                // the dual method settles it; where not, it leaves the
+                // infeasible ones (and only those, by the agreement above) to
+                // the primal-dual path.
+                if solver.zero_torque {
+                    assert_eq!(settled, total, "{limits:?}");
+                }
+            }
+        }
+    }
 }

@@ -15,7 +15,7 @@
 //!
 //! ```
 //! use quadstep_alloc::{ArraySolver, RotorGeometry, RotorLimits, Wrench, AllocStatus};
-//! // The paper's + quadrotor in f32, with a table for 4 rotors (2^4 entries, 6 KiB, no heap).
+//! // The paper's + quadrotor in f32, with a table for 4 rotors (2^4 entries, 8.3 KiB in all, no heap).
 //! let g = RotorGeometry::<f32>::plus(0.277, 1.57e-5, 7.6e-6)?;
 //! let limits = RotorLimits::uniform(4, 0.0, 733.0);
 //! let mut s = ArraySolver::<f32, 16>::with_limits(&g, [10.0, 100.0, 100.0, 1.0], 0.0, &limits)?;
