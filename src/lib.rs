@@ -15,14 +15,13 @@
 //! `q (x) p = Q(p) q` (eq. 3); `q_dot = -1/2 S(q) w` (eq. 4); `D(q)` maps
 //! reference-frame components to body-frame components. Inertial z is up;
 //! body x points at rotor 1. SI units inside; rpm and degrees at the edges.
-// No unsafe code outside the C ABI (src/ffi/mod.rs, which allows it for its
-// pointer reads alone).
-#![deny(unsafe_code)]
+// No unsafe code: the C ABI, the one place that needs it, is its own crate
+// (bindings/c).
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod allocation;
 pub mod control;
-pub mod ffi;
 pub mod generated;
 pub mod params;
 pub mod plant;

@@ -1,12 +1,12 @@
-//! The Python package (crates/python) installs with pip from the repository
+//! The Python package (bindings/python) installs with pip from the repository
 //! and passes its pytest suite.
 //!
 //! The test makes its own virtual environment in target/python-venv (numpy,
-//! pytest and maturin from PyPI, crates/python/requirements-test.txt), runs
-//! `pip install ./crates/python` in it (maturin builds the extension with
+//! pytest and maturin from PyPI, bindings/python/requirements-test.txt), runs
+//! `pip install ./bindings/python` in it (maturin builds the extension with
 //! cargo into target/python-build, its own target directory, so this inner
 //! cargo never waits on the outer one's lock), then runs
-//! `python -m pytest crates/python/tests`. It needs python3 with venv and
+//! `python -m pytest bindings/python/tests`. It needs python3 with venv and
 //! access to PyPI (or a local wheel index pip is configured for).
 
 use std::path::{Path, PathBuf};
@@ -47,21 +47,21 @@ fn pip_installs_the_package_and_its_tests_pass() {
         "installing the test requirements",
         Command::new(&python)
             .args(["-m", "pip", "install", "-q", "-r"])
-            .arg(root().join("crates/python/requirements-test.txt")),
+            .arg(root().join("bindings/python/requirements-test.txt")),
     );
     run(
-        "pip install ./crates/python",
+        "pip install ./bindings/python",
         Command::new(&python)
             .args(["-m", "pip", "install", "-q", "--no-build-isolation", "--force-reinstall", "--no-deps"])
-            .arg(root().join("crates/python"))
+            .arg(root().join("bindings/python"))
             .env("PATH", &path)
             .env("CARGO_TARGET_DIR", root().join("target").join("python-build")),
     );
     let out = run(
-        "pytest crates/python/tests",
+        "pytest bindings/python/tests",
         Command::new(&python)
             .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
-            .arg(root().join("crates/python/tests"))
+            .arg(root().join("bindings/python/tests"))
             .current_dir(std::env::temp_dir()),
     );
     let text = String::from_utf8_lossy(&out.stdout);

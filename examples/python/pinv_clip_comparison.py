@@ -1,7 +1,7 @@
 """quadstep's allocation beside the pseudo-inverse-and-clip most Python
 simulators use, on demands that saturate the paper's quadrotor.
 
-    pip install ./crates/python
+    pip install ./bindings/python
     python examples/python/pinv_clip_comparison.py
 
 Pseudo-inverse-and-clip: u = M^+ d (u = Omega^2), each u_i clipped to

@@ -3,7 +3,7 @@ process: N demands (half near hover, half saturating, as benches/allocation.rs
 draws them), the paper's quadrotor. Target (issue 15): the batch costs at most
 2x the Rust per-demand time at N = 100,000.
 
-    python crates/python/bench/batch.py [N] [repeats]
+    python bindings/python/bench/batch.py [N] [repeats]
 """
 import math
 import platform
