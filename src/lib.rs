@@ -31,4 +31,6 @@ pub mod sim;
 pub mod spec;
 pub mod strict;
 pub mod study;
+#[cfg(feature = "proptest")]
+pub mod testing;
 pub mod units;

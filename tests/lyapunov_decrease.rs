@@ -10,28 +10,21 @@
 //! quadratic in the state near the equilibrium and V2_dot <= 0, a step may raise
 //! V2 by at most that relative amount: the bound used is `5e-6 * V2 + 1e-13`.
 
-use nalgebra::{Matrix3, Rotation3, Vector3, Vector4};
+use nalgebra::{Matrix3, Vector3};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestError, TestRunner};
 use quadstep::control::{AttitudeLaw, LawKind};
 use quadstep::quat::{self, Quat};
+use quadstep::testing::{AttitudeCase, check};
 
 const H: f64 = 1e-4;
 const STEPS: usize = 3000;
 
-fn unit_quat() -> impl Strategy<Value = Quat> {
-    (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
-        .prop_filter("away from zero", |(a, b, c, d)| a * a + b * b + c * c + d * d > 1e-2)
-        .prop_map(|(a, b, c, d)| quat::normalize(&Vector4::new(a, b, c, d)))
-}
+// Strategies from the property-testing kit (quadstep::testing, feature `proptest`).
+use quadstep::testing::strategy::{inertia as kit_inertia, unit_quat};
 
 fn inertia() -> impl Strategy<Value = Matrix3<f64>> {
-    (0.01..0.05f64, 0.01..0.05f64, 0.01..0.05f64, -3.1..3.1f64, -1.5..1.5f64, -3.1..3.1f64).prop_map(
-        |(a, b, c, r, p, y)| {
-            let rot = Rotation3::from_euler_angles(r, p, y).into_inner();
-            rot * Matrix3::from_diagonal(&Vector3::new(a, b, c)) * rot.transpose()
-        },
-    )
+    kit_inertia(0.01, 0.05)
 }
 
 #[derive(Debug, Clone)]
@@ -89,6 +82,13 @@ proptest! {
     /// The corrected law: V2 never rises, for any q_b, q_d, w, gains, inertia.
     #[test]
     fn corrected_law_v2_never_rises(c in case(unit_quat())) {
+        // The kit's check, the one a downstream crate runs on its own law.
+        let mut law = AttitudeLaw::new(LawKind::Corrected, c.k5, c.k6, &c.j);
+        let v2 = law;
+        let start = AttitudeCase { q_b: c.q_b, q_d: c.q_d, w: c.w };
+        let flight = check::Flight { h: H, steps: STEPS, ..check::Flight::default() };
+        check::lyapunov_decreases(&mut law, &c.j, &start, |q, w, q_d| v2.v2(q, w, q_d), &flight)?;
+        // And this file's own integration agrees.
         prop_assert_eq!(first_rise(LawKind::Corrected, &c), None);
     }
 

@@ -3,19 +3,12 @@
 //! Tolerances: every identity is exact in real arithmetic; 1e-12 allows a
 //! few dozen roundings of O(1) quantities.
 
-use nalgebra::{Matrix3, Vector3, Vector4};
+use nalgebra::Matrix3;
 use proptest::prelude::*;
-use quadstep::quat::{self, Quat};
+use quadstep::quat;
 
-fn unit_quat() -> impl Strategy<Value = Quat> {
-    (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
-        .prop_filter("away from zero", |(a, b, c, d)| a * a + b * b + c * c + d * d > 1e-3)
-        .prop_map(|(a, b, c, d)| quat::normalize(&Vector4::new(a, b, c, d)))
-}
-
-fn vec3(r: f64) -> impl Strategy<Value = Vector3<f64>> {
-    (-r..r, -r..r, -r..r).prop_map(|(a, b, c)| Vector3::new(a, b, c))
-}
+// Strategies from the property-testing kit (quadstep::testing, feature `proptest`).
+use quadstep::testing::strategy::{unit_quat, vector as vec3};
 
 proptest! {
     #[test]
