@@ -70,11 +70,12 @@ pub fn standard_demands() -> Vec<Wrench> {
 
 /// Allocator choice.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum AllocatorKind {
     /// The default: the weighted least-squares QP with each torque axis
     /// bounded between zero and its demand (never reversed, never
-    /// enlarged; [`TorqueBounds::ZeroToDemand`]), exact active-set solver.
+    /// enlarged: `TorqueBounds::ZeroToDemand`), exact active-set solver.
     Exact,
     /// The same bounded QP solved by clarabel (the reference of `exact`).
     Clarabel,

@@ -37,6 +37,7 @@ use crate::quat::Quat;
 
 /// The built-in attitude laws.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum LawKind {
     /// Eq. 33 verbatim.
@@ -285,7 +286,12 @@ impl AttitudeLaw {
             tau_m: 0.0,
             mixer: MixerMatrix::zeros(),
             j_matrix: *j,
-            j_inv: j.try_inverse().unwrap_or_else(Matrix3::zeros),
+            // A J that is not symmetric positive definite has no meaning for
+            // the law (scenarios refuse one before any law is made); its
+            // inverse is NaN, so that a law built on it commands NaN, which
+            // the simulator reports, rather than a zero w_dot that would fly on.
+            // (try_inverse, not the Cholesky factor's inverse: the same bits as before.)
+            j_inv: j.cholesky().and_then(|_| j.try_inverse()).unwrap_or_else(|| Matrix3::repeat(f64::NAN)),
         }
     }
 

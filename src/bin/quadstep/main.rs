@@ -12,7 +12,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use quadstep::allocation::{AllocStatus, Allocator, AllocatorKind, Wrench};
 use quadstep::control::LawKind;
 use quadstep::params::{Override, PAPER_TOML, Scenario};
@@ -172,82 +172,31 @@ struct StudyArgs {
     quiet: bool,
 }
 
-/// Attitude laws, as the CLI spells them.
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum LawArg {
-    /// Eq. 33 verbatim.
-    Paper,
-    /// The law re-derived and proved in proofs/.
-    Corrected,
-    /// The corrected law with a third backstepping step through the rotor lag.
-    LagAware,
-}
-
-impl From<LawArg> for LawKind {
-    fn from(l: LawArg) -> Self {
-        match l {
-            LawArg::Paper => LawKind::Paper,
-            LawArg::Corrected => LawKind::Corrected,
-            LawArg::LagAware => LawKind::LagAware,
-        }
-    }
-}
-
-/// Allocators, as the CLI spells them.
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum AllocatorArg {
-    /// Weighted least squares with each torque axis between zero and its demand, exact solver (default).
-    Exact,
-    /// The same bounded QP solved by clarabel.
-    Clarabel,
-    /// The box-constrained QP without torque bounds (the default before 0.2), exact solver.
-    ExactWls,
-    /// The unbounded QP solved by clarabel.
-    ClarabelWls,
-    /// Inverse clipped to the speed limits.
-    Clip,
-    /// PX4-style sequential desaturation.
-    Px4,
-}
-
-impl From<AllocatorArg> for AllocatorKind {
-    fn from(a: AllocatorArg) -> Self {
-        match a {
-            AllocatorArg::Exact => AllocatorKind::Exact,
-            AllocatorArg::Clarabel => AllocatorKind::Clarabel,
-            AllocatorArg::ExactWls => AllocatorKind::ExactWls,
-            AllocatorArg::ClarabelWls => AllocatorKind::ClarabelWls,
-            AllocatorArg::Clip => AllocatorKind::Clip,
-            AllocatorArg::Px4 => AllocatorKind::Px4,
-        }
-    }
-}
-
 /// Choices of the commands that fly the vehicle once.
 #[derive(clap::Args, Clone)]
 struct FlightArgs {
     /// Attitude law (overrides attitude_control.law).
     #[arg(long, value_enum)]
-    law: Option<LawArg>,
+    law: Option<LawKind>,
     /// Heading psi in degrees (overrides position_control.psi_deg).
     #[arg(long, allow_hyphen_values = true)]
     psi: Option<f64>,
     /// Allocator (overrides allocation.allocator).
     #[arg(long, value_enum)]
-    allocator: Option<AllocatorArg>,
+    allocator: Option<AllocatorKind>,
 }
 
 impl FlightArgs {
     fn overrides(&self) -> Vec<Override> {
         let mut o = Vec::new();
         if let Some(l) = self.law {
-            o.push(Override::Law(l.into()));
+            o.push(Override::Law(l));
         }
         if let Some(p) = self.psi {
             o.push(Override::PsiDeg(p));
         }
         if let Some(a) = self.allocator {
-            o.push(Override::Allocator(a.into()));
+            o.push(Override::Allocator(a));
         }
         o
     }
@@ -383,8 +332,8 @@ enum Command {
         #[arg(long)]
         runs: Option<usize>,
         /// Attitude laws, comma separated.
-        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected, LawArg::LagAware])]
-        laws: Vec<LawArg>,
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawKind::Paper, LawKind::Corrected, LawKind::LagAware])]
+        laws: Vec<LawKind>,
         /// Output directory of the report [default: reports/monte-carlo], or of
         /// the shard files with --shard [default: shards].
         #[arg(long)]
@@ -414,8 +363,8 @@ enum Command {
         #[command(flatten)]
         config: ConfigArg,
         /// Attitude laws, comma separated.
-        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected, LawArg::LagAware])]
-        laws: Vec<LawArg>,
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawKind::Paper, LawKind::Corrected, LawKind::LagAware])]
+        laws: Vec<LawKind>,
         /// Output directory.
         #[arg(long, default_value = "reports/gain-region")]
         out: PathBuf,
@@ -436,8 +385,8 @@ enum Command {
         #[arg(long, allow_hyphen_values = true, value_parser = parse_torque)]
         torque: [f64; 3],
         /// Allocator.
-        #[arg(long, value_enum, default_value_t = AllocatorArg::Exact)]
-        allocator: AllocatorArg,
+        #[arg(long, value_enum, default_value_t = AllocatorKind::Exact)]
+        allocator: AllocatorKind,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -493,12 +442,11 @@ fn parse_torque(s: &str) -> Result<[f64; 3], String> {
 }
 
 /// The laws asked for, each once, in the order given.
-fn distinct_laws(laws: &[LawArg]) -> Result<Vec<LawKind>> {
+fn distinct_laws(laws: &[LawKind]) -> Result<Vec<LawKind>> {
     let mut out: Vec<LawKind> = Vec::new();
     for &l in laws {
-        let k = LawKind::from(l);
-        if !out.contains(&k) {
-            out.push(k);
+        if !out.contains(&l) {
+            out.push(l);
         }
     }
     if out.is_empty() {
@@ -749,7 +697,7 @@ fn start_threads(threads: Option<usize>) -> Result<()> {
 struct MonteCarloArgs<'a> {
     config: &'a ConfigArg,
     runs: Option<usize>,
-    laws: &'a [LawArg],
+    laws: &'a [LawKind],
     out: Option<&'a Path>,
     shard: Option<Shard>,
     study: &'a StudyArgs,
@@ -879,7 +827,7 @@ const MISMATCH_ASSUMED: [f64; 2] = [0.02, 0.05];
 /// See [`MISMATCH_ASSUMED`].
 const MISMATCH_RATIOS: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
 
-fn gain_region_cmd(config: &ConfigArg, laws: &[LawArg], out: &Path, study: &StudyArgs) -> Result<()> {
+fn gain_region_cmd(config: &ConfigArg, laws: &[LawKind], out: &Path, study: &StudyArgs) -> Result<()> {
     start_threads(study.threads)?;
     let laws = distinct_laws(laws)?;
     let sc = config.load()?;
@@ -1111,7 +1059,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Monitor { config, flight, spec, run } => monitor(&config, &flight, &spec, &run),
         Command::Allocate { config, thrust, torque, allocator, json } => {
-            allocate(&config, thrust, torque, allocator.into(), json)
+            allocate(&config, thrust, torque, allocator, json)
         }
         Command::Config { out } => print_or_create(PAPER_TOML, "the paper scenario", out.as_deref()),
         Command::Spec { out } => {

@@ -14,7 +14,7 @@ use quadstep::study::tune::{
 };
 use quadstep::study::verify::clopper_pearson_upper;
 
-use super::{ConfigArg, LawArg, open_output, progress_bar, say_line, start_threads};
+use super::{ConfigArg, open_output, progress_bar, say_line, start_threads};
 
 /// The most held-out simulations per search.
 pub const MAX_HELD_OUT: usize = 10_000_000;
@@ -65,7 +65,7 @@ pub struct TuneArgs {
     pub config: ConfigArg,
     /// Attitude law tuned.
     #[arg(long, value_enum, default_value = "corrected")]
-    pub law: LawArg,
+    pub law: LawKind,
     /// Specification file with a [space] table (it must not vary k5 or k6;
     /// default: the built-in specs/paper.toml).
     #[arg(long)]
@@ -216,7 +216,7 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
     let specs = load_specs(a.spec.as_deref())?;
     let input = a.config.load()?;
     let (text, origin) = scenario_text(&a.config)?;
-    let law: LawKind = a.law.into();
+    let law: LawKind = a.law;
     let space = TuneSpace::new(&input, &specs, law, a.tau_m, a.tau_m_uncertainty, a.horizon)?;
     let options = a.effort.options(
         ranges(&space.scenario, law, a.gains.as_deref(), &a.ranges)?,
@@ -323,8 +323,8 @@ pub struct ReportArgs {
     #[arg(long)]
     pub spec: Option<PathBuf>,
     /// Attitude laws tuned, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Corrected, LawArg::LagAware])]
-    pub laws: Vec<LawArg>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawKind::Corrected, LawKind::LagAware])]
+    pub laws: Vec<LawKind>,
     /// Motor time constants tuned for (s), comma separated.
     #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.05])]
     pub tau_m: Vec<f64>,

@@ -13,9 +13,7 @@ use quadstep::spec::SpecSet;
 use quadstep::study::Shard;
 use quadstep::study::verify::{self, Method, Problem, Search, Stop, VerifyShard};
 
-use super::{
-    AllocatorArg, ConfigArg, LawArg, MAX_SHARD_BYTES, SpecArg, open_output, progress_bar, say_line, start_threads,
-};
+use super::{ConfigArg, MAX_SHARD_BYTES, SpecArg, open_output, progress_bar, say_line, start_threads};
 
 pub use verify::MAX_BUDGET;
 /// The most trials one verify call may run.
@@ -24,27 +22,6 @@ pub const MAX_TRIALS: usize = 10_000;
 /// trials): 10^7 runs is more than a day of flying on a workstation.
 pub const MAX_SIMULATIONS: usize = 10_000_000;
 
-/// Search methods, as the CLI spells them.
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum MethodArg {
-    /// Uniform random points: independent samples, so no counterexample gives a bound.
-    Random,
-    /// Owen-scrambled Sobol points (low discrepancy).
-    Sobol,
-    /// CMA-ES with IPOP restarts on the normalised robustness.
-    Cmaes,
-}
-
-impl From<MethodArg> for Method {
-    fn from(m: MethodArg) -> Self {
-        match m {
-            MethodArg::Random => Method::Random,
-            MethodArg::Sobol => Method::Sobol,
-            MethodArg::Cmaes => Method::Cmaes,
-        }
-    }
-}
-
 /// The options of `quadstep verify`.
 #[derive(clap::Args)]
 pub struct VerifyArgs {
@@ -52,12 +29,12 @@ pub struct VerifyArgs {
     pub config: ConfigArg,
     /// Attitude law.
     #[arg(long, value_enum, default_value = "corrected")]
-    pub law: LawArg,
+    pub law: LawKind,
     #[command(flatten)]
     pub spec: SpecArg,
     /// Search method.
     #[arg(long, value_enum, default_value = "random")]
-    pub method: MethodArg,
+    pub method: Method,
     /// Simulations per search.
     #[arg(long, default_value_t = 1000)]
     pub budget: usize,
@@ -133,10 +110,10 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
         bail!("--shard with --trials {}: a shard is a slice of one random search; give --trials 1", a.trials);
     }
     if let Some(s) = a.shard {
-        if a.method != MethodArg::Random {
+        if a.method != Method::Random {
             bail!(
                 "--shard with --method {}: only random searches shard (their points are independent)",
-                Method::from(a.method).name()
+                a.method.name()
             );
         }
         if s.count > a.budget {
@@ -158,8 +135,8 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
         bail!("--horizon {h} is not allowed: a run length in seconds, finite and > 0");
     }
     let (sc, specs) = load(&a.config, &a.spec)?;
-    let law: LawKind = a.law.into();
-    let method: Method = a.method.into();
+    let law: LawKind = a.law;
+    let method: Method = a.method;
     let problem = Problem::new(&sc, &specs, law).with_horizon(a.horizon);
     let inputs = inputs(&a.config, &a.spec, &[]);
     // Every destination is checked before the first simulation.
@@ -451,11 +428,11 @@ pub struct ReportArgs {
     #[command(flatten)]
     pub spec: SpecArg,
     /// Attitude laws, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawArg::Paper, LawArg::Corrected, LawArg::LagAware])]
-    pub laws: Vec<LawArg>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawKind::Paper, LawKind::Corrected, LawKind::LagAware])]
+    pub laws: Vec<LawKind>,
     /// Allocators, comma separated: each law is verified with each, on the same samples.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [AllocatorArg::Exact, AllocatorArg::ExactWls, AllocatorArg::Clip, AllocatorArg::Px4])]
-    pub allocators: Vec<AllocatorArg>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [AllocatorKind::Exact, AllocatorKind::ExactWls, AllocatorKind::Clip, AllocatorKind::Px4])]
+    pub allocators: Vec<AllocatorKind>,
     /// Falsification trials per method and law.
     #[arg(long, default_value_t = 20)]
     pub trials: usize,
@@ -497,8 +474,7 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
     }
     let laws = super::distinct_laws(&a.laws)?;
     let mut allocators: Vec<AllocatorKind> = Vec::new();
-    for &x in &a.allocators {
-        let k = AllocatorKind::from(x);
+    for &k in &a.allocators {
         if allocators.contains(&k) {
             bail!("--allocators names {} twice: give each allocator once", k.name());
         }
