@@ -284,7 +284,13 @@ mod lag_aware {
             let tau = Vector3::new(produced[1], produced[2], produced[3]);
             Some((quat::kinematics(q, w), jinv * (tau - w.cross(&(j * w))), (r.targets - om) / c.tau_m))
         };
-        let law2 = LawKind::LagAware.controller(&gains, &v);
+        // The lag-aware law's own type carries V3.
+        let law2 = quadstep::control::LagAwareLaw::new(c.k5, c.k6, &v.inertia).with_rotors(
+            gains.k7,
+            gains.gamma,
+            v.geometry.mixer(),
+            v.tau_m,
+        );
         let v3 = |q: &Quat, w: &Vector3<f64>, om: &RotorVector| law2.v3(q, w, &c.q_d, om);
         let mut val = v3(&q, &w, &om);
         for k in 0..STEPS {

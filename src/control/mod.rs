@@ -2,14 +2,13 @@
 //! 4.2) and the Lyapunov functions they are built on.
 
 pub mod attitude;
+pub mod laws;
 pub mod lyapunov;
 pub mod position;
 pub mod reference;
 
-pub use attitude::{
-    AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeGains, AttitudeInput, AttitudeLaw, AttitudeParams,
-    LawKind,
-};
+pub use attitude::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput, AttitudeParams};
+pub use laws::{AttitudeGains, AttitudeLaw, BackstepLaw, CorrectedLaw, LagAwareLaw, LawKind, PaperLaw};
 pub use position::{
     PositionCommand, PositionControl, PositionController, PositionInput, PositionParams, choose_sign, desired_attitude,
     position_control,

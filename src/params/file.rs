@@ -221,11 +221,11 @@ pub struct AttitudeControlFile {
     /// k6 (-)
     pub k6: f64,
     /// k7 (1/s): the lag-aware law's decay rate of z3 = tau_rotors - tau_des
-    /// (and of the thrust error); default [`crate::control::attitude::DEFAULT_K7`].
+    /// (and of the thrust error); default [`crate::control::laws::DEFAULT_K7`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub k7: Option<f64>,
     /// gamma (1/(N m)^2 in V3 = V2 + gamma/2 |z3|^2): the lag-aware law's
-    /// weight of z3; default [`crate::control::attitude::DEFAULT_GAMMA`].
+    /// weight of z3; default [`crate::control::laws::DEFAULT_GAMMA`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gamma: Option<f64>,
 }

@@ -123,8 +123,8 @@ pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, C
         law: ac.law,
         k5: gain("attitude_control.k5", ac.k5)?,
         k6: gain("attitude_control.k6", ac.k6)?,
-        k7: gain("attitude_control.k7", ac.k7.unwrap_or(crate::control::attitude::DEFAULT_K7))?,
-        gamma: gain("attitude_control.gamma", ac.gamma.unwrap_or(crate::control::attitude::DEFAULT_GAMMA))?,
+        k7: gain("attitude_control.k7", ac.k7.unwrap_or(crate::control::laws::DEFAULT_K7))?,
+        gamma: gain("attitude_control.gamma", ac.gamma.unwrap_or(crate::control::laws::DEFAULT_GAMMA))?,
     };
     let al = &file.allocation;
     let allocation = AllocationParams {

@@ -22,7 +22,7 @@ use quadstep::allocation::{
     AllocationError, AllocatorKind, ExactSolver, MAX_ROTORS, QpData, Rotor, RotorGeometry, RotorLimits, Spin,
     TorqueBounds, Wrench,
 };
-use quadstep::control::attitude::LawKind;
+use quadstep::control::LawKind;
 use quadstep::params::{Override, Scenario};
 use quadstep::sim::Uncertainty;
 use quadstep::study::{RunOutcome, Shard, monte_carlo as run_monte_carlo};

@@ -1,0 +1,313 @@
+//! The built-in attitude laws of section 4.2, one type per law, each in its
+//! own file beside the code `proofs` emits for it ([`crate::generated`]):
+//! [`PaperLaw`] (eq. 33 verbatim), [`CorrectedLaw`] (re-derived and proved)
+//! and [`LagAwareLaw`] (the corrected law with a third step through the
+//! rotor lag). Each implements [`AttitudeController`] on its own, for static
+//! dispatch in a user's simulator; [`AttitudeLaw`] is any one of them, made
+//! by the factory [`LawKind`] names, for the studies that vary the law.
+//!
+//! Inputs: `q_b` measured attitude, `w` measured body rate (rad/s, body),
+//! `q_d` desired attitude with its sign already chosen
+//! ([`crate::control::position::choose_sign`]), `J` the nominal inertia
+//! (kg m^2, body). Output: body torque `tau_b` (N m, body frame), or for the
+//! lag-aware law a wrench rate.
+//!
+//! **Adding a built-in law**: one file here with its type (implementing
+//! [`AttitudeController`] and [`BackstepLaw`], with `new(k5, k6, &J)` for
+//! the two gains that play the part of k5 and k6), its `mod` line, and one
+//! line in the `builtin_laws!` table below, which makes its [`LawKind`]
+//! variant (its name in scenario files, on the command line with clap's
+//! value enum, in Python and in reports), its [`AttitudeLaw`] variant and
+//! every dispatch. A law with gains beyond k5 and k6 sets them in
+//! [`AttitudeDesign::controller`] as the lag-aware law does.
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::allocation::geometry::MixerMatrix;
+use crate::control::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput};
+use crate::plant::Vehicle;
+use crate::quat::Quat;
+
+mod corrected;
+mod lag_aware;
+mod paper;
+
+pub use corrected::CorrectedLaw;
+pub use lag_aware::LagAwareLaw;
+pub use paper::PaperLaw;
+
+/// The lag-aware law's default k7 (1/s): z3 decays at 1/(10 ms) while the
+/// command is attainable. Chosen on two measures, with the simulator's
+/// sampled-data conversion: the gain-region sweep (all-converged cells at
+/// tau_m = 10 / 20 / 50 / 100 ms; the corrected law has 288 / 166 / 10 / 0)
+/// and the share of 500 random points of specs/paper.toml's space that break
+/// its requirements (the corrected law: 0.3 %):
+/// k7 = 25: 474 / 395 / 109 / 1 and 59.6 %; 50: 376 / 288 / 101 / 0 and
+/// 17.4 %; 100: 369 / 289 / 107 / 5 and 8.2 %. A small k7 tracks tau_des
+/// slowly, and the mission's corners (where q_d moves, which the proof does
+/// not cover) ring; 100 keeps the sweep's goal (10x the corrected law at 50 ms,
+/// no fewer cells at 0-20 ms) and breaks the requirements least.
+pub const DEFAULT_K7: f64 = 100.0;
+/// The lag-aware law's default gamma (1/(N m)^2).
+pub const DEFAULT_GAMMA: f64 = 1.0;
+
+/// A law of the backstepping family of section 4.2: the virtual control
+/// alpha1, the torque tau_b and the Lyapunov function V2 built on them.
+pub trait BackstepLaw {
+    /// The control torque tau_b (N m, body).
+    fn tau_b(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> Vector3<f64>;
+
+    /// The virtual control alpha1 (rad/s, body).
+    fn alpha1(&self, q_b: &Quat, q_d: &Quat) -> Vector3<f64>;
+
+    /// The nominal inertia entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]` (kg m^2).
+    fn inertia(&self) -> &[f64; 6];
+
+    /// V2 = 1/2 |z1|^2 + 1/2 z2^T J z2 (eq. 31), with this law's alpha1 in
+    /// `z2 = w - alpha1`.
+    #[inline]
+    fn v2(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> f64 {
+        crate::control::lyapunov::v2(q_b, w, q_d, &self.alpha1(q_b, q_d), self.inertia())
+    }
+}
+
+/// The backstepping gains of section 4.2 (both > 0), and the lag-aware law's third step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeGains {
+    /// k5: scales the virtual control alpha1.
+    pub k5: f64,
+    /// k6: damps z2.
+    pub k6: f64,
+    /// k7 (1/s): decay of z3 (lag-aware law only).
+    pub k7: f64,
+    /// gamma (1/(N m)^2): weight of z3 in V3 (lag-aware law only).
+    pub gamma: f64,
+}
+
+impl AttitudeGains {
+    /// k5, k6 with the lag-aware law's defaults for k7 and gamma.
+    pub fn new(k5: f64, k6: f64) -> Self {
+        Self { k5, k6, k7: DEFAULT_K7, gamma: DEFAULT_GAMMA }
+    }
+}
+
+/// The six independent entries of a symmetric inertia matrix, `[xx, yy, zz, xy, xz, yz]`.
+pub fn inertia_entries(j: &Matrix3<f64>) -> [f64; 6] {
+    [j[(0, 0)], j[(1, 1)], j[(2, 2)], j[(0, 1)], j[(0, 2)], j[(1, 2)]]
+}
+
+#[inline]
+fn arr4(q: &Quat) -> [f64; 4] {
+    [q[0], q[1], q[2], q[3]]
+}
+
+#[inline]
+fn arr3(w: &Vector3<f64>) -> [f64; 3] {
+    [w[0], w[1], w[2]]
+}
+
+/// The table of built-in laws: `Variant = "name" => Type`, with the
+/// variant's doc. It makes [`LawKind`] (serde and clap spell it `name`),
+/// [`AttitudeLaw`] and their dispatch.
+macro_rules! builtin_laws {
+    ($( $(#[$doc:meta])* $kind:ident = $name:literal => $law:ident ),+ $(,)?) => {
+        /// The built-in attitude laws: the factory of [`AttitudeLaw`].
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+        #[non_exhaustive]
+        pub enum LawKind {
+            $(
+                $(#[$doc])*
+                #[serde(rename = $name)]
+                #[cfg_attr(feature = "cli", value(name = $name))]
+                $kind,
+            )+
+        }
+
+        impl LawKind {
+            /// Every built-in law.
+            pub const ALL: [LawKind; [$(stringify!($kind)),+].len()] = [$(LawKind::$kind),+];
+
+            /// The name used in configs, on the CLI and in reports.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(LawKind::$kind => $name,)+
+                }
+            }
+        }
+
+        /// One built-in law, of the kind [`AttitudeLaw::kind`] names.
+        // One law per run, held by value in the simulator's hot loop: a box
+        // would put every step behind a pointer and an allocation.
+        #[allow(clippy::large_enum_variant)]
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum AttitudeLaw {
+            $(
+                $(#[$doc])*
+                $kind($law),
+            )+
+        }
+
+        impl AttitudeLaw {
+            /// The law of `kind` with gains `k5`, `k6` and nominal inertia `j`
+            /// (kg m^2, body). The lag-aware law needs
+            /// [`AttitudeLaw::with_rotors`] too; without it (tau_m = 0) it
+            /// flies the corrected law.
+            pub fn new(kind: LawKind, k5: f64, k6: f64, j: &Matrix3<f64>) -> Self {
+                match kind {
+                    $(LawKind::$kind => AttitudeLaw::$kind($law::new(k5, k6, j)),)+
+                }
+            }
+
+            /// Which law.
+            pub fn kind(&self) -> LawKind {
+                match self {
+                    $(AttitudeLaw::$kind(_) => LawKind::$kind,)+
+                }
+            }
+        }
+
+        impl BackstepLaw for AttitudeLaw {
+            #[inline]
+            fn tau_b(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> Vector3<f64> {
+                match self {
+                    $(AttitudeLaw::$kind(l) => l.tau_b(q_b, w, q_d),)+
+                }
+            }
+
+            #[inline]
+            fn alpha1(&self, q_b: &Quat, q_d: &Quat) -> Vector3<f64> {
+                match self {
+                    $(AttitudeLaw::$kind(l) => l.alpha1(q_b, q_d),)+
+                }
+            }
+
+            #[inline]
+            fn inertia(&self) -> &[f64; 6] {
+                match self {
+                    $(AttitudeLaw::$kind(l) => l.inertia(),)+
+                }
+            }
+        }
+
+        impl AttitudeController for AttitudeLaw {
+            #[inline]
+            fn torque(&mut self, input: &AttitudeInput) -> Vector3<f64> {
+                match self {
+                    $(AttitudeLaw::$kind(l) => l.torque(input),)+
+                }
+            }
+
+            #[inline]
+            fn command(&mut self, input: &AttitudeInput) -> AttitudeCommand {
+                match self {
+                    $(AttitudeLaw::$kind(l) => l.command(input),)+
+                }
+            }
+
+            #[inline]
+            fn lyapunov(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> f64 {
+                match self {
+                    $(AttitudeLaw::$kind(l) => AttitudeController::lyapunov(l, q_b, w, q_d),)+
+                }
+            }
+        }
+    };
+}
+
+builtin_laws! {
+    /// Eq. 33 verbatim.
+    Paper = "paper" => PaperLaw,
+    /// The law re-derived in `proofs/` (negative V2_dot for any constant q_d).
+    Corrected = "corrected" => CorrectedLaw,
+    /// The corrected law with a third backstepping step through the rotor
+    /// lag (negative V3_dot while the rotor command is attainable).
+    LagAware = "lag-aware" => LagAwareLaw,
+}
+
+impl std::str::FromStr for LawKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        LawKind::ALL.into_iter().find(|l| l.name() == s).ok_or_else(|| {
+            let names: Vec<&str> = LawKind::ALL.iter().map(|l| LawKind::name(*l)).collect();
+            format!("unknown attitude law {s:?}; allowed: {}", names.join(", "))
+        })
+    }
+}
+
+impl AttitudeLaw {
+    /// The lag-aware law's third step (gains k7, gamma, the nominal mixer,
+    /// the motor time constant it assumes, s); the other laws have none and
+    /// are returned as they are.
+    pub fn with_rotors(self, k7: f64, gamma: f64, mixer: &MixerMatrix, tau_m: f64) -> Self {
+        match self {
+            AttitudeLaw::LagAware(l) => AttitudeLaw::LagAware(l.with_rotors(k7, gamma, mixer, tau_m)),
+            other => other,
+        }
+    }
+
+    /// The control torque tau_b (N m, body): [`BackstepLaw::tau_b`].
+    #[inline]
+    pub fn tau_b(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> Vector3<f64> {
+        BackstepLaw::tau_b(self, q_b, w, q_d)
+    }
+
+    /// The virtual control alpha1 (rad/s, body): [`BackstepLaw::alpha1`].
+    #[inline]
+    pub fn alpha1(&self, q_b: &Quat, q_d: &Quat) -> Vector3<f64> {
+        BackstepLaw::alpha1(self, q_b, q_d)
+    }
+
+    /// V2 (eq. 31): [`BackstepLaw::v2`].
+    #[inline]
+    pub fn v2(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> f64 {
+        BackstepLaw::v2(self, q_b, w, q_d)
+    }
+}
+
+impl AttitudeDesign for LawKind {
+    type Controller = AttitudeLaw;
+
+    fn name(&self) -> String {
+        LawKind::name(*self).to_string()
+    }
+
+    fn linearisation(&self) -> LawKind {
+        *self
+    }
+
+    fn controller(&self, gains: &AttitudeGains, vehicle: &Vehicle) -> AttitudeLaw {
+        AttitudeLaw::new(*self, gains.k5, gains.k6, &vehicle.inertia).with_rotors(
+            gains.k7,
+            gains.gamma,
+            vehicle.geometry.mixer(),
+            vehicle.tau_m,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quat;
+
+    /// At the equilibrium (q_b = q_d, w = 0) both laws command zero torque,
+    /// for either sign of q_d and any desired attitude.
+    #[test]
+    fn zero_torque_at_equilibrium() {
+        let j = Matrix3::new(0.0226, 0.0, 0.0, 0.0, 0.0222, 0.0, 0.0, 0.0, 0.0376);
+        for kind in [LawKind::Paper, LawKind::Corrected] {
+            let law = AttitudeLaw::new(kind, 12.0, 4.0, &j);
+            for q_d in [quat::identity(), quat::from_axis_angle(&Vector3::new(0.2, -0.4, 1.0), 0.7)] {
+                for sign in [1.0, -1.0] {
+                    let t = law.tau_b(&(q_d * sign), &Vector3::zeros(), &(q_d * sign));
+                    // z1 = 0 up to rounding of a unit-quaternion product (~1e-16),
+                    // scaled by gains up to k5 k6 = 48: 1e-13 is the rounding bound.
+                    assert!(t.norm() < 1e-13, "{kind:?}: {t}");
+                    assert!(law.v2(&(q_d * sign), &Vector3::zeros(), &(q_d * sign)).abs() < 1e-15);
+                }
+            }
+        }
+    }
+}
