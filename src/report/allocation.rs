@@ -61,13 +61,13 @@ fn failures(md: &mut String, scenario: &Scenario) -> Result<(), super::RenderErr
          {:.0}-{:.0} rpm, the weights above, exact allocator (`allocation::ranges`). Thrust: what it delivers for a \
          thrust beyond reach with zero torque demanded (the torques it then delivers need not be zero); torque ranges: delivered at the hover thrust {hover:.2} N for a demand beyond \
          reach on that axis alone; last column: the axes that give way (achieved off the demand by more than 1e-6 \
-         of the axis' full scale) when exactly hover is demanded. With the scenario's allocator `{}`{}. The hexa- and octocopter are rings with the \
-         vehicle's arm length {} m and rotor coefficients, spins alternating, rotor 1 on x_b.\n",
+         of the axis' full scale) when exactly hover is demanded. With the scenario's allocator `{name}`{note}. The hexa- and octocopter are rings with the \
+         vehicle's arm length {arm} m and rotor coefficients, spins alternating, rotor 1 on x_b.\n",
         v.speed_min * RAD_S_TO_RPM,
         v.speed_max * RAD_S_TO_RPM,
-        v.arm_length,
-        a.allocator.name(),
-        if a.allocator.preserves_torque_signs() {
+        arm = v.arm_length,
+        name = a.allocator.name(),
+        note = if a.allocator.preserves_torque_signs() {
             ", which never invents a torque: where no speeds give zero torque with thrust, hover's thrust gives way \
              instead (a quadrotor with a rotor out has only zero speeds for zero torque; `exact-wls` keeps thrust \
              and gives up yaw, which is what a rotor-failure controller that lets the vehicle spin needs)"
