@@ -363,8 +363,9 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
     /// quarter of [`Real::AXIS_TOLERANCE`] of their slackened bounds) the
     /// point is stationary with non-negative multipliers: the KKT point.
     ///
-    /// Per step: a system of at most 4 equations whose matrix is read from
-    /// the table of `a_j^T H^-1 a_l` ([`DualTables`]), and 4-vector updates.
+    /// Per step: products with the inverse of the active normals' Gram
+    /// matrix (read from the table of `a_j^T H^-1 a_l`, [`DualTables`], and
+    /// updated in place as constraints join and leave), and 4-vector updates.
     fn solve_dual(&self, tab: &DualTables<T>, d: &Wrench<T>) -> Option<RotorVector<T>> {
         let n = self.qp.n;
         let (lo, hi) = (&self.qp.lower, &self.qp.upper);
@@ -378,7 +379,8 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         {
             return Some(x8);
         }
-        let mut x: Vector4<T> = x8.fixed_rows::<4>(0).into_owned();
+        let x0: Vector4<T> = x8.fixed_rows::<4>(0).into_owned();
+        let mut x = x0;
         let ms = self.ms.fixed_view::<4, 4>(0, 0);
         // b_j of each constraint `a_j^T x <= b_j`, numbered as in [`DualTables`].
         let mut b = [T::zero(); DUAL_CONSTRAINTS];
@@ -394,34 +396,52 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
             (if j.is_multiple_of(2) { -along } else { along }) - b[j]
         };
         // The active set: constraint numbers and multipliers; the first `eq`
-        // are the fixed rotors' equalities. At most 4 entries.
+        // are the fixed rotors' equalities. At most 4 entries. `ginv` is the
+        // inverse of the active normals' Gram matrix `N^T H^-1 N`, kept up to
+        // date by the block-inverse formulas as constraints join and leave
+        // (its Schur complement on joining is the step's own `a_p^T z`), so
+        // no step factorises anything.
         let mut act = [0usize; 4];
         let mut u = [T::zero(); 4];
+        let mut ginv = [[T::zero(); 4]; 4];
         let (mut q, mut eq) = (0usize, 0usize);
-        // The step for adding p: (z, r, a_p^T z) with (N^T H^-1 N) r = N^T H^-1 a_p.
-        let direction = |act: &[usize; 4], q: usize, p: usize| -> Option<(Vector4<T>, [T; 4], T)> {
-            let mut sys = [[T::zero(); 4]; 4];
-            let mut r = [T::zero(); 4];
+        // Bit j: constraint j is active.
+        let mut active = 0u16;
+        // The step for adding p: (z, r, a_p^T z) with r = (N^T H^-1 N)^-1 N^T H^-1 a_p.
+        let direction = |act: &[usize; 4], ginv: &[[T; 4]; 4], q: usize, p: usize| -> (Vector4<T>, [T; 4], T) {
+            let mut g = [T::zero(); 4];
             for a in 0..q {
-                for c in 0..q {
-                    sys[a][c] = tab.gram[act[a]][act[c]];
-                }
-                r[a] = tab.gram[act[a]][p];
+                g[a] = tab.gram[act[a]][p];
             }
-            cholesky_solve(&mut sys, &mut r, q)?;
+            let mut r = [T::zero(); 4];
             let mut z = tab.h_inv_normal[p];
             let mut az = tab.gram[p][p];
             for a in 0..q {
+                for c in 0..q {
+                    r[a] += ginv[a][c] * g[c];
+                }
                 z -= tab.h_inv_normal[act[a]] * r[a];
-                az -= tab.gram[act[a]][p] * r[a];
+                az -= g[a] * r[a];
             }
-            Some((z, r, az))
+            (z, r, az)
+        };
+        // p joins with Schur complement `az`: the bordered inverse.
+        let join = |ginv: &mut [[T; 4]; 4], q: usize, r: &[T; 4], az: T| {
+            let inv = T::one() / az;
+            for a in 0..q {
+                for c in 0..q {
+                    ginv[a][c] += r[a] * r[c] * inv;
+                }
+                ginv[a][q] = -r[a] * inv;
+                ginv[q][a] = -r[a] * inv;
+            }
+            ginv[q][q] = inv;
         };
         for i in 0..n {
             if lo[i] == hi[i] {
                 let p = 2 * i;
-                let (z, r, az) = direction(&act, q, p)?;
-                if az <= T::zero() {
+                let (z, r, az) = direction(&act, &ginv, q, p);
+                if !(az > T::zero()) {
                     return None;
                 }
                 let t = slack(&x, p) / az;
@@ -429,7 +449,9 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 for a in 0..q {
                     u[a] -= t * r[a];
                 }
+                join(&mut ginv, q, &r, az);
                 (act[q], u[q]) = (p, t);
+                active |= 1 << p;
                 q += 1;
                 eq += 1;
             }
@@ -444,7 +466,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
             // The most violated constraint not in the active set.
             let mut pick: Option<(usize, T)> = None;
             let mut consider = |j: usize, s: T, tol: T, scale: T| {
-                if s > tol && !act[..q].contains(&j) {
+                if s > tol && active & (1 << j) == 0 {
                     let rel = s / scale;
                     if pick.is_none_or(|(_, w)| rel > w) {
                         pick = Some((j, rel));
@@ -464,6 +486,47 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 consider(7 + 2 * k, w[k] - ahi[k], axis_tol * scale, scale);
             }
             let Some((p, _)) = pick else {
+                // Settled: the point of the final active set, computed afresh
+                // from the unconstrained optimum so that the rounding of the
+                // steps does not stay in the answer: `x = x0 - H^-1 N lambda`,
+                // `(N^T H^-1 N) lambda = N^T x0 - b_A`, solved with the updated
+                // inverse and one step of iterative refinement against the
+                // table's own Gram matrix (so the inverse's rounding is
+                // squared, not kept).
+                if q > 0 {
+                    let mut rhs = [T::zero(); 4];
+                    for a in 0..q {
+                        rhs[a] = slack(&x0, act[a]);
+                    }
+                    let apply = |m: &[[T; 4]; 4], v: &[T; 4]| -> [T; 4] {
+                        let mut out = [T::zero(); 4];
+                        for a in 0..q {
+                            for c in 0..q {
+                                out[a] += m[a][c] * v[c];
+                            }
+                        }
+                        out
+                    };
+                    let mut lambda = apply(&ginv, &rhs);
+                    let mut gram = [[T::zero(); 4]; 4];
+                    for a in 0..q {
+                        for c in 0..q {
+                            gram[a][c] = tab.gram[act[a]][act[c]];
+                        }
+                    }
+                    let g_lambda = apply(&gram, &lambda);
+                    let mut residual = [T::zero(); 4];
+                    for a in 0..q {
+                        residual[a] = g_lambda[a] - rhs[a];
+                    }
+                    let correction = apply(&ginv, &residual);
+                    let mut refined = x0;
+                    for a in 0..q {
+                        lambda[a] -= correction[a];
+                        refined -= tab.h_inv_normal[act[a]] * lambda[a];
+                    }
+                    x = refined;
+                }
                 let mut out = RotorVector::zeros();
                 out.fixed_rows_mut::<4>(0).copy_from(&x);
                 return Some(out);
@@ -474,7 +537,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 if steps > 4 * DUAL_CONSTRAINTS {
                     return None;
                 }
-                let (z, r, az) = direction(&act, q, p)?;
+                let (z, r, az) = direction(&act, &ginv, q, p);
                 // Partial step: the first active inequality whose multiplier reaches zero.
                 let mut t1: Option<(T, usize)> = None;
                 for a in eq..q {
@@ -502,14 +565,37 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                         if q == 4 {
                             return None;
                         }
+                        join(&mut ginv, q, &r, az);
                         (act[q], u[q]) = (p, up);
+                        active |= 1 << p;
                         q += 1;
                         break;
                     }
-                    Some(a) => {
+                    Some(k) => {
+                        // k leaves: the inverse of the Gram matrix without
+                        // its row and column, then the last entry moves to k.
+                        let pivot = ginv[k][k];
+                        if !(pivot > T::zero()) {
+                            return None;
+                        }
+                        for a in 0..q {
+                            for c in 0..q {
+                                if a != k && c != k {
+                                    ginv[a][c] -= ginv[a][k] * ginv[k][c] / pivot;
+                                }
+                            }
+                        }
+                        active &= !(1 << act[k]);
                         q -= 1;
-                        act[a] = act[q];
-                        u[a] = u[q];
+                        act[k] = act[q];
+                        u[k] = u[q];
+                        for c in 0..=q {
+                            ginv[k][c] = ginv[q][c];
+                        }
+                        for a in 0..=q {
+                            ginv[a][k] = ginv[a][q];
+                        }
+                        ginv[k][k] = ginv[q][q];
                     }
                 }
             }
@@ -1004,51 +1090,6 @@ impl<T: Real> DualTables<T> {
             gram: core::array::from_fn(|j| core::array::from_fn(|l| T::of(normal(j).dot(&hn[l])))),
         }
     }
-}
-
-/// Solve `G r = rhs` in place for the `m x m` (`m <= 4`) symmetric positive
-/// definite `G` by Cholesky; `None` when a pivot is not positive beyond
-/// rounding (the active normals would not be independent).
-#[allow(clippy::needless_range_loop)]
-fn cholesky_solve<T: Real>(g: &mut [[T; 4]; 4], rhs: &mut [T; 4], m: usize) -> Option<()> {
-    let mut big = T::zero();
-    for i in 0..m {
-        big = big.max(g[i][i]);
-    }
-    let eps = big * T::of(1e-12);
-    for j in 0..m {
-        let mut d = g[j][j];
-        for k in 0..j {
-            d -= g[j][k] * g[j][k];
-        }
-        if !d.is_finite() || d <= eps {
-            return None;
-        }
-        let l = d.sqrt();
-        g[j][j] = l;
-        for i in j + 1..m {
-            let mut s = g[i][j];
-            for k in 0..j {
-                s -= g[i][k] * g[j][k];
-            }
-            g[i][j] = s / l;
-        }
-    }
-    for i in 0..m {
-        let mut s = rhs[i];
-        for k in 0..i {
-            s -= g[i][k] * rhs[k];
-        }
-        rhs[i] = s / g[i][i];
-    }
-    for i in (0..m).rev() {
-        let mut s = rhs[i];
-        for k in i + 1..m {
-            s -= g[k][i] * rhs[k];
-        }
-        rhs[i] = s / g[i][i];
-    }
-    Some(())
 }
 
 /// KKT violation (scaled variable; axes relative to full scale) below which
