@@ -163,13 +163,13 @@ impl SpecArg {
 
 /// Settings shared by the commands that run many simulations.
 #[derive(clap::Args, Clone)]
-struct StudyArgs {
+pub(crate) struct StudyArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
-    threads: Option<usize>,
+    pub threads: Option<usize>,
     /// No progress bar.
     #[arg(long)]
-    quiet: bool,
+    pub quiet: bool,
 }
 
 /// Choices of the commands that fly the vehicle once.

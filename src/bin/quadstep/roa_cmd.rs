@@ -15,7 +15,7 @@ use quadstep::study::roa::lag::{
 use quadstep::study::roa::saturated::{AllocatorModel, SAT_KIND, SatCertificate, check_sat};
 use quadstep::study::roa::{Certificate, FREE_KIND, RoaProblem, SearchSettings, check};
 
-use super::{ConfigArg, progress_bar, say_line, start_threads};
+use super::{ConfigArg, StudyArgs, progress_bar, say_line, start_threads};
 
 /// The largest certificate file read (bytes).
 const MAX_CERTIFICATE_BYTES: u64 = 256 << 20;
@@ -424,24 +424,20 @@ pub struct ReportArgs {
     /// Output directory.
     #[arg(long, default_value = "reports/roa")]
     pub out: PathBuf,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub study: StudyArgs,
 }
 
 pub fn report_roa(a: &ReportArgs) -> Result<()> {
     let sc = a.config.load()?;
     let dir = ReportDir::prepare(&a.out, &a.config.inputs())?;
-    start_threads(a.threads)?;
+    start_threads(a.study.threads)?;
     let s = StudySettings::default();
     let g = sc.gain_region();
     // The cell, the samples, two slices, the lag-aware cell with its slices; two sweeps and the certified cells; the
     // lag-aware sweep and its sub-grid.
     let (n, sub) = (g.k5_points * g.k6_points, g.k5_points.div_ceil(s.sat_every) * g.k6_points.div_ceil(s.sat_every));
-    let bar = progress_bar(a.quiet, (6 + 3 * n + sub) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
+    let bar = progress_bar(a.study.quiet, (6 + 3 * n + sub) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
     let start = std::time::Instant::now();
     let study = roa_study(&sc, &s, &|| bar.inc(1))?;
     bar.finish_and_clear();

@@ -14,7 +14,7 @@ use quadstep::study::tune::{
 };
 use quadstep::study::verify::clopper_pearson_upper;
 
-use super::{ConfigArg, open_output, progress_bar, say_line, start_threads};
+use super::{ConfigArg, StudyArgs, open_output, progress_bar, say_line, start_threads};
 
 /// The most held-out simulations per search.
 pub const MAX_HELD_OUT: usize = 10_000_000;
@@ -104,12 +104,8 @@ pub struct TuneArgs {
     /// Where the tuned scenario file is written.
     #[arg(long, default_value = "tuned.toml")]
     pub out: PathBuf,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub study: StudyArgs,
 }
 
 /// Parse `NAME=LO:HI`.
@@ -236,10 +232,11 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
     inputs.extend(a.spec.as_deref());
     // Refuse to overwrite an input before any work is done.
     let out = open_output(&a.out, &inputs)?;
-    start_threads(a.threads)?;
+    start_threads(a.study.threads)?;
     let start = std::time::Instant::now();
     let total = (e.budget + 2 * (e.held_out + e.held_out_cmaes)) as u64;
-    let bar = progress_bar(a.quiet, total, "{bar:40} {pos}/{len} gain evaluations and held-out simulations, eta {eta}");
+    let bar =
+        progress_bar(a.study.quiet, total, "{bar:40} {pos}/{len} gain evaluations and held-out simulations, eta {eta}");
     let t = tune::tune(&space, &options, &|| bar.inc(1))?;
     let tuned_sc = space.scenario.with(&t.overrides())?;
     let seed = held_out_seed(e.seed);
@@ -333,12 +330,8 @@ pub struct ReportArgs {
     /// Output directory.
     #[arg(long, default_value = "reports/tuning")]
     pub out: PathBuf,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub study: StudyArgs,
 }
 
 /// The most cases one tuning report may run.
@@ -368,7 +361,7 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
     let mut inputs = a.config.inputs();
     inputs.extend(a.spec.as_deref());
     let dir = ReportDir::prepare(&a.out, &inputs)?;
-    start_threads(a.threads)?;
+    start_threads(a.study.threads)?;
     let budget = HeldOutBudget { random: e.held_out, cmaes: e.held_out_cmaes };
     let g = input.gain_region();
     let per_case = e.budget
@@ -376,7 +369,7 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
         + 2 * input.monte_carlo().runs * input.mission().speeds.len()
         + g.k5_points * g.k6_points;
     let bar = progress_bar(
-        a.quiet,
+        a.study.quiet,
         (per_case * laws.len() * a.tau_m.len()) as u64,
         "{bar:40} {pos}/{len} at most, eta {eta}",
     );

@@ -13,7 +13,7 @@ use quadstep::spec::SpecSet;
 use quadstep::study::Shard;
 use quadstep::study::verify::{self, Method, Problem, Search, Stop, VerifyShard};
 
-use super::{ConfigArg, MAX_SHARD_BYTES, SpecArg, open_output, progress_bar, say_line, start_threads};
+use super::{ConfigArg, MAX_SHARD_BYTES, SpecArg, StudyArgs, open_output, progress_bar, say_line, start_threads};
 
 pub use verify::MAX_BUDGET;
 /// The most trials one verify call may run.
@@ -64,12 +64,8 @@ pub struct VerifyArgs {
     /// Directory of the shard result files.
     #[arg(long, default_value = "shards")]
     pub out: PathBuf,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub study: StudyArgs,
 }
 
 fn load(config: &ConfigArg, spec: &SpecArg) -> Result<(Scenario, SpecSet)> {
@@ -146,11 +142,11 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
         None => (None, None),
     };
     problem.check_space()?;
-    start_threads(a.threads)?;
+    start_threads(a.study.threads)?;
     // One nominal run gives each requirement's scale (it is not counted in the budget).
     let scales = problem.scales()?;
     let total = (a.budget * a.trials) as u64;
-    let bar = progress_bar(a.quiet, total, "{bar:40} {pos}/{len} simulations, eta {eta}");
+    let bar = progress_bar(a.study.quiet, total, "{bar:40} {pos}/{len} simulations, eta {eta}");
     if a.trials > 1 {
         let t = verify::trials(&problem, &scales, method, a.budget, a.trials, a.seed, &|| bar.inc(1))?;
         bar.finish_and_clear();
@@ -451,12 +447,8 @@ pub struct ReportArgs {
     /// Output directory.
     #[arg(long, default_value = "reports/verification")]
     pub out: PathBuf,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub study: StudyArgs,
 }
 
 pub fn report_verification(a: &ReportArgs) -> Result<()> {
@@ -488,7 +480,7 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
     for &law in &laws {
         Problem::new(&sc, &specs, law).check_space()?;
     }
-    start_threads(a.threads)?;
+    start_threads(a.study.threads)?;
     let settings = Settings {
         trials: a.trials,
         budget: a.budget,
@@ -499,7 +491,7 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
     };
     // Trials stop at their first counterexample, so this is an upper bound of the work.
     let total = (allocators.len() * laws.len() * (3 * a.trials * a.budget + a.budget + a.samples)) as u64;
-    let bar = progress_bar(a.quiet, total, "{bar:40} {pos}/{len} simulations at most, eta {eta}");
+    let bar = progress_bar(a.study.quiet, total, "{bar:40} {pos}/{len} simulations at most, eta {eta}");
     let start = std::time::Instant::now();
     let out_dir = a.out.display().to_string();
     let results = campaign(
