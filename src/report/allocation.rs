@@ -5,16 +5,12 @@
 
 use std::fmt::Write as _;
 
-use nalgebra::Vector3;
-
-use crate::allocation::{
-    AllocStatus, AllocatorKind, ExactSolver, Rotor, RotorGeometry, RotorLimits, Spin, Wrench, ranges,
-};
+use crate::allocation::{AllocStatus, AllocatorKind, Wrench};
 use crate::control::LawKind;
 use crate::params::Scenario;
 use crate::report::output::{ReportFile, code_block};
 use crate::report::svg::{Axes, Svg};
-use crate::study::allocation::{AllocationStudy, KINDS, LoopCell, LoopTable, SIGN_DEMANDS, SignCounts};
+use crate::study::allocation::{AllocationStudy, HoverShare, KINDS, LoopCell, LoopTable, SIGN_DEMANDS, SignCounts};
 use crate::units::RAD_S_TO_RPM;
 
 const COLORS: [&str; 4] = ["#1f5fbf", "#7fb3ff", "#d2462d", "#2a9d3a"];
@@ -30,28 +26,9 @@ const SWEEPS: [&str; 6] = [
 
 const AXIS_NAMES: [&str; 4] = ["thrust", "roll", "pitch", "yaw"];
 
-/// A ring of `n` rotors at the scenario's arm length, alternating spins
-/// (rotor 1 on x_b, clockwise), with the scenario's coefficients.
-fn ring(scenario: &Scenario, n: usize) -> Result<RotorGeometry, crate::allocation::geometry::GeometryError> {
-    let v = scenario.vehicle();
-    let (k_f, k_tau) = (v.geometry.rotors()[0].k_f, v.geometry.rotors()[0].k_tau);
-    let rotors = (0..n)
-        .map(|i| {
-            let a = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
-            Rotor {
-                position: Vector3::new(v.arm_length * a.cos(), v.arm_length * a.sin(), 0.0),
-                spin: if i % 2 == 0 { Spin::Cw } else { Spin::Ccw },
-                k_f,
-                k_tau,
-            }
-        })
-        .collect::<Vec<_>>();
-    RotorGeometry::new(&rotors)
-}
-
 /// The rotor-failure section: each single failure of the scenario's vehicle
 /// and of a hexa- and an octocopter ring with the same arms and rotors.
-fn failures(md: &mut String, scenario: &Scenario) -> Result<(), super::RenderError> {
+fn failures(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
     let v = scenario.vehicle();
     let a = scenario.allocation();
     let hover = v.mass * v.gravity;
@@ -79,54 +56,41 @@ fn failures(md: &mut String, scenario: &Scenario) -> Result<(), super::RenderErr
         md,
         "| vehicle | rotor out | thrust at full demand (N) | roll (N m) | pitch (N m) | yaw (N m) | at hover, gives way |\n|---|---|---|---|---|---|---|"
     );
-    let layouts = [
-        ("scenario's vehicle", v.geometry.clone()),
-        ("hexacopter", ring(scenario, 6)?),
-        ("octocopter", ring(scenario, 8)?),
-    ];
-    for (name, g) in &layouts {
-        let all = RotorLimits::uniform(g.len(), v.speed_min, v.speed_max);
-        for out in std::iter::once(None).chain((0..g.len()).map(Some)) {
-            let limits = out.map_or(all, |i| all.with_failed(i));
-            let r = ranges(g, a.weights, a.regularization, &limits, a.allocator.torque_bounds(), hover)?;
-            let gave = r.hover_gives_way.to_string();
-            let _ = writeln!(
-                md,
-                "| {name} ({} rotors) | {} | {:.2} | {:.3} to {:.3} | {:.3} to {:.3} | {:.3} to {:.3} | {} |",
-                g.len(),
-                out.map_or("none".to_string(), |i| format!("{}", i + 1)),
-                r.thrust_max,
-                r.roll.0,
-                r.roll.1,
-                r.pitch.0,
-                r.pitch.1,
-                r.yaw.0,
-                r.yaw.1,
-                if gave.is_empty() { "none".to_string() } else { gave }
-            );
-        }
+    for row in &st.rotor_out {
+        let r = &row.ranges;
+        let gave = r.hover_gives_way.to_string();
+        let _ = writeln!(
+            md,
+            "| {} ({} rotors) | {} | {:.2} | {:.3} to {:.3} | {:.3} to {:.3} | {:.3} to {:.3} | {} |",
+            row.vehicle,
+            row.rotors,
+            row.out.map_or("none".to_string(), |i| format!("{}", i + 1)),
+            r.thrust_max,
+            r.roll.0,
+            r.roll.1,
+            r.pitch.0,
+            r.pitch.1,
+            r.yaw.0,
+            r.yaw.1,
+            if gave.is_empty() { "none".to_string() } else { gave }
+        );
     }
     // Which axis carries the loss at hover with rotor 1 out, soft and near-strict weights.
-    let all = RotorLimits::uniform(v.geometry.len(), v.speed_min, v.speed_max).with_failed(0);
-    let share = |w: [f64; 4]| -> Result<(String, &'static str), crate::allocation::AllocationError> {
-        let mut s = ExactSolver::with_limits(&v.geometry, w, a.regularization, &all)?;
-        let r = s.allocate(&Wrench::new(hover, 0.0, 0.0, 0.0))?;
-        let e = r.wrench - r.demanded;
-        let rel: Vec<f64> = (0..4).map(|k| 100.0 * e[k].abs() / s.qp().axis_scale[k]).collect();
+    let share = |h: &HoverShare| -> (String, &'static str) {
+        let rel = h.percent;
         let most = (0..4).max_by(|&i, &j| rel[i].total_cmp(&rel[j])).map_or("none", |k| AXIS_NAMES[k]);
         let text =
             format!("thrust {:.2e} %, roll {:.2e} %, pitch {:.2e} %, yaw {:.2e} %", rel[0], rel[1], rel[2], rel[3]);
-        Ok((text, most))
+        (text, most)
     };
-    let strict = [a.weights[0] * 10.0, a.weights[1] * 100.0, a.weights[2] * 100.0, a.weights[3] * 0.01];
-    let ((soft, soft_most), (hard, hard_most)) = (share(a.weights)?, share(strict)?);
+    let strict = st.hover_shares[1].weights;
+    let ((soft, soft_most), (hard, hard_most)) = (share(&st.hover_shares[0]), share(&st.hover_shares[1]));
     let _ = writeln!(
         md,
         "\nWith rotor 1 of the scenario's vehicle out and `exact-wls`, hover's error relative to each axis' full scale is {soft} with \
          the weights above ({soft_most} gives way most; soft priorities let the other axes share the loss). With \
          near-strict weights {strict:?} it is {hard} ({hard_most} gives way most)."
     );
-    Ok(())
 }
 
 fn fmt_wrench(x: &Wrench) -> String {
@@ -410,7 +374,7 @@ pub fn render(scenario: &Scenario, st: &AllocationStudy, command: &str) -> Resul
         loss(3, 1),
         loss(3, 0)
     );
-    failures(&mut md, scenario)?;
+    failures(&mut md, scenario, st);
     let _ = writeln!(md, "\n## Every demand\n");
     let _ = writeln!(
         md,

@@ -4,8 +4,13 @@
 
 use rayon::prelude::*;
 
+use nalgebra::Vector3;
+
 use super::StudyError;
-use crate::allocation::{AXIS_TOLERANCE, AllocStatus, Allocator, AllocatorKind, RotorVector, Wrench, standard_demands};
+use crate::allocation::{
+    AXIS_TOLERANCE, AllocStatus, Allocator, AllocatorKind, AttainableRanges, ExactSolver, Rotor, RotorGeometry,
+    RotorLimits, RotorVector, Spin, Wrench, ranges, standard_demands,
+};
 use crate::control::LawKind;
 use crate::params::{Override, Scenario};
 use crate::sim::SimError;
@@ -238,6 +243,12 @@ pub struct AllocationStudy {
     pub signs: Vec<SignCounts>,
     /// The closed-loop table.
     pub table: LoopTable,
+    /// Each single rotor failure of the scenario's vehicle and of a hexa-
+    /// and an octocopter ring with its arms and rotors ([`rotor_out`]).
+    pub rotor_out: Vec<RotorOutRow>,
+    /// Hover's error with rotor 1 of the scenario's vehicle out, with the
+    /// scenario's weights and with near-strict ones ([`hover_share`]).
+    pub hover_shares: [HoverShare; 2],
     /// Wall time of the whole study (s) and the threads it ran on.
     pub wall: f64,
     /// Worker threads.
@@ -305,9 +316,101 @@ pub fn study(scenario: &Scenario) -> Result<AllocationStudy, StudyError> {
         signs_400,
         signs,
         table,
+        rotor_out: rotor_out(scenario)?,
+        hover_shares: [
+            hover_share(scenario, a.weights).map_err(alloc_err)?,
+            hover_share(scenario, strict_weights(a.weights)).map_err(alloc_err)?,
+        ],
         wall: start.elapsed().as_secs_f64(),
         threads: rayon::current_num_threads(),
     })
+}
+
+/// One row of the rotor-out table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RotorOutRow {
+    /// Which vehicle: the scenario's, or a ring of 6 or 8 rotors.
+    pub vehicle: &'static str,
+    /// Its rotor count.
+    pub rotors: usize,
+    /// The rotor held at 0 rpm (0-based), or none.
+    pub out: Option<usize>,
+    /// What the scenario's allocator can still deliver.
+    pub ranges: AttainableRanges,
+}
+
+/// A ring of `n` rotors at the scenario's arm length, alternating spins
+/// (rotor 1 on x_b, clockwise), with the scenario's coefficients.
+pub fn ring(scenario: &Scenario, n: usize) -> Result<RotorGeometry, crate::allocation::geometry::GeometryError> {
+    let v = scenario.vehicle();
+    let (k_f, k_tau) = (v.geometry.rotors()[0].k_f, v.geometry.rotors()[0].k_tau);
+    let rotors = (0..n)
+        .map(|i| {
+            let a = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
+            Rotor {
+                position: Vector3::new(v.arm_length * a.cos(), v.arm_length * a.sin(), 0.0),
+                spin: if i % 2 == 0 { Spin::Cw } else { Spin::Ccw },
+                k_f,
+                k_tau,
+            }
+        })
+        .collect::<Vec<_>>();
+    RotorGeometry::new(&rotors)
+}
+
+/// Each single rotor failure (held at 0 rpm, `RotorLimits::with_failed`, the
+/// others at the scenario's speed range) of the scenario's vehicle and of a
+/// hexa- and an octocopter ring: the thrust and torque ranges left at the
+/// hover thrust ([`ranges`]) with the scenario's allocator's objective.
+pub fn rotor_out(scenario: &Scenario) -> Result<Vec<RotorOutRow>, StudyError> {
+    let v = scenario.vehicle();
+    let a = scenario.allocation();
+    let hover = v.mass * v.gravity;
+    let geometry_err =
+        |e: crate::allocation::geometry::GeometryError| StudyError::Search(format!("ring geometry: {e}"));
+    let layouts = [
+        ("scenario's vehicle", v.geometry.clone()),
+        ("hexacopter", ring(scenario, 6).map_err(geometry_err)?),
+        ("octocopter", ring(scenario, 8).map_err(geometry_err)?),
+    ];
+    let mut rows = Vec::new();
+    for (vehicle, g) in &layouts {
+        let all = RotorLimits::uniform(g.len(), v.speed_min, v.speed_max);
+        for out in std::iter::once(None).chain((0..g.len()).map(Some)) {
+            let limits = out.map_or(all, |i| all.with_failed(i));
+            let r = ranges(g, a.weights, a.regularization, &limits, a.allocator.torque_bounds(), hover)
+                .map_err(|e| StudyError::Search(format!("allocation: {e}")))?;
+            rows.push(RotorOutRow { vehicle, rotors: g.len(), out, ranges: r });
+        }
+    }
+    Ok(rows)
+}
+
+/// Hover's error on each axis with one rotor out, relative to the axis' full scale.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoverShare {
+    /// The weights `[thrust, roll, pitch, yaw]` of the `exact-wls` objective.
+    pub weights: [f64; 4],
+    /// |achieved - demanded| per axis, % of full scale.
+    pub percent: [f64; 4],
+}
+
+/// Near-strict priorities: thrust x10, roll and pitch x100, yaw x0.01.
+pub fn strict_weights(w: [f64; 4]) -> [f64; 4] {
+    [w[0] * 10.0, w[1] * 100.0, w[2] * 100.0, w[3] * 0.01]
+}
+
+/// Which axis carries the loss at hover with rotor 1 of the scenario's
+/// vehicle out, for the unbounded objective (`exact-wls`) with `weights`.
+pub fn hover_share(scenario: &Scenario, weights: [f64; 4]) -> Result<HoverShare, crate::allocation::AllocationError> {
+    let v = scenario.vehicle();
+    let a = scenario.allocation();
+    let hover = v.mass * v.gravity;
+    let all = RotorLimits::uniform(v.geometry.len(), v.speed_min, v.speed_max).with_failed(0);
+    let mut s = ExactSolver::with_limits(&v.geometry, weights, a.regularization, &all)?;
+    let r = s.allocate(&Wrench::new(hover, 0.0, 0.0, 0.0))?;
+    let e = r.wrench - r.demanded;
+    Ok(HoverShare { weights, percent: std::array::from_fn(|k| 100.0 * e[k].abs() / s.qp().axis_scale[k]) })
 }
 
 #[cfg(test)]
