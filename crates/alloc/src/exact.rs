@@ -441,7 +441,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
             if lo[i] == hi[i] {
                 let p = 2 * i;
                 let (z, r, az) = direction(&act, &ginv, q, p);
-                if !(az > T::zero()) {
+                if az.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
                     return None;
                 }
                 let t = slack(&x, p) / az;
@@ -575,7 +575,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                         // k leaves: the inverse of the Gram matrix without
                         // its row and column, then the last entry moves to k.
                         let pivot = ginv[k][k];
-                        if !(pivot > T::zero()) {
+                        if pivot.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
                             return None;
                         }
                         for a in 0..q {
@@ -589,11 +589,9 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                         q -= 1;
                         act[k] = act[q];
                         u[k] = u[q];
-                        for c in 0..=q {
-                            ginv[k][c] = ginv[q][c];
-                        }
-                        for a in 0..=q {
-                            ginv[a][k] = ginv[a][q];
+                        ginv[k] = ginv[q];
+                        for row in ginv.iter_mut().take(q + 1) {
+                            row[k] = row[q];
                         }
                         ginv[k][k] = ginv[q][q];
                     }
