@@ -662,7 +662,7 @@ fn gains_section(md: &mut String, study: &RoaStudy) -> Result<String, RenderErro
         ordinal(g.sat_every),
         study.settings.grid.sat.max_boxes,
         g.seconds,
-        rayon::current_num_threads(),
+        study.threads,
         g.sweep_seconds,
         100.0 * q(0.5),
         100.0 * q(0.05),
@@ -782,7 +782,7 @@ fn lag_section(
         } else {
             gap(study.settings.lag.rel_gap)
         },
-        rayon::current_num_threads(),
+        study.threads,
         lv / study.cell.free.certificate.level,
         x[0],
         x[1],
@@ -933,7 +933,7 @@ fn lag_section(
             pts.len(),
             study.settings.grid_lag.max_boxes,
             lg.seconds,
-            rayon::current_num_threads(),
+            study.threads,
             sw.tau_m * 1e3,
             lg.sweep_seconds,
             best(false),

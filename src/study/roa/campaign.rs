@@ -429,6 +429,8 @@ pub struct RoaStudy {
     pub settings: StudySettings,
     /// The lag-aware law at the scenario's gains (`None` when the scenario has no motor lag).
     pub lag: Option<LagCell>,
+    /// The worker threads it ran on (what the report prints beside its times).
+    pub threads: usize,
 }
 
 /// Settings of the whole study.
@@ -521,7 +523,17 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
     } else {
         None
     };
-    Ok(RoaStudy { cell, ideal, realistic, samples, slices, grid, settings: *s, lag })
+    Ok(RoaStudy {
+        cell,
+        ideal,
+        realistic,
+        samples,
+        slices,
+        grid,
+        settings: *s,
+        lag,
+        threads: rayon::current_num_threads(),
+    })
 }
 
 /// The largest roll (or pitch) torque at hover with the other axes at zero
