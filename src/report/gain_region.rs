@@ -11,7 +11,7 @@ use crate::report::output::{ReportFile, code_block};
 use crate::report::svg::{Axes, Svg, blues};
 use crate::report::table::{self, Fixed, Hex, Plain};
 use crate::study::gain_region::{
-    CONVERGED_HOLD_S, CONVERGED_PHI_DEG, CONVERGED_RATE, Cell, HOLD_POINT, Sweep, initial_conditions,
+    CONVERGED_HOLD_S, CONVERGED_PHI_DEG, CONVERGED_RATE, Cell, GainRegionStudy, HOLD_POINT, Sweep, initial_conditions,
 };
 use crate::study::margins::Margins;
 use crate::units::RAD_S_TO_RPM;
@@ -141,14 +141,8 @@ struct CellRow<'a> {
 }
 
 /// The report's files (README.md, one heatmap per sweep, cells.csv).
-pub fn render(
-    scenario: &Scenario,
-    sweeps: &[Sweep],
-    mismatch: &[Sweep],
-    margins: &[(String, f64, [Margins; 3])],
-    wall_seconds: f64,
-    command: &str,
-) -> Result<Vec<ReportFile>, RenderError> {
+pub fn render(scenario: &Scenario, study: &GainRegionStudy, command: &str) -> Result<Vec<ReportFile>, RenderError> {
+    let GainRegionStudy { sweeps, mismatch, margins, wall_seconds, threads, .. } = study;
     if sweeps.is_empty() {
         return Err(RenderError::Empty);
     }
@@ -191,7 +185,7 @@ pub fn render(
         CONVERGED_RATE,
         CONVERGED_HOLD_S,
         scenario.sim().control_rate_hz,
-        rayon::current_num_threads()
+        threads
     );
     let _ = writeln!(md, "Initial conditions (error of q_b from the hover q_d, initial rate, heading):\n");
     for ic in initial_conditions(g.initial_conditions, g.seed) {
@@ -317,7 +311,8 @@ pub fn render(
             let shown = |x: f64, d: usize| if x.is_finite() { format!("{x:.d$}") } else { "inf".to_string() };
             let _ = writeln!(
                 md,
-                "| {law} | {} | {} | {} | {} | {} | {} | [{}, {}] | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | [{}, {}] | {} |",
+                law.name(),
                 tau * 1000.0,
                 if gm.is_finite() { format!("{gm:.2} ({:.1} dB)", 20.0 * gm.log10()) } else { "inf".into() },
                 shown(pm, 1),

@@ -505,7 +505,7 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
                 r.steps,
                 r.wall_seconds,
                 r.steps as f64 / r.wall_seconds / 1e6,
-                rayon::current_num_threads()
+                if r.threads == 0 { "an unrecorded number of".to_string() } else { r.threads.to_string() }
             );
         }
     }

@@ -20,8 +20,8 @@ use crate::params::{Override, Scenario};
 use crate::plant::PlantState;
 use crate::quat::{self, Quat};
 use crate::sim::{Hold, SimError, Uncertainty};
-use crate::study::StudyError;
 use crate::study::linear::{self, LinearCell};
+use crate::study::{Progress, StudyError};
 
 /// The hover point every cell holds (m, inertial).
 pub const HOLD_POINT: [f64; 3] = [0.0, 0.0, 10.0];
@@ -341,4 +341,92 @@ pub fn sweep_mismatched<D: AttitudeDesign>(
         })
         .collect::<Result<Vec<Cell>, StudyError>>()?;
     Ok(Sweep { law: design.name(), tau_m, assumed_tau_m, k5: k5s, k6: k6s, cells })
+}
+
+/// Motor time constants (s) the lag-aware law is made for in the campaign's
+/// sensitivity sweeps, each flown on plants with [`MISMATCH_RATIOS`] times it.
+pub const MISMATCH_ASSUMED: [f64; 2] = [0.02, 0.05];
+/// True/assumed motor-lag ratios of the sensitivity sweeps.
+pub const MISMATCH_RATIOS: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
+
+/// What `quadstep gain-region` flew: every (tau_m, law) sweep, the
+/// lag-aware law's sensitivity to a wrong tau_m, and the margins.
+#[derive(Debug, Clone)]
+pub struct GainRegionStudy {
+    /// One sweep per (tau_m of the scenario, law), tau_m-major.
+    pub sweeps: Vec<Sweep>,
+    /// With the lag-aware law among the laws: per (assumed, true) pair of
+    /// [`MISMATCH_ASSUMED`] x [`MISMATCH_RATIOS`], the lag-aware law made
+    /// for the assumed lag, then the corrected law, both on the true plant.
+    pub mismatch: Vec<Sweep>,
+    /// Stability margins at the scenario's gains per (law, tau_m).
+    pub margins: Vec<(LawKind, f64, [crate::study::margins::Margins; 3])>,
+    /// Sensitivity sweeps that repeat a sweep already flown (same law, plant
+    /// and assumed lag: the same deterministic computation), reused.
+    pub reused: usize,
+    /// Cells of all the sweeps, reused ones included.
+    pub cells: u64,
+    /// Wall time of the sweeps (s).
+    pub wall_seconds: f64,
+    /// Worker threads they ran on.
+    pub threads: usize,
+}
+
+/// The campaign of `quadstep gain-region`: the scenario's `[gain_region]`
+/// for every tau_m and law of `laws` (each once), and with the lag-aware law
+/// its sensitivity sweeps. `progress` gets one `gain region` stage whose
+/// steps are cells.
+pub fn campaign(scenario: &Scenario, laws: &[LawKind], progress: &dyn Progress) -> Result<GainRegionStudy, StudyError> {
+    let laws = crate::study::paper::distinct(laws);
+    if laws.is_empty() {
+        return Err(StudyError::Search("no laws given: name at least one".into()));
+    }
+    let g = scenario.gain_region();
+    let cells = (g.k5_points * g.k6_points) as u64;
+    let mismatched: Vec<(f64, f64)> = if laws.contains(&LawKind::LagAware) {
+        MISMATCH_ASSUMED.iter().flat_map(|&a| MISMATCH_RATIOS.iter().map(move |&r| (a, a * r))).collect()
+    } else {
+        Vec::new()
+    };
+    let total = cells * (g.tau_m.len() * laws.len() + 2 * mismatched.len()) as u64;
+    progress.stage("gain region", total);
+    let step = || progress.step();
+    let start = std::time::Instant::now();
+    let mut sweeps = Vec::new();
+    for &tau in &g.tau_m {
+        for law in &laws {
+            sweeps.push(sweep(scenario, law, tau, &step)?);
+        }
+    }
+    let mut mismatch: Vec<Sweep> = Vec::new();
+    let mut reused = 0usize;
+    for &(assumed, truth) in &mismatched {
+        for (law, assumed) in [(LawKind::LagAware, assumed), (LawKind::Corrected, truth)] {
+            let same = |s: &&Sweep| s.law == law.name() && s.tau_m == truth && s.assumed_tau_m == assumed;
+            let done = sweeps.iter().chain(mismatch.iter()).find(same).cloned();
+            let s = match done {
+                Some(s) => {
+                    reused += 1;
+                    (0..cells).for_each(|_| progress.step());
+                    s
+                }
+                None => sweep_mismatched(scenario, &law, assumed, truth, &step)?,
+            };
+            mismatch.push(s);
+        }
+    }
+    let wall_seconds = start.elapsed().as_secs_f64();
+    let margins = laws
+        .iter()
+        .flat_map(|&law| g.tau_m.iter().map(move |&tau| (law, tau, scenario_margins(scenario, law, tau))))
+        .collect();
+    Ok(GainRegionStudy {
+        sweeps,
+        mismatch,
+        margins,
+        reused,
+        cells: total,
+        wall_seconds,
+        threads: rayon::current_num_threads(),
+    })
 }

@@ -6,13 +6,17 @@
 
 use std::collections::HashSet;
 
-use crate::params::Scenario;
+use crate::control::LawKind;
+use crate::params::{Override, Scenario};
 use crate::sim::seed::run_seed;
-use crate::study::monte_carlo::{StudyResult, bin_count};
-use crate::study::shard::{MergeError, Shard};
+use crate::study::StudyError;
+use crate::study::monte_carlo::{StudyResult, audit_run, bin_count, monte_carlo};
+use crate::study::shard::{MergeError, Shard, pick_at_random};
 
 /// The largest shard count accepted (one run per shard at the largest study).
 pub const MAX_SHARDS: usize = 10_000_000;
+/// The largest thread count a shard may record.
+pub const MAX_THREADS: usize = 1 << 16;
 
 fn bad(field: impl Into<String>, found: impl std::fmt::Display, expected: impl Into<String>) -> MergeError {
     MergeError::Invalid { field: field.into(), found: found.to_string(), expected: expected.into() }
@@ -149,6 +153,75 @@ impl StudyResult {
         {
             return Err(bad("wall_seconds", crate::units::readable(self.wall_seconds), "a time from 0 to 1e9 s"));
         }
+        if self.threads > MAX_THREADS {
+            return Err(bad("threads", self.threads, format!("0 (not recorded) to {MAX_THREADS}")));
+        }
         Ok(())
     }
+}
+
+/// Admit a Monte Carlo shard result (read from a file) to the merge of the
+/// study of `base`: its law must be a built-in one, and `base` with that
+/// law and the shard's runs per speed must hash to the shard's
+/// configuration and pass [`StudyResult::check_shard`]. Returns that
+/// scenario, the one its runs are flown again on.
+pub fn admit(r: &StudyResult, base: &Scenario) -> Result<Scenario, MergeError> {
+    let law: LawKind = r.law.parse().map_err(|e: String| MergeError::Invalid {
+        field: "law".into(),
+        found: format!("{:?} ({e})", r.law),
+        expected: "a built-in law: shards of a user's own law are merged with the library".into(),
+    })?;
+    let sc = base.with(&[Override::Law(law), Override::Runs(r.runs_per_speed)]).map_err(|e| MergeError::Invalid {
+        field: "runs_per_speed".into(),
+        found: r.runs_per_speed.to_string(),
+        expected: e.to_string(),
+    })?;
+    if sc.config_hash() != r.config_hash {
+        return Err(MergeError::OtherConfiguration {
+            law: r.law.clone(),
+            found: r.config_hash.clone(),
+            origin: base.origin().to_string(),
+            expected: sc.config_hash(),
+        });
+    }
+    r.check_shard(&sc)?;
+    Ok(sc)
+}
+
+/// Fly `audit` runs of an admitted shard `r` again on its scenario `sc`
+/// ([`admit`]), picked where the shard's writer cannot predict them, and
+/// compare each with its record to the bit ([`audit_run`]); an audit that
+/// covers the whole shard flies it all again and compares everything, bins
+/// and paths included. Returns the runs flown again.
+pub fn audit(sc: &Scenario, r: &StudyResult, audit: usize) -> Result<usize, StudyError> {
+    if audit > 0 && audit >= r.runs.len() {
+        let shard = Shard { index: r.shards.first().copied().unwrap_or(0), count: r.shard_count };
+        let again = monte_carlo(sc, shard, &|| {})?;
+        if !again.same_statistics(r) {
+            return Err(MergeError::DoesNotReplay("runs, bins (Figure 5) or paths (Figure 6)").into());
+        }
+        return Ok(r.runs.len());
+    }
+    let picked = pick_at_random(audit, r.runs.len());
+    for &k in &picked {
+        let rec = &r.runs[k];
+        let path = r.paths.iter().find(|p| p.speed_index == rec.speed_index && p.run == rec.run);
+        audit_run(sc, rec, path)?;
+    }
+    Ok(picked.len())
+}
+
+/// Merge admitted shard results of one or more laws ([`StudyResult::merge_studies`]),
+/// every law flown with the same runs per speed (one report compares laws on the same runs).
+pub fn merge_laws(parts: Vec<StudyResult>) -> Result<Vec<StudyResult>, MergeError> {
+    let merged = StudyResult::merge_studies(parts)?;
+    if let Some(r) = merged.iter().find(|r| r.runs_per_speed != merged[0].runs_per_speed) {
+        return Err(MergeError::UnequalRuns {
+            first: merged[0].law.clone(),
+            first_runs: merged[0].runs_per_speed,
+            other: r.law.clone(),
+            other_runs: r.runs_per_speed,
+        });
+    }
+    Ok(merged)
 }

@@ -2,6 +2,10 @@
 //! gain-region sweep, with exactly mergeable statistics. A study builds its
 //! runs from a validated scenario ([`crate::params`]) and any
 //! [`crate::control::AttitudeDesign`], and returns results that reports render.
+//! Each command's whole campaign lives here (`campaign` in [`paper`],
+//! [`gain_region`], [`roa`], [`verify`], [`tune`]): the command line parses,
+//! runs one, renders it and writes the files, and the Python binding runs
+//! the same campaigns.
 
 pub mod allocation;
 pub mod gain_region;
@@ -10,6 +14,7 @@ pub mod linear;
 pub mod margins;
 pub mod merge;
 pub mod monte_carlo;
+pub mod paper;
 pub mod roa;
 pub mod shard;
 pub mod stats;
@@ -24,6 +29,21 @@ use crate::sim::SimError;
 pub use monte_carlo::{RunOutcome, RunRecord, StudyResult, monte_carlo, monte_carlo_with};
 pub use shard::{MergeError, Shard};
 pub use stats::ExactMoments;
+
+/// What a campaign tells its caller while it runs: a stage starts (its name
+/// and its number of steps, 0 when not known in advance), a step is done.
+/// Steps may finish on any worker thread. `()` is the silent progress.
+pub trait Progress: Sync {
+    /// A stage starts: `steps` calls of [`Progress::step`] follow (0: unknown).
+    fn stage(&self, name: &str, steps: u64);
+    /// One step of the current stage is done.
+    fn step(&self);
+}
+
+impl Progress for () {
+    fn stage(&self, _: &str, _: u64) {}
+    fn step(&self) {}
+}
 
 /// Why a study stopped. A run that diverges is a result, not an error; these
 /// are the failures that make the whole study meaningless (a bad override,
@@ -55,6 +75,9 @@ pub enum StudyError {
         /// The cause.
         source: Box<dyn std::error::Error + Send + Sync>,
     },
+    /// Shard results that cannot be merged, or do not replay.
+    #[error(transparent)]
+    Merge(#[from] MergeError),
     /// A search could not be set up (an option the method refuses).
     #[error("{0}")]
     Search(String),

@@ -129,6 +129,10 @@ pub struct StudyResult {
     pub steps: u64,
     /// Wall time (s) of the runs (summed over merged shards).
     pub wall_seconds: f64,
+    /// Worker threads the runs were flown on (0: not recorded, a shard
+    /// written before this field; of a merge, the first shard's).
+    #[serde(default)]
+    pub threads: usize,
 }
 
 /// Decimation of the kept flown paths (control steps).
@@ -312,6 +316,7 @@ pub fn monte_carlo_with<D: AttitudeDesign>(
         paths: partial.paths,
         steps: partial.steps,
         wall_seconds: start.elapsed().as_secs_f64(),
+        threads: rayon::current_num_threads(),
     };
     result.sort();
     Ok(result)
@@ -451,6 +456,8 @@ impl StudyResult {
         let mut b = o.clone();
         a.wall_seconds = 0.0;
         b.wall_seconds = 0.0;
+        a.threads = 0;
+        b.threads = 0;
         a.shards = vec![];
         b.shards = vec![];
         a.shard_count = 0;

@@ -81,6 +81,35 @@ pub enum MergeError {
         /// Shards in the search.
         count: usize,
     },
+    /// A shard was flown again and its record differs from the flight.
+    #[error("the shard does not replay: flown again, its {0} differ from the file's")]
+    DoesNotReplay(&'static str),
+    /// A shard's scenario is not the one given.
+    #[error("{law} law shards were run with configuration {found} but {origin} hashes to {expected}")]
+    OtherConfiguration {
+        /// The shard's law.
+        law: String,
+        /// The hash the shard records.
+        found: String,
+        /// The scenario given.
+        origin: String,
+        /// Its hash.
+        expected: String,
+    },
+    /// The laws of a merge were flown with different run counts.
+    #[error(
+        "the {first} law's shards have {first_runs} runs per speed and the {other} law's {other_runs}: one report compares laws on the same runs"
+    )]
+    UnequalRuns {
+        /// The first law.
+        first: String,
+        /// Its runs per speed.
+        first_runs: usize,
+        /// A law with another count.
+        other: String,
+        /// Its runs per speed.
+        other_runs: usize,
+    },
     /// Some shards of a study are missing.
     #[error("{law} law: shards {missing} of {count} are missing")]
     Incomplete {
@@ -91,4 +120,26 @@ pub enum MergeError {
         /// Shards in the study.
         count: usize,
     },
+}
+
+/// `k` distinct positions below `n` (all of them if `k >= n`), picked where
+/// no shard writer can predict them: what an audit flies again.
+pub fn pick_at_random(k: usize, n: usize) -> Vec<usize> {
+    let mut picked: Vec<usize> = Vec::new();
+    while picked.len() < k.min(n) {
+        let p = (random_u64() % n as u64) as usize;
+        if !picked.contains(&p) {
+            picked.push(p);
+        }
+    }
+    picked
+}
+
+/// A random number no shard writer can predict (the OS-seeded hasher of the
+/// standard library).
+fn random_u64() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u128(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos()));
+    h.finish()
 }

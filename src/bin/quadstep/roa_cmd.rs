@@ -15,7 +15,7 @@ use quadstep::study::roa::lag::{
 use quadstep::study::roa::saturated::{AllocatorModel, SAT_KIND, SatCertificate, check_sat};
 use quadstep::study::roa::{Certificate, FREE_KIND, RoaProblem, SearchSettings, check};
 
-use super::{ConfigArg, StudyArgs, progress_bar, say_line, start_threads};
+use super::{ConfigArg, StudyArgs, progress_bar, start_threads};
 
 /// The largest certificate file read (bytes).
 const MAX_CERTIFICATE_BYTES: u64 = 256 << 20;

@@ -14,7 +14,7 @@ use quadstep::study::tune::{
 };
 use quadstep::study::verify::clopper_pearson_upper;
 
-use super::{ConfigArg, StudyArgs, open_output, progress_bar, say_line, start_threads};
+use super::{ConfigArg, StudyArgs, open_output, progress_bar, start_threads};
 
 /// The most held-out simulations per search.
 pub const MAX_HELD_OUT: usize = 10_000_000;
@@ -293,7 +293,12 @@ fn print(space: &TuneSpace, specs: &SpecSet, t: &Tuned, before: &HeldOut, after:
     say!("held out (seed {}): lowest robustness per requirement, input -> tuned", before.random.seed);
     let (wb, wa) = (before.worst(), after.worst());
     for (r, q) in specs.requirements.iter().enumerate() {
-        say!("  {:<18} {:>12} -> {:>12}", q.name, super::robustness_text(wb[r]), super::robustness_text(wa[r]));
+        say!(
+            "  {:<18} {:>12} -> {:>12}",
+            q.name,
+            crate::console::robustness_text(wb[r]),
+            crate::console::robustness_text(wa[r])
+        );
     }
     for (name, h) in [("input", before), ("tuned", after)] {
         let n = h.random.simulations;
@@ -346,7 +351,7 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
     if e.held_out == 0 {
         bail!("--held-out 0 is not allowed in the report: 1 to {MAX_HELD_OUT} (its bound needs samples)");
     }
-    let laws = super::distinct_laws(&a.laws)?;
+    let laws = crate::monte_carlo_cmd::distinct_laws(&a.laws)?;
     if a.tau_m.is_empty() || laws.len() * a.tau_m.len() > MAX_CASES {
         bail!("{} laws x {} lags: give 1 to {MAX_CASES} cases", laws.len(), a.tau_m.len());
     }

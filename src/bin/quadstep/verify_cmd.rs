@@ -13,7 +13,8 @@ use quadstep::spec::SpecSet;
 use quadstep::study::Shard;
 use quadstep::study::verify::{self, Method, Problem, Search, Stop, VerifyShard};
 
-use super::{ConfigArg, MAX_SHARD_BYTES, SpecArg, StudyArgs, open_output, progress_bar, say_line, start_threads};
+use super::{ConfigArg, SpecArg, StudyArgs, open_output, progress_bar, start_threads};
+use crate::console::read_capped;
 
 pub use verify::MAX_BUDGET;
 /// The most trials one verify call may run.
@@ -200,7 +201,7 @@ fn report(
         say!(
             "{:<18} worst robustness {:>12} at simulation {}: {}",
             q.name,
-            super::robustness_text(rob),
+            crate::console::robustness_text(rob),
             w.index + 1,
             w.point
         );
@@ -227,7 +228,7 @@ fn report(
                 "shrunk toward nominal ({} simulations): {} | set robustness {}, breaks {}",
                 shrunk.simulations,
                 shrunk.judged.point,
-                super::robustness_text(shrunk.judged.worst()),
+                crate::console::robustness_text(shrunk.judged.worst()),
                 shrunk.judged.broken(specs).join(", ")
             );
             // Written to standard output, the file has no name yet: the replay names a placeholder.
@@ -324,15 +325,7 @@ pub fn verify_merge(
     let mut parts = Vec::new();
     let mut scales: Option<Vec<f64>> = None;
     for f in files {
-        use std::io::Read as _;
-        let file = std::fs::File::open(f).with_context(|| format!("cannot read {}", f.display()))?;
-        let mut text = String::new();
-        file.take(MAX_SHARD_BYTES + 1)
-            .read_to_string(&mut text)
-            .with_context(|| format!("cannot read {}", f.display()))?;
-        if text.len() as u64 > MAX_SHARD_BYTES {
-            bail!("{} is larger than {MAX_SHARD_BYTES} bytes: not a verify shard result", f.display());
-        }
+        let text = read_capped(f, "a verify shard result")?;
         let s = VerifyShard::read(&text)
             .map_err(|e| anyhow::anyhow!("{} is not a verify shard result: {e}", f.display()))?;
         let l = s.law_of(&sc, &specs).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
@@ -377,7 +370,7 @@ pub fn verify_merge(
     }
     let mut audited = 0;
     for (f, s) in &parts {
-        for p in pick_at_random(audit, s.simulations) {
+        for p in quadstep::study::shard::pick_at_random(audit, s.simulations) {
             verify::audit_sample(&problem, s, p).with_context(|| format!("{}: refused", f.display()))?;
             audited += 1;
         }
@@ -393,28 +386,6 @@ pub fn verify_merge(
 
 /// The most samples per shard `verify-merge --audit` flies again.
 pub const MAX_AUDIT: usize = 1000;
-
-/// `k` distinct positions below `n` (all of them if `k >= n`), picked where
-/// no shard writer can predict them: what an audit flies again.
-pub fn pick_at_random(k: usize, n: usize) -> Vec<usize> {
-    let mut picked: Vec<usize> = Vec::new();
-    while picked.len() < k.min(n) {
-        let p = (random_u64() % n as u64) as usize;
-        if !picked.contains(&p) {
-            picked.push(p);
-        }
-    }
-    picked
-}
-
-/// A random number no shard writer can predict (the OS-seeded hasher of the
-/// standard library).
-fn random_u64() -> u64 {
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u128(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos()));
-    h.finish()
-}
 
 /// The options of `quadstep report verification`.
 #[derive(clap::Args)]
@@ -464,7 +435,7 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
     if !(a.confidence > 0.0 && a.confidence < 1.0) {
         bail!("--confidence {} is not allowed: a number in (0, 1), e.g. 0.99", a.confidence);
     }
-    let laws = super::distinct_laws(&a.laws)?;
+    let laws = crate::monte_carlo_cmd::distinct_laws(&a.laws)?;
     let mut allocators: Vec<AllocatorKind> = Vec::new();
     for &k in &a.allocators {
         if allocators.contains(&k) {

@@ -74,22 +74,37 @@ pub enum ReplayError {
     },
 }
 
+/// The requirements of the `[replay]` table of `sc` as a specification set
+/// (`None` without such a table): what a replay judges its flight by.
+pub fn replay_specs(sc: &Scenario) -> Result<Option<SpecSet>, SpecError> {
+    let Some(r) = &sc.source().replay else { return Ok(None) };
+    SpecSet::from_requirements(
+        &format!("{} [replay]", sc.origin()),
+        r.requirement.iter().map(|q| (q.name.clone(), q.formula.clone(), String::new())),
+    )
+    .map(Some)
+}
+
+/// The robustness of each `[replay]` requirement of `sc` as recorded beside
+/// `replayed`, the values a flight of its `[flight]` computed for
+/// [`replay_specs`] (in that order; none without a `[replay]` table).
+pub fn compare(sc: &Scenario, replayed: &[f64]) -> Vec<Replayed> {
+    let Some(r) = &sc.source().replay else { return Vec::new() };
+    r.requirement
+        .iter()
+        .zip(replayed)
+        .map(|(q, &replayed)| Replayed { name: q.name.clone(), recorded: q.robustness, replayed })
+        .collect()
+}
+
 /// Fly the `[flight]` of `sc` and recompute the robustness of every
 /// requirement of its `[replay]` table (none if it has no such table).
 pub fn replay(sc: &Scenario) -> Result<Vec<Replayed>, ReplayError> {
     if sc.flight().is_none() {
         return Err(ReplayError::NoFlight(sc.origin().to_string()));
     }
-    let Some(r) = &sc.source().replay else { return Ok(Vec::new()) };
-    let specs = SpecSet::from_requirements(
-        &format!("{} [replay]", sc.origin()),
-        r.requirement.iter().map(|q| (q.name.clone(), q.formula.clone(), String::new())),
-    )?;
+    let Some(specs) = replay_specs(sc)? else { return Ok(Vec::new()) };
     let (robustness, _, _) =
         fly(sc, &specs).map_err(|source| ReplayError::Run { origin: sc.origin().into(), source })?;
-    Ok(r.requirement
-        .iter()
-        .zip(robustness)
-        .map(|(q, replayed)| Replayed { name: q.name.clone(), recorded: q.robustness, replayed })
-        .collect())
+    Ok(compare(sc, &robustness))
 }
