@@ -9,6 +9,7 @@
 
 pub mod allocation;
 pub mod gain_region;
+pub mod ipop;
 pub mod lag;
 pub mod linear;
 pub mod margins;

@@ -35,8 +35,6 @@
 
 use std::cell::RefCell;
 
-use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -482,59 +480,41 @@ pub fn tune(space: &TuneSpace, options: &TuneOptions, progress: &(dyn Fn() + Syn
     }
     let state = RefCell::new(State { best: None, history: Vec::new(), simulations: input.simulations, error: None });
     let done = |s: &State| s.error.is_some() || s.history.len() >= options.budget;
-    let mut population = 4 + (3.0 * (options.ranges.len() as f64).ln()).floor() as usize;
-    let mut restart = 0usize;
-    while !done(&state.borrow()) {
-        let mean: Vec<f64> = if restart == 0 {
-            options.ranges.iter().zip(&input_gains).map(|(r, &v)| to_unit(r, v).clamp(0.0, 1.0)).collect()
-        } else {
-            let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::sim::seed::run_seed(options.seed, 10, restart));
-            (0..options.ranges.len()).map(|_| rng.random::<f64>()).collect()
-        };
-        let cost = |x: &cmaes::DVector<f64>| -> f64 {
-            let mut s = state.borrow_mut();
-            if done(&s) {
-                return f64::MAX;
-            }
-            let inside: Vec<f64> = x.iter().map(|v| v.clamp(0.0, 1.0)).collect();
-            let penalty: f64 = x.iter().zip(&inside).map(|(a, b)| (a - b) * (a - b)).sum();
-            let gains: Vec<f64> = options.ranges.iter().zip(&inside).map(|(r, &u)| from_unit(r, u)).collect();
-            match tuner.evaluate(&gains, false) {
-                Ok(e) => {
-                    s.simulations += e.simulations;
-                    let c = e.cost();
-                    let improves = s.best.as_ref().is_none_or(|b| e.better_than(b));
-                    let objective = if e.feasible() { e.objective } else { f64::NEG_INFINITY };
-                    if improves {
-                        s.best = Some(e);
-                    }
-                    let best = s.best.as_ref().filter(|b| b.feasible()).map_or(f64::NEG_INFINITY, |b| b.objective);
-                    let (evaluation, simulations) = (s.history.len() + 1, s.simulations);
-                    s.history.push(HistoryPoint { evaluation, simulations, objective, best });
-                    progress();
-                    c + penalty
+    let ipop = super::ipop::Ipop {
+        dims: options.ranges.len(),
+        sigma: SIGMA,
+        seed: options.seed,
+        mean_stream: 10,
+        cmaes_stream: 11,
+        first_mean: Some(
+            options.ranges.iter().zip(&input_gains).map(|(r, &v)| to_unit(r, v).clamp(0.0, 1.0)).collect(),
+        ),
+    };
+    let cost = |inside: &[f64]| -> Option<f64> {
+        let mut s = state.borrow_mut();
+        let gains: Vec<f64> = options.ranges.iter().zip(inside).map(|(r, &u)| from_unit(r, u)).collect();
+        match tuner.evaluate(&gains, false) {
+            Ok(e) => {
+                s.simulations += e.simulations;
+                let c = e.cost();
+                let improves = s.best.as_ref().is_none_or(|b| e.better_than(b));
+                let objective = if e.feasible() { e.objective } else { f64::NEG_INFINITY };
+                if improves {
+                    s.best = Some(e);
                 }
-                Err(err) => {
-                    s.error = Some(err);
-                    f64::MAX
-                }
+                let best = s.best.as_ref().filter(|b| b.feasible()).map_or(f64::NEG_INFINITY, |b| b.objective);
+                let (evaluation, simulations) = (s.history.len() + 1, s.simulations);
+                s.history.push(HistoryPoint { evaluation, simulations, objective, best });
+                progress();
+                Some(c)
             }
-        };
-        let mut cm = cmaes::CMAESOptions::new(mean, SIGMA)
-            .population_size(population)
-            .seed(crate::sim::seed::run_seed(options.seed, 11, restart))
-            .build(cost)
-            .map_err(|e| StudyError::Search(format!("CMA-ES options: {e:?}")))?;
-        loop {
-            let ended = cm.next().is_some();
-            if ended || done(&state.borrow()) {
-                break;
+            Err(err) => {
+                s.error = Some(err);
+                None
             }
         }
-        drop(cm);
-        population *= 2;
-        restart += 1;
-    }
+    };
+    ipop.minimise(&|| done(&state.borrow()), &cost)?;
     let s = state.into_inner();
     if let Some(e) = s.error {
         return Err(e);

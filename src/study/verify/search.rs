@@ -773,49 +773,26 @@ fn cmaes_search(
     let done = |s: &(Search, Option<StudyError>)| {
         s.1.is_some() || s.0.simulations >= budget || (stop == Stop::AtFirst && s.0.falsified())
     };
-    // CMA-ES needs at least 2 dimensions' worth of a population; a 1-D space works too.
-    let mut population = 4 + (3.0 * (dims as f64).ln()).floor() as usize;
-    let mut restart = 0usize;
-    while !done(&state.borrow()) {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::sim::seed::run_seed(seed, 2, restart));
-        let mean: Vec<f64> = (0..dims).map(|_| rng.random::<f64>()).collect();
-        let objective_fn = |x: &cmaes::DVector<f64>| -> f64 {
-            let mut s = state.borrow_mut();
-            if done(&s) {
-                return f64::MAX;
+    let ipop =
+        crate::study::ipop::Ipop { dims, sigma: CMAES_SIGMA, seed, mean_stream: 2, cmaes_stream: 3, first_mean: None };
+    let value = |inside: &[f64]| -> Option<f64> {
+        let mut s = state.borrow_mut();
+        let index = s.0.simulations;
+        match problem.judge(index, problem.specs.space.point(inside)) {
+            Ok(j) => {
+                let o = objective(&j, scales);
+                s.0.add(j, o);
+                progress();
+                // The optimiser needs finite values; -inf (a diverged run) is the best there is.
+                Some(o.max(-1e9))
             }
-            let inside: Vec<f64> = x.iter().map(|v| v.clamp(0.0, 1.0)).collect();
-            let penalty: f64 = x.iter().zip(&inside).map(|(a, b)| (a - b) * (a - b)).sum();
-            let index = s.0.simulations;
-            match problem.judge(index, problem.specs.space.point(&inside)) {
-                Ok(j) => {
-                    let o = objective(&j, scales);
-                    s.0.add(j, o);
-                    progress();
-                    // The optimiser needs finite values; -inf (a diverged run) is the best there is.
-                    o.max(-1e9) + penalty
-                }
-                Err(e) => {
-                    s.1 = Some(e);
-                    f64::MAX
-                }
-            }
-        };
-        let mut cm = cmaes::CMAESOptions::new(mean, CMAES_SIGMA)
-            .population_size(population)
-            .seed(crate::sim::seed::run_seed(seed, 3, restart))
-            .build(objective_fn)
-            .map_err(|e| StudyError::Search(format!("CMA-ES options: {e:?}")))?;
-        loop {
-            let ended = cm.next().is_some();
-            if ended || done(&state.borrow()) {
-                break;
+            Err(e) => {
+                s.1 = Some(e);
+                None
             }
         }
-        drop(cm);
-        population *= 2;
-        restart += 1;
-    }
+    };
+    ipop.minimise(&|| done(&state.borrow()), &value)?;
     let (s, err) = state.into_inner();
     *search = s;
     match err {
