@@ -189,7 +189,10 @@ fn the_lag_aware_c_sat_certificate_is_checked_and_edits_are_refused() {
     assert_eq!(c.problem, sat_problem(), "the certificate is for the paper's vehicle, gains, motor lag and allocator");
     let r = check_lag_sat(&c).unwrap();
     assert_eq!(r.level, c.level);
-    assert!(r.claims[1] > 1000 && r.claims[2] > 0 && r.claims[3] > 0, "{r:?}: some leaves are proved decreasing");
+    assert!(
+        r.claims.attainable > 1000 && r.claims.at_level > 0 && r.claims.decreasing > 0,
+        "{r:?}: some leaves are proved decreasing"
+    );
     // Ten-dimensional boxes: 20,000 do not yet close the boxes around the equilibrium.
     let s = SearchSettings { rel_gap: 0.01, max_boxes: 60_000 };
     let coarse = certify_lag_sat(&sat_problem(), 1.0, &s).unwrap();
@@ -234,7 +237,7 @@ fn the_checker_accepts_the_shipped_certificate_of_the_paper_vehicle() {
     assert_eq!(c.problem, problem(), "the certificate is for the paper's vehicle, gains and motor lag");
     let r = check_lag(&c).unwrap();
     assert_eq!(r.level, c.level);
-    assert!(r.claims[1] > 1000 && r.claims[2] > 0, "{r:?}");
+    assert!(r.claims.attainable > 1000 && r.claims.at_level > 0, "{r:?}");
 }
 
 #[test]

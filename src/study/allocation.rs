@@ -93,11 +93,11 @@ pub fn sign_counts(
     let mut out = Vec::new();
     for &kind in kinds {
         let mut alloc = Allocator::new(kind, &v.geometry, a.weights, a.regularization, v.speed_min, v.speed_max)
-            .map_err(|e| StudyError::Search(format!("allocator {}: {e}", kind.name())))?;
+            .map_err(|source| StudyError::Allocation { allocator: kind.name(), source })?;
         let scale = alloc.qp().axis_scale;
         let mut c = SignCounts { kind, saturating: 0, reversed: 0, enlarged: 0, either: 0, yaw: 0 };
         for d in demands {
-            let r = alloc.allocate(d).map_err(|e| StudyError::Search(format!("allocator {}: {e}", kind.name())))?;
+            let r = alloc.allocate(d).map_err(|source| StudyError::Allocation { allocator: kind.name(), source })?;
             if r.status == AllocStatus::Exact {
                 continue;
             }

@@ -76,6 +76,20 @@ pub enum StudyError {
         /// The cause.
         source: Box<dyn std::error::Error + Send + Sync>,
     },
+    /// A region-of-attraction problem the method does not cover, or a refused certificate.
+    #[error(transparent)]
+    Roa(#[from] roa::RoaError),
+    /// A specification that does not fit the vehicle.
+    #[error(transparent)]
+    Spec(#[from] crate::spec::SpecError),
+    /// An allocator that cannot be built, or refused a demand.
+    #[error("allocator {allocator}")]
+    Allocation {
+        /// The allocator's name.
+        allocator: &'static str,
+        /// Why.
+        source: crate::allocation::AllocationError,
+    },
     /// Shard results that cannot be merged, or do not replay.
     #[error(transparent)]
     Merge(#[from] MergeError),

@@ -9,11 +9,8 @@ use quadstep::report::output::{AtomicFile, ReportDir};
 use quadstep::study::roa::campaign::{
     CellSettings, StudySettings, certify_cell, certify_lag_cell, certify_lag_sat_cell, plain_terms, roa_study,
 };
-use quadstep::study::roa::lag::{
-    LAG_KIND, LAG_SAT_KIND, LagCertificate, LagProblem, LagSatCertificate, LagSatProblem, check_lag, check_lag_sat,
-};
-use quadstep::study::roa::saturated::{AllocatorModel, SAT_KIND, SatCertificate, check_sat};
-use quadstep::study::roa::{Certificate, FREE_KIND, RoaProblem, SearchSettings, check};
+use quadstep::study::roa::lag::{DEFAULT_BETA, LAG_SAT_KIND};
+use quadstep::study::roa::{AnyCertificate, SearchSettings};
 
 use super::{ConfigArg, StudyArgs, progress_bar, start_threads};
 
@@ -87,75 +84,6 @@ fn settings(boxes: usize, gap: f64) -> Result<SearchSettings> {
     Ok(SearchSettings { rel_gap: gap, max_boxes: boxes })
 }
 
-/// The fields (JSON paths) in which two problems differ.
-fn differences(found: &serde_json::Value, expected: &serde_json::Value, at: &str, out: &mut Vec<String>) {
-    use serde_json::Value;
-    match (found, expected) {
-        (Value::Object(a), Value::Object(b)) => {
-            for (k, v) in b {
-                let path = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
-                match a.get(k) {
-                    Some(x) => differences(x, v, &path, out),
-                    None => out.push(path),
-                }
-            }
-        }
-        (a, b) if a != b => out.push(format!("{at} ({a} in the certificate, {b} in the scenario)")),
-        _ => {}
-    }
-}
-
-/// The problem a certificate proves, in words: the law's gains, the
-/// inertia, the thrust range, the rotor limits and an identity hash of the
-/// whole problem (vehicle and mixer included).
-fn describe(p: &quadstep::study::roa::RoaProblem, whole: &impl serde::Serialize) -> String {
-    let rpm = |u: f64| u.max(0.0).sqrt() * quadstep::units::RAD_S_TO_RPM;
-    let n = quadstep::units::readable;
-    let h = quadstep::params::fnv1a_hex(serde_json::to_string(whole).unwrap_or_default().as_bytes());
-    let mixer = p
-        .mixer
-        .iter()
-        .map(|row| format!("[{}]", row.iter().map(|&x| n(x)).collect::<Vec<_>>().join(", ")))
-        .collect::<Vec<_>>()
-        .join(", ");
-    format!(
-        "k5 = {}, k6 = {}, J = diag [{}, {}, {}] kg m^2 (products {}, {}, {}), thrust [{}, {}] N, rotor speeds {:.1}-{:.1} rpm, mixer [f; tau] = M u with M = [{mixer}] (N, N m per rad^2/s^2), problem hash {h}",
-        n(p.k5),
-        n(p.k6),
-        n(p.j[0]),
-        n(p.j[1]),
-        n(p.j[2]),
-        n(p.j[3]),
-        n(p.j[4]),
-        n(p.j[5]),
-        n(p.thrust[0]),
-        n(p.thrust[1]),
-        rpm(p.u_min),
-        rpm(p.u_max)
-    )
-}
-
-/// With `--config`, refuse a certificate of another problem than the
-/// scenario's (at `--thrust` or hover, and `--beta`), naming the fields.
-fn same_problem(
-    path: &std::path::Path,
-    found: &impl serde::Serialize,
-    expected: Option<&impl serde::Serialize>,
-) -> Result<()> {
-    let Some(expected) = expected else { return Ok(()) };
-    let (a, b) = (serde_json::to_value(found)?, serde_json::to_value(expected)?);
-    let mut diff = Vec::new();
-    differences(&a, &b, "problem", &mut diff);
-    if !diff.is_empty() {
-        bail!(
-            "{}: the certificate proves another problem than the scenario's (with --config, at --thrust or hover thrust, and --beta): it differs in {}",
-            path.display(),
-            diff.join(", ")
-        );
-    }
-    Ok(())
-}
-
 fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
     let thrust = a.thrust.as_deref().map(parse_thrust).transpose()?;
     let sc = match &a.config.config {
@@ -175,136 +103,30 @@ fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
     if text.len() as u64 > MAX_CERTIFICATE_BYTES {
         bail!("{} is larger than {MAX_CERTIFICATE_BYTES} bytes: not a certificate", path.display());
     }
-    let kind: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: not a JSON certificate", path.display()))?;
-    quadstep::strict::objects_at(
-        &kind,
-        &[
-            "",
-            "problem",
-            "problem.base",
-            "problem.lag",
-            "problem.lag.base",
-            "problem.allocator",
-            "problem.allocator.rotors[]",
-            "allocator",
-            "allocator.rotors[]",
-        ],
-    )
-    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    let kind_name = kind.get("kind").and_then(|k| k.as_str());
+    let cert = AnyCertificate::from_json(&text).with_context(|| format!("{}", path.display()))?;
     // --beta is compared only where it is part of the problem (roa checked its value and --config).
     if let Some(beta) = a.beta
-        && kind_name != Some(LAG_SAT_KIND)
+        && cert.kind() != LAG_SAT_KIND
     {
         bail!(
             "--beta {beta} with --check: beta is part of a lag-aware c*_sat certificate's problem only, not of this one"
         );
     }
-    let start = std::time::Instant::now();
-    match kind_name {
-        Some(FREE_KIND) => {
-            let c: Certificate = serde_json::from_str(&text)
-                .with_context(|| format!("{}: not a c*_free certificate", path.display()))?;
-            let expected = sc.as_ref().map(|sc| RoaProblem::of(sc, thrust)).transpose()?;
-            same_problem(path, &c.problem, expected.as_ref())?;
-            let r = check(&c).with_context(|| format!("{}", path.display()))?;
-            say!("{}: corrected law, {scenario_note}: {}", path.display(), describe(&c.problem, &c.problem));
-            say!(
-                "{}: holds: every state with V2 < {:.6e} commands an attainable torque ({} leaves: {} attainable, {} at level, {} outside; {:.2} s)",
+    // With --config, a certificate of another problem than the scenario's is refused, naming the fields.
+    if let Some(sc) = &sc {
+        let diff = cert.differences_from(sc, thrust, a.beta.unwrap_or(DEFAULT_BETA))?;
+        if !diff.is_empty() {
+            bail!(
+                "{}: the certificate proves another problem than the scenario's (with --config, at --thrust or hover thrust, and --beta): it differs in {}",
                 path.display(),
-                r.level,
-                r.leaves,
-                r.attainable,
-                r.at_level,
-                r.outside,
-                start.elapsed().as_secs_f64()
+                diff.join(", ")
             );
         }
-        Some(SAT_KIND) => {
-            let c: SatCertificate =
-                serde_json::from_str(&text).with_context(|| format!("{}: not a c*_sat certificate", path.display()))?;
-            let expected =
-                sc.as_ref().map(|sc| RoaProblem::of(sc, thrust).map(|p| (p, AllocatorModel::of(sc)))).transpose()?;
-            same_problem(path, &(&c.problem, &c.allocator), expected.as_ref())?;
-            let r = check_sat(&c).with_context(|| format!("{}", path.display()))?;
-            say!(
-                "{}: corrected law with the allocator's QP ({} rotors, torque bounds {:?}, weights {:?}, regularization {}), {scenario_note}: {}",
-                path.display(),
-                c.allocator.rotors.len(),
-                c.allocator.torque_bounds,
-                c.allocator.weights,
-                quadstep::units::readable(c.allocator.regularization),
-                describe(&c.problem, &(&c.problem, &c.allocator))
-            );
-            say!(
-                "{}: holds: V2_dot < 0 with the allocated torque at every state with V2 < {:.6e} but the equilibrium (leaves: {} attainable, {} decreasing, {} at level; {:.2} s)",
-                path.display(),
-                r.level,
-                r.claims[1],
-                r.claims[3],
-                r.claims[2],
-                start.elapsed().as_secs_f64()
-            );
-        }
-        Some(LAG_KIND) => {
-            let c: LagCertificate =
-                serde_json::from_str(&text).with_context(|| format!("{}: not a c*_lag certificate", path.display()))?;
-            let expected = sc.as_ref().map(|sc| LagProblem::of(sc, thrust)).transpose()?;
-            same_problem(path, &c.problem, expected.as_ref())?;
-            let r = check_lag(&c).with_context(|| format!("{}", path.display()))?;
-            say!("{}: lag-aware law, {scenario_note}: {}", path.display(), describe(&c.problem.base, &c.problem));
-            say!(
-                "{}: holds for the lag-aware law at k5 = {}, k6 = {}, k7 = {}, gamma = {}, tau_m = {} s, speeds {}-{} rad/s: every state with V3 < {:.6e} (rotor speeds inside their limits) commands rotor targets inside the limits (leaves: {} attainable, {} at level, {} outside; {:.2} s)",
-                path.display(),
-                c.problem.base.k5,
-                c.problem.base.k6,
-                c.problem.k7,
-                c.problem.gamma,
-                c.problem.tau_m,
-                c.problem.speed_min,
-                c.problem.speed_max,
-                r.level,
-                r.claims[1],
-                r.claims[2],
-                r.claims[0],
-                start.elapsed().as_secs_f64()
-            );
-        }
-        Some(LAG_SAT_KIND) => {
-            let c: LagSatCertificate = serde_json::from_str(&text)
-                .with_context(|| format!("{}: not a lag-aware c*_sat certificate", path.display()))?;
-            let beta = a.beta.unwrap_or(quadstep::study::roa::lag::DEFAULT_BETA);
-            let expected = sc.as_ref().map(|sc| LagSatProblem::of(sc, thrust, beta)).transpose()?;
-            same_problem(path, &c.problem, expected.as_ref())?;
-            let r = check_lag_sat(&c).with_context(|| format!("{}", path.display()))?;
-            say!("{}: lag-aware law, {scenario_note}: {}", path.display(), describe(&c.problem.lag.base, &c.problem));
-            let p = &c.problem.lag;
-            say!(
-                "{}: holds for the lag-aware law at k5 = {}, k6 = {}, k7 = {}, gamma = {}, tau_m = {} s, speeds {}-{} rad/s, beta = {}: at every state with V4 = V3 + beta/2 d^2 < {:.6e} (rotor speeds inside their limits) but the equilibrium, the rotor targets lie inside the limits or V4_dot < 0 with the delivered rates (leaves: {} attainable, {} decreasing, {} at level, {} outside; {:.2} s)",
-                path.display(),
-                p.base.k5,
-                p.base.k6,
-                p.k7,
-                p.gamma,
-                p.tau_m,
-                p.speed_min,
-                p.speed_max,
-                c.problem.beta,
-                r.level,
-                r.claims[1],
-                r.claims[3],
-                r.claims[2],
-                r.claims[0],
-                start.elapsed().as_secs_f64()
-            );
-        }
-        other => bail!(
-            "{}: kind {:?} is not a certificate: expected {FREE_KIND:?}, {SAT_KIND:?}, {LAG_KIND:?} or {LAG_SAT_KIND:?}",
-            path.display(),
-            other.unwrap_or("(none)")
-        ),
     }
+    let start = std::time::Instant::now();
+    let r = cert.check().with_context(|| format!("{}", path.display()))?;
+    say!("{}: {}, {scenario_note}: {}", path.display(), r.subject, r.problem);
+    say!("{}: {} ({}; {:.2} s)", path.display(), r.claim, r.leaves_text, start.elapsed().as_secs_f64());
     Ok(())
 }
 
@@ -387,7 +209,7 @@ fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]
         "c*_lag = {lv:.6e} (a state outside at V3 = {:.4e}): with z3 = 0, from rest up to {deg:.2} deg of attitude error, at zero error up to {rate:.3} rad/s; {} boxes ({} leaves attainable), {:.1} s, re-checked in {:.1} s",
         level.upper,
         level.boxes,
-        checked.claims[1],
+        checked.claims.attainable,
         secs.0,
         secs.1
     );
@@ -402,8 +224,8 @@ fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]
             None => format!("no state where V4 rises found below {:.4e}", sat.upper),
         },
         sat.boxes,
-        sat_checked.claims[1],
-        sat_checked.claims[3],
+        sat_checked.claims.attainable,
+        sat_checked.claims.decreasing,
         sat_secs.0,
         sat_secs.1
     );

@@ -34,6 +34,8 @@
 //! c*_sat (the allocator's saturated torque) is in [`saturated`]; the
 //! lag-aware law's level of V3 over `(e, w, z3)`, c*_lag, in [`lag`].
 
+pub mod any;
+pub mod bnb;
 pub mod campaign;
 pub mod certificate;
 pub mod dual;
@@ -44,13 +46,12 @@ pub mod sampled;
 pub mod saturated;
 pub mod search;
 
+pub use any::{AnyCertificate, CheckReport, LeafClaims};
 pub use certificate::{Certificate, Checked, FREE_KIND, MAX_LEVEL, check};
 pub use problem::{Prepared, RoaProblem};
 pub use search::{FreeLevel, SearchSettings, certify_free};
 
 use interval::Interval;
-
-use super::StudyError;
 
 /// A box of states in the coordinates `(e1, e2, e3, z1, z2, z3)`, with
 /// `z = z2 = w + k5 e` (rad/s): V2 separates in them, so its bounds are tight
@@ -66,12 +67,9 @@ pub enum RoaError {
     /// A certificate does not hold.
     #[error("certificate refused: {0}")]
     Refused(String),
-}
-
-impl From<RoaError> for StudyError {
-    fn from(e: RoaError) -> Self {
-        StudyError::Search(e.to_string())
-    }
+    /// A file is not a certificate this build reads (not JSON, an unknown field or kind).
+    #[error("{0}")]
+    NotACertificate(String),
 }
 
 /// What a leaf of the partition proves.

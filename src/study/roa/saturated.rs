@@ -33,8 +33,8 @@ use crate::units::Readable as R;
 use nalgebra::{Matrix4, SymmetricEigen, Vector4};
 use serde::{Deserialize, Serialize};
 
+use super::bnb::{LeafClaims, Prover, branch_and_bound};
 use super::interval::Interval;
-use super::search::{Prover, branch_and_bound};
 use super::{Claim, Prepared, RoaError, RoaProblem, StateBox, domain};
 use crate::allocation::{AXIS_TOLERANCE, ExactSolver, QpData, Rotor, RotorGeometry, Spin, TorqueBounds, Wrench};
 use crate::params::Scenario;
@@ -377,8 +377,8 @@ pub struct SatLevel {
     pub counterexample: Option<[f64; 6]>,
     /// Boxes evaluated.
     pub boxes: usize,
-    /// Leaves by claim: outside, attainable, level, decreasing.
-    pub claims: [usize; 4],
+    /// Leaves by claim.
+    pub claims: LeafClaims,
     /// Whether the box budget stopped the search.
     pub budget_hit: bool,
     /// Whether the certificate is the c*_free one (the search ended below it).
@@ -498,8 +498,8 @@ pub fn certify_sat_from(
 pub struct SatChecked {
     /// The level certified.
     pub level: f64,
-    /// Leaves by claim: outside, attainable, level, decreasing.
-    pub claims: [usize; 4],
+    /// Leaves by claim.
+    pub claims: LeafClaims,
 }
 
 /// Re-verify a saturated certificate box by box, as [`super::check`] does.
@@ -527,13 +527,13 @@ pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
         ));
     }
     let dom = domain(c.e_bound, c.z_bound);
-    let mut claims = [0usize; 4];
+    let mut claims = LeafClaims::default();
     let mut leaves = 0usize;
     super::certificate::walk(&c.tree, &dom, |b| {
         leaves += 1;
         match sat.classify(b, c.level) {
             Some(k) => {
-                claims[k as usize] += 1;
+                claims.add(k);
                 Ok(())
             }
             None => Err(format!(

@@ -153,9 +153,7 @@ impl<'a> Problem<'a> {
     /// (a speed whose mission is too long to fly, a lag out of range) is
     /// named with its corner.
     pub fn check_space(&self) -> Result<(), StudyError> {
-        self.specs
-            .check_rotors(self.scenario.vehicle().geometry.len())
-            .map_err(|e| StudyError::Search(e.to_string()))?;
+        self.specs.check_rotors(self.scenario.vehicle().geometry.len())?;
         let ranges = &self.specs.space.ranges;
         let full = ranges.len().min(8);
         let mut corners: Vec<Vec<f64>> = (0..1usize << full)

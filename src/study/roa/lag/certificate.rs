@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{LAG_KIND, LagProblem, lag_domain};
+use crate::study::roa::bnb::LeafClaims;
 use crate::study::roa::certificate::{MAX_LEVEL, walk};
 use crate::study::roa::interval::Interval;
 use crate::study::roa::{Claim, RoaError};
@@ -35,8 +36,8 @@ pub struct LagCertificate {
 pub struct LagChecked {
     /// The level certified.
     pub level: f64,
-    /// Leaves: outside, attainable, at level.
-    pub claims: [usize; 3],
+    /// Leaves by claim (none decreasing).
+    pub claims: LeafClaims,
 }
 
 /// Re-verify a lag-aware certificate without trusting the search.
@@ -61,9 +62,9 @@ pub fn check_lag(c: &LagCertificate) -> Result<LagChecked, RoaError> {
         ));
     }
     let dom = lag_domain(c.e_bound, c.z_bound, c.s_bound);
-    let [o, a, l, _] =
+    let claims =
         prove_leaves(&c.tree, &dom, |b| pr.classify(b, c.level), "V3", c.level, false).map_err(RoaError::Refused)?;
-    Ok(LagChecked { level: c.level, claims: [o, a, l] })
+    Ok(LagChecked { level: c.level, claims })
 }
 
 /// Prove every leaf of `tree` over `dom` with `classify`, in parallel a
@@ -78,8 +79,8 @@ pub(super) fn prove_leaves<const N: usize>(
     v: &str,
     level: f64,
     decreasing: bool,
-) -> Result<[usize; 4], String> {
-    let mut claims = [0usize; 4];
+) -> Result<LeafClaims, String> {
+    let mut claims = LeafClaims::default();
     let mut chunk: Vec<[Interval; N]> = Vec::with_capacity(CHECK_CHUNK);
     let mut done = 0usize;
     let mut prove = |chunk: &mut Vec<[Interval; N]>, done: &mut usize| -> Result<(), String> {
@@ -87,8 +88,8 @@ pub(super) fn prove_leaves<const N: usize>(
         let found: Vec<Option<Claim>> = chunk.par_iter().map(&classify).collect();
         for (k, (b, claim)) in chunk.iter().zip(found).enumerate() {
             match claim {
-                Some(c @ (Claim::Outside | Claim::Attainable | Claim::Level)) => claims[c as usize] += 1,
-                Some(Claim::Decreasing) if decreasing => claims[Claim::Decreasing as usize] += 1,
+                Some(c @ (Claim::Outside | Claim::Attainable | Claim::Level)) => claims.add(c),
+                Some(Claim::Decreasing) if decreasing => claims.add(Claim::Decreasing),
                 _ => {
                     return Err(format!(
                         "leaf {} (box {:?}) is neither outside, attainable{} nor at {v} >= {level}",

@@ -39,11 +39,11 @@ use serde::{Deserialize, Serialize};
 use super::{LagPrepared, LagProblem, Rotors, lag_domain};
 use crate::allocation::{Allocator, ExactSolver, RotorVector, TorqueBounds, Wrench};
 use crate::params::Scenario;
+use crate::study::roa::bnb::{LeafClaims, Prover, SearchSettings, branch_and_bound, size_domain};
 use crate::study::roa::certificate::MAX_LEVEL;
 use crate::study::roa::dual::{Dual, centred};
 use crate::study::roa::interval::Interval;
 use crate::study::roa::saturated::{AllocatorModel, qp_of};
-use crate::study::roa::search::{Prover, SearchSettings, branch_and_bound, size_domain};
 use crate::study::roa::{Claim, Prepared, RoaError};
 
 /// A box in `(e, z, z3, d)`: [`super::LagBox`] and the thrust error `d` (N).
@@ -406,10 +406,10 @@ pub struct LagSatLevel {
     pub counterexample: Option<[f64; 10]>,
     /// Boxes evaluated, the short searches that sized the domain included.
     pub boxes: usize,
-    /// Of those, the short searches' ([`crate::study::roa::search::SIZING_BOXES`] each).
+    /// Of those, the short searches' ([`crate::study::roa::bnb::SIZING_BOXES`] each).
     pub sizing_boxes: usize,
     /// Leaves by claim: outside, attainable, level, decreasing.
-    pub claims: [usize; 4],
+    pub claims: LeafClaims,
     /// Whether the search stopped on its box budget before the gap closed.
     pub budget_hit: bool,
 }
@@ -587,7 +587,7 @@ pub struct LagSatChecked {
     /// The level certified.
     pub level: f64,
     /// Leaves: outside, attainable, at level, decreasing.
-    pub claims: [usize; 4],
+    pub claims: LeafClaims,
 }
 
 /// Re-verify a lag-aware saturated certificate without trusting the search.

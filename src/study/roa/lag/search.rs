@@ -3,8 +3,8 @@
 
 use super::certificate::LagCertificate;
 use super::{LAG_KIND, LagBox, LagPrepared, LagProblem, lag_domain};
+use crate::study::roa::bnb::{LeafClaims, Prover, SearchSettings, branch_and_bound, size_domain};
 use crate::study::roa::certificate::MAX_LEVEL;
-use crate::study::roa::search::{Prover, SearchSettings, branch_and_bound, size_domain};
 use crate::study::roa::{Claim, RoaError};
 
 /// What the search found.
@@ -18,10 +18,10 @@ pub struct LagLevel {
     pub upper_state: [f64; 9],
     /// Boxes evaluated, the short searches that sized the domain included.
     pub boxes: usize,
-    /// Of those, the short searches' ([`crate::study::roa::search::SIZING_BOXES`] each).
+    /// Of those, the short searches' ([`crate::study::roa::bnb::SIZING_BOXES`] each).
     pub sizing_boxes: usize,
     /// Leaves by claim: outside, attainable, level.
-    pub claims: [usize; 3],
+    pub claims: LeafClaims,
     /// Whether the search stopped on its box budget before the gap closed.
     pub budget_hit: bool,
 }
@@ -144,7 +144,7 @@ pub fn certify_lag(problem: &LagProblem, settings: &SearchSettings) -> Result<La
         upper_state: prover.at,
         boxes: first_boxes + found.boxes,
         sizing_boxes: first_boxes,
-        claims: [found.claims[0], found.claims[1], found.claims[2]],
+        claims: found.claims,
         budget_hit: found.budget_hit,
     })
 }
