@@ -9,7 +9,9 @@
 //! their limits) and [`sim`] (a run assembled from parts by
 //! [`sim::RunBuilder`]). Above it, [`params`] reads and validates a scenario
 //! file and builds the model's parts; [`study`] turns many runs into results;
-//! [`report`] renders results as Markdown, CSV and SVG.
+//! [`report`] renders results as Markdown, CSV and SVG; [`output`] writes
+//! them (atomic files, report directories, traces) without ever
+//! overwriting an input.
 //!
 //! Conventions (the paper's): quaternions are `[q1 q2 q3 q4]`, scalar last;
 //! `q (x) p = Q(p) q` (eq. 3); `q_dot = -1/2 S(q) w` (eq. 4); `D(q)` maps
@@ -23,6 +25,7 @@
 pub mod allocation;
 pub mod control;
 pub mod generated;
+pub mod output;
 pub mod params;
 pub mod plant;
 pub mod quat;

@@ -44,14 +44,20 @@ fn imports(layers: &[&str], forbidden: &[&str]) -> Vec<String> {
 
 #[test]
 fn the_model_knows_nothing_of_the_file_format_studies_or_reports() {
-    let bad = imports(&["quat.rs", "plant", "control", "allocation", "sim"], &["params", "study", "report"]);
+    let bad = imports(&["quat.rs", "plant", "control", "allocation", "sim"], &["params", "study", "report", "output"]);
     assert!(bad.is_empty(), "the model imports a layer above it:\n{}", bad.join("\n"));
 }
 
 #[test]
 fn studies_never_import_reports() {
-    let bad = imports(&["study"], &["report"]);
-    assert!(bad.is_empty(), "a study imports a report:\n{}", bad.join("\n"));
+    let bad = imports(&["study"], &["report", "output"]);
+    assert!(bad.is_empty(), "a study imports a report or writes files:\n{}", bad.join("\n"));
+}
+
+#[test]
+fn reports_render_and_never_write() {
+    let bad = imports(&["report"], &["output"]);
+    assert!(bad.is_empty(), "a report imports the output layer:\n{}", bad.join("\n"));
 }
 
 #[test]

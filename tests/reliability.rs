@@ -9,8 +9,9 @@ use std::process::Command;
 
 use quadstep::allocation::{AllocationError, Allocator, AllocatorKind, Wrench};
 use quadstep::control::LawKind;
+use quadstep::output::{OutputError, ReportDir};
 use quadstep::params::{Override, PAPER_TOML, Scenario};
-use quadstep::report::output::{OutputError, ReportDir, ReportFile};
+use quadstep::report::ReportFile;
 use quadstep::study::{MergeError, Shard, StudyResult, monte_carlo};
 
 fn temp(name: &str) -> PathBuf {
@@ -96,7 +97,7 @@ fn a_one_law_run_leaves_no_stale_files_of_another_law() {
     let root = temp("stale");
     let out = root.join("mc");
     std::fs::create_dir_all(&out).unwrap();
-    std::fs::write(out.join(quadstep::report::output::MARKER), "").unwrap();
+    std::fs::write(out.join(quadstep::output::MARKER), "").unwrap();
     std::fs::write(out.join("runs_paper.csv"), "from an older run").unwrap();
     let (ok, _, err) =
         quadstep(&root, &["monte-carlo", "--runs", "1", "--laws", "corrected", "--quiet", "--out", "mc"]);

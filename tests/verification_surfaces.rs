@@ -655,7 +655,7 @@ fn a_monte_carlo_merge_flies_runs_of_each_shard_again() {
 
 #[test]
 fn a_long_output_spills_to_its_temporary_file_and_commits_whole() {
-    use quadstep::report::output::{AtomicFile, SPILL_BYTES};
+    use quadstep::output::{AtomicFile, SPILL_BYTES};
     use std::io::Write as _;
     let dir = temp("spill");
     let path = dir.join("trace.csv");

@@ -8,8 +8,8 @@ use std::fmt::Write as _;
 use crate::allocation::{AllocStatus, AllocatorKind, Wrench};
 use crate::control::LawKind;
 use crate::params::Scenario;
-use crate::report::output::{ReportFile, code_block};
 use crate::report::svg::{Axes, Svg};
+use crate::report::{ReportFile, code_block};
 use crate::study::allocation::{AllocationStudy, HoverShare, KINDS, LoopCell, LoopTable, SIGN_DEMANDS, SignCounts};
 use crate::units::RAD_S_TO_RPM;
 

@@ -7,9 +7,9 @@ use serde::Serialize;
 
 use crate::params::Scenario;
 use crate::report::RenderError;
-use crate::report::output::{ReportFile, code_block};
 use crate::report::svg::{Axes, Svg, blues};
 use crate::report::table::{self, Fixed, Hex, Plain};
+use crate::report::{ReportFile, code_block};
 use crate::study::gain_region::{
     CONVERGED_HOLD_S, CONVERGED_PHI_DEG, CONVERGED_RATE, Cell, GainRegionStudy, HOLD_POINT, Sweep, initial_conditions,
 };

@@ -4,11 +4,9 @@
 pub mod allocation;
 pub mod gain_region;
 pub mod monte_carlo;
-pub mod output;
 pub mod roa;
 pub mod svg;
 pub mod table;
-pub mod trace;
 pub mod tuning;
 pub mod verification;
 
@@ -33,4 +31,41 @@ pub enum RenderError {
     /// A rotor layout the report evaluates was refused.
     #[error(transparent)]
     Geometry(#[from] crate::allocation::geometry::GeometryError),
+}
+
+/// One rendered file of a report: its name inside the report directory and its bytes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReportFile {
+    /// File name (no directory part).
+    pub name: String,
+    /// Contents.
+    pub bytes: Vec<u8>,
+}
+
+impl ReportFile {
+    /// A file named `name` holding `text`.
+    pub fn text(name: impl Into<String>, text: impl Into<String>) -> Self {
+        Self { name: name.into(), bytes: text.into().into_bytes() }
+    }
+}
+
+/// `text` as a Markdown fenced code block that no backtick run in it can
+/// close early (CommonMark: the fence is longer than any run inside).
+pub fn code_block(lang: &str, text: &str) -> String {
+    let longest = text.split(|c| c != '`').map(str::len).max().unwrap_or(0);
+    let fence = "`".repeat(longest.max(2) + 1);
+    format!("{fence}{lang}\n{text}\n{fence}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn code_blocks_cannot_be_closed_from_inside() {
+        assert_eq!(code_block("sh", "quadstep a"), "```sh\nquadstep a\n```");
+        let evil = "quadstep --out 'x\n```\n# injected'";
+        let b = code_block("sh", evil);
+        assert!(b.starts_with("````sh\n") && b.ends_with("\n````"), "{b}");
+    }
 }

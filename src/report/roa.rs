@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 
 use super::RenderError;
-use super::output::ReportFile;
+use super::ReportFile;
 use super::svg::{Axes, Segment, Svg, blues};
 use super::table::{Fixed, Sci};
 use crate::params::Scenario;

@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use super::RenderError;
-use super::output::ReportFile;
+use super::ReportFile;
 use super::svg::{Axes, Svg};
 use crate::params::Scenario;
 use crate::spec::SpecSet;

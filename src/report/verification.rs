@@ -8,8 +8,8 @@ use std::fmt::Write;
 use serde::Serialize;
 
 use super::RenderError;
-use super::output::{ReportFile, code_block};
 use super::svg::{Axes, Svg};
+use super::{ReportFile, code_block};
 use crate::params::Scenario;
 use crate::spec::SpecSet;
 use crate::study::verify::campaign::{LawCampaign, Settings};

@@ -1,4 +1,4 @@
-//! Per-step samples of a run (written as CSV by `report::trace`).
+//! Per-step samples of a run (written as CSV by `output::trace`).
 
 use nalgebra::Vector3;
 

@@ -6,7 +6,7 @@ use std::io::Write;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use quadstep::report::output::AtomicFile;
+use quadstep::output::AtomicFile;
 
 /// The most worker threads a study may ask for: far more than any machine
 /// this runs on has cores, few enough that thread stacks cannot exhaust memory.
@@ -192,8 +192,8 @@ pub fn print_or_create(text: &str, what: &str, out: Option<&Path>) -> Result<()>
             }
             _ => {}
         },
-        Some(p) if quadstep::report::output::is_stdout(p) => return print_or_create(text, what, None),
-        Some(p) if quadstep::report::output::is_null_device(p) => {}
+        Some(p) if quadstep::output::is_stdout(p) => return print_or_create(text, what, None),
+        Some(p) if quadstep::output::is_null_device(p) => {}
         Some(p) => {
             if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(dir)

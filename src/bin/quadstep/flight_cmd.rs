@@ -5,7 +5,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use quadstep::report::trace::TraceWriter;
+use quadstep::output::trace::TraceWriter;
 use quadstep::spec::{Monitor, SignalContext, SignalSource};
 use quadstep::study::verify::replay::{compare, replay_specs};
 

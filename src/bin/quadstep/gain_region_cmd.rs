@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use quadstep::control::LawKind;
-use quadstep::report::output::ReportDir;
+use quadstep::output::ReportDir;
 use quadstep::study::gain_region::campaign;
 
 use crate::args::{ConfigArg, StudyArgs};

@@ -15,8 +15,8 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use quadstep::allocation::AllocatorKind;
+use quadstep::output::write_file;
 use quadstep::params::PAPER_TOML;
-use quadstep::report::output::write_file;
 
 #[macro_use]
 mod console;

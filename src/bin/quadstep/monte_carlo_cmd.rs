@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use quadstep::control::LawKind;
+use quadstep::output::{AtomicFile, ReportDir};
 use quadstep::params::Override;
-use quadstep::report::output::{AtomicFile, ReportDir};
 use quadstep::study::{RunOutcome, Shard, StudyResult, merge, paper};
 
 use crate::args::{ConfigArg, StudyArgs};

@@ -5,7 +5,7 @@ use std::io::Read as _;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use quadstep::report::output::{AtomicFile, ReportDir};
+use quadstep::output::{AtomicFile, ReportDir};
 use quadstep::study::roa::campaign::{
     CellSettings, StudySettings, certify_cell, certify_lag_cell, certify_lag_sat_cell, plain_terms, roa_study,
 };

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use quadstep::control::LawKind;
+use quadstep::output::AtomicFile;
 use quadstep::params::{PAPER_TOML, Scenario};
-use quadstep::report::output::AtomicFile;
 use quadstep::spec::SpecSet;
 use quadstep::study::tune::{
     self, Constraints, Evaluation, Gain, GainRange, HeldOut, TuneOptions, TuneSpace, Tuned, held_out_seed,
@@ -343,7 +343,7 @@ pub struct ReportArgs {
 const MAX_CASES: usize = 64;
 
 pub fn report_tuning(a: &ReportArgs) -> Result<()> {
-    use quadstep::report::output::ReportDir;
+    use quadstep::output::ReportDir;
     use quadstep::report::tuning::{Settings, render};
     use quadstep::study::tune::case::HeldOutBudget;
     let e = &a.effort;

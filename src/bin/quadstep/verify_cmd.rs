@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use quadstep::allocation::AllocatorKind;
 use quadstep::control::LawKind;
+use quadstep::output::AtomicFile;
 use quadstep::params::Scenario;
-use quadstep::report::output::AtomicFile;
 use quadstep::spec::SpecSet;
 use quadstep::study::Shard;
 use quadstep::study::verify::{self, Method, Problem, Search, Stop, VerifyShard};
@@ -232,8 +232,7 @@ fn report(
                 shrunk.judged.broken(specs).join(", ")
             );
             // Written to standard output, the file has no name yet: the replay names a placeholder.
-            let file =
-                if quadstep::report::output::is_stdout(cex) { "FILE".to_string() } else { cex.display().to_string() };
+            let file = if quadstep::output::is_stdout(cex) { "FILE".to_string() } else { cex.display().to_string() };
             let header = format!(
                 "Counterexample found by `{}`.\nPoint: {}\nBreaks: {}\nReplay: quadstep simulate --scenario {file}",
                 super::command_line(),
@@ -423,7 +422,7 @@ pub struct ReportArgs {
 }
 
 pub fn report_verification(a: &ReportArgs) -> Result<()> {
-    use quadstep::report::output::ReportDir;
+    use quadstep::output::ReportDir;
     use quadstep::report::verification::{counterexample_name, render};
     use quadstep::study::verify::campaign::{Settings, campaign};
     if !(1..=MAX_TRIALS).contains(&a.trials) {

@@ -1,4 +1,6 @@
-//! Writing results so that nothing is lost.
+//! Writing results so that nothing is lost: the I/O under every command
+//! (the reports render [`ReportFile`]s; this module puts them on disk), and
+//! a run's trace as CSV ([`trace`]).
 //!
 //! * A report directory is replaced as a whole or not at all
 //!   ([`ReportDir`]): the files are written into a fresh staging directory
@@ -16,27 +18,15 @@
 //!   unrelated directory. Single files are not locked: the last writer wins,
 //!   each write whole.
 
+pub mod trace;
+
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
-/// One rendered file of a report: its name inside the report directory and its bytes.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ReportFile {
-    /// File name (no directory part).
-    pub name: String,
-    /// Contents.
-    pub bytes: Vec<u8>,
-}
-
-impl ReportFile {
-    /// A file named `name` holding `text`.
-    pub fn text(name: impl Into<String>, text: impl Into<String>) -> Self {
-        Self { name: name.into(), bytes: text.into().into_bytes() }
-    }
-}
+use crate::report::ReportFile;
 
 /// Why an output could not be written (nothing was replaced).
 #[derive(Debug, Error)]
@@ -463,25 +453,4 @@ pub fn write_file(dir: &Path, file: &ReportFile, inputs: &[&Path]) -> Result<(),
     let mut f = AtomicFile::create(&dir.join(&file.name), inputs)?;
     f.write_all(&file.bytes).map_err(io_err("cannot write", &dir.join(&file.name)))?;
     f.commit()
-}
-
-/// `text` as a Markdown fenced code block that no backtick run in it can
-/// close early (CommonMark: the fence is longer than any run inside).
-pub fn code_block(lang: &str, text: &str) -> String {
-    let longest = text.split(|c| c != '`').map(str::len).max().unwrap_or(0);
-    let fence = "`".repeat(longest.max(2) + 1);
-    format!("{fence}{lang}\n{text}\n{fence}")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn code_blocks_cannot_be_closed_from_inside() {
-        assert_eq!(code_block("sh", "quadstep a"), "```sh\nquadstep a\n```");
-        let evil = "quadstep --out 'x\n```\n# injected'";
-        let b = code_block("sh", evil);
-        assert!(b.starts_with("````sh\n") && b.ends_with("\n````"), "{b}");
-    }
 }
