@@ -319,67 +319,23 @@ pub fn verify_merge(
     }
     let (sc, specs) = load(config, spec)?;
     let cex_file = open_output(cex, &inputs(config, spec, files))?;
-    let mut law = None;
-    let mut horizon = None;
-    let mut parts = Vec::new();
-    let mut scales: Option<Vec<f64>> = None;
+    let mut shards = Vec::new();
     for f in files {
         let text = read_capped(f, "a verify shard result")?;
         let s = VerifyShard::read(&text)
             .map_err(|e| anyhow::anyhow!("{} is not a verify shard result: {e}", f.display()))?;
-        let l = s.law_of(&sc, &specs).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
-        if law.is_some_and(|x| x != l) || (law.is_some() && horizon != s.horizon) {
-            bail!("{}: shards of different laws or horizons do not merge", f.display());
-        }
-        law = Some(l);
-        horizon = s.horizon;
-        let problem = Problem::new(&sc, &specs, l).with_horizon(s.horizon);
-        if scales.is_none() {
-            problem.check_space()?;
-            scales = Some(problem.scales()?);
-        }
-        let sc_ = scales.as_deref().unwrap_or_default();
-        s.search.check_shard(&problem, sc_).with_context(|| format!("{}: refused", f.display()))?;
-        parts.push((f.clone(), s.search));
+        shards.push((f.display().to_string(), s));
     }
-    let law = law.context("no shard files given")?;
-    let searches: Vec<Search> = parts.iter().map(|(_, s)| s.clone()).collect();
-    let merged = Search::merge(&searches)?;
-    let problem = Problem::new(&sc, &specs, law).with_horizon(horizon);
-    // What is reported is flown again: the best point and each requirement's worst.
-    let file_of = |index: usize| {
-        parts.iter().find(|(_, s)| s.shard.owns(index)).map_or_else(
-            || "(no shard)".to_string(),
-            |(f, s)| format!("{} (shard {}/{})", f.display(), s.shard.index + 1, s.shard.count),
-        )
-    };
-    let mut flown = Vec::new();
-    for j in merged.best.iter().chain(&merged.worst) {
-        if flown.contains(&j.index) {
-            continue;
-        }
-        flown.push(j.index);
-        verify::check_record(&problem, j).with_context(|| format!("{}: refused", file_of(j.index)))?;
-    }
-    // What the records say of the improvements, and of samples picked at random where no one could know which.
-    let scales = scales.unwrap_or_default();
-    for &(at, o) in &merged.improvements {
-        verify::audit_improvement(&problem, &scales, merged.seed, at, o)
-            .with_context(|| format!("{}: refused", file_of(at.saturating_sub(1))))?;
-    }
-    let mut audited = 0;
-    for (f, s) in &parts {
-        for p in quadstep::study::shard::pick_at_random(audit, s.simulations) {
-            verify::audit_sample(&problem, s, p).with_context(|| format!("{}: refused", f.display()))?;
-            audited += 1;
-        }
-    }
+    let m = verify::merge::merge_shards(&sc, &specs, &shards, audit)?;
+    let problem = Problem::new(&sc, &specs, m.law).with_horizon(m.horizon);
     say!(
-        "merged {} shards; {} recorded points, {} improvements and {audited} samples picked at random flown again and matched to the bit",
-        parts.len(),
-        flown.len(),
-        merged.improvements.len()
+        "merged {} shards; {} recorded points, {} improvements and {} samples picked at random flown again and matched to the bit",
+        m.shards,
+        m.flown,
+        m.search.improvements.len(),
+        m.audited
     );
+    let merged = m.search;
     report(&problem, &merged, confidence, (cex_file, cex), shrink_steps)
 }
 
@@ -394,7 +350,7 @@ pub struct ReportArgs {
     #[command(flatten)]
     pub spec: SpecArg,
     /// Attitude laws, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawKind::Paper, LawKind::Corrected, LawKind::LagAware])]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = LawKind::ALL)]
     pub laws: Vec<LawKind>,
     /// Allocators, comma separated: each law is verified with each, on the same samples.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [AllocatorKind::Exact, AllocatorKind::ExactWls, AllocatorKind::Clip, AllocatorKind::Px4])]

@@ -15,6 +15,7 @@
 
 pub mod bound;
 pub mod campaign;
+pub mod merge;
 pub mod replay;
 pub mod search;
 pub mod shrink;
