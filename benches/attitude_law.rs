@@ -2,7 +2,7 @@
 //! Target: < 100 ns per tau_b evaluation.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use quadstep::generated::{corrected_law, paper_law};
+use quadstep::control::generated::{corrected_law, paper_law};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {

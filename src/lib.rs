@@ -24,7 +24,6 @@
 
 pub mod allocation;
 pub mod control;
-pub mod generated;
 pub mod output;
 pub mod params;
 pub mod plant;

@@ -68,7 +68,7 @@ fn a_user_law_flies_one_run() {
 fn a_user_law_flies_the_monte_carlo_study_deterministically_and_shards() {
     let sc = Scenario::paper().with(&[Override::Runs(2)]).unwrap();
     let whole = monte_carlo_with(&sc, &PdDesign, Shard::ALL, &|| {}).unwrap();
-    assert_eq!(whole.law, "pd");
+    assert_eq!(whole.law, quadstep::control::LawName::Design("pd".into()));
     assert_eq!(whole.runs.len(), 6);
     let again = monte_carlo_with(&sc, &PdDesign, Shard::ALL, &|| {}).unwrap();
     assert!(whole.same_statistics(&again));
@@ -94,7 +94,7 @@ fn a_user_law_flies_the_gain_region_sweep() {
         })
         .unwrap();
     let s = gain_region::sweep(&sc, &PdDesign, 0.0, &|| {}).unwrap();
-    assert_eq!(s.law, "pd");
+    assert_eq!(s.law.as_str(), "pd");
     assert_eq!(s.cells.len(), 4);
     // At the paper's gains the PD law recovers from the 30 degree roll (initial condition 0).
     let paper = s.cells.iter().find(|c| (c.k5 - 12.0).abs() < 1e-9 && (c.k6 - 4.0).abs() < 1e-9).unwrap();

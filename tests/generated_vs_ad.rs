@@ -1,4 +1,4 @@
-//! The code `proofs` emitted into src/generated/ against independent
+//! The code `proofs` emitted into src/control/laws/generated/ against independent
 //! evaluations at random states: forward-mode AD (num-dual) for the
 //! Jacobians and time derivatives, and the matrix-form reference
 //! (src/control/reference.rs) for alpha1 and tau_b.
@@ -9,8 +9,8 @@
 
 use num_dual::{Dual64, DualNum};
 use proptest::prelude::*;
+use quadstep::control::generated::{corrected_law, lag_aware_law, paper_law};
 use quadstep::control::reference;
-use quadstep::generated::{corrected_law, lag_aware_law, paper_law};
 
 /// Paper alpha1 = k5 P(q_b)^T Q(conj q_d)^T z1, written directly from the
 /// equations, generic over the number type (for AD).

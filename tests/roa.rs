@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 
 use proptest::prelude::*;
 use quadstep::allocation::{AllocStatus, ExactSolver, QpData, TorqueBounds, Wrench};
-use quadstep::generated::corrected_law;
+use quadstep::control::generated::corrected_law;
 use quadstep::params::Scenario;
 use quadstep::study::roa::saturated::{AllocatorModel, SatCertificate, certify_sat, check_sat};
 use quadstep::study::roa::{Certificate, RoaProblem, SearchSettings, certify_free, check};

@@ -9,8 +9,8 @@ use nalgebra::{Matrix4, Vector3, Vector4};
 use proptest::prelude::*;
 use quadstep::allocation::rate::RateAllocation;
 use quadstep::allocation::{Allocator, RotorVector, Wrench};
+use quadstep::control::generated::corrected_law;
 use quadstep::control::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput, LawKind};
-use quadstep::generated::corrected_law;
 use quadstep::params::Scenario;
 use quadstep::study::roa::SearchSettings;
 use quadstep::study::roa::lag::{

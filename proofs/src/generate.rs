@@ -1,4 +1,4 @@
-//! The code `proofs` emits into `src/generated/`: both attitude laws as
+//! The code `proofs` emits into `src/control/laws/generated/`: both attitude laws as
 //! straight-line Rust, each stage derived here and the composition checked
 //! against the monolithic derivation before anything is written.
 
@@ -309,9 +309,9 @@ pub fn files() -> Vec<(&'static str, String)> {
         "//! Code emitted by the `proofs` crate from the symbolic derivation of section 4.2\n//! (see reports/derivation.md). Plain Rust on `[f64; N]` arrays: `qb`, `qd` are\n//! quaternions `[q1 q2 q3 q4]` (scalar last), `w` the body rate (rad/s), `j` the\n//! inertia entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]` (kg m^2).\n\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod corrected_law;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod lag_aware_law;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod paper_law;\n",
     );
     vec![
-        ("src/generated/mod.rs", m),
-        ("src/generated/paper_law.rs", paper),
-        ("src/generated/corrected_law.rs", corrected),
-        ("src/generated/lag_aware_law.rs", lag_aware),
+        ("src/control/laws/generated/mod.rs", m),
+        ("src/control/laws/generated/paper_law.rs", paper),
+        ("src/control/laws/generated/corrected_law.rs", corrected),
+        ("src/control/laws/generated/lag_aware_law.rs", lag_aware),
     ]
 }

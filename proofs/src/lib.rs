@@ -3,7 +3,7 @@
 //! It states section 4.2 of Costa & dos Santos with general symbols, checks
 //! every step as an identity modulo the unit-norm constraints ([`steps`]),
 //! derives the corrected law, and emits both laws as plain Rust into
-//! `src/generated/` ([`generate`]). `cargo run -p proofs --release` rewrites
+//! `src/control/laws/generated/` ([`generate`]). `cargo run -p proofs --release` rewrites
 //! those files and `reports/derivation.md`; `cargo test -p proofs` fails when
 //! the checked-in files differ from a fresh derivation.
 //!

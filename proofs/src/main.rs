@@ -1,5 +1,5 @@
 //! `cargo run -p proofs --release`: check section 4.2, write
-//! `reports/derivation.md` and the generated code in `src/generated/`.
+//! `reports/derivation.md` and the generated code in `src/control/laws/generated/`.
 
 use std::path::PathBuf;
 

@@ -1,4 +1,4 @@
-//! The generated code checked into `src/generated/` must equal a fresh
+//! The generated code checked into `src/control/laws/generated/` must equal a fresh
 //! derivation. On failure, rerun `cargo run -p proofs --release`.
 
 /// One test function on purpose: unlicensed Symbolica allows one thread per

@@ -8,7 +8,10 @@ pub mod position;
 pub mod reference;
 
 pub use attitude::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput, AttitudeParams};
-pub use laws::{AttitudeGains, AttitudeLaw, BackstepLaw, CorrectedLaw, LagAwareLaw, LawKind, PaperLaw};
+pub use laws::generated;
+pub use laws::{
+    AttitudeGains, AttitudeLaw, BackstepLaw, CorrectedLaw, LagAwareLaw, LawKind, LawName, LawProperties, PaperLaw,
+};
 pub use position::{
     PositionCommand, PositionControl, PositionController, PositionInput, PositionParams, choose_sign, desired_attitude,
     position_control,

@@ -1,7 +1,7 @@
 //! Matrix-form reference implementations of both attitude laws, written
 //! straight from the equations with the [`crate::quat`] matrices. They are
 //! slower than the straight-line code `proofs` emits into
-//! [`crate::generated`], and serve as its readable cross-check in tests.
+//! [`crate::control::laws::generated`], and serve as its readable cross-check in tests.
 
 use nalgebra::{Vector3, Vector4};
 

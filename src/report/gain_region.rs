@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use crate::control::LawKind;
 use crate::params::Scenario;
 use crate::report::RenderError;
 use crate::report::svg::{Axes, Svg, blues};
@@ -338,9 +339,10 @@ pub fn render(scenario: &Scenario, study: &GainRegionStudy, command: &str) -> Re
         for m in mismatch {
             let all = m.cells.iter().filter(|c| c.converged == c.total).count();
             let lin = m.cells.iter().filter(|c| c.linear_stable).count();
-            let assumed = if m.law == "lag-aware" { format!("{}", m.assumed_tau_m * 1000.0) } else { "-".to_string() };
-            let ratio =
-                if m.law == "lag-aware" { format!("{:.2}", m.tau_m / m.assumed_tau_m) } else { "-".to_string() };
+            // Only a law that uses the motor lag is made for an assumed one.
+            let uses_lag = m.law.builtin().is_some_and(LawKind::commands_rates);
+            let assumed = if uses_lag { format!("{}", m.assumed_tau_m * 1000.0) } else { "-".to_string() };
+            let ratio = if uses_lag { format!("{:.2}", m.tau_m / m.assumed_tau_m) } else { "-".to_string() };
             let _ = writeln!(md, "| {assumed} | {:.1} | {ratio} | {} | {all} | {lin} |", m.tau_m * 1000.0, m.law);
         }
         let _ = writeln!(md);
@@ -353,7 +355,7 @@ pub fn render(scenario: &Scenario, study: &GainRegionStudy, command: &str) -> Re
     }
     let rows = sweeps.iter().flat_map(|s| {
         s.cells.iter().map(move |c| CellRow {
-            law: &s.law,
+            law: s.law.as_str(),
             tau_m_s: Plain(s.tau_m),
             k5: Fixed(c.k5),
             k6: Fixed(c.k6),

@@ -15,7 +15,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::control::{AttitudeDesign, LawKind};
+use crate::control::{AttitudeDesign, LawKind, LawName};
 use crate::params::{Override, Scenario};
 use crate::plant::PlantState;
 use crate::quat::{self, Quat};
@@ -136,8 +136,8 @@ pub struct Cell {
 /// A full sweep for one (law, tau_m).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sweep {
-    /// Law (a built-in law's name, or a user design's).
-    pub law: String,
+    /// Law (a built-in law, or a user design by its name).
+    pub law: LawName,
     /// Motor time constant of the plant (s).
     pub tau_m: f64,
     /// Motor time constant the law was made for (s; the plant's unless the sweep is mismatched).
@@ -340,7 +340,7 @@ pub fn sweep_mismatched<D: AttitudeDesign>(
             })
         })
         .collect::<Result<Vec<Cell>, StudyError>>()?;
-    Ok(Sweep { law: design.name(), tau_m, assumed_tau_m, k5: k5s, k6: k6s, cells })
+    Ok(Sweep { law: design.name().into(), tau_m, assumed_tau_m, k5: k5s, k6: k6s, cells })
 }
 
 /// Motor time constants (s) the lag-aware law is made for in the campaign's
@@ -402,7 +402,7 @@ pub fn campaign(scenario: &Scenario, laws: &[LawKind], progress: &dyn Progress) 
     let mut reused = 0usize;
     for &(assumed, truth) in &mismatched {
         for (law, assumed) in [(LawKind::LagAware, assumed), (LawKind::Corrected, truth)] {
-            let same = |s: &&Sweep| s.law == law.name() && s.tau_m == truth && s.assumed_tau_m == assumed;
+            let same = |s: &&Sweep| s.law == law && s.tau_m == truth && s.assumed_tau_m == assumed;
             let done = sweeps.iter().chain(mismatch.iter()).find(same).cloned();
             let s = match done {
                 Some(s) => {

@@ -41,18 +41,10 @@ impl LinearCell {
     }
 }
 
-/// The linear feedback `u = F [theta, w, tau_a]` of one axis.
+/// The linear feedback `u = F [theta, w, tau_a]` of one axis: the law's
+/// own ([`LawKind::hover_feedback`]).
 pub(crate) fn feedback(law: LawKind, j: f64, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
-    let kp = 0.5 * (0.5 + g.k5 * g.k6);
-    let kd = g.k6 + 0.5 * g.k5 * j;
-    if law == LawKind::LagAware && tau_m > 0.0 {
-        let a_theta = -g.k5 / (2.0 * g.gamma) - g.k7 * kp;
-        let a_w = -kp - 1.0 / g.gamma - g.k7 * kd;
-        let a_tau = -kd / j - g.k7;
-        Vector3::new(tau_m * a_theta, tau_m * a_w, 1.0 + tau_m * a_tau)
-    } else {
-        Vector3::new(-kp, -kd, 0.0)
-    }
+    law.hover_feedback(j, g, tau_m)
 }
 
 /// The exact zero-order-hold discretisation `x[k+1] = Phi x[k] + Gamma u[k]`
@@ -89,7 +81,7 @@ pub fn effective_tau(tau_m: f64, h: f64) -> f64 {
 /// The feedback of one axis as the simulator applies it (the lag-aware
 /// law's rate converted with [`effective_tau`]).
 pub(crate) fn sampled_feedback(law: LawKind, j: f64, g: &AttitudeGains, assumed: f64, h: f64) -> Vector3<f64> {
-    if law == LawKind::LagAware && assumed > 0.0 {
+    if law.commands_rates() && assumed > 0.0 {
         let f = feedback(law, j, g, assumed);
         // feedback() is tau_m * a (+ e_tau); the simulator uses tau_eff.
         let k = effective_tau(assumed, h) / assumed;

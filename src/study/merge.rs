@@ -166,9 +166,9 @@ impl StudyResult {
 /// configuration and pass [`StudyResult::check_shard`]. Returns that
 /// scenario, the one its runs are flown again on.
 pub fn admit(r: &StudyResult, base: &Scenario) -> Result<Scenario, MergeError> {
-    let law: LawKind = r.law.parse().map_err(|e: String| MergeError::Invalid {
+    let law: LawKind = r.law.builtin().ok_or_else(|| MergeError::Invalid {
         field: "law".into(),
-        found: format!("{:?} ({e})", r.law),
+        found: format!("{:?}", r.law.as_str()),
         expected: "a built-in law: shards of a user's own law are merged with the library".into(),
     })?;
     let sc = base.with(&[Override::Law(law), Override::Runs(r.runs_per_speed)]).map_err(|e| MergeError::Invalid {
@@ -178,7 +178,7 @@ pub fn admit(r: &StudyResult, base: &Scenario) -> Result<Scenario, MergeError> {
     })?;
     if sc.config_hash() != r.config_hash {
         return Err(MergeError::OtherConfiguration {
-            law: r.law.clone(),
+            law: r.law.to_string(),
             found: r.config_hash.clone(),
             origin: base.origin().to_string(),
             expected: sc.config_hash(),
@@ -217,9 +217,9 @@ pub fn merge_laws(parts: Vec<StudyResult>) -> Result<Vec<StudyResult>, MergeErro
     let merged = StudyResult::merge_studies(parts)?;
     if let Some(r) = merged.iter().find(|r| r.runs_per_speed != merged[0].runs_per_speed) {
         return Err(MergeError::UnequalRuns {
-            first: merged[0].law.clone(),
+            first: merged[0].law.to_string(),
             first_runs: merged[0].runs_per_speed,
-            other: r.law.clone(),
+            other: r.law.to_string(),
             other_runs: r.runs_per_speed,
         });
     }

@@ -13,7 +13,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::control::{AttitudeDesign, LawKind};
+use crate::control::{AttitudeDesign, LawKind, LawName};
 use crate::params::Scenario;
 use crate::sim::seed::run_seed;
 use crate::sim::{Divergence, SimError, Uncertainty};
@@ -105,8 +105,8 @@ pub struct FlownPath {
 pub struct StudyResult {
     /// Hash of the scenario ([`Scenario::config_hash`]).
     pub config_hash: String,
-    /// Attitude law flown (a built-in law's name, or a user design's).
-    pub law: String,
+    /// Attitude law flown (a built-in law, or a user design by its name).
+    pub law: LawName,
     /// Reference speeds (m/s).
     pub speeds: Vec<f64>,
     /// Runs per speed.
@@ -304,7 +304,7 @@ pub fn monte_carlo_with<D: AttitudeDesign>(
         .try_reduce(|| Partial::new(&nbins), |a, b| Ok(a.merge(b)))?;
     let mut result = StudyResult {
         config_hash: scenario.config_hash(),
-        law: design.name(),
+        law: design.name().into(),
         speeds,
         runs_per_speed: runs,
         seed: scenario.monte_carlo().seed,
@@ -423,22 +423,26 @@ impl StudyResult {
         if parts.is_empty() {
             return Err(MergeError::Empty);
         }
-        let mut by_law: Vec<(String, Vec<StudyResult>)> = Vec::new();
+        let mut by_law: Vec<(LawName, Vec<StudyResult>)> = Vec::new();
         for r in parts {
             match by_law.iter_mut().find(|(l, _)| *l == r.law) {
                 Some((_, v)) => v.push(r),
                 None => by_law.push((r.law.clone(), vec![r])),
             }
         }
-        let rank = |law: &str| LawKind::ALL.iter().position(|l| l.name() == law).unwrap_or(LawKind::ALL.len());
-        by_law.sort_by(|a, b| (rank(&a.0), &a.0).cmp(&(rank(&b.0), &b.0)));
+        let rank = |law: &LawName| LawKind::ALL.iter().position(|l| law == l).unwrap_or(LawKind::ALL.len());
+        by_law.sort_by(|a, b| (rank(&a.0), a.0.as_str()).cmp(&(rank(&b.0), b.0.as_str())));
         let mut merged = Vec::new();
         for (law, group) in by_law {
             let r = StudyResult::merge(group)?;
             if !r.is_complete() {
                 let missing: Vec<String> =
                     (0..r.shard_count).filter(|i| !r.shards.contains(i)).map(|i| format!("{}", i + 1)).collect();
-                return Err(MergeError::Incomplete { law, missing: missing.join(","), count: r.shard_count });
+                return Err(MergeError::Incomplete {
+                    law: law.to_string(),
+                    missing: missing.join(","),
+                    count: r.shard_count,
+                });
             }
             merged.push(r);
         }

@@ -581,7 +581,7 @@ fn monte_carlo<'py>(
     let d = PyDict::new(py);
     d.set_item("runs", runs)?;
     d.set_item("config_hash", &res.config_hash)?;
-    d.set_item("law", &res.law)?;
+    d.set_item("law", res.law.as_str())?;
     d.set_item("speeds", res.speeds.clone())?;
     d.set_item("steps", res.steps)?;
     d.set_item("wall_seconds", res.wall_seconds)?;

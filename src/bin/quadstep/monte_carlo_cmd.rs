@@ -22,7 +22,7 @@ pub struct MonteCarloArgs {
     #[arg(long)]
     pub runs: Option<usize>,
     /// Attitude laws, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawKind::Paper, LawKind::Corrected, LawKind::LagAware])]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = LawKind::ALL)]
     pub laws: Vec<LawKind>,
     /// Output directory of the report [default: reports/monte-carlo], or of
     /// the shard files with --shard [default: shards].
@@ -147,7 +147,7 @@ pub fn monte_carlo(a: &MonteCarloArgs) -> Result<()> {
             for (r, mut file) in campaign.results.iter().zip(files) {
                 serde_json::to_writer(&mut file, r).context("writing the shard result")?;
                 file.commit()?;
-                written.push(format!("shard result: {}", out.join(shard.file_name(&r.law)).display()));
+                written.push(format!("shard result: {}", out.join(shard.file_name(r.law.as_str())).display()));
             }
         }
         Destination::Report(dir) => {

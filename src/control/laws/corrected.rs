@@ -4,13 +4,13 @@
 //! `tau_b = w x Jw - (0.5 + k5 k6) eps - k6 w - k5 J eps_dot`,
 //! `eps_dot = S(q_b_dot)^T q_d`. It gives `V2_dot = -k5/2 |eps|^2 - k6 |z2|^2`
 //! for any constant `q_d` (reports/derivation.md, C1-C7). The code is emitted
-//! by `proofs` into [`crate::generated::corrected_law`].
+//! by `proofs` into [`crate::control::laws::generated::corrected_law`].
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{BackstepLaw, arr3, arr4, inertia_entries};
+use super::{BackstepLaw, LawProperties, arr3, arr4, inertia_entries};
+use crate::control::laws::generated::corrected_law;
 use crate::control::{AttitudeController, AttitudeInput};
-use crate::generated::corrected_law;
 use crate::quat::Quat;
 
 /// The corrected law with gains k5, k6 and the nominal inertia.
@@ -30,6 +30,9 @@ impl CorrectedLaw {
         Self { k5, k6, j: inertia_entries(j) }
     }
 }
+
+/// Hover linearisation: the backstepping default (derivation F1, C2).
+impl LawProperties for CorrectedLaw {}
 
 impl BackstepLaw for CorrectedLaw {
     #[inline]

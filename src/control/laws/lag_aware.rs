@@ -8,15 +8,15 @@
 //! `V3_dot = -k5/2 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2` while the command
 //! is attainable (reports/derivation.md, L1-L4). The simulator allocates that
 //! wrench rate ([`crate::allocation::rate`]). `tau_des_dot` is emitted by
-//! `proofs` into [`crate::generated::lag_aware_law`].
+//! `proofs` into [`crate::control::laws::generated::lag_aware_law`].
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{BackstepLaw, CorrectedLaw, DEFAULT_GAMMA, DEFAULT_K7, arr3, arr4};
+use super::{AttitudeGains, BackstepLaw, CorrectedLaw, DEFAULT_GAMMA, DEFAULT_K7, LawProperties, arr3, arr4};
 use crate::allocation::geometry::MixerMatrix;
 use crate::allocation::{RotorVector, Wrench};
+use crate::control::laws::generated::{corrected_law, lag_aware_law};
 use crate::control::{AttitudeCommand, AttitudeController, AttitudeInput};
-use crate::generated::{corrected_law, lag_aware_law};
 use crate::quat::Quat;
 
 /// The corrected law with its third step: k7, gamma, the nominal mixer and
@@ -93,6 +93,31 @@ impl LagAwareLaw {
         let produced: Wrench = self.mixer * rotor_speeds.component_mul(rotor_speeds);
         let z3 = Vector3::new(produced[1], produced[2], produced[3]) - self.tau_b(q_b, w, q_d);
         self.v2(q_b, w, q_d) + 0.5 * self.gamma * z3.norm_squared()
+    }
+}
+
+impl LawProperties for LagAwareLaw {
+    const EXTRA_GAINS: &'static [&'static str] = &["k7", "gamma"];
+    const COMMANDS_RATES: bool = true;
+
+    /// With motor lag `tau_m > 0` the law commands the torque rate
+    /// `nu = tau_des_dot - z2 / gamma - k7 z3` through the lag, i.e. the
+    /// torque target `u = tau_a + tau_m nu`; linearised (`tau_des = -K_p
+    /// theta - K_d w`, `z2 = w + k5 theta / 2`, `z3 = tau_a - tau_des`,
+    /// `w_dot = tau_a / j`) that is `F = [tau_m a_theta, tau_m a_w, 1 + tau_m
+    /// a_tau]` with `a_theta = -k5 / (2 gamma) - k7 K_p`, `a_w = -K_p - 1 /
+    /// gamma - k7 K_d`, `a_tau = -K_d / j - k7`. Without lag it flies the
+    /// corrected law.
+    fn hover_feedback(j: f64, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
+        if tau_m <= 0.0 {
+            return super::backstep_hover_feedback(j, g);
+        }
+        let kp = 0.5 * (0.5 + g.k5 * g.k6);
+        let kd = g.k6 + 0.5 * g.k5 * j;
+        let a_theta = -g.k5 / (2.0 * g.gamma) - g.k7 * kp;
+        let a_w = -kp - 1.0 / g.gamma - g.k7 * kd;
+        let a_tau = -kd / j - g.k7;
+        Vector3::new(tau_m * a_theta, tau_m * a_w, 1.0 + tau_m * a_tau)
     }
 }
 

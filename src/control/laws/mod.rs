@@ -1,5 +1,5 @@
 //! The built-in attitude laws of section 4.2, one type per law, each in its
-//! own file beside the code `proofs` emits for it ([`crate::generated`]):
+//! own file beside the code `proofs` emits for it ([`generated`]):
 //! [`PaperLaw`] (eq. 33 verbatim), [`CorrectedLaw`] (re-derived and proved)
 //! and [`LagAwareLaw`] (the corrected law with a third step through the
 //! rotor lag). Each implements [`AttitudeController`] on its own, for static
@@ -13,8 +13,9 @@
 //! lag-aware law a wrench rate.
 //!
 //! **Adding a built-in law**: one file here with its type (implementing
-//! [`AttitudeController`] and [`BackstepLaw`], with `new(k5, k6, &J)` for
-//! the two gains that play the part of k5 and k6), its `mod` line, and one
+//! [`AttitudeController`], [`BackstepLaw`] and [`LawProperties`], with
+//! `new(k5, k6, &J)` for the two gains that play the part of k5 and k6),
+//! its `mod` line, and one
 //! line in the `builtin_laws!` table below, which makes its [`LawKind`]
 //! variant (its name in scenario files, on the command line with clap's
 //! value enum, in Python and in reports), its [`AttitudeLaw`] variant and
@@ -30,6 +31,7 @@ use crate::plant::Vehicle;
 use crate::quat::Quat;
 
 mod corrected;
+pub mod generated;
 mod lag_aware;
 mod paper;
 
@@ -70,6 +72,36 @@ pub trait BackstepLaw {
     fn v2(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> f64 {
         crate::control::lyapunov::v2(q_b, w, q_d, &self.alpha1(q_b, q_d), self.inertia())
     }
+}
+
+/// What the studies read off a law's type rather than its name: the gains
+/// it has beyond k5 and k6, and its hover linearisation. The hover
+/// linearisation and the tuner's gains follow from these, so a new law
+/// states them once, in its own file.
+pub trait LawProperties {
+    /// Attitude gains beyond k5 and k6 it reads, by their names in files
+    /// (`"k7"`, `"gamma"`): the tuner searches them too.
+    const EXTRA_GAINS: &'static [&'static str] = &[];
+    /// Whether it commands a torque rate through the rotor lag, which the
+    /// simulator converts with the sampled-data `tau_eff` (derivation L4).
+    const COMMANDS_RATES: bool = false;
+
+    /// One body axis (inertia `j`, kg m^2) of its linearisation about hover
+    /// with `q_d` = the reference attitude, for a motor lag `tau_m` (s; 0:
+    /// none) it is made for: the feedback `u = F [theta, w, tau_a]` of the
+    /// rotor command `u` on the angle, the rate and the delivered torque.
+    /// The default is the backstepping laws' `u = -K_p theta - K_d w` with
+    /// `K_p = (1/2 + k5 k6) / 2`, `K_d = k6 + k5 j / 2` (derivation F1, C2).
+    fn hover_feedback(j: f64, g: &AttitudeGains, _tau_m: f64) -> Vector3<f64> {
+        backstep_hover_feedback(j, g)
+    }
+}
+
+/// The backstepping laws' hover feedback `[-K_p, -K_d, 0]` ([`LawProperties::hover_feedback`]).
+pub fn backstep_hover_feedback(j: f64, g: &AttitudeGains) -> Vector3<f64> {
+    let kp = 0.5 * (0.5 + g.k5 * g.k6);
+    let kd = g.k6 + 0.5 * g.k5 * j;
+    Vector3::new(-kp, -kd, 0.0)
 }
 
 /// The backstepping gains of section 4.2 (both > 0), and the lag-aware law's third step.
@@ -133,6 +165,27 @@ macro_rules! builtin_laws {
             pub fn name(self) -> &'static str {
                 match self {
                     $(LawKind::$kind => $name,)+
+                }
+            }
+
+            /// Its gains beyond k5 and k6 ([`LawProperties::EXTRA_GAINS`]).
+            pub fn extra_gains(self) -> &'static [&'static str] {
+                match self {
+                    $(LawKind::$kind => <$law as LawProperties>::EXTRA_GAINS,)+
+                }
+            }
+
+            /// Whether it commands torque rates ([`LawProperties::COMMANDS_RATES`]).
+            pub fn commands_rates(self) -> bool {
+                match self {
+                    $(LawKind::$kind => <$law as LawProperties>::COMMANDS_RATES,)+
+                }
+            }
+
+            /// One axis of its hover linearisation ([`LawProperties::hover_feedback`]).
+            pub fn hover_feedback(self, j: f64, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
+                match self {
+                    $(LawKind::$kind => <$law as LawProperties>::hover_feedback(j, g, tau_m),)+
                 }
             }
         }
@@ -226,6 +279,12 @@ builtin_laws! {
     LagAware = "lag-aware" => LagAwareLaw,
 }
 
+impl std::fmt::Display for LawKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(LawKind::name(*self))
+    }
+}
+
 impl std::str::FromStr for LawKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
@@ -233,6 +292,66 @@ impl std::str::FromStr for LawKind {
             let names: Vec<&str> = LawKind::ALL.iter().map(|l| LawKind::name(*l)).collect();
             format!("unknown attitude law {s:?}; allowed: {}", names.join(", "))
         })
+    }
+}
+
+/// The law a result was flown with, as results record it: a built-in law,
+/// or a user's [`AttitudeDesign`] by its name. Written as the name alone,
+/// so a result file reads the same either way.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(from = "String", into = "String")]
+pub enum LawName {
+    /// A built-in law.
+    Builtin(LawKind),
+    /// A user's design, by [`AttitudeDesign::name`].
+    Design(String),
+}
+
+impl LawName {
+    /// The built-in law, if it is one.
+    pub fn builtin(&self) -> Option<LawKind> {
+        match self {
+            LawName::Builtin(k) => Some(*k),
+            LawName::Design(_) => None,
+        }
+    }
+
+    /// Its name.
+    pub fn as_str(&self) -> &str {
+        match self {
+            LawName::Builtin(k) => LawKind::name(*k),
+            LawName::Design(n) => n,
+        }
+    }
+}
+
+impl From<String> for LawName {
+    fn from(s: String) -> Self {
+        s.parse::<LawKind>().map_or(LawName::Design(s), LawName::Builtin)
+    }
+}
+
+impl From<LawName> for String {
+    fn from(n: LawName) -> Self {
+        n.as_str().to_string()
+    }
+}
+
+impl From<LawKind> for LawName {
+    fn from(k: LawKind) -> Self {
+        LawName::Builtin(k)
+    }
+}
+
+impl PartialEq<LawKind> for LawName {
+    fn eq(&self, k: &LawKind) -> bool {
+        self.builtin() == Some(*k)
+    }
+}
+
+impl std::fmt::Display for LawName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
     }
 }
 

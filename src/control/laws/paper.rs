@@ -3,13 +3,13 @@
 //! `tau_b = w x Jw + [(0.5 + k5 k6) P^T Q^T + k5 J P_dot^T Q^T] z1
 //! - [k6 I + 0.5 k5 J P^T Q^T Q P] w`, with `P_dot = P(q_b_dot)`. Its V2 falls
 //! only for `q_d = +-[0 0 0 1]` (reports/derivation.md, E33). The code is
-//! emitted by `proofs` into [`crate::generated::paper_law`].
+//! emitted by `proofs` into [`crate::control::laws::generated::paper_law`].
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{BackstepLaw, arr3, arr4, inertia_entries};
+use super::{BackstepLaw, LawProperties, arr3, arr4, inertia_entries};
+use crate::control::laws::generated::paper_law;
 use crate::control::{AttitudeController, AttitudeInput};
-use crate::generated::paper_law;
 use crate::quat::Quat;
 
 /// Eq. 33 with gains k5, k6 and the nominal inertia.
@@ -29,6 +29,9 @@ impl PaperLaw {
         Self { k5, k6, j: inertia_entries(j) }
     }
 }
+
+/// Hover linearisation: the backstepping default (derivation F1, C2).
+impl LawProperties for PaperLaw {}
 
 impl BackstepLaw for PaperLaw {
     #[inline]

@@ -248,7 +248,7 @@ fn lag_rotors(sc: &Scenario, minv: &nalgebra::Matrix4<f64>, x: &[f64; 9]) -> Opt
     let j = v.inertia;
     let je = [j[(0, 0)], j[(1, 1)], j[(2, 2)], j[(0, 1)], j[(0, 2)], j[(1, 2)]];
     let e4 = (1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])).max(0.0).sqrt();
-    let t = crate::generated::corrected_law::tau_b(
+    let t = crate::control::laws::generated::corrected_law::tau_b(
         &[x[0], x[1], x[2], e4],
         &[0.0, 0.0, 0.0, 1.0],
         &[x[3], x[4], x[5]],

@@ -51,10 +51,12 @@ impl Gain {
         Gain::ALL.into_iter().find(|g| g.name() == name)
     }
 
-    /// The gains `law` uses: k1..k6, and k7 and gamma for the lag-aware law.
+    /// The gains `law` uses: k1..k6, and the law's own beyond them
+    /// ([`LawKind::extra_gains`]: k7 and gamma for the lag-aware law).
     pub fn of_law(law: LawKind) -> Vec<Gain> {
-        let n = if law == LawKind::LagAware { 8 } else { 6 };
-        Gain::ALL[..n].to_vec()
+        let mut gains = Gain::ALL[..6].to_vec();
+        gains.extend(law.extra_gains().iter().filter_map(|n| Gain::from_name(n)));
+        gains
     }
 
     /// Its value in `scenario`.

@@ -236,7 +236,7 @@ pub struct HistoryPoint {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Tuned {
     /// Law tuned.
-    pub law: String,
+    pub law: LawKind,
     /// Nominal motor lag (s).
     pub tau_m: f64,
     /// Its uncertainty (s).
@@ -309,7 +309,7 @@ impl Tuned {
         input: &Scenario,
         note: &str,
     ) -> Result<String, ConfigError> {
-        let law = LawKind::ALL.into_iter().find(|l| l.name() == self.law).unwrap_or(input.attitude().law);
+        let law = self.law;
         let mut edits: Vec<(Override, String)> = Vec::new();
         if input.attitude().law != law {
             edits.push((Override::Law(law), "[tuned] the law these gains were tuned for".into()));
@@ -527,7 +527,7 @@ pub fn tune(space: &TuneSpace, options: &TuneOptions, progress: &(dyn Fn() + Syn
         best = input.clone();
     }
     Ok(Tuned {
-        law: space.law.name().into(),
+        law: space.law,
         tau_m: space.tau_m,
         tau_m_uncertainty: space.tau_m_uncertainty,
         min_delay_margin_s: tuner.min_delay,
