@@ -306,8 +306,8 @@ proptest! {
     /// an abort or an unbounded allocation.
     #[test]
     fn any_damaged_certificate(edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..6), which in 0usize..3) {
-        use quadstep::study::roa::lag::{LagCertificate, check_lag};
-        use quadstep::study::roa::saturated::{SatCertificate, check_sat};
+        use quadstep::study::roa::v3::{LagCertificate, check_lag};
+        use quadstep::study::roa::v2::saturated::{SatCertificate, check_sat};
         use quadstep::study::roa::{Certificate, check};
         let bytes = damaged(&verification().certificates[which], &edits);
         if let Ok(c) = serde_json::from_slice::<Certificate>(&bytes) {

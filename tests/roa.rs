@@ -10,7 +10,7 @@ use proptest::prelude::*;
 use quadstep::allocation::{AllocStatus, ExactSolver, QpData, TorqueBounds, Wrench};
 use quadstep::control::generated::corrected_law;
 use quadstep::params::Scenario;
-use quadstep::study::roa::saturated::{AllocatorModel, SatCertificate, certify_sat, check_sat};
+use quadstep::study::roa::v2::saturated::{AllocatorModel, SatCertificate, certify_sat, check_sat};
 use quadstep::study::roa::{Certificate, RoaProblem, SearchSettings, certify_free, check};
 
 fn problem() -> RoaProblem {

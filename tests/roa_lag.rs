@@ -13,7 +13,7 @@ use quadstep::control::generated::corrected_law;
 use quadstep::control::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput, LawKind};
 use quadstep::params::Scenario;
 use quadstep::study::roa::SearchSettings;
-use quadstep::study::roa::lag::{
+use quadstep::study::roa::v3::{
     LagCertificate, LagProblem, LagSatCertificate, LagSatProblem, certify_lag, certify_lag_sat, check_lag,
     check_lag_sat,
 };
@@ -33,7 +33,7 @@ fn shipped_sat() -> LagSatCertificate {
 }
 
 fn sat_problem() -> LagSatProblem {
-    LagSatProblem::of(&Scenario::paper(), None, quadstep::study::roa::lag::DEFAULT_BETA).unwrap()
+    LagSatProblem::of(&Scenario::paper(), None, quadstep::study::roa::v3::DEFAULT_BETA).unwrap()
 }
 
 /// V3 at `(e, w, z3)` from the law's definitions.

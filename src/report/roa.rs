@@ -20,7 +20,7 @@ pub const FREE_CERTIFICATE: &str = "certificate-free.json";
 pub const SAT_CERTIFICATE: &str = "certificate-sat.json";
 /// The c*_sat certificate of the other QP allocator than the scenario's:
 /// `certificate-sat-wls.json` for `exact-wls`, `certificate-sat-bounded.json` for `exact`.
-pub fn other_sat_certificate(other: &crate::study::roa::saturated::AllocatorModel) -> &'static str {
+pub fn other_sat_certificate(other: &crate::study::roa::v2::saturated::AllocatorModel) -> &'static str {
     match other.torque_bounds {
         crate::allocation::TorqueBounds::Unbounded => "certificate-sat-wls.json",
         crate::allocation::TorqueBounds::ZeroToDemand => "certificate-sat-bounded.json",
@@ -776,7 +776,7 @@ fn lag_section(
         if lag.level.budget_hit {
             format!(
                 "stopped on its budget of {} boxes (after {} boxes of short searches that sized its domain, \
-                 search::size_domain)",
+                 bnb::size_domain)",
                 study.settings.lag.max_boxes, lag.level.sizing_boxes
             )
         } else {

@@ -9,7 +9,7 @@ use quadstep::output::{AtomicFile, ReportDir};
 use quadstep::study::roa::campaign::{
     CellSettings, StudySettings, certify_cell, certify_lag_cell, certify_lag_sat_cell, plain_terms, roa_study,
 };
-use quadstep::study::roa::lag::{DEFAULT_BETA, LAG_SAT_KIND};
+use quadstep::study::roa::v3::{DEFAULT_BETA, LAG_SAT_KIND};
 use quadstep::study::roa::{AnyCertificate, SearchSettings};
 
 use super::{ConfigArg, StudyArgs, progress_bar, start_threads};
@@ -191,7 +191,7 @@ fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]
     let s = settings(a.boxes.unwrap_or(1_000_000), a.gap)?;
     let s_sat = settings(a.sat_boxes.unwrap_or(1_000_000), a.gap)?;
     // Its value was checked by roa before any work.
-    let beta = a.beta.unwrap_or(quadstep::study::roa::lag::DEFAULT_BETA);
+    let beta = a.beta.unwrap_or(quadstep::study::roa::v3::DEFAULT_BETA);
     if sc.vehicle().tau_m <= 0.0 {
         bail!(
             "the scenario's vehicle.tau_m is 0: the lag-aware law needs a motor lag (give a scenario with tau_m > 0)"

@@ -11,11 +11,11 @@ use serde_json::Value;
 
 use super::RoaError;
 pub use super::bnb::LeafClaims;
-use super::certificate::{Certificate, FREE_KIND, check};
-use super::lag::{LAG_KIND, LAG_SAT_KIND, LagCertificate, LagProblem, LagSatCertificate, LagSatProblem};
-use super::lag::{check_lag, check_lag_sat};
-use super::problem::RoaProblem;
-use super::saturated::{AllocatorModel, SAT_KIND, SatCertificate, check_sat};
+use super::v2::certificate::{Certificate, FREE_KIND, check};
+use super::v2::problem::RoaProblem;
+use super::v2::saturated::{AllocatorModel, SAT_KIND, SatCertificate, check_sat};
+use super::v3::{LAG_KIND, LAG_SAT_KIND, LagCertificate, LagProblem, LagSatCertificate, LagSatProblem};
+use super::v3::{check_lag, check_lag_sat};
 use crate::params::Scenario;
 use crate::units::readable as n;
 

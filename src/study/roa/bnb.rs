@@ -2,9 +2,10 @@
 //! [`Prover`] says what a box proves (a [`Claim`]) and probes its centre for
 //! a counterexample; the kernel splits the open box of lowest Lyapunov bound
 //! until the gap closes or the budget is spent, and writes the partition as
-//! the preorder bits a certificate carries. The problems are in
-//! [`super::search`] (c*_free of V2), [`super::saturated`] (c*_sat of V2) and
-//! [`super::lag`] (V3 and V4 of the lag-aware law).
+//! the preorder bits a certificate carries, which [`walk`] reads back and
+//! [`prove_leaves`] re-proves for a checker. The problems are in
+//! [`super::v2`] (c*_free and c*_sat of V2, the corrected law) and
+//! [`super::v3`] (V3 and V4 of the lag-aware law).
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -311,3 +312,113 @@ pub(super) fn encode(nodes: &[Node]) -> String {
     }
     hex
 }
+
+/// The most nodes a certificate's tree may have: twice the largest box
+/// budget a search may take (5 * 10^7) plus one, so every certificate a
+/// search can write is accepted, and a check's work is bounded before it starts.
+pub const MAX_TREE_NODES: usize = 100_000_001;
+
+/// The deepest a tree may split a box: 64 halvings per dimension, past the
+/// resolution of a double (a box of the search's domain halved 53 times in
+/// a dimension has no midpoint left). Bounds the checker's stack.
+pub const MAX_SPLITS_PER_DIMENSION: usize = 64;
+
+/// Rebuild every leaf box of a preorder tree (hex bits, 1 = split) from the
+/// domain, splitting as the search does, and hand each to `leaf`. Refuses a
+/// tree that is not hexadecimal, ends early, has bits left over, has more
+/// than [`MAX_TREE_NODES`] nodes or splits deeper than
+/// [`MAX_SPLITS_PER_DIMENSION`] times the dimension: the last two before any
+/// work, with the limit named.
+pub(super) fn walk<const N: usize>(
+    tree: &str,
+    dom: &[Interval; N],
+    mut leaf: impl FnMut(&[Interval; N]) -> Result<(), String>,
+) -> Result<(), String> {
+    if tree.len() > MAX_TREE_NODES.div_ceil(4) {
+        return Err(format!(
+            "the tree has {} hex digits ({} nodes): at most {} digits ({MAX_TREE_NODES} nodes, twice the largest box budget) are allowed",
+            tree.len(),
+            tree.len().saturating_mul(4),
+            MAX_TREE_NODES.div_ceil(4)
+        ));
+    }
+    if let Some((i, c)) = tree.char_indices().find(|(_, c)| !c.is_ascii_hexdigit()) {
+        return Err(format!("the tree is not hexadecimal: {c:?} at position {}", i + 1));
+    }
+    let max_depth = MAX_SPLITS_PER_DIMENSION * N;
+    let mut read = 0usize;
+    let mut bits = tree.chars().flat_map(|h| {
+        let v = h.to_digit(16).map_or(0, |v| v as u8);
+        (0..4).map(move |k| v & (8 >> k) != 0)
+    });
+    let mut stack = vec![(*dom, 0usize)];
+    while let Some((b, depth)) = stack.pop() {
+        let Some(split_here) = bits.next() else { return Err("the tree ends before the partition closes".into()) };
+        read += 1;
+        if split_here {
+            if depth == max_depth {
+                return Err(format!(
+                    "the tree splits a box more than {max_depth} times ({MAX_SPLITS_PER_DIMENSION} per dimension, past a double's resolution): not allowed"
+                ));
+            }
+            let (l, r) = split(&b, dom);
+            stack.push((r, depth + 1));
+            stack.push((l, depth + 1));
+        } else {
+            leaf(&b)?;
+        }
+    }
+    // Only the last hex digit may pad, and its padding bits must be zero.
+    if bits.any(|b| b) || tree.len() * 4 - read >= 4 {
+        return Err("bits left after the partition closes".into());
+    }
+    Ok(())
+}
+
+/// Prove every leaf of `tree` over `dom` with `classify`, in parallel a
+/// chunk at a time in the tree's order: the leaves by claim (outside,
+/// attainable, at level, decreasing), or which leaf failed. A decreasing
+/// claim counts only where `decreasing` allows it; `v` names the Lyapunov
+/// function in the message.
+pub(super) fn prove_leaves<const N: usize>(
+    tree: &str,
+    dom: &[Interval; N],
+    classify: impl Fn(&[Interval; N]) -> Option<Claim> + Sync,
+    v: &str,
+    level: f64,
+    decreasing: bool,
+) -> Result<LeafClaims, String> {
+    let mut claims = LeafClaims::default();
+    let mut chunk: Vec<[Interval; N]> = Vec::with_capacity(CHECK_CHUNK);
+    let mut done = 0usize;
+    let mut prove = |chunk: &mut Vec<[Interval; N]>, done: &mut usize| -> Result<(), String> {
+        use rayon::prelude::*;
+        let found: Vec<Option<Claim>> = chunk.par_iter().map(&classify).collect();
+        for (k, (b, claim)) in chunk.iter().zip(found).enumerate() {
+            match claim {
+                Some(c @ (Claim::Outside | Claim::Attainable | Claim::Level)) => claims.add(c),
+                Some(Claim::Decreasing) if decreasing => claims.add(Claim::Decreasing),
+                _ => {
+                    return Err(format!(
+                        "leaf {} (box {:?}) is neither outside, attainable{} nor at {v} >= {level}",
+                        *done + k + 1,
+                        b.map(|x| [x.lo, x.hi]),
+                        if decreasing { ", decreasing" } else { "" },
+                    ));
+                }
+            }
+        }
+        *done += chunk.len();
+        chunk.clear();
+        Ok(())
+    };
+    walk(tree, dom, |b| {
+        chunk.push(*b);
+        if chunk.len() == CHECK_CHUNK { prove(&mut chunk, &mut done) } else { Ok(()) }
+    })
+    .and_then(|()| prove(&mut chunk, &mut done))?;
+    Ok(claims)
+}
+
+/// Leaves the checker proves in parallel at a time.
+const CHECK_CHUNK: usize = 4096;

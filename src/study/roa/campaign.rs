@@ -7,12 +7,12 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::lag::{
+use super::sampled::{self, SampleSettings, SampledLagState, SampledState};
+use super::v2::saturated::{AllocatorModel, SatChecked, SatLevel, certify_sat_from, check_sat};
+use super::v3::{
     LagChecked, LagLevel, LagProblem, LagSatChecked, LagSatLevel, LagSatProblem, certify_lag, certify_lag_sat,
     check_lag, check_lag_sat,
 };
-use super::sampled::{self, SampleSettings, SampledLagState, SampledState};
-use super::saturated::{AllocatorModel, SatChecked, SatLevel, certify_sat_from, check_sat};
 use super::{Checked, FreeLevel, RoaError, RoaProblem, SearchSettings, certify_free, check};
 use crate::allocation::TorqueBounds;
 use crate::params::{Override, Scenario};
@@ -470,7 +470,7 @@ impl Default for StudySettings {
             lag: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
             lag_sat: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
             grid_lag: SearchSettings { rel_gap: 0.05, max_boxes: 20_000 },
-            beta: super::lag::DEFAULT_BETA,
+            beta: super::v3::DEFAULT_BETA,
         }
     }
 }

@@ -31,25 +31,25 @@
 //! partition is written as a [`Certificate`] that [`check`] re-verifies box
 //! by box without trusting the search.
 //!
-//! c*_sat (the allocator's saturated torque) is in [`saturated`]; the
-//! lag-aware law's level of V3 over `(e, w, z3)`, c*_lag, in [`lag`].
+//! c*_sat (the allocator's saturated torque) is in [`v2::saturated`]; the
+//! lag-aware law's level of V3 over `(e, w, z3)`, c*_lag, and of V4 in
+//! [`v3`]. The branch and bound they share is [`bnb`]; [`any`] reads and
+//! checks a certificate of any kind; [`campaign`] is `quadstep report roa`'s study.
 
 pub mod any;
 pub mod bnb;
 pub mod campaign;
-pub mod certificate;
 pub mod dual;
 pub mod interval;
-pub mod lag;
-pub mod problem;
 pub mod sampled;
-pub mod saturated;
-pub mod search;
+pub mod v2;
+pub mod v3;
 
 pub use any::{AnyCertificate, CheckReport, LeafClaims};
-pub use certificate::{Certificate, Checked, FREE_KIND, MAX_LEVEL, check};
-pub use problem::{Prepared, RoaProblem};
-pub use search::{FreeLevel, SearchSettings, certify_free};
+pub use bnb::SearchSettings;
+pub use v2::certificate::{Certificate, Checked, FREE_KIND, MAX_LEVEL, check};
+pub use v2::problem::{Prepared, RoaProblem};
+pub use v2::search::{FreeLevel, certify_free};
 
 use interval::Interval;
 

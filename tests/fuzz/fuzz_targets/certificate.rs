@@ -7,8 +7,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use quadstep::study::roa::lag::{LagCertificate, LagSatCertificate, check_lag, check_lag_sat};
-use quadstep::study::roa::saturated::{SatCertificate, check_sat};
+use quadstep::study::roa::v3::{LagCertificate, LagSatCertificate, check_lag, check_lag_sat};
+use quadstep::study::roa::v2::saturated::{SatCertificate, check_sat};
 use quadstep::study::roa::{Certificate, check};
 
 fuzz_target!(|data: &[u8]| {

@@ -5,7 +5,6 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use quadstep::control::LawKind;
 use quadstep::params::{Override, Scenario};
 use quadstep::study::StudyResult;
 
@@ -14,7 +13,7 @@ const SMALL: &str = include_str!("../small.toml");
 
 fuzz_target!(|data: &[u8]| {
     let Ok(r) = serde_json::from_slice::<StudyResult>(data) else { return };
-    let Ok(law) = r.law.parse::<LawKind>() else { return };
+    let Some(law) = r.law.builtin() else { return };
     let Ok(base) = Scenario::from_toml_str(SMALL, "small.toml") else { panic!("small.toml is valid") };
     let Ok(sc) = base.with(&[Override::Law(law), Override::Runs(r.runs_per_speed)]) else { return };
     if r.check_shard(&sc).is_err() {

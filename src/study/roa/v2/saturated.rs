@@ -33,11 +33,11 @@ use crate::units::Readable as R;
 use nalgebra::{Matrix4, SymmetricEigen, Vector4};
 use serde::{Deserialize, Serialize};
 
-use super::bnb::{LeafClaims, Prover, branch_and_bound};
-use super::interval::Interval;
-use super::{Claim, Prepared, RoaError, RoaProblem, StateBox, domain};
 use crate::allocation::{AXIS_TOLERANCE, ExactSolver, QpData, Rotor, RotorGeometry, Spin, TorqueBounds, Wrench};
 use crate::params::Scenario;
+use crate::study::roa::bnb::{LeafClaims, Prover, branch_and_bound};
+use crate::study::roa::interval::Interval;
+use crate::study::roa::{Claim, Prepared, RoaError, RoaProblem, StateBox, domain};
 
 /// One rotor of the allocator's geometry.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -131,7 +131,7 @@ pub struct SatCertificate {
     pub e_bound: f64,
     /// Half-width of the domain in each `z_i` (rad/s).
     pub z_bound: f64,
-    /// The partition tree in preorder (as [`super::Certificate::tree`]).
+    /// The partition tree in preorder (as [`crate::study::roa::Certificate::tree`]).
     pub tree: String,
 }
 
@@ -140,7 +140,7 @@ impl SatCertificate {
     /// (where V2 decreases by the theorem) or at its level, both of which the
     /// saturated checker accepts. A saturated search whose box budget ends
     /// below c*_free keeps this instead, so c*_sat >= c*_free always holds.
-    pub fn from_free(free: &super::Certificate, allocator: &AllocatorModel) -> Self {
+    pub fn from_free(free: &crate::study::roa::Certificate, allocator: &AllocatorModel) -> Self {
         Self {
             kind: SAT_KIND.into(),
             problem: free.problem.clone(),
@@ -339,7 +339,7 @@ impl Saturated {
 }
 
 /// The allocation QP of the allocator's rotors, whose mixer must be the problem's.
-pub(super) fn qp_of(problem: &RoaProblem, alloc: &AllocatorModel) -> Result<QpData, RoaError> {
+pub(in crate::study::roa) fn qp_of(problem: &RoaProblem, alloc: &AllocatorModel) -> Result<QpData, RoaError> {
     let bad = |m: String| RoaError::Unsupported(m);
     let rotors: Vec<Rotor> = alloc
         .rotors
@@ -390,9 +390,9 @@ pub fn certify_sat(
     problem: &RoaProblem,
     alloc: &AllocatorModel,
     cap: f64,
-    settings: &super::SearchSettings,
+    settings: &crate::study::roa::SearchSettings,
 ) -> Result<SatLevel, RoaError> {
-    let mut upper = cap.min(super::MAX_LEVEL);
+    let mut upper = cap.min(crate::study::roa::MAX_LEVEL);
     let mut seeker = SatProver { sat: Saturated::new(problem, alloc)?, at: None };
     for d in 0..6 {
         for sign in [-1.0, 1.0] {
@@ -480,10 +480,10 @@ impl Prover<6> for SatProver {
 /// [`certify_sat`], never below the free level `free` certifies: where the
 /// search ends lower, the free certificate stands as the saturated one.
 pub fn certify_sat_from(
-    free: &super::Certificate,
+    free: &crate::study::roa::Certificate,
     alloc: &AllocatorModel,
     cap: f64,
-    settings: &super::SearchSettings,
+    settings: &crate::study::roa::SearchSettings,
 ) -> Result<SatLevel, RoaError> {
     let mut s = certify_sat(&free.problem, alloc, cap, settings)?;
     if s.certificate.level < free.level {
@@ -502,18 +502,18 @@ pub struct SatChecked {
     pub claims: LeafClaims,
 }
 
-/// Re-verify a saturated certificate box by box, as [`super::check`] does.
+/// Re-verify a saturated certificate box by box, as [`crate::study::roa::check`] does.
 pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
     let refuse = |m: String| Err(RoaError::Refused(m));
     if c.kind != SAT_KIND {
         return refuse(format!("kind {:?}: expected {SAT_KIND:?}", c.kind));
     }
     let mut sat = Saturated::new(&c.problem, &c.allocator)?;
-    if !(c.level.is_finite() && c.level > 0.0 && c.level <= super::MAX_LEVEL) {
+    if !(c.level.is_finite() && c.level > 0.0 && c.level <= crate::study::roa::MAX_LEVEL) {
         return refuse(format!(
             "level {} is not allowed: in (0, {}] (V2 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
             R(c.level),
-            super::MAX_LEVEL
+            crate::study::roa::MAX_LEVEL
         ));
     }
     let (eb, zb) = sat.free().bounds(c.level);
@@ -529,7 +529,7 @@ pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
     let dom = domain(c.e_bound, c.z_bound);
     let mut claims = LeafClaims::default();
     let mut leaves = 0usize;
-    super::certificate::walk(&c.tree, &dom, |b| {
+    crate::study::roa::bnb::walk(&c.tree, &dom, |b| {
         leaves += 1;
         match sat.classify(b, c.level) {
             Some(k) => {

@@ -40,10 +40,10 @@ use super::{LagPrepared, LagProblem, Rotors, lag_domain};
 use crate::allocation::{Allocator, ExactSolver, RotorVector, TorqueBounds, Wrench};
 use crate::params::Scenario;
 use crate::study::roa::bnb::{LeafClaims, Prover, SearchSettings, branch_and_bound, size_domain};
-use crate::study::roa::certificate::MAX_LEVEL;
 use crate::study::roa::dual::{Dual, centred};
 use crate::study::roa::interval::Interval;
-use crate::study::roa::saturated::{AllocatorModel, qp_of};
+use crate::study::roa::v2::certificate::MAX_LEVEL;
+use crate::study::roa::v2::saturated::{AllocatorModel, qp_of};
 use crate::study::roa::{Claim, Prepared, RoaError};
 
 /// A box in `(e, z, z3, d)`: [`super::LagBox`] and the thrust error `d` (N).
@@ -624,7 +624,7 @@ pub fn check_lag_sat(c: &LagSatCertificate) -> Result<LagSatChecked, RoaError> {
         ));
     }
     let dom = lag_sat_domain(c.e_bound, c.z_bound, c.s_bound, c.d_bound);
-    let claims = super::certificate::prove_leaves(&c.tree, &dom, |b| pr.classify(b, c.level), "V4", c.level, true)
+    let claims = crate::study::roa::bnb::prove_leaves(&c.tree, &dom, |b| pr.classify(b, c.level), "V4", c.level, true)
         .map_err(RoaError::Refused)?;
     Ok(LagSatChecked { level: c.level, claims })
 }

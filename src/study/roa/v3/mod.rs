@@ -49,7 +49,7 @@ pub use search::{LagLevel, certify_lag};
 
 use super::dual::{Dual, Num, centred};
 use super::interval::Interval;
-use super::problem::cross;
+use super::v2::problem::cross;
 use super::{Claim, Prepared, RoaError, RoaProblem, StateBox};
 use crate::allocation::rate::SPEED_FLOOR;
 use crate::params::Scenario;

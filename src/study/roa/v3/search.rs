@@ -4,7 +4,7 @@
 use super::certificate::LagCertificate;
 use super::{LAG_KIND, LagBox, LagPrepared, LagProblem, lag_domain};
 use crate::study::roa::bnb::{LeafClaims, Prover, SearchSettings, branch_and_bound, size_domain};
-use crate::study::roa::certificate::MAX_LEVEL;
+use crate::study::roa::v2::certificate::MAX_LEVEL;
 use crate::study::roa::{Claim, RoaError};
 
 /// What the search found.

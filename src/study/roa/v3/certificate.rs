@@ -3,10 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{LAG_KIND, LagProblem, lag_domain};
-use crate::study::roa::bnb::LeafClaims;
-use crate::study::roa::certificate::{MAX_LEVEL, walk};
-use crate::study::roa::interval::Interval;
-use crate::study::roa::{Claim, RoaError};
+use crate::study::roa::bnb::prove_leaves;
+use crate::study::roa::v2::certificate::MAX_LEVEL;
+use crate::study::roa::{RoaError, bnb::LeafClaims};
 
 /// A partition of the lag-aware law's state domain and what each leaf
 /// proves: anyone can re-check it with [`check_lag`].
@@ -66,51 +65,3 @@ pub fn check_lag(c: &LagCertificate) -> Result<LagChecked, RoaError> {
         prove_leaves(&c.tree, &dom, |b| pr.classify(b, c.level), "V3", c.level, false).map_err(RoaError::Refused)?;
     Ok(LagChecked { level: c.level, claims })
 }
-
-/// Prove every leaf of `tree` over `dom` with `classify`, in parallel a
-/// chunk at a time in the tree's order: the leaves by claim (outside,
-/// attainable, at level, decreasing), or which leaf failed. A decreasing
-/// claim counts only where `decreasing` allows it; `v` names the Lyapunov
-/// function in the message.
-pub(super) fn prove_leaves<const N: usize>(
-    tree: &str,
-    dom: &[Interval; N],
-    classify: impl Fn(&[Interval; N]) -> Option<Claim> + Sync,
-    v: &str,
-    level: f64,
-    decreasing: bool,
-) -> Result<LeafClaims, String> {
-    let mut claims = LeafClaims::default();
-    let mut chunk: Vec<[Interval; N]> = Vec::with_capacity(CHECK_CHUNK);
-    let mut done = 0usize;
-    let mut prove = |chunk: &mut Vec<[Interval; N]>, done: &mut usize| -> Result<(), String> {
-        use rayon::prelude::*;
-        let found: Vec<Option<Claim>> = chunk.par_iter().map(&classify).collect();
-        for (k, (b, claim)) in chunk.iter().zip(found).enumerate() {
-            match claim {
-                Some(c @ (Claim::Outside | Claim::Attainable | Claim::Level)) => claims.add(c),
-                Some(Claim::Decreasing) if decreasing => claims.add(Claim::Decreasing),
-                _ => {
-                    return Err(format!(
-                        "leaf {} (box {:?}) is neither outside, attainable{} nor at {v} >= {level}",
-                        *done + k + 1,
-                        b.map(|x| [x.lo, x.hi]),
-                        if decreasing { ", decreasing" } else { "" },
-                    ));
-                }
-            }
-        }
-        *done += chunk.len();
-        chunk.clear();
-        Ok(())
-    };
-    walk(tree, dom, |b| {
-        chunk.push(*b);
-        if chunk.len() == CHECK_CHUNK { prove(&mut chunk, &mut done) } else { Ok(()) }
-    })
-    .and_then(|()| prove(&mut chunk, &mut done))?;
-    Ok(claims)
-}
-
-/// Leaves the checker proves in parallel at a time.
-const CHECK_CHUNK: usize = 4096;

@@ -4,10 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::dual::Num;
-use super::interval::Interval;
-use super::{Claim, RoaError, StateBox};
 use crate::params::Scenario;
+use crate::study::roa::dual::Num;
+use crate::study::roa::interval::Interval;
+use crate::study::roa::{Claim, RoaError, StateBox};
 
 /// What is certified about a region.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -42,7 +42,7 @@ pub struct Prepared {
 }
 
 /// `a x c`.
-pub(super) fn cross<T: Num>(a: &[T; 3], c: &[T; 3]) -> [T; 3] {
+pub(in crate::study::roa) fn cross<T: Num>(a: &[T; 3], c: &[T; 3]) -> [T; 3] {
     [a[1] * c[2] - a[2] * c[1], a[2] * c[0] - a[0] * c[2], a[0] * c[1] - a[1] * c[0]]
 }
 
@@ -161,17 +161,17 @@ impl Prepared {
     }
 
     /// `|e|^2` over the box.
-    pub(super) fn e_sq<T: Num>(b: &[T]) -> T {
+    pub(in crate::study::roa) fn e_sq<T: Num>(b: &[T]) -> T {
         b[0].sqr() + b[1].sqr() + b[2].sqr()
     }
 
     /// `e4 = sqrt(1 - |e|^2)` over the part of the box inside the unit ball
     /// (`None` for a dual that reaches `|e| = 1`).
-    pub(super) fn e4<T: Num>(b: &[T]) -> Option<T> {
+    pub(in crate::study::roa) fn e4<T: Num>(b: &[T]) -> Option<T> {
         (T::constant(Interval::point(1.0)) - Self::e_sq(b)).sqrt()
     }
 
-    pub(super) fn jmul<T: Num>(&self, v: &[T; 3]) -> [T; 3] {
+    pub(in crate::study::roa) fn jmul<T: Num>(&self, v: &[T; 3]) -> [T; 3] {
         let [xx, yy, zz, xy, xz, yz] = self.p.j;
         [
             v[0].scale(xx) + v[1].scale(xy) + v[2].scale(xz),
@@ -181,7 +181,7 @@ impl Prepared {
     }
 
     /// The body rate `w = z - k5 e` over the box.
-    pub(super) fn rate<T: Num>(&self, b: &[T]) -> [T; 3] {
+    pub(in crate::study::roa) fn rate<T: Num>(&self, b: &[T]) -> [T; 3] {
         let k5 = self.p.k5;
         [b[3] - b[0].scale(k5), b[4] - b[1].scale(k5), b[5] - b[2].scale(k5)]
     }
@@ -207,7 +207,7 @@ impl Prepared {
 
     /// The corrected law's torque over the first six coordinates `(e, z)`
     /// of `b`, with `e4` given, in any [`Num`].
-    pub(super) fn tau_b_of<T: Num>(&self, b: &[T], e4: T) -> [T; 3] {
+    pub(in crate::study::roa) fn tau_b_of<T: Num>(&self, b: &[T], e4: T) -> [T; 3] {
         let (k5, k6) = (self.p.k5, self.p.k6);
         let e = [b[0], b[1], b[2]];
         let w = self.rate(b);
@@ -236,7 +236,7 @@ impl Prepared {
 
     /// `M^-1 d` enclosed: the float inverse's product, widened by
     /// `|M^-1 - minv| |d|` (every entry of the difference is at most `minv_err`).
-    pub(super) fn apply_inverse<T: Num>(&self, d: &[T; 4]) -> [T; 4] {
+    pub(in crate::study::roa) fn apply_inverse<T: Num>(&self, d: &[T; 4]) -> [T; 4] {
         let slack = T::unknown_row(d, self.minv_err);
         [0, 1, 2, 3].map(|r| {
             let mut s = T::constant(Interval::point(0.0));
@@ -370,7 +370,7 @@ impl Prepared {
 
     /// Half-widths `(E, Z)` of a box outside which `V2 > level`: `V2 >= 1 - e4`
     /// gives `|e|^2 <= level (2 - level)`, and `V2 >= lam_min / 2 |z|^2`.
-    pub(super) fn bounds(&self, level: f64) -> (f64, f64) {
+    pub(in crate::study::roa) fn bounds(&self, level: f64) -> (f64, f64) {
         let c = Interval::point(level.max(0.0));
         // 1 - e4 < c bounds |e| only while c < 1; at c >= 1 every |e| <= 1 is in the set.
         let e = if level >= 1.0 { 1.0 } else { (c * (Interval::point(2.0) - c)).sqrt_nonneg().hi.min(1.0) };

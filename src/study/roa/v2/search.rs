@@ -1,11 +1,11 @@
 //! The c*_free search: the largest level of V2 below which the corrected
-//! law's torque is attainable, by the branch and bound of [`super::bnb`].
+//! law's torque is attainable, by the branch and bound of [`crate::study::roa::bnb`].
 
-use super::bnb::{LeafClaims, Prover, branch_and_bound};
-pub use super::bnb::{SIZING_BOXES, SearchSettings};
 use super::certificate::{Certificate, FREE_KIND, MAX_LEVEL};
 use super::problem::{Prepared, RoaProblem};
-use super::{Claim, RoaError, StateBox, domain};
+use crate::study::roa::bnb::{LeafClaims, Prover, branch_and_bound};
+pub use crate::study::roa::bnb::{SIZING_BOXES, SearchSettings};
+use crate::study::roa::{Claim, RoaError, StateBox, domain};
 
 /// What the search found.
 #[derive(Debug, Clone, PartialEq)]

@@ -3,9 +3,9 @@
 use crate::units::Readable as R;
 use serde::{Deserialize, Serialize};
 
-use super::interval::Interval;
 use super::problem::RoaProblem;
-use super::{Claim, RoaError, domain, split};
+use crate::study::roa::bnb::walk;
+use crate::study::roa::{Claim, RoaError, domain};
 
 /// A partition of the state domain and what each leaf proves: anyone can
 /// re-check it with [`check`].
@@ -34,68 +34,6 @@ pub const MAX_LEVEL: f64 = 1.0;
 
 /// The kind string of a free-level certificate.
 pub const FREE_KIND: &str = "quadstep roa c_free v1";
-
-/// The most nodes a certificate's tree may have: twice the largest box
-/// budget a search may take (5 * 10^7) plus one, so every certificate a
-/// search can write is accepted, and a check's work is bounded before it starts.
-pub const MAX_TREE_NODES: usize = 100_000_001;
-
-/// The deepest a tree may split a box: 64 halvings per dimension, past the
-/// resolution of a double (a box of the search's domain halved 53 times in
-/// a dimension has no midpoint left). Bounds the checker's stack.
-pub const MAX_SPLITS_PER_DIMENSION: usize = 64;
-
-/// Rebuild every leaf box of a preorder tree (hex bits, 1 = split) from the
-/// domain, splitting as the search does, and hand each to `leaf`. Refuses a
-/// tree that is not hexadecimal, ends early, has bits left over, has more
-/// than [`MAX_TREE_NODES`] nodes or splits deeper than
-/// [`MAX_SPLITS_PER_DIMENSION`] times the dimension: the last two before any
-/// work, with the limit named.
-pub(super) fn walk<const N: usize>(
-    tree: &str,
-    dom: &[Interval; N],
-    mut leaf: impl FnMut(&[Interval; N]) -> Result<(), String>,
-) -> Result<(), String> {
-    if tree.len() > MAX_TREE_NODES.div_ceil(4) {
-        return Err(format!(
-            "the tree has {} hex digits ({} nodes): at most {} digits ({MAX_TREE_NODES} nodes, twice the largest box budget) are allowed",
-            tree.len(),
-            tree.len().saturating_mul(4),
-            MAX_TREE_NODES.div_ceil(4)
-        ));
-    }
-    if let Some((i, c)) = tree.char_indices().find(|(_, c)| !c.is_ascii_hexdigit()) {
-        return Err(format!("the tree is not hexadecimal: {c:?} at position {}", i + 1));
-    }
-    let max_depth = MAX_SPLITS_PER_DIMENSION * N;
-    let mut read = 0usize;
-    let mut bits = tree.chars().flat_map(|h| {
-        let v = h.to_digit(16).map_or(0, |v| v as u8);
-        (0..4).map(move |k| v & (8 >> k) != 0)
-    });
-    let mut stack = vec![(*dom, 0usize)];
-    while let Some((b, depth)) = stack.pop() {
-        let Some(split_here) = bits.next() else { return Err("the tree ends before the partition closes".into()) };
-        read += 1;
-        if split_here {
-            if depth == max_depth {
-                return Err(format!(
-                    "the tree splits a box more than {max_depth} times ({MAX_SPLITS_PER_DIMENSION} per dimension, past a double's resolution): not allowed"
-                ));
-            }
-            let (l, r) = split(&b, dom);
-            stack.push((r, depth + 1));
-            stack.push((l, depth + 1));
-        } else {
-            leaf(&b)?;
-        }
-    }
-    // Only the last hex digit may pad, and its padding bits must be zero.
-    if bits.any(|b| b) || tree.len() * 4 - read >= 4 {
-        return Err("bits left after the partition closes".into());
-    }
-    Ok(())
-}
 
 /// What a successful check verified.
 #[derive(Debug, Clone, Copy, PartialEq)]
