@@ -3,11 +3,10 @@
 //! whether it reverses or enlarges a torque, and how the vehicle flies with
 //! it across motor lags (the study in [`crate::study::allocation`]).
 
-use std::fmt::Write as _;
-
 use crate::allocation::{AllocStatus, AllocatorKind, Wrench};
 use crate::control::LawKind;
 use crate::params::Scenario;
+use crate::report::page::Page;
 use crate::report::svg::{Axes, Svg};
 use crate::report::{ReportFile, code_block};
 use crate::study::allocation::{AllocationStudy, HoverShare, KINDS, LoopCell, LoopTable, SIGN_DEMANDS, SignCounts};
@@ -28,13 +27,11 @@ const AXIS_NAMES: [&str; 4] = ["thrust", "roll", "pitch", "yaw"];
 
 /// The rotor-failure section: each single failure of the scenario's vehicle
 /// and of a hexa- and an octocopter ring with the same arms and rotors.
-fn failures(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
+fn failures(md: &mut Page, scenario: &Scenario, st: &AllocationStudy) {
     let v = scenario.vehicle();
     let a = scenario.allocation();
     let hover = v.mass * v.gravity;
-    let _ = writeln!(
-        md,
-        "\n## One rotor out\n\nEach rotor in turn held at 0 rpm (`RotorLimits::with_failed`), the others at \
+    md.line(format_args!("\n## One rotor out\n\nEach rotor in turn held at 0 rpm (`RotorLimits::with_failed`), the others at \
          {:.0}-{:.0} rpm, the weights above, exact allocator (`allocation::ranges`). Thrust: what it delivers for a \
          thrust beyond reach with zero torque demanded (the torques it then delivers need not be zero); torque ranges: delivered at the hover thrust {hover:.2} N for a demand beyond \
          reach on that axis alone; last column: the axes that give way (achieved off the demand by more than 1e-6 \
@@ -50,17 +47,12 @@ fn failures(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
              and gives up yaw, which is what a rotor-failure controller that lets the vehicle spin needs)"
         } else {
             ""
-        }
-    );
-    let _ = writeln!(
-        md,
-        "| vehicle | rotor out | thrust at full demand (N) | roll (N m) | pitch (N m) | yaw (N m) | at hover, gives way |\n|---|---|---|---|---|---|---|"
-    );
+        }));
+    md.line(format_args!("| vehicle | rotor out | thrust at full demand (N) | roll (N m) | pitch (N m) | yaw (N m) | at hover, gives way |\n|---|---|---|---|---|---|---|"));
     for row in &st.rotor_out {
         let r = &row.ranges;
         let gave = r.hover_gives_way.to_string();
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "| {} ({} rotors) | {} | {:.2} | {:.3} to {:.3} | {:.3} to {:.3} | {:.3} to {:.3} | {} |",
             row.vehicle,
             row.rotors,
@@ -73,7 +65,7 @@ fn failures(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
             r.yaw.0,
             r.yaw.1,
             if gave.is_empty() { "none".to_string() } else { gave }
-        );
+        ));
     }
     // Which axis carries the loss at hover with rotor 1 out, soft and near-strict weights.
     let share = |h: &HoverShare| -> (String, &'static str) {
@@ -85,12 +77,9 @@ fn failures(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
     };
     let strict = st.hover_shares[1].weights;
     let ((soft, soft_most), (hard, hard_most)) = (share(&st.hover_shares[0]), share(&st.hover_shares[1]));
-    let _ = writeln!(
-        md,
-        "\nWith rotor 1 of the scenario's vehicle out and `exact-wls`, hover's error relative to each axis' full scale is {soft} with \
+    md.line(format_args!("\nWith rotor 1 of the scenario's vehicle out and `exact-wls`, hover's error relative to each axis' full scale is {soft} with \
          the weights above ({soft_most} gives way most; soft priorities let the other axes share the loss). With \
-         near-strict weights {strict:?} it is {hard} ({hard_most} gives way most)."
-    );
+         near-strict weights {strict:?} it is {hard} ({hard_most} gives way most)."));
 }
 
 fn fmt_wrench(x: &Wrench) -> String {
@@ -99,7 +88,7 @@ fn fmt_wrench(x: &Wrench) -> String {
 
 /// The mechanism section: why the unbounded QP buys roll with yaw, with the
 /// vehicle's own numbers.
-fn mechanism(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
+fn mechanism(md: &mut Page, scenario: &Scenario, st: &AllocationStudy) {
     let v = scenario.vehicle();
     let a = scenario.allocation();
     let scale = st.axis_scale;
@@ -108,9 +97,7 @@ fn mechanism(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
     let w = a.weights;
     // Equal cost: w_x e_x^2 = w_z e_z^2, so one N m of roll buys sqrt(w_x / w_z) N m of yaw.
     let exchange = (w[1] / w[3]).sqrt();
-    let _ = writeln!(
-        md,
-        "\n## Why weighted least squares reverses a torque\n\n\
+    md.line(format_args!("\n## Why weighted least squares reverses a torque\n\n\
          The unbounded QP (`exact-wls`) minimises `sum_k W_k (achieved_k - demanded_k)^2` over the rotor speeds. \
          Its weights are in the axes' own units (N, N m), and the axes' reach differs: on this vehicle \
          k_tau/k_f = {ratio:.3} m against an arm of {:.3} m, so all rotors at full speed span {:.2} N m of yaw \
@@ -118,29 +105,25 @@ fn mechanism(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
          {:.2} N m). With roll weighted {} and yaw {}, a yaw error of {exchange:.0} N m costs what a roll error of 1 N m \
          costs, and the yaw axis has room for errors that large: the QP gives up yaw torque nobody asked for, of \
          either sign, wherever that buys a little roll, pitch or thrust.\n",
-        v.arm_length, scale[3], scale[1], scale[0], scale[1], scale[2], scale[3], w[1], w[3],
-    );
-    let _ = writeln!(
-        md,
+        v.arm_length, scale[3], scale[1], scale[0], scale[1], scale[2], scale[3], w[1], w[3]));
+    md.line(format_args!(
         "| demand [f; tau_x, tau_y, tau_z] | allocator | delivered | rotor speeds (rpm) |\n|---|---|---|---|"
-    );
+    ));
     for case in &st.cases {
         let (what, d) = (&case.what, &case.demand);
         for (k, wrench, speeds) in &case.delivered {
             let rpm: Vec<String> = (0..v.geometry.len()).map(|i| format!("{:.0}", speeds[i] * RAD_S_TO_RPM)).collect();
-            let _ = writeln!(
-                md,
+            md.line(format_args!(
                 "| {} ({what}) | {} | {} | {} |",
                 fmt_wrench(d),
                 k.name(),
                 fmt_wrench(wrench),
                 rpm.join(", ")
-            );
+            ));
         }
     }
     let first_wls = st.cases[0].delivered.iter().find(|r| r.0 == AllocatorKind::ExactWls).map_or(f64::NAN, |r| r.1[3]);
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
         "\nAt the first demand the rotors that give roll (on the y_b arm) go to their limits, and to hold thrust near \
          hover (weight {}) the QP slows the other pair: the two pairs spin in opposite senses, so the yaw torque \
          `(k_tau/k_f) (f_1 + f_3 - f_2 - f_4)` swings to {:.2} N m. Holding yaw at zero instead would need the \
@@ -156,18 +139,14 @@ fn mechanism(md: &mut String, scenario: &Scenario, st: &AllocationStudy) {
          set method with the axes' bounds in the active set (an active bound shifts the demand the box QP sees; \
          crates/alloc/src/exact.rs), checked against clarabel solving the same constrained problem \
          (tests/allocation_sign.rs).\n",
-        w[0], first_wls, w[0], w[3],
-    );
+        w[0], first_wls, w[0], w[3]
+    ));
 }
 
-fn signs_table(md: &mut String, counts: &[SignCounts]) {
-    let _ = writeln!(
-        md,
-        "\n| allocator | saturating | some axis reversed | some axis enlarged | reversed or enlarged | of them on yaw |\n|---|---|---|---|---|---|"
-    );
+fn signs_table(md: &mut Page, counts: &[SignCounts]) {
+    md.line(format_args!("\n| allocator | saturating | some axis reversed | some axis enlarged | reversed or enlarged | of them on yaw |\n|---|---|---|---|---|---|"));
     for c in counts {
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "| {} | {} | {} | {} | {} ({:.1} %) | {} |",
             c.kind.name(),
             c.saturating,
@@ -176,7 +155,7 @@ fn signs_table(md: &mut String, counts: &[SignCounts]) {
             c.either,
             if c.saturating > 0 { 100.0 * c.either as f64 / c.saturating as f64 } else { 0.0 },
             c.yaw
-        );
+        ));
     }
 }
 
@@ -187,29 +166,28 @@ fn cell_text(c: &LoopCell) -> String {
     }
 }
 
-fn loop_section(md: &mut String, t: &LoopTable) {
+fn loop_section(md: &mut Page, t: &LoopTable) {
     let taus: Vec<String> = t.taus.iter().map(|x| format!("{:.0} ms", x * 1e3)).collect();
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
         "\n## In the closed loop\n\n\
          The paper's mission at {} m/s, seed {}, every uncertainty on (`quadstep simulate --speed {} --seed {} \
          --law L --allocator A` with `rotors.tau_m` set): peak Phi after the first second (deg), or `diverges`; \
          below it the time the demand was not met (s) and the largest yaw rate (rad/s). Only the allocator \
          changes along a column of one law, only the lag along a row.\n",
         t.speed, t.seed, t.speed, t.seed
-    );
-    let _ = writeln!(md, "| law | allocator | {} |", taus.join(" | "));
-    let _ = writeln!(md, "|---|---|{}", "---|".repeat(taus.len()));
+    ));
+    md.line(format_args!("| law | allocator | {} |", taus.join(" | ")));
+    md.line(format_args!("|---|---|{}", "---|".repeat(taus.len())));
     for (law, kind, cells) in &t.rows {
         let c: Vec<String> = cells.iter().map(cell_text).collect();
-        let _ = writeln!(md, "| {} | {} | {} |", law.name(), kind.name(), c.join(" | "));
+        md.line(format_args!("| {} | {} | {} |", law.name(), kind.name(), c.join(" | ")));
     }
-    let _ = writeln!(md, "\n| law | allocator | {} |", taus.join(" | "));
-    let _ = writeln!(md, "|---|---|{}", "---|".repeat(taus.len()));
+    md.line(format_args!("\n| law | allocator | {} |", taus.join(" | ")));
+    md.line(format_args!("|---|---|{}", "---|".repeat(taus.len())));
     for (law, kind, cells) in &t.rows {
         let c: Vec<String> =
             cells.iter().map(|c| format!("{:.2} s, {:.1} rad/s", c.time_saturated, c.max_yaw_rate)).collect();
-        let _ = writeln!(md, "| {} | {} | {} |", law.name(), kind.name(), c.join(" | "));
+        md.line(format_args!("| {} | {} | {} |", law.name(), kind.name(), c.join(" | ")));
     }
     // The claim the issue asks to hold: the default no worse than clip (within 1 deg) wherever clip flies.
     let row = |law: LawKind, k: AllocatorKind| t.rows.iter().find(|(l, a, _)| *l == law && *a == k).map(|r| &r.2);
@@ -227,15 +205,14 @@ fn loop_section(md: &mut String, t: &LoopTable) {
                 }
             }
         }
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "\nThe corrected law with `exact` against `clip` at the {flown} lags where clip flies: {}.",
             if worse.is_empty() {
                 "no worse at any (peak Phi within 1 deg of clip's, or lower)".to_string()
             } else {
                 format!("**worse** at {}", worse.join(", "))
             }
-        );
+        ));
     }
 }
 
@@ -277,12 +254,11 @@ pub fn render(scenario: &Scenario, st: &AllocationStudy, command: &str) -> Resul
         svg.legend(90.0 + i as f64 * 130.0, 4.0 * (ph + 60.0) + 40.0, COLORS[i], kind.name());
     }
     let figure = ReportFile::text("allocation_errors.svg", svg.finish());
-    let mut md = String::new();
-    let _ = writeln!(md, "# Rotor allocation under saturation\n\nGenerated by:\n\n{}\n", code_block("sh", command));
+    let mut md = Page::new();
+    md.line(format_args!("# Rotor allocation under saturation\n\nGenerated by:\n\n{}\n", code_block("sh", command)));
     let gaps: Vec<String> =
         st.reference_gap.iter().map(|(e, c, g)| format!("`{}` and `{}` {:.1e}", e.name(), c.name(), g)).collect();
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
         "Configuration hash `{}`. {} rotors, rotor speeds {:.0}-{:.0} rpm, weights thrust {}, roll {}, pitch {}, \
          yaw {} (roll and pitch over thrust over yaw), regularisation {:e}; the scenario's allocator is `{}`. \
          `exact` (the default) solves the box-constrained weighted least-squares QP in u = w^2 with each torque axis \
@@ -307,29 +283,27 @@ pub fn render(scenario: &Scenario, st: &AllocationStudy, command: &str) -> Resul
         scenario.allocation().allocator.name(),
         gaps.join(", "),
         st.wall,
-        st.threads,
-    );
+        st.threads
+    ));
     mechanism(&mut md, scenario, st);
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
         "\n## Reversed or enlarged torques\n\n\
          Uniform random demands, thrust 2-30 N, roll and pitch torque within +-4 N m, yaw within +-6 N m (a fixed \
          stream, `study::allocation::sign_demands`). Of the demands an allocator cannot meet: how many had a torque \
          axis that gave way (off its demand by more than 1e-6 of full scale) delivered with the opposite sign or \
          non-zero where zero was asked (reversed), or larger than asked, same sign (enlarged). The first 400 \
          demands:"
-    );
+    ));
     signs_table(&mut md, &st.signs_400);
-    let _ = writeln!(md, "\nAll {SIGN_DEMANDS} demands:");
+    md.line(format_args!("\nAll {SIGN_DEMANDS} demands:"));
     signs_table(&mut md, &st.signs);
     loop_section(&mut md, &st.table);
-    let _ = writeln!(md, "\n![wrench error per axis](allocation_errors.svg)\n");
-    let _ = writeln!(md, "## RMS wrench error per sweep and axis (achieved - demanded)\n");
-    let _ = writeln!(
-        md,
+    md.line(format_args!("\n![wrench error per axis](allocation_errors.svg)\n"));
+    md.section("RMS wrench error per sweep and axis (achieved - demanded)");
+    md.line(format_args!(
         "| sweep | allocator | thrust (N) | roll (N m) | pitch (N m) | yaw (N m) | weighted cost | saturated |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    ));
+    md.line(format_args!("|---|---|---|---|---|---|---|---|"));
     let w = scenario.allocation().weights;
     for (s, sweep) in SWEEPS.iter().enumerate() {
         for (kind, rows) in res {
@@ -344,8 +318,7 @@ pub fn render(scenario: &Scenario, st: &AllocationStudy, command: &str) -> Resul
                 }
             }
             let sat = seg.iter().filter(|(_, _, st)| *st != AllocStatus::Exact).count();
-            let _ = writeln!(
-                md,
+            md.line(format_args!(
                 "| {sweep} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {sat}/8 |",
                 kind.name(),
                 rms[0].sqrt(),
@@ -353,15 +326,13 @@ pub fn render(scenario: &Scenario, st: &AllocationStudy, command: &str) -> Resul
                 rms[2].sqrt(),
                 rms[3].sqrt(),
                 cost
-            );
+            ));
         }
     }
     // The largest demand of sweep 4 (roll and pitch): what each scheme gives up there.
     let last = 4 * 8 - 1;
     let loss = |k: usize, axis: usize| (res[k].1[last].1[axis] - res[k].1[last].0[axis]).abs();
-    let _ = writeln!(
-        md,
-        "\n`exact-wls` gives the lowest weighted cost on every sweep by construction (it minimises it); `exact` \
+    md.line(format_args!("\n`exact-wls` gives the lowest weighted cost on every sweep by construction (it minimises it); `exact` \
          minimises the same cost under the torque bounds, so its cost is at least `exact-wls`'s and it never \
          pays for it in a reversed or enlarged torque. Clipping spreads the loss over all axes including roll and \
          pitch; PX4's desaturation protects roll and pitch by lowering thrust (never raising it), which costs \
@@ -372,14 +343,12 @@ pub fn render(scenario: &Scenario, st: &AllocationStudy, command: &str) -> Resul
         loss(0, 1),
         loss(0, 0),
         loss(3, 1),
-        loss(3, 0)
-    );
+        loss(3, 0)));
     failures(&mut md, scenario, st);
-    let _ = writeln!(md, "\n## Every demand\n");
-    let _ = writeln!(
-        md,
+    md.blank().section("Every demand");
+    md.line(format_args!(
         "| # | demand [f, tx, ty, tz] | exact | exact-wls | clip | px4 | exact status |\n|---|---|---|---|---|---|---|"
-    );
+    ));
     for j in 0..n {
         let (d, e, st) = &res[0].1[j];
         let f = |x: &Wrench| format!("[{:.2}, {:.3}, {:.3}, {:.3}]", x[0], x[1], x[2], x[3]);
@@ -387,15 +356,14 @@ pub fn render(scenario: &Scenario, st: &AllocationStudy, command: &str) -> Resul
             AllocStatus::Exact => "exact".to_string(),
             AllocStatus::Saturated { axes } => format!("saturated ({})", axes),
         };
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "| {j} | {} | {} | {} | {} | {} | {status} |",
             f(d),
             f(e),
             f(&res[1].1[j].1),
             f(&res[2].1[j].1),
             f(&res[3].1[j].1)
-        );
+        ));
     }
     Ok(vec![figure, ReportFile::text("allocation.md", md)])
 }

@@ -4,6 +4,7 @@
 pub mod allocation;
 pub mod gain_region;
 pub mod monte_carlo;
+pub mod page;
 pub mod roa;
 pub mod svg;
 pub mod table;

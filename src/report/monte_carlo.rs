@@ -2,14 +2,13 @@
 //! (Phi mean with a +-3 sigma band) and Figure 6 (desired and flown paths),
 //! and CSVs of the statistics.
 
-use std::fmt::Write as _;
-
 use serde::Serialize;
 
 use crate::allocation::AllocatorKind;
 use crate::control::LawKind;
 use crate::params::Scenario;
 use crate::report::RenderError;
+use crate::report::page::Page;
 use crate::report::svg::{Axes, Svg};
 use crate::report::table::{self, Fixed, Plain};
 use crate::report::{ReportFile, code_block};
@@ -258,17 +257,12 @@ pub fn render_with_lag(
 }
 
 /// The table of every law's figures at speed index `si`.
-fn speed_table(md: &mut String, results: &[StudyResult], si: usize) {
-    let _ = writeln!(
-        md,
-        "| law | runs | diverged | peak Phi mean +- std (deg) | peak Phi max (deg) | RMS path dev (m) | max path dev (m) | reached P5 | time to P5 (s) | time saturated (s) | max final dist (m) | rotor rpm range | thrust range (N) |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+fn speed_table(md: &mut Page, results: &[StudyResult], si: usize) {
+    md.line(format_args!("| law | runs | diverged | peak Phi mean +- std (deg) | peak Phi max (deg) | RMS path dev (m) | max path dev (m) | reached P5 | time to P5 (s) | time saturated (s) | max final dist (m) | rotor rpm range | thrust range (N) |"));
+    md.line(format_args!("|---|---|---|---|---|---|---|---|---|---|---|---|---|"));
     for r in results {
         let s = summarise(r, si);
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {:.3} +- {:.3} | {:.3} | {:.4} | {:.4} | {}/{} | {:.2} | {:.3} | {:.4} | {:.0}-{:.0} | {:.2}-{:.2} |",
+        md.line(format_args!("| {} | {} | {} | {:.3} +- {:.3} | {:.3} | {:.4} | {:.4} | {}/{} | {:.2} | {:.3} | {:.4} | {:.0}-{:.0} | {:.2}-{:.2} |",
             r.law,
             s.runs,
             s.diverged,
@@ -285,17 +279,15 @@ fn speed_table(md: &mut String, results: &[StudyResult], si: usize) {
             s.rotor_rpm.0,
             s.rotor_rpm.1,
             s.thrust.0,
-            s.thrust.1
-        );
+            s.thrust.1));
     }
 }
 
 /// The per-allocator sweep table: mean peak Phi per (law, allocator) and lag.
-fn allocator_table(md: &mut String, l: &LagStudy) {
+fn allocator_table(md: &mut Page, l: &LagStudy) {
     let Some(first) = l.by_allocator.first() else { return };
     let taus: Vec<String> = first.points.iter().map(|p| format!("{:.0}", p.tau_m * 1000.0)).collect();
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
         "\n### The lag's share and the allocator's\n\n\
          The same sweep with each allocator ({} runs per cell, the same seeds): mean peak Phi (deg), with the \
          runs that diverged or missed P5 in brackets, and the first lag where the flight degrades. Along a row only \
@@ -304,9 +296,9 @@ fn allocator_table(md: &mut String, l: &LagStudy) {
          allocates a wrench rate, for which the two QPs are one problem, so it is flown with `exact` and `clip` \
          only.\n",
         crate::study::lag::LAG_SWEEP_RUNS
-    );
-    let _ = writeln!(md, "| law | allocator | {} ms | degrades at |", taus.join(" ms | "));
-    let _ = writeln!(md, "|---|---|{}---|", "---|".repeat(taus.len()));
+    ));
+    md.line(format_args!("| law | allocator | {} ms | degrades at |", taus.join(" ms | ")));
+    md.line(format_args!("|---|---|{}---|", "---|".repeat(taus.len())));
     for s in &l.by_allocator {
         let cells: Vec<String> = s
             .points
@@ -317,7 +309,7 @@ fn allocator_table(md: &mut String, l: &LagStudy) {
             })
             .collect();
         let at = s.degraded_at.map_or("not in the range".to_string(), |t| format!("{:.0} ms", t * 1000.0));
-        let _ = writeln!(md, "| {} | {} | {} | {at} |", s.law.name(), s.allocator.name(), cells.join(" | "));
+        md.line(format_args!("| {} | {} | {} | {at} |", s.law.name(), s.allocator.name(), cells.join(" | ")));
     }
     let find = |law: LawKind, a: AllocatorKind| l.by_allocator.iter().find(|s| s.law == law && s.allocator == a);
     let at = |s: Option<&crate::study::lag::AllocatorSweep>| {
@@ -325,8 +317,7 @@ fn allocator_table(md: &mut String, l: &LagStudy) {
             s.degraded_at.map_or("nowhere in the swept range".into(), |t| format!("at {:.0} ms", t * 1000.0))
         })
     };
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
         "\nThe corrected law degrades {} with `exact-wls`, {} with `exact`, {} with `clip` and {} with `px4`; the \
          lag-aware law {} with `exact` and {} with `clip`. Where the corrected law's rows part at one \
          lag, the difference is the allocator's; what the rows share is the lag's.\n",
@@ -335,15 +326,14 @@ fn allocator_table(md: &mut String, l: &LagStudy) {
         at(find(LawKind::Corrected, AllocatorKind::Clip)),
         at(find(LawKind::Corrected, AllocatorKind::Px4)),
         at(find(LawKind::LagAware, AllocatorKind::Exact)),
-        at(find(LawKind::LagAware, AllocatorKind::Clip)),
-    );
+        at(find(LawKind::LagAware, AllocatorKind::Clip))
+    ));
 }
 
 fn lag_section(l: &LagStudy) -> String {
-    let mut md = String::new();
-    let _ = writeln!(md, "\n## Where the motor lag bites\n");
-    let _ = writeln!(
-        md,
+    let mut md = Page::new();
+    md.blank().section("Where the motor lag bites");
+    md.line(format_args!(
         "The {} law flies the mission at {} m/s with the scenario's allocator `{}`, {} runs per motor time constant \
          (the study's seeds, every uncertainty on). Its flight counts as degraded at the first lag where the mean peak \
          Phi is more than {} times its value at {} ms, or a run diverges or misses P5.\n\n| tau_m (ms) | peak Phi mean \
@@ -354,10 +344,9 @@ fn lag_section(l: &LagStudy) -> String {
         crate::study::lag::LAG_SWEEP_RUNS,
         crate::study::lag::DEGRADED_FACTOR,
         l.sweep.first().map_or(f64::NAN, |p| p.tau_m * 1000.0)
-    );
+    ));
     for p in &l.sweep {
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "| {:.0} | {:.2} +- {:.2} | {:.2} | {} | {}/{} | {:.3} |",
             p.tau_m * 1000.0,
             p.peak_phi.0,
@@ -367,50 +356,44 @@ fn lag_section(l: &LagStudy) -> String {
             p.reached,
             p.runs,
             p.time_saturated
-        );
+        ));
     }
     allocator_table(&mut md, l);
     match l.degraded_at {
         None => {
-            let _ = writeln!(md, "\nWith `{}` it does not degrade in the swept range.\n", l.allocator.name());
+            md.line(format_args!("\nWith `{}` it does not degrade in the swept range.\n", l.allocator.name()));
         }
         Some(tau) => {
-            let _ = writeln!(
-                md,
+            md.line(format_args!(
                 "\nWith `{}` it degrades at tau_m = {:.0} ms. The paper's study there, every law on the same seeds and \
                  the same allocator:\n",
                 l.allocator.name(),
                 tau * 1000.0
-            );
+            ));
             if let Some(r0) = l.results.first() {
                 for (si, speed) in r0.speeds.iter().enumerate() {
-                    let _ = writeln!(md, "### v = {speed} m/s at tau_m = {:.0} ms\n", tau * 1000.0);
+                    md.line(format_args!("### v = {speed} m/s at tau_m = {:.0} ms\n", tau * 1000.0));
                     speed_table(&mut md, &l.results, si);
-                    let _ = writeln!(md);
+                    md.blank();
                 }
             }
-            let _ = writeln!(
-                md,
+            md.line(format_args!(
                 "\nTime saturated: the allocator could not meet the demand; for the lag-aware law, the wrench rate it \
                  commands (where its proof does not hold).\n"
-            );
-            let _ = writeln!(
-                md,
-                "\n![Figure 5 at tau_m = {:.0} ms: Phi mean and +-3 sigma band per speed, every law](fig5_lag_phi.svg)\n",
-                tau * 1000.0
-            );
+            ));
+            md.line(format_args!("\n![Figure 5 at tau_m = {:.0} ms: Phi mean and +-3 sigma band per speed, every law](fig5_lag_phi.svg)\n",
+                tau * 1000.0));
         }
     }
-    md
+    md.finish()
 }
 
 fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> String {
-    let mut md = String::new();
+    let mut md = Page::new();
     let r0 = &results[0];
-    let _ = writeln!(md, "# Monte Carlo study (paper section 5)\n");
-    let _ = writeln!(md, "Generated by:\n\n{}\n", code_block("sh", command));
-    let _ = writeln!(
-        md,
+    md.heading(1, "Monte Carlo study (paper section 5)");
+    md.line(format_args!("Generated by:\n\n{}\n", code_block("sh", command)));
+    md.line(format_args!(
         "Configuration hash {} (FNV-1a of the canonical scenario TOML that ran, attitude_control.law included; \
          base scenario: {}), study seed {}, {} runs per speed, bins of {} s. Each run draws its own model error \
          (+-{:.0} % on J, k_f, k_tau), sensor biases and noise and Gauss-Markov disturbances from its seed; every law \
@@ -421,17 +404,16 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
         r0.runs_per_speed,
         r0.bin_width,
         scenario.model_error() * 100.0
-    );
-    let _ = writeln!(
-        md,
+    ));
+    md.line(format_args!(
         "![Figure 5: Phi against time](fig5_phi.svg)\n\n![Figure 6: desired and flown paths](fig6_paths.svg)\n"
-    );
+    ));
     for (si, speed) in r0.speeds.iter().enumerate() {
-        let _ = writeln!(md, "## v = {speed} m/s\n");
+        md.line(format_args!("## v = {speed} m/s\n"));
         speed_table(&mut md, results, si);
-        let _ = writeln!(md);
+        md.blank();
     }
-    let _ = writeln!(md, "## Section 5's claims, checked on these runs\n");
+    md.section("Section 5's claims, checked on these runs");
     let interior = scenario.mission().waypoints.len().saturating_sub(1);
     let corners: Vec<String> = (2..=interior).map(|k| format!("P{k}")).collect();
     let corners = match corners.len() {
@@ -443,8 +425,7 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
         let c = claims(scenario, r);
         let yes = |b: bool| if b { "yes" } else { "no" };
         let list = |f: &dyn Fn(&SpeedSummary) -> String| c.speeds.iter().map(f).collect::<Vec<_>>().join(", ");
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "- {} law: peak Phi grows with speed: **{}** ({}); path deviation grows with speed: **{}** (RMS {}); \
              the largest mean Phi follows a change of direction (within {} s after {}) at {} of {} speeds; \
              thrust stayed in [{}, {}] N and rotor speeds in {:.0}-{:.0} rpm in every run: **{}**.",
@@ -462,14 +443,11 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
             scenario.vehicle().speed_min * RAD_S_TO_RPM,
             scenario.vehicle().speed_max * RAD_S_TO_RPM,
             yes(c.within_limits)
-        );
+        ));
     }
-    let _ = writeln!(
-        md,
-        "\nThe paper's caption calls Phi \"the Euler angle function (Equation 3)\"; it is eq. 7. The paper gives no numbers \
+    md.line(format_args!("\nThe paper's caption calls Phi \"the Euler angle function (Equation 3)\"; it is eq. 7. The paper gives no numbers \
          for Figure 5, so the comparison is qualitative; the path lag it describes comes from its position law damping the \
-         absolute velocity (no velocity reference), which this implementation keeps.\n"
-    );
+         absolute velocity (no velocity reference), which this implementation keeps.\n"));
     let diverged: Vec<String> = results
         .iter()
         .flat_map(|r| {
@@ -482,37 +460,34 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
             })
         })
         .collect();
-    let _ = writeln!(md, "## Diverged runs\n");
+    md.section("Diverged runs");
     if diverged.is_empty() {
-        let _ = writeln!(md, "None.\n");
+        md.line(format_args!("None.\n"));
     } else {
-        let _ = writeln!(md, "{}\n", diverged.join("\n"));
+        md.line(format_args!("{}\n", diverged.join("\n")));
     }
-    let _ = writeln!(md, "## Performance\n");
+    md.section("Performance");
     for r in results {
         if r.shard_count > 1 {
             // Merged: the shards ran elsewhere, on machines and thread counts this report does not know.
-            let _ = writeln!(
-                md,
+            md.line(format_args!(
                 "- {} law: {} control steps, {:.2} s of run time summed over {} shards",
                 r.law, r.steps, r.wall_seconds, r.shard_count
-            );
+            ));
         } else {
-            let _ = writeln!(
-                md,
+            md.line(format_args!(
                 "- {} law: {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
                 r.law,
                 r.steps,
                 r.wall_seconds,
                 r.steps as f64 / r.wall_seconds / 1e6,
                 if r.threads == 0 { "an unrecorded number of".to_string() } else { r.threads.to_string() }
-            );
+            ));
         }
     }
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
         "\nPer-bin statistics are in `stats_<law>.csv`, per-run figures (with each run's seed, to replay it with \
          `quadstep simulate --speed <v> --seed <seed>`) in `runs_<law>.csv`."
-    );
-    md
+    ));
+    md.finish()
 }

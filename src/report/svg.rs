@@ -1,8 +1,6 @@
 //! A small SVG writer for the reports: panels with axes and ticks, lines,
 //! bands, markers, heatmap cells and text. Plain strings, no dependencies.
 
-use std::fmt::Write;
-
 /// An SVG document under construction.
 #[derive(Debug, Clone)]
 pub struct Svg {
@@ -91,31 +89,28 @@ impl Svg {
         Self { width, height, body: String::new() }
     }
 
+    /// Append one element (formatted) and end its line.
+    fn element(&mut self, args: std::fmt::Arguments) {
+        self.body.push_str(&std::fmt::format(args));
+        self.body.push('\n');
+    }
+
     /// Text at a page position.
     pub fn text(&mut self, x: f64, y: f64, size: f64, anchor: &str, s: &str) {
-        let _ = writeln!(
-            self.body,
-            r#"<text x="{x:.1}" y="{y:.1}" font-size="{size}" text-anchor="{anchor}" font-family="sans-serif">{}</text>"#,
-            esc(s)
-        );
+        self.element(format_args!(r#"<text x="{x:.1}" y="{y:.1}" font-size="{size}" text-anchor="{anchor}" font-family="sans-serif">{}</text>"#,
+            esc(s)));
     }
 
     /// Text in a colour (e.g. white on a dark cell).
     pub fn text_in(&mut self, x: f64, y: f64, size: f64, anchor: &str, fill: &str, s: &str) {
-        let _ = writeln!(
-            self.body,
-            r#"<text x="{x:.1}" y="{y:.1}" font-size="{size}" text-anchor="{anchor}" font-family="sans-serif" fill="{fill}">{}</text>"#,
-            esc(s)
-        );
+        self.element(format_args!(r#"<text x="{x:.1}" y="{y:.1}" font-size="{size}" text-anchor="{anchor}" font-family="sans-serif" fill="{fill}">{}</text>"#,
+            esc(s)));
     }
 
     /// Rotated text (for y labels).
     pub fn vtext(&mut self, x: f64, y: f64, size: f64, s: &str) {
-        let _ = writeln!(
-            self.body,
-            r#"<text x="{x:.1}" y="{y:.1}" font-size="{size}" text-anchor="middle" font-family="sans-serif" transform="rotate(-90 {x:.1} {y:.1})">{}</text>"#,
-            esc(s)
-        );
+        self.element(format_args!(r#"<text x="{x:.1}" y="{y:.1}" font-size="{size}" text-anchor="middle" font-family="sans-serif" transform="rotate(-90 {x:.1} {y:.1})">{}</text>"#,
+            esc(s)));
     }
 
     /// Frame, ticks, grid and labels of `ax`.
@@ -130,11 +125,10 @@ impl Svg {
     }
 
     fn axes_with(&mut self, ax: &Axes, title: &str, xlabel: &str, ylabel: &str, x_ticks: Option<&[(f64, String)]>) {
-        let _ = writeln!(
-            self.body,
+        self.element(format_args!(
             r##"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="none" stroke="#333"/>"##,
             ax.left, ax.top, ax.width, ax.height
-        );
+        ));
         let xt: Vec<(f64, String)> = match x_ticks {
             Some(t) => t.to_vec(),
             None => {
@@ -144,23 +138,21 @@ impl Svg {
         };
         for (t, label) in xt {
             let x = ax.tx(t);
-            let _ = writeln!(
-                self.body,
+            self.element(format_args!(
                 r##"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="#ddd"/>"##,
                 ax.top,
                 ax.top + ax.height
-            );
+            ));
             self.text(x, ax.top + ax.height + 14.0, 11.0, "middle", &label);
         }
         let yt = if ax.log_y { log_ticks(ax.y.0, ax.y.1) } else { ticks(ax.y.0, ax.y.1, 5) };
         for t in yt {
             let y = ax.ty(t);
-            let _ = writeln!(
-                self.body,
+            self.element(format_args!(
                 r##"<line x1="{:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#ddd"/>"##,
                 ax.left,
                 ax.left + ax.width
-            );
+            ));
             self.text(ax.left - 4.0, y + 4.0, 11.0, "end", &fmt_tick(t));
         }
         self.text(ax.left + ax.width / 2.0, ax.top - 6.0, 13.0, "middle", title);
@@ -176,10 +168,10 @@ impl Svg {
         let mut d = String::new();
         for (i, (x, y)) in pts.iter().enumerate() {
             let (px, py) = ax.map(*x, *y);
-            let _ = write!(d, "{}{px:.1},{py:.1}", if i == 0 { "M" } else { " L" });
+            d.push_str(&format!("{}{px:.1},{py:.1}", if i == 0 { "M" } else { " L" }));
         }
         let dash = dash.map(|s| format!(r#" stroke-dasharray="{s}""#)).unwrap_or_default();
-        let _ = writeln!(self.body, r#"<path d="{d}" fill="none" stroke="{color}" stroke-width="{width}"{dash}/>"#);
+        self.element(format_args!(r#"<path d="{d}" fill="none" stroke="{color}" stroke-width="{width}"{dash}/>"#));
     }
 
     /// A filled band between `lower` and `upper` at the same x.
@@ -190,22 +182,21 @@ impl Svg {
         let mut d = String::new();
         for (i, (xi, yi)) in x.iter().zip(upper).enumerate() {
             let (px, py) = ax.map(*xi, *yi);
-            let _ = write!(d, "{}{px:.1},{py:.1}", if i == 0 { "M" } else { " L" });
+            d.push_str(&format!("{}{px:.1},{py:.1}", if i == 0 { "M" } else { " L" }));
         }
         for (xi, yi) in x.iter().zip(lower).rev() {
             let (px, py) = ax.map(*xi, *yi);
-            let _ = write!(d, " L{px:.1},{py:.1}");
+            d.push_str(&format!(" L{px:.1},{py:.1}"));
         }
-        let _ = writeln!(self.body, r#"<path d="{d} Z" fill="{color}" fill-opacity="{opacity}" stroke="none"/>"#);
+        self.element(format_args!(r#"<path d="{d} Z" fill="{color}" fill-opacity="{opacity}" stroke="none"/>"#));
     }
 
     /// A marker with an optional label.
     pub fn marker(&mut self, ax: &Axes, x: f64, y: f64, color: &str, label: &str) {
         let (px, py) = ax.map(x, y);
-        let _ = writeln!(
-            self.body,
+        self.element(format_args!(
             r##"<circle cx="{px:.1}" cy="{py:.1}" r="5" fill="none" stroke="{color}" stroke-width="2"/>"##
-        );
+        ));
         if !label.is_empty() {
             self.text(px + 7.0, py - 7.0, 11.0, "start", label);
         }
@@ -218,26 +209,24 @@ impl Svg {
         }
         let mut d = String::new();
         for ((x0, y0), (x1, y1)) in segs {
-            let _ = write!(d, "M{x0:.1},{y0:.1}L{x1:.1},{y1:.1}");
+            d.push_str(&format!("M{x0:.1},{y0:.1}L{x1:.1},{y1:.1}"));
         }
-        let _ = writeln!(
-            self.body,
+        self.element(format_args!(
             r#"<path d="{d}" fill="none" stroke="{color}" stroke-width="{width}" stroke-linecap="square"/>"#
-        );
+        ));
     }
 
     /// A filled rectangle in page coordinates.
     pub fn rect(&mut self, x: f64, y: f64, w: f64, h: f64, fill: &str) {
-        let _ = writeln!(self.body, r#"<rect x="{x:.2}" y="{y:.2}" width="{w:.2}" height="{h:.2}" fill="{fill}"/>"#);
+        self.element(format_args!(r#"<rect x="{x:.2}" y="{y:.2}" width="{w:.2}" height="{h:.2}" fill="{fill}"/>"#));
     }
 
     /// A legend entry (colour swatch and label) at a page position.
     pub fn legend(&mut self, x: f64, y: f64, color: &str, label: &str) {
-        let _ = writeln!(
-            self.body,
+        self.element(format_args!(
             r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{color}" stroke-width="3"/>"#,
             x + 18.0
-        );
+        ));
         self.text(x + 22.0, y + 4.0, 11.0, "start", label);
     }
 
@@ -260,18 +249,16 @@ impl Svg {
             let v = lo + (hi - lo) * (k as f64 + 0.5) / steps as f64;
             self.rect(x, top + height - (k + 1) as f64 * h, w, h + 0.3, &colour(v));
         }
-        let _ = writeln!(
-            self.body,
+        self.element(format_args!(
             r##"<rect x="{x:.2}" y="{top:.2}" width="{w:.2}" height="{height:.2}" fill="none" stroke="#444"/>"##
-        );
+        ));
         for t in ticks(lo, hi, 4) {
             let y = top + height - (t - lo) / (hi - lo) * height;
-            let _ = writeln!(
-                self.body,
+            self.element(format_args!(
                 r##"<line x1="{:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#444"/>"##,
                 x + w,
                 x + w + 3.0
-            );
+            ));
             self.text(x + w + 5.0, y + 3.5, 10.0, "start", &fmt_tick(t));
         }
         self.vtext(x + w + 38.0, top + height / 2.0, 11.0, label);

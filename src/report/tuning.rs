@@ -5,14 +5,13 @@
 //! optimiser's convergence, the tuned point on the gain-region heatmap, and
 //! the tuned scenario files.
 
-use std::fmt::Write as _;
-
 use serde::Serialize;
 
 use super::RenderError;
 use super::ReportFile;
 use super::svg::{Axes, Svg};
 use crate::params::Scenario;
+use crate::report::page::Page;
 use crate::spec::SpecSet;
 use crate::study::gain_region::Sweep;
 use crate::study::summary::summarise;
@@ -140,66 +139,60 @@ fn f(v: f64, digits: usize) -> String {
     }
 }
 
-fn margin_rows(md: &mut String, c: &TuningCase) {
+fn margin_rows(md: &mut Page, c: &TuningCase) {
     let (i, t) = (&c.tuned.input, &c.tuned.best);
     let con = &c.tuned.options.constraints;
-    let _ = writeln!(md, "| constraint | input | tuned | required |");
-    let _ = writeln!(md, "|---|---|---|---|");
+    md.line(format_args!("| constraint | input | tuned | required |"));
+    md.line(format_args!("|---|---|---|---|"));
     let yes = |b: bool| if b { "yes" } else { "NO" };
-    let _ =
-        writeln!(md, "| hover linearisation stable | {} | {} | yes |", yes(i.margins.stable), yes(t.margins.stable));
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
+        "| hover linearisation stable | {} | {} | yes |",
+        yes(i.margins.stable),
+        yes(t.margins.stable)
+    ));
+    md.line(format_args!(
         "| phase margin (deg, worst axis) | {} | {} | >= {} |",
         f(i.margins.phase_margin_deg, 1),
         f(t.margins.phase_margin_deg, 1),
         con.min_phase_margin_deg
-    );
-    let _ = writeln!(
-        md,
+    ));
+    md.line(format_args!(
         "| gain margin (factor) | {} | {} | >= {} |",
         f(i.margins.gain_margin, 2),
         f(t.margins.gain_margin, 2),
         con.min_gain_margin
-    );
-    let _ = writeln!(
-        md,
+    ));
+    md.line(format_args!(
         "| delay margin (ms) | {} | {} | >= {} ({} control periods + tau_m uncertainty {} ms) |",
         f(i.margins.delay_margin_s * 1e3, 2),
         f(t.margins.delay_margin_s * 1e3, 2),
         f(c.tuned.min_delay_margin_s * 1e3, 2),
         con.delay_periods,
         fmt_ms(c.tuned.tau_m_uncertainty)
-    );
-    let _ = writeln!(
-        md,
+    ));
+    md.line(format_args!(
         "| disk margin alpha (not constrained) | {} | {} | - |",
         f(i.margins.disk_margin, 3),
         f(t.margins.disk_margin, 3)
-    );
+    ));
     let pinned = |e: &Evaluation| e.pinned_s.map_or("not flown".to_string(), |p| format!("{p:.3}"));
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
         "| rotor commanded at a limit in the nominal mission (s) | {} | {} | <= {} |",
         pinned(i),
         pinned(t),
         con.max_pinned_s
-    );
-    let _ = writeln!(md, "| feasible | {} | {} | |", yes(i.feasible()), yes(t.feasible()));
+    ));
+    md.line(format_args!("| feasible | {} | {} | |", yes(i.feasible()), yes(t.feasible())));
 }
 
-fn robustness_rows(md: &mut String, specs: &SpecSet, c: &TuningCase) {
-    let _ = writeln!(
-        md,
-        "| requirement | nominal mission: input | tuned | worst of the {} tuning scenarios: input | tuned | worst held out: input | tuned |",
-        c.tuned.tuning_points.len()
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+fn robustness_rows(md: &mut Page, specs: &SpecSet, c: &TuningCase) {
+    md.line(format_args!("| requirement | nominal mission: input | tuned | worst of the {} tuning scenarios: input | tuned | worst held out: input | tuned |",
+        c.tuned.tuning_points.len()));
+    md.line(format_args!("|---|---|---|---|---|---|---|"));
     let (wi, wt) = (c.held_input.worst(), c.held_tuned.worst());
     for (r, q) in specs.requirements.iter().enumerate() {
         let get = |v: &[f64]| v.get(r).copied().unwrap_or(f64::NAN);
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "| `{}` | {} | {} | {} | {} | {} | {} |",
             q.name,
             f(get(&c.held_input.nominal.robustness), 4),
@@ -208,11 +201,10 @@ fn robustness_rows(md: &mut String, specs: &SpecSet, c: &TuningCase) {
             f(get(&c.tuned.best.robustness), 4),
             f(get(&wi), 4),
             f(get(&wt), 4)
-        );
+        ));
     }
     let s = &c.tuned.scales;
-    let _ = writeln!(
-        md,
+    md.line(format_args!(
         "| **lowest normalised** | {} | {} | {} | {} | {} | {} |",
         f(normalised(&c.held_input.nominal.robustness, s), 3),
         f(normalised(&c.held_tuned.nominal.robustness, s), 3),
@@ -220,11 +212,11 @@ fn robustness_rows(md: &mut String, specs: &SpecSet, c: &TuningCase) {
         f(c.tuned.best.objective, 3),
         f(normalised(&wi, s), 3),
         f(normalised(&wt, s), 3)
-    );
+    ));
 }
 
-fn held_out_rows(md: &mut String, c: &TuningCase, confidence: f64) {
-    let _ = writeln!(md, "| held-out search | input | tuned |\n|---|---|---|");
+fn held_out_rows(md: &mut Page, c: &TuningCase, confidence: f64) {
+    md.line(format_args!("| held-out search | input | tuned |\n|---|---|---|"));
     let rnd = |h: &HeldOut| {
         let n = h.random.simulations;
         format!(
@@ -240,20 +232,16 @@ fn held_out_rows(md: &mut String, c: &TuningCase, confidence: f64) {
             format!("no counterexample in {} (lowest normalised {:.3})", h.cmaes.simulations, h.cmaes.best_objective)
         }
     };
-    let _ = writeln!(md, "| random samples | {} | {} |", rnd(&c.held_input), rnd(&c.held_tuned));
-    let _ = writeln!(md, "| CMA-ES falsification | {} | {} |", cm(&c.held_input), cm(&c.held_tuned));
+    md.line(format_args!("| random samples | {} | {} |", rnd(&c.held_input), rnd(&c.held_tuned)));
+    md.line(format_args!("| CMA-ES falsification | {} | {} |", cm(&c.held_input), cm(&c.held_tuned)));
 }
 
-fn monte_carlo_rows(md: &mut String, c: &TuningCase) {
-    let _ = writeln!(
-        md,
-        "| speed (m/s) | diverged: input / tuned | peak Phi mean +- std (deg): input | tuned | peak Phi max (deg): input | tuned | time saturated (s, mean): input | tuned | RMS path deviation (m): input | tuned |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
+fn monte_carlo_rows(md: &mut Page, c: &TuningCase) {
+    md.line(format_args!("| speed (m/s) | diverged: input / tuned | peak Phi mean +- std (deg): input | tuned | peak Phi max (deg): input | tuned | time saturated (s, mean): input | tuned | RMS path deviation (m): input | tuned |"));
+    md.line(format_args!("|---|---|---|---|---|---|---|---|---|---|"));
     for (si, v) in c.mc_input.speeds.iter().enumerate() {
         let (a, b) = (summarise(&c.mc_input, si), summarise(&c.mc_tuned, si));
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "| {v} | {} / {} | {:.2} +- {:.2} | {:.2} +- {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.4} | {:.4} |",
             a.diverged,
             b.diverged,
@@ -267,7 +255,7 @@ fn monte_carlo_rows(md: &mut String, c: &TuningCase) {
             b.time_saturated,
             a.rms_dev,
             b.rms_dev
-        );
+        ));
     }
 }
 
@@ -343,18 +331,16 @@ fn markdown(
     wall_seconds: f64,
     command: &str,
 ) -> String {
-    let mut md = String::new();
+    let mut md = Page::new();
     let o = &first.tuned.options;
     let con = &o.constraints;
-    let _ = writeln!(md, "# Gain tuning against requirements\n");
-    let _ = writeln!(
-        md,
+    md.heading(1, "Gain tuning against requirements");
+    md.line(format_args!(
         "Generated by `{command}` in {wall_seconds:.0} s (scenario hash {}, spec file `{}`). Do not edit by hand.\n",
         input.config_hash(),
         specs.origin
-    );
-    let _ = writeln!(
-        md,
+    ));
+    md.line(format_args!(
         "Each case tunes one law for one motor lag `tau_m` with `quadstep tune` (src/study/tune): CMA-ES over the \
          logarithms of the gains ({}), started at the input gains, maximising the **lowest normalised robustness** of \
          the spec set's {} requirements over the nominal mission and {} tuning scenarios drawn from its space (each \
@@ -375,31 +361,21 @@ fn markdown(
         },
         o.budget,
         o.seed
-    );
-    let _ = writeln!(
-        md,
-        "Constraints, on the hover linearisation at the nominal lag (src/study/margins.rs): stable, phase margin >= {} deg \
+    ));
+    md.line(format_args!("Constraints, on the hover linearisation at the nominal lag (src/study/margins.rs): stable, phase margin >= {} deg \
          and gain margin >= {} on every axis, delay margin >= {} control periods plus the lag uncertainty; no rotor \
          commanded at a speed limit for more than {} s in the nominal mission. A candidate short of a margin is not flown.\n",
-        con.min_phase_margin_deg, con.min_gain_margin, con.delay_periods, con.max_pinned_s
-    );
-    let _ = writeln!(
-        md,
-        "**Held out**: the input and the tuned gains are judged on the same scenarios, drawn with another seed than the \
+        con.min_phase_margin_deg, con.min_gain_margin, con.delay_periods, con.max_pinned_s));
+    md.line(format_args!("**Held out**: the input and the tuned gains are judged on the same scenarios, drawn with another seed than the \
          tuning scenarios: the nominal mission, {} random samples (independent, so a Clopper-Pearson bound) and a CMA-ES \
          falsification of {} simulations that stops at its first counterexample.\n",
-        settings.held_out.random, settings.held_out.cmaes
-    );
-    let _ = writeln!(md, "## Summary\n");
-    let _ = writeln!(
-        md,
-        "| law | tau_m (ms) | input feasible | tuned feasible | objective on tuning scenarios: input -> tuned | held out, lowest normalised robustness: input -> tuned | held-out violations (random + CMA-ES + nominal): input / tuned | verdict on held out |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+        settings.held_out.random, settings.held_out.cmaes));
+    md.section("Summary");
+    md.line(format_args!("| law | tau_m (ms) | input feasible | tuned feasible | objective on tuning scenarios: input -> tuned | held out, lowest normalised robustness: input -> tuned | held-out violations (random + CMA-ES + nominal): input / tuned | verdict on held out |"));
+    md.line(format_args!("|---|---|---|---|---|---|---|---|"));
     for c in cases {
         let s = &c.tuned.scales;
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "| {} | {} | {} | {} | {} -> {} | {} -> {} | {} / {} | {} |",
             c.tuned.law,
             fmt_ms(c.tuned.tau_m),
@@ -412,19 +388,16 @@ fn markdown(
             violations(&c.held_input),
             violations(&c.held_tuned),
             verdict_text(c)
-        );
+        ));
     }
     let better = cases.iter().filter(|c| c.verdict() == Verdict::TunedBetter).count();
     let worse = cases.iter().filter(|c| c.verdict() == Verdict::InputBetter).count();
-    let _ = writeln!(
-        md,
-        "\nOn the held-out scenarios the tuned gains beat the input gains (k5 = {}, k6 = {}) in {better} of {} cases and \
+    md.line(format_args!("\nOn the held-out scenarios the tuned gains beat the input gains (k5 = {}, k6 = {}) in {better} of {} cases and \
          lose in {worse} (verdict: higher lowest normalised robustness with no more violations, or fewer violations with no \
          lower robustness).\n",
         input.attitude().k5,
         input.attitude().k6,
-        cases.len()
-    );
+        cases.len()));
     let edges: Vec<String> = cases
         .iter()
         .flat_map(|c| {
@@ -434,18 +407,16 @@ fn markdown(
         })
         .collect();
     if !edges.is_empty() {
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "Tuned gains at an edge of their range (a wider `--range` may do better): {}.\n",
             edges.join("; ")
-        );
+        ));
     }
-    let _ = writeln!(md, "![convergence](convergence.svg)\n");
+    md.figure("convergence", "convergence.svg");
     for c in cases {
         let name = case_name(c);
-        let _ = writeln!(md, "## {} law, tau_m = {} ms\n", c.tuned.law, fmt_ms(c.tuned.tau_m));
-        let _ = writeln!(
-            md,
+        md.line(format_args!("## {} law, tau_m = {} ms\n", c.tuned.law, fmt_ms(c.tuned.tau_m)));
+        md.line(format_args!(
             "Motor lag {} ms +- {} ms. {} evaluations, {} simulations, {:.1} s. Tuned scenario file: \
              [{name}.toml]({name}.toml) (every changed line marked `[tuned]`).\n",
             fmt_ms(c.tuned.tau_m),
@@ -453,32 +424,30 @@ fn markdown(
             c.tuned.history.len(),
             c.tuned.simulations,
             c.tuned.wall_seconds
-        );
-        let _ = writeln!(md, "| gain | range | input | tuned |\n|---|---|---|---|");
+        ));
+        md.line(format_args!("| gain | range | input | tuned |\n|---|---|---|---|"));
         for ((g, vi), (_, vt)) in c.tuned.input.gains.iter().zip(&c.tuned.best.gains) {
             let r = c.tuned.options.ranges.iter().find(|r| r.gain == *g);
             let at_edge = c.at_edge().contains(g);
-            let _ = writeln!(
-                md,
+            md.line(format_args!(
                 "| {} | {} | {} | {}{} |",
                 g.name(),
                 r.map_or("-".into(), |r| format!("[{}, {}]", f(r.lo, 3), f(r.hi, 3))),
                 f(*vi, 4),
                 f(*vt, 4),
                 if at_edge { " (at the range's edge)" } else { "" }
-            );
+            ));
         }
-        let _ = writeln!(md);
+        md.blank();
         margin_rows(&mut md, c);
-        let _ = writeln!(md, "\nRobustness per requirement (file units: deg, m, rad/s, rotors):\n");
+        md.line(format_args!("\nRobustness per requirement (file units: deg, m, rad/s, rotors):\n"));
         robustness_rows(&mut md, specs, c);
-        let _ = writeln!(md);
+        md.blank();
         held_out_rows(&mut md, c, settings.confidence);
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "\nThe paper's Monte Carlo study ({} runs per speed, seed {}) with each set of gains:\n",
             c.mc_input.runs_per_speed, c.mc_input.seed
-        );
+        ));
         monte_carlo_rows(&mut md, c);
         let (k5i, k6i) = (input.attitude().k5, input.attitude().k6);
         let (k5t, k6t) = (c.tuned_scenario.attitude().k5, c.tuned_scenario.attitude().k6);
@@ -487,15 +456,14 @@ fn markdown(
                 format!("{n} of {t} initial conditions converge in the nearest cell (k5 = {a:.2}, k6 = {b:.2})")
             })
         };
-        let _ = writeln!(
-            md,
+        md.line(format_args!(
             "\nWhere the gains sit on the gain-region heatmap (the sweep of src/study/gain_region.rs over (k5, k6) at \
              tau_m = {} ms, with the tuned scenario's other gains): tuned: {}; input: {}.\n",
             fmt_ms(c.tuned.tau_m),
             cell(k5t, k6t),
             cell(k5i, k6i)
-        );
-        let _ = writeln!(md, "![heatmap](heatmap-{name}.svg)\n");
+        ));
+        md.line(format_args!("![heatmap](heatmap-{name}.svg)\n"));
     }
-    md
+    md.finish()
 }
