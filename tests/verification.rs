@@ -292,7 +292,7 @@ fn the_verification_report_writes_a_replayable_counterexample_per_broken_require
     let sc = Scenario::paper();
     let specs = specs();
     let settings = Settings { trials: 2, budget: 4, samples: 6, ..Settings::default() };
-    let results = campaign(
+    let study = campaign(
         &sc,
         &specs,
         &[AllocatorKind::Exact],
@@ -302,7 +302,8 @@ fn the_verification_report_writes_a_replayable_counterexample_per_broken_require
         &|| {},
     )
     .unwrap();
-    let r = &results[0];
+    assert!(study.wall_seconds >= 0.0 && study.threads >= 1, "the study records its time and threads");
+    let r = &study.results[0];
     assert_eq!(r.trials.len(), 3, "every method");
     assert!(r.trials.iter().all(|(_, t)| t.len() == 2 && t.iter().all(|s| s.simulations <= 4)));
     assert_eq!(r.sampling.simulations, 6);
@@ -312,7 +313,7 @@ fn the_verification_report_writes_a_replayable_counterexample_per_broken_require
     let back = Scenario::from_toml_str(&arrival.toml, "cex").unwrap();
     assert!(replay(&back).unwrap().iter().all(|x| x.identical()));
     assert!(arrival.shrunk.judged.robustness[0] <= 0.0);
-    let files = render(&sc, &specs, &settings, &results, 1.0, "reports/verification", "test").unwrap();
+    let files = render(&sc, &specs, &settings, &study, "reports/verification", "test").unwrap();
     let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
     for want in ["README.md", "budget.svg", "robustness_paper-exact.svg", "trials.csv", "cex-paper-exact-arrival.toml"]
     {

@@ -11,7 +11,7 @@ use super::{ReportFile, code_block};
 use crate::params::Scenario;
 use crate::report::page::Page;
 use crate::spec::SpecSet;
-use crate::study::verify::campaign::{LawCampaign, Settings};
+use crate::study::verify::campaign::{LawCampaign, Settings, VerificationStudy};
 use crate::study::verify::search::{HISTOGRAM_BINS, Method, histogram_edges};
 use crate::study::verify::{Search, clopper_pearson_upper};
 
@@ -27,11 +27,11 @@ pub fn render(
     scenario: &Scenario,
     specs: &SpecSet,
     settings: &Settings,
-    results: &[LawCampaign],
-    wall_seconds: f64,
+    study: &VerificationStudy,
     out_dir: &str,
     command: &str,
 ) -> Result<Vec<ReportFile>, RenderError> {
+    let (results, wall_seconds) = (&study.results[..], study.wall_seconds);
     if results.is_empty() {
         return Err(RenderError::Empty);
     }
@@ -46,7 +46,7 @@ pub fn render(
     files.push(ReportFile::text("trials.csv", trials_csv(results)?));
     files.push(ReportFile::text(
         "README.md",
-        markdown(scenario, specs, settings, results, wall_seconds, out_dir, command),
+        markdown(scenario, specs, settings, results, (wall_seconds, study.threads), out_dir, command),
     ));
     Ok(files)
 }
@@ -294,7 +294,7 @@ fn markdown(
     specs: &SpecSet,
     s: &Settings,
     results: &[LawCampaign],
-    wall_seconds: f64,
+    (wall_seconds, threads): (f64, usize),
     out_dir: &str,
     command: &str,
 ) -> String {
@@ -321,7 +321,7 @@ fn markdown(
         .sum();
     md.line(format_args!(
         "Scenario: {} (configuration hash `{}`). Specification: `{}`, {} requirements over the space {}. \
-         Campaign seed {}; {} simulations in {:.1} s wall ({:.2} M control steps/s, searches and samples).\n",
+         Campaign seed {}; {} simulations in {:.1} s wall on {} threads ({:.2} M control steps/s, searches and samples).\n",
         scenario.origin(),
         scenario.config_hash(),
         specs.origin,
@@ -336,6 +336,7 @@ fn markdown(
         s.seed,
         sims,
         wall_seconds,
+        threads,
         steps as f64 / wall_seconds.max(1e-9) / 1e6
     ));
     md.line(format_args!("Per law and allocator: {} falsification trials per method of at most {} simulations each, every trial stopping at its \

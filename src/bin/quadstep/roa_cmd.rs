@@ -260,11 +260,10 @@ pub fn report_roa(a: &ReportArgs) -> Result<()> {
     // lag-aware sweep and its sub-grid.
     let (n, sub) = (g.k5_points * g.k6_points, g.k5_points.div_ceil(s.sat_every) * g.k6_points.div_ceil(s.sat_every));
     let bar = progress_bar(a.study.quiet, (6 + 3 * n + sub) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
-    let start = std::time::Instant::now();
     let study = roa_study(&sc, &s, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    let wall = start.elapsed().as_secs_f64();
-    let files = quadstep::report::roa::render(&sc, &study, wall, &super::command_line())?;
+    let wall = study.wall_seconds;
+    let files = quadstep::report::roa::render(&sc, &study, &super::command_line())?;
     dir.commit(&files).with_context(|| format!("writing the report into {}", a.out.display()))?;
     say!(
         "c*_free = {:.4e}, c*_sat = {:.4e}{}; report: {} ({wall:.1} s)",

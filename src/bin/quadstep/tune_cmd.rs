@@ -378,20 +378,13 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
         (per_case * laws.len() * a.tau_m.len()) as u64,
         "{bar:40} {pos}/{len} at most, eta {eta}",
     );
-    let start = std::time::Instant::now();
-    let mut cases = Vec::new();
-    for &law in &laws {
-        for &t in &a.tau_m {
-            let options = e.options(tune::default_ranges(&input, law), Constraints::default());
-            cases.push(tune::tuning_case(&input, &specs, law, t, &options, budget, &|| bar.inc(1))?);
-        }
-    }
+    let effort = e.options(Vec::new(), Constraints::default());
+    let study = tune::case::campaign(&input, &specs, &laws, &a.tau_m, &effort, budget, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    let wall = start.elapsed().as_secs_f64();
     let settings = Settings { held_out: budget, confidence: 0.99 };
-    let files = render(&input, &text, &origin, &specs, &cases, &settings, wall, &super::command_line())?;
+    let files = render(&input, &text, &origin, &specs, &study, &settings, &super::command_line())?;
     dir.commit(&files).with_context(|| format!("writing the report into {}", a.out.display()))?;
-    for c in &cases {
+    for c in &study.cases {
         say!(
             "{} law, tau_m = {} s: objective {:.3} -> {:.3}, held-out violations {} -> {}: {:?}",
             c.tuned.law,
@@ -403,6 +396,6 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
             c.verdict()
         );
     }
-    say!("report: {} ({wall:.1} s)", a.out.join("README.md").display());
+    say!("report: {} ({:.1} s on {} threads)", a.out.join("README.md").display(), study.wall_seconds, study.threads);
     Ok(())
 }

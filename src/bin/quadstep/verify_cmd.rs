@@ -418,9 +418,8 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
     // Trials stop at their first counterexample, so this is an upper bound of the work.
     let total = (allocators.len() * laws.len() * (3 * a.trials * a.budget + a.budget + a.samples)) as u64;
     let bar = progress_bar(a.study.quiet, total, "{bar:40} {pos}/{len} simulations at most, eta {eta}");
-    let start = std::time::Instant::now();
     let out_dir = a.out.display().to_string();
-    let results = campaign(
+    let study = campaign(
         &sc,
         &specs,
         &allocators,
@@ -430,10 +429,9 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
         &|| bar.inc(1),
     )?;
     bar.finish_and_clear();
-    let wall = start.elapsed().as_secs_f64();
-    let files = render(&sc, &specs, &settings, &results, wall, &out_dir, &super::command_line())?;
+    let files = render(&sc, &specs, &settings, &study, &out_dir, &super::command_line())?;
     dir.commit(&files).with_context(|| format!("writing the report into {}", a.out.display()))?;
-    for r in &results {
+    for r in &study.results {
         let broken: Vec<&str> =
             r.requirements.iter().filter_map(|l| l.counterexample.as_ref()).map(|c| c.file_name.as_str()).collect();
         say!(
@@ -445,6 +443,6 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
             if broken.is_empty() { "none".to_string() } else { broken.join(", ") }
         );
     }
-    say!("report: {} ({wall:.1} s)", a.out.join("README.md").display());
+    say!("report: {} ({:.1} s on {} threads)", a.out.join("README.md").display(), study.wall_seconds, study.threads);
     Ok(())
 }

@@ -41,12 +41,8 @@ pub const LAG_SAT_CERTIFICATE: &str = "certificate-lag-sat.json";
 pub(super) const AXIS: [&str; 3] = ["roll (x)", "pitch (y)", "yaw (z)"];
 
 /// The report's files: README.md, slices.svg, gains.svg and the two certificates.
-pub fn render(
-    scenario: &Scenario,
-    study: &RoaStudy,
-    wall_seconds: f64,
-    command: &str,
-) -> Result<Vec<ReportFile>, RenderError> {
+pub fn render(scenario: &Scenario, study: &RoaStudy, command: &str) -> Result<Vec<ReportFile>, RenderError> {
+    let wall_seconds = study.wall_seconds;
     let json = |e: serde_json::Error| RenderError::Json(e.to_string());
     let free_json = serde_json::to_string(&study.cell.free.certificate).map_err(json)?;
     let sat_json = serde_json::to_string(&study.cell.sat.certificate).map_err(json)?;

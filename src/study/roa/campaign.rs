@@ -431,6 +431,8 @@ pub struct RoaStudy {
     pub lag: Option<LagCell>,
     /// The worker threads it ran on (what the report prints beside its times).
     pub threads: usize,
+    /// Wall time of the whole study (s).
+    pub wall_seconds: f64,
 }
 
 /// Settings of the whole study.
@@ -477,6 +479,7 @@ impl Default for StudySettings {
 
 /// Run the study on `scenario` (the corrected law at its gains).
 pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + Sync)) -> Result<RoaStudy, StudyError> {
+    let start = Instant::now();
     let cell = certify_cell(scenario, None, &s.cell)?;
     progress();
     let samples =
@@ -533,6 +536,7 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
         settings: *s,
         lag,
         threads: rayon::current_num_threads(),
+        wall_seconds: start.elapsed().as_secs_f64(),
     })
 }
 

@@ -67,6 +67,41 @@ pub fn tuning_case(
     Ok(TuningCase { space, tuned, tuned_scenario, held_input, held_tuned, mc_input, mc_tuned, sweep })
 }
 
+/// The cases of `quadstep report tuning`, with the wall time and threads.
+#[derive(Debug, Clone)]
+pub struct TuningStudy {
+    /// One case per (law, tau_m), laws outer.
+    pub cases: Vec<TuningCase>,
+    /// Wall time of the whole study (s).
+    pub wall_seconds: f64,
+    /// Worker threads it ran on.
+    pub threads: usize,
+}
+
+/// Tune and judge every law of `laws` at every motor lag of `taus` (s)
+/// ([`tuning_case`]), each law over its default ranges on `scenario`
+/// ([`crate::study::tune::default_ranges`]) and `effort`'s scenarios,
+/// budget and seed (its ranges are replaced per law).
+pub fn campaign(
+    scenario: &Scenario,
+    specs: &SpecSet,
+    laws: &[LawKind],
+    taus: &[f64],
+    effort: &TuneOptions,
+    budget: HeldOutBudget,
+    progress: &(dyn Fn() + Sync),
+) -> Result<TuningStudy, StudyError> {
+    let start = std::time::Instant::now();
+    let mut cases = Vec::new();
+    for &law in laws {
+        for &t in taus {
+            let options = TuneOptions { ranges: crate::study::tune::default_ranges(scenario, law), ..effort.clone() };
+            cases.push(tuning_case(scenario, specs, law, t, &options, budget, progress)?);
+        }
+    }
+    Ok(TuningStudy { cases, wall_seconds: start.elapsed().as_secs_f64(), threads: rayon::current_num_threads() })
+}
+
 /// The lowest robustness over requirements, each divided by its scale
 /// (-inf where one is undefined).
 pub fn normalised(robustness: &[f64], scales: &[f64]) -> f64 {

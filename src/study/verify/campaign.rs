@@ -96,6 +96,17 @@ impl LawCampaign {
     }
 }
 
+/// What a verification campaign flew, with its wall time and threads.
+#[derive(Debug, Clone)]
+pub struct VerificationStudy {
+    /// One campaign per (allocator, law), allocators outer.
+    pub results: Vec<LawCampaign>,
+    /// Wall time of the whole campaign (s).
+    pub wall_seconds: f64,
+    /// Worker threads it ran on.
+    pub threads: usize,
+}
+
 /// Run the campaign for each allocator and law (allocators outer, every
 /// allocator on the same seeds); `progress(done)` is called with the number
 /// of simulations flown so far, roughly.
@@ -107,13 +118,18 @@ pub fn campaign(
     s: &Settings,
     cex_name: &dyn Fn(LawKind, AllocatorKind, &str) -> String,
     progress: &(dyn Fn() + Sync),
-) -> Result<Vec<LawCampaign>, StudyError> {
+) -> Result<VerificationStudy, StudyError> {
+    let start = std::time::Instant::now();
     let mut out = Vec::new();
     for &allocator in allocators {
         let sc = scenario.with(&[Override::Allocator(allocator)])?;
         out.extend(law_campaigns(&sc, specs, allocator, laws, s, cex_name, progress)?);
     }
-    Ok(out)
+    Ok(VerificationStudy {
+        results: out,
+        wall_seconds: start.elapsed().as_secs_f64(),
+        threads: rayon::current_num_threads(),
+    })
 }
 
 /// The campaigns of one allocator.
