@@ -1,4 +1,4 @@
-//! The lag-aware law's certified levels (src/study/roa/lag/): sampled
+//! The lag-aware law's certified levels (src/study/roa/v3/): sampled
 //! states inside c*_lag get the rate they ask for from the real allocator
 //! and the generated law (floats, not the intervals), and inside its c*_sat
 //! V4 falls with the rate the real allocator delivers; the checkers accept

@@ -116,4 +116,10 @@ pub trait AttitudeDesign: Sync {
     fn linearisation(&self) -> LawKind {
         LawKind::Corrected
     }
+
+    /// The built-in law it is, if it is one (only [`LawKind`] says so): a
+    /// user's design is recorded by its name ([`crate::control::LawName`]).
+    fn builtin(&self) -> Option<LawKind> {
+        None
+    }
 }

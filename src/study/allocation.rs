@@ -266,7 +266,7 @@ pub const LOOP_SEED: u64 = 5;
 /// Run everything `reports/allocation.md` shows.
 pub fn study(scenario: &Scenario) -> Result<AllocationStudy, StudyError> {
     let start = std::time::Instant::now();
-    let alloc_err = |e: crate::allocation::AllocationError| StudyError::Search(format!("allocation: {e}"));
+    let alloc_err = StudyError::Allocator;
     let sweeps = evaluate(scenario, &KINDS).map_err(alloc_err)?;
     let demands = sign_demands(SIGN_DEMANDS);
     let v = scenario.vehicle();
@@ -366,8 +366,7 @@ pub fn rotor_out(scenario: &Scenario) -> Result<Vec<RotorOutRow>, StudyError> {
     let v = scenario.vehicle();
     let a = scenario.allocation();
     let hover = v.mass * v.gravity;
-    let geometry_err =
-        |e: crate::allocation::geometry::GeometryError| StudyError::Search(format!("ring geometry: {e}"));
+    let geometry_err = StudyError::Geometry;
     let layouts = [
         ("scenario's vehicle", v.geometry.clone()),
         ("hexacopter", ring(scenario, 6).map_err(geometry_err)?),
@@ -379,7 +378,7 @@ pub fn rotor_out(scenario: &Scenario) -> Result<Vec<RotorOutRow>, StudyError> {
         for out in std::iter::once(None).chain((0..g.len()).map(Some)) {
             let limits = out.map_or(all, |i| all.with_failed(i));
             let r = ranges(g, a.weights, a.regularization, &limits, a.allocator.torque_bounds(), hover)
-                .map_err(|e| StudyError::Search(format!("allocation: {e}")))?;
+                .map_err(StudyError::Allocator)?;
             rows.push(RotorOutRow { vehicle, rotors: g.len(), out, ranges: r });
         }
     }

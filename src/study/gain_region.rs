@@ -291,6 +291,7 @@ pub fn sweep_mismatched<D: AttitudeDesign>(
     tau_m: f64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Sweep, StudyError> {
+    let law = LawName::of_design(design).map_err(StudyError::Search)?;
     let g = scenario.gain_region();
     let base = scenario.with(&[Override::TauM(tau_m)])?;
     let k5s = log_grid(g.k5_range[0], g.k5_range[1], g.k5_points);
@@ -340,7 +341,7 @@ pub fn sweep_mismatched<D: AttitudeDesign>(
             })
         })
         .collect::<Result<Vec<Cell>, StudyError>>()?;
-    Ok(Sweep { law: design.name().into(), tau_m, assumed_tau_m, k5: k5s, k6: k6s, cells })
+    Ok(Sweep { law, tau_m, assumed_tau_m, k5: k5s, k6: k6s, cells })
 }
 
 /// Motor time constants (s) the lag-aware law is made for in the campaign's

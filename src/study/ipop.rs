@@ -37,9 +37,21 @@ impl Ipop {
     /// error it keeps for its caller). Populations start at
     /// `4 + floor(3 ln dims)` and double at each restart.
     pub fn minimise(&self, done: &dyn Fn() -> bool, f: &dyn Fn(&[f64]) -> Option<f64>) -> Result<(), StudyError> {
+        if let Some(m) = &self.first_mean
+            && m.len() != self.dims
+        {
+            return Err(StudyError::Search(format!(
+                "CMA-ES first mean has {} coordinates for a {}-dimensional cube",
+                m.len(),
+                self.dims
+            )));
+        }
+        // Set when `f` says stop: the search ends then even if `done()` does not say so.
+        let stopped = std::cell::Cell::new(false);
+        let finished = || stopped.get() || done();
         let mut population = 4 + (3.0 * (self.dims as f64).ln()).floor() as usize;
         let mut restart = 0usize;
-        while !done() {
+        while !finished() {
             let mean: Vec<f64> = match (&self.first_mean, restart) {
                 (Some(m), 0) => m.clone(),
                 _ => {
@@ -48,14 +60,17 @@ impl Ipop {
                 }
             };
             let objective = |x: &cmaes::DVector<f64>| -> f64 {
-                if done() {
+                if finished() {
                     return f64::MAX;
                 }
                 let inside: Vec<f64> = x.iter().map(|v| v.clamp(0.0, 1.0)).collect();
                 let penalty: f64 = x.iter().zip(&inside).map(|(a, b)| (a - b) * (a - b)).sum();
                 match f(&inside) {
                     Some(v) => v + penalty,
-                    None => f64::MAX,
+                    None => {
+                        stopped.set(true);
+                        f64::MAX
+                    }
                 }
             };
             let mut cm = cmaes::CMAESOptions::new(mean, self.sigma)
@@ -65,12 +80,12 @@ impl Ipop {
                 .map_err(|e| StudyError::Search(format!("CMA-ES options: {e:?}")))?;
             loop {
                 let ended = cm.next().is_some();
-                if ended || done() {
+                if ended || finished() {
                     break;
                 }
             }
             drop(cm);
-            population *= 2;
+            population = population.saturating_mul(2);
             restart += 1;
         }
         Ok(())

@@ -166,16 +166,13 @@ impl StudyResult {
 /// configuration and pass [`StudyResult::check_shard`]. Returns that
 /// scenario, the one its runs are flown again on.
 pub fn admit(r: &StudyResult, base: &Scenario) -> Result<Scenario, MergeError> {
-    let law: LawKind = r.law.builtin().ok_or_else(|| MergeError::Invalid {
-        field: "law".into(),
-        found: format!("{:?}", r.law.as_str()),
-        expected: "a built-in law: shards of a user's own law are merged with the library".into(),
+    let law: LawKind = r.law.builtin().ok_or_else(|| MergeError::NotBuiltin {
+        law: r.law.to_string(),
+        allowed: LawKind::ALL.map(LawKind::name).join(", "),
     })?;
-    let sc = base.with(&[Override::Law(law), Override::Runs(r.runs_per_speed)]).map_err(|e| MergeError::Invalid {
-        field: "runs_per_speed".into(),
-        found: r.runs_per_speed.to_string(),
-        expected: e.to_string(),
-    })?;
+    let sc = base
+        .with(&[Override::Law(law), Override::Runs(r.runs_per_speed)])
+        .map_err(|e| MergeError::Runs { runs: r.runs_per_speed, reason: e.to_string() })?;
     if sc.config_hash() != r.config_hash {
         return Err(MergeError::OtherConfiguration {
             law: r.law.to_string(),
@@ -184,7 +181,7 @@ pub fn admit(r: &StudyResult, base: &Scenario) -> Result<Scenario, MergeError> {
             expected: sc.config_hash(),
         });
     }
-    r.check_shard(&sc)?;
+    r.check_shard(&sc).map_err(|e| MergeError::Damaged(Box::new(e)))?;
     Ok(sc)
 }
 

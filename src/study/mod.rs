@@ -4,8 +4,8 @@
 //! [`crate::control::AttitudeDesign`], and returns results that reports render.
 //! Each command's whole campaign lives here (`campaign` in [`paper`],
 //! [`gain_region`], [`roa`], [`verify`], [`tune`]): the command line parses,
-//! runs one, renders it and writes the files, and the Python binding runs
-//! the same campaigns.
+//! runs one, renders it and writes the files; any other caller (a script,
+//! the Python binding, a downstream crate) calls the same functions.
 
 pub mod allocation;
 pub mod gain_region;
@@ -82,7 +82,13 @@ pub enum StudyError {
     /// A specification that does not fit the vehicle.
     #[error(transparent)]
     Spec(#[from] crate::spec::SpecError),
-    /// An allocator that cannot be built, or refused a demand.
+    /// An allocation refused (a demand, a layout or weights it cannot serve).
+    #[error("allocation")]
+    Allocator(#[from] crate::allocation::AllocationError),
+    /// A rotor layout that cannot be built.
+    #[error("rotor geometry")]
+    Geometry(#[from] crate::allocation::geometry::GeometryError),
+    /// A named allocator that cannot be built, or refused a demand.
     #[error("allocator {allocator}")]
     Allocation {
         /// The allocator's name.

@@ -281,6 +281,7 @@ pub fn monte_carlo_with<D: AttitudeDesign>(
     shard: Shard,
     progress: &(dyn Fn() + Sync),
 ) -> Result<StudyResult, StudyError> {
+    let law = LawName::of_design(design).map_err(StudyError::Search)?;
     let speeds = scenario.mission().speeds.clone();
     let runs = scenario.monte_carlo().runs;
     let nbins = speeds.iter().map(|&v| bin_count(scenario, v)).collect::<Result<Vec<usize>, _>>()?;
@@ -304,7 +305,7 @@ pub fn monte_carlo_with<D: AttitudeDesign>(
         .try_reduce(|| Partial::new(&nbins), |a, b| Ok(a.merge(b)))?;
     let mut result = StudyResult {
         config_hash: scenario.config_hash(),
-        law: design.name().into(),
+        law,
         speeds,
         runs_per_speed: runs,
         seed: scenario.monte_carlo().seed,

@@ -1,8 +1,8 @@
 //! The paper's study as `quadstep monte-carlo` runs it: the Monte Carlo
 //! study ([`super::monte_carlo`]) for each law asked for, on the same seeds,
 //! and, when the study is whole and the corrected law is among the laws,
-//! the lag study ([`super::lag`]) that finds where the motor lag bites. The
-//! command line and the Python binding run this same campaign.
+//! the lag study ([`super::lag`]) that finds where the motor lag bites.
+//! `quadstep monte-carlo` runs this campaign; any other caller can too.
 
 use super::lag::{LagStudy, lag_study};
 use super::monte_carlo::{StudyResult, monte_carlo};

@@ -81,6 +81,27 @@ pub enum MergeError {
         /// Shards in the search.
         count: usize,
     },
+    /// A shard of a law this build does not have.
+    #[error(
+        "law {law:?} is not a built-in law (allowed: {allowed}): shards of a user's own law are merged with the library"
+    )]
+    NotBuiltin {
+        /// The shard's law.
+        law: String,
+        /// The built-in laws.
+        allowed: String,
+    },
+    /// A shard whose runs per speed the scenario refuses.
+    #[error("runs_per_speed = {runs} is not allowed for this study: {reason}")]
+    Runs {
+        /// The shard's runs per speed.
+        runs: usize,
+        /// Why the scenario refuses it (the override's message).
+        reason: String,
+    },
+    /// A shard whose fields are impossible for the study it names.
+    #[error("damaged, or not a shard of this study")]
+    Damaged(#[source] Box<MergeError>),
     /// A shard was flown again and its record differs from the flight.
     #[error("the shard does not replay: flown again, its {0} differ from the file's")]
     DoesNotReplay(&'static str),

@@ -159,3 +159,15 @@ pub fn parse_torque(s: &str) -> Result<[f64; 3], String> {
     }
     Ok(t)
 }
+
+/// The most samples (verify-merge) or runs (merge) per shard an audit flies again.
+pub const MAX_AUDIT: usize = 1000;
+
+/// The laws asked for, each once, in the order given.
+pub fn distinct_laws(laws: &[LawKind]) -> Result<Vec<LawKind>> {
+    let out = quadstep::study::paper::distinct(laws);
+    if out.is_empty() {
+        bail!("--laws is empty: give paper, corrected, lag-aware or several");
+    }
+    Ok(out)
+}

@@ -8,9 +8,9 @@ use quadstep::control::LawKind;
 use quadstep::output::ReportDir;
 use quadstep::study::gain_region::campaign;
 
+use crate::args::distinct_laws;
 use crate::args::{ConfigArg, StudyArgs};
 use crate::console::{Bars, command_line, start_threads};
-use crate::monte_carlo_cmd::distinct_laws;
 
 /// The options of `quadstep gain-region`.
 #[derive(clap::Args)]

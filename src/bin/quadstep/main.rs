@@ -1,5 +1,6 @@
-//! The quadstep command line. Exit status: 0 success, 1 any error (printed
-//! once with its chain of causes), 2 bad command-line syntax (from clap).
+//! The quadstep command line. Exit status: 0 success (help and version
+//! included), 1 any error, bad command-line syntax too (printed once with
+//! its chain of causes).
 //!
 //! Every command runs the built-in paper scenario unless `--config` names a
 //! file; `quadstep config` prints the built-in one to start from. Each

@@ -10,7 +10,7 @@ use quadstep::output::{AtomicFile, ReportDir};
 use quadstep::params::Override;
 use quadstep::study::{RunOutcome, Shard, StudyResult, merge, paper};
 
-use crate::args::{ConfigArg, StudyArgs};
+use crate::args::{ConfigArg, MAX_AUDIT, StudyArgs, distinct_laws};
 use crate::console::{Bars, command_line, read_capped, start_threads};
 
 /// The options of `quadstep monte-carlo`.
@@ -49,15 +49,6 @@ pub struct MergeArgs {
     /// Runs per shard, picked at random, flown again and compared with their records (0 to 1000).
     #[arg(long, default_value_t = 4)]
     pub audit: usize,
-}
-
-/// The laws asked for, each once, in the order given.
-pub fn distinct_laws(laws: &[LawKind]) -> Result<Vec<LawKind>> {
-    let out = paper::distinct(laws);
-    if out.is_empty() {
-        bail!("--laws is empty: give paper, corrected, lag-aware or several");
-    }
-    Ok(out)
 }
 
 pub fn monte_carlo(a: &MonteCarloArgs) -> Result<()> {
@@ -168,8 +159,8 @@ pub fn monte_carlo(a: &MonteCarloArgs) -> Result<()> {
 }
 
 pub fn merge(a: &MergeArgs) -> Result<()> {
-    if a.audit > crate::verify_cmd::MAX_AUDIT {
-        bail!("--audit {} is not allowed: 0 to {} runs per shard", a.audit, crate::verify_cmd::MAX_AUDIT);
+    if a.audit > MAX_AUDIT {
+        bail!("--audit {} is not allowed: 0 to {} runs per shard", a.audit, MAX_AUDIT);
     }
     let base = a.config.load()?;
     let mut inputs = a.config.inputs();
@@ -183,8 +174,7 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
         let text = read_capped(f, "a shard result")?;
         let r: StudyResult = serde_json::from_str(&text)
             .with_context(|| format!("{} is not a monte-carlo shard result", f.display()))?;
-        let sc = merge::admit(&r, &base)
-            .with_context(|| format!("{} is damaged or does not belong to this study", f.display()))?;
+        let sc = merge::admit(&r, &base).with_context(|| format!("{}", f.display()))?;
         parts.push((f, sc, r));
     }
     for (f, sc, r) in &parts {

@@ -351,7 +351,7 @@ pub fn report_tuning(a: &ReportArgs) -> Result<()> {
     if e.held_out == 0 {
         bail!("--held-out 0 is not allowed in the report: 1 to {MAX_HELD_OUT} (its bound needs samples)");
     }
-    let laws = crate::monte_carlo_cmd::distinct_laws(&a.laws)?;
+    let laws = crate::args::distinct_laws(&a.laws)?;
     if a.tau_m.is_empty() || laws.len() * a.tau_m.len() > MAX_CASES {
         bail!("{} laws x {} lags: give 1 to {MAX_CASES} cases", laws.len(), a.tau_m.len());
     }

@@ -14,6 +14,7 @@ use quadstep::study::Shard;
 use quadstep::study::verify::{self, Method, Problem, Search, Stop, VerifyShard};
 
 use super::{ConfigArg, SpecArg, StudyArgs, open_output, progress_bar, start_threads};
+use crate::args::MAX_AUDIT;
 use crate::console::read_capped;
 
 pub use verify::MAX_BUDGET;
@@ -339,9 +340,6 @@ pub fn verify_merge(
     report(&problem, &merged, confidence, (cex_file, cex), shrink_steps)
 }
 
-/// The most samples per shard `verify-merge --audit` flies again.
-pub const MAX_AUDIT: usize = 1000;
-
 /// The options of `quadstep report verification`.
 #[derive(clap::Args)]
 pub struct ReportArgs {
@@ -390,7 +388,7 @@ pub fn report_verification(a: &ReportArgs) -> Result<()> {
     if !(a.confidence > 0.0 && a.confidence < 1.0) {
         bail!("--confidence {} is not allowed: a number in (0, 1), e.g. 0.99", a.confidence);
     }
-    let laws = crate::monte_carlo_cmd::distinct_laws(&a.laws)?;
+    let laws = crate::args::distinct_laws(&a.laws)?;
     let mut allocators: Vec<AllocatorKind> = Vec::new();
     for &k in &a.allocators {
         if allocators.contains(&k) {

@@ -281,7 +281,7 @@ builtin_laws! {
 
 impl std::fmt::Display for LawKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(LawKind::name(*self))
+        f.pad(LawKind::name(*self))
     }
 }
 
@@ -308,6 +308,22 @@ pub enum LawName {
 }
 
 impl LawName {
+    /// The name results record for `design`: its built-in law, or its own
+    /// name. A user's design may not take a built-in law's name (its results
+    /// would read as that law's): `Err` names the clash.
+    pub fn of_design<D: AttitudeDesign>(design: &D) -> Result<Self, String> {
+        if let Some(k) = design.builtin() {
+            return Ok(LawName::Builtin(k));
+        }
+        let name = design.name();
+        match name.parse::<LawKind>() {
+            Ok(_) => Err(format!(
+                "a design named {name:?} would read as the built-in law of that name in every result: give it another name"
+            )),
+            Err(_) => Ok(LawName::Design(name)),
+        }
+    }
+
     /// The built-in law, if it is one.
     pub fn builtin(&self) -> Option<LawKind> {
         match self {
@@ -351,7 +367,7 @@ impl PartialEq<LawKind> for LawName {
 
 impl std::fmt::Display for LawName {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
+        f.pad(self.as_str())
     }
 }
 
@@ -396,6 +412,10 @@ impl AttitudeDesign for LawKind {
         *self
     }
 
+    fn builtin(&self) -> Option<LawKind> {
+        Some(*self)
+    }
+
     fn controller(&self, gains: &AttitudeGains, vehicle: &Vehicle) -> AttitudeLaw {
         AttitudeLaw::new(*self, gains.k5, gains.k6, &vehicle.inertia).with_rotors(
             gains.k7,
@@ -410,6 +430,35 @@ impl AttitudeDesign for LawKind {
 mod tests {
     use super::*;
     use crate::quat;
+
+    /// A user's design that takes a built-in law's name.
+    struct Impostor;
+
+    impl AttitudeDesign for Impostor {
+        type Controller = CorrectedLaw;
+        fn name(&self) -> String {
+            "corrected".into()
+        }
+        fn controller(&self, g: &AttitudeGains, v: &Vehicle) -> CorrectedLaw {
+            CorrectedLaw::new(g.k5, g.k6, &v.inertia)
+        }
+    }
+
+    #[test]
+    fn law_names_round_trip_and_a_design_cannot_pose_as_a_built_in_law() {
+        for k in LawKind::ALL {
+            let n = LawName::of_design(&k).unwrap();
+            assert_eq!(n, LawName::Builtin(k));
+            let json = serde_json::to_string(&n).unwrap();
+            assert_eq!(json, format!("\"{}\"", k.name()));
+            assert_eq!(serde_json::from_str::<LawName>(&json).unwrap(), n);
+            assert_eq!(format!("{:>12}|", n), format!("{:>12}|", k.name()), "Display pads like the name");
+        }
+        let pd = LawName::Design("pd".into());
+        assert_eq!(serde_json::from_str::<LawName>(&serde_json::to_string(&pd).unwrap()).unwrap(), pd);
+        let e = LawName::of_design(&Impostor).unwrap_err();
+        assert!(e.contains("\"corrected\"") && e.contains("another name"), "{e}");
+    }
 
     /// At the equilibrium (q_b = q_d, w = 0) both laws command zero torque,
     /// for either sign of q_d and any desired attitude.

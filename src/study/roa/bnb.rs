@@ -1,9 +1,9 @@
 //! The best-first branch and bound every certified level uses: a
-//! [`Prover`] says what a box proves (a [`Claim`]) and probes its centre for
+//! `Prover` says what a box proves (a [`Claim`]) and probes its centre for
 //! a counterexample; the kernel splits the open box of lowest Lyapunov bound
 //! until the gap closes or the budget is spent, and writes the partition as
-//! the preorder bits a certificate carries, which [`walk`] reads back and
-//! [`prove_leaves`] re-proves for a checker. The problems are in
+//! the preorder bits a certificate carries, which `walk` reads back and
+//! `prove_leaves` re-proves for a checker. The problems are in
 //! [`super::v2`] (c*_free and c*_sat of V2, the corrected law) and
 //! [`super::v3`] (V3 and V4 of the lag-aware law).
 

@@ -1,5 +1,5 @@
 //! A region-of-attraction certificate from arbitrary bytes, as `quadstep
-//! roa --check` reads it: parse it as each kind and re-check it (rebuild the
+//! roa --check` reads it (AnyCertificate), and parse it as each kind too, and re-check it (rebuild the
 //! partition from its tree and prove every leaf again). Nothing may panic,
 //! abort or allocate without bound; a refused certificate is fine. Seeds:
 //! `seeds/certificate`, certificates of `quadstep roa --boxes 3000
@@ -9,10 +9,15 @@
 use libfuzzer_sys::fuzz_target;
 use quadstep::study::roa::v3::{LagCertificate, LagSatCertificate, check_lag, check_lag_sat};
 use quadstep::study::roa::v2::saturated::{SatCertificate, check_sat};
-use quadstep::study::roa::{Certificate, check};
+use quadstep::study::roa::{AnyCertificate, Certificate, check};
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
+    // As `roa --check` reads it: one type, told apart by its kind.
+    if let Ok(c) = AnyCertificate::from_json(text) {
+        let _ = c.check();
+        let _ = c.differences_from(&quadstep::params::Scenario::paper(), None, 1.0);
+    }
     if let Ok(c) = serde_json::from_str::<Certificate>(text) {
         let _ = check(&c);
     }

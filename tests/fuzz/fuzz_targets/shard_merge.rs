@@ -5,20 +5,19 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use quadstep::params::{Override, Scenario};
-use quadstep::study::StudyResult;
+use quadstep::params::Scenario;
+use quadstep::study::{StudyResult, merge};
 
 /// The study the seed shards belong to: a short mission, so shard files are small.
 const SMALL: &str = include_str!("../small.toml");
 
 fuzz_target!(|data: &[u8]| {
     let Ok(r) = serde_json::from_slice::<StudyResult>(data) else { return };
-    let Some(law) = r.law.builtin() else { return };
     let Ok(base) = Scenario::from_toml_str(SMALL, "small.toml") else { panic!("small.toml is valid") };
-    let Ok(sc) = base.with(&[Override::Law(law), Override::Runs(r.runs_per_speed)]) else { return };
-    if r.check_shard(&sc).is_err() {
+    // As `quadstep merge` admits it: the law, the configuration, every field.
+    if merge::admit(&r, &base).is_err() {
         return;
     }
-    let _ = StudyResult::merge_studies(vec![r.clone()]);
-    let _ = StudyResult::merge_studies(vec![r.clone(), r]);
+    let _ = merge::merge_laws(vec![r.clone()]);
+    let _ = merge::merge_laws(vec![r.clone(), r]);
 });

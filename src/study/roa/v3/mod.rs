@@ -29,7 +29,7 @@
 //! `w_dot = J^-1 (tau_r - w x Jw)` enters `tau_des_dot` (step L2); `J^-1` is
 //! enclosed by Cramer's rule.
 //!
-//! **Method.** The branch and bound of [`super::search`] over 9-dimensional
+//! **Method.** The branch and bound of [`super::bnb`] over 9-dimensional
 //! boxes in `(e, z, z3)`, `z = w + k5 e`; a leaf is outside (no state with
 //! `|e| <= 1` and speeds inside the limits), attainable, or at `V3 >= level`.
 
