@@ -30,11 +30,6 @@ use crate::control::{AttitudeCommand, AttitudeController, AttitudeDesign, Attitu
 use crate::plant::Vehicle;
 use crate::quat::Quat;
 
-mod corrected;
-pub mod generated;
-mod lag_aware;
-mod paper;
-
 pub use corrected::CorrectedLaw;
 pub use lag_aware::LagAwareLaw;
 pub use paper::PaperLaw;
@@ -138,6 +133,90 @@ fn arr4(q: &Quat) -> [f64; 4] {
 fn arr3(w: &Vector3<f64>) -> [f64; 3] {
     [w[0], w[1], w[2]]
 }
+
+/// A two-step backstepping law whose `tau_b` and `alpha1` `proofs` emits
+/// into `generated::$module`: its type (gains k5, k6 and the nominal inertia
+/// `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]`), its constructor and its
+/// [`BackstepLaw`] and [`AttitudeController`] impls (torque `tau_b`,
+/// Lyapunov function V2). The paper's and the corrected law differ only in
+/// the emitted code.
+macro_rules! emitted_law {
+    ($(#[$doc:meta])* $law:ident, $module:ident) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct $law {
+            /// k5 > 0 (scales alpha1).
+            pub k5: f64,
+            /// k6 > 0 (damps z2).
+            pub k6: f64,
+            /// Nominal inertia entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]` (kg m^2, body).
+            pub j: [f64; 6],
+        }
+
+        impl $law {
+            /// The law with gains `k5`, `k6` and nominal inertia `j` (kg m^2, body).
+            pub fn new(k5: f64, k6: f64, j: &nalgebra::Matrix3<f64>) -> Self {
+                Self { k5, k6, j: $crate::control::laws::inertia_entries(j) }
+            }
+        }
+
+        impl $crate::control::laws::BackstepLaw for $law {
+            #[inline]
+            fn tau_b(
+                &self,
+                q_b: &$crate::quat::Quat,
+                w: &nalgebra::Vector3<f64>,
+                q_d: &$crate::quat::Quat,
+            ) -> nalgebra::Vector3<f64> {
+                use $crate::control::laws::{arr3, arr4};
+                let t = $crate::control::laws::generated::$module::tau_b(
+                    &arr4(q_b),
+                    &arr4(q_d),
+                    &arr3(w),
+                    &self.j,
+                    self.k5,
+                    self.k6,
+                );
+                nalgebra::Vector3::new(t[0], t[1], t[2])
+            }
+
+            #[inline]
+            fn alpha1(&self, q_b: &$crate::quat::Quat, q_d: &$crate::quat::Quat) -> nalgebra::Vector3<f64> {
+                use $crate::control::laws::arr4;
+                let a = $crate::control::laws::generated::$module::alpha1(&arr4(q_b), &arr4(q_d), self.k5);
+                nalgebra::Vector3::new(a[0], a[1], a[2])
+            }
+
+            #[inline]
+            fn inertia(&self) -> &[f64; 6] {
+                &self.j
+            }
+        }
+
+        impl $crate::control::AttitudeController for $law {
+            #[inline]
+            fn torque(&mut self, input: &$crate::control::AttitudeInput) -> nalgebra::Vector3<f64> {
+                $crate::control::laws::BackstepLaw::tau_b(self, &input.q_b, &input.w, &input.q_d)
+            }
+
+            #[inline]
+            fn lyapunov(
+                &self,
+                q_b: &$crate::quat::Quat,
+                w: &nalgebra::Vector3<f64>,
+                q_d: &$crate::quat::Quat,
+            ) -> f64 {
+                $crate::control::laws::BackstepLaw::v2(self, q_b, w, q_d)
+            }
+        }
+    };
+}
+
+// After emitted_law!, which paper.rs and corrected.rs use.
+mod corrected;
+pub mod generated;
+mod lag_aware;
+mod paper;
 
 /// The table of built-in laws: `Variant = "name" => Type`, with the
 /// variant's doc. It makes [`LawKind`] (serde and clap spell it `name`),
