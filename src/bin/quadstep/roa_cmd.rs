@@ -9,6 +9,10 @@ use quadstep::output::{AtomicFile, ReportDir};
 use quadstep::study::roa::campaign::{
     CellSettings, StudySettings, certify_cell, certify_lag_cell, certify_lag_sat_cell, plain_terms, roa_study,
 };
+use quadstep::study::roa::envelope::{
+    Envelope, EnvelopeShard, SHARD_DEPTH, certify_envelope, certify_envelope_shard, merge_envelope,
+};
+use quadstep::study::roa::v2::saturated::AllocatorModel;
 use quadstep::study::roa::v3::{DEFAULT_BETA, LAG_SAT_KIND};
 use quadstep::study::roa::{AnyCertificate, SearchSettings};
 
@@ -50,7 +54,21 @@ pub struct RoaArgs {
     /// Stop a search when its certified level is within this fraction of the level of a state found outside.
     #[arg(long, default_value_t = 0.05)]
     pub gap: f64,
-    /// Directory the two certificates are written into.
+    /// Certify an envelope DEG:RAD_S of the corrected law instead: every state with an
+    /// attitude error of at most DEG (about any axis) and body rates of at most RAD_S on
+    /// each axis converges (a level set of V2 through the allocator's QP). Writes
+    /// OUT/envelope.json; --boxes is then each of its 64 subtrees' budget (default 2,000,000).
+    #[arg(long, value_name = "DEG:RAD_S", conflicts_with_all = ["check", "sat_boxes", "gap", "merge", "beta"])]
+    pub envelope: Option<String>,
+    /// With --envelope: prove only shard i of N of the level set's 64 subtrees (a job
+    /// array's task i), writing OUT/envelope-shard-i-of-N.json for --merge.
+    #[arg(long, value_name = "i/N", requires = "envelope")]
+    pub shard: Option<String>,
+    /// Join the shard files of one --envelope --shard certification into
+    /// OUT/envelope.json, re-checked as one certificate before it is written.
+    #[arg(long, num_args = 1.., value_name = "SHARD", conflicts_with_all = ["check", "boxes", "sat_boxes", "gap", "law", "thrust", "beta"])]
+    pub merge: Vec<PathBuf>,
+    /// Directory the certificates are written into.
     #[arg(long, default_value = "roa")]
     pub out: PathBuf,
 }
@@ -151,6 +169,12 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
     if let Some(p) = &a.check {
         return check_file(p, a);
     }
+    if !a.merge.is_empty() {
+        return roa_merge(a);
+    }
+    if let Some(env) = &a.envelope {
+        return roa_envelope(a, env);
+    }
     let sc = a.config.load()?;
     let thrust = a.thrust.as_deref().map(parse_thrust).transpose()?;
     if a.law == RoaLaw::LagAware {
@@ -184,6 +208,142 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
     ff.commit()?;
     fs.commit()?;
     say!("certificates: {} and {} (re-check with quadstep roa --check FILE)", free_path.display(), sat_path.display());
+    Ok(())
+}
+
+fn parse_envelope(s: &str) -> Result<Envelope> {
+    let (d, r) = s.split_once(':').with_context(|| {
+        format!("--envelope {s:?}: expected DEG:RAD_S, e.g. 10:0.3 (attitude error in deg, rate in rad/s)")
+    })?;
+    let num = |t: &str| t.trim().parse::<f64>().with_context(|| format!("--envelope {s:?}: {t:?} is not a number"));
+    let e = Envelope { attitude_deg: num(d)?, rate: num(r)? };
+    e.validate().map_err(|err| anyhow::anyhow!("--envelope {s:?}: {err}"))?;
+    Ok(e)
+}
+
+fn roa_envelope(a: &RoaArgs, env: &str) -> Result<()> {
+    let envelope = parse_envelope(env)?;
+    if a.law == RoaLaw::LagAware {
+        bail!(
+            "--envelope certifies the corrected law only: the lag-aware law's envelope is not supported yet (its V3 level sets stop at c*_lag); leave out --law"
+        );
+    }
+    let shard = a
+        .shard
+        .as_deref()
+        .map(quadstep::study::shard::Shard::parse)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--shard: {e}"))?;
+    let boxes = a.boxes.unwrap_or(2_000_000);
+    if !(1..=MAX_BOXES).contains(&boxes) {
+        bail!("a box budget of {boxes} is not allowed: 1 to {MAX_BOXES}");
+    }
+    if let Some(s) = shard
+        && s.count > 1usize << SHARD_DEPTH
+    {
+        bail!(
+            "--shard {}/{}: the level set has {} subtrees, so at most {} shards",
+            s.index + 1,
+            s.count,
+            1usize << SHARD_DEPTH,
+            1usize << SHARD_DEPTH
+        );
+    }
+    let sc = a.config.load()?;
+    let thrust = a.thrust.as_deref().map(parse_thrust).transpose()?;
+    let problem = quadstep::study::roa::RoaProblem::of(&sc, thrust)?;
+    let alloc = AllocatorModel::of(&sc);
+    let path = match shard {
+        Some(s) => a.out.join(format!("envelope-shard-{}-of-{}.json", s.index + 1, s.count)),
+        None => a.out.join(quadstep::report::roa::ENVELOPE_CERTIFICATE),
+    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut f = AtomicFile::create(&path, &a.config.inputs())?;
+    let start = std::time::Instant::now();
+    use std::io::Write as _;
+    match shard {
+        Some(s) => {
+            let (part, claims) = certify_envelope_shard(&problem, &alloc, &envelope, s, boxes)?;
+            say!(
+                "shard {}/{}: {} subtrees of {} proved at V2 < {:.6e} ({} decreasing, {} attainable leaves), {:.1} s",
+                s.index + 1,
+                s.count,
+                part.subtrees.len(),
+                1usize << SHARD_DEPTH,
+                part.level,
+                claims.decreasing,
+                claims.attainable,
+                start.elapsed().as_secs_f64()
+            );
+            f.write_all(serde_json::to_string(&part)?.as_bytes())?;
+        }
+        None => {
+            let (cert, checked) = certify_envelope(&problem, &alloc, &envelope, boxes)?;
+            say!(
+                "envelope {} deg, {} rad/s certified: V2 < {:.6e} holds it and is invariant and attracting ({} decreasing, {} attainable leaves), {:.1} s with its re-check",
+                envelope.attitude_deg,
+                envelope.rate,
+                cert.level,
+                checked.claims.decreasing,
+                checked.claims.attainable,
+                start.elapsed().as_secs_f64()
+            );
+            f.write_all(serde_json::to_string(&cert)?.as_bytes())?;
+        }
+    }
+    f.commit()?;
+    say!("written: {} (re-check with quadstep roa --check FILE)", path.display());
+    Ok(())
+}
+
+fn roa_merge(a: &RoaArgs) -> Result<()> {
+    let mut shards = Vec::new();
+    for p in &a.merge {
+        let f = std::fs::File::open(p).with_context(|| format!("cannot read {}", p.display()))?;
+        let mut text = String::new();
+        f.take(MAX_CERTIFICATE_BYTES + 1)
+            .read_to_string(&mut text)
+            .with_context(|| format!("reading {}", p.display()))?;
+        if text.len() as u64 > MAX_CERTIFICATE_BYTES {
+            bail!("{} is larger than {MAX_CERTIFICATE_BYTES} bytes: not an envelope shard", p.display());
+        }
+        let s: EnvelopeShard = serde_json::from_str(&text).with_context(|| {
+            format!("{}: not an envelope shard file (quadstep roa --envelope --shard writes them)", p.display())
+        })?;
+        shards.push(s);
+    }
+    let path = a.out.join(quadstep::report::roa::ENVELOPE_CERTIFICATE);
+    let mut inputs = a.config.inputs();
+    inputs.extend(a.merge.iter().map(PathBuf::as_path));
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut f = AtomicFile::create(&path, &inputs)?;
+    if a.config.config.is_some() {
+        let sc = a.config.load()?;
+        let want = (quadstep::study::roa::RoaProblem::of(&sc, None)?, AllocatorModel::of(&sc));
+        if let Some(s) = shards.first()
+            && (s.problem != want.0 || s.allocator != want.1)
+        {
+            bail!(
+                "the shards prove another problem than the scenario's (--config): gains, vehicle, thrust or allocator differ"
+            );
+        }
+    }
+    let start = std::time::Instant::now();
+    let (cert, checked) = merge_envelope(&shards)?;
+    say!(
+        "{} shards joined and re-checked in {:.1} s: envelope {} deg, {} rad/s in V2 < {:.6e} ({} decreasing, {} attainable leaves)",
+        shards.len(),
+        start.elapsed().as_secs_f64(),
+        cert.envelope.attitude_deg,
+        cert.envelope.rate,
+        cert.level,
+        checked.claims.decreasing,
+        checked.claims.attainable
+    );
+    use std::io::Write as _;
+    f.write_all(serde_json::to_string(&cert)?.as_bytes())?;
+    f.commit()?;
+    say!("written: {}", path.display());
     Ok(())
 }
 

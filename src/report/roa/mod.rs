@@ -37,6 +37,8 @@ pub fn other_sat_certificate(other: &crate::study::roa::v2::saturated::Allocator
 pub const LAG_CERTIFICATE: &str = "certificate-lag.json";
 /// See [`FREE_CERTIFICATE`] (the lag-aware law's saturated level).
 pub const LAG_SAT_CERTIFICATE: &str = "certificate-lag-sat.json";
+/// The envelope certificate's file name.
+pub const ENVELOPE_CERTIFICATE: &str = "envelope.json";
 
 pub(super) const AXIS: [&str; 3] = ["roll (x)", "pitch (y)", "yaw (z)"];
 

@@ -11,6 +11,7 @@ use serde_json::Value;
 
 use super::RoaError;
 pub use super::bnb::LeafClaims;
+use super::envelope::{ENVELOPE_KIND, ENVELOPE_SHARD_KIND, EnvelopeCertificate, check_envelope};
 use super::v2::certificate::{Certificate, FREE_KIND, check};
 use super::v2::problem::RoaProblem;
 use super::v2::saturated::{AllocatorModel, SAT_KIND, SatCertificate, check_sat};
@@ -20,7 +21,7 @@ use crate::params::Scenario;
 use crate::units::readable as n;
 
 /// The objects of a certificate file, each refused with a field it does not know.
-const OBJECTS: [&str; 9] = [
+const OBJECTS: [&str; 10] = [
     "",
     "problem",
     "problem.base",
@@ -30,6 +31,7 @@ const OBJECTS: [&str; 9] = [
     "problem.allocator.rotors[]",
     "allocator",
     "allocator.rotors[]",
+    "envelope",
 ];
 
 /// A certificate of any kind.
@@ -43,6 +45,8 @@ pub enum AnyCertificate {
     Lag(LagCertificate),
     /// The lag-aware law's c*_sat: V4 decreases with the delivered rates below the level ([`LAG_SAT_KIND`]).
     LagSat(LagSatCertificate),
+    /// An envelope of the corrected law every state of which converges ([`ENVELOPE_KIND`]).
+    Envelope(EnvelopeCertificate),
 }
 
 /// What a successful check proved, in words.
@@ -142,8 +146,12 @@ impl AnyCertificate {
             Some(SAT_KIND) => Ok(Self::Sat(parse(text, "c*_sat")?)),
             Some(LAG_KIND) => Ok(Self::Lag(parse(text, "c*_lag")?)),
             Some(LAG_SAT_KIND) => Ok(Self::LagSat(parse(text, "lag-aware c*_sat")?)),
+            Some(ENVELOPE_KIND) => Ok(Self::Envelope(parse(text, "envelope")?)),
+            Some(ENVELOPE_SHARD_KIND) => Err(RoaError::NotACertificate(
+                "this is one shard of an envelope certification, not a certificate: join the shards with quadstep roa --merge SHARD... and check the result".into(),
+            )),
             other => Err(RoaError::NotACertificate(format!(
-                "kind {:?} is not a certificate: expected {FREE_KIND:?}, {SAT_KIND:?}, {LAG_KIND:?} or {LAG_SAT_KIND:?}",
+                "kind {:?} is not a certificate: expected {FREE_KIND:?}, {SAT_KIND:?}, {LAG_KIND:?}, {LAG_SAT_KIND:?} or {ENVELOPE_KIND:?}",
                 other.unwrap_or("(none)")
             ))),
         }
@@ -156,6 +164,7 @@ impl AnyCertificate {
             Self::Sat(_) => SAT_KIND,
             Self::Lag(_) => LAG_KIND,
             Self::LagSat(_) => LAG_SAT_KIND,
+            Self::Envelope(_) => ENVELOPE_KIND,
         }
     }
 
@@ -175,6 +184,9 @@ impl AnyCertificate {
             }
             Self::Lag(c) => differ(&c.problem, &LagProblem::of(scenario, thrust)?),
             Self::LagSat(c) => differ(&c.problem, &LagSatProblem::of(scenario, thrust, beta)?),
+            Self::Envelope(c) => {
+                differ(&(&c.problem, &c.allocator), &(RoaProblem::of(scenario, thrust)?, AllocatorModel::of(scenario)))
+            }
         })
     }
 
@@ -259,6 +271,38 @@ impl AnyCertificate {
                     leaves_text: format!(
                         "leaves: {} attainable, {} decreasing, {} at level, {} outside",
                         leaves.attainable, leaves.decreasing, leaves.at_level, leaves.outside
+                    ),
+                    leaves,
+                }
+            }
+            Self::Envelope(c) => {
+                let r = check_envelope(c)?;
+                let leaves = r.claims;
+                CheckReport {
+                    kind: ENVELOPE_KIND,
+                    subject: format!(
+                        "corrected law with the allocator's QP ({}, weights {:?}, regularization {}; its exact minimiser to {} of each axis' full scale)",
+                        c.allocator.name(),
+                        c.allocator.weights,
+                        n(c.allocator.regularization),
+                        n(super::envelope::DELIVERY_TOLERANCE)
+                    ),
+                    problem: describe(&c.problem, &(&c.problem, &c.allocator)),
+                    claim: format!(
+                        "holds: every state with an attitude error of at most {} deg (about any axis) and body rates of at most {} rad/s on each axis converges to the desired attitude; it lies in V2 < {:.6e}, where V2_dot < 0 with the delivered torque but at the equilibrium",
+                        n(c.envelope.attitude_deg),
+                        n(c.envelope.rate),
+                        r.level
+                    ),
+                    level: r.level,
+                    leaves_text: format!(
+                        "level set leaves: {} attainable, {} decreasing, {} at level, {} outside; envelope leaves: {} inside, {} outside",
+                        leaves.attainable,
+                        leaves.decreasing,
+                        leaves.at_level,
+                        leaves.outside,
+                        r.containment_leaves[0],
+                        r.containment_leaves[1]
                     ),
                     leaves,
                 }

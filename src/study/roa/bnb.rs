@@ -184,10 +184,23 @@ pub(super) fn branch_and_bound<const N: usize>(
     upper: &mut f64,
     s: &SearchSettings,
 ) -> Found {
+    branch_and_bound_from(p, dom, dom, upper, s)
+}
+
+/// [`branch_and_bound`] of the box `root` of a partition of `dom`: its
+/// boxes split as a search over all of `dom` splits them, so the tree it
+/// returns is the subtree at `root` of such a search's (a shard's part).
+pub(super) fn branch_and_bound_from<const N: usize>(
+    p: &mut impl Prover<N>,
+    root: &[Interval; N],
+    dom: &[Interval; N],
+    upper: &mut f64,
+    s: &SearchSettings,
+) -> Found {
     let mut nodes = vec![Node { split: false, kids: 0 }];
     let mut heap = BinaryHeap::new();
     let mut claims = LeafClaims::default();
-    visit(p, 0, *dom, &mut heap, upper, &mut claims);
+    visit(p, 0, *root, &mut heap, upper, &mut claims);
     let mut budget_hit = false;
     if p.batch() > 1 {
         budget_hit = rounds(p, dom, upper, s, &mut nodes, &mut heap, &mut claims);
@@ -323,6 +336,46 @@ pub const MAX_TREE_NODES: usize = 100_000_001;
 /// a dimension has no midpoint left). Bounds the checker's stack.
 pub const MAX_SPLITS_PER_DIMENSION: usize = 64;
 
+/// The preorder bits of a tree (hex, 1 = split), read only as far as the
+/// partition closes: refused where it ends early or has bits left over
+/// (as [`walk`] refuses them), or is larger than [`MAX_TREE_NODES`].
+pub(super) fn tree_bits(tree: &str) -> Result<Vec<bool>, String> {
+    if tree.len() > MAX_TREE_NODES.div_ceil(4) {
+        return Err(format!(
+            "the tree has {} hex digits: at most {} are allowed",
+            tree.len(),
+            MAX_TREE_NODES.div_ceil(4)
+        ));
+    }
+    let mut all = Vec::with_capacity(tree.len() * 4);
+    for (i, h) in tree.char_indices() {
+        let v = h.to_digit(16).ok_or_else(|| format!("the tree is not hexadecimal: {h:?} at position {}", i + 1))?;
+        all.extend((0..4).map(|k| v & (8 >> k) != 0));
+    }
+    let mut pending = 1usize;
+    let mut read = 0usize;
+    while pending > 0 {
+        let Some(&b) = all.get(read) else { return Err("the tree ends before the partition closes".into()) };
+        read += 1;
+        pending = pending - 1 + 2 * usize::from(b);
+    }
+    if all[read..].iter().any(|&b| b) || all.len() - read >= 4 {
+        return Err("bits left after the partition closes".into());
+    }
+    all.truncate(read);
+    Ok(all)
+}
+
+/// Pack preorder bits as hex digits, most significant bit first (as the search writes them).
+pub(super) fn pack_bits(bits: &[bool]) -> String {
+    bits.chunks(4)
+        .map(|c| {
+            let v = c.iter().enumerate().fold(0u32, |v, (k, &b)| v | (u32::from(b) << (3 - k)));
+            char::from_digit(v, 16).unwrap_or('0')
+        })
+        .collect()
+}
+
 /// Rebuild every leaf box of a preorder tree (hex bits, 1 = split) from the
 /// domain, splitting as the search does, and hand each to `leaf`. Refuses a
 /// tree that is not hexadecimal, ends early, has bits left over, has more
@@ -388,12 +441,26 @@ pub(super) fn prove_leaves<const N: usize>(
     level: f64,
     decreasing: bool,
 ) -> Result<LeafClaims, String> {
+    prove_leaves_with(tree, dom, || (), |_, b| classify(b), v, level, decreasing)
+}
+
+/// [`prove_leaves`] with a per-thread state made by `init` (a solver the
+/// classification needs mutably).
+pub(super) fn prove_leaves_with<const N: usize, S>(
+    tree: &str,
+    dom: &[Interval; N],
+    init: impl Fn() -> S + Sync,
+    classify: impl Fn(&mut S, &[Interval; N]) -> Option<Claim> + Sync,
+    v: &str,
+    level: f64,
+    decreasing: bool,
+) -> Result<LeafClaims, String> {
     let mut claims = LeafClaims::default();
     let mut chunk: Vec<[Interval; N]> = Vec::with_capacity(CHECK_CHUNK);
     let mut done = 0usize;
     let mut prove = |chunk: &mut Vec<[Interval; N]>, done: &mut usize| -> Result<(), String> {
         use rayon::prelude::*;
-        let found: Vec<Option<Claim>> = chunk.par_iter().map(&classify).collect();
+        let found: Vec<Option<Claim>> = chunk.par_iter().map_init(&init, |s, b| classify(s, b)).collect();
         for (k, (b, claim)) in chunk.iter().zip(found).enumerate() {
             match claim {
                 Some(c @ (Claim::Outside | Claim::Attainable | Claim::Level)) => claims.add(c),

@@ -40,6 +40,7 @@ pub mod any;
 pub mod bnb;
 pub mod campaign;
 pub mod dual;
+pub mod envelope;
 pub mod interval;
 pub mod sampled;
 pub mod v2;

@@ -4,6 +4,7 @@
 //! certificate and checker in [`certificate`]) and c*_sat (V2 decreases with
 //! the allocator's delivered torque: [`saturated`]).
 
+pub mod active_set;
 pub mod certificate;
 pub mod problem;
 pub mod saturated;

@@ -157,6 +157,7 @@ impl SatCertificate {
 pub const SAT_KIND: &str = "quadstep roa c_sat v1";
 
 /// The saturated problem with its derived constants and a solver.
+#[derive(Clone)]
 pub struct Saturated {
     free: Prepared,
     qp: QpData,
@@ -217,6 +218,17 @@ impl Saturated {
     /// The free problem.
     pub fn free(&self) -> &Prepared {
         &self.free
+    }
+
+    /// The allocation QP.
+    pub fn qp(&self) -> &QpData {
+        &self.qp
+    }
+
+    /// The solver's scaled minimiser at demand `d` (its first 4 entries).
+    pub fn minimiser(&mut self, d: &Wrench) -> [f64; 4] {
+        let x = self.solver.solve_scaled(d);
+        [x[0], x[1], x[2], x[3]]
     }
 
     /// The allocated torque at demand `d` and the bound on its float error per axis.

@@ -1,0 +1,617 @@
+//! The allocator's QP enclosed over a box of states through a verified
+//! active set: where one set of constraints is active at every demand of the
+//! box, the minimiser is affine in the demand, and so is the torque it delivers.
+//!
+//! The QP is the allocator's (`problem` of the allocation crate), in scaled
+//! squared speeds `x`: minimise `1/2 x^T H x - (B d)^T x` over
+//! `lower <= x <= upper` and, for the torque-bounded allocator (`exact`),
+//! `lo_k(d) <= (A x)_k <= hi_k(d)` on each torque axis `k`, with `A = M S`,
+//! `lo_k = min(0, d_k) - t_k`, `hi_k = max(0, d_k) + t_k` and `t_k` half the
+//! met tolerance of the axis' full scale. Write every constraint as
+//! `n_j^T x >= b_j`. For a set `S` of them taken as equalities, the KKT
+//! system `[H, -N_S; N_S^T, 0] [x; lambda] = [B d; b_S]` gives `x` and the
+//! multipliers `lambda`, affine in `d` (and in `b_S`). If, over every demand
+//! of the box, `lambda >= 0` and every other constraint holds, then `x` is
+//! the QP's minimiser there (the KKT conditions are sufficient for a convex
+//! QP and `H` is positive definite, so it is the only one).
+//!
+//! Everything is enclosed in interval arithmetic: the KKT matrix's float
+//! inverse `R` with a rigorous bound on `|K^-1 - R|` (from `|I - R K|`, as
+//! the mixer's inverse in [`super::problem`]), and each quantity over the box
+//! by both its natural extension and its mean-value form around the centre
+//! ([`crate::study::roa::dual`]). The active set is guessed from the float
+//! solver's minimiser at the box's centre and then proved; a wrong guess
+//! only fails the box, which the search then splits.
+//!
+//! **Switches inside a box.** Where the guessed set `A` fails some
+//! conditions over the box, let `F` be the constraints they concern. If
+//! every set `(A - F) + T`, `T` a subset of `F` (at most 3), fails no
+//! condition but those of `F`, then at every demand of the box one of them
+//! is the minimiser's: the QP with `A - F` as equalities and `F` as
+//! inequalities is feasible (the set with all of `F` active solves its
+//! equalities), its minimiser's active part `T` may be taken with
+//! independent normals (so at most 4 constraints in all), and that set then
+//! meets every condition, those of `F` by the reduced QP's optimality and
+//! the others by hypothesis, so it satisfies the full QP's KKT conditions.
+//! The bound of the box is the largest of those sets' bounds.
+//!
+//! **Across every switch.** Where the rotors are only just saturated, a
+//! cheaper bound needs no active set: the demand scaled down until the
+//! rotors can give it is feasible, so the minimiser's weighted torque error
+//! is at most that point's ([`ActiveSets::v2_dot_hi_scaled`]).
+//!
+//! Where the demand `d_k` changes sign inside the box and a bound of axis `k`
+//! is active, its right-hand side `min(0, d_k)` (or `max`) is not smooth: it
+//! enters as an interval constant `p_k` over its range. The mean-value form
+//! stays sound, since for each fixed `p_k` it holds in the state, and the
+//! enclosure over every `p_k` of the range contains the value at the state's own.
+
+use nalgebra::SMatrix;
+
+use crate::allocation::{AXIS_TOLERANCE, QpData, TorqueBounds, Wrench};
+use crate::study::roa::dual::{Dual, Num, centred};
+use crate::study::roa::interval::Interval;
+use crate::study::roa::{Prepared, StateBox};
+
+/// Rotors and torque axes: the seven things a constraint bounds.
+const ITEMS: usize = 7;
+/// Active-set codes: each item free (0), at its lower bound (1) or at its upper (2).
+const CODES: usize = 3usize.pow(ITEMS as u32);
+
+/// One active constraint: item `0..4` a rotor, `4..7` torque axis 1..3; `upper` its upper bound.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Con {
+    item: usize,
+    upper: bool,
+}
+
+/// The KKT system of one active set, with its enclosed inverse.
+///
+/// With `R` the float inverse of the KKT matrix and `E = K^-1 - R` (every
+/// entry at most `err`), the solution is `x = X_d d + X_b b + E_x rhs`,
+/// `lambda = L_d d + L_b b + E_l rhs` (`rhs = [B d; b]`), and the torque
+/// error `A x - d = T_d d + T_b b + A E_x rhs`. The products are enclosed
+/// once here, so the torque error of an axis the QP meets cancels to the
+/// regulariser's size instead of to the width of `d`'s enclosure.
+#[derive(Debug, Clone)]
+struct Entry {
+    /// Active constraints, `m` of them.
+    cons: [Con; 4],
+    m: usize,
+    /// A rigorous bound on every entry of `K^-1 - R`.
+    err: f64,
+    xd: [[Interval; 4]; 4],
+    xb: [[Interval; 4]; 4],
+    ld: [[Interval; 4]; 4],
+    lb: [[Interval; 4]; 4],
+    /// `A X_d - I` (wrench rows, wrench columns).
+    td: [[Interval; 4]; 4],
+    /// `A X_b`.
+    tb: [[Interval; 4]; 4],
+}
+
+/// What one box's active set proves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxTorque {
+    /// An upper bound of `V2_dot` over the box with the QP's minimiser, its
+    /// delivered torque widened by the allocator's tolerance.
+    pub v2_dot_hi: f64,
+}
+
+/// The QP's constraints and the KKT inverses of every active set.
+#[derive(Debug, Clone)]
+pub struct ActiveSets {
+    qp: QpData,
+    /// `A = M S` (rows thrust, tau_x, tau_y, tau_z; 4 rotors).
+    a: [[f64; 4]; 4],
+    /// `B` (rotors by wrench axes).
+    b: [[f64; 4]; 4],
+    /// `t_k` of each torque axis.
+    t: [f64; 3],
+    /// The allocator's tolerance per torque axis: its delivered torque is
+    /// taken to lie within this of the QP's exact minimiser's (N m).
+    delta: [f64; 3],
+    entries: Vec<Option<Entry>>,
+}
+
+/// The tolerance of the delivered torque, relative to each axis' full scale.
+pub const DELIVERY_TOLERANCE: f64 = 1e-9;
+
+fn code(cons: &[Con]) -> usize {
+    cons.iter().map(|c| (1 + usize::from(c.upper)) * 3usize.pow(c.item as u32)).sum()
+}
+
+impl ActiveSets {
+    /// Build from a 4-rotor QP: the KKT inverse of every active set of at
+    /// most 4 independent constraints (rotor and torque-axis bounds; a
+    /// torque axis only with [`TorqueBounds::ZeroToDemand`]).
+    pub fn new(qp: &QpData) -> Option<Self> {
+        if qp.n != 4 {
+            return None;
+        }
+        let a = std::array::from_fn(|r| std::array::from_fn(|c| qp.mixer[(r, c)] * qp.scale[c]));
+        let b = std::array::from_fn(|r| std::array::from_fn(|c| qp.b[(r, c)]));
+        let tol = 0.5 * AXIS_TOLERANCE;
+        let t = std::array::from_fn(|k| tol * qp.axis_scale[1 + k]);
+        let delta = std::array::from_fn(|k| DELIVERY_TOLERANCE * qp.axis_scale[1 + k]);
+        let mut s = Self { qp: qp.clone(), a, b, t, delta, entries: vec![None; CODES] };
+        let items = if qp.torque_bounds == TorqueBounds::ZeroToDemand { ITEMS } else { 4 };
+        for c in 0..CODES {
+            let mut cons = Vec::new();
+            let mut rest = c;
+            for item in 0..ITEMS {
+                match rest % 3 {
+                    1 => cons.push(Con { item, upper: false }),
+                    2 => cons.push(Con { item, upper: true }),
+                    _ => {}
+                }
+                rest /= 3;
+            }
+            if cons.len() > 4 || cons.iter().any(|k| k.item >= items) {
+                continue;
+            }
+            s.entries[c] = s.entry(&cons);
+        }
+        Some(s)
+    }
+
+    /// `n_j` of a constraint (`n_j^T x >= b_j`).
+    fn normal(&self, c: Con) -> [f64; 4] {
+        let sign = if c.upper { -1.0 } else { 1.0 };
+        if c.item < 4 {
+            std::array::from_fn(|i| if i == c.item { sign } else { 0.0 })
+        } else {
+            self.a[c.item - 3].map(|x| sign * x)
+        }
+    }
+
+    // Matrix products read best with their indices.
+    #[allow(clippy::needless_range_loop)]
+    fn entry(&self, cons: &[Con]) -> Option<Entry> {
+        let m = cons.len();
+        let q = 4 + m;
+        let mut k = SMatrix::<f64, 8, 8>::identity();
+        for r in 0..4 {
+            for c in 0..4 {
+                k[(r, c)] = self.qp.h[(r, c)];
+            }
+        }
+        for (j, con) in cons.iter().enumerate() {
+            let n = self.normal(*con);
+            for i in 0..4 {
+                k[(i, 4 + j)] = -n[i];
+                k[(4 + j, i)] = n[i];
+            }
+            k[(4 + j, 4 + j)] = 0.0;
+        }
+        let r = k.try_inverse()?;
+        // beta >= |I - R K|_inf over the q x q block, in interval arithmetic.
+        let p = Interval::point;
+        let mut beta: f64 = 0.0;
+        let mut norm: f64 = 0.0;
+        for i in 0..q {
+            let mut row = p(0.0);
+            let mut rn = p(0.0);
+            for c in 0..q {
+                let mut s = p(if i == c { 1.0 } else { 0.0 });
+                for l in 0..q {
+                    s = s - p(r[(i, l)]) * p(k[(l, c)]);
+                }
+                row = row + p(s.mag());
+                rn = rn + p(r[(i, c)].abs());
+            }
+            beta = beta.max(row.hi);
+            norm = norm.max(rn.hi);
+        }
+        if beta.is_nan() || beta >= 0.5 || !norm.is_finite() {
+            return None;
+        }
+        // |K^-1 - R|_inf <= beta |R|_inf / (1 - beta) <= 2 beta |R|_inf.
+        let err = (p(beta) * p(norm) * p(2.0)).hi;
+        let mut arr = [Con { item: 0, upper: false }; 4];
+        arr[..m].copy_from_slice(cons);
+        let z = [[p(0.0); 4]; 4];
+        let (mut xd, mut xb, mut ld, mut lb, mut td, mut tb) = (z, z, z, z, z, z);
+        for i in 0..4 {
+            for w in 0..4 {
+                let mut acc = p(0.0);
+                for l in 0..4 {
+                    acc = acc + p(r[(i, l)]) * p(self.b[l][w]);
+                }
+                xd[i][w] = acc;
+            }
+            for j in 0..m {
+                xb[i][j] = p(r[(i, 4 + j)]);
+            }
+        }
+        for j in 0..m {
+            for w in 0..4 {
+                let mut acc = p(0.0);
+                for l in 0..4 {
+                    acc = acc + p(r[(4 + j, l)]) * p(self.b[l][w]);
+                }
+                ld[j][w] = acc;
+            }
+            for l in 0..m {
+                lb[j][l] = p(r[(4 + j, 4 + l)]);
+            }
+        }
+        for row in 0..4 {
+            for w in 0..4 {
+                let mut acc = p(if row == w { -1.0 } else { 0.0 });
+                for i in 0..4 {
+                    acc = acc + p(self.a[row][i]) * xd[i][w];
+                }
+                td[row][w] = acc;
+            }
+            for j in 0..m {
+                let mut acc = p(0.0);
+                for i in 0..4 {
+                    acc = acc + p(self.a[row][i]) * xb[i][j];
+                }
+                tb[row][j] = acc;
+            }
+        }
+        Some(Entry { cons: arr, m, err, xd, xb, ld, lb, td, tb })
+    }
+
+    /// The constraints active at the scaled minimiser `x` for demand `d`
+    /// (within a small tolerance): a guess the enclosure then proves.
+    #[allow(clippy::needless_range_loop)]
+    fn guess(&self, x: &[f64; 4], d: &Wrench) -> Option<usize> {
+        let mut cons = Vec::new();
+        for i in 0..4 {
+            if x[i] <= self.qp.lower[i] + 1e-10 {
+                cons.push(Con { item: i, upper: false });
+            } else if x[i] >= self.qp.upper[i] - 1e-10 {
+                cons.push(Con { item: i, upper: true });
+            }
+        }
+        if self.qp.torque_bounds == TorqueBounds::ZeroToDemand {
+            for k in 0..3 {
+                let tau: f64 = (0..4).map(|i| self.a[1 + k][i] * x[i]).sum();
+                let (lo, hi) = (d[1 + k].min(0.0) - self.t[k], d[1 + k].max(0.0) + self.t[k]);
+                let tol = 1e-9 * self.qp.axis_scale[1 + k];
+                if (tau - lo).abs() <= tol {
+                    cons.push(Con { item: 4 + k, upper: false });
+                } else if (tau - hi).abs() <= tol {
+                    cons.push(Con { item: 4 + k, upper: true });
+                }
+            }
+        }
+        (cons.len() <= 4).then(|| code(&cons))
+    }
+
+    /// An upper bound of `V2_dot` over box `b` (in `(e, z)`) with the QP's
+    /// minimiser for the corrected law's demand at thrust `thrust`, where
+    /// the active set guessed from `x_c` (the float minimiser at the
+    /// centre's demand `d_c`) is proved over the whole box; `None` where it is not.
+    pub fn v2_dot_hi(&self, free: &Prepared, b: &StateBox, x_c: &[f64; 4], d_c: &Wrench) -> Option<f64> {
+        let code = self.guess(x_c, d_c)?;
+        let cx = BoxContext::new(free, b)?;
+        let (fails, v) = self.try_set(code, &cx)?;
+        let v = if fails.is_empty() { v } else { self.switching(code, &fails, &cx)? };
+        // The allocator's tolerance: |z_k| delta_k on each axis.
+        let mut hi = Interval::point(v);
+        for k in 0..3 {
+            hi = hi + Interval::point(b[3 + k].mag()) * Interval::point(self.delta[k]);
+        }
+        Some(hi.hi)
+    }
+
+    /// Where the guessed set `code` fails the conditions `fails` over the
+    /// box, the switching lemma (module docs): with `F` the constraints
+    /// they concern, if every set `(A - F) + T` (`T` a subset of `F`)
+    /// fails nothing but conditions of `F`, every demand of the box is
+    /// served by one of them, and the bound is the largest of theirs.
+    fn switching(&self, code: usize, fails: &[Fail], cx: &BoxContext) -> Option<f64> {
+        let f: Vec<Con> = fails
+            .iter()
+            .map(|x| match *x {
+                Fail::Lambda(c) | Fail::Margin(c) => c,
+            })
+            .collect();
+        if f.len() > 3 {
+            return None;
+        }
+        let in_f = |c: &Con| f.contains(c);
+        // A - F: the code with F's active constraints freed.
+        let mut base = code;
+        for x in fails {
+            if let Fail::Lambda(c) = x {
+                base -= (1 + usize::from(c.upper)) * 3usize.pow(c.item as u32);
+            }
+        }
+        let mut worst = f64::NEG_INFINITY;
+        for mask in 0u32..(1 << f.len()) {
+            let t: Vec<Con> = (0..f.len()).filter(|i| mask & (1 << i) != 0).map(|i| f[i]).collect();
+            // Both bounds of one item cannot be active at once.
+            if t.iter().enumerate().any(|(i, a)| t[i + 1..].iter().any(|b| b.item == a.item)) {
+                continue;
+            }
+            let mut c = base;
+            for con in &t {
+                c += (1 + usize::from(con.upper)) * 3usize.pow(con.item as u32);
+            }
+            let active = {
+                let mut n = 0;
+                let mut r = c;
+                for _ in 0..ITEMS {
+                    n += usize::from(!r.is_multiple_of(3));
+                    r /= 3;
+                }
+                n
+            };
+            // More than 4 constraints are dependent in R^4: never a minimiser's independent set.
+            if active > 4 {
+                continue;
+            }
+            let (pf, pv) = self.try_set(c, cx)?;
+            if !pf.iter().all(|x| match x {
+                Fail::Lambda(c) | Fail::Margin(c) => in_f(c),
+            }) {
+                return None;
+            }
+            worst = worst.max(pv);
+        }
+        worst.is_finite().then_some(worst)
+    }
+
+    /// An upper bound of `V2_dot` over box `b` with the QP's minimiser,
+    /// from a feasible point rather than an active set, so it holds across
+    /// every switch of the active set inside the box: the demand scaled by
+    /// the largest `s` in `[0, 1]` whose squared speeds
+    /// `M^-1 [f; s tau_b]` lie inside the limits at every state of the box
+    /// is feasible (each torque axis `s d_k` lies between zero and `d_k`;
+    /// thrust met), so the minimiser's objective is at most its,
+    /// `|A x* - d|_W^2 <= (1 - s)^2 |tau_b|_W^2 + rho c |x|^2` (`x` in `[0, 1]^4`),
+    /// and `z . (tau - tau_b) <= |z|_(W^-1) |A x* - d|_W` (Cauchy-Schwarz).
+    /// Tight where the rotors are just saturated; useless where `s` is small.
+    pub fn v2_dot_hi_scaled(&self, free: &Prepared, b: &StateBox) -> f64 {
+        let p = Interval::point;
+        let pr = free.problem();
+        let tau_b = free.tau_b(b);
+        let f = Interval::new(pr.thrust[0], pr.thrust[1]);
+        let u0 = free.apply_inverse(&[f, p(0.0), p(0.0), p(0.0)]);
+        let v = free.apply_inverse(&[p(0.0), tau_b[0], tau_b[1], tau_b[2]]);
+        let mut s_lo: f64 = 1.0;
+        for i in 0..4 {
+            let room_up = p(pr.u_max) - u0[i];
+            let room_down = u0[i] - p(pr.u_min);
+            if room_up.lo <= 0.0 || room_down.lo <= 0.0 {
+                return f64::INFINITY;
+            }
+            if v[i].hi > 0.0 {
+                s_lo = s_lo.min((Interval::point(room_up.lo) * p(v[i].hi).recip_pos().unwrap_or(p(0.0))).lo);
+            }
+            if v[i].lo < 0.0 {
+                s_lo = s_lo.min((Interval::point(room_down.lo) * p(-v[i].lo).recip_pos().unwrap_or(p(0.0))).lo);
+            }
+        }
+        let s = s_lo.clamp(0.0, 1.0);
+        let w = self.qp.weights;
+        let mut tw = p(0.0);
+        let mut zw = p(0.0);
+        for k in 0..3 {
+            tw = tw + tau_b[k].sqr() * p(w[1 + k]);
+            zw = zw + b[3 + k].sqr() * p(w[1 + k]).recip_pos().unwrap_or(p(f64::INFINITY));
+        }
+        let one_minus_s = p(1.0) - p(s);
+        let j2 = one_minus_s.sqr() * tw + p(self.qp.rho) * p(self.qp.c) * p(4.0);
+        let e2 = Prepared::e_sq(b);
+        let z2 = b[3].sqr() + b[4].sqr() + b[5].sqr();
+        let mut hi = -(e2 * p(0.5 * pr.k5)) - z2 * p(pr.k6) + zw.sqrt_nonneg() * j2.sqrt_nonneg();
+        for k in 0..3 {
+            hi = hi + p(b[3 + k].mag()) * p(self.delta[k]);
+        }
+        hi.hi
+    }
+
+    /// The conditions active set `code` fails over the box (multipliers
+    /// below zero, inactive constraints violated) and the upper bound of
+    /// `V2_dot` with its minimiser; `None` where the set has no entry.
+    fn try_set(&self, code: usize, cx: &BoxContext) -> Option<(Vec<Fail>, f64)> {
+        let entry = self.entries.get(code)?.as_ref()?;
+        // The right-hand side `min(0, d_k)` (lower bound) or `max(0, d_k)`
+        // (upper) of each active torque-axis bound: the demand or zero where
+        // `d_k` keeps its sign over the box, else an interval constant.
+        let mut p = [Rhs::Zero; 3];
+        for con in &entry.cons[..entry.m] {
+            if con.item >= 4 {
+                let k = con.item - 4;
+                let d = cx.tau_b[k];
+                p[k] = if d.lo >= 0.0 {
+                    if con.upper { Rhs::Demand } else { Rhs::Zero }
+                } else if d.hi <= 0.0 {
+                    if con.upper { Rhs::Zero } else { Rhs::Demand }
+                } else if con.upper {
+                    Rhs::Range(Interval::new(0.0, d.hi))
+                } else {
+                    Rhs::Range(Interval::new(d.lo, 0.0))
+                };
+            }
+        }
+        let ec = self.evaluate(entry, &cx.cb, &cx.tb_c, cx.thrust, &p, cx.gains);
+        let eb = self.evaluate(entry, &cx.duals, &cx.tb_b, cx.thrust, &p, cx.gains);
+        let mut fails = Vec::new();
+        for j in 0..entry.m {
+            if cx.enclose(ec.lambda[j], &eb.lambda[j]).lo < 0.0 {
+                fails.push(Fail::Lambda(entry.cons[j]));
+            }
+        }
+        for ((con, mc), (_, mb)) in ec.margins.iter().zip(&eb.margins) {
+            let ok = |i: usize| cx.enclose(mc[i], &mb[i]).lo >= 0.0;
+            if !(ok(0) || ok(1)) {
+                fails.push(Fail::Margin(*con));
+            }
+        }
+        Some((fails, cx.enclose(ec.v2_dot, &eb.v2_dot).hi))
+    }
+
+    /// The KKT solution of `entry` for the demand `[thrust; tau_b]` at the
+    /// state `s` (in `(e, z)`), in any [`Num`]: the multipliers, the
+    /// margins of the inactive constraints (each a pair, one of which must
+    /// be `>= 0`) and `V2_dot`.
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate<T: Num>(
+        &self,
+        entry: &Entry,
+        s: &[T; 6],
+        tau_b: &[T; 3],
+        thrust: Interval,
+        p: &[Rhs; 3],
+        (k5, k6): (f64, f64),
+    ) -> Kkt<T> {
+        let k = |x: f64| T::constant(Interval::point(x));
+        // k5 / 2 is exact in floats (a halving).
+        let half_k5 = Interval::point(0.5 * k5);
+        let d = [T::constant(thrust), tau_b[0], tau_b[1], tau_b[2]];
+        let t = |k: usize| T::constant(Interval::point(self.t[k]));
+        // Right-hand sides: B d, then each active constraint's b_j.
+        let mut rhs = [k(0.0); 8];
+        for (i, r) in rhs.iter_mut().enumerate().take(4) {
+            let mut acc = k(0.0);
+            for (w, dw) in d.iter().enumerate() {
+                acc = acc + *dw * k(self.b[i][w]);
+            }
+            *r = acc;
+        }
+        for (j, con) in entry.cons[..entry.m].iter().enumerate() {
+            rhs[4 + j] = if con.item < 4 {
+                let i = con.item;
+                if con.upper { k(-self.qp.upper[i]) } else { k(self.qp.lower[i]) }
+            } else {
+                let ax = con.item - 4;
+                let pk = match p[ax] {
+                    Rhs::Demand => d[1 + ax],
+                    Rhs::Zero => k(0.0),
+                    Rhs::Range(range) => T::constant(range),
+                };
+                if con.upper { -(pk + t(ax)) } else { pk - t(ax) }
+            };
+        }
+        let m = entry.m;
+        let q = 4 + m;
+        let slack = T::unknown_row(&rhs[..q], entry.err);
+        let bs = &rhs[4..q];
+        let lin = |md: &[Interval; 4], mb: &[Interval; 4]| {
+            let mut acc = k(0.0);
+            for (w, dw) in d.iter().enumerate() {
+                acc = acc + *dw * T::constant(md[w]);
+            }
+            for (j, bj) in bs.iter().enumerate() {
+                acc = acc + *bj * T::constant(mb[j]);
+            }
+            acc
+        };
+        let x: [T; 4] = std::array::from_fn(|i| lin(&entry.xd[i], &entry.xb[i]) + slack);
+        let lambda: [T; 4] =
+            std::array::from_fn(|j| if j < m { lin(&entry.ld[j], &entry.lb[j]) + slack } else { k(0.0) });
+        // The torque error `tau - d` per torque axis, its unknown part `A E_x rhs` at most `|A_k|_1` times x's.
+        let err: [T; 3] = std::array::from_fn(|ax| {
+            let a1: f64 = self.a[1 + ax].iter().map(|v| v.abs()).sum::<f64>() * (1.0 + 1e-12);
+            lin(&entry.td[1 + ax], &entry.tb[1 + ax]) + slack.scale(a1)
+        });
+        let tau: [T; 3] = std::array::from_fn(|ax| tau_b[ax] + err[ax]);
+        // Inactive constraints: rotors inside their bounds, torque axes inside theirs.
+        let mut margins = Vec::with_capacity(ITEMS);
+        let active = |item: usize| entry.cons[..entry.m].iter().find(|c| c.item == item).map(|c| c.upper);
+        for (i, xi) in x.iter().enumerate() {
+            if active(i).is_none() {
+                let (lo, hi) = (*xi - k(self.qp.lower[i]), k(self.qp.upper[i]) - *xi);
+                margins.push((Con { item: i, upper: false }, [lo, lo]));
+                margins.push((Con { item: i, upper: true }, [hi, hi]));
+            }
+        }
+        if self.qp.torque_bounds == TorqueBounds::ZeroToDemand {
+            for ax in 0..3 {
+                if active(4 + ax).is_some() {
+                    continue;
+                }
+                // tau_k >= min(0, d_k) - t: either tau_k + t >= 0 or tau_k - d_k + t >= 0 suffices.
+                margins.push((Con { item: 4 + ax, upper: false }, [tau[ax] + t(ax), err[ax] + t(ax)]));
+                // tau_k <= max(0, d_k) + t: either t - tau_k >= 0 or d_k + t - tau_k >= 0.
+                margins.push((Con { item: 4 + ax, upper: true }, [t(ax) - tau[ax], t(ax) - err[ax]]));
+            }
+        }
+        let e2 = s[0].sqr() + s[1].sqr() + s[2].sqr();
+        let z2 = s[3].sqr() + s[4].sqr() + s[5].sqr();
+        let mut v2_dot = -(e2 * T::constant(half_k5)) - z2 * k(k6);
+        for ax in 0..3 {
+            v2_dot = v2_dot + s[3 + ax] * err[ax];
+        }
+        Kkt { lambda, margins, v2_dot }
+    }
+}
+
+/// The right-hand side `min(0, d_k)` or `max(0, d_k)` of an active torque-axis bound over a box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Rhs {
+    /// It is `d_k` (the demand keeps the sign that makes it so).
+    Demand,
+    /// It is zero.
+    Zero,
+    /// `d_k` changes sign: some value of this range (an interval constant).
+    Range(Interval),
+}
+
+/// The KKT solution's quantities over a box or at a point.
+struct Kkt<T> {
+    lambda: [T; 4],
+    /// Each inactive constraint with its margin in two forms, one of which must be `>= 0`.
+    margins: Vec<(Con, [T; 2])>,
+    v2_dot: T,
+}
+
+/// A condition of the KKT certificate that fails over a box.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fail {
+    /// An active constraint's multiplier may be negative.
+    Lambda(Con),
+    /// An inactive constraint may be violated.
+    Margin(Con),
+}
+
+/// A box's centre and dual variables, and the law's torque over it.
+struct BoxContext {
+    b: StateBox,
+    c: [f64; 6],
+    cb: [Interval; 6],
+    duals: [Dual<6>; 6],
+    tb_c: [Interval; 3],
+    tb_b: [Dual<6>; 3],
+    tau_b: [Interval; 3],
+    thrust: Interval,
+    gains: (f64, f64),
+}
+
+impl BoxContext {
+    fn new(free: &Prepared, b: &StateBox) -> Option<Self> {
+        let c = b.map(|x| x.mid());
+        let cb = c.map(Interval::point);
+        let e4_c = Prepared::e4(&cb)?;
+        let duals: [Dual<6>; 6] = std::array::from_fn(|k| Dual::variable(b[k], k));
+        let e4_b = Prepared::e4(&duals)?;
+        let tb_c = free.tau_b_of(&cb, e4_c);
+        let tb_b = free.tau_b_of(&duals, e4_b);
+        let p = free.problem();
+        let mut cx = Self {
+            b: *b,
+            c,
+            cb,
+            duals,
+            tb_c,
+            tb_b,
+            tau_b: [Interval::point(0.0); 3],
+            thrust: Interval::new(p.thrust[0], p.thrust[1]),
+            gains: (p.k5, p.k6),
+        };
+        cx.tau_b = std::array::from_fn(|k| cx.enclose(tb_c[k], &tb_b[k]));
+        Some(cx)
+    }
+
+    /// The natural and the mean-value enclosures met.
+    fn enclose(&self, fc: Interval, fb: &Dual<6>) -> Interval {
+        fb.v.meet(centred(fc, fb, &self.b, &self.c))
+    }
+}
