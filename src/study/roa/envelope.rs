@@ -406,6 +406,13 @@ pub fn largest_envelope(
         let x = [0.5 * next(), 0.5 * next(), 0.5 * next(), 6.0 * next(), 6.0 * next(), 6.0 * next()];
         prover.consider(x, &mut upper);
     }
+    // And states drawn in the coordinates `(e, z)` the level sets are nearly boxes in.
+    let k5 = problem.k5;
+    for _ in 0..20_000 {
+        let e = [0.3 * next(), 0.3 * next(), 0.3 * next()];
+        let z = [3.0 * next(), 3.0 * next(), 3.0 * next()];
+        prover.consider([e[0], e[1], e[2], z[0] - k5 * e[0], z[1] - k5 * e[1], z[2] - k5 * e[2]], &mut upper);
+    }
     let (eb, zb) = prover.p.free().bounds(upper);
     let dom = domain(eb, zb);
     let found = branch_and_bound(&mut prover, &dom, &mut upper, settings);

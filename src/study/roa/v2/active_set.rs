@@ -24,12 +24,13 @@
 //! only fails the box, which the search then splits.
 //!
 //! **Switches inside a box.** Where the guessed set `A` fails some
-//! conditions over the box, let `F` be the constraints they concern. If
-//! every set `(A - F) + T`, `T` a subset of `F` (at most 3), fails no
+//! conditions over the box, let `F` be the constraints they concern (grown
+//! by the constraints the sets below fail, to at most 5). If
+//! every set `(A - F) + T`, `T` a subset of `F`, fails no
 //! condition but those of `F`, then at every demand of the box one of them
-//! is the minimiser's: the QP with `A - F` as equalities and `F` as
-//! inequalities is feasible (the set with all of `F` active solves its
-//! equalities), its minimiser's active part `T` may be taken with
+//! is the minimiser's, provided one of them violates no constraint of `F`
+//! over the box: then the QP with `A - F` as equalities and `F` as
+//! inequalities is feasible at every demand, its minimiser's active part `T` may be taken with
 //! independent normals (so at most 4 constraints in all), and that set then
 //! meets every condition, those of `F` by the reduced QP's optimality and
 //! the others by hypothesis, so it satisfies the full QP's KKT conditions.
@@ -113,6 +114,9 @@ pub struct ActiveSets {
     delta: [f64; 3],
     entries: Vec<Option<Entry>>,
 }
+
+/// The most constraints that may switch inside one box (`2^5` candidate sets).
+const MAX_SWITCHES: usize = 5;
 
 /// The tolerance of the delivered torque, relative to each axis' full scale.
 pub const DELIVERY_TOLERANCE: f64 = 1e-9;
@@ -305,56 +309,84 @@ impl ActiveSets {
     /// fails nothing but conditions of `F`, every demand of the box is
     /// served by one of them, and the bound is the largest of theirs.
     fn switching(&self, code: usize, fails: &[Fail], cx: &BoxContext) -> Option<f64> {
-        let f: Vec<Con> = fails
-            .iter()
-            .map(|x| match *x {
-                Fail::Lambda(c) | Fail::Margin(c) => c,
-            })
-            .collect();
-        if f.len() > 3 {
-            return None;
-        }
-        let in_f = |c: &Con| f.contains(c);
-        // A - F: the code with F's active constraints freed.
-        let mut base = code;
+        let con_of = |x: &Fail| match *x {
+            Fail::Lambda(c) | Fail::Margin(c) => c,
+        };
+        let mut f: Vec<Con> = Vec::new();
         for x in fails {
-            if let Fail::Lambda(c) = x {
-                base -= (1 + usize::from(c.upper)) * 3usize.pow(c.item as u32);
+            if !f.contains(&con_of(x)) {
+                f.push(con_of(x));
             }
         }
-        let mut worst = f64::NEG_INFINITY;
-        for mask in 0u32..(1 << f.len()) {
-            let t: Vec<Con> = (0..f.len()).filter(|i| mask & (1 << i) != 0).map(|i| f[i]).collect();
-            // Both bounds of one item cannot be active at once.
-            if t.iter().enumerate().any(|(i, a)| t[i + 1..].iter().any(|b| b.item == a.item)) {
-                continue;
-            }
-            let mut c = base;
-            for con in &t {
-                c += (1 + usize::from(con.upper)) * 3usize.pow(con.item as u32);
-            }
-            let active = {
-                let mut n = 0;
-                let mut r = c;
-                for _ in 0..ITEMS {
-                    n += usize::from(!r.is_multiple_of(3));
-                    r /= 3;
-                }
-                n
-            };
-            // More than 4 constraints are dependent in R^4: never a minimiser's independent set.
-            if active > 4 {
-                continue;
-            }
-            let (pf, pv) = self.try_set(c, cx)?;
-            if !pf.iter().all(|x| match x {
-                Fail::Lambda(c) | Fail::Margin(c) => in_f(c),
-            }) {
+        // The item states of A: 0 free, 1 at its lower bound, 2 at its upper.
+        let mut state = [0usize; ITEMS];
+        let mut r = code;
+        for s in state.iter_mut() {
+            *s = r % 3;
+            r /= 3;
+        }
+        // Each set's conditions, computed once across the rounds.
+        let mut seen: Vec<(usize, Vec<Fail>, f64)> = Vec::new();
+        // Grow F until every set (A - F) + T fails only conditions of F (at most MAX_SWITCHES constraints).
+        loop {
+            if f.len() > MAX_SWITCHES {
                 return None;
             }
-            worst = worst.max(pv);
+            let mut base = state;
+            for c in &f {
+                if base[c.item] == 1 + usize::from(c.upper) {
+                    base[c.item] = 0;
+                }
+            }
+            let mut worst = f64::NEG_INFINITY;
+            let mut grown = Vec::new();
+            // A set none of whose F-constraints is violated over the box
+            // witnesses that the reduced QP is feasible at every demand of it.
+            let mut witness = false;
+            for mask in 0u32..(1 << f.len()) {
+                let mut st = base;
+                let mut valid = true;
+                for (i, con) in f.iter().enumerate() {
+                    if mask & (1 << i) != 0 {
+                        // One bound per item, and not an item A - F already holds at a bound.
+                        if st[con.item] != 0 {
+                            valid = false;
+                        }
+                        st[con.item] = 1 + usize::from(con.upper);
+                    }
+                }
+                // More than 4 constraints are dependent in R^4: never a minimiser's independent set.
+                if !valid || st.iter().filter(|&&x| x != 0).count() > 4 {
+                    continue;
+                }
+                let c: usize = st.iter().enumerate().map(|(i, &x)| x * 3usize.pow(i as u32)).sum();
+                let k = match seen.iter().position(|(code, _, _)| *code == c) {
+                    Some(k) => k,
+                    None => {
+                        let (pf, pv) = self.try_set(c, cx)?;
+                        seen.push((c, pf, pv));
+                        seen.len() - 1
+                    }
+                };
+                let (pf, pv) = (&seen[k].1, seen[k].2);
+                // A set whose bound is not negative already decides: the box is not proved decreasing.
+                if pv >= 0.0 {
+                    return Some(pv);
+                }
+                witness |= !pf.iter().any(|x| matches!(x, Fail::Margin(c) if f.contains(c)));
+                for x in pf {
+                    let k = con_of(x);
+                    if !f.contains(&k) && !grown.contains(&k) {
+                        grown.push(k);
+                    }
+                }
+                worst = worst.max(pv);
+            }
+            if grown.is_empty() {
+                return (witness && worst.is_finite()).then_some(worst);
+            }
+            f.extend(grown);
         }
-        worst.is_finite().then_some(worst)
     }
 
     /// An upper bound of `V2_dot` over box `b` with the QP's minimiser,
