@@ -416,10 +416,10 @@ pub fn report_roa(a: &ReportArgs) -> Result<()> {
     start_threads(a.study.threads)?;
     let s = StudySettings::default();
     let g = sc.gain_region();
-    // The cell, the samples, two slices, the lag-aware cell with its slices; two sweeps and the certified cells; the
+    // The cell, the samples, two slices, the envelope, the lag-aware cell with its slices; two sweeps and the certified cells; the
     // lag-aware sweep and its sub-grid.
     let (n, sub) = (g.k5_points * g.k6_points, g.k5_points.div_ceil(s.sat_every) * g.k6_points.div_ceil(s.sat_every));
-    let bar = progress_bar(a.study.quiet, (6 + 3 * n + sub) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
+    let bar = progress_bar(a.study.quiet, (7 + 3 * n + sub) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
     let study = roa_study(&sc, &s, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let wall = study.wall_seconds;

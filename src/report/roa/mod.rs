@@ -3,6 +3,7 @@
 //! they are against the sampled estimate, slices of both regions, and the
 //! certified levels across the gains.
 
+mod envelope;
 mod figures;
 mod gains;
 mod lag;
@@ -164,6 +165,8 @@ pub fn render(scenario: &Scenario, study: &RoaStudy, command: &str) -> Result<Ve
             c.sat.upper, x[0], x[1], x[2], x[3], x[4], x[5]
         ));
     }
+    let envelope_json = serde_json::to_string(&study.envelope.largest.certificate).map_err(json)?;
+    envelope::section(&mut md, &study.envelope, envelope_json.len(), study.threads);
     md.section("How conservative: the sampled estimate");
     md.line(format_args!("{} initial states per column, drawn at V2 levels log-uniform in [{}, {}], each flown {} s on the full attitude \
          plant (rigid body, rotor limits, exact allocation) with `q_d` held at the reference attitude and the hover \
@@ -240,6 +243,7 @@ pub fn render(scenario: &Scenario, study: &RoaStudy, command: &str) -> Result<Ve
         ReportFile::text(FREE_CERTIFICATE, free_json),
         ReportFile::text(SAT_CERTIFICATE, sat_json),
         ReportFile::text(other_file, other_json),
+        ReportFile::text(ENVELOPE_CERTIFICATE, envelope_json),
     ]
     .into_iter()
     .chain(

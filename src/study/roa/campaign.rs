@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::envelope::{Envelope, EnvelopeChecked, EnvelopeProblem, LargestEnvelope, check_envelope, largest_envelope};
 use super::sampled::{self, SampleSettings, SampledLagState, SampledState};
 use super::v2::saturated::{AllocatorModel, SatChecked, SatLevel, certify_sat_from, check_sat};
 use super::v3::{
@@ -429,10 +430,72 @@ pub struct RoaStudy {
     pub settings: StudySettings,
     /// The lag-aware law at the scenario's gains (`None` when the scenario has no motor lag).
     pub lag: Option<LagCell>,
+    /// The certified envelope of the corrected law at the scenario's gains.
+    pub envelope: EnvelopeCell,
     /// The worker threads it ran on (what the report prints beside its times).
     pub threads: usize,
     /// Wall time of the whole study (s).
     pub wall_seconds: f64,
+}
+
+/// The first envelope: 10 deg of attitude error, 0.3 rad/s per axis.
+pub const E1: Envelope = Envelope { attitude_deg: 10.0, rate: 0.3 };
+/// Its aim: 30 deg, 1 rad/s.
+pub const E2: Envelope = Envelope { attitude_deg: 30.0, rate: 1.0 };
+
+/// The largest envelope of E1's shape certified at the scenario's gains,
+/// its re-check, and flights from inside it and from E1.
+#[derive(Debug, Clone)]
+pub struct EnvelopeCell {
+    /// The search and its certificate.
+    pub largest: LargestEnvelope,
+    /// The certificate's re-check.
+    pub checked: EnvelopeChecked,
+    /// Search and check wall times (s).
+    pub seconds: (f64, f64),
+    /// The largest V2 over E1 and over E2 (estimated from their extreme points).
+    pub v2_needed: (f64, f64),
+    /// States drawn inside the certified envelope, flown.
+    pub flown: Vec<SampledState>,
+    /// States drawn inside E1, flown.
+    pub flown_e1: Vec<SampledState>,
+}
+
+/// `n` states drawn uniformly in `env` (the ball of attitude errors times the box of rates).
+pub fn envelope_states(env: &Envelope, n: usize, seed: u64) -> Vec<[f64; 6]> {
+    let r = (env.attitude_deg.to_radians() * 0.5).sin();
+    let mut s = seed;
+    let mut next = || {
+        s = crate::sim::seed::splitmix64(s);
+        (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        let e = [next(), next(), next()];
+        if e[0] * e[0] + e[1] * e[1] + e[2] * e[2] > 1.0 {
+            continue;
+        }
+        out.push([e[0] * r, e[1] * r, e[2] * r, next() * env.rate, next() * env.rate, next() * env.rate]);
+    }
+    out
+}
+
+/// Certify the largest envelope of E1's shape and fly states from it and from E1.
+pub fn envelope_cell(scenario: &Scenario, settings: &SearchSettings) -> Result<EnvelopeCell, StudyError> {
+    let problem = RoaProblem::of(scenario, None)?;
+    let alloc = AllocatorModel::of(scenario);
+    let t = Instant::now();
+    let largest = largest_envelope(&problem, &alloc, &E1, super::MAX_LEVEL, settings)?;
+    let search = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let checked = check_envelope(&largest.certificate)?;
+    let check = t.elapsed().as_secs_f64();
+    let p = EnvelopeProblem::new(&problem, &alloc)?;
+    let v2_needed = (p.v2_max_estimate(&E1), p.v2_max_estimate(&E2));
+    let flown =
+        sampled::fly_states(scenario, &envelope_states(&largest.certificate.envelope, 500, 11), FLIGHT_S, false, 11)?;
+    let flown_e1 = sampled::fly_states(scenario, &envelope_states(&E1, 500, 12), FLIGHT_S, false, 12)?;
+    Ok(EnvelopeCell { largest, checked, seconds: (search, check), v2_needed, flown, flown_e1 })
 }
 
 /// Settings of the whole study.
@@ -454,6 +517,8 @@ pub struct StudySettings {
     pub grid_lag: SearchSettings,
     /// The weight beta of the thrust error in V4 (1/N^2).
     pub beta: f64,
+    /// The envelope's search (best first, for the largest level).
+    pub envelope: SearchSettings,
 }
 
 impl Default for StudySettings {
@@ -473,6 +538,7 @@ impl Default for StudySettings {
             lag_sat: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
             grid_lag: SearchSettings { rel_gap: 0.05, max_boxes: 20_000 },
             beta: super::v3::DEFAULT_BETA,
+            envelope: SearchSettings { rel_gap: 0.02, max_boxes: 1_000_000 },
         }
     }
 }
@@ -495,6 +561,8 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
         progress();
     }
     let grid = grid(scenario, s.sat_every, &s.grid, &s.grid_lag, progress)?;
+    let envelope = envelope_cell(scenario, &s.envelope)?;
+    progress();
     let lag = if scenario.vehicle().tau_m > 0.0 {
         let (level, check, seconds) = certify_lag_cell(scenario, None, &s.lag)?;
         let (sat, sat_check, sat_seconds) = certify_lag_sat_cell(scenario, None, s.beta, super::MAX_LEVEL, &s.lag_sat)?;
@@ -535,6 +603,7 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
         grid,
         settings: *s,
         lag,
+        envelope,
         threads: rayon::current_num_threads(),
         wall_seconds: start.elapsed().as_secs_f64(),
     })

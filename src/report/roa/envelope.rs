@@ -1,0 +1,107 @@
+//! The report's section on the certified envelope of the corrected law.
+
+use crate::report::page::Page;
+use crate::study::roa::campaign::{E1, E2, EnvelopeCell};
+use crate::study::roa::envelope::{DELIVERY_TOLERANCE, SHARD_DEPTH};
+
+use super::ENVELOPE_CERTIFICATE;
+
+fn converged(states: &[crate::study::roa::sampled::SampledState]) -> (usize, usize) {
+    (states.iter().filter(|s| s.converged).count(), states.len())
+}
+
+/// The section, with the certificate's size in bytes.
+pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usize, threads: usize) {
+    let l = &cell.largest;
+    let c = &l.certificate;
+    let env = c.envelope;
+    let k = &cell.checked.claims;
+    md.section("The certified envelope");
+    md.line(format_args!(
+        "**Theorem** (src/study/roa/envelope.rs). Take the corrected law at k5 = {}, k6 = {} with the assumptions of the \
+         theorem above (constant `q_d` with `e4 >= 0`, no lag, no noise, the exact model, hover thrust), and the torque \
+         the allocator's QP delivers (`{}`: its exact minimiser, to {:e} of each torque axis' full scale; the law's torque \
+         exactly where the rotors can give it). Then `V2_dot < 0` at every state of `{{V2 < {:.4e}}}` but the \
+         equilibrium, so that set is forward invariant and attracting, and it holds the envelope: **every state with an \
+         attitude error of at most {:.2} deg about any axis and body rates of at most {:.3} rad/s on each body axis \
+         converges to the desired attitude**.\n",
+        c.problem.k5,
+        c.problem.k6,
+        c.allocator.name(),
+        DELIVERY_TOLERANCE,
+        c.level,
+        env.attitude_deg,
+        env.rate
+    ));
+    md.line(format_args!(
+        "How it is proved: a box of the level set is decreasing when the QP's active set, guessed from the float solver \
+         at the box's centre, is proved over the whole box (the KKT system's inverse with a rigorous error bound; its \
+         multipliers and the other constraints' margins enclosed by the mean-value form), or when up to five \
+         constraints switch inside the box and every set they can form is proved the same way (a lemma on the reduced \
+         QP, in src/study/roa/v2/active_set.rs), or, where the rotors are only just saturated, from the demand scaled \
+         until the rotors can give it (a feasible point bounds the minimiser's torque error). The earlier c*_sat \
+         certificate of `exact` enclosed the delivered torque only by its property (each axis between zero and the \
+         demand), which allows zero torque, so it could not prove a saturated box decreasing; this one can.\n"
+    ));
+    md.line(format_args!(
+        "| envelope certified | V2 level (lower bound) | lowest V2 of a state where V2 rises (upper bound) | boxes | leaves: attainable / decreasing / at level | envelope leaves: inside / outside | search (s) | check (s) | certificate |"
+    ));
+    md.line(format_args!("|---|---|---|---|---|---|---|---|---|"));
+    md.line(format_args!(
+        "| {:.2} deg, {:.3} rad/s ({:.1} % of E1's bounds) | {:.4e} | {} | {} | {} / {} / {} | {} / {} | {:.1} | {:.1} | [{ENVELOPE_CERTIFICATE}]({ENVELOPE_CERTIFICATE}) ({} kB) |",
+        env.attitude_deg,
+        env.rate,
+        100.0 * l.scale,
+        c.level,
+        l.counterexample.map_or(format!("none found below {:.4e}", l.upper), |_| format!("{:.4e}", l.upper)),
+        l.boxes,
+        k.attainable,
+        k.decreasing,
+        k.at_level,
+        cell.checked.containment_leaves[0],
+        cell.checked.containment_leaves[1],
+        cell.seconds.0,
+        cell.seconds.1,
+        certificate_bytes / 1000
+    ));
+    let (a, n) = converged(&cell.flown);
+    let (a1, n1) = converged(&cell.flown_e1);
+    md.line(format_args!(
+        "\nThe search {} on {threads} threads; its envelope is the largest of E1's shape (attitude and rate scaled \
+         together, to 0.1 %) whose states all lie in the certified level. Of {n} states drawn uniformly in it and \
+         flown 4 s as the sampled estimate's, {a} converge.\n",
+        if l.budget_hit { format!("stopped on its budget of {} boxes", l.boxes) } else { "closed its gap".to_string() }
+    ));
+    let (n1v, n2v) = cell.v2_needed;
+    md.line(format_args!(
+        "**Not reached: E1 = {{{} deg, {} rad/s}}** (the issue's minimum) is not certified. Its states reach V2 = {:.4e} \
+         ({:.1} times the certified level) and E2 = {{{} deg, {} rad/s}} reaches V2 = {:.4e} (largest over their extreme \
+         points: V2 is convex and the envelope is a ball of attitudes times a box of rates). Of {n1} states drawn in E1 and \
+         flown, {a1} converge. A level set of V2 could hold E1 only below the first state where V2 rises: the lowest \
+         found by this search is at V2 = {:.4e}{}. What stops the search is the allocator's active set: past c*_free \
+         every rotor bound and torque-axis bound switches on and off across the level set, and a box is proved only \
+         when at most five of them switch inside it, so the boxes needed grow quickly with the level. Larger \
+         envelopes are a matter of boxes, which shard: `quadstep roa --envelope DEG:RAD_S --shard i/N` proves every N-th \
+         of the level set's {} subtrees at the level that holds that envelope, and `quadstep roa --merge SHARD...` joins \
+         them into one certificate and re-checks it. {}\n",
+        E1.attitude_deg,
+        E1.rate,
+        n1v,
+        n1v / c.level,
+        E2.attitude_deg,
+        E2.rate,
+        n2v,
+        l.upper,
+        if l.upper < n1v { ", below E1's own level: V2 cannot hold E1 at all" } else { ", above E1's level" },
+        1usize << SHARD_DEPTH,
+        if n2v > l.upper {
+            "E2 is beyond any level set of V2 (V2 rises below its level), so it needs a richer Lyapunov function or reachability into this level, which this report does not have."
+        } else {
+            "E2 lies below the lowest state found where V2 rises, so a level set of V2 may hold it too, with more boxes."
+        }
+    ));
+    md.line(format_args!(
+        "The lag-aware law's envelope is not certified here: its V3 and V4 level sets stop at c*_lag and its c*_sat \
+         (below), where the rotors' rate limit binds, and `quadstep roa --envelope` refuses `--law lag-aware`.\n"
+    ));
+}
