@@ -312,11 +312,6 @@ fn roa_merge(a: &RoaArgs) -> Result<()> {
         })?;
         shards.push(s);
     }
-    let path = a.out.join(quadstep::report::roa::ENVELOPE_CERTIFICATE);
-    let mut inputs = a.config.inputs();
-    inputs.extend(a.merge.iter().map(PathBuf::as_path));
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let mut f = AtomicFile::create(&path, &inputs)?;
     if a.config.config.is_some() {
         let sc = a.config.load()?;
         let want = (quadstep::study::roa::RoaProblem::of(&sc, None)?, AllocatorModel::of(&sc));
@@ -328,6 +323,11 @@ fn roa_merge(a: &RoaArgs) -> Result<()> {
             );
         }
     }
+    let path = a.out.join(quadstep::report::roa::ENVELOPE_CERTIFICATE);
+    let mut inputs = a.config.inputs();
+    inputs.extend(a.merge.iter().map(PathBuf::as_path));
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut f = AtomicFile::create(&path, &inputs)?;
     let start = std::time::Instant::now();
     let (cert, checked) = merge_envelope(&shards)?;
     say!(
