@@ -7,14 +7,14 @@
 //!
 //! ```
 //! use proptest::test_runner::{Config, TestRunner};
-//! use quadstep::control::{AttitudeLaw, LawKind};
+//! use quadstep::control::{BackstepLaw, CorrectedLaw};
 //! use quadstep::testing::{check, strategy};
 //!
 //! // In a test suite, the same check goes inside `proptest! { ... }`.
 //! let mut runner = TestRunner::new(Config { cases: 4, ..Config::default() });
 //! runner
 //!     .run(&(strategy::attitude_case(3.0), strategy::inertia(0.01, 0.05)), |(case, j)| {
-//!         let mut law = AttitudeLaw::new(LawKind::Corrected, 10.0, 2.0, &j);
+//!         let mut law = CorrectedLaw::new(10.0, 2.0, &j);
 //!         let v2 = law;
 //!         check::lyapunov_decreases(&mut law, &j, &case, |q, w, q_d| v2.v2(q, w, q_d), &check::Flight::default())
 //!     })

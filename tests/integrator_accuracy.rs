@@ -11,7 +11,14 @@ use quadstep::sim::Uncertainty;
 
 /// Every sample's (r, q, w) of the ideal mission with `substeps` plant steps per control period.
 fn fly(law: LawKind, substeps: usize) -> Vec<[f64; 10]> {
-    let sc = Scenario::paper().with(&[Override::Law(law)]).unwrap();
+    let mut o = vec![Override::Law(law)];
+    if law == LawKind::Px4 {
+        // PX4's default gains limit-cycle on the paper's position loop
+        // (tests/peer_laws.rs), which would measure the cycle's sensitivity
+        // rather than the integrator: fly the gains that track the mission.
+        o.extend([Override::PeerGain(law, 0, 25.0), Override::PeerGain(law, 1, 0.5)]);
+    }
+    let sc = Scenario::paper().with(&o).unwrap();
     let builder = sc.run_builder(1.0).unwrap();
     let timing = quadstep::sim::SimulationParams { plant_substeps: substeps, ..*builder.timing_params() };
     let mut sim = builder.uncertainty(Uncertainty::NONE).timing(timing).build().unwrap();

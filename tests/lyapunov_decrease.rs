@@ -13,7 +13,7 @@
 use nalgebra::{Matrix3, Vector3};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestError, TestRunner};
-use quadstep::control::{AttitudeLaw, LawKind};
+use quadstep::control::{AttitudeLaw, BackstepLaw, LawKind};
 use quadstep::quat::{self, Quat};
 use quadstep::testing::{AttitudeCase, check};
 
@@ -50,7 +50,7 @@ fn rate(
     w: &Vector3<f64>,
     q_d: &Quat,
 ) -> (Quat, Vector3<f64>) {
-    let tau = law.tau_b(q, w, q_d);
+    let tau = law.backstep().expect("a backstepping law").tau_b(q, w, q_d);
     (quat::kinematics(q, w), jinv * (tau - w.cross(&(j * w))))
 }
 
@@ -59,7 +59,7 @@ fn first_rise(kind: LawKind, c: &Case) -> Option<(usize, f64, f64)> {
     let law = AttitudeLaw::new(kind, c.k5, c.k6, &c.j);
     let jinv = c.j.try_inverse().expect("SPD");
     let (mut q, mut w) = (c.q_b, c.w);
-    let mut v = law.v2(&q, &w, &c.q_d);
+    let mut v = law.backstep().expect("a backstepping law").v2(&q, &w, &c.q_d);
     for k in 0..STEPS {
         let (a1, b1) = rate(&law, &c.j, &jinv, &q, &w, &c.q_d);
         let (a2, b2) = rate(&law, &c.j, &jinv, &(q + a1 * (H / 2.0)), &(w + b1 * (H / 2.0)), &c.q_d);
@@ -67,7 +67,7 @@ fn first_rise(kind: LawKind, c: &Case) -> Option<(usize, f64, f64)> {
         let (a4, b4) = rate(&law, &c.j, &jinv, &(q + a3 * H), &(w + b3 * H), &c.q_d);
         q = quat::normalize(&(q + (a1 + (a2 + a3) * 2.0 + a4) * (H / 6.0)));
         w += (b1 + (b2 + b3) * 2.0 + b4) * (H / 6.0);
-        let v_next = law.v2(&q, &w, &c.q_d);
+        let v_next = law.backstep().expect("a backstepping law").v2(&q, &w, &c.q_d);
         if v_next - v > 5e-6 * v + 1e-13 {
             return Some((k, v, v_next));
         }
@@ -83,7 +83,7 @@ proptest! {
     #[test]
     fn corrected_law_v2_never_rises(c in case(unit_quat())) {
         // The kit's check, the one a downstream crate runs on its own law.
-        let mut law = AttitudeLaw::new(LawKind::Corrected, c.k5, c.k6, &c.j);
+        let mut law = quadstep::control::CorrectedLaw::new(c.k5, c.k6, &c.j);
         let v2 = law;
         let start = AttitudeCase { q_b: c.q_b, q_d: c.q_d, w: c.w };
         let flight = check::Flight { h: H, steps: STEPS, ..check::Flight::default() };

@@ -6,7 +6,7 @@
 
 use proptest::prelude::*;
 use quadstep::allocation::{ExactSolver, QpData, RotorGeometry, TorqueBounds};
-use quadstep::control::{AttitudeLaw, LawKind};
+use quadstep::control::LawKind;
 use quadstep::params::Scenario;
 use quadstep::spec::SpecSet;
 use quadstep::study::verify::Problem;
@@ -32,13 +32,13 @@ proptest! {
     #[test]
     fn level_set_cases_lie_inside_the_level(
         case in strategy::within_level(
-            |c| AttitudeLaw::new(LawKind::Corrected, 10.0, 2.0, &nalgebra::Matrix3::from_diagonal_element(0.02)).v2(&c.q_b, &c.w, &c.q_d),
+            |c| quadstep::control::BackstepLaw::v2(&quadstep::control::CorrectedLaw::new(10.0, 2.0, &nalgebra::Matrix3::from_diagonal_element(0.02)), &c.q_b, &c.w, &c.q_d),
             0.5,
             2.0,
         )
     ) {
-        let law = AttitudeLaw::new(LawKind::Corrected, 10.0, 2.0, &nalgebra::Matrix3::from_diagonal_element(0.02));
-        prop_assert!(law.v2(&case.q_b, &case.w, &case.q_d) <= 0.5);
+        let law = quadstep::control::CorrectedLaw::new(10.0, 2.0, &nalgebra::Matrix3::from_diagonal_element(0.02));
+        prop_assert!(quadstep::control::BackstepLaw::v2(&law, &case.q_b, &case.w, &case.q_d) <= 0.5);
         prop_assert!(case.q_b.dot(&case.q_d) >= 0.0);
     }
 

@@ -27,12 +27,51 @@ pub struct AttitudeParams {
     pub k7: f64,
     /// gamma > 0 (lag-aware law).
     pub gamma: f64,
+    /// The peer laws' two gains each (they play the parts of k5 and k6).
+    pub peers: PeerGains,
+}
+
+/// The two gains of each peer law, in its own units, that play the parts of
+/// k5 and k6 for it (the gain-region sweep and the tuner vary them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeerGains {
+    /// SE(3): `[k_R (1/s^2), k_w (1/s)]`.
+    pub se3: [f64; 2],
+    /// PX4: `[MC_ROLL_P (1/s), MC_ROLLRATE_P (normalised torque per rad/s)]`.
+    pub px4: [f64; 2],
+    /// INDI: `[k_att (1/s^2), k_rate (1/s)]`.
+    pub indi: [f64; 2],
+}
+
+impl Default for PeerGains {
+    /// Each law's hand gains ([`LawKind::hand_gains`]).
+    fn default() -> Self {
+        Self { se3: LawKind::Se3.hand_gains(), px4: LawKind::Px4.hand_gains(), indi: LawKind::Indi.hand_gains() }
+    }
 }
 
 impl AttitudeParams {
-    /// The gains alone.
+    /// The gains of the scenario's own law ([`AttitudeParams::gains_for`]).
     pub fn gains(&self) -> AttitudeGains {
-        AttitudeGains { k5: self.k5, k6: self.k6, k7: self.k7, gamma: self.gamma }
+        self.gains_for(Some(self.law))
+    }
+
+    /// The gains `law` flies with: a peer law's own two in the places of k5
+    /// and k6, every other law (and a user's design, `None`) k5 and k6;
+    /// k7 and gamma for all.
+    pub fn gains_for(&self, law: Option<LawKind>) -> AttitudeGains {
+        let [k5, k6] = self.primary(law);
+        AttitudeGains { k5, k6, k7: self.k7, gamma: self.gamma }
+    }
+
+    /// The two gains that play the parts of k5 and k6 for `law` ([`AttitudeParams::gains_for`]).
+    pub fn primary(&self, law: Option<LawKind>) -> [f64; 2] {
+        match law {
+            Some(LawKind::Se3) => self.peers.se3,
+            Some(LawKind::Px4) => self.peers.px4,
+            Some(LawKind::Indi) => self.peers.indi,
+            _ => [self.k5, self.k6],
+        }
     }
 }
 

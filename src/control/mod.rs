@@ -7,10 +7,11 @@ pub mod lyapunov;
 pub mod position;
 pub mod reference;
 
-pub use attitude::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput, AttitudeParams};
+pub use attitude::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput, AttitudeParams, PeerGains};
 pub use laws::generated;
 pub use laws::{
-    AttitudeGains, AttitudeLaw, BackstepLaw, CorrectedLaw, LagAwareLaw, LawKind, LawName, LawProperties, PaperLaw,
+    AttitudeGains, AttitudeLaw, BackstepLaw, CorrectedLaw, HoverAxis, IndiLaw, LagAwareLaw, LawKind, LawName,
+    LawProperties, PaperLaw, Px4Law, Se3Law,
 };
 pub use position::{
     PositionCommand, PositionControl, PositionController, PositionInput, PositionParams, choose_sign, desired_attitude,

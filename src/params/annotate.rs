@@ -17,13 +17,23 @@ pub fn annotated(text: &str, origin: &str, edits: &[(Override, String)]) -> Resu
         // An override displays as its line in the file: "table.key = value".
         let line = o.to_string();
         let (path, value) = line.split_once(" = ").ok_or_else(|| parse(format!("override {line:?} has no value")))?;
-        let (table, key) = path.split_once('.').ok_or_else(|| parse(format!("override {line:?} has no table")))?;
+        let (table, key) = path.rsplit_once('.').ok_or_else(|| parse(format!("override {line:?} has no table")))?;
         let mut value: Value =
             value.parse().map_err(|e: toml_edit::TomlError| parse(format!("override {line:?}: {e}")))?;
-        let t = doc
-            .get_mut(table)
+        // The top table must be in the file; a sub-table (a peer law's
+        // gains, `[attitude_control.se3]`) is added when it is not.
+        let mut segments = table.split('.');
+        let top = segments.next().unwrap_or(table);
+        let mut t = doc
+            .get_mut(top)
             .and_then(Item::as_table_mut)
-            .ok_or_else(|| parse(format!("no [{table}] table to write {key} into")))?;
+            .ok_or_else(|| parse(format!("no [{top}] table to write {key} into")))?;
+        for sub in segments {
+            if t.get(sub).is_none() {
+                t[sub] = toml_edit::table();
+            }
+            t = t.get_mut(sub).and_then(Item::as_table_mut).ok_or_else(|| parse(format!("{table} is not a table")))?;
+        }
         let old = t.get(key).and_then(Item::as_value);
         let old_value = old.map(|v| v.clone().decorated("", "").to_string());
         let old_comment = old

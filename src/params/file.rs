@@ -228,6 +228,51 @@ pub struct AttitudeControlFile {
     /// weight of z3; default [`crate::control::laws::DEFAULT_GAMMA`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gamma: Option<f64>,
+    /// `[attitude_control.se3]`: the SE(3) law's gains (default: its hand gains).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub se3: Option<Se3GainsFile>,
+    /// `[attitude_control.px4]`: PX4's gains (default: PX4's defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub px4: Option<Px4GainsFile>,
+    /// `[attitude_control.indi]`: INDI's gains (default: its hand gains).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub indi: Option<IndiGainsFile>,
+}
+
+/// `[attitude_control.se3]`: the gains of `law = "se3"`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Se3GainsFile {
+    /// k_R (1/s^2); default the law's hand gain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_r: Option<f64>,
+    /// k_w (1/s); default the law's hand gain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_w: Option<f64>,
+}
+
+/// `[attitude_control.px4]`: the gains of `law = "px4"`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Px4GainsFile {
+    /// MC_ROLL_P = MC_PITCH_P (1/s); default the law's hand gain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_p: Option<f64>,
+    /// MC_ROLLRATE_P = MC_PITCHRATE_P (normalised torque per rad/s); default the law's hand gain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollrate_p: Option<f64>,
+}
+
+/// `[attitude_control.indi]`: the gains of `law = "indi"`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IndiGainsFile {
+    /// k_att (1/s^2); default the law's hand gain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_att: Option<f64>,
+    /// k_rate (1/s); default the law's hand gain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_rate: Option<f64>,
 }
 
 /// Allocation settings.

@@ -15,6 +15,9 @@ pub enum Override {
     K5(f64),
     /// `attitude_control.k6`.
     K6(f64),
+    /// One of a peer law's two gains, `attitude_control.<law>.<name>`
+    /// (index 0 plays the part of k5, 1 of k6: [`Override::primary`]).
+    PeerGain(LawKind, usize, f64),
     /// `attitude_control.k7`.
     K7(f64),
     /// `attitude_control.gamma`.
@@ -46,12 +49,43 @@ pub enum Override {
 }
 
 impl Override {
+    /// The override of gain `i` (0: the one in k5's place, 1: k6's) of
+    /// `law`: `k5`/`k6` for the backstepping laws and a user's design
+    /// (`None`), the law's own table for a peer law.
+    pub fn primary(law: Option<LawKind>, i: usize, value: f64) -> Override {
+        match law {
+            Some(l) if !l.backstepping() => Override::PeerGain(l, i, value),
+            _ if i == 0 => Override::K5(value),
+            _ => Override::K6(value),
+        }
+    }
+
     /// Write this value into `file`.
     pub fn apply(&self, file: &mut ScenarioFile) {
         match *self {
             Override::Law(l) => file.attitude_control.law = l,
             Override::K5(k) => file.attitude_control.k5 = k,
             Override::K6(k) => file.attitude_control.k6 = k,
+            Override::PeerGain(law, i, k) => {
+                let ac = &mut file.attitude_control;
+                let first = i == 0;
+                match law {
+                    LawKind::Se3 => {
+                        let g = ac.se3.get_or_insert_with(Default::default);
+                        *(if first { &mut g.k_r } else { &mut g.k_w }) = Some(k);
+                    }
+                    LawKind::Px4 => {
+                        let g = ac.px4.get_or_insert_with(Default::default);
+                        *(if first { &mut g.roll_p } else { &mut g.rollrate_p }) = Some(k);
+                    }
+                    LawKind::Indi => {
+                        let g = ac.indi.get_or_insert_with(Default::default);
+                        *(if first { &mut g.k_att } else { &mut g.k_rate }) = Some(k);
+                    }
+                    // Override::primary never makes one for another law.
+                    _ => {}
+                }
+            }
             Override::K7(k) => file.attitude_control.k7 = Some(k),
             Override::Gamma(g) => file.attitude_control.gamma = Some(g),
             Override::K1(k) => file.position_control.k1 = k,
@@ -77,6 +111,9 @@ impl std::fmt::Display for Override {
             Override::Law(l) => write!(f, "attitude_control.law = {:?}", l.name()),
             Override::K5(k) => write!(f, "attitude_control.k5 = {k}"),
             Override::K6(k) => write!(f, "attitude_control.k6 = {k}"),
+            Override::PeerGain(law, i, k) => {
+                write!(f, "attitude_control.{}.{} = {k}", law.name(), law.gain_names()[(*i).min(1)])
+            }
             Override::K7(k) => write!(f, "attitude_control.k7 = {k}"),
             Override::Gamma(g) => write!(f, "attitude_control.gamma = {g}"),
             Override::K1(k) => write!(f, "position_control.k1 = {k}"),

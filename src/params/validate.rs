@@ -125,6 +125,33 @@ pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, C
         k6: gain("attitude_control.k6", ac.k6)?,
         k7: gain("attitude_control.k7", ac.k7.unwrap_or(crate::control::laws::DEFAULT_K7))?,
         gamma: gain("attitude_control.gamma", ac.gamma.unwrap_or(crate::control::laws::DEFAULT_GAMMA))?,
+        peers: {
+            let d = crate::control::PeerGains::default();
+            let pair = |law: &str,
+                        names: [&str; 2],
+                        given: [Option<f64>; 2],
+                        hand: [f64; 2]|
+             -> Result<[f64; 2], ConfigError> {
+                Ok([
+                    gain(&format!("attitude_control.{law}.{}", names[0]), given[0].unwrap_or(hand[0]))?,
+                    gain(&format!("attitude_control.{law}.{}", names[1]), given[1].unwrap_or(hand[1]))?,
+                ])
+            };
+            crate::control::PeerGains {
+                se3: match &ac.se3 {
+                    Some(g) => pair("se3", ["k_r", "k_w"], [g.k_r, g.k_w], d.se3)?,
+                    None => d.se3,
+                },
+                px4: match &ac.px4 {
+                    Some(g) => pair("px4", ["roll_p", "rollrate_p"], [g.roll_p, g.rollrate_p], d.px4)?,
+                    None => d.px4,
+                },
+                indi: match &ac.indi {
+                    Some(g) => pair("indi", ["k_att", "k_rate"], [g.k_att, g.k_rate], d.indi)?,
+                    None => d.indi,
+                },
+            }
+        },
     };
     let al = &file.allocation;
     let allocation = AllocationParams {

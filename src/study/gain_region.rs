@@ -150,6 +150,20 @@ pub struct Sweep {
     pub cells: Vec<Cell>,
 }
 
+/// The sweep's k5 and k6 ranges for `law`: the scenario's `[gain_region]`
+/// ranges for the backstepping laws (and a user's design, `None`); for a
+/// peer law the same factors about its own hand gains as those ranges span
+/// about the paper's k5 = 12, k6 = 4.
+pub fn law_ranges(g: &crate::params::GainRegionParams, law: Option<LawKind>) -> ([f64; 2], [f64; 2]) {
+    match law {
+        Some(l) if !l.backstepping() => {
+            let ([h5, h6], [p5, p6]) = (l.hand_gains(), LawKind::Corrected.hand_gains());
+            ([g.k5_range[0] * h5 / p5, g.k5_range[1] * h5 / p5], [g.k6_range[0] * h6 / p6, g.k6_range[1] * h6 / p6])
+        }
+        _ => (g.k5_range, g.k6_range),
+    }
+}
+
 /// `n` log-spaced points over `[lo, hi]`.
 pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     (0..n).map(|i| (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / (n - 1) as f64).exp()).collect()
@@ -194,7 +208,7 @@ fn fly<D: AttitudeDesign>(
     // The law is made for the motor lag it assumes; the plant flies the cell's.
     let mut assumed = sc.vehicle().clone();
     assumed.tau_m = assumed_tau_m;
-    let law = design.controller(&sc.attitude().gains(), &assumed);
+    let law = design.controller(&sc.attitude().gains_for(design.builtin()), &assumed);
     let dt = sc.sim().control_dt();
     let horizon_steps = (sc.gain_region().horizon / dt).round() as u64;
     // The hover attitude the position controller will ask for at this heading.
@@ -213,7 +227,7 @@ fn fly<D: AttitudeDesign>(
         .steps(horizon_steps)
         .initial_state(state)
         .build();
-    let (k5, k6, label) = (sc.attitude().k5, sc.attitude().k6, ic.label);
+    let ([k5, k6], label) = (sc.attitude().primary(design.builtin()), ic.label);
     let mut sim = build.map_err(|source| StudyError::Cell { k5, k6, label, source })?;
     let n = sim.n_rotors() as f64;
     let (wmin, wmax) = (sc.vehicle().speed_min, sc.vehicle().speed_max);
@@ -261,9 +275,15 @@ fn fly<D: AttitudeDesign>(
 /// The stability margins of `law` at the scenario's gains with motor lag
 /// `tau_m` (s), per principal axis (src/study/margins.rs).
 pub fn scenario_margins(scenario: &Scenario, law: LawKind, tau_m: f64) -> [crate::study::margins::Margins; 3] {
-    let j = scenario.vehicle().inertia.symmetric_eigenvalues();
     let h = scenario.sim().control_dt();
-    crate::study::margins::margins(law, [j[0], j[1], j[2]], &scenario.attitude().gains(), tau_m, tau_m, h)
+    crate::study::margins::margins(
+        law,
+        crate::study::linear::hover_axes(scenario.vehicle()),
+        &scenario.attitude().gains_for(Some(law)),
+        tau_m,
+        tau_m,
+        h,
+    )
 }
 
 /// Run the sweep of the scenario's `[gain_region]` for the controllers
@@ -294,19 +314,21 @@ pub fn sweep_mismatched<D: AttitudeDesign>(
     let law = LawName::of_design(design).map_err(StudyError::Search)?;
     let g = scenario.gain_region();
     let base = scenario.with(&[Override::TauM(tau_m)])?;
-    let k5s = log_grid(g.k5_range[0], g.k5_range[1], g.k5_points);
-    let k6s = log_grid(g.k6_range[0], g.k6_range[1], g.k6_points);
+    let (k5_range, k6_range) = law_ranges(g, design.builtin());
+    let k5s = log_grid(k5_range[0], k5_range[1], g.k5_points);
+    let k6s = log_grid(k6_range[0], k6_range[1], g.k6_points);
     let ics = initial_conditions(g.initial_conditions, g.seed);
-    let j = scenario.vehicle().inertia.symmetric_eigenvalues();
+    let axes = linear::hover_axes(scenario.vehicle());
     let h = scenario.sim().control_dt();
     let grid: Vec<(f64, f64)> = k6s.iter().flat_map(|&k6| k5s.iter().map(move |&k5| (k5, k6))).collect();
     let cells = grid
         .par_iter()
         .map(|&(k5, k6)| -> Result<Cell, StudyError> {
-            let gains = crate::control::AttitudeGains { k5, k6, ..scenario.attitude().gains() };
+            let gains = crate::control::AttitudeGains { k5, k6, ..scenario.attitude().gains_for(design.builtin()) };
             let lin: LinearCell =
-                linear::analyse_mismatched(design.linearisation(), [j[0], j[1], j[2]], &gains, assumed_tau_m, tau_m, h);
-            let cell = base.with(&[Override::K5(k5), Override::K6(k6)])?;
+                linear::analyse_mismatched(design.linearisation(), axes, &gains, assumed_tau_m, tau_m, h);
+            let cell =
+                base.with(&[Override::primary(design.builtin(), 0, k5), Override::primary(design.builtin(), 1, k6)])?;
             let runs = ics
                 .iter()
                 .enumerate()

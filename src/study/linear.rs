@@ -41,10 +41,28 @@ impl LinearCell {
     }
 }
 
+/// One principal axis of the vehicle about hover, as a law's linearisation
+/// sees it ([`crate::control::LawProperties::hover_feedback`]).
+pub use crate::control::laws::HoverAxis;
+
+/// The three principal axes of `vehicle` ([`HoverAxis`]): the principal
+/// inertias, each with the body axis its principal direction lies closest
+/// to and that axis's unit of normalised torque ([`crate::control::laws::px4::torque_unit`]).
+pub fn hover_axes(vehicle: &crate::plant::Vehicle) -> [HoverAxis; 3] {
+    let e = vehicle.inertia.symmetric_eigen();
+    let unit = crate::control::laws::px4::torque_unit(vehicle.geometry.mixer(), vehicle.speed_max);
+    // In the order of `symmetric_eigenvalues`, which the studies used before.
+    [0usize, 1, 2].map(|i| {
+        let v = e.eigenvectors.column(i);
+        let body = (0..3).max_by(|&a, &b| v[a].abs().total_cmp(&v[b].abs())).unwrap_or(0);
+        HoverAxis { j: e.eigenvalues[i], body, torque_unit: unit[body] }
+    })
+}
+
 /// The linear feedback `u = F [theta, w, tau_a]` of one axis: the law's
 /// own ([`LawKind::hover_feedback`]).
-pub(crate) fn feedback(law: LawKind, j: f64, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
-    law.hover_feedback(j, g, tau_m)
+pub(crate) fn feedback(law: LawKind, axis: HoverAxis, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
+    law.hover_feedback(&axis, g, tau_m)
 }
 
 /// The exact zero-order-hold discretisation `x[k+1] = Phi x[k] + Gamma u[k]`
@@ -80,21 +98,21 @@ pub fn effective_tau(tau_m: f64, h: f64) -> f64 {
 
 /// The feedback of one axis as the simulator applies it (the lag-aware
 /// law's rate converted with [`effective_tau`]).
-pub(crate) fn sampled_feedback(law: LawKind, j: f64, g: &AttitudeGains, assumed: f64, h: f64) -> Vector3<f64> {
+pub(crate) fn sampled_feedback(law: LawKind, axis: HoverAxis, g: &AttitudeGains, assumed: f64, h: f64) -> Vector3<f64> {
     if law.commands_rates() && assumed > 0.0 {
-        let f = feedback(law, j, g, assumed);
+        let f = feedback(law, axis, g, assumed);
         // feedback() is tau_m * a (+ e_tau); the simulator uses tau_eff.
         let k = effective_tau(assumed, h) / assumed;
         Vector3::new(f.x * k, f.y * k, 1.0 + (f.z - 1.0) * k)
     } else {
-        feedback(law, j, g, assumed)
+        feedback(law, axis, g, assumed)
     }
 }
 
 /// Closed-loop matrix of one axis: the law made for lag `assumed`, the plant's lag `tau_m`.
-fn closed_loop(law: LawKind, j: f64, g: &AttitudeGains, assumed: f64, tau_m: f64, h: f64) -> Matrix3<f64> {
-    let f = sampled_feedback(law, j, g, assumed, h);
-    let (phi, gamma) = plant_zoh(j, tau_m, h);
+fn closed_loop(law: LawKind, axis: HoverAxis, g: &AttitudeGains, assumed: f64, tau_m: f64, h: f64) -> Matrix3<f64> {
+    let f = sampled_feedback(law, axis, g, assumed, h);
+    let (phi, gamma) = plant_zoh(axis.j, tau_m, h);
     phi + gamma * f.transpose()
 }
 
@@ -102,26 +120,26 @@ fn closed_loop(law: LawKind, j: f64, g: &AttitudeGains, assumed: f64, tau_m: f64
 /// about hover) with motor lag `tau_m` (s), control period `h` (s) and
 /// principal inertias `j` (kg m^2).
 pub fn analyse(j: [f64; 3], k5: f64, k6: f64, tau_m: f64, h: f64) -> LinearCell {
-    analyse_law(LawKind::Corrected, j, &AttitudeGains::new(k5, k6), tau_m, h)
+    analyse_law(LawKind::Corrected, j.map(HoverAxis::from), &AttitudeGains::new(k5, k6), tau_m, h)
 }
 
 /// Analyse `law` with `gains` (the lag-aware law's k7 and gamma included).
-pub fn analyse_law(law: LawKind, j: [f64; 3], gains: &AttitudeGains, tau_m: f64, h: f64) -> LinearCell {
-    analyse_mismatched(law, j, gains, tau_m, tau_m, h)
+pub fn analyse_law(law: LawKind, axes: [HoverAxis; 3], gains: &AttitudeGains, tau_m: f64, h: f64) -> LinearCell {
+    analyse_mismatched(law, axes, gains, tau_m, tau_m, h)
 }
 
 /// [`analyse_law`] with the law made for motor lag `assumed` (s) and the plant's `tau_m`.
 pub fn analyse_mismatched(
     law: LawKind,
-    j: [f64; 3],
+    axes: [HoverAxis; 3],
     gains: &AttitudeGains,
     assumed: f64,
     tau_m: f64,
     h: f64,
 ) -> LinearCell {
     let mut rho: f64 = 0.0;
-    for ji in j {
-        let a = closed_loop(law, ji, gains, assumed, tau_m, h);
+    for axis in axes {
+        let a = closed_loop(law, axis, gains, assumed, tau_m, h);
         let r = a.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
         rho = rho.max(r);
     }
@@ -131,6 +149,21 @@ pub fn analyse_mismatched(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The axes carry the very inertias the studies took before, and PX4's units.
+    #[test]
+    fn hover_axes_are_the_principal_axes() {
+        let v = crate::params::Scenario::paper().vehicle().clone();
+        let (axes, j) = (hover_axes(&v), v.inertia.symmetric_eigenvalues());
+        for i in 0..3 {
+            assert_eq!(axes[i].j.to_bits(), j[i].to_bits());
+        }
+        let mut body: Vec<usize> = axes.iter().map(|a| a.body).collect();
+        body.sort();
+        assert_eq!(body, [0, 1, 2]);
+        let yaw = axes.iter().find(|a| a.body == 2).unwrap();
+        assert!((yaw.torque_unit - 7.6e-6 * (7000f64 * std::f64::consts::PI / 30.0).powi(2)).abs() < 1e-9);
+    }
 
     /// Without lag and at a fast sampling rate the discrete poles approach
     /// the continuous ones, roots of j s^2 + K_d s + K_p.
@@ -162,9 +195,9 @@ mod tests {
     fn lag_aware_linearisation() {
         let j = [0.0226, 0.0222, 0.0376];
         let g = AttitudeGains::new(12.0, 4.0);
-        let a = analyse_law(LawKind::LagAware, j, &g, 0.0, 1e-3);
+        let a = analyse_law(LawKind::LagAware, j.map(HoverAxis::from), &g, 0.0, 1e-3);
         assert_eq!(a, analyse(j, 12.0, 4.0, 0.0, 1e-3));
         assert!(!analyse(j, 12.0, 4.0, 0.5, 1e-3).stable());
-        assert!(analyse_law(LawKind::LagAware, j, &g, 0.5, 1e-3).stable());
+        assert!(analyse_law(LawKind::LagAware, j.map(HoverAxis::from), &g, 0.5, 1e-3).stable());
     }
 }

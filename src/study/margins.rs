@@ -20,7 +20,7 @@
 
 use nalgebra::{Complex, Matrix3, Vector3};
 
-use super::linear::{plant_zoh, sampled_feedback};
+use super::linear::{HoverAxis, plant_zoh, sampled_feedback};
 use crate::control::{AttitudeGains, LawKind};
 
 /// The margins of one axis.
@@ -60,9 +60,17 @@ fn loop_gain(phi: &Matrix3<f64>, gamma: &Vector3<f64>, f: &Vector3<f64>, w: f64,
 
 /// Margins of one axis (inertia `j`) of `law` with `gains`, made for motor
 /// lag `assumed` (s) on a plant with lag `tau_m` (s), control period `h` (s).
-pub fn axis_margins(law: LawKind, j: f64, gains: &AttitudeGains, assumed: f64, tau_m: f64, h: f64) -> Margins {
-    let f = sampled_feedback(law, j, gains, assumed, h);
-    let (phi, gamma) = plant_zoh(j, tau_m, h);
+pub fn axis_margins(
+    law: LawKind,
+    axis: impl Into<HoverAxis>,
+    gains: &AttitudeGains,
+    assumed: f64,
+    tau_m: f64,
+    h: f64,
+) -> Margins {
+    let axis = axis.into();
+    let f = sampled_feedback(law, axis, gains, assumed, h);
+    let (phi, gamma) = plant_zoh(axis.j, tau_m, h);
     let l = |w: f64| loop_gain(&phi, &gamma, &f, w, h);
     let w_high = std::f64::consts::PI / h * (1.0 - 1e-9);
     let grid: Vec<f64> = (0..GRID).map(|k| W_LOW * (w_high / W_LOW).powf(k as f64 / (GRID - 1) as f64)).collect();
@@ -166,18 +174,34 @@ pub fn axis_margins(law: LawKind, j: f64, gains: &AttitudeGains, assumed: f64, t
     }
 }
 
-/// Margins of the three axes (principal inertias `j`, kg m^2).
-pub fn margins(law: LawKind, j: [f64; 3], gains: &AttitudeGains, assumed: f64, tau_m: f64, h: f64) -> [Margins; 3] {
-    j.map(|ji| axis_margins(law, ji, gains, assumed, tau_m, h))
+/// Margins of the three principal axes ([`crate::study::linear::hover_axes`]).
+pub fn margins(
+    law: LawKind,
+    axes: [HoverAxis; 3],
+    gains: &AttitudeGains,
+    assumed: f64,
+    tau_m: f64,
+    h: f64,
+) -> [Margins; 3] {
+    axes.map(|a| axis_margins(law, a, gains, assumed, tau_m, h))
 }
 
 /// The spectral radius of one axis's closed loop with a transport delay of
 /// `delay` (s) in the actuator path (`d` whole periods and a fraction `f`):
 /// `x[k+1] = Phi x[k] + Gamma_1 u[k-d-1] + Gamma_2 u[k-d]`, exact for the
 /// zero-order hold. A delay below the delay margin keeps it below 1.
-pub fn delayed_spectral_radius(law: LawKind, j: f64, gains: &AttitudeGains, tau_m: f64, h: f64, delay: f64) -> f64 {
+pub fn delayed_spectral_radius(
+    law: LawKind,
+    axis: impl Into<HoverAxis>,
+    gains: &AttitudeGains,
+    tau_m: f64,
+    h: f64,
+    delay: f64,
+) -> f64 {
     use nalgebra::DMatrix;
-    let f = sampled_feedback(law, j, gains, tau_m, h);
+    let axis = axis.into();
+    let j = axis.j;
+    let f = sampled_feedback(law, axis, gains, tau_m, h);
     let steps = (delay / h).floor();
     let (d, frac) = (steps as usize, delay / h - steps);
     let (phi, g_full) = plant_zoh(j, tau_m, h);

@@ -204,7 +204,7 @@ fn fly<D: AttitudeDesign>(
         rotor_rpm_range: [f64::INFINITY, f64::NEG_INFINITY],
         thrust_range: [f64::INFINITY, f64::NEG_INFINITY],
     };
-    let law = design.controller(&scenario.attitude().gains(), scenario.vehicle());
+    let law = design.controller(&scenario.attitude().gains_for(design.builtin()), scenario.vehicle());
     let mut sim = scenario
         .run_builder(speed)?
         .attitude(law)

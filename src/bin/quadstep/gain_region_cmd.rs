@@ -18,7 +18,7 @@ pub struct GainRegionArgs {
     #[command(flatten)]
     pub config: ConfigArg,
     /// Attitude laws, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = LawKind::ALL)]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = LawKind::BACKSTEPPING)]
     pub laws: Vec<LawKind>,
     /// Output directory.
     #[arg(long, default_value = "reports/gain-region")]

@@ -22,7 +22,7 @@ pub struct MonteCarloArgs {
     #[arg(long)]
     pub runs: Option<usize>,
     /// Attitude laws, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = LawKind::ALL)]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = LawKind::BACKSTEPPING)]
     pub laws: Vec<LawKind>,
     /// Output directory of the report [default: reports/monte-carlo], or of
     /// the shard files with --shard [default: shards].

@@ -226,7 +226,7 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
     let e = &a.effort;
     // The tuned file is the input's own text edited: refuse text that cannot be edited before any work.
     let probe: Vec<_> =
-        options.ranges.iter().map(|r| (r.gain.set(r.gain.value(&space.scenario)), String::new())).collect();
+        options.ranges.iter().map(|r| (r.gain.set(r.gain.value(&space.scenario), space.law), String::new())).collect();
     quadstep::params::annotate::annotated(&text, &origin, &probe)?;
     let mut inputs = a.config.inputs();
     inputs.extend(a.spec.as_deref());

@@ -348,7 +348,7 @@ pub struct ReportArgs {
     #[command(flatten)]
     pub spec: SpecArg,
     /// Attitude laws, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = LawKind::ALL)]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = LawKind::BACKSTEPPING)]
     pub laws: Vec<LawKind>,
     /// Allocators, comma separated: each law is verified with each, on the same samples.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [AllocatorKind::Exact, AllocatorKind::ExactWls, AllocatorKind::Clip, AllocatorKind::Px4])]

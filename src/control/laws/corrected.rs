@@ -15,4 +15,9 @@ emitted_law!(
 );
 
 /// Hover linearisation: the backstepping default (derivation F1, C2).
-impl LawProperties for CorrectedLaw {}
+impl LawProperties for CorrectedLaw {
+    const BACKSTEPPING: bool = true;
+    fn as_backstep(&self) -> Option<&dyn super::BackstepLaw> {
+        Some(self)
+    }
+}

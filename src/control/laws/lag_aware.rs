@@ -99,6 +99,11 @@ impl LagAwareLaw {
 impl LawProperties for LagAwareLaw {
     const EXTRA_GAINS: &'static [&'static str] = &["k7", "gamma"];
     const COMMANDS_RATES: bool = true;
+    const BACKSTEPPING: bool = true;
+
+    fn as_backstep(&self) -> Option<&dyn BackstepLaw> {
+        Some(self)
+    }
 
     /// With motor lag `tau_m > 0` the law commands the torque rate
     /// `nu = tau_des_dot - z2 / gamma - k7 z3` through the lag, i.e. the
@@ -108,7 +113,8 @@ impl LawProperties for LagAwareLaw {
     /// a_tau]` with `a_theta = -k5 / (2 gamma) - k7 K_p`, `a_w = -K_p - 1 /
     /// gamma - k7 K_d`, `a_tau = -K_d / j - k7`. Without lag it flies the
     /// corrected law.
-    fn hover_feedback(j: f64, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
+    fn hover_feedback(axis: &super::HoverAxis, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
+        let j = axis.j;
         if tau_m <= 0.0 {
             return super::backstep_hover_feedback(j, g);
         }

@@ -31,8 +31,11 @@ use crate::plant::Vehicle;
 use crate::quat::Quat;
 
 pub use corrected::CorrectedLaw;
+pub use indi::{INDI_CUTOFF_HZ, IndiLaw};
 pub use lag_aware::LagAwareLaw;
 pub use paper::PaperLaw;
+pub use px4::Px4Law;
+pub use se3::Se3Law;
 
 /// The lag-aware law's default k7 (1/s): z3 decays at 1/(10 ms) while the
 /// command is attainable. Chosen on two measures, with the simulator's
@@ -80,15 +83,51 @@ pub trait LawProperties {
     /// Whether it commands a torque rate through the rotor lag, which the
     /// simulator converts with the sampled-data `tau_eff` (derivation L4).
     const COMMANDS_RATES: bool = false;
+    /// Whether it is a law of the paper's backstepping family (with alpha1,
+    /// tau_b and V2: [`BackstepLaw`]).
+    const BACKSTEPPING: bool = false;
+    /// The names of its two gains that play the parts of k5 and k6, as
+    /// reports and its table of the scenario file write them.
+    const GAIN_NAMES: [&'static str; 2] = ["k5", "k6"];
+    /// Their units.
+    const GAIN_UNITS: [&'static str; 2] = ["-", "-"];
+    /// Its hand gains (the defaults a scenario file may leave out; the
+    /// paper's Table 2 for the backstepping laws).
+    const HAND_GAINS: [f64; 2] = [12.0, 4.0];
 
-    /// One body axis (inertia `j`, kg m^2) of its linearisation about hover
+    /// The law as a backstepping law, if it is one.
+    fn as_backstep(&self) -> Option<&dyn BackstepLaw> {
+        None
+    }
+
+    /// One principal axis (`axis`: inertia, body axis, torque unit) of its linearisation about hover
     /// with `q_d` = the reference attitude, for a motor lag `tau_m` (s; 0:
     /// none) it is made for: the feedback `u = F [theta, w, tau_a]` of the
     /// rotor command `u` on the angle, the rate and the delivered torque.
     /// The default is the backstepping laws' `u = -K_p theta - K_d w` with
     /// `K_p = (1/2 + k5 k6) / 2`, `K_d = k6 + k5 j / 2` (derivation F1, C2).
-    fn hover_feedback(j: f64, g: &AttitudeGains, _tau_m: f64) -> Vector3<f64> {
-        backstep_hover_feedback(j, g)
+    fn hover_feedback(axis: &HoverAxis, g: &AttitudeGains, _tau_m: f64) -> Vector3<f64> {
+        backstep_hover_feedback(axis.j, g)
+    }
+}
+
+/// One principal axis of a vehicle about hover, as a law's linearisation
+/// sees it ([`LawProperties::hover_feedback`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoverAxis {
+    /// Its principal inertia (kg m^2).
+    pub j: f64,
+    /// The body axis it lies closest to (0 roll, 1 pitch, 2 yaw).
+    pub body: usize,
+    /// The torque of PX4's unit of normalised torque about it (N m; NaN when unknown).
+    pub torque_unit: f64,
+}
+
+impl From<f64> for HoverAxis {
+    /// A roll-like axis of inertia `j` with no torque unit (enough for every
+    /// law but PX4's, whose linearisation is then NaN).
+    fn from(j: f64) -> Self {
+        Self { j, body: 0, torque_unit: f64::NAN }
     }
 }
 
@@ -214,9 +253,13 @@ macro_rules! emitted_law {
 
 // After emitted_law!, which paper.rs and corrected.rs use.
 mod corrected;
+pub mod filter;
 pub mod generated;
+mod indi;
 mod lag_aware;
 mod paper;
+pub mod px4;
+mod se3;
 
 /// The table of built-in laws: `Variant = "name" => Type`, with the
 /// variant's doc. It makes [`LawKind`] (serde and clap spell it `name`),
@@ -254,6 +297,34 @@ macro_rules! builtin_laws {
                 }
             }
 
+            /// The names of its two gains in the places of k5, k6 ([`LawProperties::GAIN_NAMES`]).
+            pub fn gain_names(self) -> [&'static str; 2] {
+                match self {
+                    $(LawKind::$kind => <$law as LawProperties>::GAIN_NAMES,)+
+                }
+            }
+
+            /// Their units ([`LawProperties::GAIN_UNITS`]).
+            pub fn gain_units(self) -> [&'static str; 2] {
+                match self {
+                    $(LawKind::$kind => <$law as LawProperties>::GAIN_UNITS,)+
+                }
+            }
+
+            /// Its hand gains ([`LawProperties::HAND_GAINS`]).
+            pub fn hand_gains(self) -> [f64; 2] {
+                match self {
+                    $(LawKind::$kind => <$law as LawProperties>::HAND_GAINS,)+
+                }
+            }
+
+            /// Whether it is a law of the paper's backstepping family ([`LawProperties::BACKSTEPPING`]).
+            pub fn backstepping(self) -> bool {
+                match self {
+                    $(LawKind::$kind => <$law as LawProperties>::BACKSTEPPING,)+
+                }
+            }
+
             /// Whether it commands torque rates ([`LawProperties::COMMANDS_RATES`]).
             pub fn commands_rates(self) -> bool {
                 match self {
@@ -262,9 +333,9 @@ macro_rules! builtin_laws {
             }
 
             /// One axis of its hover linearisation ([`LawProperties::hover_feedback`]).
-            pub fn hover_feedback(self, j: f64, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
+            pub fn hover_feedback(self, axis: &HoverAxis, g: &AttitudeGains, tau_m: f64) -> Vector3<f64> {
                 match self {
-                    $(LawKind::$kind => <$law as LawProperties>::hover_feedback(j, g, tau_m),)+
+                    $(LawKind::$kind => <$law as LawProperties>::hover_feedback(axis, g, tau_m),)+
                 }
             }
         }
@@ -300,25 +371,12 @@ macro_rules! builtin_laws {
             }
         }
 
-        impl BackstepLaw for AttitudeLaw {
-            #[inline]
-            fn tau_b(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> Vector3<f64> {
+        impl AttitudeLaw {
+            /// The law as a backstepping law (alpha1, tau_b, V2), if it is one
+            /// ([`LawProperties::BACKSTEPPING`]).
+            pub fn backstep(&self) -> Option<&dyn BackstepLaw> {
                 match self {
-                    $(AttitudeLaw::$kind(l) => l.tau_b(q_b, w, q_d),)+
-                }
-            }
-
-            #[inline]
-            fn alpha1(&self, q_b: &Quat, q_d: &Quat) -> Vector3<f64> {
-                match self {
-                    $(AttitudeLaw::$kind(l) => l.alpha1(q_b, q_d),)+
-                }
-            }
-
-            #[inline]
-            fn inertia(&self) -> &[f64; 6] {
-                match self {
-                    $(AttitudeLaw::$kind(l) => l.inertia(),)+
+                    $(AttitudeLaw::$kind(l) => l.as_backstep(),)+
                 }
             }
         }
@@ -356,6 +414,20 @@ builtin_laws! {
     /// The corrected law with a third backstepping step through the rotor
     /// lag (negative V3_dot while the rotor command is attainable).
     LagAware = "lag-aware" => LagAwareLaw,
+    /// Geometric control on SO(3) (Lee, Leok, McClamroch 2010; RotorPy's SE3Control).
+    Se3 = "se3" => Se3Law,
+    /// PX4's cascaded attitude P and rate PID (mc_att_control, rate_control).
+    Px4 = "px4" => Px4Law,
+    /// Incremental nonlinear dynamic inversion (Smeur, Chu, de Croon 2016).
+    Indi = "indi" => IndiLaw,
+}
+
+impl LawKind {
+    /// The paper's backstepping family, the laws every study compares by
+    /// default (`--laws`); the peer laws fly where they are named.
+    pub const BACKSTEPPING: [LawKind; 3] = [LawKind::Paper, LawKind::Corrected, LawKind::LagAware];
+    /// The field's controllers beside the backstepping family.
+    pub const PEERS: [LawKind; 3] = [LawKind::Se3, LawKind::Px4, LawKind::Indi];
 }
 
 impl std::fmt::Display for LawKind {
@@ -461,22 +533,15 @@ impl AttitudeLaw {
         }
     }
 
-    /// The control torque tau_b (N m, body): [`BackstepLaw::tau_b`].
-    #[inline]
-    pub fn tau_b(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> Vector3<f64> {
-        BackstepLaw::tau_b(self, q_b, w, q_d)
-    }
-
-    /// The virtual control alpha1 (rad/s, body): [`BackstepLaw::alpha1`].
-    #[inline]
-    pub fn alpha1(&self, q_b: &Quat, q_d: &Quat) -> Vector3<f64> {
-        BackstepLaw::alpha1(self, q_b, q_d)
-    }
-
-    /// V2 (eq. 31): [`BackstepLaw::v2`].
-    #[inline]
-    pub fn v2(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> f64 {
-        BackstepLaw::v2(self, q_b, w, q_d)
+    /// What the peer laws read off the vehicle (its nominal mixer and top
+    /// rotor speed): INDI's torque from the measured rotor speeds, PX4's
+    /// unit of normalised torque. The other laws are returned as they are.
+    pub fn with_vehicle(self, vehicle: &Vehicle) -> Self {
+        match self {
+            AttitudeLaw::Indi(l) => AttitudeLaw::Indi(l.with_mixer(vehicle.geometry.mixer())),
+            AttitudeLaw::Px4(l) => AttitudeLaw::Px4(l.with_mixer(vehicle.geometry.mixer(), vehicle.speed_max)),
+            other => other,
+        }
     }
 }
 
@@ -496,12 +561,9 @@ impl AttitudeDesign for LawKind {
     }
 
     fn controller(&self, gains: &AttitudeGains, vehicle: &Vehicle) -> AttitudeLaw {
-        AttitudeLaw::new(*self, gains.k5, gains.k6, &vehicle.inertia).with_rotors(
-            gains.k7,
-            gains.gamma,
-            vehicle.geometry.mixer(),
-            vehicle.tau_m,
-        )
+        AttitudeLaw::new(*self, gains.k5, gains.k6, &vehicle.inertia)
+            .with_rotors(gains.k7, gains.gamma, vehicle.geometry.mixer(), vehicle.tau_m)
+            .with_vehicle(vehicle)
     }
 }
 
@@ -548,11 +610,11 @@ mod tests {
             let law = AttitudeLaw::new(kind, 12.0, 4.0, &j);
             for q_d in [quat::identity(), quat::from_axis_angle(&Vector3::new(0.2, -0.4, 1.0), 0.7)] {
                 for sign in [1.0, -1.0] {
-                    let t = law.tau_b(&(q_d * sign), &Vector3::zeros(), &(q_d * sign));
+                    let t = law.backstep().unwrap().tau_b(&(q_d * sign), &Vector3::zeros(), &(q_d * sign));
                     // z1 = 0 up to rounding of a unit-quaternion product (~1e-16),
                     // scaled by gains up to k5 k6 = 48: 1e-13 is the rounding bound.
                     assert!(t.norm() < 1e-13, "{kind:?}: {t}");
-                    assert!(law.v2(&(q_d * sign), &Vector3::zeros(), &(q_d * sign)).abs() < 1e-15);
+                    assert!(law.backstep().unwrap().v2(&(q_d * sign), &Vector3::zeros(), &(q_d * sign)).abs() < 1e-15);
                 }
             }
         }

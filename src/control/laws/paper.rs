@@ -14,4 +14,9 @@ emitted_law!(
 );
 
 /// Hover linearisation: the backstepping default (derivation F1, C2).
-impl LawProperties for PaperLaw {}
+impl LawProperties for PaperLaw {
+    const BACKSTEPPING: bool = true;
+    fn as_backstep(&self) -> Option<&dyn super::BackstepLaw> {
+        Some(self)
+    }
+}

@@ -357,7 +357,8 @@ impl Flight {
         state.q = Quat::new(x[0], x[1], x[2], e4);
         state.w = Vector3::new(x[3], x[4], x[5]);
         state.rotor = rotor;
-        let law = crate::control::AttitudeDesign::controller(&self.law, &self.sc.attitude().gains(), v);
+        let law =
+            crate::control::AttitudeDesign::controller(&self.law, &self.sc.attitude().gains_for(Some(self.law)), v);
         let mut sim = self
             .sc
             .run_builder_with(Hold(hold))

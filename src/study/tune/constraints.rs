@@ -47,10 +47,11 @@ pub struct MarginSummary {
 /// The worst margins of `law` at `scenario`'s gains and motor lag.
 pub fn margin_summary(scenario: &Scenario, law: LawKind) -> MarginSummary {
     let tau = scenario.vehicle().tau_m;
-    let j = scenario.vehicle().inertia.symmetric_eigenvalues();
     let h = scenario.sim().control_dt();
-    let gains = scenario.attitude().gains();
-    let stable = crate::study::linear::analyse_law(law, [j[0], j[1], j[2]], &gains, tau, h).stable();
+    let gains = scenario.attitude().gains_for(Some(law));
+    let stable =
+        crate::study::linear::analyse_law(law, crate::study::linear::hover_axes(scenario.vehicle()), &gains, tau, h)
+            .stable();
     let m = crate::study::gain_region::scenario_margins(scenario, law, tau);
     let low = |f: &dyn Fn(&crate::study::margins::Margins) -> f64| m.iter().map(f).fold(f64::INFINITY, f64::min);
     MarginSummary {

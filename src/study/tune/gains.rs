@@ -74,15 +74,16 @@ impl Gain {
         }
     }
 
-    /// The override that sets it to `v`.
-    pub fn set(self, v: f64) -> Override {
+    /// The override that sets it to `v` in a scenario of `law` (k5 and k6
+    /// are a peer law's own two gains: [`Override::primary`]).
+    pub fn set(self, v: f64, law: LawKind) -> Override {
         match self {
             Gain::K1 => Override::K1(v),
             Gain::K2 => Override::K2(v),
             Gain::K3 => Override::K3(v),
             Gain::K4 => Override::K4(v),
-            Gain::K5 => Override::K5(v),
-            Gain::K6 => Override::K6(v),
+            Gain::K5 => Override::primary(Some(law), 0, v),
+            Gain::K6 => Override::primary(Some(law), 1, v),
             Gain::K7 => Override::K7(v),
             Gain::Gamma => Override::Gamma(v),
         }
@@ -109,8 +110,8 @@ pub fn default_ranges(scenario: &Scenario, law: LawKind) -> Vec<GainRange> {
         .into_iter()
         .map(|gain| {
             let (lo, hi) = match gain {
-                Gain::K5 => (g.k5_range[0], g.k5_range[1]),
-                Gain::K6 => (g.k6_range[0], g.k6_range[1]),
+                Gain::K5 => crate::study::gain_region::law_ranges(g, Some(law)).0.into(),
+                Gain::K6 => crate::study::gain_region::law_ranges(g, Some(law)).1.into(),
                 Gain::K7 => (10.0, 1000.0),
                 Gain::Gamma => (0.1, 10.0),
                 _ => {

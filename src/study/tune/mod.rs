@@ -265,7 +265,7 @@ pub struct Tuned {
 impl Tuned {
     /// The overrides that write the best gains into a scenario.
     pub fn overrides(&self) -> Vec<Override> {
-        self.best.gains.iter().map(|(g, v)| g.set(*v)).collect()
+        self.best.gains.iter().map(|(g, v)| g.set(*v, self.law)).collect()
     }
 
     /// The note on every line a tune changes.
@@ -335,7 +335,8 @@ impl Tuner<'_> {
     /// Evaluate `gains` (aligned with the options' ranges); a candidate short
     /// of a margin is flown only if `always_fly`.
     fn evaluate(&self, gains: &[f64], always_fly: bool) -> Result<Evaluation, StudyError> {
-        let o: Vec<Override> = self.options.ranges.iter().zip(gains).map(|(r, &v)| r.gain.set(v)).collect();
+        let o: Vec<Override> =
+            self.options.ranges.iter().zip(gains).map(|(r, &v)| r.gain.set(v, self.space.law)).collect();
         let sc = self.space.scenario.with(&o)?;
         let margins = margin_summary(&sc, self.space.law);
         let c = &self.options.constraints;

@@ -118,8 +118,9 @@ impl<'a> Problem<'a> {
             match dim {
                 Dim::PsiDeg => o.push(Override::PsiDeg(*v)),
                 Dim::TauM => o.push(Override::TauM(*v)),
-                Dim::K5 => o.push(Override::K5(*v)),
-                Dim::K6 => o.push(Override::K6(*v)),
+                // A peer law's own two gains stand in k5's and k6's places.
+                Dim::K5 => o.push(Override::primary(Some(self.law), 0, *v)),
+                Dim::K6 => o.push(Override::primary(Some(self.law), 1, *v)),
                 Dim::ModelError => o.push(Override::ModelError(*v)),
                 Dim::MassError => o.push(Override::MassError(*v)),
                 _ => {}
@@ -443,8 +444,8 @@ pub fn nominal(scenario: &Scenario, dim: Dim) -> Option<f64> {
         Dim::PsiDeg => scenario.position().psi.to_degrees(),
         Dim::AttitudeErrorDeg | Dim::RateX | Dim::RateY | Dim::RateZ => 0.0,
         Dim::TauM => scenario.vehicle().tau_m,
-        Dim::K5 => scenario.attitude().k5,
-        Dim::K6 => scenario.attitude().k6,
+        Dim::K5 => scenario.attitude().gains().k5,
+        Dim::K6 => scenario.attitude().gains().k6,
         Dim::Speed => NOMINAL_SPEED,
         Dim::ModelError => scenario.model_error(),
         Dim::MassError => scenario.mass_error(),
