@@ -217,11 +217,11 @@ fn peer_laws_rest_at_the_equilibrium() {
             assert!(tau.norm() < 1e-9, "{kind}: {tau}");
         }
     }
-    let g = quadstep::control::AttitudeGains::new(544.0, 46.64);
+    let g = quadstep::control::AttitudeGains::new(310.0, 57.0);
     let axis = quadstep::study::linear::hover_axes(&v)[0];
     for kind in [LawKind::Se3, LawKind::Indi] {
         let f = kind.hover_feedback(&axis, &g, 0.02);
-        assert_eq!(f, Vector3::new(-axis.j * 544.0, -axis.j * 46.64, 0.0));
+        assert_eq!(f, Vector3::new(-axis.j * 310.0, -axis.j * 57.0, 0.0));
     }
     // PX4's linearisation is in physical units through the axis's torque unit.
     let f = LawKind::Px4.hover_feedback(&axis, &g, 0.02);

@@ -40,8 +40,20 @@ pub fn heat(svg: &mut Svg, ax: &Axes, s: &Sweep, value: &dyn Fn(&Cell) -> Option
 }
 
 fn figure(s: &Sweep, scenario: &Scenario) -> String {
-    let (k5, k6) = (scenario.attitude().k5, scenario.attitude().k6);
+    let [k5, k6] = scenario.attitude().primary(s.law.builtin());
     figure_marked(s, scenario, &format!("scenario ({k5}, {k6})"), &[])
+}
+
+/// The axis labels of a sweep of `law`: k5, k6, or a peer law's own two
+/// gains with their units.
+pub fn gain_axis_labels(law: &crate::control::LawName) -> [String; 2] {
+    match law.builtin() {
+        Some(l) if !l.backstepping() => {
+            let (n, u) = (l.gain_names(), l.gain_units());
+            [format!("{} ({})", n[0], u[0]), format!("{} ({})", n[1], u[1])]
+        }
+        _ => ["k5".into(), "k6".into()],
+    }
 }
 
 /// The heatmaps of one sweep with the scenario's (k5, k6) marked (labelled
@@ -75,9 +87,10 @@ pub fn figure_marked(s: &Sweep, scenario: &Scenario, label: &str, extra: &[(f64,
     svg.colour_scale(a1.left + pw + 8.0, a1.top, ph, (0.0, 1.0), "fraction converged", &blues);
     svg.colour_scale(a2.left + pw + 8.0, a2.top, ph, (0.0, tmax), "mean settling time (s)", &|t| blues(1.0 - t / tmax));
     let title = format!("{} law, tau_m = {} ms", s.law, s.tau_m * 1000.0);
-    svg.axes(&a1, &format!("{title}: fraction of initial conditions converged"), "k5", "k6");
-    svg.axes(&a2, &format!("mean settling time (darker = faster, max {tmax:.2} s)"), "k5", "k6");
-    let (k5p, k6p) = (scenario.attitude().k5, scenario.attitude().k6);
+    let [xl, yl] = gain_axis_labels(&s.law);
+    svg.axes(&a1, &format!("{title}: fraction of initial conditions converged"), &xl, &yl);
+    svg.axes(&a2, &format!("mean settling time (darker = faster, max {tmax:.2} s)"), &xl, &yl);
+    let [k5p, k6p] = scenario.attitude().primary(s.law.builtin());
     for ax in [&a1, &a2] {
         if k5p >= ax.x.0 && k5p <= ax.x.1 && k6p >= ax.y.0 && k6p <= ax.y.1 {
             svg.marker(ax, k5p, k6p, "#e08000", label);
@@ -194,11 +207,11 @@ pub fn render(scenario: &Scenario, study: &GainRegionStudy, command: &str) -> Re
     md.line(format_args!("| law | tau_m (ms) | cells where every IC converged | cells where every IC at psi = 0 converged | linearly stable cells | linear stable but not all converged | all converged but linear unstable | scenario gains ({}, {}): converged |\n|---|---|---|---|---|---|---|---|",
         scenario.attitude().k5,
         scenario.attitude().k6));
-    let (k5s, k6s) = (scenario.attitude().k5, scenario.attitude().k6);
     let zero = heading_zero_mask(scenario);
     for s in sweeps {
         let (a, b, c, d) = count_region(s);
         let z = s.cells.iter().filter(|c| c.converged_mask & zero == zero).count();
+        let [k5s, k6s] = scenario.attitude().primary(s.law.builtin());
         let paper = s
             .cells
             .iter()

@@ -297,7 +297,7 @@ pub fn render(
     for c in cases {
         let name = case_name(c);
         files.push(ReportFile::text(format!("{name}.toml"), c.tuned.scenario_file(input_text, input_origin, input)?));
-        let (k5i, k6i) = (input.attitude().k5, input.attitude().k6);
+        let [k5i, k6i] = input.attitude().primary(Some(c.tuned.law));
         files.push(ReportFile::text(
             format!("heatmap-{name}.svg"),
             super::gain_region::figure_marked(
@@ -396,7 +396,12 @@ fn markdown(
     }
     let better = cases.iter().filter(|c| c.verdict() == Verdict::TunedBetter).count();
     let worse = cases.iter().filter(|c| c.verdict() == Verdict::InputBetter).count();
-    md.line(format_args!("\nOn the held-out scenarios the tuned gains beat the input gains (k5 = {}, k6 = {}) in {better} of {} cases and \
+    let peers = if cases.iter().any(|c| !c.tuned.law.backstepping()) {
+        " for the backstepping laws; each peer law's own, in its section"
+    } else {
+        ""
+    };
+    md.line(format_args!("\nOn the held-out scenarios the tuned gains beat the input gains (k5 = {}, k6 = {}{peers}) in {better} of {} cases and \
          lose in {worse} (verdict: higher lowest normalised robustness with no more violations, or fewer violations with no \
          lower robustness).\n",
         input.attitude().k5,
@@ -407,7 +412,7 @@ fn markdown(
         .flat_map(|c| {
             c.at_edge()
                 .into_iter()
-                .map(move |g| format!("{} at {} ms: {}", c.tuned.law, fmt_ms(c.tuned.tau_m), g.name()))
+                .map(move |g| format!("{} at {} ms: {}", c.tuned.law, fmt_ms(c.tuned.tau_m), g.label(c.tuned.law)))
         })
         .collect();
     if !edges.is_empty() {
@@ -435,7 +440,7 @@ fn markdown(
             let at_edge = c.at_edge().contains(g);
             md.line(format_args!(
                 "| {} | {} | {} | {}{} |",
-                g.name(),
+                g.label(c.tuned.law),
                 r.map_or("-".into(), |r| format!("[{}, {}]", f(r.lo, 3), f(r.hi, 3))),
                 f(*vi, 4),
                 f(*vt, 4),
@@ -453,11 +458,12 @@ fn markdown(
             c.mc_input.runs_per_speed, c.mc_input.seed
         ));
         monte_carlo_rows(&mut md, c);
-        let (k5i, k6i) = (input.attitude().k5, input.attitude().k6);
-        let (k5t, k6t) = (c.tuned_scenario.attitude().k5, c.tuned_scenario.attitude().k6);
+        let [k5i, k6i] = input.attitude().primary(Some(c.tuned.law));
+        let [k5t, k6t] = c.tuned_scenario.attitude().primary(Some(c.tuned.law));
         let cell = |k5: f64, k6: f64| {
             nearest_cell(&c.sweep, k5, k6).map_or("outside the grid".to_string(), |(a, b, n, t)| {
-                format!("{n} of {t} initial conditions converge in the nearest cell (k5 = {a:.2}, k6 = {b:.2})")
+                let [n5, n6] = c.tuned.law.gain_names();
+                format!("{n} of {t} initial conditions converge in the nearest cell ({n5} = {a:.2}, {n6} = {b:.2})")
             })
         };
         md.line(format_args!(

@@ -416,15 +416,32 @@ fn overrides(
     if let Some(a) = allocator {
         o.push(Override::Allocator(a.parse().map_err(value_error)?));
     }
-    o.extend(k5.map(Override::K5));
-    o.extend(k6.map(Override::K6));
     o.extend(psi_deg.map(Override::PsiDeg));
     o.extend(tau_m.map(Override::TauM));
+    // k5 and k6 are the two gains in their places of the law flown: the
+    // backstepping laws' k5, k6, a peer law's own ([`Override::primary`]).
+    o.extend(k5.map(Override::K5));
+    o.extend(k6.map(Override::K6));
     Ok(o)
 }
 
+/// The scenario of `config` (or the paper's) with `o`; `K5` and `K6` go to
+/// the gains in k5's and k6's places of the law it then flies.
 fn scenario(config: Option<&str>, o: &[Override]) -> PyResult<Scenario> {
-    Scenario::configuration_or_paper(config.map(Path::new)).and_then(|s| s.with(o)).map_err(value_error)
+    let base = Scenario::configuration_or_paper(config.map(Path::new)).map_err(value_error)?;
+    let (gains, rest): (Vec<Override>, Vec<Override>) =
+        o.iter().partition(|x| matches!(x, Override::K5(_) | Override::K6(_)));
+    let sc = base.with(&rest).map_err(value_error)?;
+    let law = Some(sc.attitude().law);
+    let gains: Vec<Override> = gains
+        .into_iter()
+        .map(|x| match x {
+            Override::K5(k) => Override::primary(law, 0, k),
+            Override::K6(k) => Override::primary(law, 1, k),
+            other => other,
+        })
+        .collect();
+    sc.with(&gains).map_err(value_error)
 }
 
 /// One simulated run's samples, one row per control step.
@@ -451,6 +468,8 @@ struct TraceColumns {
 ///
 /// Fly the scenario's waypoint mission at `speed` (m/s) with run seed
 /// `seed`; `ideal` switches off model error, sensor noise and disturbances.
+/// `k5`, `k6` are the law's two gains in k5's and k6's places: a peer law's
+/// own (se3: k_r, k_w; px4: roll_p, rollrate_p; indi: k_att, k_rate).
 /// Returns a dict of numpy arrays, one row per control step: `t` (s), `r`,
 /// `v`, `r_d` (inertial, m, m/s), `q`, `q_d` ([q1 q2 q3 q4], scalar last),
 /// `w` (body, rad/s), `rotor`, `rotor_cmd` (rad/s), `phi_deg`, `f` (N), `tau`

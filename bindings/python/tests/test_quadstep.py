@@ -148,6 +148,18 @@ def test_simulate_returns_the_run_as_arrays():
         quadstep.simulate(2.0, law="pid")
 
 
+def test_the_peer_laws_fly_and_read_their_own_gains():
+    for law in ("se3", "px4", "indi"):
+        r = quadstep.simulate(1.0, seed=1, ideal=True, law=law)
+        assert r["outcome"] == "completed", law
+    # k5, k6 are a peer law's own two gains (se3: k_r, k_w).
+    a = quadstep.simulate(1.0, seed=1, ideal=True, law="se3")
+    b = quadstep.simulate(1.0, seed=1, ideal=True, law="se3", k5=300.0, k6=30.0)
+    assert not np.array_equal(a["phi_deg"], b["phi_deg"])
+    with pytest.raises(ValueError, match="attitude_control.se3.k_w"):
+        quadstep.simulate(1.0, law="se3", k6=-1.0)
+
+
 def test_monte_carlo_columns_are_ready_for_a_data_frame():
     res = quadstep.monte_carlo(runs=2, law="corrected")
     cols = res["runs"]

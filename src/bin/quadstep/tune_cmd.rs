@@ -325,7 +325,7 @@ pub struct ReportArgs {
     #[arg(long)]
     pub spec: Option<PathBuf>,
     /// Attitude laws tuned, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawKind::Corrected, LawKind::LagAware])]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawKind::Corrected, LawKind::LagAware, LawKind::Se3, LawKind::Px4, LawKind::Indi])]
     pub laws: Vec<LawKind>,
     /// Motor time constants tuned for (s), comma separated.
     #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.05])]

@@ -128,8 +128,8 @@ impl LawProperties for IndiLaw {
     const GAIN_NAMES: [&'static str; 2] = ["k_att", "k_rate"];
     const GAIN_UNITS: [&'static str; 2] = ["1/s^2", "1/s"];
     /// [assumption] The SE(3) law's hand gains, so that the two fly the same
-    /// linear loop without lag (23.3 rad/s, critically damped).
-    const HAND_GAINS: [f64; 2] = [544.0, 46.64];
+    /// linear loop without lag (17.6 rad/s, damping ratio 1.6).
+    const HAND_GAINS: [f64; 2] = [310.0, 57.0];
     /// About hover without the filter: `w_dot = tau_a / j`, so `tau_c =
     /// tau_a + j (nu - tau_a / j) = j nu = j (-k_att theta - k_rate w)` per
     /// axis (the filter's dynamics are left out).

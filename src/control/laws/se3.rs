@@ -92,9 +92,11 @@ impl AttitudeController for Se3Law {
 impl LawProperties for Se3Law {
     const GAIN_NAMES: [&'static str; 2] = ["k_r", "k_w"];
     const GAIN_UNITS: [&'static str; 2] = ["1/s^2", "1/s"];
-    /// RotorPy 3.0.0's `SE3Control` defaults (`kp_att = 544`, `kd_att =
-    /// 46.64`): a natural frequency of 23.3 rad/s, critically damped.
-    const HAND_GAINS: [f64; 2] = [544.0, 46.64];
+    /// RotorPy 3.0.0's: `SE3Control` reads `kp_att = 310`, `kd_att = 57`
+    /// from its vehicle parameters (rotorpy/vehicles/crazyflie_params.py),
+    /// angular accelerations per unit error as here: a natural frequency of
+    /// 17.6 rad/s, damping ratio 1.6.
+    const HAND_GAINS: [f64; 2] = [310.0, 57.0];
     /// About hover `e_R = theta` and `tau = j (-k_R theta - k_w w)` per axis.
     fn hover_feedback(axis: &super::HoverAxis, g: &AttitudeGains, _tau_m: f64) -> Vector3<f64> {
         Vector3::new(-axis.j * g.k5, -axis.j * g.k6, 0.0)

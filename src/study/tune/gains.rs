@@ -46,6 +46,15 @@ impl Gain {
         }
     }
 
+    /// Its name for `law`: a peer law's own name for the gains in k5's and k6's places.
+    pub fn label(self, law: LawKind) -> &'static str {
+        match self {
+            Gain::K5 if !law.backstepping() => law.gain_names()[0],
+            Gain::K6 if !law.backstepping() => law.gain_names()[1],
+            g => g.name(),
+        }
+    }
+
     /// The gain called `name`.
     pub fn from_name(name: &str) -> Option<Gain> {
         Gain::ALL.into_iter().find(|g| g.name() == name)
