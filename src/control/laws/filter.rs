@@ -38,6 +38,14 @@ impl Butterworth2 {
         }
     }
 
+    /// A filter with cutoff `cutoff_hz` whose signal starts at zero rather
+    /// than at its first sample: for a difference of measurements (an
+    /// angular acceleration from the gyro), whose first sample is mostly
+    /// noise, while the vehicle starts at rest.
+    pub fn at_rest(cutoff_hz: f64) -> Self {
+        Self { started: true, ..Self::new(cutoff_hz) }
+    }
+
     /// Set the sample period `dt` (s, > 0), making the coefficients again if
     /// it changed (`LowPassFilter2p::set_cutoff_frequency`).
     pub fn set_dt(&mut self, dt: f64) {
@@ -102,6 +110,11 @@ mod tests {
             }
         }
         assert!(peak < 0.05, "{peak}");
+        // At rest, the first sample enters the filter from zero.
+        let mut f = Butterworth2::at_rest(30.0);
+        f.set_dt(1e-3);
+        let y = f.apply(&Vector3::new(100.0, 0.0, 0.0));
+        assert!(y[0] > 0.0 && y[0] < 1.0, "{y}");
         // Cutoff 0 passes the signal through.
         let mut f = Butterworth2::new(0.0);
         f.set_dt(1e-3);

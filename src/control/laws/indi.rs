@@ -73,7 +73,7 @@ impl IndiLaw {
             mixer: MixerMatrix::zeros(),
             nu: Vector3::zeros(),
             mixer_set: false,
-            w_dot_filter: Butterworth2::new(INDI_CUTOFF_HZ),
+            w_dot_filter: Butterworth2::at_rest(INDI_CUTOFF_HZ),
             tau_filter: Butterworth2::new(INDI_CUTOFF_HZ),
             last: None,
         }
@@ -87,7 +87,7 @@ impl IndiLaw {
 
     /// The filter's cutoff (Hz; 0: no filter).
     pub fn with_cutoff(mut self, cutoff_hz: f64) -> Self {
-        self.w_dot_filter = Butterworth2::new(cutoff_hz);
+        self.w_dot_filter = Butterworth2::at_rest(cutoff_hz);
         self.tau_filter = Butterworth2::new(cutoff_hz);
         self
     }

@@ -149,7 +149,7 @@ impl Px4Law {
             torque_unit: Vector3::repeat(f64::NAN),
             rate_int: Vector3::zeros(),
             gyro: Butterworth2::new(PX4_GYRO_CUTOFF_HZ),
-            dgyro: Butterworth2::new(PX4_DGYRO_CUTOFF_HZ),
+            dgyro: Butterworth2::at_rest(PX4_DGYRO_CUTOFF_HZ),
             last: None,
         }
     }
