@@ -22,7 +22,9 @@ use crate::study::tune::{Evaluation, HeldOut, TuningCase};
 use crate::study::verify::clopper_pearson_upper;
 
 /// Colours of the cases in the convergence figure.
-const COLOURS: [&str; 6] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"];
+// Ten, so that the ten cases of the default report (five laws, two lags) never share a colour.
+const COLOURS: [&str; 10] =
+    ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
 
 /// The file stem of a case: `<law>-<tau_m in ms>ms`.
 pub fn case_name(c: &TuningCase) -> String {
