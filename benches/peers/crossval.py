@@ -126,16 +126,18 @@ def paper_position_loop(cfg, params, g, r, v, r_d):
     else:
         f_free = -math.inf
     f = min(max(f_free, pc["f_min"]), pc["f_max"])
+    limited = f != f_free or (a_z > 0.0 and h > s_max * math.hypot(h, a_z))
     nx, ny = m * hx / f, m * hy / f
     n_xy = math.hypot(nx, ny)
     if n_xy > s_max:
+        limited = True
         nx, ny = nx * s_max / n_xy, ny * s_max / n_xy
     nz = math.sqrt(max(0.0, 1.0 - nx * nx - ny * ny))
     c = math.sqrt(max(0.0, 0.5 * (1.0 + nz)))
     inv = 0.5 / max(c, 1e-12)
     q_a = np.array([-ny * inv, nx * inv, 0.0, c])
     psi = math.radians(pc["psi_deg"])
-    return f, qmul(q_a, np.array([0.0, 0.0, math.sin(0.5 * psi), math.cos(0.5 * psi)]))
+    return f, qmul(q_a, np.array([0.0, 0.0, math.sin(0.5 * psi), math.cos(0.5 * psi)])), limited
 
 
 class PaperLoopSE3(SE3Control):
@@ -149,7 +151,7 @@ class PaperLoopSE3(SE3Control):
         self.cfg, self.params, self.g = cfg, params, g
 
     def update(self, t, state, flat_output):
-        f, q_d = paper_position_loop(self.cfg, self.params, self.g, state["x"], state["v"], flat_output["x"])
+        f, q_d, _ = paper_position_loop(self.cfg, self.params, self.g, state["x"], state["v"], flat_output["x"])
         R = Rotation.from_quat(state["q"]).as_matrix()
         R_des = Rotation.from_quat(q_d).as_matrix()
         S_err = 0.5 * (R_des.T @ R - R.T @ R_des)
@@ -232,6 +234,10 @@ def main():
     ap.add_argument("--out", help="write the markdown table here (default: print it)")
     ap.add_argument("--every", type=int, default=1, help="test every n-th sample in the one-step comparison")
     a = ap.parse_args()
+    if a.out and Path(a.out).resolve() in (Path(a.binary).resolve(), Path(__file__).resolve()):
+        raise SystemExit(f"--out {a.out} is an input of this script (the quadstep binary or the script): choose another file")
+    if a.every < 1:
+        raise SystemExit(f"--every {a.every}: give a whole number of samples >= 1")
     text = paper_toml(a.binary).replace('law = "paper"', 'law = "se3"', 1)
     cfg = tomllib.loads(text)
     # The se3 law's hand gains, which the paper scenario flies (quadstep config shows them).
@@ -281,6 +287,17 @@ def main():
     first_sat = float(runs["step"]["t"][np.argmax(runs["step"]["saturated"])]) if sat_step else float("nan")
     integ_gap = max(abs(found[(n, lp, "RK45, scipy defaults")][0][0] - found[(n, lp, tight)][0][0])
                     for n in runs for lp in (False, True))
+    mission = runs["mission"]
+    limited = sum(paper_position_loop(cfg, params, g, mission["r"][k], mission["v"][k], mission["r_d"][k])[2]
+                  for k in range(len(mission["t"])))
+    wp = np.array(cfg["mission"]["waypoints"])
+    # When quadstep's own reference reaches each waypoint past P1.
+    corners = np.array([mission["t"][int(np.argmin(np.linalg.norm(mission["r_d"] - p, axis=1)))] for p in wp[1:]])
+    t_max = m_own[1][1]
+    near = int(np.argmin(np.abs(corners - t_max)))
+    corner_text = f"{t_max - corners[near]:+.2f} s from the reference's arrival at P{near + 2} (t = {corners[near]:.0f} s)"
+    limits_text = (f"which the paper's loop meets in {limited} of the mission's {len(mission['t'])} samples"
+                   if limited else "though the paper's loop meets neither limit on this mission")
     lines += ["", "## What the differences are", "",
               f"- **The plant** (rigid body, rotor lag, '+' mixer) agrees to the integrators' error: one step from "
               f"any sample lands within {max(w['r'] for w in plant.values()):.1e} m and "
@@ -291,10 +308,10 @@ def main():
               "over the whole flight: quadstep's QP meets every demand there, as RotorPy's exact inverse of the mixer "
               "does, so the two allocations coincide.",
               f"- **RotorPy's own position loop** (`SE3Control`) is what separates the full controllers: "
-              f"{m_own[0][0]:.2e} m and {m_own[1][0]:.2f} deg on the mission (largest near t = {m_own[1][1]:.1f} s, "
-              "a corner). It thrusts the force's projection on the body z axis (`u1 = F_des . b3`) where the paper "
+              f"{m_own[0][0]:.2e} m and {m_own[1][0]:.2f} deg on the mission (the attitude's largest at t = {t_max:.2f} s, "
+              f"{corner_text}). It thrusts the force's projection on the body z axis (`u1 = F_des . b3`) where the paper "
               "thrusts its norm; it builds R_des from b3 and the heading vector (b2 = b3 x c1) where the paper tilts "
-              "about k x n; and it has no tilt or thrust limits, which the paper's loop meets at the corners.",
+              f"about k x n; and it has no tilt or thrust limits, {limits_text}.",
               f"- **Saturation**: the 0.2 m step saturates the rotors in {sat_step} of quadstep's steps (first at "
               f"t = {first_sat:.3f} s). There quadstep's QP gives way by its weights while RotorPy clips each rotor's "
               f"speed after the exact inverse; with one position loop that alone leaves {s_paper[0][0]:.1e} m, "
