@@ -44,6 +44,27 @@ fn flies_the_mission(law: LawKind, gains: [f64; 2]) {
     }
 }
 
+/// The gains `quadstep report tuning` chose for each peer law at 20 ms (the
+/// committed reports/tuning/<law>-20ms.toml) fly the mission to P5 at every
+/// speed too. (At 50 ms they do not all: the report's held-out table says
+/// which, and PX4's ends 0.2 m short.)
+#[test]
+fn the_peers_tuned_gains_at_20_ms_fly_the_mission() {
+    for law in LawKind::PEERS {
+        let path = format!("{}/reports/tuning/{}-20ms.toml", env!("CARGO_MANIFEST_DIR"), law.name());
+        let sc = Scenario::configuration_or_paper(Some(std::path::Path::new(&path)))
+            .unwrap()
+            .with(&[Override::Runs(2)])
+            .unwrap();
+        assert_eq!(sc.attitude().law, law, "{path}");
+        let r = monte_carlo(&sc, Shard::ALL, &|| {}).unwrap();
+        for x in &r.runs {
+            assert_eq!(x.outcome, RunOutcome::Completed, "{path}: run {} at speed {}", x.run, x.speed_index);
+            assert!(x.final_distance < 0.05, "{path}: run {} ends {} m from P5", x.run, x.final_distance);
+        }
+    }
+}
+
 #[test]
 fn se3_flies_the_mission_with_its_hand_gains() {
     flies_the_mission(LawKind::Se3, LawKind::Se3.hand_gains());
