@@ -601,6 +601,15 @@ mod tests {
         assert!(e.contains("\"corrected\"") && e.contains("another name"), "{e}");
     }
 
+    /// The hand-written family lists agree with each law's own BACKSTEPPING flag.
+    #[test]
+    fn the_family_lists_split_every_law_by_its_flag() {
+        let family: Vec<LawKind> = LawKind::ALL.into_iter().filter(|l| l.backstepping()).collect();
+        let peers: Vec<LawKind> = LawKind::ALL.into_iter().filter(|l| !l.backstepping()).collect();
+        assert_eq!(family, LawKind::BACKSTEPPING);
+        assert_eq!(peers, LawKind::PEERS);
+    }
+
     /// At the equilibrium (q_b = q_d, w = 0) both laws command zero torque,
     /// for either sign of q_d and any desired attitude.
     #[test]
