@@ -2,7 +2,7 @@
 
     python3 -m venv /tmp/peers && /tmp/peers/bin/pip install -r benches/peers/requirements.txt
     /tmp/peers/bin/pip install ./bindings/python
-    /tmp/peers/bin/python benches/peers/crossval.py [--out reports/comparison/rotorpy.md]
+    /tmp/peers/bin/python benches/peers/crossval.py [--out reports/rotorpy.md]
 
 RotorPy 3.0.0 is set up with the paper's vehicle (configs/paper.toml): mass,
 inertia tensor, arm and '+' layout, k_f, k_tau, rotor speed limits, tau_m;
