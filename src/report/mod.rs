@@ -2,6 +2,7 @@
 //! configuration produced it.
 
 pub mod allocation;
+pub mod comparison;
 pub mod gain_region;
 pub mod monte_carlo;
 pub mod page;

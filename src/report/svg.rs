@@ -223,11 +223,17 @@ impl Svg {
 
     /// A legend entry (colour swatch and label) at a page position.
     pub fn legend(&mut self, x: f64, y: f64, color: &str, label: &str) {
+        self.legend_dashed(x, y, color, None, label);
+    }
+
+    /// [`Svg::legend`] with the swatch dashed as a line drawn with `dash` (an SVG dash array).
+    pub fn legend_dashed(&mut self, x: f64, y: f64, color: &str, dash: Option<&str>, label: &str) {
+        let dash = dash.map(|s| format!(r#" stroke-dasharray="{s}""#)).unwrap_or_default();
         self.element(format_args!(
-            r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{color}" stroke-width="3"/>"#,
-            x + 18.0
+            r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{color}" stroke-width="3"{dash}/>"#,
+            x + 24.0
         ));
-        self.text(x + 22.0, y + 4.0, 11.0, "start", label);
+        self.text(x + 28.0, y + 4.0, 11.0, "start", label);
     }
 
     /// A vertical colour scale at page position (`x`, `top`), `height` tall:

@@ -8,6 +8,7 @@
 //! the Python binding, a downstream crate) calls the same functions.
 
 pub mod allocation;
+pub mod comparison;
 pub mod gain_region;
 pub mod ipop;
 pub mod lag;

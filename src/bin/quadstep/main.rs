@@ -23,6 +23,7 @@ use quadstep::params::PAPER_TOML;
 mod console;
 mod allocate_cmd;
 mod args;
+mod comparison_cmd;
 mod flight_cmd;
 mod gain_region_cmd;
 mod monte_carlo_cmd;
@@ -166,6 +167,11 @@ enum ReportCommand {
     /// reports/roa/: the certified levels with their certificates, the sampled
     /// estimate, slices and the levels across the gains.
     Roa(roa_cmd::ReportArgs),
+    /// reports/comparison/: every law with its tuned gains (and the
+    /// backstepping laws with the hand gains) on the same work: the Monte
+    /// Carlo study, falsification and the statistical bound, margins, the
+    /// control step's cost, the certified level, peak Phi against the lag.
+    Comparison(comparison_cmd::ReportArgs),
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -190,6 +196,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Tune(a) => tune_cmd::tune(&a),
         Command::Roa(a) => roa_cmd::roa(&a),
         Command::Report(ReportCommand::Roa(a)) => roa_cmd::report_roa(&a),
+        Command::Report(ReportCommand::Comparison(a)) => comparison_cmd::report_comparison(&a),
         Command::VerifyMerge { files, config, spec, confidence, cex, shrink_steps, audit } => {
             verify_cmd::verify_merge(&files, &config, &spec, confidence, &cex, shrink_steps, audit)
         }
