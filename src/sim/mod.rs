@@ -23,6 +23,7 @@
 //! [`Divergence`].
 
 pub mod builder;
+pub mod minsnap;
 pub mod seed;
 pub mod trace;
 pub mod trajectory;

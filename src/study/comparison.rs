@@ -300,8 +300,11 @@ fn certified(
                 Err(e) => return none(e),
             };
             check(&free.certificate)?;
-            let sat =
-                certify_sat_from(&free.certificate, &AllocatorModel::of(scenario), MAX_LEVEL, &settings(boxes.1))?;
+            let model = AllocatorModel::of(scenario);
+            let sat = match certify_sat_from(&free.certificate, &model, MAX_LEVEL, &settings(boxes.1)) {
+                Ok(s) => s,
+                Err(e) => return none(e),
+            };
             check_sat(&sat.certificate)?;
             let (deg, rad_s) = plain_terms(scenario, sat.certificate.level);
             Certified::V2 {
