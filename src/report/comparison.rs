@@ -34,15 +34,20 @@ const SCI: usize = usize::MAX;
 /// The mean peak Phi is shown up to this (deg); above, at the top edge.
 const PHI_CAP: f64 = 90.0;
 
+/// Whether every run of a swept lag diverged or missed P5 (its mean is not a tracking figure).
+fn lost(p: &LagPoint) -> bool {
+    p.reached == 0 || p.diverged == p.runs
+}
+
 fn lag_figure(series: &[LagSeries], speed: f64) -> String {
     let (pw, ph) = (600.0, 330.0);
     let legend_top = ph + 100.0;
-    let mut svg = Svg::new(pw + 130.0, legend_top + 18.0 * (series.len() + 2) as f64);
+    let mut svg = Svg::new(pw + 150.0, legend_top + 18.0 * (series.len() + 3) as f64);
     let taus: Vec<f64> = series.iter().flat_map(|s| s.points.iter().map(|p| p.tau_m * 1e3)).collect();
     let x_hi = taus.iter().copied().fold(1.0, f64::max);
     let top = series
         .iter()
-        .flat_map(|s| s.points.iter().map(|p| p.peak_phi.0))
+        .flat_map(|s| s.points.iter().filter(|p| !lost(p)).map(|p| p.peak_phi.0))
         .filter(|v| v.is_finite())
         .fold(10.0, f64::max);
     let y_hi = (1.15 * top).min(PHI_CAP);
@@ -65,16 +70,25 @@ fn lag_figure(series: &[LagSeries], speed: f64) -> String {
     for (i, s) in series.iter().enumerate() {
         let c = colour(s.law);
         let dash = if s.hand { Some("6 4") } else { None };
-        let y = |p: &LagPoint| if p.peak_phi.0.is_finite() { p.peak_phi.0.clamp(0.0, y_hi) } else { y_hi };
-        let pts: Vec<(f64, f64)> = s.points.iter().map(|p| (p.tau_m * 1e3, y(p))).collect();
-        svg.line(&ax, &pts, c, 2.0, dash);
-        // Markers of the series side by side, so that coinciding ones stay apart.
-        let dx = (i as f64 - 0.5 * (series.len() as f64 - 1.0)) * 0.012 * x_hi;
+        // One line per run of lags that flew; a lag where every run was lost breaks it.
+        let mut part: Vec<(f64, f64)> = Vec::new();
         for p in &s.points {
+            if lost(p) {
+                svg.line(&ax, &part, c, 2.0, dash);
+                part.clear();
+                // Lost: a marker in a row along the top edge (above every mean
+                // drawn), the series side by side so none hides another.
+                let dx = (i as f64 - 0.5 * (series.len() as f64 - 1.0)) * 11.0 / pw * x_hi;
+                svg.marker(&ax, p.tau_m * 1e3 + dx, 0.95 * y_hi, c, "");
+                continue;
+            }
+            let y = p.peak_phi.0.clamp(0.0, y_hi);
+            part.push((p.tau_m * 1e3, y));
             if p.diverged > 0 || p.reached < p.runs {
-                svg.marker(&ax, p.tau_m * 1e3 + dx, y(p), c, "");
+                svg.marker(&ax, p.tau_m * 1e3, y, c, "");
             }
         }
+        svg.line(&ax, &part, c, 2.0, dash);
         let label = if s.hand {
             format!("{} law, hand gains", s.law.name())
         } else {
@@ -82,12 +96,14 @@ fn lag_figure(series: &[LagSeries], speed: f64) -> String {
         };
         svg.legend_dashed(90.0, legend_top + 18.0 * i as f64, c, dash, &label);
     }
+    let note = legend_top + 18.0 * series.len() as f64 + 4.0;
+    svg.text(90.0, note, 11.0, "start", "open circle on a line: some runs diverged or missed P5 at that lag;");
     svg.text(
         90.0,
-        legend_top + 18.0 * series.len() as f64 + 4.0,
+        note + 15.0,
         11.0,
         "start",
-        "open circle: some run diverged or missed P5 there (circles side by side per law); a mean above the axis is drawn at its top edge",
+        "open circles in a row along the top edge, the line broken: every run diverged or missed P5 there (no mean)",
     );
     svg.finish()
 }
@@ -181,7 +197,8 @@ fn duels(rows: &[&Row], fastest: usize, confidence: f64) -> Vec<Duel> {
     let tuned: Vec<&Row> = rows.iter().copied().filter(|r| r.entry.gains != GainSource::Hand).collect();
     let bs: Vec<&Row> = tuned.iter().copied().filter(|r| LawKind::BACKSTEPPING.contains(&r.entry.law)).collect();
     let peers: Vec<&Row> = tuned.iter().copied().filter(|r| !LawKind::BACKSTEPPING.contains(&r.entry.law)).collect();
-    type Measure = (&'static str, Box<dyn Fn(&Row) -> f64>, bool, &'static str, usize);
+    // (what, value, higher is better, unit, digits shown, relative difference counted as level)
+    type Measure = (&'static str, Box<dyn Fn(&Row) -> f64>, bool, &'static str, usize, f64);
     let measures: Vec<Measure> = vec![
         (
             "mean peak Phi at the fastest speed",
@@ -189,6 +206,7 @@ fn duels(rows: &[&Row], fastest: usize, confidence: f64) -> Vec<Duel> {
             false,
             " deg",
             2,
+            0.0,
         ),
         (
             "runs of the Monte Carlo study that diverged or missed P5",
@@ -199,6 +217,7 @@ fn duels(rows: &[&Row], fastest: usize, confidence: f64) -> Vec<Duel> {
             false,
             "",
             0,
+            0.0,
         ),
         (
             "RMS path deviation at the fastest speed",
@@ -206,8 +225,9 @@ fn duels(rows: &[&Row], fastest: usize, confidence: f64) -> Vec<Duel> {
             false,
             " m",
             4,
+            0.0,
         ),
-        ("sampled violations of the requirements", Box::new(|r: &Row| r.sampling.violations as f64), false, "", 0),
+        ("sampled violations of the requirements", Box::new(|r: &Row| r.sampling.violations as f64), false, "", 0, 0.0),
         (
             "upper bound of P(violation)",
             Box::new(move |r: &Row| {
@@ -216,13 +236,15 @@ fn duels(rows: &[&Row], fastest: usize, confidence: f64) -> Vec<Duel> {
             false,
             "",
             SCI,
+            0.0,
         ),
-        ("phase margin (worst axis)", Box::new(|r: &Row| r.margins.phase_margin_deg), true, " deg", 1),
-        ("delay margin (worst axis)", Box::new(|r: &Row| r.margins.delay_margin_s * 1e3), true, " ms", 2),
-        ("cost of a control step", Box::new(|r: &Row| r.control_step_ns), false, " ns", 0),
+        ("phase margin (worst axis)", Box::new(|r: &Row| r.margins.phase_margin_deg), true, " deg", 1, 0.0),
+        ("delay margin (worst axis)", Box::new(|r: &Row| r.margins.delay_margin_s * 1e3), true, " ms", 2, 0.0),
+        // Timings on a shared machine differ by a few per cent from run to run.
+        ("cost of a control step (level within 5 %)", Box::new(|r: &Row| r.control_step_ns), false, " ns", 0, 0.05),
     ];
     let mut out = Vec::new();
-    for (what, f, higher, unit, digits) in measures {
+    for (what, f, higher, unit, digits, tolerance) in measures {
         let (Some((b, bv)), Some((p, pv))) = (best(&bs, &*f, higher), best(&peers, &*f, higher)) else {
             continue;
         };
@@ -232,7 +254,7 @@ fn duels(rows: &[&Row], fastest: usize, confidence: f64) -> Vec<Duel> {
         }
         // Level within the figure's shown precision.
         let shown = |v: f64| if digits == SCI { format!("{v:.3e}") } else { format!("{v:.digits$}") };
-        if shown(bv) == shown(pv) {
+        if shown(bv) == shown(pv) || (bv - pv).abs() <= tolerance * bv.abs().max(pv.abs()) {
             outcome = std::cmp::Ordering::Equal;
         }
         out.push(Duel {
