@@ -13,6 +13,7 @@ use quadstep::plant::disturbance::GaussMarkov;
 use quadstep::plant::sensors::Sensors;
 use quadstep::plant::{Plant, PlantState};
 use quadstep::quat;
+use quadstep::sim::Reference as _;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;

@@ -7,7 +7,8 @@ use super::validate::{check_duration, invalid};
 use super::{ConfigError, Scenario};
 use crate::control::{AttitudeLaw, PositionController};
 use crate::plant::PlantState;
-use crate::sim::{Reference, RunBuilder, SimError, Simulator, WaypointPath};
+use crate::sim::minsnap::MinSnap;
+use crate::sim::{MissionPath, Reference, ReferenceKind, RunBuilder, SimError, Simulator, WaypointPath};
 
 /// Why a scenario's run could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -52,6 +53,25 @@ impl Scenario {
         Ok(path)
     }
 
+    /// The mission's reference at `speed` (m/s, in (0, 50]) as
+    /// `mission.reference` chooses it: the waypoint path, or a min-snap
+    /// trajectory through the waypoints with `speed` its average.
+    pub fn reference(&self, speed: f64) -> Result<MissionPath, ConfigError> {
+        self.reference_flown(speed, true)
+    }
+
+    fn reference_flown(&self, speed: f64, whole: bool) -> Result<MissionPath, ConfigError> {
+        let path = self.path_flown(speed, whole)?;
+        let m = self.mission();
+        Ok(match m.reference {
+            ReferenceKind::Linear => MissionPath::Linear(path),
+            ReferenceKind::MinSnap => MissionPath::MinSnap(
+                MinSnap::new(&m.waypoints, speed, m.minsnap_v_max)
+                    .map_err(|e| invalid("speed", speed, &format!("a speed the min-snap planner can plan ({e})")))?,
+            ),
+        })
+    }
+
     /// Every part of a run as the scenario configures it, flying `reference`
     /// instead of the mission (the gain sweep's hover point, a user's trajectory).
     pub fn run_builder_with<R: Reference>(&self, reference: R) -> RunBuilder<AttitudeLaw, PositionController, R> {
@@ -70,7 +90,7 @@ impl Scenario {
     pub fn flight_simulator(&self) -> Option<Result<Simulator, BuildError>> {
         let f = self.flight()?;
         Some((|| {
-            let path = self.path_flown(f.speed, f.steps.is_none())?;
+            let path = self.reference_flown(f.speed, f.steps.is_none())?;
             let v = self.vehicle();
             let mut state = PlantState::at_rest(path.position(0.0), v.hover_speed(), v.geometry.len());
             state.q = f.initial_attitude;
@@ -90,8 +110,8 @@ impl Scenario {
     pub fn run_builder(
         &self,
         speed: f64,
-    ) -> Result<RunBuilder<AttitudeLaw, PositionController, WaypointPath>, ConfigError> {
-        Ok(self.run_builder_with(self.path(speed)?))
+    ) -> Result<RunBuilder<AttitudeLaw, PositionController, MissionPath>, ConfigError> {
+        Ok(self.run_builder_with(self.reference(speed)?))
     }
 
     /// The scenario's run at `speed` with every uncertainty drawn from `seed`.

@@ -374,6 +374,14 @@ pub struct MissionFile {
     pub speeds: Vec<f64>,
     /// m
     pub arrival_radius: f64,
+    /// The reference flown through the waypoints: "linear" (the paper's,
+    /// constant speed along the polyline; the default) or "minsnap".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<crate::sim::ReferenceKind>,
+    /// m/s: the min-snap planner's bound on each segment's midpoint velocity
+    /// per axis (default 3, RotorPy's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub minsnap_v_max: Option<f64>,
 }
 
 /// Monte Carlo study.

@@ -118,6 +118,10 @@ pub struct Mission {
     pub speeds: Vec<f64>,
     /// Arrival radius at the last waypoint (m).
     pub arrival_radius: f64,
+    /// The reference flown through the waypoints.
+    pub reference: crate::sim::ReferenceKind,
+    /// The min-snap planner's midpoint velocity bound (m/s).
+    pub minsnap_v_max: f64,
 }
 
 /// Monte Carlo settings.

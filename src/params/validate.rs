@@ -505,10 +505,42 @@ fn validate_mission(file: &ScenarioFile, sim: &SimulationParams) -> Result<Missi
         }
         check_duration(&format!("mission.speeds[{i}]"), s, length / s + sim.settle_time, sim)?;
     }
+    let reference = m.reference.unwrap_or_default();
+    let minsnap_v_max =
+        positive("mission.minsnap_v_max", m.minsnap_v_max.unwrap_or(crate::sim::minsnap::DEFAULT_V_MAX))?;
+    if reference == crate::sim::ReferenceKind::MinSnap {
+        for (i, w) in waypoints.windows(2).enumerate() {
+            let gap = (w[1] - w[0]).norm();
+            if gap <= crate::sim::minsnap::MIN_SEGMENT {
+                return Err(invalid(
+                    &format!("mission.waypoints[{}]", i + 1),
+                    format!("{} m from the previous waypoint", gap.shown()),
+                    &format!(
+                        "with mission.reference = \"minsnap\", a point more than {} m from the previous one (the \
+                         planner, as RotorPy's, would drop it)",
+                        crate::sim::minsnap::MIN_SEGMENT
+                    ),
+                ));
+            }
+        }
+        // Plan every speed now, so that a bound no plan meets is refused before any run.
+        for (i, &s) in m.speeds.iter().enumerate() {
+            if let Err(e) = crate::sim::minsnap::MinSnap::new(&waypoints, s, minsnap_v_max) {
+                return Err(invalid(
+                    &format!("mission.speeds[{i}]"),
+                    format!("{s} m/s with mission.minsnap_v_max = {minsnap_v_max} m/s ({e})"),
+                    "a speed the min-snap planner can plan under its midpoint velocity bound (raise \
+                     mission.minsnap_v_max)",
+                ));
+            }
+        }
+    }
     Ok(Mission {
         waypoints,
         speeds: m.speeds.clone(),
         arrival_radius: positive("mission.arrival_radius", m.arrival_radius)?,
+        reference,
+        minsnap_v_max,
     })
 }
 

@@ -92,6 +92,23 @@ pub struct MinSnap {
     times: Vec<f64>,
     /// Per segment, per axis, the coefficients `c_k` of `sum_k c_k s^k`, `s` in [0, 1].
     coeffs: Vec<[[f64; N]; 3]>,
+    /// The curve sampled every [`SAMPLE_DT`] (the polyline path deviations are measured from).
+    samples: Vec<Vector3<f64>>,
+    /// Chunks of [`CHUNK`] sample segments: first sample and bounding box (lo, hi).
+    chunks: Vec<(usize, Vector3<f64>, Vector3<f64>)>,
+}
+
+/// Sampling of the curve for path deviations (s): a chord of at most 2 cm at 2 m/s.
+pub const SAMPLE_DT: f64 = 0.01;
+/// Segments per bounding box of the sampled curve.
+const CHUNK: usize = 64;
+
+/// Squared distance from `r` to the segment `a`-`b`.
+fn segment_d2(r: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    let d = b - a;
+    let l2 = d.norm_squared();
+    let t = if l2 > 0.0 { ((r - a).dot(&d) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (r - a - d * t).norm_squared()
 }
 
 /// `d^n/ds^n s^k` at `s`, divided by nothing: `k! / (k-n)! s^(k-n)`.
@@ -137,18 +154,19 @@ fn solve_axis(x: &[f64], t: &[f64], v_max: f64, axis: usize) -> Result<Vec<[f64;
         }
     }
     let p = CscMatrix::new(nv, nv, colptr, rowval, nzval);
-    // Rows of the constraints, dense per row (the problem is small).
-    let mut eq: Vec<(Vec<f64>, f64)> = Vec::new();
-    let row = |entries: &[(usize, usize, f64, f64)]| {
+    // Rows of the constraints, sparse: (column, value) pairs.
+    type Row = Vec<(usize, f64)>;
+    let row = |entries: &[(usize, usize, f64, f64)]| -> Row {
         // (segment, derivative order, s, factor)
-        let mut r = vec![0.0; nv];
+        let mut r = Vec::new();
         for &(i, n, s, f) in entries {
-            for k in 0..N {
-                r[N * i + k] += f * dpow(k, n, s);
+            for k in n..N {
+                r.push((N * i + k, f * dpow(k, n, s)));
             }
         }
         r
     };
+    let mut eq: Vec<(Row, f64)> = Vec::new();
     for i in 0..m {
         eq.push((row(&[(i, 0, 0.0, 1.0)]), x[i]));
         eq.push((row(&[(i, 0, 1.0, 1.0)]), x[i + 1]));
@@ -165,15 +183,20 @@ fn solve_axis(x: &[f64], t: &[f64], v_max: f64, axis: usize) -> Result<Vec<[f64;
         eq.push((row(&[(m - 1, n, 1.0, 1.0)]), 0.0));
     }
     // The midpoint velocity bound: x_i'(1/2) / T_i <= v_max.
-    let ineq: Vec<(Vec<f64>, f64)> = (0..m).map(|i| (row(&[(i, 1, 0.5, 1.0)]), v_max * t[i])).collect();
-    let rows: Vec<&(Vec<f64>, f64)> = eq.iter().chain(&ineq).collect();
+    let ineq: Vec<(Row, f64)> = (0..m).map(|i| (row(&[(i, 1, 0.5, 1.0)]), v_max * t[i])).collect();
+    let rows: Vec<&(Row, f64)> = eq.iter().chain(&ineq).collect();
+    let mut triplets: Vec<(usize, usize, f64)> = Vec::new();
+    for (r, (coef, _)) in rows.iter().enumerate() {
+        triplets.extend(coef.iter().filter(|(_, v)| *v != 0.0).map(|&(c, v)| (c, r, v)));
+    }
+    triplets.sort_by_key(|&(c, r, _)| (c, r));
     let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    let mut k = 0;
     for j in 0..nv {
-        for (r, (coef, _)) in rows.iter().enumerate() {
-            if coef[j] != 0.0 {
-                rowval.push(r);
-                nzval.push(coef[j]);
-            }
+        while k < triplets.len() && triplets[k].0 == j {
+            rowval.push(triplets[k].1);
+            nzval.push(triplets[k].2);
+            k += 1;
         }
         colptr.push(rowval.len());
     }
@@ -211,7 +234,7 @@ impl MinSnap {
         if let Some(p) = points.iter().find(|p| !p.iter().all(|x| x.is_finite())) {
             return Err(MinSnapError::Invalid(format!("waypoint {:?} is not finite", p.as_slice())));
         }
-        if !(v_avg.is_finite() && v_avg > 0.0) || !(v_max.is_finite() && v_max > 0.0) {
+        if !(v_avg.is_finite() && v_avg > 0.0 && v_max.is_finite() && v_max > 0.0) {
             return Err(MinSnapError::Invalid(format!(
                 "average speed {v_avg} m/s and midpoint bound {v_max} m/s: both must be finite and > 0"
             )));
@@ -238,7 +261,37 @@ impl MinSnap {
                 }
             }
         }
-        Ok(Self { points: kept, times, coeffs })
+        let mut ms = Self { points: kept, times, coeffs, samples: Vec::new(), chunks: Vec::new() };
+        ms.samples = ms.sampled(SAMPLE_DT);
+        for start in (0..ms.samples.len().saturating_sub(1).max(1)).step_by(CHUNK) {
+            let end = (start + CHUNK).min(ms.samples.len() - 1);
+            let pts = &ms.samples[start..=end];
+            let lo = pts.iter().fold(pts[0], |a, p| a.inf(p));
+            let hi = pts.iter().fold(pts[0], |a, p| a.sup(p));
+            ms.chunks.push((start, lo, hi));
+        }
+        Ok(ms)
+    }
+
+    /// Distance from `r` to the curve (m), measured to its polyline sampled
+    /// every [`SAMPLE_DT`] (off the curve by at most a chord's sagitta, below
+    /// 0.1 mm on the paper's mission).
+    pub fn distance_to_path(&self, r: &Vector3<f64>) -> f64 {
+        let n = self.samples.len();
+        if n == 1 {
+            return (r - self.samples[0]).norm();
+        }
+        let mut best = f64::INFINITY;
+        for &(start, lo, hi) in &self.chunks {
+            let gap = (lo - r).sup(&(r - hi)).sup(&Vector3::zeros());
+            if gap.norm_squared() >= best {
+                continue;
+            }
+            for k in start..(start + CHUNK).min(n - 1) {
+                best = best.min(segment_d2(r, &self.samples[k], &self.samples[k + 1]));
+            }
+        }
+        best.sqrt()
     }
 
     /// The waypoints kept (m).
@@ -282,10 +335,10 @@ impl MinSnap {
 
     /// The curve sampled every `dt` (s) from start to end, both included.
     pub fn sampled(&self, dt: f64) -> Vec<Vector3<f64>> {
-        let end = self.duration();
+        let end = self.times[self.times.len() - 1];
         let n = if dt > 0.0 && end > 0.0 { (end / dt).ceil().min(1e7) as usize } else { 0 };
         let mut out: Vec<Vector3<f64>> = (0..n).map(|k| self.flat(k as f64 * dt).position).collect();
-        out.push(self.end());
+        out.push(self.points[self.points.len() - 1]);
         out
     }
 }
@@ -328,9 +381,9 @@ mod tests {
             [2880.0, 10800.0, 25920.0, 50400.0],
             [5040.0, 20160.0, 50400.0, 100800.0],
         ];
-        for a in 0..4 {
-            for b in 0..4 {
-                assert_eq!(snap_cost(a + 4, b + 4), h[a][b], "{a} {b}");
+        for (a, row) in h.iter().enumerate() {
+            for (b, &v) in row.iter().enumerate() {
+                assert_eq!(snap_cost(a + 4, b + 4), v, "{a} {b}");
             }
         }
     }

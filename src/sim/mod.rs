@@ -45,7 +45,7 @@ use crate::plant::{Plant, PlantError, PlantState};
 use crate::quat;
 pub use builder::{RunBuilder, SimulationParams};
 pub use trace::{Sample, Trace};
-pub use trajectory::{Hold, Reference, WaypointPath};
+pub use trajectory::{Hold, MissionPath, Reference, ReferenceKind, WaypointPath};
 
 /// Which bound a diverging run crossed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -153,7 +153,7 @@ impl Uncertainty {
 /// One closed-loop run with attitude controller `A`, position controller `P`
 /// and reference `R` (the defaults are the built-in ones). Made by
 /// [`RunBuilder::build`].
-pub struct Simulator<A = AttitudeLaw, P = PositionController, R = WaypointPath> {
+pub struct Simulator<A = AttitudeLaw, P = PositionController, R = MissionPath> {
     plant: Plant,
     sensors: Sensors,
     force: GaussMarkov,

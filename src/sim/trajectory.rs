@@ -1,9 +1,14 @@
 //! References `r_d(t)` for the position loop: the [`Reference`] trait, the
 //! paper's waypoint path (section 5: a point moving at constant speed along
-//! the polyline P1 -> P2 -> ... -> P5, then holding the last waypoint) and a
-//! fixed hover point ([`Hold`]).
+//! the polyline P1 -> P2 -> ... -> P5, then holding the last waypoint), a
+//! fixed hover point ([`Hold`]), and the mission's reference as a scenario
+//! chooses it ([`MissionPath`]: that path or a min-snap trajectory through
+//! the same waypoints).
 
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use super::minsnap::{Flat, MinSnap};
 
 /// A reference position `r_d(t)` (inertial, m). Any trajectory a user writes
 /// implements this and flies in the simulator.
@@ -22,6 +27,99 @@ pub trait Reference {
     /// the first 0 (a reference without waypoints: only the start).
     fn waypoint_times(&self) -> Vec<f64> {
         vec![0.0]
+    }
+
+    /// r_d and its time derivatives at `t` (s). The default differentiates
+    /// nothing: a reference that knows its derivatives overrides it.
+    fn flat(&self, t: f64) -> Flat {
+        Flat::at_rest(self.position(t))
+    }
+}
+
+/// Which reference a mission flies through its waypoints (`mission.reference`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceKind {
+    /// The paper's: constant speed along the polyline ([`WaypointPath`]).
+    #[default]
+    Linear,
+    /// A minimum-snap trajectory, the speed its average ([`MinSnap`]).
+    #[serde(rename = "minsnap")]
+    MinSnap,
+}
+
+impl ReferenceKind {
+    /// The name a scenario file spells it with.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Linear => "linear",
+            Self::MinSnap => "minsnap",
+        }
+    }
+}
+
+/// The mission's reference at one speed, as the scenario chooses it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MissionPath {
+    /// The paper's waypoint path.
+    Linear(WaypointPath),
+    /// A min-snap trajectory through the waypoints.
+    MinSnap(MinSnap),
+}
+
+impl MissionPath {
+    /// Distance from `r` to the reference's path (m): the polyline, or the min-snap curve.
+    pub fn distance_to_path(&self, r: &Vector3<f64>) -> f64 {
+        match self {
+            Self::Linear(p) => p.distance_to_path(r),
+            Self::MinSnap(m) => m.distance_to_path(r),
+        }
+    }
+
+    /// Which reference it is.
+    pub fn kind(&self) -> ReferenceKind {
+        match self {
+            Self::Linear(_) => ReferenceKind::Linear,
+            Self::MinSnap(_) => ReferenceKind::MinSnap,
+        }
+    }
+}
+
+impl Reference for MissionPath {
+    #[inline]
+    fn position(&self, t: f64) -> Vector3<f64> {
+        match self {
+            Self::Linear(p) => p.position(t),
+            Self::MinSnap(m) => m.flat(t).position,
+        }
+    }
+
+    fn duration(&self) -> f64 {
+        match self {
+            Self::Linear(p) => p.duration(),
+            Self::MinSnap(m) => Reference::duration(m),
+        }
+    }
+
+    fn end(&self) -> Vector3<f64> {
+        match self {
+            Self::Linear(p) => p.end(),
+            Self::MinSnap(m) => Reference::end(m),
+        }
+    }
+
+    fn waypoint_times(&self) -> Vec<f64> {
+        match self {
+            Self::Linear(p) => Reference::waypoint_times(p),
+            Self::MinSnap(m) => m.waypoint_times(),
+        }
+    }
+
+    fn flat(&self, t: f64) -> Flat {
+        match self {
+            Self::Linear(p) => Reference::flat(p, t),
+            Self::MinSnap(m) => m.flat(t),
+        }
     }
 }
 
@@ -60,6 +158,20 @@ impl Reference for WaypointPath {
 
     fn waypoint_times(&self) -> Vec<f64> {
         self.cumulative.iter().map(|s| s / self.speed).collect()
+    }
+
+    /// The velocity is the speed along the segment flown (0 after the end);
+    /// the acceleration is an impulse at each corner, which no sample
+    /// holds: it and the higher derivatives are 0 between the corners.
+    fn flat(&self, t: f64) -> Flat {
+        let mut f = Flat::at_rest(WaypointPath::position(self, t));
+        let s = self.speed * t;
+        if s >= 0.0 && s < self.length() {
+            let k = self.cumulative[1..].partition_point(|&c| c <= s).min(self.segments.len() - 1);
+            let (_, d, inv) = self.segments[k];
+            f.velocity = d * (self.speed * inv.sqrt());
+        }
+        f
     }
 }
 

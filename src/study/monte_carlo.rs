@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::control::{AttitudeDesign, LawKind, LawName};
 use crate::params::Scenario;
 use crate::sim::seed::run_seed;
+use crate::sim::trajectory::Reference as _;
 use crate::sim::{Divergence, SimError, Uncertainty};
 use crate::study::StudyError;
 use crate::study::shard::{MergeError, Shard};
