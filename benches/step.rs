@@ -1,10 +1,12 @@
 //! One 1 kHz control step of the full closed loop (sensors with noise,
 //! position control, attitude law, exact allocation, plant RK4 with rotor
-//! lag and disturbances), for every built-in law. Target: < 0.5 us on one core.
+//! lag and disturbances), for every built-in law, and the corrected law on
+//! the min-snap mission. Target: < 0.5 us on one core.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use quadstep::control::LawKind;
 use quadstep::params::{Override, Scenario};
+use quadstep::sim::ReferenceKind;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -17,6 +19,17 @@ fn bench(c: &mut Criterion) {
         }
         c.bench_function(&format!("control_step/{}", law.name()), |b| b.iter(|| black_box(sim.step().unwrap())));
     }
+    // The min-snap mission (mission.reference = "minsnap"): the reference's cost per step.
+    let sc = Scenario::paper()
+        .with(&[Override::Law(LawKind::Corrected)])
+        .unwrap()
+        .edit("mission.reference = \"minsnap\"", |f| f.mission.reference = Some(ReferenceKind::MinSnap))
+        .unwrap();
+    let mut sim = sc.run_builder(1.0).unwrap().seed(7).steps(u64::MAX).build().unwrap();
+    for _ in 0..3000 {
+        sim.step().unwrap();
+    }
+    c.bench_function("control_step/corrected-minsnap", |b| b.iter(|| black_box(sim.step().unwrap())));
 }
 
 criterion_group!(benches, bench);
