@@ -125,6 +125,11 @@ fn the_command_refuses_missing_and_mislabelled_tuned_files() {
     assert!(!ok && err.contains("three box budgets"), "{err}");
     let (ok, err) = quadstep(&dir, &["report", "comparison", "--samples", "0", "--tuned", "tuned"]);
     assert!(!ok && err.contains("samples"), "{err}");
+    // A tuned file flying other speeds than the input scenario.
+    let other = std::fs::read_to_string(src).unwrap().replace("speeds = [0.5, 1.0, 2.0]", "speeds = [0.5, 1.0]");
+    std::fs::write(dir.join("tuned/se3-20ms.toml"), other.replace("law = \"corrected\"", "law = \"se3\"")).unwrap();
+    let (ok, err) = quadstep(&dir, &["report", "comparison", "--laws", "se3", "--tau-m", "0.02", "--tuned", "tuned"]);
+    assert!(!ok && err.contains("mission.speeds") && err.contains("same speeds"), "{err}");
     // The output may not replace an input: the tuned directory is not a report.
     std::fs::copy(src, dir.join("tuned/corrected-20ms.toml")).unwrap();
     let (ok, err) = quadstep(

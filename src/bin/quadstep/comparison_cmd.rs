@@ -165,6 +165,19 @@ pub fn report_comparison(a: &ReportArgs) -> Result<()> {
             entries.push(Entry { law, gains: GainSource::Hand, tau_m: t, scenario });
         }
     }
+    // One table compares the rows at the same speeds.
+    if let Some(e) = entries.iter().find(|e| e.scenario.mission().speeds != input.mission().speeds) {
+        bail!(
+            "{}: mission.speeds = {:?}, but the input scenario flies {:?}: every row of the comparison flies the same \
+             speeds (write the tuned files from the same scenario)",
+            match &e.gains {
+                GainSource::Tuned(p) => p.clone(),
+                GainSource::Hand => "the input scenario".into(),
+            },
+            e.scenario.mission().speeds,
+            input.mission().speeds
+        );
+    }
     let rotorpy_path = match &a.rotorpy {
         Some(p) => Some(p.clone()),
         None => Some(PathBuf::from(ROTORPY_PAGE)).filter(|p| p.is_file()),
