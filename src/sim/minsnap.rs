@@ -22,7 +22,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::Vector3;
 
-use super::trajectory::Reference;
+use super::trajectory::{Flat, Reference};
 
 /// Polynomial degree per segment (RotorPy supports 7 only).
 pub const DEGREE: usize = 7;
@@ -31,40 +31,6 @@ const N: usize = DEGREE + 1;
 pub const MIN_SEGMENT: f64 = 0.1;
 /// RotorPy's default bound on the midpoint velocity of each segment and axis (m/s).
 pub const DEFAULT_V_MAX: f64 = 3.0;
-
-/// The reference and its time derivatives at one time (inertial, m, m/s, m/s^2, m/s^3, m/s^4).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Flat {
-    /// r_d (m).
-    pub position: Vector3<f64>,
-    /// r_d' (m/s).
-    pub velocity: Vector3<f64>,
-    /// r_d'' (m/s^2).
-    pub acceleration: Vector3<f64>,
-    /// r_d''' (m/s^3).
-    pub jerk: Vector3<f64>,
-    /// r_d'''' (m/s^4).
-    pub snap: Vector3<f64>,
-}
-
-impl Flat {
-    /// At rest at `p`.
-    pub fn at_rest(p: Vector3<f64>) -> Self {
-        let z = Vector3::zeros();
-        Self { position: p, velocity: z, acceleration: z, jerk: z, snap: z }
-    }
-
-    /// Derivative `n` (0: position .. 4: snap).
-    pub fn derivative(&self, n: usize) -> Vector3<f64> {
-        match n {
-            0 => self.position,
-            1 => self.velocity,
-            2 => self.acceleration,
-            3 => self.jerk,
-            _ => self.snap,
-        }
-    }
-}
 
 /// Why a min-snap reference could not be planned.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -24,6 +24,7 @@
 
 pub mod builder;
 pub mod minsnap;
+pub mod mission;
 pub mod seed;
 pub mod trace;
 pub mod trajectory;
@@ -44,8 +45,9 @@ use crate::plant::sensors::Sensors;
 use crate::plant::{Plant, PlantError, PlantState};
 use crate::quat;
 pub use builder::{RunBuilder, SimulationParams};
+pub use mission::{MissionPath, ReferenceKind};
 pub use trace::{Sample, Trace};
-pub use trajectory::{Hold, MissionPath, Reference, ReferenceKind, WaypointPath};
+pub use trajectory::{Flat, Hold, Reference, WaypointPath};
 
 /// Which bound a diverging run crossed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

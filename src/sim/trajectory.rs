@@ -1,14 +1,10 @@
-//! References `r_d(t)` for the position loop: the [`Reference`] trait, the
-//! paper's waypoint path (section 5: a point moving at constant speed along
-//! the polyline P1 -> P2 -> ... -> P5, then holding the last waypoint), a
-//! fixed hover point ([`Hold`]), and the mission's reference as a scenario
-//! chooses it ([`MissionPath`]: that path or a min-snap trajectory through
-//! the same waypoints).
+//! References `r_d(t)` for the position loop: the [`Reference`] trait with
+//! the derivatives a reference may give ([`Flat`]), the paper's waypoint path
+//! (section 5: a point moving at constant speed along the polyline P1 -> P2
+//! -> ... -> P5, then holding the last waypoint) and a fixed hover point
+//! ([`Hold`]).
 
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
-
-use super::minsnap::{Flat, MinSnap};
 
 /// A reference position `r_d(t)` (inertial, m). Any trajectory a user writes
 /// implements this and flies in the simulator.
@@ -36,89 +32,36 @@ pub trait Reference {
     }
 }
 
-/// Which reference a mission flies through its waypoints (`mission.reference`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ReferenceKind {
-    /// The paper's: constant speed along the polyline ([`WaypointPath`]).
-    #[default]
-    Linear,
-    /// A minimum-snap trajectory, the speed its average ([`MinSnap`]).
-    #[serde(rename = "minsnap")]
-    MinSnap,
+/// The reference and its time derivatives at one time (inertial, m, m/s, m/s^2, m/s^3, m/s^4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Flat {
+    /// r_d (m).
+    pub position: Vector3<f64>,
+    /// r_d' (m/s).
+    pub velocity: Vector3<f64>,
+    /// r_d'' (m/s^2).
+    pub acceleration: Vector3<f64>,
+    /// r_d''' (m/s^3).
+    pub jerk: Vector3<f64>,
+    /// r_d'''' (m/s^4).
+    pub snap: Vector3<f64>,
 }
 
-impl ReferenceKind {
-    /// The name a scenario file spells it with.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Linear => "linear",
-            Self::MinSnap => "minsnap",
-        }
-    }
-}
-
-/// The mission's reference at one speed, as the scenario chooses it.
-#[derive(Debug, Clone, PartialEq)]
-pub enum MissionPath {
-    /// The paper's waypoint path.
-    Linear(WaypointPath),
-    /// A min-snap trajectory through the waypoints.
-    MinSnap(MinSnap),
-}
-
-impl MissionPath {
-    /// Distance from `r` to the reference's path (m): the polyline, or the min-snap curve.
-    pub fn distance_to_path(&self, r: &Vector3<f64>) -> f64 {
-        match self {
-            Self::Linear(p) => p.distance_to_path(r),
-            Self::MinSnap(m) => m.distance_to_path(r),
-        }
+impl Flat {
+    /// At rest at `p`.
+    pub fn at_rest(p: Vector3<f64>) -> Self {
+        let z = Vector3::zeros();
+        Self { position: p, velocity: z, acceleration: z, jerk: z, snap: z }
     }
 
-    /// Which reference it is.
-    pub fn kind(&self) -> ReferenceKind {
-        match self {
-            Self::Linear(_) => ReferenceKind::Linear,
-            Self::MinSnap(_) => ReferenceKind::MinSnap,
-        }
-    }
-}
-
-impl Reference for MissionPath {
-    #[inline]
-    fn position(&self, t: f64) -> Vector3<f64> {
-        match self {
-            Self::Linear(p) => p.position(t),
-            Self::MinSnap(m) => m.flat(t).position,
-        }
-    }
-
-    fn duration(&self) -> f64 {
-        match self {
-            Self::Linear(p) => p.duration(),
-            Self::MinSnap(m) => Reference::duration(m),
-        }
-    }
-
-    fn end(&self) -> Vector3<f64> {
-        match self {
-            Self::Linear(p) => p.end(),
-            Self::MinSnap(m) => Reference::end(m),
-        }
-    }
-
-    fn waypoint_times(&self) -> Vec<f64> {
-        match self {
-            Self::Linear(p) => Reference::waypoint_times(p),
-            Self::MinSnap(m) => m.waypoint_times(),
-        }
-    }
-
-    fn flat(&self, t: f64) -> Flat {
-        match self {
-            Self::Linear(p) => Reference::flat(p, t),
-            Self::MinSnap(m) => m.flat(t),
+    /// Derivative `n` (0: position .. 4: snap).
+    pub fn derivative(&self, n: usize) -> Vector3<f64> {
+        match n {
+            0 => self.position,
+            1 => self.velocity,
+            2 => self.acceleration,
+            3 => self.jerk,
+            _ => self.snap,
         }
     }
 }
