@@ -222,7 +222,82 @@ pub fn corrected_law(c: &Ctx) -> Vec<Function> {
         ret_expr: "[t1, t2, t3]".into(),
     };
     verify(&tau_f, &["t1", "t2", "t3"], &c.corrected_tau().e);
-    vec![alpha1, jacobian, tau_f]
+    let [w_r, tau_ff] = feed_forward(c);
+    vec![alpha1, jacobian, tau_f, w_r, tau_ff]
+}
+
+const W_DES: &str = "let [wdes1, wdes2, wdes3] = *w_des;";
+const W_DES_DOT: &str = "let [wdesd1, wdesd2, wdesd3] = *w_des_dot;";
+const W_DES_DDOT: &str = "let [wdesdd1, wdesdd2, wdesdd3] = *w_des_ddot;";
+
+/// `R v = D(q_b) (D(q_d)^T v)` as two stages named `<u>` and `<out>`.
+fn rotate_to_body(c: &Ctx, v: &Mat, u: &str, out: &str) -> [Vec<(String, Atom)>; 2] {
+    let ud = sym::dcm(&c.qd).t().mul(v);
+    let o = sym::dcm(&c.qb).mul(&syms(u, 3));
+    [named(u, &ud), named(out, &o)]
+}
+
+/// The feed-forward terms of the corrected law for a moving q_d (steps T3-T6):
+/// the desired rate in body axes `w_r = R w_d` and the torque terms
+/// `tau_ff = k6 w_r + J w_r_dot - k5 J S(q_b)^T q_d_dot`.
+fn feed_forward(c: &Ctx) -> [Function; 2] {
+    let t = crate::tracking::Tracking::new(c);
+    let k5 = parse!("k5");
+    let k6 = parse!("k6");
+    let [u, a] = rotate_to_body(c, &t.wdes, "u", "a");
+    let w_r = Function {
+        name: "desired_rate",
+        doc: vec!["Tracking: the desired rate in body axes, w_r = D(q_b) D(q_d)^T w_d (step T3).".into()],
+        params: vec!["qb: &[f64; 4]", "qd: &[f64; 4]", "w_des: &[f64; 3]"],
+        prelude: vec![QB, QD, W_DES],
+        stages: vec![u.clone(), a.clone()],
+        ret: "[f64; 3]",
+        ret_expr: "[a1, a2, a3]".into(),
+    };
+    verify(&w_r, &["a1", "a2", "a3"], &t.w_r().e);
+    let [ud, b] = rotate_to_body(c, &t.wdesd, "ud", "b");
+    let qdr = t.qd_dot.clone();
+    let es = c.s.t().mul(&syms("qdr", 4));
+    let w = sym::vec3("w");
+    let rd = sym::cross(&w, &syms("a", 3)).scale(&Atom::num(-1)).add(&syms("b", 3));
+    let jm = inertia_syms();
+    let jr = jm.mul(&syms("rd", 3).sub(&syms("es", 3).scale(&k5)));
+    let f = syms("a", 3).scale(&k6).add(&syms("jr", 3));
+    let tau_ff = Function {
+        name: "tau_ff",
+        doc: vec![
+            "Tracking: the feed-forward terms k6 w_r + J w_r_dot - k5 J S(q_b)^T q_d_dot that the corrected law's"
+                .into(),
+            "tau_b gains for a moving q_d (q_d_dot = -1/2 S(q_d) w_d, w_r_dot = -w x w_r + R w_d_dot; steps T4-T6)."
+                .into(),
+        ],
+        params: vec![
+            "qb: &[f64; 4]",
+            "qd: &[f64; 4]",
+            "w: &[f64; 3]",
+            "w_des: &[f64; 3]",
+            "w_des_dot: &[f64; 3]",
+            "j: &[f64; 6]",
+            "k5: f64",
+            "k6: f64",
+        ],
+        prelude: vec![QB, QD, W, W_DES, W_DES_DOT, J],
+        stages: vec![
+            u,
+            a,
+            ud,
+            b,
+            named("qdr", &qdr),
+            named("es", &es),
+            named("rd", &rd),
+            named("jr", &jr),
+            named("f", &f),
+        ],
+        ret: "[f64; 3]",
+        ret_expr: "[f1, f2, f3]".into(),
+    };
+    verify(&tau_ff, &["f1", "f2", "f3"], &t.tau_ff().e);
+    [w_r, tau_ff]
 }
 
 const WD: &str = "let [wd1, wd2, wd3] = *wd;";
@@ -282,7 +357,81 @@ pub fn lag_aware_law(c: &Ctx) -> Vec<Function> {
     };
     let chain = crate::steps::tau_des_dot_chain(c, &c.corrected_tau(), &sym::vec3("wd"));
     verify(&f, &["t1", "t2", "t3"], &chain.e);
-    vec![f]
+    vec![f, tau_b_dot_ff(c)]
+}
+
+/// The terms tau_des_dot gains for a moving q_d (step T8), staged.
+fn tau_b_dot_ff(c: &Ctx) -> Function {
+    let t = crate::tracking::Tracking::new(c);
+    let k5 = parse!("k5");
+    let k6 = parse!("k6");
+    let half = Atom::num(1) / Atom::num(2);
+    let w = sym::vec3("w");
+    let wd = sym::vec3("wd");
+    let qdr = syms("qdr", 4);
+    let qdrr = sym::s_matrix(&qdr).mul(&t.wdes).add(&sym::s_matrix(&c.qd).mul(&t.wdesd)).scale(&-half.clone());
+    let [u, a] = rotate_to_body(c, &t.wdes, "u", "a");
+    let [ud, b] = rotate_to_body(c, &t.wdesd, "ud", "b");
+    let [ux, x] = rotate_to_body(c, &sym::cross(&t.wdes, &t.wdesd), "ux", "x");
+    let [uy, y] = rotate_to_body(c, &t.wdesdd, "uy", "y");
+    let (av, bv) = (syms("a", 3), syms("b", 3));
+    let rd = sym::cross(&w, &av).scale(&Atom::num(-1)).add(&bv);
+    let rds = syms("rd", 3);
+    let rdd = sym::cross(&wd, &av)
+        .add(&sym::cross(&w, &rds))
+        .add(&sym::cross(&w, &bv))
+        .scale(&Atom::num(-1))
+        .add(&syms("x", 3))
+        .add(&syms("y", 3));
+    let es = c.s.t().mul(&qdr);
+    let eds = sym::s_matrix(&syms("qbd", 4)).t().mul(&qdr).scale(&Atom::num(2)).add(&c.s.t().mul(&syms("qdrr", 4)));
+    let jm = inertia_syms();
+    let c1 = &half + &k5 * &k6;
+    let out =
+        syms("es", 3).scale(&-c1).add(&jm.mul(&syms("rdd", 3).sub(&syms("eds", 3).scale(&k5)))).add(&rds.scale(&k6));
+    let f = Function {
+        name: "tau_b_dot_ff",
+        doc: vec![
+            "Lag-aware law: the terms tau_des_dot gains for a moving q_d (step T8),".into(),
+            "-(1/2 + k5 k6) S(q_b)^T q_d_dot - k5 J (2 S(q_b_dot)^T q_d_dot + S(q_b)^T q_d_ddot) + k6 w_r_dot + J w_r_ddot.".into(),
+        ],
+        params: vec![
+            "qb: &[f64; 4]",
+            "qd: &[f64; 4]",
+            "w: &[f64; 3]",
+            "wd: &[f64; 3]",
+            "w_des: &[f64; 3]",
+            "w_des_dot: &[f64; 3]",
+            "w_des_ddot: &[f64; 3]",
+            "j: &[f64; 6]",
+            "k5: f64",
+            "k6: f64",
+        ],
+        prelude: vec![QB, QD, W, WD, W_DES, W_DES_DOT, W_DES_DDOT, J],
+        stages: vec![
+            named("qbd", &c.qb_dot),
+            named("qdr", &t.qd_dot),
+            named("qdrr", &qdrr),
+            u,
+            a,
+            ud,
+            b,
+            ux,
+            x,
+            uy,
+            y,
+            named("rd", &rd),
+            named("rdd", &rdd),
+            named("es", &es),
+            named("eds", &eds),
+            named("t", &out),
+        ],
+        ret: "[f64; 3]",
+        ret_expr: "[t1, t2, t3]".into(),
+    };
+    let extra = t.tau_dot_extra(&wd);
+    verify(&f, &["t1", "t2", "t3"], &extra.e);
+    f
 }
 
 /// The generated files: (path relative to the workspace root, contents).

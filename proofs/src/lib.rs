@@ -2,7 +2,8 @@
 //!
 //! It states section 4.2 of Costa & dos Santos with general symbols, checks
 //! every step as an identity modulo the unit-norm constraints ([`steps`]),
-//! derives the corrected law, and emits both laws as plain Rust into
+//! derives the corrected law and its feed-forward form for a moving desired
+//! attitude ([`tracking`]), and emits both laws as plain Rust into
 //! `src/control/laws/generated/` ([`generate`]). `cargo run -p proofs --release` rewrites
 //! those files and `reports/derivation.md`; `cargo test -p proofs` fails when
 //! the checked-in files differ from a fresh derivation.
@@ -17,3 +18,4 @@ pub mod reduce;
 pub mod report;
 pub mod steps;
 pub mod sym;
+pub mod tracking;

@@ -64,7 +64,13 @@ pub fn markdown(steps: &[Step]) -> String {
          which is eq. 33 with `Q(conj q_d) P(q_b)` replaced by `G` (C7), so `k5` and `k6` keep their meaning and the \
          paper's gains carry over. It gives `V2_dot = -1/2 k5 |eps|^2 - k6 |z2|^2` for any constant `q_d` (C5), \
          zero only at `q_b = +-q_d`, `w = 0` (C6).\n\
-         5. Eq. 17 (the allocation matrix) as printed is singular: rows 3 and 4 repeat rows 1 and 2. It is derived \
+         5. **A moving desired attitude** (T1-T9). With `q_d_dot = -1/2 S(q_d) w_d` (`w_d` in desired-frame \
+         axes) and `R = D(q_b) D(q_d)^T`, `V1_dot = 1/2 eps^T (w - w_r)` with `w_r = R w_d` (T3). The \
+         feed-forward law `alpha1 = w_r - k5 eps`, `tau_b = corrected tau_b + k6 w_r + J w_r_dot - k5 J S(q_b)^T \
+         q_d_dot` keeps `V2_dot = -1/2 k5 |eps|^2 - k6 |z2|^2` with `z2 = w - w_r + k5 eps` (T5) and is the \
+         corrected law when `w_d = w_d_dot = 0` (T6); the lag-aware law's third step carries over with the extra \
+         terms of `tau_des_dot` (T7-T9), which need `w_d_ddot` too.\n\
+         6. Eq. 17 (the allocation matrix) as printed is singular: rows 3 and 4 repeat rows 1 and 2. It is derived \
          from the rotor geometry in src/allocation/geometry.rs (not a step of section 4.2, so not checked here).\n"
     );
     let _ = writeln!(md, "## Steps\n");

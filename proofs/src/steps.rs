@@ -494,6 +494,7 @@ pub fn all_steps(c: &Ctx) -> Vec<Step> {
     ));
     out.push(linearisation(c));
     out.extend(lag_aware_steps(c));
+    out.extend(crate::tracking::tracking_steps(c));
     out
 }
 

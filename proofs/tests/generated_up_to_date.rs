@@ -38,6 +38,9 @@ fn derivation_verdicts_and_report() {
     for id in ["C1", "C2", "C3", "C4", "C5", "C6", "C7"] {
         assert!(matches!(status(id), Status::Holds), "corrected-law step {id} should hold");
     }
+    for id in ["L1", "L2", "L3", "L4", "T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9"] {
+        assert!(matches!(status(id), Status::Holds), "step {id} should hold: {:?}", status(id));
+    }
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let on_disk = std::fs::read_to_string(root.join("reports/derivation.md")).unwrap_or_default();
     assert!(

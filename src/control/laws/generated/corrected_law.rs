@@ -64,3 +64,59 @@ pub fn tau_b(qb: &[f64; 4], qd: &[f64; 4], w: &[f64; 3], j: &[f64; 6], k5: f64, 
     let t3 = ((((((w1 * jw2) - (w2 * jw1)) - (w3 * k6)) - ((k5 * k6) * e3)) - (k5 * jed3)) - (0.5 * e3));
     [t1, t2, t3]
 }
+
+/// Tracking: the desired rate in body axes, w_r = D(q_b) D(q_d)^T w_d (step T3).
+#[inline]
+pub fn desired_rate(qb: &[f64; 4], qd: &[f64; 4], w_des: &[f64; 3]) -> [f64; 3] {
+    let [qb1, qb2, qb3, qb4] = *qb;
+    let [qd1, qd2, qd3, qd4] = *qd;
+    let [wdes1, wdes2, wdes3] = *w_des;
+    let u1 = ((((((((((2.0 * qd1) * qd2) * wdes2) + (((2.0 * qd1) * qd3) * wdes3)) + (((2.0 * qd2) * qd4) * wdes3)) - (((2.0 * qd3) * qd4) * wdes2)) + ((qd1 * qd1) * wdes1)) - ((qd2 * qd2) * wdes1)) - ((qd3 * qd3) * wdes1)) + ((qd4 * qd4) * wdes1));
+    let u2 = ((((((((((2.0 * qd1) * qd2) * wdes1) - (((2.0 * qd1) * qd4) * wdes3)) + (((2.0 * qd2) * qd3) * wdes3)) + (((2.0 * qd3) * qd4) * wdes1)) - ((qd1 * qd1) * wdes2)) + ((qd2 * qd2) * wdes2)) - ((qd3 * qd3) * wdes2)) + ((qd4 * qd4) * wdes2));
+    let u3 = ((((((((((2.0 * qd1) * qd3) * wdes1) + (((2.0 * qd1) * qd4) * wdes2)) + (((2.0 * qd2) * qd3) * wdes2)) - (((2.0 * qd2) * qd4) * wdes1)) - ((qd1 * qd1) * wdes3)) - ((qd2 * qd2) * wdes3)) + ((qd3 * qd3) * wdes3)) + ((qd4 * qd4) * wdes3));
+    let a1 = ((((((((((2.0 * qb1) * qb2) * u2) + (((2.0 * qb1) * qb3) * u3)) - (((2.0 * qb2) * qb4) * u3)) + (((2.0 * qb3) * qb4) * u2)) + ((qb1 * qb1) * u1)) - ((qb2 * qb2) * u1)) - ((qb3 * qb3) * u1)) + ((qb4 * qb4) * u1));
+    let a2 = ((((((((((2.0 * qb1) * qb2) * u1) + (((2.0 * qb1) * qb4) * u3)) + (((2.0 * qb2) * qb3) * u3)) - (((2.0 * qb3) * qb4) * u1)) - ((qb1 * qb1) * u2)) + ((qb2 * qb2) * u2)) - ((qb3 * qb3) * u2)) + ((qb4 * qb4) * u2));
+    let a3 = ((((((((((2.0 * qb1) * qb3) * u1) - (((2.0 * qb1) * qb4) * u2)) + (((2.0 * qb2) * qb3) * u2)) + (((2.0 * qb2) * qb4) * u1)) - ((qb1 * qb1) * u3)) - ((qb2 * qb2) * u3)) + ((qb3 * qb3) * u3)) + ((qb4 * qb4) * u3));
+    [a1, a2, a3]
+}
+
+/// Tracking: the feed-forward terms k6 w_r + J w_r_dot - k5 J S(q_b)^T q_d_dot that the corrected law's
+/// tau_b gains for a moving q_d (q_d_dot = -1/2 S(q_d) w_d, w_r_dot = -w x w_r + R w_d_dot; steps T4-T6).
+#[inline]
+pub fn tau_ff(qb: &[f64; 4], qd: &[f64; 4], w: &[f64; 3], w_des: &[f64; 3], w_des_dot: &[f64; 3], j: &[f64; 6], k5: f64, k6: f64) -> [f64; 3] {
+    let [qb1, qb2, qb3, qb4] = *qb;
+    let [qd1, qd2, qd3, qd4] = *qd;
+    let [w1, w2, w3] = *w;
+    let [wdes1, wdes2, wdes3] = *w_des;
+    let [wdesd1, wdesd2, wdesd3] = *w_des_dot;
+    let [jxx, jyy, jzz, jxy, jxz, jyz] = *j;
+    let u1 = ((((((((((2.0 * qd1) * qd2) * wdes2) + (((2.0 * qd1) * qd3) * wdes3)) + (((2.0 * qd2) * qd4) * wdes3)) - (((2.0 * qd3) * qd4) * wdes2)) + ((qd1 * qd1) * wdes1)) - ((qd2 * qd2) * wdes1)) - ((qd3 * qd3) * wdes1)) + ((qd4 * qd4) * wdes1));
+    let u2 = ((((((((((2.0 * qd1) * qd2) * wdes1) - (((2.0 * qd1) * qd4) * wdes3)) + (((2.0 * qd2) * qd3) * wdes3)) + (((2.0 * qd3) * qd4) * wdes1)) - ((qd1 * qd1) * wdes2)) + ((qd2 * qd2) * wdes2)) - ((qd3 * qd3) * wdes2)) + ((qd4 * qd4) * wdes2));
+    let u3 = ((((((((((2.0 * qd1) * qd3) * wdes1) + (((2.0 * qd1) * qd4) * wdes2)) + (((2.0 * qd2) * qd3) * wdes2)) - (((2.0 * qd2) * qd4) * wdes1)) - ((qd1 * qd1) * wdes3)) - ((qd2 * qd2) * wdes3)) + ((qd3 * qd3) * wdes3)) + ((qd4 * qd4) * wdes3));
+    let a1 = ((((((((((2.0 * qb1) * qb2) * u2) + (((2.0 * qb1) * qb3) * u3)) - (((2.0 * qb2) * qb4) * u3)) + (((2.0 * qb3) * qb4) * u2)) + ((qb1 * qb1) * u1)) - ((qb2 * qb2) * u1)) - ((qb3 * qb3) * u1)) + ((qb4 * qb4) * u1));
+    let a2 = ((((((((((2.0 * qb1) * qb2) * u1) + (((2.0 * qb1) * qb4) * u3)) + (((2.0 * qb2) * qb3) * u3)) - (((2.0 * qb3) * qb4) * u1)) - ((qb1 * qb1) * u2)) + ((qb2 * qb2) * u2)) - ((qb3 * qb3) * u2)) + ((qb4 * qb4) * u2));
+    let a3 = ((((((((((2.0 * qb1) * qb3) * u1) - (((2.0 * qb1) * qb4) * u2)) + (((2.0 * qb2) * qb3) * u2)) + (((2.0 * qb2) * qb4) * u1)) - ((qb1 * qb1) * u3)) - ((qb2 * qb2) * u3)) + ((qb3 * qb3) * u3)) + ((qb4 * qb4) * u3));
+    let ud1 = ((((((((((2.0 * qd1) * qd2) * wdesd2) + (((2.0 * qd1) * qd3) * wdesd3)) + (((2.0 * qd2) * qd4) * wdesd3)) - (((2.0 * qd3) * qd4) * wdesd2)) + ((qd1 * qd1) * wdesd1)) - ((qd2 * qd2) * wdesd1)) - ((qd3 * qd3) * wdesd1)) + ((qd4 * qd4) * wdesd1));
+    let ud2 = ((((((((((2.0 * qd1) * qd2) * wdesd1) - (((2.0 * qd1) * qd4) * wdesd3)) + (((2.0 * qd2) * qd3) * wdesd3)) + (((2.0 * qd3) * qd4) * wdesd1)) - ((qd1 * qd1) * wdesd2)) + ((qd2 * qd2) * wdesd2)) - ((qd3 * qd3) * wdesd2)) + ((qd4 * qd4) * wdesd2));
+    let ud3 = ((((((((((2.0 * qd1) * qd3) * wdesd1) + (((2.0 * qd1) * qd4) * wdesd2)) + (((2.0 * qd2) * qd3) * wdesd2)) - (((2.0 * qd2) * qd4) * wdesd1)) - ((qd1 * qd1) * wdesd3)) - ((qd2 * qd2) * wdesd3)) + ((qd3 * qd3) * wdesd3)) + ((qd4 * qd4) * wdesd3));
+    let b1 = ((((((((((2.0 * qb1) * qb2) * ud2) + (((2.0 * qb1) * qb3) * ud3)) - (((2.0 * qb2) * qb4) * ud3)) + (((2.0 * qb3) * qb4) * ud2)) + ((qb1 * qb1) * ud1)) - ((qb2 * qb2) * ud1)) - ((qb3 * qb3) * ud1)) + ((qb4 * qb4) * ud1));
+    let b2 = ((((((((((2.0 * qb1) * qb2) * ud1) + (((2.0 * qb1) * qb4) * ud3)) + (((2.0 * qb2) * qb3) * ud3)) - (((2.0 * qb3) * qb4) * ud1)) - ((qb1 * qb1) * ud2)) + ((qb2 * qb2) * ud2)) - ((qb3 * qb3) * ud2)) + ((qb4 * qb4) * ud2));
+    let b3 = ((((((((((2.0 * qb1) * qb3) * ud1) - (((2.0 * qb1) * qb4) * ud2)) + (((2.0 * qb2) * qb3) * ud2)) + (((2.0 * qb2) * qb4) * ud1)) - ((qb1 * qb1) * ud3)) - ((qb2 * qb2) * ud3)) + ((qb3 * qb3) * ud3)) + ((qb4 * qb4) * ud3));
+    let qdr1 = ((((0.5 * qd2) * wdes3) - ((0.5 * qd3) * wdes2)) + ((0.5 * qd4) * wdes1));
+    let qdr2 = (((((-0.5) * qd1) * wdes3) + ((0.5 * qd3) * wdes1)) + ((0.5 * qd4) * wdes2));
+    let qdr3 = ((((0.5 * qd1) * wdes2) - ((0.5 * qd2) * wdes1)) + ((0.5 * qd4) * wdes3));
+    let qdr4 = (((((-0.5) * qd1) * wdes1) - ((0.5 * qd2) * wdes2)) - ((0.5 * qd3) * wdes3));
+    let es1 = ((((qb1 * qdr4) + (qb2 * qdr3)) - (qb3 * qdr2)) - (qb4 * qdr1));
+    let es2 = ((((-(qb1) * qdr3) + (qb2 * qdr4)) + (qb3 * qdr1)) - (qb4 * qdr2));
+    let es3 = ((((qb1 * qdr2) - (qb2 * qdr1)) + (qb3 * qdr4)) - (qb4 * qdr3));
+    let rd1 = (((-(w2) * a3) + (w3 * a2)) + b1);
+    let rd2 = (((w1 * a3) - (w3 * a1)) + b2);
+    let rd3 = (((-(w1) * a2) + (w2 * a1)) + b3);
+    let jr1 = (((((((-(k5) * jxx) * es1) - ((k5 * jxy) * es2)) - ((k5 * jxz) * es3)) + (jxx * rd1)) + (jxy * rd2)) + (jxz * rd3));
+    let jr2 = (((((((-(k5) * jyy) * es2) - ((k5 * jxy) * es1)) - ((k5 * jyz) * es3)) + (jyy * rd2)) + (jxy * rd1)) + (jyz * rd3));
+    let jr3 = (((((((-(k5) * jzz) * es3) - ((k5 * jxz) * es1)) - ((k5 * jyz) * es2)) + (jzz * rd3)) + (jxz * rd1)) + (jyz * rd2));
+    let f1 = ((k6 * a1) + jr1);
+    let f2 = ((k6 * a2) + jr2);
+    let f3 = ((k6 * a3) + jr3);
+    [f1, f2, f3]
+}

@@ -39,3 +39,69 @@ pub fn tau_b_dot(qb: &[f64; 4], qd: &[f64; 4], w: &[f64; 3], wd: &[f64; 3], j: &
     let t3 = ((((((((w1 * jwd2) - (w2 * jwd1)) - ((k5 * k6) * ed3)) - (k5 * jedd3)) - (k6 * wd3)) - (jw1 * wd2)) + (jw2 * wd1)) - (0.5 * ed3));
     [t1, t2, t3]
 }
+
+/// Lag-aware law: the terms tau_des_dot gains for a moving q_d (step T8),
+/// -(1/2 + k5 k6) S(q_b)^T q_d_dot - k5 J (2 S(q_b_dot)^T q_d_dot + S(q_b)^T q_d_ddot) + k6 w_r_dot + J w_r_ddot.
+#[inline]
+pub fn tau_b_dot_ff(qb: &[f64; 4], qd: &[f64; 4], w: &[f64; 3], wd: &[f64; 3], w_des: &[f64; 3], w_des_dot: &[f64; 3], w_des_ddot: &[f64; 3], j: &[f64; 6], k5: f64, k6: f64) -> [f64; 3] {
+    let [qb1, qb2, qb3, qb4] = *qb;
+    let [qd1, qd2, qd3, qd4] = *qd;
+    let [w1, w2, w3] = *w;
+    let [wd1, wd2, wd3] = *wd;
+    let [wdes1, wdes2, wdes3] = *w_des;
+    let [wdesd1, wdesd2, wdesd3] = *w_des_dot;
+    let [wdesdd1, wdesdd2, wdesdd3] = *w_des_ddot;
+    let [jxx, jyy, jzz, jxy, jxz, jyz] = *j;
+    let qbd1 = ((((0.5 * qb2) * w3) - ((0.5 * qb3) * w2)) + ((0.5 * qb4) * w1));
+    let qbd2 = (((((-0.5) * qb1) * w3) + ((0.5 * qb3) * w1)) + ((0.5 * qb4) * w2));
+    let qbd3 = ((((0.5 * qb1) * w2) - ((0.5 * qb2) * w1)) + ((0.5 * qb4) * w3));
+    let qbd4 = (((((-0.5) * qb1) * w1) - ((0.5 * qb2) * w2)) - ((0.5 * qb3) * w3));
+    let qdr1 = ((((0.5 * qd2) * wdes3) - ((0.5 * qd3) * wdes2)) + ((0.5 * qd4) * wdes1));
+    let qdr2 = (((((-0.5) * qd1) * wdes3) + ((0.5 * qd3) * wdes1)) + ((0.5 * qd4) * wdes2));
+    let qdr3 = ((((0.5 * qd1) * wdes2) - ((0.5 * qd2) * wdes1)) + ((0.5 * qd4) * wdes3));
+    let qdr4 = (((((-0.5) * qd1) * wdes1) - ((0.5 * qd2) * wdes2)) - ((0.5 * qd3) * wdes3));
+    let qdrr1 = (((((((0.5 * qd2) * wdesd3) - ((0.5 * qd3) * wdesd2)) + ((0.5 * qd4) * wdesd1)) + ((0.5 * wdes1) * qdr4)) - ((0.5 * wdes2) * qdr3)) + ((0.5 * wdes3) * qdr2));
+    let qdrr2 = ((((((((-0.5) * qd1) * wdesd3) + ((0.5 * qd3) * wdesd1)) + ((0.5 * qd4) * wdesd2)) + ((0.5 * wdes1) * qdr3)) + ((0.5 * wdes2) * qdr4)) - ((0.5 * wdes3) * qdr1));
+    let qdrr3 = (((((((0.5 * qd1) * wdesd2) - ((0.5 * qd2) * wdesd1)) + ((0.5 * qd4) * wdesd3)) - ((0.5 * wdes1) * qdr2)) + ((0.5 * wdes2) * qdr1)) + ((0.5 * wdes3) * qdr4));
+    let qdrr4 = ((((((((-0.5) * qd1) * wdesd1) - ((0.5 * qd2) * wdesd2)) - ((0.5 * qd3) * wdesd3)) - ((0.5 * wdes1) * qdr1)) - ((0.5 * wdes2) * qdr2)) - ((0.5 * wdes3) * qdr3));
+    let u1 = ((((((((((2.0 * qd1) * qd2) * wdes2) + (((2.0 * qd1) * qd3) * wdes3)) + (((2.0 * qd2) * qd4) * wdes3)) - (((2.0 * qd3) * qd4) * wdes2)) + ((qd1 * qd1) * wdes1)) - ((qd2 * qd2) * wdes1)) - ((qd3 * qd3) * wdes1)) + ((qd4 * qd4) * wdes1));
+    let u2 = ((((((((((2.0 * qd1) * qd2) * wdes1) - (((2.0 * qd1) * qd4) * wdes3)) + (((2.0 * qd2) * qd3) * wdes3)) + (((2.0 * qd3) * qd4) * wdes1)) - ((qd1 * qd1) * wdes2)) + ((qd2 * qd2) * wdes2)) - ((qd3 * qd3) * wdes2)) + ((qd4 * qd4) * wdes2));
+    let u3 = ((((((((((2.0 * qd1) * qd3) * wdes1) + (((2.0 * qd1) * qd4) * wdes2)) + (((2.0 * qd2) * qd3) * wdes2)) - (((2.0 * qd2) * qd4) * wdes1)) - ((qd1 * qd1) * wdes3)) - ((qd2 * qd2) * wdes3)) + ((qd3 * qd3) * wdes3)) + ((qd4 * qd4) * wdes3));
+    let a1 = ((((((((((2.0 * qb1) * qb2) * u2) + (((2.0 * qb1) * qb3) * u3)) - (((2.0 * qb2) * qb4) * u3)) + (((2.0 * qb3) * qb4) * u2)) + ((qb1 * qb1) * u1)) - ((qb2 * qb2) * u1)) - ((qb3 * qb3) * u1)) + ((qb4 * qb4) * u1));
+    let a2 = ((((((((((2.0 * qb1) * qb2) * u1) + (((2.0 * qb1) * qb4) * u3)) + (((2.0 * qb2) * qb3) * u3)) - (((2.0 * qb3) * qb4) * u1)) - ((qb1 * qb1) * u2)) + ((qb2 * qb2) * u2)) - ((qb3 * qb3) * u2)) + ((qb4 * qb4) * u2));
+    let a3 = ((((((((((2.0 * qb1) * qb3) * u1) - (((2.0 * qb1) * qb4) * u2)) + (((2.0 * qb2) * qb3) * u2)) + (((2.0 * qb2) * qb4) * u1)) - ((qb1 * qb1) * u3)) - ((qb2 * qb2) * u3)) + ((qb3 * qb3) * u3)) + ((qb4 * qb4) * u3));
+    let ud1 = ((((((((((2.0 * qd1) * qd2) * wdesd2) + (((2.0 * qd1) * qd3) * wdesd3)) + (((2.0 * qd2) * qd4) * wdesd3)) - (((2.0 * qd3) * qd4) * wdesd2)) + ((qd1 * qd1) * wdesd1)) - ((qd2 * qd2) * wdesd1)) - ((qd3 * qd3) * wdesd1)) + ((qd4 * qd4) * wdesd1));
+    let ud2 = ((((((((((2.0 * qd1) * qd2) * wdesd1) - (((2.0 * qd1) * qd4) * wdesd3)) + (((2.0 * qd2) * qd3) * wdesd3)) + (((2.0 * qd3) * qd4) * wdesd1)) - ((qd1 * qd1) * wdesd2)) + ((qd2 * qd2) * wdesd2)) - ((qd3 * qd3) * wdesd2)) + ((qd4 * qd4) * wdesd2));
+    let ud3 = ((((((((((2.0 * qd1) * qd3) * wdesd1) + (((2.0 * qd1) * qd4) * wdesd2)) + (((2.0 * qd2) * qd3) * wdesd2)) - (((2.0 * qd2) * qd4) * wdesd1)) - ((qd1 * qd1) * wdesd3)) - ((qd2 * qd2) * wdesd3)) + ((qd3 * qd3) * wdesd3)) + ((qd4 * qd4) * wdesd3));
+    let b1 = ((((((((((2.0 * qb1) * qb2) * ud2) + (((2.0 * qb1) * qb3) * ud3)) - (((2.0 * qb2) * qb4) * ud3)) + (((2.0 * qb3) * qb4) * ud2)) + ((qb1 * qb1) * ud1)) - ((qb2 * qb2) * ud1)) - ((qb3 * qb3) * ud1)) + ((qb4 * qb4) * ud1));
+    let b2 = ((((((((((2.0 * qb1) * qb2) * ud1) + (((2.0 * qb1) * qb4) * ud3)) + (((2.0 * qb2) * qb3) * ud3)) - (((2.0 * qb3) * qb4) * ud1)) - ((qb1 * qb1) * ud2)) + ((qb2 * qb2) * ud2)) - ((qb3 * qb3) * ud2)) + ((qb4 * qb4) * ud2));
+    let b3 = ((((((((((2.0 * qb1) * qb3) * ud1) - (((2.0 * qb1) * qb4) * ud2)) + (((2.0 * qb2) * qb3) * ud2)) + (((2.0 * qb2) * qb4) * ud1)) - ((qb1 * qb1) * ud3)) - ((qb2 * qb2) * ud3)) + ((qb3 * qb3) * ud3)) + ((qb4 * qb4) * ud3));
+    let ux1 = (((((((((((((((((((-(2.0) * qd1) * qd2) * wdes1) * wdesd3) + ((((2.0 * qd1) * qd2) * wdes3) * wdesd1)) + ((((2.0 * qd1) * qd3) * wdes1) * wdesd2)) - ((((2.0 * qd1) * qd3) * wdes2) * wdesd1)) + ((((2.0 * qd2) * qd4) * wdes1) * wdesd2)) - ((((2.0 * qd2) * qd4) * wdes2) * wdesd1)) + ((((2.0 * qd3) * qd4) * wdes1) * wdesd3)) - ((((2.0 * qd3) * qd4) * wdes3) * wdesd1)) + (((qd1 * qd1) * wdes2) * wdesd3)) - (((qd1 * qd1) * wdes3) * wdesd2)) - (((qd2 * qd2) * wdes2) * wdesd3)) + (((qd2 * qd2) * wdes3) * wdesd2)) - (((qd3 * qd3) * wdes2) * wdesd3)) + (((qd3 * qd3) * wdes3) * wdesd2)) + (((qd4 * qd4) * wdes2) * wdesd3)) - (((qd4 * qd4) * wdes3) * wdesd2));
+    let ux2 = (((((((((((((((((((2.0 * qd1) * qd2) * wdes2) * wdesd3) - ((((2.0 * qd1) * qd2) * wdes3) * wdesd2)) - ((((2.0 * qd1) * qd4) * wdes1) * wdesd2)) + ((((2.0 * qd1) * qd4) * wdes2) * wdesd1)) + ((((2.0 * qd2) * qd3) * wdes1) * wdesd2)) - ((((2.0 * qd2) * qd3) * wdes2) * wdesd1)) + ((((2.0 * qd3) * qd4) * wdes2) * wdesd3)) - ((((2.0 * qd3) * qd4) * wdes3) * wdesd2)) + (((qd1 * qd1) * wdes1) * wdesd3)) - (((qd1 * qd1) * wdes3) * wdesd1)) - (((qd2 * qd2) * wdes1) * wdesd3)) + (((qd2 * qd2) * wdes3) * wdesd1)) + (((qd3 * qd3) * wdes1) * wdesd3)) - (((qd3 * qd3) * wdes3) * wdesd1)) - (((qd4 * qd4) * wdes1) * wdesd3)) + (((qd4 * qd4) * wdes3) * wdesd1));
+    let ux3 = (((((((((((((((((((2.0 * qd1) * qd3) * wdes2) * wdesd3) - ((((2.0 * qd1) * qd3) * wdes3) * wdesd2)) - ((((2.0 * qd1) * qd4) * wdes1) * wdesd3)) + ((((2.0 * qd1) * qd4) * wdes3) * wdesd1)) - ((((2.0 * qd2) * qd3) * wdes1) * wdesd3)) + ((((2.0 * qd2) * qd3) * wdes3) * wdesd1)) - ((((2.0 * qd2) * qd4) * wdes2) * wdesd3)) + ((((2.0 * qd2) * qd4) * wdes3) * wdesd2)) - (((qd1 * qd1) * wdes1) * wdesd2)) + (((qd1 * qd1) * wdes2) * wdesd1)) - (((qd2 * qd2) * wdes1) * wdesd2)) + (((qd2 * qd2) * wdes2) * wdesd1)) + (((qd3 * qd3) * wdes1) * wdesd2)) - (((qd3 * qd3) * wdes2) * wdesd1)) + (((qd4 * qd4) * wdes1) * wdesd2)) - (((qd4 * qd4) * wdes2) * wdesd1));
+    let x1 = ((((((((((2.0 * qb1) * qb2) * ux2) + (((2.0 * qb1) * qb3) * ux3)) - (((2.0 * qb2) * qb4) * ux3)) + (((2.0 * qb3) * qb4) * ux2)) + ((qb1 * qb1) * ux1)) - ((qb2 * qb2) * ux1)) - ((qb3 * qb3) * ux1)) + ((qb4 * qb4) * ux1));
+    let x2 = ((((((((((2.0 * qb1) * qb2) * ux1) + (((2.0 * qb1) * qb4) * ux3)) + (((2.0 * qb2) * qb3) * ux3)) - (((2.0 * qb3) * qb4) * ux1)) - ((qb1 * qb1) * ux2)) + ((qb2 * qb2) * ux2)) - ((qb3 * qb3) * ux2)) + ((qb4 * qb4) * ux2));
+    let x3 = ((((((((((2.0 * qb1) * qb3) * ux1) - (((2.0 * qb1) * qb4) * ux2)) + (((2.0 * qb2) * qb3) * ux2)) + (((2.0 * qb2) * qb4) * ux1)) - ((qb1 * qb1) * ux3)) - ((qb2 * qb2) * ux3)) + ((qb3 * qb3) * ux3)) + ((qb4 * qb4) * ux3));
+    let uy1 = ((((((((((2.0 * qd1) * qd2) * wdesdd2) + (((2.0 * qd1) * qd3) * wdesdd3)) + (((2.0 * qd2) * qd4) * wdesdd3)) - (((2.0 * qd3) * qd4) * wdesdd2)) + ((qd1 * qd1) * wdesdd1)) - ((qd2 * qd2) * wdesdd1)) - ((qd3 * qd3) * wdesdd1)) + ((qd4 * qd4) * wdesdd1));
+    let uy2 = ((((((((((2.0 * qd1) * qd2) * wdesdd1) - (((2.0 * qd1) * qd4) * wdesdd3)) + (((2.0 * qd2) * qd3) * wdesdd3)) + (((2.0 * qd3) * qd4) * wdesdd1)) - ((qd1 * qd1) * wdesdd2)) + ((qd2 * qd2) * wdesdd2)) - ((qd3 * qd3) * wdesdd2)) + ((qd4 * qd4) * wdesdd2));
+    let uy3 = ((((((((((2.0 * qd1) * qd3) * wdesdd1) + (((2.0 * qd1) * qd4) * wdesdd2)) + (((2.0 * qd2) * qd3) * wdesdd2)) - (((2.0 * qd2) * qd4) * wdesdd1)) - ((qd1 * qd1) * wdesdd3)) - ((qd2 * qd2) * wdesdd3)) + ((qd3 * qd3) * wdesdd3)) + ((qd4 * qd4) * wdesdd3));
+    let y1 = ((((((((((2.0 * qb1) * qb2) * uy2) + (((2.0 * qb1) * qb3) * uy3)) - (((2.0 * qb2) * qb4) * uy3)) + (((2.0 * qb3) * qb4) * uy2)) + ((qb1 * qb1) * uy1)) - ((qb2 * qb2) * uy1)) - ((qb3 * qb3) * uy1)) + ((qb4 * qb4) * uy1));
+    let y2 = ((((((((((2.0 * qb1) * qb2) * uy1) + (((2.0 * qb1) * qb4) * uy3)) + (((2.0 * qb2) * qb3) * uy3)) - (((2.0 * qb3) * qb4) * uy1)) - ((qb1 * qb1) * uy2)) + ((qb2 * qb2) * uy2)) - ((qb3 * qb3) * uy2)) + ((qb4 * qb4) * uy2));
+    let y3 = ((((((((((2.0 * qb1) * qb3) * uy1) - (((2.0 * qb1) * qb4) * uy2)) + (((2.0 * qb2) * qb3) * uy2)) + (((2.0 * qb2) * qb4) * uy1)) - ((qb1 * qb1) * uy3)) - ((qb2 * qb2) * uy3)) + ((qb3 * qb3) * uy3)) + ((qb4 * qb4) * uy3));
+    let rd1 = (((-(w2) * a3) + (w3 * a2)) + b1);
+    let rd2 = (((w1 * a3) - (w3 * a1)) + b2);
+    let rd3 = (((-(w1) * a2) + (w2 * a1)) + b3);
+    let rdd1 = ((((((((-(w2) * b3) - (w2 * rd3)) + (w3 * b2)) + (w3 * rd2)) + y1) + (a2 * wd3)) + x1) - (a3 * wd2));
+    let rdd2 = ((((((((w1 * b3) + (w1 * rd3)) - (w3 * b1)) - (w3 * rd1)) + y2) - (a1 * wd3)) + x2) + (a3 * wd1));
+    let rdd3 = ((((((((-(w1) * b2) - (w1 * rd2)) + (w2 * b1)) + (w2 * rd1)) + y3) + (a1 * wd2)) - (a2 * wd1)) + x3);
+    let es1 = ((((qb1 * qdr4) + (qb2 * qdr3)) - (qb3 * qdr2)) - (qb4 * qdr1));
+    let es2 = ((((-(qb1) * qdr3) + (qb2 * qdr4)) + (qb3 * qdr1)) - (qb4 * qdr2));
+    let es3 = ((((qb1 * qdr2) - (qb2 * qdr1)) + (qb3 * qdr4)) - (qb4 * qdr3));
+    let eds1 = ((((((((qb1 * qdrr4) + (qb2 * qdrr3)) - (qb3 * qdrr2)) - (qb4 * qdrr1)) + ((2.0 * qbd1) * qdr4)) + ((2.0 * qbd2) * qdr3)) - ((2.0 * qbd3) * qdr2)) - ((2.0 * qbd4) * qdr1));
+    let eds2 = ((((((((-(qb1) * qdrr3) + (qb2 * qdrr4)) + (qb3 * qdrr1)) - (qb4 * qdrr2)) - ((2.0 * qbd1) * qdr3)) + ((2.0 * qbd2) * qdr4)) + ((2.0 * qbd3) * qdr1)) - ((2.0 * qbd4) * qdr2));
+    let eds3 = ((((((((qb1 * qdrr2) - (qb2 * qdrr1)) + (qb3 * qdrr4)) - (qb4 * qdrr3)) + ((2.0 * qbd1) * qdr2)) - ((2.0 * qbd2) * qdr1)) + ((2.0 * qbd3) * qdr4)) - ((2.0 * qbd4) * qdr3));
+    let t1 = ((((((((((-(k5) * k6) * es1) - ((k5 * jxx) * eds1)) - ((k5 * jxy) * eds2)) - ((k5 * jxz) * eds3)) + (k6 * rd1)) + (jxx * rdd1)) + (jxy * rdd2)) + (jxz * rdd3)) - (0.5 * es1));
+    let t2 = ((((((((((-(k5) * k6) * es2) - ((k5 * jyy) * eds2)) - ((k5 * jxy) * eds1)) - ((k5 * jyz) * eds3)) + (k6 * rd2)) + (jyy * rdd2)) + (jxy * rdd1)) + (jyz * rdd3)) - (0.5 * es2));
+    let t3 = ((((((((((-(k5) * k6) * es3) - ((k5 * jzz) * eds3)) - ((k5 * jxz) * eds1)) - ((k5 * jyz) * eds2)) + (k6 * rd3)) + (jzz * rdd3)) + (jxz * rdd1)) + (jyz * rdd2)) - (0.5 * es3));
+    [t1, t2, t3]
+}
