@@ -7,7 +7,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use quadstep::allocation::{Allocator, Wrench};
-use quadstep::control::{AttitudeController, AttitudeInput, PositionControl, PositionInput, choose_sign};
+use quadstep::control::{AttitudeController, AttitudeInput, DesiredRates, PositionControl, PositionInput, choose_sign};
 use quadstep::params::Scenario;
 use quadstep::plant::disturbance::GaussMarkov;
 use quadstep::plant::sensors::Sensors;
@@ -45,9 +45,10 @@ fn bench(c: &mut Criterion) {
     // The values each stage hands the next, computed once.
     let r_d = sim.reference().position(t);
     let m = sensors.measure(&s.r, &s.v, &s.q, &s.w, &mut rng);
-    let pc = position.command(&PositionInput { t, r: m.r, v: m.v, r_d });
+    let pc = position.command(&PositionInput::at_rest(t, m.r, m.v, r_d));
     let q_d = choose_sign(&pc.q_d, &m.q);
-    let input = AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor };
+    let input =
+        AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor, rates: DesiredRates::ZERO };
     let tau = attitude.torque(&input);
     let demand = Wrench::new(pc.f, tau.x, tau.y, tau.z);
     let speeds = alloc.allocate(&demand).unwrap().speeds;
@@ -59,7 +60,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| black_box(sensors.measure(black_box(&s.r), &s.v, &s.q, &s.w, &mut rng)))
     });
     g.bench_function("3_position_control", |b| {
-        b.iter(|| black_box(position.command(black_box(&PositionInput { t, r: m.r, v: m.v, r_d }))))
+        b.iter(|| black_box(position.command(black_box(&PositionInput::at_rest(t, m.r, m.v, r_d)))))
     });
     g.bench_function("4_attitude_law", |b| {
         b.iter(|| {
@@ -71,6 +72,7 @@ fn bench(c: &mut Criterion) {
                 q_d,
                 thrust: pc.f,
                 rotor_speeds: s.rotor,
+                rates: DesiredRates::ZERO,
             })))
         })
     });

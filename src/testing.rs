@@ -23,7 +23,8 @@
 //!
 //! The model the checks fly is the nominal rotational dynamics (eqs. 4 and
 //! 9): `J w_dot = tau - w x J w`, `q_dot = -1/2 S(q) w`, exact, no noise, no
-//! rotor lag or limits, constant `q_d`, the controller evaluated at every
+//! rotor lag or limits, constant `q_d` (a moving one in
+//! [`check::lyapunov_decreases_moving`]), the controller evaluated at every
 //! RK4 stage (continuous-time control), so the only error is the
 //! integrator's. Frames: `q_b` maps body to reference, `w` is in the body
 //! frame (rad/s), `J` in the body frame (kg m^2).
@@ -33,7 +34,7 @@ use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
 use crate::allocation::{QpData, Wrench};
-use crate::control::{AttitudeController, AttitudeInput};
+use crate::control::{AttitudeController, AttitudeInput, DesiredRates};
 use crate::quat::{self, Quat};
 
 /// One attitude problem: the state and the desired attitude.
@@ -205,8 +206,15 @@ pub mod check {
         w: &Vector3<f64>,
     ) -> (Quat, Vector3<f64>) {
         let mut rate = |dt: f64, q: &Quat, w: &Vector3<f64>| {
-            let input =
-                AttitudeInput { t: t + dt, q_b: *q, w: *w, q_d: *q_d, thrust: 0.0, rotor_speeds: Default::default() };
+            let input = AttitudeInput {
+                t: t + dt,
+                q_b: *q,
+                w: *w,
+                q_d: *q_d,
+                thrust: 0.0,
+                rotor_speeds: Default::default(),
+                rates: DesiredRates::ZERO,
+            };
             let tau = law.torque(&input);
             (quat::kinematics(q, w), j_inv * (tau - w.cross(&(j * w))))
         };
@@ -244,6 +252,61 @@ pub mod check {
                     "V rose from {value:.9e} to {next:.9e} at step {} (t = {:.4} s) from {case}",
                     k + 1,
                     (k + 1) as f64 * flight.h
+                )));
+            }
+            value = next;
+        }
+        Ok(())
+    }
+
+    /// `v` never rises along the closed loop from `case` while `q_d` moves
+    /// from `case.q_d` at the rates `motion(t)` (`w_d` and its two derivatives,
+    /// desired-frame axes; `q_d_dot = -1/2 S(q_d) w_d`,
+    /// integrated with the plant in the same RK4 step) and the law is given
+    /// those rates ([`AttitudeInput::rates`]): the Lyapunov claim of a law
+    /// with feed-forward. `v` takes `(q_b, w, q_d, rates)`. The failure names
+    /// the case, the step and both values.
+    pub fn lyapunov_decreases_moving<C: AttitudeController>(
+        law: &mut C,
+        j: &Matrix3<f64>,
+        case: &AttitudeCase,
+        motion: impl Fn(f64) -> DesiredRates,
+        v: impl Fn(&Quat, &Vector3<f64>, &Quat, &DesiredRates) -> f64,
+        flight: &Flight,
+    ) -> Result<(), TestCaseError> {
+        let j_inv = inverse(j)?;
+        let (mut q, mut w, mut q_d) = (case.q_b, case.w, case.q_d);
+        let mut value = v(&q, &w, &q_d, &motion(0.0));
+        let h = flight.h;
+        for k in 0..flight.steps {
+            let t = k as f64 * h;
+            let mut rate = |dt: f64, q: &Quat, w: &Vector3<f64>, q_d: &Quat| {
+                let rates = motion(t + dt);
+                let input = AttitudeInput {
+                    t: t + dt,
+                    q_b: *q,
+                    w: *w,
+                    q_d: *q_d,
+                    thrust: 0.0,
+                    rotor_speeds: Default::default(),
+                    rates,
+                };
+                let tau = law.torque(&input);
+                (quat::kinematics(q, w), j_inv * (tau - w.cross(&(j * w))), quat::kinematics(q_d, &rates.w_d))
+            };
+            let (a1, b1, c1) = rate(0.0, &q, &w, &q_d);
+            let (a2, b2, c2) = rate(h / 2.0, &(q + a1 * (h / 2.0)), &(w + b1 * (h / 2.0)), &(q_d + c1 * (h / 2.0)));
+            let (a3, b3, c3) = rate(h / 2.0, &(q + a2 * (h / 2.0)), &(w + b2 * (h / 2.0)), &(q_d + c2 * (h / 2.0)));
+            let (a4, b4, c4) = rate(h, &(q + a3 * h), &(w + b3 * h), &(q_d + c3 * h));
+            q = quat::normalize(&(q + (a1 + (a2 + a3) * 2.0 + a4) * (h / 6.0)));
+            w += (b1 + (b2 + b3) * 2.0 + b4) * (h / 6.0);
+            q_d = quat::normalize(&(q_d + (c1 + (c2 + c3) * 2.0 + c4) * (h / 6.0)));
+            let next = v(&q, &w, &q_d, &motion(t + h));
+            if !next.is_finite() || next - value > flight.relative * value + flight.absolute {
+                return Err(TestCaseError::fail(format!(
+                    "V rose from {value:.9e} to {next:.9e} at step {} (t = {:.4} s) from {case}",
+                    k + 1,
+                    t + h
                 )));
             }
             value = next;

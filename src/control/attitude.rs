@@ -9,6 +9,7 @@
 
 use nalgebra::Vector3;
 
+use super::feedforward::DesiredRates;
 use super::laws::{AttitudeGains, LawKind};
 use crate::allocation::RotorVector;
 use crate::plant::Vehicle;
@@ -29,6 +30,10 @@ pub struct AttitudeParams {
     pub gamma: f64,
     /// The peer laws' two gains each (they play the parts of k5 and k6).
     pub peers: PeerGains,
+    /// Whether the law is given the rate of `q_d` and its derivatives
+    /// ([`AttitudeInput::rates`]) and flies with its feed-forward terms
+    /// (only the laws with [`crate::control::LawProperties::FEED_FORWARD`]).
+    pub feed_forward: bool,
 }
 
 /// The two gains of each peer law, in its own units, that play the parts of
@@ -112,6 +117,11 @@ pub struct AttitudeInput {
     /// Rotor speeds at the start of the step (rad/s; ESC telemetry,
     /// exact); entries past the rotor count are zero.
     pub rotor_speeds: RotorVector,
+    /// The rate of `q_d` and its derivatives, desired-frame axes
+    /// (`q_d_dot = -1/2 S(q_d) w_d`), for the laws with feed-forward;
+    /// [`DesiredRates::ZERO`] when the run has none (a law then flies as for
+    /// a constant `q_d`).
+    pub rates: DesiredRates,
 }
 
 /// An attitude law: the measured state and the desired attitude in, the body

@@ -36,6 +36,7 @@
 
 use nalgebra::Vector3;
 
+use super::jet::Real;
 use crate::quat::{self, Quat};
 
 /// Position controller parameters (section 4.1), SI.
@@ -70,6 +71,22 @@ pub struct PositionInput {
     pub v: Vector3<f64>,
     /// Reference position r_d(t) (m).
     pub r_d: Vector3<f64>,
+    /// Reference velocity dr_d/dt (m/s).
+    pub v_d: Vector3<f64>,
+    /// Reference acceleration (m/s^2).
+    pub a_d: Vector3<f64>,
+    /// Reference jerk (m/s^3).
+    pub j_d: Vector3<f64>,
+    /// Reference snap (m/s^4).
+    pub s_d: Vector3<f64>,
+}
+
+impl PositionInput {
+    /// The input at time `t` for measured `r`, `v` and a reference at rest at `r_d`.
+    pub fn at_rest(t: f64, r: Vector3<f64>, v: Vector3<f64>, r_d: Vector3<f64>) -> Self {
+        let z = Vector3::zeros();
+        Self { t, r, v, r_d, v_d: z, a_d: z, j_d: z, s_d: z }
+    }
 }
 
 /// A position controller: measured position and velocity and the reference
@@ -78,6 +95,18 @@ pub struct PositionInput {
 pub trait PositionControl {
     /// The command for one control step.
     fn command(&mut self, input: &PositionInput) -> PositionCommand;
+
+    /// The rate of the `q_d` it commands for `input` and its first two
+    /// derivatives while the vehicle turns as `body`, for the attitude
+    /// feed-forward ([`crate::control::feedforward`]); `None` (the default)
+    /// when the controller cannot give them, and the attitude law then gets none.
+    fn desired_rates(
+        &self,
+        _input: &PositionInput,
+        _body: &super::feedforward::BodyMotion,
+    ) -> Option<super::feedforward::DesiredRates> {
+        None
+    }
 }
 
 /// Output of the position controller.
@@ -123,40 +152,64 @@ impl PositionController {
     /// Eqs. 19-25 for position `r`, velocity `v` and reference `r_d` (inertial, m, m/s).
     #[inline]
     pub fn evaluate(&self, r: &Vector3<f64>, v: &Vector3<f64>, r_d: &Vector3<f64>) -> PositionCommand {
-        let (p, mass) = (&self.p, self.mass);
-        let a_z = self.g - p.k1 * (r.z - r_d.z) - p.k2 * v.z;
-        let hx = -p.k3 * (r.x - r_d.x) - p.k4 * v.x;
-        let hy = -p.k3 * (r.y - r_d.y) - p.k4 * v.y;
-        let h_norm = (hx * hx + hy * hy).sqrt(); // magnitudes are far from overflow; hypot is 5x slower
+        let (f, n, thrust_limited, tilt_limited) = self.law([r.x, r.y, r.z], [v.x, v.y, v.z], [r_d.x, r_d.y, r_d.z]);
+        let n = Vector3::new(n[0], n[1], n[2]);
+        let [a1, a2, a3, c] = tilt_quaternion(&[n.x, n.y, n.z]);
+        let q_a = Quat::new(a1, a2, a3, c);
+        PositionCommand { f, n, q_d: quat::product(&q_a, &self.q_psi), thrust_limited, tilt_limited }
+    }
+
+    /// The heading quaternion `q_psi` (eq. 25).
+    pub(crate) fn q_psi(&self) -> &Quat {
+        &self.q_psi
+    }
+
+    /// The nominal mass (kg) and gravity (m/s^2) it was made with.
+    pub(crate) fn mass_and_gravity(&self) -> (f64, f64) {
+        (self.mass, self.g)
+    }
+
+    /// Eqs. 19-22 over any [`Real`]: thrust `f`, normal `n` and whether the
+    /// thrust and tilt limits acted. With `f64` it is the command; with
+    /// [`crate::control::jet::Jet`] inputs it also carries the command's time
+    /// derivatives (those of the branch the limits take).
+    #[inline]
+    pub(crate) fn law<T: Real>(&self, r: [T; 3], v: [T; 3], r_d: [T; 3]) -> (T, [T; 3], bool, bool) {
+        let (p, mass) = (&self.p, T::cst(self.mass));
+        let a_z = T::cst(self.g) - T::cst(p.k1) * (r[2] - r_d[2]) - T::cst(p.k2) * v[2];
+        let hx = T::cst(-p.k3) * (r[0] - r_d[0]) - T::cst(p.k4) * v[0];
+        let hy = T::cst(-p.k3) * (r[1] - r_d[1]) - T::cst(p.k4) * v[1];
+        let h_sq = hx * hx + hy * hy;
+        let h_norm = h_sq.sqrt(); // magnitudes are far from overflow; hypot is 5x slower
         let (s_max, c_max) = (self.s_max, self.c_max);
         let mut tilt_limited = false;
         // Unconstrained fixed point of eqs. 20 and 22, then the tilt limit.
-        let f_free = if a_z > 0.0 {
-            let total = (h_norm * h_norm + a_z * a_z).sqrt();
-            if h_norm > s_max * total {
+        let f_free = if a_z.value() > 0.0 {
+            let total = (T::square_of_root(h_norm, h_sq) + a_z * a_z).sqrt();
+            if h_norm.value() > s_max * total.value() {
                 tilt_limited = true;
-                mass * a_z / c_max
+                mass * a_z / T::cst(c_max)
             } else {
                 mass * total
             }
         } else {
-            f64::NEG_INFINITY
+            T::cst(f64::NEG_INFINITY)
         };
-        let f = f_free.max(p.f_min).min(p.f_max); // max/min, not clamp: no panic on hand-built limits
-        let thrust_limited = f != f_free;
+        // max/min, not clamp: no panic on hand-built limits
+        let f = f_free.max(T::cst(p.f_min)).min(T::cst(p.f_max));
+        let thrust_limited = f.value() != f_free.value();
         // Eqs. 21-22 with the final f.
         let mut nx = mass * hx / f;
         let mut ny = mass * hy / f;
         let n_xy = (nx * nx + ny * ny).sqrt();
-        if n_xy > s_max {
+        if n_xy.value() > s_max {
             tilt_limited = true;
-            let scale = s_max / n_xy;
-            nx *= scale;
-            ny *= scale;
+            let scale = T::cst(s_max) / n_xy;
+            nx = nx * scale;
+            ny = ny * scale;
         }
-        let nz = (1.0 - (nx * nx + ny * ny)).max(0.0).sqrt();
-        let n = Vector3::new(nx, ny, nz);
-        PositionCommand { f, n, q_d: quat::product(&tilt_quaternion(&n), &self.q_psi), thrust_limited, tilt_limited }
+        let nz = (T::cst(1.0) - (nx * nx + ny * ny)).max(T::cst(0.0)).sqrt();
+        (f, [nx, ny, nz], thrust_limited, tilt_limited)
     }
 }
 
@@ -177,22 +230,32 @@ impl PositionControl for PositionController {
     fn command(&mut self, input: &PositionInput) -> PositionCommand {
         self.evaluate(&input.r, &input.v, &input.r_d)
     }
+
+    fn desired_rates(
+        &self,
+        input: &PositionInput,
+        body: &super::feedforward::BodyMotion,
+    ) -> Option<super::feedforward::DesiredRates> {
+        Some(PositionController::desired_rates(self, input, body))
+    }
 }
 
-/// `D_a(phi)` of eqs. 23-24 as a quaternion: rotation by `phi = arccos n_z` about `a = k x n`.
+/// `D_a(phi)` of eqs. 23-24 as a quaternion `[q1 q2 q3 q4]`: rotation by
+/// `phi = arccos n_z` about `a = k x n`, over any [`Real`].
 #[inline]
-fn tilt_quaternion(n: &Vector3<f64>) -> Quat {
-    let c = (0.5 * (1.0 + n.z)).max(0.0).sqrt();
+pub(crate) fn tilt_quaternion<T: Real>(n: &[T; 3]) -> [T; 4] {
+    let c = (T::cst(0.5) * (T::cst(1.0) + n[2])).max(T::cst(0.0)).sqrt();
     // a = k x n = (-n_y, n_x, 0), eq. 23; q_a = [a / (2c); c]. For n within
     // the tilt limit (< 90 degrees) c >= cos(45 deg), so the division is safe.
-    let inv = 0.5 / c.max(1e-12);
-    Quat::new(-n.y * inv, n.x * inv, 0.0, c)
+    let inv = T::cst(0.5) / c.max(T::cst(1e-12));
+    [-n[1] * inv, n[0] * inv, T::cst(0.0), c]
 }
 
 /// Eqs. 23-25: `q_d = q_a (x) q_psi` for the unit normal `n` (inertial) and heading `psi` (rad).
 pub fn desired_attitude(n: &Vector3<f64>, psi: f64) -> Quat {
     let (s, co) = (0.5 * psi).sin_cos();
-    quat::product(&tilt_quaternion(n), &Quat::new(0.0, 0.0, s, co))
+    let [a1, a2, a3, c] = tilt_quaternion(&[n.x, n.y, n.z]);
+    quat::product(&Quat::new(a1, a2, a3, c), &Quat::new(0.0, 0.0, s, co))
 }
 
 /// The sign of `q_d` used by the attitude laws: the one with `q_d . q_b >= 0`.

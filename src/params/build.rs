@@ -82,6 +82,7 @@ impl Scenario {
             .model_error(self.model_error())
             .mass_error(self.mass_error())
             .timing(*self.sim())
+            .feed_forward(self.attitude().feed_forward)
     }
 
     /// The run of the file's `[flight]`: its speed, seed, uncertainties and

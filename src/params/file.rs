@@ -228,6 +228,12 @@ pub struct AttitudeControlFile {
     /// weight of z3; default [`crate::control::laws::DEFAULT_GAMMA`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gamma: Option<f64>,
+    /// Feed the law the desired attitude's rate and its derivatives, from the
+    /// position loop's derivative (default false: the paper's setting, every
+    /// law derived for a constant q_d). Only for the laws with feed-forward
+    /// terms: corrected, lag-aware, se3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feed_forward: Option<bool>,
     /// `[attitude_control.se3]`: the SE(3) law's gains (default: its hand gains).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub se3: Option<Se3GainsFile>,

@@ -125,6 +125,24 @@ pub(super) fn scenario(file: ScenarioFile, origin: String) -> Result<Scenario, C
         k6: gain("attitude_control.k6", ac.k6)?,
         k7: gain("attitude_control.k7", ac.k7.unwrap_or(crate::control::laws::DEFAULT_K7))?,
         gamma: gain("attitude_control.gamma", ac.gamma.unwrap_or(crate::control::laws::DEFAULT_GAMMA))?,
+        feed_forward: match ac.feed_forward {
+            Some(true) if !ac.law.feed_forward() => {
+                return Err(invalid(
+                    "attitude_control.feed_forward",
+                    format!("true with law = \"{}\", which has no feed-forward terms", ac.law.name()),
+                    &format!(
+                        "feed_forward = true only with the laws that have them ({}), or false",
+                        crate::control::LawKind::ALL
+                            .iter()
+                            .filter(|k| k.feed_forward())
+                            .map(|k| k.name())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
+            f => f.unwrap_or(false),
+        },
         peers: {
             let d = crate::control::PeerGains::default();
             let pair = |law: &str,

@@ -96,6 +96,7 @@ struct Settings {
     seed: u64,
     steps: Option<u64>,
     initial_state: Option<PlantState>,
+    feed_forward: bool,
 }
 
 /// The parts of one closed-loop run. `A` is the attitude controller, `P` the
@@ -129,6 +130,7 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
             seed: 0,
             steps: None,
             initial_state: None,
+            feed_forward: false,
         };
         Self { attitude, position, reference, settings }
     }
@@ -219,6 +221,15 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
         &self.settings.timing
     }
 
+    /// Feed the attitude law the rate of `q_d` and its derivatives
+    /// ([`crate::control::AttitudeInput::rates`]), from the position
+    /// controller's [`PositionControl::desired_rates`] (default: off, the
+    /// laws see a desired attitude at rest).
+    pub fn feed_forward(mut self, on: bool) -> Self {
+        self.settings.feed_forward = on;
+        self
+    }
+
     /// Draw the run's uncertainties from its seed and assemble the simulator.
     /// The draws come in a fixed order (model error, sensor biases, initial
     /// disturbances), so the same parts and seed give a bit-identical run.
@@ -285,6 +296,12 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> RunBuilder<A, P, R
             delay_pos: 0,
             rotor_wrench,
             tau_eff: (f64::NAN, f64::NAN),
+            feed_forward: c.feed_forward,
+            tau_m_nominal: v.tau_m,
+            inertia_nominal: (
+                v.inertia,
+                v.inertia.try_inverse().unwrap_or_else(|| nalgebra::Matrix3::repeat(f64::NAN)),
+            ),
         })
     }
 }

@@ -6,7 +6,9 @@
 //! 2. the position controller turns the reference `r_d(t)` into `f` and `q_d`
 //!    ([`crate::control::position`]), the sign of `q_d` is chosen against the
 //!    measured attitude;
-//! 3. the attitude law gives `tau_b` ([`crate::control::attitude`]);
+//! 3. the attitude law gives `tau_b` ([`crate::control::attitude`]); with
+//!    [`RunBuilder::feed_forward`] it is also given the rate of `q_d` and its
+//!    derivatives ([`crate::control::feedforward`]);
 //! 4. the allocator turns `(f, tau_b)` into rotor speed commands
 //!    ([`crate::allocation`]), divided by the nominal `k_m` (eq. 16);
 //! 5. the commands are held (zero-order hold) while the plant advances
@@ -37,8 +39,8 @@ use thiserror::Error;
 
 use crate::allocation::{AllocStatus, AllocationError, Allocator, RotorVector, Wrench};
 use crate::control::{
-    AttitudeCommand, AttitudeController, AttitudeInput, AttitudeLaw, PositionControl, PositionController,
-    PositionInput, choose_sign,
+    AttitudeCommand, AttitudeController, AttitudeInput, AttitudeLaw, BodyMotion, DesiredRates, PositionControl,
+    PositionController, PositionInput, choose_sign,
 };
 use crate::plant::disturbance::GaussMarkov;
 use crate::plant::sensors::Sensors;
@@ -186,6 +188,13 @@ pub struct Simulator<A = AttitudeLaw, P = PositionController, R = MissionPath> {
     rotor_wrench: Wrench,
     /// The last `(tau_m, tau_eff)` of a wrench-rate command (NaN before the first).
     tau_eff: (f64, f64),
+    /// Whether the attitude law is given the rates of `q_d`.
+    feed_forward: bool,
+    /// The nominal inertia and its inverse (body, kg m^2), for the measured
+    /// `w_dot` the feed-forward's third derivative uses.
+    inertia_nominal: (nalgebra::Matrix3<f64>, nalgebra::Matrix3<f64>),
+    /// The nominal motor time constant (s), with which the thrust follows its command.
+    tau_m_nominal: f64,
 }
 
 impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R> {
@@ -247,11 +256,34 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
     pub fn step(&mut self) -> Result<Sample, SimError> {
         let t = self.step as f64 * self.dt;
         let s = self.state;
-        let r_d = self.reference.position(t);
+        let fl = self.reference.flat(t);
         let m = self.sensors.measure(&s.r, &s.v, &s.q, &s.w, &mut self.rng);
-        let pc = self.position.command(&PositionInput { t, r: m.r, v: m.v, r_d });
+        let pin = PositionInput {
+            t,
+            r: m.r,
+            v: m.v,
+            r_d: fl.position,
+            v_d: fl.velocity,
+            a_d: fl.acceleration,
+            j_d: fl.jerk,
+            s_d: fl.snap,
+        };
+        let pc = self.position.command(&pin);
         let q_d = choose_sign(&pc.q_d, &m.q);
-        let input = AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor };
+        let rates = if self.feed_forward {
+            // w_dot from the measured rotor speeds, the nominal mixer and J (no disturbance).
+            let (j, j_inv) = &self.inertia_nominal;
+            let om = &s.rotor;
+            let produced = self.allocator.qp().mixer * om.component_mul(om);
+            let tau_r = nalgebra::Vector3::new(produced[1], produced[2], produced[3]);
+            let w_dot = j_inv * (tau_r - m.w.cross(&(j * m.w)));
+            let (thrust, thrust_lag) = (produced[0], self.tau_m_nominal);
+            let body = BodyMotion { q_b: m.q, w: m.w, w_dot, thrust, thrust_lag };
+            self.position.desired_rates(&pin, &body).unwrap_or(DesiredRates::ZERO)
+        } else {
+            DesiredRates::ZERO
+        };
+        let input = AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor, rates };
         let (tau, speeds, saturated) = match self.attitude.command(&input) {
             AttitudeCommand::Torque(tau) => {
                 let demand = Wrench::new(pc.f, tau.x, tau.y, tau.z);
@@ -302,7 +334,7 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
             w: s.w,
             rotor: s.rotor,
             rotor_cmd: speeds,
-            r_d,
+            r_d: fl.position,
             q_d,
             phi: quat::phi_quat(&s.q, &q_d),
             f: pc.f,

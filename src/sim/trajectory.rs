@@ -103,16 +103,20 @@ impl Reference for WaypointPath {
         self.cumulative.iter().map(|s| s / self.speed).collect()
     }
 
-    /// The velocity is the speed along the segment flown (0 after the end);
-    /// the acceleration is an impulse at each corner, which no sample
-    /// holds: it and the higher derivatives are 0 between the corners.
+    /// The velocity is the speed along the segment flown (0 before the
+    /// start and from the end on; at a corner, the incoming segment's); the
+    /// acceleration is an impulse at each corner, which no sample holds: it
+    /// and the higher derivatives are 0 between the corners.
+    #[inline]
     fn flat(&self, t: f64) -> Flat {
-        let mut f = Flat::at_rest(WaypointPath::position(self, t));
+        let (position, k) = self.locate(t);
+        let mut f = Flat::at_rest(position);
         let s = self.speed * t;
-        if s >= 0.0 && s < self.length() {
-            let k = self.cumulative[1..].partition_point(|&c| c <= s).min(self.segments.len() - 1);
-            let (_, d, inv) = self.segments[k];
-            f.velocity = d * (self.speed * inv.sqrt());
+        if let Some(k) = k
+            && s >= 0.0
+            && s < self.length()
+        {
+            f.velocity = self.velocities[k];
         }
         f
     }
@@ -126,6 +130,8 @@ pub struct WaypointPath {
     cumulative: Vec<f64>,
     /// Per segment: start, direction (end - start), 1 / |direction|^2 (0 if degenerate).
     segments: Vec<(Vector3<f64>, Vector3<f64>, f64)>,
+    /// Per segment: the reference's velocity along it (m/s; 0 if degenerate).
+    velocities: Vec<Vector3<f64>>,
     speed: f64,
 }
 
@@ -144,8 +150,9 @@ impl WaypointPath {
                 let l2 = d.norm_squared();
                 (w[0], d, if l2 > 0.0 { 1.0 / l2 } else { 0.0 })
             })
-            .collect();
-        Self { points: points.to_vec(), cumulative, segments, speed }
+            .collect::<Vec<_>>();
+        let velocities = segments.iter().map(|(_, d, inv)| d * (speed * inv.sqrt())).collect();
+        Self { points: points.to_vec(), cumulative, segments, velocities, speed }
     }
 
     /// Total length (m).
@@ -171,15 +178,21 @@ impl WaypointPath {
     /// r_d(t) (m).
     #[inline]
     pub fn position(&self, t: f64) -> Vector3<f64> {
+        self.locate(t).0
+    }
+
+    /// r_d(t) and the segment it lies on (None past the last waypoint, or for one point).
+    #[inline]
+    fn locate(&self, t: f64) -> (Vector3<f64>, Option<usize>) {
         let s = (self.speed * t).clamp(0.0, self.length());
         for k in 1..self.cumulative.len() {
             if s <= self.cumulative[k] {
                 let seg = self.cumulative[k] - self.cumulative[k - 1];
                 let frac = if seg > 0.0 { (s - self.cumulative[k - 1]) / seg } else { 1.0 };
-                return self.points[k - 1] + (self.points[k] - self.points[k - 1]) * frac;
+                return (self.points[k - 1] + (self.points[k] - self.points[k - 1]) * frac, Some(k - 1));
             }
         }
-        self.end()
+        (self.end(), None)
     }
 
     /// Distance from `r` to the path polyline (m).

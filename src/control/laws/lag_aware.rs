@@ -7,7 +7,10 @@
 //! and the thrust rate `(f_des - f_r) / tau_eff`, which gives
 //! `V3_dot = -k5/2 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2` while the command
 //! is attainable (reports/derivation.md, L1-L4). The simulator allocates that
-//! wrench rate ([`crate::allocation::rate`]). `tau_des_dot` is emitted by
+//! wrench rate ([`crate::allocation::rate`]). For a moving `q_d` (the input's
+//! rates not zero) `tau_des` is the corrected law with feed-forward and
+//! `tau_des_dot` gains the terms of derivation T8, which need `w_d_ddot`
+//! too; V3_dot keeps its form (T9). `tau_des_dot` is emitted by
 //! `proofs` into [`crate::control::laws::generated::lag_aware_law`].
 
 use nalgebra::{Matrix3, Vector3};
@@ -16,7 +19,7 @@ use super::{AttitudeGains, BackstepLaw, CorrectedLaw, DEFAULT_GAMMA, DEFAULT_K7,
 use crate::allocation::geometry::MixerMatrix;
 use crate::allocation::{RotorVector, Wrench};
 use crate::control::laws::generated::{corrected_law, lag_aware_law};
-use crate::control::{AttitudeCommand, AttitudeController, AttitudeInput};
+use crate::control::{AttitudeCommand, AttitudeController, AttitudeInput, DesiredRates};
 use crate::quat::Quat;
 
 /// The corrected law with its third step: k7, gamma, the nominal mixer and
@@ -79,12 +82,34 @@ impl LagAwareLaw {
         // w_dot from the measured rotor speeds: J w_dot = tau_r - w x Jw (nominal J, no disturbance).
         let wd = self.j_inv * (tau_r - input.w.cross(&(self.j_matrix * input.w)));
         let t = corrected_law::tau_b(&qb, &qd, &wb, &c.j, c.k5, c.k6);
-        let tau_des = Vector3::new(t[0], t[1], t[2]);
+        let mut tau_des = Vector3::new(t[0], t[1], t[2]);
         let a = corrected_law::alpha1(&qb, &qd, c.k5);
-        let z2 = input.w - Vector3::new(a[0], a[1], a[2]);
-        let z3 = tau_r - tau_des;
+        let mut alpha1 = Vector3::new(a[0], a[1], a[2]);
         let d = lag_aware_law::tau_b_dot(&qb, &qd, &wb, &arr3(&wd), &c.j, c.k5, c.k6);
-        let nu = Vector3::new(d[0], d[1], d[2]) - z2 / self.gamma - z3 * self.k7;
+        let mut tau_des_dot = Vector3::new(d[0], d[1], d[2]);
+        let r = &input.rates;
+        // With q_d at rest nothing is added: the constant-q_d law bit for bit.
+        if *r != DesiredRates::ZERO {
+            // Derivation T6-T9: tau_des, alpha1 and tau_des_dot for a moving q_d.
+            tau_des += c.feed_forward_torque(input);
+            alpha1 += super::desired_rate(&input.q_b, &input.q_d, &r.w_d);
+            let e = lag_aware_law::tau_b_dot_ff(
+                &qb,
+                &qd,
+                &wb,
+                &arr3(&wd),
+                &arr3(&r.w_d),
+                &arr3(&r.w_d_dot),
+                &arr3(&r.w_d_ddot),
+                &c.j,
+                c.k5,
+                c.k6,
+            );
+            tau_des_dot += Vector3::new(e[0], e[1], e[2]);
+        }
+        let z2 = input.w - alpha1;
+        let z3 = tau_r - tau_des;
+        let nu = tau_des_dot - z2 / self.gamma - z3 * self.k7;
         AttitudeCommand::WrenchRate { thrust: input.thrust, torque_rate: nu, tau_m: self.tau_m, torque: tau_des }
     }
 
@@ -100,6 +125,7 @@ impl LawProperties for LagAwareLaw {
     const EXTRA_GAINS: &'static [&'static str] = &["k7", "gamma"];
     const COMMANDS_RATES: bool = true;
     const BACKSTEPPING: bool = true;
+    const FEED_FORWARD: bool = true;
 
     fn as_backstep(&self) -> Option<&dyn BackstepLaw> {
         Some(self)
@@ -146,18 +172,15 @@ impl BackstepLaw for LagAwareLaw {
 }
 
 impl AttitudeController for LagAwareLaw {
+    /// The corrected law's torque, with its feed-forward terms for a moving `q_d`.
     #[inline]
     fn torque(&mut self, input: &AttitudeInput) -> Vector3<f64> {
-        self.tau_b(&input.q_b, &input.w, &input.q_d)
+        self.corrected.torque(input)
     }
 
     #[inline]
     fn command(&mut self, input: &AttitudeInput) -> AttitudeCommand {
-        if self.tau_m > 0.0 {
-            self.lag_aware(input)
-        } else {
-            AttitudeCommand::Torque(self.tau_b(&input.q_b, &input.w, &input.q_d))
-        }
+        if self.tau_m > 0.0 { self.lag_aware(input) } else { AttitudeCommand::Torque(self.corrected.torque(input)) }
     }
 
     #[inline]

@@ -70,6 +70,15 @@ pub trait BackstepLaw {
     fn v2(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> f64 {
         crate::control::lyapunov::v2(q_b, w, q_d, &self.alpha1(q_b, q_d), self.inertia())
     }
+
+    /// V2 for a desired attitude moving at `w_d` (rad/s, desired-frame
+    /// axes): `z2 = w - w_r - alpha1` with `w_r = D(q_b) D(q_d)^T w_d`, the
+    /// function the feed-forward laws decrease (derivation T5).
+    #[inline]
+    fn v2_moving(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat, w_d: &Vector3<f64>) -> f64 {
+        let w_r = desired_rate(q_b, q_d, w_d);
+        crate::control::lyapunov::v2(q_b, w, q_d, &(self.alpha1(q_b, q_d) + w_r), self.inertia())
+    }
 }
 
 /// What the studies read off a law's type rather than its name: the gains
@@ -86,6 +95,10 @@ pub trait LawProperties {
     /// Whether it is a law of the paper's backstepping family (with alpha1,
     /// tau_b and V2: [`BackstepLaw`]).
     const BACKSTEPPING: bool = false;
+    /// Whether it has feed-forward terms for a moving `q_d`, which it adds
+    /// when [`AttitudeInput::rates`] is not zero (and flies as for a constant
+    /// `q_d` when it is).
+    const FEED_FORWARD: bool = false;
     /// The names of its two gains that play the parts of k5 and k6, as
     /// reports and its table of the scenario file write them.
     const GAIN_NAMES: [&'static str; 2] = ["k5", "k6"];
@@ -163,6 +176,26 @@ pub fn inertia_entries(j: &Matrix3<f64>) -> [f64; 6] {
     [j[(0, 0)], j[(1, 1)], j[(2, 2)], j[(0, 1)], j[(0, 2)], j[(1, 2)]]
 }
 
+/// The desired rate in body axes, `w_r = D(q_b) D(q_d)^T w_d` (rad/s; derivation T3).
+#[inline]
+pub fn desired_rate(q_b: &Quat, q_d: &Quat, w_d: &Vector3<f64>) -> Vector3<f64> {
+    let a = generated::corrected_law::desired_rate(&arr4(q_b), &arr4(q_d), &arr3(w_d));
+    Vector3::new(a[0], a[1], a[2])
+}
+
+/// `w_r` and its time derivative `w_r_dot = -w x w_r + R w_d_dot` (body
+/// axes; derivation T4) for the desired attitude's `rates`.
+#[inline]
+pub fn desired_rate_and_acceleration(
+    q_b: &Quat,
+    w: &Vector3<f64>,
+    q_d: &Quat,
+    rates: &crate::control::DesiredRates,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let w_r = desired_rate(q_b, q_d, &rates.w_d);
+    (w_r, desired_rate(q_b, q_d, &rates.w_d_dot) - w.cross(&w_r))
+}
+
 #[inline]
 fn arr4(q: &Quat) -> [f64; 4] {
     [q[0], q[1], q[2], q[3]]
@@ -180,7 +213,7 @@ fn arr3(w: &Vector3<f64>) -> [f64; 3] {
 /// Lyapunov function V2). The paper's and the corrected law differ only in
 /// the emitted code.
 macro_rules! emitted_law {
-    ($(#[$doc:meta])* $law:ident, $module:ident) => {
+    ($(#[$doc:meta])* $law:ident, $module:ident $(, feed_forward = $ff:ident)?) => {
         $(#[$doc])*
         #[derive(Debug, Clone, Copy, PartialEq)]
         pub struct $law {
@@ -235,7 +268,13 @@ macro_rules! emitted_law {
         impl $crate::control::AttitudeController for $law {
             #[inline]
             fn torque(&mut self, input: &$crate::control::AttitudeInput) -> nalgebra::Vector3<f64> {
-                $crate::control::laws::BackstepLaw::tau_b(self, &input.q_b, &input.w, &input.q_d)
+                let tau = $crate::control::laws::BackstepLaw::tau_b(self, &input.q_b, &input.w, &input.q_d);
+                // With q_d at rest the feed-forward terms are not added at
+                // all: the law is then the constant-q_d law bit for bit.
+                $(if input.rates != $crate::control::DesiredRates::ZERO {
+                    return tau + self.$ff(input);
+                })?
+                tau
             }
 
             #[inline]
@@ -322,6 +361,13 @@ macro_rules! builtin_laws {
             pub fn backstepping(self) -> bool {
                 match self {
                     $(LawKind::$kind => <$law as LawProperties>::BACKSTEPPING,)+
+                }
+            }
+
+            /// Whether it has feed-forward terms ([`LawProperties::FEED_FORWARD`]).
+            pub fn feed_forward(self) -> bool {
+                match self {
+                    $(LawKind::$kind => <$law as LawProperties>::FEED_FORWARD,)+
                 }
             }
 

@@ -7,7 +7,8 @@
 //!
 //! - `R = D(q_b)^T`, `R_d = D(q_d)^T` (body -> reference, Lee's `R`);
 //! - `e_R = 1/2 (R_d^T R - R^T R_d)^vee` (Lee eq. 10), `e_w = w - R^T R_d w_d`
-//!   (eq. 11; `w_d = 0` for the constant `q_d` every law here is given);
+//!   (eq. 11; `w_d = 0` unless the run feeds the rates of `q_d` forward,
+//!   [`crate::control::AttitudeInput::rates`]);
 //! - `tau = J (-k_R e_R - k_w e_w) + w x J w` (RotorPy; Lee's eq. 16 writes
 //!   `-k_R e_R - k_w e_w + w x J w` with gains in N m, the same law with
 //!   `k_R J` and `k_w J` in place of scalar gains when J is diagonal).
@@ -28,7 +29,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::AttitudeGains;
 use super::LawProperties;
-use crate::control::{AttitudeController, AttitudeInput};
+use crate::control::{AttitudeController, AttitudeInput, DesiredRates};
 use crate::quat::{self, Quat};
 
 /// The SO(3) attitude law with gains `k_R`, `k_w` and the nominal inertia.
@@ -78,9 +79,17 @@ impl Se3Law {
 }
 
 impl AttitudeController for Se3Law {
+    /// For a moving `q_d` (rates not zero) Lee's eq. 16 in full: `e_w = w -
+    /// w_r` and the feed-forward `J (w_r_dot)` with `w_r = R^T R_d w_d` and
+    /// `w_r_dot = -w x w_r + R^T R_d w_d_dot`, i.e. `tau + J (k_w w_r + w_r_dot)`.
     #[inline]
     fn torque(&mut self, input: &AttitudeInput) -> Vector3<f64> {
-        self.tau(&input.q_b, &input.w, &input.q_d)
+        let tau = self.tau(&input.q_b, &input.w, &input.q_d);
+        if input.rates == DesiredRates::ZERO {
+            return tau;
+        }
+        let (w_r, w_r_dot) = super::desired_rate_and_acceleration(&input.q_b, &input.w, &input.q_d, &input.rates);
+        tau + self.j * (self.k_w * w_r + w_r_dot)
     }
 
     /// `V = 1/2 |w|^2 + k_R Psi` (1/s^2), non-increasing while the torque is delivered.
@@ -97,6 +106,7 @@ impl LawProperties for Se3Law {
     /// angular accelerations per unit error as here: a natural frequency of
     /// 17.6 rad/s, damping ratio 1.6.
     const HAND_GAINS: [f64; 2] = [310.0, 57.0];
+    const FEED_FORWARD: bool = true;
     /// About hover `e_R = theta` and `tau = j (-k_R theta - k_w w)` per axis.
     fn hover_feedback(axis: &super::HoverAxis, g: &AttitudeGains, _tau_m: f64) -> Vector3<f64> {
         Vector3::new(-axis.j * g.k5, -axis.j * g.k6, 0.0)
