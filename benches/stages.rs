@@ -7,7 +7,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use quadstep::allocation::{Allocator, Wrench};
-use quadstep::control::{AttitudeController, AttitudeInput, DesiredRates, PositionControl, PositionInput, choose_sign};
+use quadstep::control::{AttitudeController, AttitudeInput, PositionControl, PositionInput, choose_sign};
 use quadstep::params::Scenario;
 use quadstep::plant::disturbance::GaussMarkov;
 use quadstep::plant::sensors::Sensors;
@@ -47,8 +47,7 @@ fn bench(c: &mut Criterion) {
     let m = sensors.measure(&s.r, &s.v, &s.q, &s.w, &mut rng);
     let pc = position.command(&PositionInput::at_rest(t, m.r, m.v, r_d));
     let q_d = choose_sign(&pc.q_d, &m.q);
-    let input =
-        AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor, rates: DesiredRates::ZERO };
+    let input = AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor, rates: None };
     let tau = attitude.torque(&input);
     let demand = Wrench::new(pc.f, tau.x, tau.y, tau.z);
     let speeds = alloc.allocate(&demand).unwrap().speeds;
@@ -72,7 +71,7 @@ fn bench(c: &mut Criterion) {
                 q_d,
                 thrust: pc.f,
                 rotor_speeds: s.rotor,
-                rates: DesiredRates::ZERO,
+                rates: None,
             })))
         })
     });

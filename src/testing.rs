@@ -213,7 +213,7 @@ pub mod check {
                 q_d: *q_d,
                 thrust: 0.0,
                 rotor_speeds: Default::default(),
-                rates: DesiredRates::ZERO,
+                rates: None,
             };
             let tau = law.torque(&input);
             (quat::kinematics(q, w), j_inv * (tau - w.cross(&(j * w))))
@@ -289,7 +289,7 @@ pub mod check {
                     q_d: *q_d,
                     thrust: 0.0,
                     rotor_speeds: Default::default(),
-                    rates,
+                    rates: Some(rates),
                 };
                 let tau = law.torque(&input);
                 (quat::kinematics(q, w), j_inv * (tau - w.cross(&(j * w))), quat::kinematics(q_d, &rates.w_d))

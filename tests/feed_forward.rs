@@ -39,7 +39,7 @@ struct Recording {
 
 impl AttitudeController for Recording {
     fn torque(&mut self, input: &AttitudeInput) -> Vector3<f64> {
-        self.seen.borrow_mut().push((input.t, input.q_d, input.rates));
+        self.seen.borrow_mut().push((input.t, input.q_d, input.rates.expect("the run feeds the rates forward")));
         self.law.torque(input)
     }
 }
@@ -160,7 +160,7 @@ proptest! {
         // The law is told nothing (rates zero) while q_d turns at 3 rad/s.
         let mut blind = |input: &AttitudeInput| {
             let mut i = *input;
-            i.rates = DesiredRates::ZERO;
+            i.rates = None;
             law.torque(&i)
         };
         struct Blind<'a>(&'a mut dyn FnMut(&AttitudeInput) -> Vector3<f64>);
@@ -173,7 +173,7 @@ proptest! {
             &mut Blind(&mut blind),
             &j,
             &case,
-            move |_| DesiredRates { w_d: spin, ..DesiredRates::ZERO },
+            move |_| DesiredRates { w_d: spin, w_d_dot: Vector3::zeros(), w_d_ddot: Vector3::zeros() },
             |q, w, q_d, r| v.v2_moving(q, w, q_d, &r.w_d),
             &check::Flight { steps: 2000, ..check::Flight::default() },
         );
@@ -240,13 +240,13 @@ proptest! {
         let corrected = lag.corrected;
         let v3 = |q: &Quat, w: &Vector3<f64>, q_d: &Quat, tau_r: &Vector3<f64>, t: f64| {
             let rates = desired(t);
-            let input = AttitudeInput { t, q_b: *q, w: *w, q_d: *q_d, thrust, rotor_speeds: speeds(tau_r), rates };
+            let input = AttitudeInput { t, q_b: *q, w: *w, q_d: *q_d, thrust, rotor_speeds: speeds(tau_r), rates: Some(rates) };
             let tau_des = corrected.clone().torque(&input);
             corrected.v2_moving(q, w, q_d, &rates.w_d) + 0.5 * lag.gamma * (tau_r - tau_des).norm_squared()
         };
         let (mut q, mut w, mut q_d) = (case.q_b, case.w, case.q_d);
         // Start with the rotors' torque at tau_des plus an offset.
-        let start = AttitudeInput { t: 0.0, q_b: q, w, q_d, thrust, rotor_speeds: speeds(&Vector3::zeros()), rates: desired(0.0) };
+        let start = AttitudeInput { t: 0.0, q_b: q, w, q_d, thrust, rotor_speeds: speeds(&Vector3::zeros()), rates: Some(desired(0.0)) };
         let mut tau_r = corrected.clone().torque(&start) + Vector3::new(0.002, -0.001, 0.0005);
         prop_assume!(tau_r.norm() < 2.0 && (m_inv * Vector4::new(thrust, tau_r.x, tau_r.y, tau_r.z)).min() > 0.0);
         let mut value = v3(&q, &w, &q_d, &tau_r, 0.0);
@@ -255,7 +255,7 @@ proptest! {
             let t = k as f64 * h;
             let mut rate = |dt: f64, q: &Quat, w: &Vector3<f64>, q_d: &Quat, tau_r: &Vector3<f64>| {
                 let rates = desired(t + dt);
-                let input = AttitudeInput { t: t + dt, q_b: *q, w: *w, q_d: *q_d, thrust, rotor_speeds: speeds(tau_r), rates };
+                let input = AttitudeInput { t: t + dt, q_b: *q, w: *w, q_d: *q_d, thrust, rotor_speeds: speeds(tau_r), rates: Some(rates) };
                 let AttitudeCommand::WrenchRate { torque_rate, .. } = law.command(&input) else { panic!("a rate law") };
                 (quat::kinematics(q, w), j_inv * (tau_r - w.cross(&(j * w))), quat::kinematics(q_d, &rates.w_d), torque_rate)
             };
@@ -274,11 +274,11 @@ proptest! {
         }
     }
 
-    /// With the rates zero the laws with feed-forward are the constant-q_d
-    /// laws bit for bit; with rates, the corrected law's emitted feed-forward
+    /// Without rates the laws with feed-forward are the constant-q_d laws bit
+    /// for bit; with rates, the corrected law's emitted feed-forward
     /// terms equal the matrix form k6 w_r + J (w_r_dot - k5 S(q_b)^T q_d_dot).
     #[test]
-    fn zero_rates_change_nothing_and_the_emitted_terms_match_the_matrix_form(
+    fn no_rates_change_nothing_and_the_emitted_terms_match_the_matrix_form(
         case in strategy::attitude_case(4.0),
         j in strategy::inertia(0.01, 0.05),
         w_d in strategy::vector(3.0),
@@ -287,12 +287,12 @@ proptest! {
         let mut law = CorrectedLaw::new(12.0, 4.0, &j);
         let mut input = AttitudeInput {
             t: 0.0, q_b: case.q_b, w: case.w, q_d: case.q_d, thrust: 0.0,
-            rotor_speeds: Default::default(), rates: DesiredRates::ZERO,
+            rotor_speeds: Default::default(), rates: None,
         };
         prop_assert_eq!(law.torque(&input), law.tau_b(&case.q_b, &case.w, &case.q_d));
         let mut se3 = Se3Law::new(310.0, 57.0, &j);
         prop_assert_eq!(se3.torque(&input), se3.tau(&case.q_b, &case.w, &case.q_d));
-        input.rates = DesiredRates { w_d, w_d_dot, w_d_ddot: Vector3::zeros() };
+        input.rates = Some(DesiredRates { w_d, w_d_dot, w_d_ddot: Vector3::zeros() });
         let r = quat::dcm(&case.q_b) * quat::dcm(&case.q_d).transpose();
         let w_r = r * w_d;
         let w_r_dot = -case.w.cross(&w_r) + r * w_d_dot;

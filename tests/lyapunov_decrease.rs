@@ -264,15 +264,7 @@ mod lag_aware {
         }
         // The rate of (q, w, Omega), or None where the command saturates.
         let mut rate = |q: &Quat, w: &Vector3<f64>, om: &RotorVector| -> Option<(Quat, Vector3<f64>, RotorVector)> {
-            let input = AttitudeInput {
-                t: 0.0,
-                q_b: *q,
-                w: *w,
-                q_d: c.q_d,
-                thrust,
-                rotor_speeds: *om,
-                rates: quadstep::control::DesiredRates::ZERO,
-            };
+            let input = AttitudeInput { t: 0.0, q_b: *q, w: *w, q_d: c.q_d, thrust, rotor_speeds: *om, rates: None };
             let AttitudeCommand::WrenchRate { thrust, torque_rate, tau_m, .. } = law.command(&input) else {
                 return None;
             };

@@ -192,7 +192,7 @@ proptest! {
             let u = pinv * nalgebra::Vector4::new(thrust, tau[0], tau[1], tau[2]);
             let speeds = RotorVector::from_fn(|i, _| u[i].max(0.0).sqrt());
             prop_assume!((0..v.geometry.len()).all(|i| u[i] > 0.0));
-            let input = AttitudeInput { t: k as f64 * h, q_b: q, w, q_d: case.q_d, thrust, rotor_speeds: speeds, rates: quadstep::control::DesiredRates::ZERO };
+            let input = AttitudeInput { t: k as f64 * h, q_b: q, w, q_d: case.q_d, thrust, rotor_speeds: speeds, rates: None };
             tau = law.torque(&input);
             let nu = law.nu;
             // RK4 over the step with tau held.
@@ -233,7 +233,7 @@ fn peer_laws_rest_at_the_equilibrium() {
                 q_d,
                 thrust: v.mass * v.gravity,
                 rotor_speeds: hover,
-                rates: quadstep::control::DesiredRates::ZERO,
+                rates: None,
             };
             let tau = law.torque(&input);
             assert!(tau.norm() < 1e-9, "{kind}: {tau}");

@@ -126,7 +126,7 @@ fn delivered(x: &[f64; 9], d: f64) -> Option<RateAllocation> {
         q_d: quadstep::quat::identity(),
         thrust: v.mass * v.gravity,
         rotor_speeds: om,
-        rates: quadstep::control::DesiredRates::ZERO,
+        rates: None,
     };
     let AttitudeCommand::WrenchRate { torque_rate: nu, tau_m, .. } = law.command(&input) else {
         panic!("the lag-aware law commands a rate")

@@ -118,10 +118,9 @@ pub struct AttitudeInput {
     /// exact); entries past the rotor count are zero.
     pub rotor_speeds: RotorVector,
     /// The rate of `q_d` and its derivatives, desired-frame axes
-    /// (`q_d_dot = -1/2 S(q_d) w_d`), for the laws with feed-forward;
-    /// [`DesiredRates::ZERO`] when the run has none (a law then flies as for
-    /// a constant `q_d`).
-    pub rates: DesiredRates,
+    /// (`q_d_dot = -1/2 S(q_d) w_d`), for the laws with feed-forward; `None`
+    /// when the run has none (a law then flies as for a constant `q_d`).
+    pub rates: Option<DesiredRates>,
 }
 
 /// An attitude law: the measured state and the desired attitude in, the body

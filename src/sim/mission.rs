@@ -87,6 +87,7 @@ impl Reference for MissionPath {
         }
     }
 
+    #[inline]
     fn flat(&self, t: f64) -> Flat {
         match self {
             Self::Linear(p) => Reference::flat(p, t),

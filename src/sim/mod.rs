@@ -39,8 +39,8 @@ use thiserror::Error;
 
 use crate::allocation::{AllocStatus, AllocationError, Allocator, RotorVector, Wrench};
 use crate::control::{
-    AttitudeCommand, AttitudeController, AttitudeInput, AttitudeLaw, BodyMotion, DesiredRates, PositionControl,
-    PositionController, PositionInput, choose_sign,
+    AttitudeCommand, AttitudeController, AttitudeInput, AttitudeLaw, BodyMotion, PositionControl, PositionController,
+    PositionInput, choose_sign,
 };
 use crate::plant::disturbance::GaussMarkov;
 use crate::plant::sensors::Sensors;
@@ -279,9 +279,9 @@ impl<A: AttitudeController, P: PositionControl, R: Reference> Simulator<A, P, R>
             let w_dot = j_inv * (tau_r - m.w.cross(&(j * m.w)));
             let (thrust, thrust_lag) = (produced[0], self.tau_m_nominal);
             let body = BodyMotion { q_b: m.q, w: m.w, w_dot, thrust, thrust_lag };
-            self.position.desired_rates(&pin, &body).unwrap_or(DesiredRates::ZERO)
+            self.position.desired_rates(&pin, &body)
         } else {
-            DesiredRates::ZERO
+            None
         };
         let input = AttitudeInput { t, q_b: m.q, w: m.w, q_d, thrust: pc.f, rotor_speeds: s.rotor, rates };
         let (tau, speeds, saturated) = match self.attitude.command(&input) {

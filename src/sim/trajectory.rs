@@ -110,15 +110,13 @@ impl Reference for WaypointPath {
     #[inline]
     fn flat(&self, t: f64) -> Flat {
         let (position, k) = self.locate(t);
-        let mut f = Flat::at_rest(position);
         let s = self.speed * t;
-        if let Some(k) = k
-            && s >= 0.0
-            && s < self.length()
-        {
-            f.velocity = self.velocities[k];
-        }
-        f
+        let velocity = match k {
+            Some(k) if s >= 0.0 && s < self.length() => self.velocities[k],
+            _ => Vector3::zeros(),
+        };
+        let z = Vector3::zeros();
+        Flat { position, velocity, acceleration: z, jerk: z, snap: z }
     }
 }
 
@@ -176,13 +174,13 @@ impl WaypointPath {
     }
 
     /// r_d(t) (m).
-    #[inline]
+    #[inline(always)]
     pub fn position(&self, t: f64) -> Vector3<f64> {
         self.locate(t).0
     }
 
     /// r_d(t) and the segment it lies on (None past the last waypoint, or for one point).
-    #[inline]
+    #[inline(always)]
     fn locate(&self, t: f64) -> (Vector3<f64>, Option<usize>) {
         let s = (self.speed * t).clamp(0.0, self.length());
         for k in 1..self.cumulative.len() {

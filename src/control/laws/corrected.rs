@@ -7,7 +7,7 @@
 //! by `proofs` into [`crate::control::laws::generated::corrected_law`].
 //!
 //! For a moving `q_d` (the input's [`crate::control::AttitudeInput::rates`]
-//! not zero) it adds the feed-forward terms `tau_ff = k6 w_r + J w_r_dot -
+//! given) it adds the feed-forward terms `tau_ff = k6 w_r + J w_r_dot -
 //! k5 J S(q_b)^T q_d_dot` (`w_r = D(q_b) D(q_d)^T w_d`, the desired rate in
 //! body axes): then `alpha1 = w_r - k5 eps` and `V2_dot = -k5/2 |eps|^2 - k6
 //! |z2|^2` still holds (derivation T3-T6), provided the rates are those of
@@ -16,8 +16,8 @@
 use nalgebra::Vector3;
 
 use super::{LawProperties, arr3, arr4};
-use crate::control::AttitudeInput;
 use crate::control::laws::generated::corrected_law;
+use crate::control::{AttitudeInput, DesiredRates};
 
 emitted_law!(
     /// The corrected law with gains k5, k6 and the nominal inertia.
@@ -28,10 +28,9 @@ emitted_law!(
 
 impl CorrectedLaw {
     /// The feed-forward terms `k6 w_r + J w_r_dot - k5 J S(q_b)^T q_d_dot`
-    /// (N m, body; derivation T6) for the input's rates.
+    /// (N m, body; derivation T6) for the desired attitude's rates `r`.
     #[inline]
-    pub fn feed_forward_torque(&self, input: &AttitudeInput) -> Vector3<f64> {
-        let r = &input.rates;
+    pub fn feed_forward_torque(&self, input: &AttitudeInput, r: &DesiredRates) -> Vector3<f64> {
         let f = corrected_law::tau_ff(
             &arr4(&input.q_b),
             &arr4(&input.q_d),

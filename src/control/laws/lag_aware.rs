@@ -8,7 +8,7 @@
 //! `V3_dot = -k5/2 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2` while the command
 //! is attainable (reports/derivation.md, L1-L4). The simulator allocates that
 //! wrench rate ([`crate::allocation::rate`]). For a moving `q_d` (the input's
-//! rates not zero) `tau_des` is the corrected law with feed-forward and
+//! rates given) `tau_des` is the corrected law with feed-forward and
 //! `tau_des_dot` gains the terms of derivation T8, which need `w_d_ddot`
 //! too; V3_dot keeps its form (T9). `tau_des_dot` is emitted by
 //! `proofs` into [`crate::control::laws::generated::lag_aware_law`].
@@ -19,7 +19,7 @@ use super::{AttitudeGains, BackstepLaw, CorrectedLaw, DEFAULT_GAMMA, DEFAULT_K7,
 use crate::allocation::geometry::MixerMatrix;
 use crate::allocation::{RotorVector, Wrench};
 use crate::control::laws::generated::{corrected_law, lag_aware_law};
-use crate::control::{AttitudeCommand, AttitudeController, AttitudeInput, DesiredRates};
+use crate::control::{AttitudeCommand, AttitudeController, AttitudeInput};
 use crate::quat::Quat;
 
 /// The corrected law with its third step: k7, gamma, the nominal mixer and
@@ -87,11 +87,10 @@ impl LagAwareLaw {
         let mut alpha1 = Vector3::new(a[0], a[1], a[2]);
         let d = lag_aware_law::tau_b_dot(&qb, &qd, &wb, &arr3(&wd), &c.j, c.k5, c.k6);
         let mut tau_des_dot = Vector3::new(d[0], d[1], d[2]);
-        let r = &input.rates;
-        // With q_d at rest nothing is added: the constant-q_d law bit for bit.
-        if *r != DesiredRates::ZERO {
+        // Without rates nothing is added: the constant-q_d law bit for bit.
+        if let Some(r) = &input.rates {
             // Derivation T6-T9: tau_des, alpha1 and tau_des_dot for a moving q_d.
-            tau_des += c.feed_forward_torque(input);
+            tau_des += c.feed_forward_torque(input, r);
             alpha1 += super::desired_rate(&input.q_b, &input.q_d, &r.w_d);
             let e = lag_aware_law::tau_b_dot_ff(
                 &qb,

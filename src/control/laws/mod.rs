@@ -96,8 +96,8 @@ pub trait LawProperties {
     /// tau_b and V2: [`BackstepLaw`]).
     const BACKSTEPPING: bool = false;
     /// Whether it has feed-forward terms for a moving `q_d`, which it adds
-    /// when [`AttitudeInput::rates`] is not zero (and flies as for a constant
-    /// `q_d` when it is).
+    /// when [`AttitudeInput::rates`] is given (and flies as for a constant
+    /// `q_d` when it is not).
     const FEED_FORWARD: bool = false;
     /// The names of its two gains that play the parts of k5 and k6, as
     /// reports and its table of the scenario file write them.
@@ -269,10 +269,10 @@ macro_rules! emitted_law {
             #[inline]
             fn torque(&mut self, input: &$crate::control::AttitudeInput) -> nalgebra::Vector3<f64> {
                 let tau = $crate::control::laws::BackstepLaw::tau_b(self, &input.q_b, &input.w, &input.q_d);
-                // With q_d at rest the feed-forward terms are not added at
-                // all: the law is then the constant-q_d law bit for bit.
-                $(if input.rates != $crate::control::DesiredRates::ZERO {
-                    return tau + self.$ff(input);
+                // Without rates the feed-forward terms are not added at all:
+                // the law is then the constant-q_d law bit for bit.
+                $(if let Some(r) = &input.rates {
+                    return tau + self.$ff(input, r);
                 })?
                 tau
             }

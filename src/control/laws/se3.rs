@@ -29,7 +29,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::AttitudeGains;
 use super::LawProperties;
-use crate::control::{AttitudeController, AttitudeInput, DesiredRates};
+use crate::control::{AttitudeController, AttitudeInput};
 use crate::quat::{self, Quat};
 
 /// The SO(3) attitude law with gains `k_R`, `k_w` and the nominal inertia.
@@ -79,16 +79,16 @@ impl Se3Law {
 }
 
 impl AttitudeController for Se3Law {
-    /// For a moving `q_d` (rates not zero) Lee's eq. 16 in full: `e_w = w -
+    /// For a moving `q_d` (rates given) Lee's eq. 16 in full: `e_w = w -
     /// w_r` and the feed-forward `J (w_r_dot)` with `w_r = R^T R_d w_d` and
     /// `w_r_dot = -w x w_r + R^T R_d w_d_dot`, i.e. `tau + J (k_w w_r + w_r_dot)`.
     #[inline]
     fn torque(&mut self, input: &AttitudeInput) -> Vector3<f64> {
         let tau = self.tau(&input.q_b, &input.w, &input.q_d);
-        if input.rates == DesiredRates::ZERO {
+        let Some(rates) = &input.rates else {
             return tau;
-        }
-        let (w_r, w_r_dot) = super::desired_rate_and_acceleration(&input.q_b, &input.w, &input.q_d, &input.rates);
+        };
+        let (w_r, w_r_dot) = super::desired_rate_and_acceleration(&input.q_b, &input.w, &input.q_d, rates);
         tau + self.j * (self.k_w * w_r + w_r_dot)
     }
 

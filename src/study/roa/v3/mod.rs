@@ -484,7 +484,7 @@ mod tests {
                 q_d: crate::quat::identity(),
                 thrust: lp.base.thrust[0],
                 rotor_speeds: om,
-                rates: crate::control::DesiredRates::ZERO,
+                rates: None,
             };
             let AttitudeCommand::WrenchRate { torque_rate, .. } = law.command(&input) else { panic!("not a rate law") };
             // y = M^-1 [0; nu] from the law's nu.
