@@ -247,14 +247,20 @@ impl MinSnap {
         if n == 1 {
             return (r - self.samples[0]).norm();
         }
-        let mut best = f64::INFINITY;
-        for &(start, lo, hi) in &self.chunks {
-            let gap = (lo - r).sup(&(r - hi)).sup(&Vector3::zeros());
-            if gap.norm_squared() >= best {
-                continue;
-            }
-            for k in start..(start + CHUNK).min(n - 1) {
-                best = best.min(segment_d2(r, &self.samples[k], &self.samples[k + 1]));
+        let gap2 = |&(_, lo, hi): &(usize, Vector3<f64>, Vector3<f64>)| {
+            (lo - r).sup(&(r - hi)).sup(&Vector3::zeros()).norm_squared()
+        };
+        let scan = |start: usize, best: f64| {
+            (start..(start + CHUNK).min(n - 1))
+                .fold(best, |b, k| b.min(segment_d2(r, &self.samples[k], &self.samples[k + 1])))
+        };
+        // The chunk whose box is nearest first: its distance prunes most of the others
+        // (the minimum over the same segments, whatever the order).
+        let first = (0..self.chunks.len()).min_by(|&a, &b| gap2(&self.chunks[a]).total_cmp(&gap2(&self.chunks[b])));
+        let mut best = first.map_or(f64::INFINITY, |i| scan(self.chunks[i].0, f64::INFINITY));
+        for (i, c) in self.chunks.iter().enumerate() {
+            if Some(i) != first && gap2(c) < best {
+                best = scan(c.0, best);
             }
         }
         best.sqrt()
