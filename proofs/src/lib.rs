@@ -19,3 +19,11 @@ pub mod report;
 pub mod steps;
 pub mod sym;
 pub mod tracking;
+
+/// Every step, in the order of the report: section 4.2 and the corrected and
+/// lag-aware laws for a constant q_d ([`steps`]), then for a moving one ([`tracking`]).
+pub fn all_steps(c: &steps::Ctx) -> Vec<steps::Step> {
+    let mut out = steps::constant_qd_steps(c);
+    out.extend(tracking::tracking_steps(c));
+    out
+}

@@ -10,7 +10,7 @@ fn main() -> std::process::ExitCode {
     // each symbol was first made, so the two must run in the order the check
     // in tests/generated_up_to_date.rs runs them, or the text differs.
     let files = proofs::generate::files();
-    let steps = proofs::steps::all_steps(&proofs::steps::Ctx::new());
+    let steps = proofs::all_steps(&proofs::steps::Ctx::new());
     for s in &steps {
         let st = match &s.status {
             proofs::steps::Status::Holds => "holds".to_string(),

@@ -221,8 +221,9 @@ fn identity_residual(a: &Mat) -> Atom {
     mat_residual(a, &Mat::identity(a.rows))
 }
 
-/// All steps, in the order of the report.
-pub fn all_steps(c: &Ctx) -> Vec<Step> {
+/// The steps for a constant q_d (H, E, U, C, F, L), in the order of the
+/// report; [`crate::all_steps`] adds the moving q_d's.
+pub fn constant_qd_steps(c: &Ctx) -> Vec<Step> {
     let mut out = Vec::new();
     let m_note = "Matrix identities are checked entry by entry: the residual is written as sum_k m_k (lhs - rhs)_k with fresh symbols m_k.";
     // --- Helper identities.
@@ -494,7 +495,6 @@ pub fn all_steps(c: &Ctx) -> Vec<Step> {
     ));
     out.push(linearisation(c));
     out.extend(lag_aware_steps(c));
-    out.extend(crate::tracking::tracking_steps(c));
     out
 }
 

@@ -25,7 +25,8 @@ fn checked_in_code_matches_a_fresh_derivation() {
 /// the corrected law's identities hold. And reports/derivation.md is the
 /// page a fresh derivation writes.
 fn derivation_verdicts_and_report() {
-    use proofs::steps::{Ctx, Status, all_steps};
+    use proofs::all_steps;
+    use proofs::steps::{Ctx, Status};
     let steps = all_steps(&Ctx::new());
     let status = |id: &str| &steps.iter().find(|s| s.id == id).unwrap_or_else(|| panic!("no step {id}")).status;
     for id in ["H1", "H2", "H3", "H4", "H5", "H6", "H7", "H8", "E26", "E27t", "E27n", "E29", "E30", "E32", "E33i", "F1"]

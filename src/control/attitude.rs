@@ -9,7 +9,7 @@
 
 use nalgebra::Vector3;
 
-use super::feedforward::DesiredRates;
+use super::desired::DesiredRates;
 use super::laws::{AttitudeGains, LawKind};
 use crate::allocation::RotorVector;
 use crate::plant::Vehicle;

@@ -2,6 +2,7 @@
 //! 4.2) and the Lyapunov functions they are built on.
 
 pub mod attitude;
+pub mod desired;
 pub mod feedforward;
 pub mod jet;
 pub mod laws;
@@ -10,7 +11,7 @@ pub mod position;
 pub mod reference;
 
 pub use attitude::{AttitudeCommand, AttitudeController, AttitudeDesign, AttitudeInput, AttitudeParams, PeerGains};
-pub use feedforward::{BodyMotion, DesiredRates};
+pub use desired::{BodyMotion, DesiredRates};
 pub use laws::generated;
 pub use laws::{
     AttitudeGains, AttitudeLaw, BackstepLaw, CorrectedLaw, HoverAxis, IndiLaw, LagAwareLaw, LawKind, LawName,

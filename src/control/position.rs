@@ -103,8 +103,8 @@ pub trait PositionControl {
     fn desired_rates(
         &self,
         _input: &PositionInput,
-        _body: &super::feedforward::BodyMotion,
-    ) -> Option<super::feedforward::DesiredRates> {
+        _body: &super::desired::BodyMotion,
+    ) -> Option<super::desired::DesiredRates> {
         None
     }
 }
@@ -234,8 +234,8 @@ impl PositionControl for PositionController {
     fn desired_rates(
         &self,
         input: &PositionInput,
-        body: &super::feedforward::BodyMotion,
-    ) -> Option<super::feedforward::DesiredRates> {
+        body: &super::desired::BodyMotion,
+    ) -> Option<super::desired::DesiredRates> {
         Some(PositionController::desired_rates(self, input, body))
     }
 }
