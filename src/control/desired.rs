@@ -20,13 +20,6 @@ pub struct DesiredRates {
 }
 
 impl DesiredRates {
-    /// No feed-forward: a desired attitude at rest.
-    pub const ZERO: DesiredRates = DesiredRates {
-        w_d: Vector3::new(0.0, 0.0, 0.0),
-        w_d_dot: Vector3::new(0.0, 0.0, 0.0),
-        w_d_ddot: Vector3::new(0.0, 0.0, 0.0),
-    };
-
     /// The rates of a unit quaternion `q` from its first three time
     /// derivatives: `w_d = -2 S(q)^T q'`, `w_d' = -2 S(q)^T q''`,
     /// `w_d'' = -2 (S(q')^T q'' + S(q)^T q''')` (using `S(p)^T p = 0`).
