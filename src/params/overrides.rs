@@ -46,6 +46,10 @@ pub enum Override {
     Runs(usize),
     /// `monte_carlo.seed`.
     MonteCarloSeed(u64),
+    /// `mission.reference`.
+    Reference(crate::sim::ReferenceKind),
+    /// `attitude_control.feed_forward`.
+    FeedForward(bool),
 }
 
 impl Override {
@@ -100,6 +104,10 @@ impl Override {
             Override::Allocator(a) => file.allocation.allocator = a,
             Override::Runs(n) => file.monte_carlo.runs = n,
             Override::MonteCarloSeed(s) => file.monte_carlo.seed = s,
+            // The defaults are written as absent, so that a scenario's hash
+            // does not depend on whether its default was spelt out.
+            Override::Reference(r) => file.mission.reference = (r != crate::sim::ReferenceKind::Linear).then_some(r),
+            Override::FeedForward(b) => file.attitude_control.feed_forward = b.then_some(true),
         }
     }
 }
@@ -128,6 +136,8 @@ impl std::fmt::Display for Override {
             Override::Allocator(a) => write!(f, "allocation.allocator = {:?}", a.name()),
             Override::Runs(n) => write!(f, "monte_carlo.runs = {n}"),
             Override::MonteCarloSeed(s) => write!(f, "monte_carlo.seed = {s}"),
+            Override::Reference(r) => write!(f, "mission.reference = {:?}", r.name()),
+            Override::FeedForward(b) => write!(f, "attitude_control.feed_forward = {b}"),
         }
     }
 }

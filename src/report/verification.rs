@@ -330,7 +330,14 @@ fn markdown(
             .space
             .ranges
             .iter()
-            .map(|r| format!("`{}` in [{}, {}]", r.dim.name(), r.lo, r.hi))
+            .map(|r| {
+                if r.dim.is_choice() {
+                    let values: Vec<String> = (r.lo as usize..=r.hi as usize).map(|i| r.dim.show(i as f64)).collect();
+                    format!("`{}` in {{{}}}", r.dim.name(), values.join(", "))
+                } else {
+                    format!("`{}` in [{}, {}]", r.dim.name(), r.lo, r.hi)
+                }
+            })
             .collect::<Vec<_>>()
             .join(", "),
         s.seed,

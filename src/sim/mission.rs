@@ -11,12 +11,14 @@ use super::trajectory::{Flat, Reference, WaypointPath};
 /// Which reference a mission flies through its waypoints (`mission.reference`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum ReferenceKind {
     /// The paper's: constant speed along the polyline ([`WaypointPath`]).
     #[default]
     Linear,
     /// A minimum-snap trajectory, the speed its average ([`MinSnap`]).
     #[serde(rename = "minsnap")]
+    #[cfg_attr(feature = "cli", value(name = "minsnap"))]
     MinSnap,
 }
 

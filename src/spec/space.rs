@@ -17,9 +17,15 @@
 //! model_error = [0, 0.05]          # half-width of the drawn error on J, k_f, k_tau (-)
 //! mass_error = [-0.1, 0.1]         # plant mass over the nominal the controllers assume, minus 1 (-)
 //! seed = [0, 1000000]              # noise, disturbance and model-error seed (integers)
+//! reference = ["linear", "minsnap"] # the references flown, drawn with equal weight
 //! ```
+//!
+//! `reference` is a choice, not a range: a point holds the index of the
+//! reference it flies ([`reference_of`]), 0 for linear and 1 for minsnap.
 
 use serde::Deserialize;
+
+use crate::sim::ReferenceKind;
 
 /// A quantity the space varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -52,11 +58,27 @@ pub enum Dim {
     MassError,
     /// Run seed (integer).
     Seed,
+    /// The mission's reference, by its index in [`REFERENCES`] (a choice).
+    Reference,
+}
+
+/// The references a space chooses among, in the order of their indices.
+pub const REFERENCES: [ReferenceKind; 2] = [ReferenceKind::Linear, ReferenceKind::MinSnap];
+
+/// The reference of a [`Dim::Reference`] value (its index, rounded; out of range: the nearest end).
+pub fn reference_of(value: f64) -> ReferenceKind {
+    let i = if value.is_finite() { value.round().clamp(0.0, (REFERENCES.len() - 1) as f64) as usize } else { 0 };
+    REFERENCES[i]
+}
+
+/// The index of `kind` in [`REFERENCES`].
+pub fn reference_index(kind: ReferenceKind) -> f64 {
+    REFERENCES.iter().position(|&k| k == kind).unwrap_or(0) as f64
 }
 
 impl Dim {
     /// Every quantity, in the order a `[space]` table's ranges are built.
-    pub const ALL: [Dim; 14] = [
+    pub const ALL: [Dim; 15] = [
         Dim::PsiDeg,
         Dim::AttitudeErrorDeg,
         Dim::AxisAzimuthDeg,
@@ -71,6 +93,7 @@ impl Dim {
         Dim::ModelError,
         Dim::MassError,
         Dim::Seed,
+        Dim::Reference,
     ];
 
     /// The quantity of a [`Dim::name`].
@@ -96,6 +119,22 @@ impl Dim {
             Dim::ModelError => "model_error",
             Dim::MassError => "mass_error",
             Dim::Seed => "seed",
+            Dim::Reference => "reference",
+        }
+    }
+
+    /// Whether the quantity is a choice among a few values (it is not
+    /// interpolated: a shrink goes straight to its nominal value or stays).
+    pub fn is_choice(self) -> bool {
+        self == Dim::Reference
+    }
+
+    /// `value` as a person reads it: a reference by its name.
+    pub fn show(self, value: f64) -> String {
+        match self {
+            Dim::Reference => reference_of(value).name().to_string(),
+            Dim::Seed => format!("{value:.0}"),
+            _ => format!("{value:.6}"),
         }
     }
 }
@@ -151,29 +190,27 @@ impl Point {
 
 impl std::fmt::Display for Point {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let parts: Vec<String> = self
-            .values
-            .iter()
-            .map(
-                |(d, v)| {
-                    if *d == Dim::Seed { format!("{} = {v:.0}", d.name()) } else { format!("{} = {v:.6}", d.name()) }
-                },
-            )
-            .collect();
+        let parts: Vec<String> = self.values.iter().map(|(d, v)| format!("{} = {}", d.name(), d.show(*v))).collect();
         f.write_str(&parts.join(", "))
     }
 }
 
 impl Space {
     /// The point at `u` in the unit cube (one coordinate per range, each in
-    /// [0, 1]); seeds are rounded down to integers.
+    /// [0, 1]); seeds are rounded down to integers, and a choice takes each
+    /// of its values on an equal share of [0, 1].
     pub fn point(&self, u: &[f64]) -> Point {
         let values = self
             .ranges
             .iter()
             .zip(u)
             .map(|(r, &u)| {
-                let v = r.lo + u.clamp(0.0, 1.0) * (r.hi - r.lo);
+                let u = u.clamp(0.0, 1.0);
+                let v = if r.dim.is_choice() {
+                    (r.lo + (u * (r.hi - r.lo + 1.0)).floor()).min(r.hi)
+                } else {
+                    r.lo + u * (r.hi - r.lo)
+                };
                 (r.dim, if r.dim == Dim::Seed { v.floor().min(r.hi) } else { v })
             })
             .collect();
@@ -219,6 +256,8 @@ pub(crate) struct SpaceFile {
     mass_error: Option<[f64; 2]>,
     #[serde(default, deserialize_with = "crate::strict::option_array")]
     seed: Option<[f64; 2]>,
+    #[serde(default)]
+    reference: Option<Vec<ReferenceKind>>,
 }
 
 impl SpaceFile {
@@ -261,6 +300,22 @@ impl SpaceFile {
         add("model_error", &[Dim::ModelError], self.model_error, (0.0, 0.49))?;
         add("mass_error", &[Dim::MassError], self.mass_error, (-0.5, 1.0))?;
         add("seed", &[Dim::Seed], self.seed, (0.0, 9.0e15))?;
+        if let Some(list) = &self.reference {
+            let names: Vec<&str> = REFERENCES.iter().map(|k| k.name()).collect();
+            let mut idx: Vec<f64> = list.iter().map(|&k| reference_index(k)).collect();
+            idx.sort_by(f64::total_cmp);
+            let distinct = idx.windows(2).all(|w| w[0] != w[1]);
+            let (Some(&lo), Some(&hi)) = (idx.first(), idx.last()) else {
+                return Err(format!("space.reference = [] is not allowed: name one or more of {}", names.join(", ")));
+            };
+            if !distinct {
+                return Err(format!(
+                    "space.reference names a reference twice: give each of {} at most once",
+                    names.join(", ")
+                ));
+            }
+            ranges.push(Range { dim: Dim::Reference, lo, hi });
+        }
         Ok(Space { ranges })
     }
 }

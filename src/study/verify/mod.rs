@@ -123,6 +123,7 @@ impl<'a> Problem<'a> {
                 Dim::K6 => o.push(Override::primary(Some(self.law), 1, *v)),
                 Dim::ModelError => o.push(Override::ModelError(*v)),
                 Dim::MassError => o.push(Override::MassError(*v)),
+                Dim::Reference => o.push(Override::Reference(crate::spec::space::reference_of(*v))),
                 _ => {}
             }
         }
@@ -437,7 +438,7 @@ pub fn initial_attitude(point: &Point) -> Quat {
 
 /// The nominal value of `dim`: what the scenario flies when the space does
 /// not vary it (no initial error or rate, the file's heading, lag, gains and
-/// model error, no mass error, [`NOMINAL_SPEED`]). `None` for the seed and
+/// model error and reference, no mass error, [`NOMINAL_SPEED`]). `None` for the seed and
 /// the error axis, which have no nominal value.
 pub fn nominal(scenario: &Scenario, dim: Dim) -> Option<f64> {
     Some(match dim {
@@ -449,6 +450,7 @@ pub fn nominal(scenario: &Scenario, dim: Dim) -> Option<f64> {
         Dim::Speed => NOMINAL_SPEED,
         Dim::ModelError => scenario.model_error(),
         Dim::MassError => scenario.mass_error(),
+        Dim::Reference => crate::spec::space::reference_index(scenario.mission().reference),
         Dim::AxisAzimuthDeg | Dim::AxisElevationDeg | Dim::Seed => return None,
     })
 }

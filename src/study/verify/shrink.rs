@@ -58,6 +58,10 @@ fn shrink_while(
             best = j;
             continue;
         }
+        // A choice has nothing between its values.
+        if dim.is_choice() {
+            continue;
+        }
         // Bisect between the failing value (nearer `from`) and the passing one (`to`).
         let (mut bad, mut good) = (from, to);
         for _ in 0..steps {
