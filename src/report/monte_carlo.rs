@@ -15,20 +15,63 @@ use crate::report::{ReportFile, code_block};
 use crate::study::lag::LagStudy;
 use crate::study::monte_carlo::{RunOutcome, StudyResult};
 use crate::study::summary::{CORNER_WINDOW_S, SpeedSummary, claims, summarise};
+use crate::study::tracking::{TrackingStudy, Variant};
 use crate::units::RAD_S_TO_RPM;
 
 const COLORS: [&str; 3] = ["#1f5fbf", "#d2462d", "#2a9d3a"];
 
-fn figure5(results: &[StudyResult]) -> String {
-    let speeds = &results[0].speeds;
+/// One result as the tables and figures show it.
+struct Curve<'a> {
+    /// Its name in a table ("corrected", "corrected + ff").
+    name: String,
+    /// Its name in a legend ("corrected law").
+    legend: String,
+    result: &'a StudyResult,
+    color: &'static str,
+    /// Dash pattern of its lines (`None`: solid).
+    dash: Option<&'static str>,
+}
+
+/// The curves of one result per law, in the report's colours.
+fn curves(results: &[StudyResult]) -> Vec<Curve<'_>> {
+    results
+        .iter()
+        .enumerate()
+        .map(|(i, r)| Curve {
+            name: r.law.to_string(),
+            legend: format!("{} law", r.law),
+            result: r,
+            color: COLORS[i % COLORS.len()],
+            dash: None,
+        })
+        .collect()
+}
+
+/// Legend entries per row, and the row pitch (px).
+const LEGEND_PER_ROW: usize = 4;
+const LEGEND_ROW: f64 = 20.0;
+
+fn legend_rows(n: usize) -> f64 {
+    n.div_ceil(LEGEND_PER_ROW).max(1) as f64
+}
+
+fn figure5(curves: &[Curve]) -> String {
+    let speeds = &curves[0].result.speeds;
     let (pw, ph) = (360.0, 260.0);
     // 70 px between panels: the next panel's y label and tick numbers sit in the gap, clear of this one.
     let gap = 70.0;
-    let mut svg = Svg::new(70.0 + pw * speeds.len() as f64 + gap * (speeds.len() - 1) as f64 + 20.0, ph + 110.0);
+    let rows = legend_rows(curves.len());
+    let mut svg = Svg::new(
+        70.0 + pw * speeds.len() as f64 + gap * (speeds.len() - 1) as f64 + 20.0,
+        ph + 110.0 + LEGEND_ROW * (rows - 1.0),
+    );
+    // Many bands on one panel: fainter, so that the lines stay readable.
+    let opacity = if curves.len() > COLORS.len() { 0.08 } else { 0.2 };
     for (si, speed) in speeds.iter().enumerate() {
         let mut ymax: f64 = 1.0;
         let mut tmax: f64 = 1.0;
-        for r in results {
+        for c in curves {
+            let r = c.result;
             for (b, st) in r.bins[si].iter().enumerate() {
                 if st.phi_deg.n > 0 {
                     ymax = ymax.max(st.phi_deg.mean() + 3.0 * st.phi_deg.std());
@@ -47,7 +90,8 @@ fn figure5(results: &[StudyResult]) -> String {
             log_y: false,
         };
         svg.axes(&ax, &format!("v = {speed} m/s"), "t (s)", "Phi (deg)");
-        for (li, r) in results.iter().enumerate() {
+        for c in curves {
+            let r = c.result;
             let (mut t, mut lo, mut hi, mut m) = (vec![], vec![], vec![], vec![]);
             for (b, st) in r.bins[si].iter().enumerate() {
                 if st.phi_deg.n == 0 {
@@ -59,18 +103,18 @@ fn figure5(results: &[StudyResult]) -> String {
                 lo.push((mu - 3.0 * sd).max(0.0));
                 hi.push(mu + 3.0 * sd);
             }
-            let c = COLORS[li % COLORS.len()];
-            svg.band(&ax, &t, &lo, &hi, c, 0.2);
+            svg.band(&ax, &t, &lo, &hi, c.color, opacity);
             let pts: Vec<(f64, f64)> = t.iter().copied().zip(m.iter().copied()).collect();
-            svg.line(&ax, &pts, c, 1.2, None);
+            svg.line(&ax, &pts, c.color, 1.2, c.dash);
         }
     }
-    for (li, r) in results.iter().enumerate() {
-        svg.legend(
-            80.0 + li as f64 * 260.0,
-            ph + 95.0,
-            COLORS[li % COLORS.len()],
-            &format!("{} law: mean Phi, band +-3 sigma", r.law),
+    for (li, c) in curves.iter().enumerate() {
+        svg.legend_dashed(
+            80.0 + (li % LEGEND_PER_ROW) as f64 * 300.0,
+            ph + 95.0 + (li / LEGEND_PER_ROW) as f64 * LEGEND_ROW,
+            c.color,
+            c.dash,
+            &format!("{}: mean Phi, band +-3 sigma", c.legend),
         );
     }
     svg.finish()
@@ -85,33 +129,40 @@ fn project(p: [f64; 3]) -> (f64, f64) {
 /// A map from (x, y, z) to page-plane coordinates.
 type Projection = fn([f64; 3]) -> (f64, f64);
 
-fn figure6(scenario: &Scenario, results: &[StudyResult]) -> String {
-    let speeds = &results[0].speeds;
+/// Figure 6: the desired path (`desired`, per speed index, with its legend
+/// text) and each curve's flown path of run 0, in an oblique and a top view.
+fn figure6(scenario: &Scenario, curves: &[Curve], desired: &[Vec<[f64; 3]>], desired_legend: &str) -> String {
+    let speeds = &curves[0].result.speeds;
     let (pw, ph) = (340.0, 280.0);
-    let mut svg = Svg::new(70.0 + (pw + 40.0) * speeds.len() as f64, 2.0 * (ph + 70.0) + 60.0);
+    // 70 px between panels, as in Figure 5: a panel's y label sits in the gap, clear of its neighbour.
+    let gap = 70.0;
+    let rows = legend_rows(curves.len() + 1);
+    let mut svg =
+        Svg::new(70.0 + (pw + gap) * speeds.len() as f64, 2.0 * (ph + 70.0) + 60.0 + LEGEND_ROW * (rows - 1.0));
     // Row 1: oblique view of (x, y, z); row 2: top view (x, y).
     let views: [(&str, &str, &str, Projection); 2] = [
         ("oblique view", "x - 0.52 y (m)", "z + 0.3 y (m)", project),
         ("top view", "x (m)", "y (m)", |p| (p[0], p[1])),
     ];
     for (row, (view, xl, yl, proj)) in views.iter().enumerate() {
-        let reference: Vec<(f64, f64)> = scenario.mission().waypoints.iter().map(|w| proj([w.x, w.y, w.z])).collect();
+        let waypoints: Vec<(f64, f64)> = scenario.mission().waypoints.iter().map(|w| proj([w.x, w.y, w.z])).collect();
         let mut lo = (f64::INFINITY, f64::INFINITY);
         let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
         let mut grow = |p: (f64, f64)| {
             lo = (lo.0.min(p.0), lo.1.min(p.1));
             hi = (hi.0.max(p.0), hi.1.max(p.1));
         };
-        reference.iter().for_each(|p| grow(*p));
-        for r in results {
-            for fp in &r.paths {
+        waypoints.iter().for_each(|p| grow(*p));
+        desired.iter().flatten().for_each(|p| grow(proj(*p)));
+        for c in curves {
+            for fp in &c.result.paths {
                 fp.points.iter().for_each(|p| grow(proj(*p)));
             }
         }
         let pad = 0.05 * (hi.0 - lo.0).max(hi.1 - lo.1).max(1e-3);
         for (si, speed) in speeds.iter().enumerate() {
             let ax = Axes {
-                left: 70.0 + si as f64 * (pw + 40.0),
+                left: 70.0 + si as f64 * (pw + gap),
                 top: 40.0 + row as f64 * (ph + 70.0),
                 width: pw,
                 height: ph,
@@ -121,10 +172,12 @@ fn figure6(scenario: &Scenario, results: &[StudyResult]) -> String {
                 log_y: false,
             };
             svg.axes(&ax, &format!("v = {speed} m/s, run 0, {view}"), xl, yl);
+            let reference: Vec<(f64, f64)> =
+                desired.get(si).map_or(&[][..], |d| &d[..]).iter().map(|p| proj(*p)).collect();
             svg.line(&ax, &reference, "#222", 1.5, Some("5,3"));
             // Waypoints that project onto the same point share one label ("P1, P2").
             let mut labels: Vec<((f64, f64), String)> = Vec::new();
-            for (k, p) in reference.iter().enumerate() {
+            for (k, p) in waypoints.iter().enumerate() {
                 match labels.iter_mut().find(|(q, _)| (q.0 - p.0).abs() < 1e-9 && (q.1 - p.1).abs() < 1e-9) {
                     Some((_, l)) => l.push_str(&format!(", P{}", k + 1)),
                     None => labels.push((*p, format!("P{}", k + 1))),
@@ -133,20 +186,29 @@ fn figure6(scenario: &Scenario, results: &[StudyResult]) -> String {
             for ((x, y), l) in &labels {
                 svg.marker(&ax, *x, *y, "#222", l);
             }
-            for (li, r) in results.iter().enumerate() {
-                if let Some(fp) = r.paths.iter().find(|p| p.speed_index == si) {
+            for c in curves {
+                if let Some(fp) = c.result.paths.iter().find(|p| p.speed_index == si) {
                     let pts: Vec<(f64, f64)> = fp.points.iter().map(|p| proj(*p)).collect();
-                    svg.line(&ax, &pts, COLORS[li % COLORS.len()], 1.3, None);
+                    svg.line(&ax, &pts, c.color, 1.3, c.dash);
                 }
             }
         }
     }
     let y = 2.0 * (ph + 70.0) + 40.0;
-    svg.legend(80.0, y, "#222", "desired path P1-P5");
-    for (li, r) in results.iter().enumerate() {
-        svg.legend(260.0 + li as f64 * 200.0, y, COLORS[li % COLORS.len()], &format!("flown, {} law", r.law));
+    let at = |i: usize| (80.0 + (i % LEGEND_PER_ROW) as f64 * 280.0, y + (i / LEGEND_PER_ROW) as f64 * LEGEND_ROW);
+    let (x0, y0) = at(0);
+    svg.legend_dashed(x0, y0, "#222", Some("5,3"), desired_legend);
+    for (li, c) in curves.iter().enumerate() {
+        let (x, y) = at(li + 1);
+        svg.legend_dashed(x, y, c.color, c.dash, &format!("flown, {}", c.legend));
     }
     svg.finish()
+}
+
+/// The waypoint polyline, the same at every speed: Figure 6's desired path of the linear reference.
+fn waypoint_paths(scenario: &Scenario, speeds: usize) -> Vec<Vec<[f64; 3]>> {
+    let w: Vec<[f64; 3]> = scenario.mission().waypoints.iter().map(|w| [w.x, w.y, w.z]).collect();
+    vec![w; speeds]
 }
 
 /// One row of `stats_<law>.csv`: one time bin at one speed.
@@ -222,24 +284,31 @@ fn runs_csv(r: &StudyResult) -> Result<String, csv::Error> {
 /// The report's files for one result per law (README.md, figures, CSVs);
 /// `command` is the command line that produced it.
 pub fn render(scenario: &Scenario, results: &[StudyResult], command: &str) -> Result<Vec<ReportFile>, RenderError> {
-    render_with_lag(scenario, results, None, command)
+    render_campaign(scenario, results, None, None, command)
 }
 
 /// [`render`] with the section "Where the motor lag bites" (its sweep, and
 /// the study at the lag where the corrected law's flight degrades, with its
-/// own Figure 5 overlay `fig5_lag_phi.svg`).
-pub fn render_with_lag(
+/// own Figure 5 overlay `fig5_lag_phi.svg`) and the min-snap section
+/// (its tables, `fig5_minsnap_phi.svg`, `fig6_minsnap_paths.svg`, the
+/// feed-forward's lag sweep and `runs_minsnap_<law>[-ff].csv`).
+pub fn render_campaign(
     scenario: &Scenario,
     results: &[StudyResult],
     lag: Option<&LagStudy>,
+    tracking: Option<&TrackingStudy>,
     command: &str,
 ) -> Result<Vec<ReportFile>, RenderError> {
     if results.is_empty() {
         return Err(RenderError::Empty);
     }
+    let n = results[0].speeds.len();
     let mut files = vec![
-        ReportFile::text("fig5_phi.svg", figure5(results)),
-        ReportFile::text("fig6_paths.svg", figure6(scenario, results)),
+        ReportFile::text("fig5_phi.svg", figure5(&curves(results))),
+        ReportFile::text(
+            "fig6_paths.svg",
+            figure6(scenario, &curves(results), &waypoint_paths(scenario, n), "desired path P1-P5"),
+        ),
     ];
     for r in results {
         files.push(ReportFile::text(format!("stats_{}.csv", r.law), stats_csv(r)?));
@@ -249,21 +318,48 @@ pub fn render_with_lag(
     if let Some(l) = lag {
         md.push_str(&lag_section(l));
         if !l.results.is_empty() {
-            files.push(ReportFile::text("fig5_lag_phi.svg", figure5(&l.results)));
+            files.push(ReportFile::text("fig5_lag_phi.svg", figure5(&curves(&l.results))));
+        }
+    }
+    if let Some(t) = tracking.filter(|t| !t.results.is_empty()) {
+        md.push_str(&tracking_section(scenario, t));
+        let c = tracking_curves(t);
+        let desired = t.results[0]
+            .1
+            .speeds
+            .iter()
+            .map(|&v| {
+                let sc = t.results[0].0.scenario(scenario, t.reference).ok()?;
+                match sc.reference(v).ok()? {
+                    crate::sim::MissionPath::MinSnap(m) => {
+                        Some(m.sampled(0.05).iter().map(|p| [p.x, p.y, p.z]).collect())
+                    }
+                    crate::sim::MissionPath::Linear(_) => None,
+                }
+            })
+            .collect::<Option<Vec<Vec<[f64; 3]>>>>()
+            .unwrap_or_default();
+        files.push(ReportFile::text("fig5_minsnap_phi.svg", figure5(&c)));
+        files.push(ReportFile::text(
+            "fig6_minsnap_paths.svg",
+            figure6(scenario, &c, &desired, "desired min-snap trajectory"),
+        ));
+        for (v, r) in &t.results {
+            files.push(ReportFile::text(format!("runs_minsnap_{}.csv", v.slug()), runs_csv(r)?));
         }
     }
     files.push(ReportFile::text("README.md", md));
     Ok(files)
 }
 
-/// The table of every law's figures at speed index `si`.
-fn speed_table(md: &mut Page, results: &[StudyResult], si: usize) {
+/// The table of every curve's figures at speed index `si`.
+fn speed_table(md: &mut Page, curves: &[Curve], si: usize) {
     md.line(format_args!("| law | runs | diverged | peak Phi mean +- std (deg) | peak Phi max (deg) | RMS path dev (m) | max path dev (m) | reached P5 | time to P5 (s) | time saturated (s) | max final dist (m) | rotor rpm range | thrust range (N) |"));
     md.line(format_args!("|---|---|---|---|---|---|---|---|---|---|---|---|---|"));
-    for r in results {
-        let s = summarise(r, si);
+    for c in curves {
+        let s = summarise(c.result, si);
         md.line(format_args!("| {} | {} | {} | {:.3} +- {:.3} | {:.3} | {:.4} | {:.4} | {}/{} | {:.2} | {:.3} | {:.4} | {:.0}-{:.0} | {:.2}-{:.2} |",
-            r.law,
+            c.name,
             s.runs,
             s.diverged,
             s.peak_phi.0,
@@ -373,7 +469,7 @@ fn lag_section(l: &LagStudy) -> String {
             if let Some(r0) = l.results.first() {
                 for (si, speed) in r0.speeds.iter().enumerate() {
                     md.line(format_args!("### v = {speed} m/s at tau_m = {:.0} ms\n", tau * 1000.0));
-                    speed_table(&mut md, &l.results, si);
+                    speed_table(&mut md, &curves(&l.results), si);
                     md.blank();
                 }
             }
@@ -397,20 +493,27 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
         "Configuration hash {} (FNV-1a of the canonical scenario TOML that ran, attitude_control.law included; \
          base scenario: {}), study seed {}, {} runs per speed, bins of {} s. Each run draws its own model error \
          (+-{:.0} % on J, k_f, k_tau), sensor biases and noise and Gauss-Markov disturbances from its seed; every law \
-         flies the same seeds, so differences are the law's.\n",
+         flies the same seeds, so differences are the law's. Reference: {}; attitude feed-forward: {}.\n",
         results.iter().map(|r| format!("`{}` ({} law)", r.config_hash, r.law)).collect::<Vec<_>>().join(", "),
         scenario.origin(),
         r0.seed,
         r0.runs_per_speed,
         r0.bin_width,
-        scenario.model_error() * 100.0
+        scenario.model_error() * 100.0,
+        match scenario.mission().reference {
+            crate::sim::ReferenceKind::Linear =>
+                "the paper's, linear along the polyline (`mission.reference = \"linear\"`)",
+            crate::sim::ReferenceKind::MinSnap =>
+                "a min-snap trajectory through the waypoints (`mission.reference = \"minsnap\"`)",
+        },
+        if scenario.attitude().feed_forward { "on" } else { "off (the paper's setting)" }
     ));
     md.line(format_args!(
         "![Figure 5: Phi against time](fig5_phi.svg)\n\n![Figure 6: desired and flown paths](fig6_paths.svg)\n"
     ));
     for (si, speed) in r0.speeds.iter().enumerate() {
         md.line(format_args!("## v = {speed} m/s\n"));
-        speed_table(&mut md, results, si);
+        speed_table(&mut md, &curves(results), si);
         md.blank();
     }
     md.section("Section 5's claims, checked on these runs");
@@ -488,6 +591,218 @@ fn markdown(scenario: &Scenario, results: &[StudyResult], command: &str) -> Stri
     md.line(format_args!(
         "\nPer-bin statistics are in `stats_<law>.csv`, per-run figures (with each run's seed, to replay it with \
          `quadstep simulate --speed <v> --seed <seed>`) in `runs_<law>.csv`."
+    ));
+    md.finish()
+}
+
+/// The tracking study's curves: a colour per law, dashed without feed-forward.
+fn tracking_curves(t: &TrackingStudy) -> Vec<Curve<'_>> {
+    t.results
+        .iter()
+        .map(|(v, r)| Curve {
+            name: v.label(),
+            legend: format!("{} law{}", v.law.name(), if v.feed_forward { " + ff" } else { "" }),
+            result: r,
+            color: match v.law {
+                LawKind::Paper => "#7f7f7f",
+                LawKind::Corrected => "#1f5fbf",
+                LawKind::LagAware => "#d2462d",
+                LawKind::Se3 => "#2a9d3a",
+                _ => "#8e44ad",
+            },
+            dash: if v.feed_forward { None } else { Some("6,3") },
+        })
+        .collect()
+}
+
+/// `a / b` to two places, or `-` where it is not defined.
+fn ratio(a: f64, b: f64) -> String {
+    if b > 0.0 && a.is_finite() { format!("{:.2}", a / b) } else { "-".into() }
+}
+
+fn tracking_section(scenario: &Scenario, t: &TrackingStudy) -> String {
+    let mut md = Page::new();
+    let c = tracking_curves(t);
+    let r0 = &t.results[0].1;
+    md.blank().section("The min-snap mission: tracking a moving attitude with feed-forward");
+    md.line(format_args!(
+        "The same study (the same seeds and uncertainty, allocator `{}`, tau_m = {:.0} ms) flown on a minimum-snap \
+         trajectory through the same waypoints (`mission.reference = \"minsnap\"`: position to snap continuous, the \
+         speed its average, after RotorPy's MinSnap), each law without its attitude feed-forward (dashed) and with it \
+         (solid; `attitude_control.feed_forward = true`: the desired rate w_d and its derivatives from the position \
+         loop's derivative, T5-T9 in reports/derivation.md). The paper law has none. The SE(3) law (Lee et al. 2010) \
+         flies at its hand gains both ways, as the field's tracking controller. Configuration hashes: {}.\n",
+        scenario.allocation().allocator.name(),
+        scenario.vehicle().tau_m * 1000.0,
+        t.results.iter().map(|(v, r)| format!("`{}` ({})", r.config_hash, v.label())).collect::<Vec<_>>().join(", ")
+    ));
+    md.line(format_args!(
+        "![Figure 5 on the min-snap mission: Phi against time](fig5_minsnap_phi.svg)\n\n![Figure 6 on the min-snap \
+         mission: desired and flown paths](fig6_minsnap_paths.svg)\n"
+    ));
+    for (si, speed) in r0.speeds.iter().enumerate() {
+        md.line(format_args!("### Min-snap, v = {speed} m/s\n"));
+        speed_table(&mut md, &c, si);
+        md.blank();
+    }
+    // What the feed-forward buys, from the tables above and one noiseless run per row.
+    let speeds = &r0.speeds;
+    let peak = |law: LawKind, ff: bool, si: usize| t.result(law, ff).map_or(f64::NAN, |r| summarise(r, si).peak_phi.0);
+    let header = speeds.iter().map(|v| format!("{v} m/s")).collect::<Vec<_>>();
+    md.line(format_args!("### What the feed-forward buys\n"));
+    md.line(format_args!(
+        "Mean peak Phi with feed-forward over the same law's without it, and the peak Phi of one run with no model \
+         error, sensor error or disturbance (the reference's share; what the feed-forward cannot remove is the rest):\n"
+    ));
+    md.line(format_args!(
+        "| law | with / without ({}) | noiseless peak Phi without (deg) | noiseless peak Phi with (deg) |",
+        header.join(", ")
+    ));
+    md.line(format_args!("|---|---|---|---|"));
+    let noiseless = |law: LawKind, ff: bool| -> String {
+        t.results
+            .iter()
+            .position(|(v, _)| v.law == law && v.feed_forward == ff)
+            .and_then(|i| t.noiseless.get(i))
+            .map_or("-".into(), |row| {
+                row.iter().map(|p| p.map_or("diverged".into(), |p| format!("{p:.4}"))).collect::<Vec<_>>().join(", ")
+            })
+    };
+    let ff_laws: Vec<LawKind> = t.results.iter().filter(|(v, _)| v.feed_forward).map(|(v, _)| v.law).collect();
+    for &law in &ff_laws {
+        let ratios: Vec<String> =
+            (0..speeds.len()).map(|si| ratio(peak(law, true, si), peak(law, false, si))).collect();
+        md.line(format_args!(
+            "| {} | {} | {} | {} |",
+            law.name(),
+            ratios.join(", "),
+            noiseless(law, false),
+            noiseless(law, true)
+        ));
+    }
+    let last = speeds.len() - 1;
+    let fifth: Vec<String> = ff_laws
+        .iter()
+        .map(|&l| {
+            let q = peak(l, true, last) / peak(l, false, last);
+            format!(
+                "{} {}",
+                l.name(),
+                if q <= 0.2 { format!("{q:.2}, a fifth or less") } else { format!("{q:.2}, more than a fifth") }
+            )
+        })
+        .collect();
+    md.line(format_args!(
+        "\nAt {} m/s the feed-forward leaves {} of the mean peak Phi.",
+        speeds[last],
+        fifth.join("; ")
+    ));
+    let cmp = |a: (LawKind, bool), b: (LawKind, bool)| -> Option<String> {
+        t.result(a.0, a.1)?;
+        t.result(b.0, b.1)?;
+        let d: Vec<String> =
+            (0..speeds.len()).map(|si| format!("{:+.3}", peak(a.0, a.1, si) - peak(b.0, b.1, si))).collect();
+        let worse = (0..speeds.len()).filter(|&si| peak(a.0, a.1, si) > peak(b.0, b.1, si)).count();
+        Some(format!(
+            "{} minus {}: {} deg at {} ({})",
+            Variant { law: a.0, feed_forward: a.1 }.label(),
+            Variant { law: b.0, feed_forward: b.1 }.label(),
+            d.join(", "),
+            header.join(", "),
+            match worse {
+                0 => "no worse at any speed".to_string(),
+                w if w == speeds.len() => "worse at every speed".to_string(),
+                w => format!("worse at {w} of {} speeds", speeds.len()),
+            }
+        ))
+    };
+    let lines: Vec<String> = [
+        cmp((LawKind::LagAware, true), (LawKind::Corrected, true)),
+        cmp((LawKind::Corrected, true), (LawKind::Se3, true)),
+        cmp((LawKind::LagAware, true), (LawKind::Se3, true)),
+        cmp((LawKind::Corrected, true), (LawKind::Se3, false)),
+    ]
+    .into_iter()
+    .flatten()
+    .map(|l| format!("- {l}."))
+    .collect();
+    if !lines.is_empty() {
+        md.line(format_args!("\nDifferences of the mean peak Phi:\n\n{}\n", lines.join("\n")));
+    }
+    if !t.sweeps.is_empty() {
+        let taus: Vec<String> = t.sweeps[0].points.iter().map(|p| format!("{:.0}", p.tau_m * 1000.0)).collect();
+        md.line(format_args!(
+            "### The feed-forward under a longer motor lag\n\nThe lag sweep of the section above on the min-snap \
+             mission at {} m/s ({} runs per cell, the same seeds): mean peak Phi (deg), with the runs that diverged or \
+             missed P5 in brackets, and the first lag where the flight degrades (mean peak Phi more than {} times its \
+             value at {} ms, or a run lost). The feed-forward is computed from the measured attitude, rate and rotor \
+             speeds, so it closes a second loop around the rotors; where the lag is not known, leave it off.\n",
+            t.speed,
+            crate::study::lag::LAG_SWEEP_RUNS,
+            crate::study::lag::DEGRADED_FACTOR,
+            taus.first().map_or("-", |s| s.as_str())
+        ));
+        md.line(format_args!("| law | {} ms | degrades at |", taus.join(" ms | ")));
+        md.line(format_args!("|---|{}---|", "---|".repeat(taus.len())));
+        for s in &t.sweeps {
+            let cells: Vec<String> = s
+                .points
+                .iter()
+                .map(|p| {
+                    let bad = p.diverged.max(p.runs - p.reached);
+                    if bad > 0 { format!("{:.1} ({bad})", p.peak_phi.0) } else { format!("{:.1}", p.peak_phi.0) }
+                })
+                .collect();
+            let at = s.degraded_at.map_or("not in the range".to_string(), |t| format!("{:.0} ms", t * 1000.0));
+            md.line(format_args!("| {} | {} | {at} |", s.variant.label(), cells.join(" | ")));
+        }
+        // "Degrades" is against the row's own value at the shortest lag; what an
+        // engineer chooses between is the two rows of one law at the same lag.
+        let mut better = Vec::new();
+        for s in t.sweeps.iter().filter(|s| s.variant.feed_forward) {
+            let Some(off) = t.sweeps.iter().find(|o| o.variant.law == s.variant.law && !o.variant.feed_forward) else {
+                continue;
+            };
+            let kept = s
+                .points
+                .iter()
+                .zip(&off.points)
+                .take_while(|(p, q)| p.peak_phi.0 < q.peak_phi.0 && p.diverged == 0 && p.reached == p.runs)
+                .last();
+            better.push(match kept {
+                Some((p, _)) if p.tau_m == s.points.last().map_or(f64::NAN, |l| l.tau_m) => {
+                    format!("the {} law at every swept lag", s.variant.law.name())
+                }
+                Some((p, _)) => format!("the {} law up to {:.0} ms", s.variant.law.name(), p.tau_m * 1000.0),
+                None => format!("the {} law at no swept lag", s.variant.law.name()),
+            });
+        }
+        if !better.is_empty() {
+            md.line(format_args!(
+                "\nWith the feed-forward the mean peak Phi is below the same law's without it, every run kept, for {}.",
+                better.join(" and ")
+            ));
+        }
+        md.blank();
+    }
+    let perf: Vec<String> = t
+        .results
+        .iter()
+        .map(|(v, r)| {
+            format!(
+                "- {}: {} control steps in {:.2} s wall ({:.2} M steps/s, {} threads)",
+                v.label(),
+                r.steps,
+                r.wall_seconds,
+                r.steps as f64 / r.wall_seconds.max(1e-9) / 1e6,
+                r.threads
+            )
+        })
+        .collect();
+    md.line(format_args!("### Performance of the min-snap study\n\n{}\n", perf.join("\n")));
+    md.line(format_args!(
+        "Per-run figures of the min-snap study are in `runs_minsnap_<law>[-ff].csv`; replay a run with `quadstep \
+         simulate --reference minsnap [--feed-forward] --law <law> --speed <v> --seed <seed>`.\n"
     ));
     md.finish()
 }

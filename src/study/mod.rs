@@ -21,6 +21,7 @@ pub mod roa;
 pub mod shard;
 pub mod stats;
 pub mod summary;
+pub mod tracking;
 pub mod tune;
 pub mod verify;
 

@@ -1,12 +1,15 @@
 //! The paper's study as `quadstep monte-carlo` runs it: the Monte Carlo
 //! study ([`super::monte_carlo`]) for each law asked for, on the same seeds,
 //! and, when the study is whole and the corrected law is among the laws,
-//! the lag study ([`super::lag`]) that finds where the motor lag bites.
+//! the lag study ([`super::lag`]) that finds where the motor lag bites, and
+//! the tracking study ([`super::tracking`]): the laws on the min-snap
+//! trajectory, with and without their feed-forward.
 //! `quadstep monte-carlo` runs this campaign; any other caller can too.
 
 use super::lag::{LagStudy, lag_study};
 use super::monte_carlo::{StudyResult, monte_carlo};
 use super::shard::Shard;
+use super::tracking::{TrackingStudy, tracking_study};
 use super::{Progress, StudyError};
 use crate::control::LawKind;
 use crate::params::{Override, Scenario};
@@ -18,6 +21,8 @@ pub struct Campaign {
     pub results: Vec<StudyResult>,
     /// The lag study: run with a whole study whose laws include the corrected law.
     pub lag: Option<LagStudy>,
+    /// The tracking study: run with a whole study.
+    pub tracking: Option<TrackingStudy>,
 }
 
 /// The laws of `laws`, each once, in the order given.
@@ -33,8 +38,9 @@ pub fn distinct(laws: &[LawKind]) -> Vec<LawKind> {
 
 /// Fly the study of `base` for each of `laws` (each once, in the order
 /// given), only the runs `shard` owns when one is given; a whole study with
-/// the corrected law among `laws` adds the lag study. `progress` gets one
-/// stage per law (named by it, its runs as steps) and a `lag study` stage.
+/// the corrected law among `laws` adds the lag study, and every whole study
+/// the tracking study. `progress` gets one stage per law (named by it, its
+/// runs as steps), a `lag study` stage and the tracking study's stages.
 pub fn campaign(
     base: &Scenario,
     laws: &[LawKind],
@@ -59,5 +65,6 @@ pub fn campaign(
     } else {
         None
     };
-    Ok(Campaign { results, lag })
+    let tracking = if shard.is_none() { Some(tracking_study(base, &laws, progress)?) } else { None };
+    Ok(Campaign { results, lag, tracking })
 }

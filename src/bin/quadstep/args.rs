@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use quadstep::allocation::AllocatorKind;
 use quadstep::control::LawKind;
 use quadstep::params::{Override, Scenario};
-use quadstep::sim::Uncertainty;
+use quadstep::sim::{ReferenceKind, Uncertainty};
 use quadstep::spec::SpecSet;
 
 /// The scenario every command reads.
@@ -60,6 +60,36 @@ pub struct StudyArgs {
     pub quiet: bool,
 }
 
+/// The reference the runs fly and whether the law gets its feed-forward:
+/// every command that flies the mission takes them.
+#[derive(clap::Args, Clone, Default)]
+pub struct TrackingArgs {
+    /// Reference through the waypoints (overrides mission.reference): the
+    /// paper's linear one or a min-snap trajectory.
+    #[arg(long, value_enum)]
+    pub reference: Option<ReferenceKind>,
+    /// Feed the law the desired attitude's rate and its derivatives (sets
+    /// attitude_control.feed_forward; the corrected, lag-aware and se3 laws).
+    #[arg(long)]
+    pub feed_forward: bool,
+}
+
+impl TrackingArgs {
+    /// The overrides these options make (none when neither is given).
+    pub fn overrides(&self) -> Vec<Override> {
+        let mut o: Vec<Override> = self.reference.map(Override::Reference).into_iter().collect();
+        if self.feed_forward {
+            o.push(Override::FeedForward(true));
+        }
+        o
+    }
+
+    /// Whether neither option is given.
+    pub fn is_default(&self) -> bool {
+        self.reference.is_none() && !self.feed_forward
+    }
+}
+
 /// Choices of the commands that fly the vehicle once.
 #[derive(clap::Args, Clone)]
 pub struct FlightArgs {
@@ -72,6 +102,8 @@ pub struct FlightArgs {
     /// Allocator (overrides allocation.allocator).
     #[arg(long, value_enum)]
     pub allocator: Option<AllocatorKind>,
+    #[command(flatten)]
+    pub tracking: TrackingArgs,
 }
 
 impl FlightArgs {
@@ -86,6 +118,7 @@ impl FlightArgs {
         if let Some(a) = self.allocator {
             o.push(Override::Allocator(a));
         }
+        o.extend(self.tracking.overrides());
         o
     }
 }
@@ -105,7 +138,7 @@ pub struct RunArgs {
     /// Fly the complete scenario of this file instead: its [flight] table
     /// gives speed, seed and initial state (a counterexample written by
     /// `quadstep verify` is one; its [replay] robustness is checked).
-    #[arg(long, conflicts_with_all = ["config", "speed", "seed", "ideal", "law", "psi", "allocator"])]
+    #[arg(long, conflicts_with_all = ["config", "speed", "seed", "ideal", "law", "psi", "allocator", "reference", "feed_forward"])]
     pub scenario: Option<PathBuf>,
 }
 
@@ -137,10 +170,12 @@ impl RunArgs {
             None => (self.speed, self.seed, self.ideal),
         };
         format!(
-            "{}law {} | allocator {} | speed {} m/s | seed {}{}",
+            "{}law {}{} | allocator {} | reference {} | speed {} m/s | seed {}{}",
             self.scenario.as_ref().map(|p| format!("scenario {} | ", p.display())).unwrap_or_default(),
             sc.attitude().law.name(),
+            if sc.attitude().feed_forward { " with feed-forward" } else { "" },
             sc.allocation().allocator.name(),
+            sc.mission().reference.name(),
             speed,
             seed,
             if ideal { " | ideal" } else { "" }

@@ -11,6 +11,7 @@ use quadstep::spec::SpecSet;
 use quadstep::study::comparison::{Entry, GainSource, Settings, compare};
 
 use super::{ConfigArg, SpecArg, StudyArgs, progress_bar, start_threads};
+use crate::args::TrackingArgs;
 
 /// The cross-validation page included when `--rotorpy` is not given (if it exists).
 const ROTORPY_PAGE: &str = "reports/rotorpy.md";
@@ -23,6 +24,9 @@ pub struct ReportArgs {
     pub config: ConfigArg,
     #[command(flatten)]
     pub spec: SpecArg,
+    /// Every row (tuned and hand) flies this reference, with feed-forward if asked.
+    #[command(flatten)]
+    pub tracking: TrackingArgs,
     /// Laws compared with their tuned gains, comma separated: each reads
     /// `<tuned>/<law>-<tau_m in ms>ms.toml` for every lag.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LawKind::Corrected, LawKind::LagAware, LawKind::Se3, LawKind::Px4, LawKind::Indi])]
@@ -148,13 +152,17 @@ pub fn report_comparison(a: &ReportArgs) -> Result<()> {
         None => "configs/paper.toml (built in)".to_string(),
     };
     // Every input is read and checked before any work.
-    let runs: Vec<Override> = a.runs.map(Override::Runs).into_iter().collect();
+    let mut runs: Vec<Override> = a.runs.map(Override::Runs).into_iter().collect();
+    runs.extend(a.tracking.overrides());
     let mut entries = Vec::new();
     let mut files = Vec::new();
     for &t in &a.tau_m {
         for &law in &laws {
             let (mut e, p) = tuned_entry(&a.tuned, law, t)?;
-            e.scenario = e.scenario.with(&runs).context("--runs")?;
+            e.scenario = e
+                .scenario
+                .with(&runs)
+                .with_context(|| format!("--runs / --reference / --feed-forward with the {} law", law.name()))?;
             entries.push(e);
             files.push(p);
         }

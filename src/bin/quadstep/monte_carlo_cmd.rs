@@ -10,7 +10,7 @@ use quadstep::output::{AtomicFile, ReportDir};
 use quadstep::params::Override;
 use quadstep::study::{RunOutcome, Shard, StudyResult, merge, paper};
 
-use crate::args::{ConfigArg, MAX_AUDIT, StudyArgs, distinct_laws};
+use crate::args::{ConfigArg, MAX_AUDIT, StudyArgs, TrackingArgs, distinct_laws};
 use crate::console::{Bars, command_line, read_capped, start_threads};
 
 /// The options of `quadstep monte-carlo`.
@@ -24,6 +24,9 @@ pub struct MonteCarloArgs {
     /// Attitude laws, comma separated.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = LawKind::BACKSTEPPING)]
     pub laws: Vec<LawKind>,
+    /// The study's reference and feed-forward (the min-snap section flies its own).
+    #[command(flatten)]
+    pub tracking: TrackingArgs,
     /// Output directory of the report [default: reports/monte-carlo], or of
     /// the shard files with --shard [default: shards].
     #[arg(long)]
@@ -57,6 +60,19 @@ pub fn monte_carlo(a: &MonteCarloArgs) -> Result<()> {
     let mut base = a.config.load()?;
     if let Some(r) = a.runs {
         base = base.with(&[Override::Runs(r)])?;
+    }
+    if !a.tracking.is_default() {
+        if a.shard.is_some() {
+            bail!(
+                "--shard with --reference or --feed-forward: `quadstep merge` reads the scenario from --config, so \
+                 write mission.reference and attitude_control.feed_forward into that file and give it to both"
+            );
+        }
+        // The feed-forward needs a law that has it: the first asked for is written first.
+        let first = [Override::Law(laws[0])];
+        base = base
+            .with(&[&first[..], &a.tracking.overrides()].concat())
+            .with_context(|| format!("--reference / --feed-forward with the {} law", laws[0].name()))?;
     }
     let default_out = Path::new(if a.shard.is_some() { "shards" } else { "reports/monte-carlo" });
     let out = a.out.as_deref().unwrap_or(default_out);
@@ -142,10 +158,11 @@ pub fn monte_carlo(a: &MonteCarloArgs) -> Result<()> {
             }
         }
         Destination::Report(dir) => {
-            let files = quadstep::report::monte_carlo::render_with_lag(
+            let files = quadstep::report::monte_carlo::render_campaign(
                 &base,
                 &campaign.results,
                 campaign.lag.as_ref(),
+                campaign.tracking.as_ref(),
                 &command_line(),
             )?;
             dir.commit(&files).with_context(|| format!("writing the report into {}", out.display()))?;

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use quadstep::control::LawKind;
 use quadstep::output::AtomicFile;
-use quadstep::params::{PAPER_TOML, Scenario};
+use quadstep::params::{Override, PAPER_TOML, Scenario};
 use quadstep::spec::SpecSet;
 use quadstep::study::tune::{
     self, Constraints, Evaluation, Gain, GainRange, HeldOut, TuneOptions, TuneSpace, Tuned, held_out_seed,
@@ -15,6 +15,7 @@ use quadstep::study::tune::{
 use quadstep::study::verify::clopper_pearson_upper;
 
 use super::{ConfigArg, StudyArgs, open_output, progress_bar, start_threads};
+use crate::args::TrackingArgs;
 
 /// The most held-out simulations per search.
 pub const MAX_HELD_OUT: usize = 10_000_000;
@@ -66,6 +67,8 @@ pub struct TuneArgs {
     /// Attitude law tuned.
     #[arg(long, value_enum, default_value = "corrected")]
     pub law: LawKind,
+    #[command(flatten)]
+    pub tracking: TrackingArgs,
     /// Specification file with a [space] table (it must not vary k5 or k6;
     /// default: the built-in specs/paper.toml).
     #[arg(long)]
@@ -172,6 +175,34 @@ fn scenario_text(config: &ConfigArg) -> Result<(String, String)> {
     }
 }
 
+/// The input scenario and its text with `--reference` and `--feed-forward`
+/// written in (and the law tuned, which the feed-forward needs), so that the
+/// tuned file says what its gains were tuned on.
+fn tracked(input: Scenario, text: String, origin: &str, law: LawKind, t: &TrackingArgs) -> Result<(Scenario, String)> {
+    let mut edits: Vec<(Override, String)> = Vec::new();
+    if t.feed_forward && input.attitude().law != law {
+        edits.push((Override::Law(law), "[tuned] the law these gains were tuned for".into()));
+    }
+    let changes = |o: &Override| match o {
+        Override::Reference(r) => *r != input.mission().reference,
+        Override::FeedForward(b) => *b != input.attitude().feed_forward,
+        _ => true,
+    };
+    edits.extend(
+        t.overrides()
+            .into_iter()
+            .filter(changes)
+            .map(|o| (o, "the reference the gains were tuned on (--reference, --feed-forward)".into())),
+    );
+    if edits.is_empty() {
+        return Ok((input, text));
+    }
+    let text = quadstep::params::annotate::annotated(&text, origin, &edits)
+        .with_context(|| format!("--reference / --feed-forward with the {} law", law.name()))?;
+    let input = Scenario::from_toml_str(&text, origin)?;
+    Ok((input, text))
+}
+
 fn gains_line(e: &Evaluation) -> String {
     e.gains.iter().map(|(g, v)| format!("{} = {:.4}", g.name(), v)).collect::<Vec<_>>().join(", ")
 }
@@ -210,9 +241,9 @@ pub fn tune(a: &TuneArgs) -> Result<()> {
         bail!("--tau-m {t} is not allowed: a motor time constant in seconds, finite and >= 0");
     }
     let specs = load_specs(a.spec.as_deref())?;
-    let input = a.config.load()?;
     let (text, origin) = scenario_text(&a.config)?;
     let law: LawKind = a.law;
+    let (input, text) = tracked(a.config.load()?, text, &origin, law, &a.tracking)?;
     let space = TuneSpace::new(&input, &specs, law, a.tau_m, a.tau_m_uncertainty, a.horizon)?;
     let options = a.effort.options(
         ranges(&space.scenario, law, a.gains.as_deref(), &a.ranges)?,
