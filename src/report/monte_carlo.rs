@@ -12,7 +12,7 @@ use crate::report::page::Page;
 use crate::report::svg::{Axes, Svg};
 use crate::report::table::{self, Fixed, Plain};
 use crate::report::{ReportFile, code_block};
-use crate::study::lag::LagStudy;
+use crate::study::lag::{LagPoint, LagStudy};
 use crate::study::monte_carlo::{RunOutcome, StudyResult};
 use crate::study::summary::{CORNER_WINDOW_S, SpeedSummary, claims, summarise};
 use crate::study::tracking::{TrackingStudy, Variant};
@@ -379,6 +379,20 @@ fn speed_table(md: &mut Page, curves: &[Curve], si: usize) {
     }
 }
 
+/// A sweep's cells of a table row: the mean peak Phi (deg) at each lag, with
+/// the runs that diverged or missed P5 in brackets, then where it degrades.
+fn sweep_cells(points: &[LagPoint], degraded_at: Option<f64>) -> String {
+    let mut cells: Vec<String> = points
+        .iter()
+        .map(|p| {
+            let bad = p.diverged.max(p.runs - p.reached);
+            if bad > 0 { format!("{:.1} ({bad})", p.peak_phi.0) } else { format!("{:.1}", p.peak_phi.0) }
+        })
+        .collect();
+    cells.push(degraded_at.map_or("not in the range".to_string(), |t| format!("{:.0} ms", t * 1000.0)));
+    cells.join(" | ")
+}
+
 /// The per-allocator sweep table: mean peak Phi per (law, allocator) and lag.
 fn allocator_table(md: &mut Page, l: &LagStudy) {
     let Some(first) = l.by_allocator.first() else { return };
@@ -396,16 +410,12 @@ fn allocator_table(md: &mut Page, l: &LagStudy) {
     md.line(format_args!("| law | allocator | {} ms | degrades at |", taus.join(" ms | ")));
     md.line(format_args!("|---|---|{}---|", "---|".repeat(taus.len())));
     for s in &l.by_allocator {
-        let cells: Vec<String> = s
-            .points
-            .iter()
-            .map(|p| {
-                let bad = p.diverged.max(p.runs - p.reached);
-                if bad > 0 { format!("{:.1} ({bad})", p.peak_phi.0) } else { format!("{:.1}", p.peak_phi.0) }
-            })
-            .collect();
-        let at = s.degraded_at.map_or("not in the range".to_string(), |t| format!("{:.0} ms", t * 1000.0));
-        md.line(format_args!("| {} | {} | {} | {at} |", s.law.name(), s.allocator.name(), cells.join(" | ")));
+        md.line(format_args!(
+            "| {} | {} | {} |",
+            s.law.name(),
+            s.allocator.name(),
+            sweep_cells(&s.points, s.degraded_at)
+        ));
     }
     let find = |law: LawKind, a: AllocatorKind| l.by_allocator.iter().find(|s| s.law == law && s.allocator == a);
     let at = |s: Option<&crate::study::lag::AllocatorSweep>| {
@@ -745,16 +755,7 @@ fn tracking_section(scenario: &Scenario, t: &TrackingStudy) -> String {
         md.line(format_args!("| law | {} ms | degrades at |", taus.join(" ms | ")));
         md.line(format_args!("|---|{}---|", "---|".repeat(taus.len())));
         for s in &t.sweeps {
-            let cells: Vec<String> = s
-                .points
-                .iter()
-                .map(|p| {
-                    let bad = p.diverged.max(p.runs - p.reached);
-                    if bad > 0 { format!("{:.1} ({bad})", p.peak_phi.0) } else { format!("{:.1}", p.peak_phi.0) }
-                })
-                .collect();
-            let at = s.degraded_at.map_or("not in the range".to_string(), |t| format!("{:.0} ms", t * 1000.0));
-            md.line(format_args!("| {} | {} | {at} |", s.variant.label(), cells.join(" | ")));
+            md.line(format_args!("| {} | {} |", s.variant.label(), sweep_cells(&s.points, s.degraded_at)));
         }
         // "Degrades" is against the row's own value at the shortest lag; what an
         // engineer chooses between is the two rows of one law at the same lag.

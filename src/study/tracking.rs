@@ -48,15 +48,13 @@ impl Variant {
 /// where it has one, with it; then the SE(3) law both ways (the yardstick),
 /// unless `laws` has it already. Each once, in that order.
 pub fn variants(laws: &[LawKind]) -> Vec<Variant> {
-    let mut laws: Vec<LawKind> = super::paper::distinct(laws);
-    if !laws.contains(&LawKind::Se3) {
-        laws.push(LawKind::Se3);
-    }
-    let mut out = Vec::new();
-    for law in laws {
-        out.push(Variant { law, feed_forward: false });
-        if law.feed_forward() {
-            out.push(Variant { law, feed_forward: true });
+    let mut out: Vec<Variant> = Vec::new();
+    for &law in laws.iter().chain(&[LawKind::Se3]) {
+        let both = [Variant { law, feed_forward: false }, Variant { law, feed_forward: true }];
+        for v in both.into_iter().take(if law.feed_forward() { 2 } else { 1 }) {
+            if !out.contains(&v) {
+                out.push(v);
+            }
         }
     }
     out
@@ -142,5 +140,21 @@ pub fn noiseless_peak_phi(scenario: &Scenario, speed: f64) -> Result<Option<f64>
         Ok(_) => Ok(Some(peak.to_degrees())),
         Err(SimError::Diverged { .. }) => Ok(None),
         Err(e) => Err(fail(e)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_law_once_each_way_it_has_and_se3_as_the_yardstick() {
+        let names = |laws: &[LawKind]| variants(laws).iter().map(Variant::label).collect::<Vec<_>>();
+        assert_eq!(
+            names(&[LawKind::Paper, LawKind::Corrected, LawKind::Corrected, LawKind::LagAware]),
+            ["paper", "corrected", "corrected + ff", "lag-aware", "lag-aware + ff", "se3", "se3 + ff"]
+        );
+        assert_eq!(names(&[LawKind::Se3, LawKind::Px4]), ["se3", "se3 + ff", "px4"]);
+        assert_eq!(Variant { law: LawKind::LagAware, feed_forward: true }.slug(), "lag-aware-ff");
     }
 }
