@@ -199,3 +199,50 @@ fn the_monte_carlo_report_has_the_min_snap_section_computed_from_its_runs() {
     assert!(with < without, "the feed-forward lowers the peak Phi at 2 m/s: {with} against {without}");
     std::fs::remove_dir_all(&root).ok();
 }
+
+#[test]
+fn the_comparison_says_which_reference_and_feed_forward_its_rows_fly() {
+    let dir = temp("cmp");
+    let out = dir.join("cmp");
+    let (ok, _, err) = quadstep(&[
+        "report",
+        "comparison",
+        "--reference",
+        "minsnap",
+        "--feed-forward",
+        "--laws",
+        "corrected",
+        "--hand",
+        "corrected",
+        "--tau-m",
+        "0.02",
+        "--trials",
+        "1",
+        "--budget",
+        "2",
+        "--samples",
+        "2",
+        "--sweep-tau-m",
+        "0.02",
+        "--sweep-runs",
+        "1",
+        "--runs",
+        "1",
+        "--timing-steps",
+        "100",
+        "--boxes",
+        "100,100,100",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let md = std::fs::read_to_string(out.join("README.md")).unwrap();
+    let line = md.lines().find(|l| l.starts_with("- Every law flies")).expect("the rows' reference line");
+    assert!(
+        line.contains("on the minsnap reference")
+            && line.contains("with attitude feed-forward: corrected (tuned), corrected (hand)"),
+        "{line}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -274,6 +274,35 @@ fn duel_text(d: &Duel) -> String {
     format!("{}: {} {} against {} {}", d.what, d.backstepping.0, v(d.backstepping.1), d.peer.0, v(d.peer.1))
 }
 
+/// What every row flies: the position loop, the reference and which rows
+/// have attitude feed-forward, read from the rows' scenarios.
+fn flown_line(study: &Comparison) -> String {
+    let mut refs: Vec<&str> = Vec::new();
+    let mut ff: Vec<String> = Vec::new();
+    for r in &study.rows {
+        let sc = &r.entry.scenario;
+        let name = sc.mission().reference.name();
+        if !refs.contains(&name) {
+            refs.push(name);
+        }
+        let row =
+            format!("{} ({})", r.entry.law.name(), if r.entry.gains == GainSource::Hand { "hand" } else { "tuned" });
+        if sc.attitude().feed_forward && !ff.contains(&row) {
+            ff.push(row);
+        }
+    }
+    format!(
+        "- Every law flies the same paper position loop, with the position gains its tune chose, on the {} \
+         reference (`mission.reference`); {}.",
+        refs.join(" and "),
+        if ff.is_empty() {
+            "none has attitude feed-forward (`--feed-forward`: README, \"Tracking a moving attitude\")".to_string()
+        } else {
+            format!("with attitude feed-forward: {}", ff.join(", "))
+        }
+    )
+}
+
 /// The report's files: README.md, peak-phi-lag.svg and comparison.csv.
 /// `origin` names the input scenario, `rotorpy` the cross-validation page
 /// (its path and text) to include, `command` the command line that wrote it.
@@ -521,17 +550,17 @@ pub fn render(
     );
 
     md.section("What this comparison leaves out");
-    md.para(
+    md.para(&format!(
         "- The PX4 port has no anti-windup from the allocator's saturation flags and no reference model: PX4 \
          freezes the rate integrator on a saturated axis, this port clips it at its limit only \
          (src/control/laws/px4.rs).\n\
          - INDI runs without the adaptation of the control effectiveness (Smeur et al. 2016): the \
          nominal mixer is its effectiveness, so the +-1 % model error is not learned.\n\
-         - Every law flies the same paper position loop, with the position gains its tune chose; none has attitude \
-         feed-forward from the reference (the tracking issue).\n\
+         {flown}\n\
          - The certified levels are lower bounds from coarse budgets; reports/roa has the fine ones at the paper's \
          gains.",
-    );
+        flown = flown_line(study)
+    ));
 
     md.section("Cross-validation against RotorPy");
     match rotorpy {
