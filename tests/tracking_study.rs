@@ -246,3 +246,35 @@ fn the_comparison_says_which_reference_and_feed_forward_its_rows_fly() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Counts the runs a campaign flies.
+struct Count(std::sync::atomic::AtomicU64);
+
+impl quadstep::study::Progress for Count {
+    fn stage(&self, _: &str, _: u64) {}
+    fn step(&self) {
+        self.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+#[test]
+fn a_mission_the_min_snap_planner_cannot_fly_is_refused_before_the_first_run() {
+    // Valid for the paper's linear reference; the min-snap planner drops a waypoint 5 cm from the last.
+    let text = quadstep::params::PAPER_TOML.replacen("[8.0, 8.0, 0.0]]", "[8.0, 8.0, 0.0], [8.0, 8.0, 0.05]]", 1);
+    assert_ne!(text, quadstep::params::PAPER_TOML);
+    let sc = Scenario::from_toml_str(&text, "slow.toml").unwrap();
+    let count = Count(0.into());
+    let laws = [LawKind::Paper, LawKind::Corrected];
+    let e = quadstep::study::paper::campaign(&sc, &laws, None, &count).unwrap_err().to_string();
+    assert!(e.contains("min-snap section") && e.contains("mission.waypoints[5]"), "{e}");
+    assert_eq!(count.0.into_inner(), 0, "refused before the first run");
+    // And from the command line, with nothing written.
+    let dir = temp("refuse");
+    let config = dir.join("slow.toml");
+    std::fs::write(&config, &text).unwrap();
+    let (ok, _, err) =
+        quadstep_in(&dir, &["monte-carlo", "--config", config.to_str().unwrap(), "--quiet", "--out", "mc"]);
+    assert!(!ok && err.contains("min-snap section") && !err.contains("panicked"), "{err}");
+    assert!(!dir.join("mc").join("README.md").exists(), "nothing written");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -51,6 +51,9 @@ pub fn campaign(
     if laws.is_empty() {
         return Err(StudyError::Search("no laws given: name at least one".into()));
     }
+    if shard.is_none() {
+        super::tracking::check(base, &laws)?;
+    }
     let part = shard.unwrap_or(Shard::ALL);
     let mut results = Vec::new();
     for &law in &laws {

@@ -95,6 +95,27 @@ impl TrackingStudy {
     }
 }
 
+/// Build every variant's scenario and plan its min-snap reference at every
+/// speed: what [`tracking_study`] would refuse is refused before any run of
+/// the campaign (a waypoint list the planner cannot fly, a law whose
+/// feed-forward the file refuses).
+pub fn check(base: &Scenario, laws: &[LawKind]) -> Result<(), StudyError> {
+    let refuse = |v: &Variant, e: &dyn std::fmt::Display| {
+        StudyError::Search(format!(
+            "the report's min-snap section flies every law on a min-snap trajectory through the waypoints, and \
+             cannot fly the {} law there: {e} (nothing was flown)",
+            v.label()
+        ))
+    };
+    for v in variants(laws) {
+        let sc = v.scenario(base, ReferenceKind::MinSnap).map_err(|e| refuse(&v, &e))?;
+        for &speed in &sc.mission().speeds {
+            sc.run_builder(speed).map_err(|e| refuse(&v, &e))?;
+        }
+    }
+    Ok(())
+}
+
 /// Fly the study of `base` on the min-snap reference for every variant of
 /// `laws` ([`variants`]), whole (every run at every speed, the study's
 /// seeds), and sweep the motor lag for the laws with feed-forward.
