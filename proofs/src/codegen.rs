@@ -168,13 +168,86 @@ fn rust(e: &Expr) -> String {
     }
 }
 
-/// Rust source for an expanded atom.
-pub fn to_rust(a: &Atom) -> String {
+/// C99 source for the same tree on `qs_real` (the emitted header's
+/// `float` or `double`): the Rust printer's parentheses and folded
+/// rationals, each literal cast by `QS_R` so a `float` build stays in
+/// `float`. Compiled without floating-point contraction
+/// (`-ffp-contract=off`, ISO C's default), a `double` build evaluates the
+/// same operations in the same order as the Rust code, bit for bit.
+fn c(e: &Expr) -> String {
+    match e {
+        Expr::Num(n) => format!("QS_R({n}.0)"),
+        Expr::Sym(s) => s.clone(),
+        Expr::Neg(x) => format!("-({})", c(x)),
+        Expr::Bin(op, a, b) => {
+            if let (Expr::Num(p), '/', Expr::Num(q)) = (a.as_ref(), *op, b.as_ref()) {
+                let v = p.parse::<f64>().unwrap_or(f64::NAN) / q.parse::<f64>().unwrap_or(f64::NAN);
+                return format!("QS_R({v:?})");
+            }
+            if let (Expr::Neg(p), '/', Expr::Num(q)) = (a.as_ref(), *op, b.as_ref())
+                && let Expr::Num(p) = p.as_ref()
+            {
+                let v = p.parse::<f64>().unwrap_or(f64::NAN) / q.parse::<f64>().unwrap_or(f64::NAN);
+                return format!("(QS_R({:?}))", -v);
+            }
+            format!("({} {op} {})", c(a), c(b))
+        }
+        Expr::Pow(b, n) => {
+            let base = c(b);
+            match *n {
+                0 => "QS_R(1.0)".into(),
+                k if k > 0 => format!("({})", vec![base; k as usize].join(" * ")),
+                k => format!("(QS_R(1.0) / ({}))", vec![base; (-k) as usize].join(" * ")),
+            }
+        }
+    }
+}
+
+fn symbols(e: &Expr, out: &mut Vec<String>) {
+    match e {
+        Expr::Num(_) => {}
+        Expr::Sym(s) => out.push(s.clone()),
+        Expr::Neg(x) | Expr::Pow(x, _) => symbols(x, out),
+        Expr::Bin(_, a, b) => {
+            symbols(a, out);
+            symbols(b, out);
+        }
+    }
+}
+
+fn parsed(a: &Atom) -> Expr {
     let printed = a.to_string();
     match parse_printed(&printed) {
-        Ok(e) => rust(&e),
+        Ok(e) => e,
         Err(err) => panic!("cannot translate {printed}: {err}"),
     }
+}
+
+/// `name: &[f64; N]` -> (name, Some(N)); `name: f64` -> (name, None).
+fn c_param(p: &str) -> (&str, Option<usize>) {
+    let (name, ty) = p.split_once(':').unwrap_or_else(|| panic!("parameter without a type: {p}"));
+    let ty = ty.trim();
+    if ty == "f64" {
+        return (name.trim(), None);
+    }
+    let n = ty
+        .strip_prefix("&[f64;")
+        .and_then(|r| r.strip_suffix(']'))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no C form for parameter type {ty}"));
+    (name.trim(), Some(n))
+}
+
+/// `let [a, b, c] = *x;` -> ([a, b, c], x).
+fn c_prelude(p: &str) -> (Vec<&str>, &str) {
+    let inner = p.strip_prefix("let [").unwrap_or_else(|| panic!("no C form for {p}"));
+    let (names, src) = inner.split_once("] = *").unwrap_or_else(|| panic!("no C form for {p}"));
+    (names.split(',').map(str::trim).collect(), src.trim_end_matches(';').trim())
+}
+
+/// Rust source for an expanded atom.
+pub fn to_rust(a: &Atom) -> String {
+    rust(&parsed(a))
 }
 
 /// One generated function.
@@ -213,6 +286,81 @@ impl Function {
             }
         }
         let _ = writeln!(s, "    {}", self.ret_expr);
+        let _ = writeln!(s, "}}");
+        s
+    }
+
+    /// C99 source of the function, named `{prefix}_{name}`: arrays in as
+    /// `const qs_real x[N]`, the result written to `out` (`out[3]`, or
+    /// `out[3][4]` for a matrix), the stages as `const` locals.
+    pub fn emit_c(&self, prefix: &str) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "/*");
+        for d in &self.doc {
+            let _ = writeln!(s, " * {}", d.replace("*/", "* /"));
+        }
+        let _ = writeln!(s, " */");
+        let mut params: Vec<String> = self
+            .params
+            .iter()
+            .map(|p| match c_param(p) {
+                (n, Some(k)) => format!("const qs_real {n}[{k}]"),
+                (n, None) => format!("qs_real {n}"),
+            })
+            .collect();
+        let ret = self.ret.replace(' ', "");
+        let (rows, cols) = if let Some(n) = ret.strip_prefix("[f64;").and_then(|r| r.strip_suffix(']')) {
+            (n.parse::<usize>().unwrap_or_else(|_| panic!("no C form for {ret}")), None)
+        } else if let Some(r) = ret.strip_prefix("[[f64;").and_then(|r| r.strip_suffix(']')) {
+            let (c, n) = r.split_once("];").unwrap_or_else(|| panic!("no C form for {ret}"));
+            (n.parse().unwrap_or_else(|_| panic!("no C form for {ret}")), c.parse().ok())
+        } else {
+            panic!("no C form for return type {ret}")
+        };
+        params.push(match cols {
+            None => format!("qs_real out[{rows}]"),
+            Some(k) => format!("qs_real out[{rows}][{k}]"),
+        });
+        let _ = writeln!(s, "static inline void {prefix}_{}({}) {{", self.name, params.join(", "));
+        let bodies: Vec<(String, Expr)> =
+            self.stages.iter().flatten().map(|(n, a)| (n.clone(), parsed(&a.expand()))).collect();
+        let mut used = Vec::new();
+        for (_, e) in &bodies {
+            symbols(e, &mut used);
+        }
+        let mut read = Vec::new();
+        for p in &self.prelude {
+            let (names, src) = c_prelude(p);
+            for (i, n) in names.iter().enumerate() {
+                if used.iter().any(|u| u == n) {
+                    let _ = writeln!(s, "    const qs_real {n} = {src}[{i}];");
+                    read.push(src);
+                }
+            }
+        }
+        for p in &self.params {
+            let n = c_param(p).0;
+            if !read.contains(&n) && !used.iter().any(|u| u == n) {
+                // An input this function does not need (the corrected law's Jacobian does not read q_b).
+                let _ = writeln!(s, "    (void){n};");
+            }
+        }
+        for (name, e) in &bodies {
+            let _ = writeln!(s, "    const qs_real {name} = {};", c(e));
+        }
+        let flat: String = self.ret_expr.chars().filter(|ch| !ch.is_whitespace()).collect();
+        let names: Vec<&str> = flat.split([',', '[', ']']).filter(|n| !n.is_empty()).collect();
+        for (i, n) in names.iter().enumerate() {
+            match cols {
+                None => {
+                    let _ = writeln!(s, "    out[{i}] = {n};");
+                }
+                Some(k) => {
+                    let _ = writeln!(s, "    out[{}][{}] = {n};", i / k, i % k);
+                }
+            }
+        }
+        assert_eq!(names.len(), rows * cols.unwrap_or(1), "{}: {} outputs for {ret}", self.name, names.len());
         let _ = writeln!(s, "}}");
         s
     }
