@@ -52,14 +52,10 @@ fn cases(n: usize) -> Vec<[f64; 31]> {
                     c[q + i] = v[i] / norm;
                 }
             }
-            for i in 8..11 {
-                c[i] = u(-5.0, 5.0);
-            }
-            for i in 11..14 {
-                c[i] = u(-50.0, 50.0);
-            }
-            for i in 14..23 {
-                c[i] = u(-5.0, 5.0);
+            for (range, bound) in [(8..11, 5.0), (11..14, 50.0), (14..23, 5.0)] {
+                for x in &mut c[range] {
+                    *x = u(-bound, bound);
+                }
             }
             let j = [u(0.015, 0.03), u(0.015, 0.03), u(0.03, 0.05), u(-1e-3, 1e-3), u(-1e-3, 1e-3), u(-1e-3, 1e-3)];
             c[23..29].copy_from_slice(&j);

@@ -17,11 +17,15 @@
 #ifndef QUADSTEP_LAWS_H
 #define QUADSTEP_LAWS_H
 
+/* The number type, shared with the exported controllers' headers. */
+#ifndef QS_REAL_DEFINED
+#define QS_REAL_DEFINED
 #ifndef QS_REAL
 #define QS_REAL double
 #endif
 typedef QS_REAL qs_real;
 #define QS_R(x) ((qs_real)(x))
+#endif
 
 /* ---- paper_law: The paper's attitude law (eq. 33 verbatim), emitted from its symbolic derivation. ---- */
 
