@@ -9,7 +9,8 @@
 //! their limits) and [`sim`] (a run assembled from parts by
 //! [`sim::RunBuilder`]). Above it, [`params`] reads and validates a scenario
 //! file and builds the model's parts; [`study`] turns many runs into results;
-//! [`report`] renders results as Markdown, CSV and SVG; [`output`] writes
+//! [`report`] renders results as Markdown, CSV and SVG; [`export`] writes a law
+//! with its gains as source for firmware; [`output`] writes
 //! them (atomic files, report directories, traces) without ever
 //! overwriting an input.
 //!
@@ -24,6 +25,7 @@
 
 pub mod allocation;
 pub mod control;
+pub mod export;
 pub mod output;
 pub mod params;
 pub mod plant;

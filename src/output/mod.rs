@@ -58,6 +58,9 @@ pub enum OutputError {
         /// The lock file.
         lock: PathBuf,
     },
+    /// The destination of an output that is only ever created new exists.
+    #[error("{0} exists: this command writes a new directory and never replaces one; give a path that does not exist")]
+    Exists(PathBuf),
     /// The destination is a directory that is not a quadstep report.
     #[error(
         "{0} exists and is not a quadstep report (no {MARKER} in it): refusing to replace it; give a new or empty directory"
@@ -161,6 +164,68 @@ impl Lock {
             Err(fs::TryLockError::WouldBlock) => Err(OutputError::Locked { out: out.to_path_buf(), lock: path }),
             Err(fs::TryLockError::Error(e)) => Err(io_err("cannot lock", &path)(e)),
         }
+    }
+}
+
+/// A directory that must not exist yet (an export): checked and locked
+/// before the work, written whole by [`NewDir::commit`] into a staging
+/// sibling and renamed into place, so it appears complete or not at all.
+#[derive(Debug)]
+pub struct NewDir {
+    out: PathBuf,
+    _lock: Lock,
+}
+
+impl NewDir {
+    /// Check `out` (absent, not an input, its parent a directory that takes
+    /// a new one), create its parent and lock it. Call before the work.
+    pub fn prepare(out: &Path, inputs: &[&Path]) -> Result<Self, OutputError> {
+        let out = &parent_of(out).join(file_name(out)?);
+        check_destination(out, inputs)?;
+        if fs::symlink_metadata(out).is_ok() {
+            return Err(OutputError::Exists(out.to_path_buf()));
+        }
+        let parent = parent_of(out);
+        directory_or_absent(&parent)?;
+        fs::create_dir_all(&parent).map_err(io_err("cannot create", &parent))?;
+        let lock = Lock::take(out)?;
+        let probe = sibling(out, &format!("probe.{}", std::process::id()))?;
+        fs::create_dir(&probe).map_err(io_err("cannot write into", &parent))?;
+        fs::remove_dir(&probe).map_err(io_err("cannot remove", &probe))?;
+        Ok(Self { out: out.to_path_buf(), _lock: lock })
+    }
+
+    /// The destination.
+    pub fn path(&self) -> &Path {
+        &self.out
+    }
+
+    /// Write `files` into the new directory. On any error nothing is left
+    /// at the destination.
+    pub fn commit(self, files: &[ReportFile]) -> Result<(), OutputError> {
+        let staging = sibling(&self.out, "staging")?;
+        if staging.exists() {
+            // A run that died before its rename (this one holds the lock now).
+            fs::remove_dir_all(&staging).map_err(io_err("cannot remove", &staging))?;
+        }
+        fs::create_dir(&staging).map_err(io_err("cannot create", &staging))?;
+        let written = (|| {
+            for f in files {
+                let path = staging.join(&f.name);
+                let mut file = File::create(&path).map_err(io_err("cannot create", &path))?;
+                file.write_all(&f.bytes).map_err(io_err("cannot write", &path))?;
+                file.sync_all().map_err(io_err("cannot write", &path))?;
+            }
+            // Made meanwhile by someone else: rename would replace an empty one.
+            if fs::symlink_metadata(&self.out).is_ok() {
+                return Err(OutputError::Exists(self.out.clone()));
+            }
+            fs::rename(&staging, &self.out).map_err(io_err("cannot create", &self.out))
+        })();
+        if written.is_err() {
+            let _ = fs::remove_dir_all(&staging);
+        }
+        written
     }
 }
 

@@ -16,6 +16,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use quadstep::allocation::AllocatorKind;
+use quadstep::control::LawKind;
 use quadstep::output::write_file;
 use quadstep::params::PAPER_TOML;
 
@@ -131,6 +132,22 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write one law with the scenario's gains as source for firmware: C99,
+    /// one header and one source file, float or double by QS_REAL (so far the
+    /// attitude law of the paper and corrected laws; issue 33).
+    Export {
+        #[command(flatten)]
+        config: ConfigArg,
+        /// The law (default: the scenario's attitude_control.law).
+        #[arg(long, value_enum)]
+        law: Option<LawKind>,
+        /// The language.
+        #[arg(long, value_enum)]
+        lang: quadstep::export::Language,
+        /// A new directory to write into (an existing one is refused).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Print the built-in paper scenario (configs/paper.toml), or write it to a file to start from.
     Config {
         /// Write it here instead of printing it (an existing file is not overwritten).
@@ -203,6 +220,23 @@ fn run(cli: Cli) -> Result<()> {
         Command::Monitor { config, flight, spec, run } => flight_cmd::monitor(&config, &flight, &spec, &run),
         Command::Allocate { config, thrust, torque, allocator, json } => {
             allocate_cmd::allocate(&config, thrust, torque, allocator, json)
+        }
+        Command::Export { config, law, lang, out } => {
+            let sc = config.load()?;
+            let law = law.unwrap_or(sc.attitude().law);
+            // Everything is checked before anything is written.
+            // The command recorded in the files names what they depend on
+            // (the law and the scenario), not where they were written.
+            let config_arg = config.config.as_ref().map(|c| format!(" --config {}", c.display())).unwrap_or_default();
+            let command = format!("quadstep export --law {}{config_arg} --lang c", law.name());
+            let files = quadstep::export::export(&sc, law, lang, &command)?;
+            let dir = quadstep::output::NewDir::prepare(&out, &config.inputs())?;
+            let path = dir.path().to_path_buf();
+            dir.commit(&files)?;
+            for f in &files {
+                say!("wrote {}", path.join(&f.name).display());
+            }
+            Ok(())
         }
         Command::Config { out } => print_or_create(PAPER_TOML, "the paper scenario", out.as_deref()),
         Command::Spec { out } => {

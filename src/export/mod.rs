@@ -1,0 +1,71 @@
+//! Export a law for firmware (issue 33): `quadstep export` writes a
+//! self-contained controller for one built-in law with the scenario's gains
+//! and nominal inertia. The law's arithmetic is not re-typed: it is the C the
+//! `proofs` crate printed from the same symbolic derivation as the Rust law
+//! ([`crate::control::generated`], `quadstep_laws.h` beside it), embedded as
+//! it is; only the wrapper (input checks, the sign of `q_d`, the sum of the
+//! feed-forward terms) is written here, and it mirrors the simulator's.
+//!
+//! Built so far: C99 for the laws whose kernels `proofs` derives (paper,
+//! corrected), the attitude law alone (torque out). Not yet: the lag-aware
+//! law's torque-rate command, the position loop, the allocator, and no_std
+//! Rust; each is refused with an error that says so.
+
+mod c;
+
+use thiserror::Error;
+
+use crate::control::LawKind;
+use crate::params::Scenario;
+use crate::report::ReportFile;
+
+pub use c::c_files;
+
+/// The language of an export.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+pub enum Language {
+    /// C99: one header and one source file, `float` or `double` by `QS_REAL`.
+    C,
+}
+
+/// Why an export was refused.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ExportError {
+    /// The law has no exporter yet.
+    #[error(
+        "law {law} cannot be exported yet: exportable laws are {allowed} (their kernels are derived in proofs/; {why})"
+    )]
+    Law {
+        /// The law asked for.
+        law: &'static str,
+        /// The laws that can be.
+        allowed: String,
+        /// What is missing for this one.
+        why: &'static str,
+    },
+}
+
+/// The laws [`export`] writes.
+pub const EXPORTABLE: [LawKind; 2] = [LawKind::Paper, LawKind::Corrected];
+
+/// The files of `law`'s controller in `language`, with `scenario`'s gains
+/// and nominal inertia; `command` is the command line recorded in them.
+pub fn export(
+    scenario: &Scenario,
+    law: LawKind,
+    language: Language,
+    command: &str,
+) -> Result<Vec<ReportFile>, ExportError> {
+    if !EXPORTABLE.contains(&law) {
+        let why = match law {
+            LawKind::LagAware => "the lag-aware law commands a torque rate, which needs the rate allocator in C",
+            _ => "this law's arithmetic is hand-written Rust, not derived in proofs/",
+        };
+        let allowed = EXPORTABLE.iter().map(|l| l.name()).collect::<Vec<_>>().join(", ");
+        return Err(ExportError::Law { law: law.name(), allowed, why });
+    }
+    match language {
+        Language::C => Ok(c_files(scenario, law, command)),
+    }
+}

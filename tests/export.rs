@@ -1,0 +1,292 @@
+//! `quadstep export` (issue 33): the exported C law, compiled with the
+//! machine's C compiler, flies quadstep's plant in the loop (software in
+//! the loop) and is compared with the Rust law on the same runs: in double
+//! the trajectories agree to 1e-9, in float the peak Phi is within 0.1 deg
+//! and P5 is reached, on the paper's mission at every speed, on the min-snap
+//! mission with feed-forward, and on points of specs/paper.toml's space. The
+//! committed example export is what a fresh export writes, and bad input is
+//! refused before anything is written.
+//!
+//! The exported code runs in its own process (tests/c/sil.c, one control
+//! step per line on a pipe, numbers printed with 17 digits so they read back
+//! exactly): the crate forbids unsafe code, so the loop is closed across a
+//! process boundary rather than through a foreign-function call.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+
+use nalgebra::Vector3;
+use quadstep::control::{AttitudeController, AttitudeInput, LawKind};
+use quadstep::export::{Language, export};
+use quadstep::params::{Override, Scenario};
+use quadstep::sim::{ReferenceKind, Sample};
+use quadstep::spec::{Dim, PAPER_SPEC, SpecSet};
+use quadstep::study::verify::Problem;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn quadstep() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_quadstep"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("quadstep-export-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Export `law` of `sc` into `dir` and compile the SIL harness over it in `real`.
+fn harness(sc: &Scenario, law: LawKind, real: &str, dir: &Path) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    for f in export(sc, law, Language::C, "test").unwrap() {
+        std::fs::write(dir.join(&f.name), &f.bytes).unwrap();
+    }
+    let id = law.name().replace('-', "_");
+    let exe = dir.join(format!("sil-{id}-{real}"));
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let mut cmd = Command::new(&cc);
+    cmd.args(["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic"])
+        .arg(format!("-DQS_LAW=qs_{id}"))
+        .arg(format!("-DQS_LAW_HEADER=\"quadstep_{id}.h\""))
+        .arg(format!("-DQS_PARAMS_INIT=QS_{}_PARAMS_INIT", id.to_uppercase()))
+        .arg("-I")
+        .arg(dir);
+    if real == "float" {
+        cmd.args(["-DQS_REAL=float", "-Wdouble-promotion"]);
+    }
+    let out = cmd
+        .arg(root().join("tests/c/sil.c"))
+        .arg(dir.join(format!("quadstep_{id}.c")))
+        .arg("-o")
+        .arg(&exe)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run the C compiler {cc}: {e}"));
+    assert!(out.status.success(), "C build ({real}) failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    exe
+}
+
+/// The exported law in its own process, as an attitude controller.
+struct ExportedLaw {
+    child: Child,
+    stdin: ChildStdin,
+    stdout: BufReader<ChildStdout>,
+    /// The export's own parameters (its PARAMS_INIT): k5, k6, j[6].
+    init: Vec<f64>,
+    line: String,
+}
+
+fn numbers(line: &str) -> Vec<f64> {
+    line.split_whitespace().map(|x| x.parse().unwrap_or_else(|_| panic!("not a number: {x}"))).collect()
+}
+
+impl ExportedLaw {
+    fn start(exe: &Path, sc: &Scenario) -> Self {
+        let mut child =
+            Command::new(exe).stdin(Stdio::piped()).stdout(Stdio::piped()).spawn().expect("the harness starts");
+        let stdin = child.stdin.take().unwrap();
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        stdout.read_line(&mut line).unwrap();
+        let init = numbers(&line);
+        let mut law = Self { child, stdin, stdout, init, line };
+        let g = sc.attitude().gains();
+        let j = quadstep::control::laws::inertia_entries(&sc.vehicle().inertia);
+        let params: Vec<String> = [g.k5, g.k6].iter().chain(&j).map(|x| format!("{x:?}")).collect();
+        writeln!(law.stdin, "{}", params.join(" ")).unwrap();
+        law
+    }
+}
+
+impl Drop for ExportedLaw {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl AttitudeController for ExportedLaw {
+    fn torque(&mut self, i: &AttitudeInput) -> Vector3<f64> {
+        let z = Vector3::zeros();
+        let (has, w_d, w_d_dot) = match &i.rates {
+            Some(r) => (1, r.w_d, r.w_d_dot),
+            None => (0, z, z),
+        };
+        let mut v = vec![has as f64];
+        v.extend(i.q_b.iter().chain(i.w.iter()).chain(i.q_d.iter()).chain(w_d.iter()).chain(w_d_dot.iter()));
+        let text: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+        writeln!(self.stdin, "{}", text.join(" ")).unwrap();
+        self.stdin.flush().unwrap();
+        self.line.clear();
+        self.stdout.read_line(&mut self.line).unwrap();
+        let a = numbers(&self.line);
+        assert!(a.len() == 4 && a[0] == 0.0, "the exported law refused a step: status {:?} for {text:?}", a.first());
+        Vector3::new(a[1], a[2], a[3])
+    }
+}
+
+/// One run's samples: the built-in law's, or the exported one's.
+fn fly(sc: &Scenario, speed: f64, seed: u64, exported: Option<&Path>) -> (Vec<Sample>, f64) {
+    let b = sc.run_builder(speed).unwrap().seed(seed);
+    let mut samples = Vec::new();
+    let end = match exported {
+        None => {
+            let mut sim = b.build().unwrap();
+            sim.run(|s| samples.push(*s)).unwrap();
+            sim.distance_to_end()
+        }
+        Some(exe) => {
+            let mut sim = b.attitude(ExportedLaw::start(exe, sc)).build().unwrap();
+            sim.run(|s| samples.push(*s)).unwrap();
+            sim.distance_to_end()
+        }
+    };
+    (samples, end)
+}
+
+fn peak_phi_deg(s: &[Sample]) -> f64 {
+    s.iter().fold(0.0_f64, |m, x| m.max(x.phi)).to_degrees()
+}
+
+/// The largest difference of position (m), attitude and rate (rad/s) along two runs.
+fn max_difference(a: &[Sample], b: &[Sample]) -> f64 {
+    assert_eq!(a.len(), b.len(), "both runs last as long");
+    a.iter().zip(b).map(|(x, y)| (x.r - y.r).amax().max((x.q - y.q).amax()).max((x.w - y.w).amax())).fold(0.0, f64::max)
+}
+
+/// The paper's scenario with the corrected law.
+fn corrected() -> Scenario {
+    Scenario::paper().with(&[Override::Law(LawKind::Corrected)]).unwrap()
+}
+
+/// The scenarios flown: the paper's mission at every speed, min-snap with
+/// feed-forward at 2 m/s, and four points of specs/paper.toml's space.
+fn cases() -> Vec<(String, Scenario, f64, u64)> {
+    let paper = corrected();
+    let mut out: Vec<(String, Scenario, f64, u64)> =
+        paper.mission().speeds.iter().map(|&v| (format!("paper mission {v} m/s"), paper.clone(), v, 7)).collect();
+    let ff = paper
+        .with(&[Override::Reference(ReferenceKind::MinSnap), Override::FeedForward(true)])
+        .expect("min-snap with feed-forward");
+    out.push(("min-snap + ff 2 m/s".into(), ff, 2.0, 7));
+    let specs = SpecSet::from_toml_str(PAPER_SPEC, "specs/paper.toml").unwrap();
+    let problem = Problem::new(&paper, &specs, LawKind::Corrected);
+    let n = specs.space.len();
+    for (k, u) in [0.2, 0.4, 0.6, 0.8].iter().enumerate() {
+        // A diagonal of the unit cube, each coordinate shifted so the points differ per dimension.
+        let coords: Vec<f64> = (0..n).map(|d| (u + 0.13 * d as f64) % 1.0).collect();
+        let point = specs.space.point(&coords);
+        let sc = problem.scenario_of(&point).unwrap();
+        let speed = point.get(Dim::Speed).unwrap_or(1.0);
+        let seed = point.get(Dim::Seed).unwrap_or(7.0) as u64;
+        out.push((format!("space point {k}: {point}"), sc, speed, seed));
+    }
+    out
+}
+
+#[test]
+fn the_exported_c_law_flies_as_the_rust_law() {
+    let dir = tmp("sil");
+    let paper = corrected();
+    let double = harness(&paper, LawKind::Corrected, "double", &dir);
+    let float = harness(&paper, LawKind::Corrected, "float", &dir);
+    // The export carries the scenario's own gains and inertia, exactly.
+    let g = paper.attitude().gains();
+    let j = quadstep::control::laws::inertia_entries(&paper.vehicle().inertia);
+    let init = ExportedLaw::start(&double, &paper).init.clone();
+    assert_eq!(init, [g.k5, g.k6].iter().chain(&j).copied().collect::<Vec<_>>(), "PARAMS_INIT");
+    let radius = paper.mission().arrival_radius;
+    for (what, sc, speed, seed) in cases() {
+        let (rust, _) = fly(&sc, speed, seed, None);
+        let (c64, _) = fly(&sc, speed, seed, Some(&double));
+        let d = max_difference(&rust, &c64);
+        assert!(d <= 1e-9, "{what}: double export differs from the Rust law by {d:e}");
+        let (c32, end) = fly(&sc, speed, seed, Some(&float));
+        let d32 = max_difference(&rust, &c32);
+        assert!(d32 > 0.0, "{what}: the float build rounds, so its run cannot equal the Rust law's");
+        let (p_rust, p_c32) = (peak_phi_deg(&rust), peak_phi_deg(&c32));
+        assert!((p_rust - p_c32).abs() <= 0.1, "{what}: float peak Phi {p_c32:.3} deg against {p_rust:.3}");
+        if sc.flight().is_none() {
+            assert!(end <= radius, "{what}: float export ends {end:.3} m from P5 (radius {radius} m)");
+        }
+        eprintln!(
+            "{what}: double max difference {d:.1e}; float max difference {d32:.1e}, peak Phi {p_c32:.6} deg against {p_rust:.6}, ends {end:.4} m from P5"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_committed_example_is_a_fresh_export() {
+    let dir = root().join("examples/export/corrected");
+    for f in
+        export(&Scenario::paper(), LawKind::Corrected, Language::C, "quadstep export --law corrected --lang c").unwrap()
+    {
+        let on_disk = std::fs::read(dir.join(&f.name)).unwrap_or_default();
+        assert!(
+            on_disk == f.bytes,
+            "examples/export/corrected/{} differs from a fresh export: run `rm -r examples/export/corrected && quadstep export --law corrected --lang c --out examples/export/corrected`",
+            f.name
+        );
+    }
+}
+
+#[test]
+fn export_refuses_bad_input_before_writing() {
+    let base = tmp("refusals");
+    std::fs::create_dir_all(&base).unwrap();
+    let run = |args: &[&str]| {
+        let o = quadstep().arg("export").args(args).output().unwrap();
+        (o.status.success(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    // It works, and writes the two files.
+    let good = base.join("corrected");
+    let (ok, err) = run(&["--law", "corrected", "--lang", "c", "--out", good.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(good.join("quadstep_corrected.h").exists() && good.join("quadstep_corrected.c").exists());
+    // An existing directory is refused, and left as it was.
+    let before = std::fs::read(good.join("quadstep_corrected.h")).unwrap();
+    let (ok, err) = run(&["--law", "paper", "--lang", "c", "--out", good.to_str().unwrap()]);
+    assert!(!ok && err.contains("exists") && err.contains("never replaces"), "{err}");
+    assert_eq!(std::fs::read(good.join("quadstep_corrected.h")).unwrap(), before);
+    assert!(!good.join("quadstep_paper.h").exists());
+    // A law without an exporter yet names the ones there are.
+    let out = base.join("lag");
+    let (ok, err) = run(&["--law", "lag-aware", "--lang", "c", "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("lag-aware cannot be exported yet") && err.contains("paper, corrected"), "{err}");
+    assert!(!out.exists());
+    // An unknown law or language: clap names the allowed values.
+    let (ok, err) = run(&["--law", "pid", "--lang", "c", "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("possible values"), "{err}");
+    let (ok, err) = run(&["--law", "corrected", "--lang", "fortran", "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("possible values"), "{err}");
+    assert!(!out.exists());
+    // A config that does not validate.
+    let bad = base.join("bad.toml");
+    let text = quadstep::params::PAPER_TOML.replacen("\nk5 = 12.0", "\nk5 = -1.0", 1);
+    assert_ne!(text, quadstep::params::PAPER_TOML);
+    std::fs::write(&bad, &text).unwrap();
+    let (ok, err) =
+        run(&["--config", bad.to_str().unwrap(), "--law", "corrected", "--lang", "c", "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("k5"), "{err}");
+    assert!(!out.exists());
+    // A parent that is a file, and a destination that is the input.
+    let file = base.join("plain");
+    std::fs::write(&file, "x").unwrap();
+    let (ok, err) = run(&["--lang", "c", "--out", file.join("x").to_str().unwrap()]);
+    assert!(!ok && err.contains("not a directory"), "{err}");
+    let (ok, err) = run(&["--config", bad.to_str().unwrap(), "--lang", "c", "--out", bad.to_str().unwrap()]);
+    assert!(!ok, "{err}");
+    assert_eq!(std::fs::read_to_string(&bad).unwrap(), text, "the input is untouched");
+    // Nothing but what was asked for was left behind.
+    let mut names: Vec<String> =
+        std::fs::read_dir(&base).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    assert!(
+        names.iter().all(|n| ["bad.toml", "corrected", "plain", ".corrected.lock"].contains(&n.as_str())),
+        "{names:?}"
+    );
+    std::fs::remove_dir_all(&base).ok();
+}
