@@ -17,9 +17,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
 use nalgebra::Vector3;
-use quadstep::control::{AttitudeController, AttitudeInput, LawKind};
+use quadstep::control::{AttitudeController, AttitudeInput, LawKind, PositionCommand, PositionControl, PositionInput};
 use quadstep::export::{Language, export};
 use quadstep::params::{Override, Scenario};
+use quadstep::quat::Quat;
 use quadstep::sim::{ReferenceKind, Sample};
 use quadstep::spec::{Dim, PAPER_SPEC, SpecSet};
 use quadstep::study::verify::Problem;
@@ -52,6 +53,7 @@ fn harness(sc: &Scenario, law: LawKind, real: &str, dir: &Path) -> PathBuf {
         .arg(format!("-DQS_LAW=qs_{id}"))
         .arg(format!("-DQS_LAW_HEADER=\"quadstep_{id}.h\""))
         .arg(format!("-DQS_PARAMS_INIT=QS_{}_PARAMS_INIT", id.to_uppercase()))
+        .arg(format!("-DQS_POSITION_PARAMS_INIT=QS_{}_POSITION_PARAMS_INIT", id.to_uppercase()))
         .arg("-I")
         .arg(dir);
     if real == "float" {
@@ -60,6 +62,7 @@ fn harness(sc: &Scenario, law: LawKind, real: &str, dir: &Path) -> PathBuf {
     let out = cmd
         .arg(root().join("tests/c/sil.c"))
         .arg(dir.join(format!("quadstep_{id}.c")))
+        .arg("-lm")
         .arg("-o")
         .arg(&exe)
         .output()
@@ -68,12 +71,12 @@ fn harness(sc: &Scenario, law: LawKind, real: &str, dir: &Path) -> PathBuf {
     exe
 }
 
-/// The exported law in its own process, as an attitude controller.
-struct ExportedLaw {
+/// An exported controller in its own process (tests/c/sil.c).
+struct Harness {
     child: Child,
     stdin: ChildStdin,
     stdout: BufReader<ChildStdout>,
-    /// The export's own parameters (its PARAMS_INIT): k5, k6, j[6].
+    /// The export's own parameters, as its PARAMS_INIT gives them.
     init: Vec<f64>,
     line: String,
 }
@@ -82,30 +85,67 @@ fn numbers(line: &str) -> Vec<f64> {
     line.split_whitespace().map(|x| x.parse().unwrap_or_else(|_| panic!("not a number: {x}"))).collect()
 }
 
-impl ExportedLaw {
-    fn start(exe: &Path, sc: &Scenario) -> Self {
-        let mut child =
-            Command::new(exe).stdin(Stdio::piped()).stdout(Stdio::piped()).spawn().expect("the harness starts");
+impl Harness {
+    /// Start `exe` in `mode` and give it `params` to fly with.
+    fn start(exe: &Path, mode: &str, params: &[f64]) -> Self {
+        let mut child = Command::new(exe)
+            .arg(mode)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("the harness starts");
         let stdin = child.stdin.take().unwrap();
-        let mut stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut line = String::new();
-        stdout.read_line(&mut line).unwrap();
-        let init = numbers(&line);
-        let mut law = Self { child, stdin, stdout, init, line };
-        let g = sc.attitude().gains();
-        let j = quadstep::control::laws::inertia_entries(&sc.vehicle().inertia);
-        let params: Vec<String> = [g.k5, g.k6].iter().chain(&j).map(|x| format!("{x:?}")).collect();
-        writeln!(law.stdin, "{}", params.join(" ")).unwrap();
-        law
+        let stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut h = Self { child, stdin, stdout, init: Vec::new(), line: String::new() };
+        h.stdout.read_line(&mut h.line).unwrap();
+        h.init = numbers(&h.line);
+        h.send(params);
+        h
+    }
+
+    fn send(&mut self, v: &[f64]) {
+        let text: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+        writeln!(self.stdin, "{}", text.join(" ")).unwrap();
+        self.stdin.flush().unwrap();
+    }
+
+    /// One step: `v` in, the answer out (its status checked to be QS_OK).
+    fn ask(&mut self, v: &[f64]) -> Vec<f64> {
+        self.send(v);
+        self.line.clear();
+        self.stdout.read_line(&mut self.line).unwrap();
+        let a = numbers(&self.line);
+        assert!(a.first() == Some(&0.0), "the exported code refused a step: status {:?} for {v:?}", a.first());
+        a
     }
 }
 
-impl Drop for ExportedLaw {
+impl Drop for Harness {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
 }
+
+/// The law's parameters as the scenario gives them: k5, k6, J's entries.
+fn law_params(sc: &Scenario) -> Vec<f64> {
+    let g = sc.attitude().gains();
+    let j = quadstep::control::laws::inertia_entries(&sc.vehicle().inertia);
+    [g.k5, g.k6].iter().chain(&j).copied().collect()
+}
+
+/// The position loop's parameters as the simulator's PositionController
+/// computes them from the scenario.
+fn position_params(sc: &Scenario) -> Vec<f64> {
+    let p = sc.position();
+    let (s_max, c_max) = p.phi_max.sin_cos();
+    let (s, c) = (0.5 * p.psi).sin_cos();
+    let v = sc.vehicle();
+    vec![p.k1, p.k2, p.k3, p.k4, p.f_min, p.f_max, s_max, c_max, 0.0, 0.0, s, c, v.mass, v.gravity]
+}
+
+/// The exported attitude law, as an attitude controller.
+struct ExportedLaw(Harness);
 
 impl AttitudeController for ExportedLaw {
     fn torque(&mut self, i: &AttitudeInput) -> Vector3<f64> {
@@ -116,29 +156,58 @@ impl AttitudeController for ExportedLaw {
         };
         let mut v = vec![has as f64];
         v.extend(i.q_b.iter().chain(i.w.iter()).chain(i.q_d.iter()).chain(w_d.iter()).chain(w_d_dot.iter()));
-        let text: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
-        writeln!(self.stdin, "{}", text.join(" ")).unwrap();
-        self.stdin.flush().unwrap();
-        self.line.clear();
-        self.stdout.read_line(&mut self.line).unwrap();
-        let a = numbers(&self.line);
-        assert!(a.len() == 4 && a[0] == 0.0, "the exported law refused a step: status {:?} for {text:?}", a.first());
+        let a = self.0.ask(&v);
+        assert_eq!(a.len(), 4, "status and tau");
         Vector3::new(a[1], a[2], a[3])
     }
 }
 
-/// One run's samples: the built-in law's, or the exported one's.
-fn fly(sc: &Scenario, speed: f64, seed: u64, exported: Option<&Path>) -> (Vec<Sample>, f64) {
+/// The exported position loop, as a position controller (it gives no
+/// desired rates: a run with feed-forward flies the Rust position loop).
+struct ExportedPosition(Harness);
+
+impl PositionControl for ExportedPosition {
+    fn command(&mut self, i: &PositionInput) -> PositionCommand {
+        let v: Vec<f64> = i.r.iter().chain(i.v.iter()).chain(i.r_d.iter()).copied().collect();
+        let a = self.0.ask(&v);
+        assert_eq!(a.len(), 11, "status, f, n, q_d and the two flags");
+        PositionCommand {
+            f: a[1],
+            n: Vector3::new(a[2], a[3], a[4]),
+            q_d: Quat::new(a[5], a[6], a[7], a[8]),
+            thrust_limited: a[9] != 0.0,
+            tilt_limited: a[10] != 0.0,
+        }
+    }
+}
+
+/// Which parts of a run are the exported C.
+#[derive(Clone, Copy, PartialEq)]
+enum Flown {
+    Rust,
+    Law,
+    LawAndPosition,
+}
+
+/// One run's samples and its final distance to P5 (m).
+fn fly(sc: &Scenario, speed: f64, seed: u64, exe: &Path, flown: Flown) -> (Vec<Sample>, f64) {
     let b = sc.run_builder(speed).unwrap().seed(seed);
     let mut samples = Vec::new();
-    let end = match exported {
-        None => {
+    let law = || ExportedLaw(Harness::start(exe, "attitude", &law_params(sc)));
+    let end = match flown {
+        Flown::Rust => {
             let mut sim = b.build().unwrap();
             sim.run(|s| samples.push(*s)).unwrap();
             sim.distance_to_end()
         }
-        Some(exe) => {
-            let mut sim = b.attitude(ExportedLaw::start(exe, sc)).build().unwrap();
+        Flown::Law => {
+            let mut sim = b.attitude(law()).build().unwrap();
+            sim.run(|s| samples.push(*s)).unwrap();
+            sim.distance_to_end()
+        }
+        Flown::LawAndPosition => {
+            let position = ExportedPosition(Harness::start(exe, "position", &position_params(sc)));
+            let mut sim = b.attitude(law()).position(position).build().unwrap();
             sim.run(|s| samples.push(*s)).unwrap();
             sim.distance_to_end()
         }
@@ -192,28 +261,37 @@ fn the_exported_c_law_flies_as_the_rust_law() {
     let paper = corrected();
     let double = harness(&paper, LawKind::Corrected, "double", &dir);
     let float = harness(&paper, LawKind::Corrected, "float", &dir);
-    // The export carries the scenario's own gains and inertia, exactly.
-    let g = paper.attitude().gains();
-    let j = quadstep::control::laws::inertia_entries(&paper.vehicle().inertia);
-    let init = ExportedLaw::start(&double, &paper).init.clone();
-    assert_eq!(init, [g.k5, g.k6].iter().chain(&j).copied().collect::<Vec<_>>(), "PARAMS_INIT");
+    // The export carries the scenario's own gains, inertia and position loop, exactly.
+    assert_eq!(Harness::start(&double, "attitude", &law_params(&paper)).init, law_params(&paper), "PARAMS_INIT");
+    assert_eq!(
+        Harness::start(&double, "position", &position_params(&paper)).init,
+        position_params(&paper),
+        "POSITION_PARAMS_INIT"
+    );
     let radius = paper.mission().arrival_radius;
     for (what, sc, speed, seed) in cases() {
-        let (rust, _) = fly(&sc, speed, seed, None);
-        let (c64, _) = fly(&sc, speed, seed, Some(&double));
-        let d = max_difference(&rust, &c64);
-        assert!(d <= 1e-9, "{what}: double export differs from the Rust law by {d:e}");
-        let (c32, end) = fly(&sc, speed, seed, Some(&float));
-        let d32 = max_difference(&rust, &c32);
-        assert!(d32 > 0.0, "{what}: the float build rounds, so its run cannot equal the Rust law's");
-        let (p_rust, p_c32) = (peak_phi_deg(&rust), peak_phi_deg(&c32));
-        assert!((p_rust - p_c32).abs() <= 0.1, "{what}: float peak Phi {p_c32:.3} deg against {p_rust:.3}");
-        if sc.flight().is_none() {
-            assert!(end <= radius, "{what}: float export ends {end:.3} m from P5 (radius {radius} m)");
+        let (rust, _) = fly(&sc, speed, seed, &double, Flown::Rust);
+        let p_rust = peak_phi_deg(&rust);
+        // With feed-forward the desired rates come from the Rust position loop: the law alone is exported there.
+        let parts: &[Flown] =
+            if sc.attitude().feed_forward { &[Flown::Law] } else { &[Flown::Law, Flown::LawAndPosition] };
+        for &flown in parts {
+            let part = if flown == Flown::Law { "law" } else { "law + position loop" };
+            let (c64, _) = fly(&sc, speed, seed, &double, flown);
+            let d = max_difference(&rust, &c64);
+            assert!(d <= 1e-9, "{what}, {part}: double export differs from the Rust code by {d:e}");
+            let (c32, end) = fly(&sc, speed, seed, &float, flown);
+            let d32 = max_difference(&rust, &c32);
+            assert!(d32 > 0.0, "{what}, {part}: the float build rounds, so its run cannot equal the Rust code's");
+            let p_c32 = peak_phi_deg(&c32);
+            assert!((p_rust - p_c32).abs() <= 0.1, "{what}, {part}: float peak Phi {p_c32:.3} deg against {p_rust:.3}");
+            if sc.flight().is_none() {
+                assert!(end <= radius, "{what}, {part}: float export ends {end:.3} m from P5 (radius {radius} m)");
+            }
+            eprintln!(
+                "{what}, {part}: double max difference {d:.1e}; float max difference {d32:.1e}, peak Phi {p_c32:.6} deg against {p_rust:.6}, ends {end:.4} m from P5"
+            );
         }
-        eprintln!(
-            "{what}: double max difference {d:.1e}; float max difference {d32:.1e}, peak Phi {p_c32:.6} deg against {p_rust:.6}, ends {end:.4} m from P5"
-        );
     }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -1,12 +1,19 @@
-/* Software in the loop: an exported law (quadstep export --lang c), compiled
- * into this program, answers one control step per line on stdin
- * (tests/export.rs flies quadstep's plant with it).
+/* Software in the loop: an exported controller (quadstep export --lang c),
+ * compiled into this program, answers one control step per line on stdin
+ * (tests/export.rs flies quadstep's plant with it). QS_LAW names the law's
+ * prefix (qs_corrected), QS_LAW_HEADER its header, QS_PARAMS_INIT and
+ * QS_POSITION_PARAMS_INIT its two parameter initialisers.
  *
- * First it prints the export's own parameters (QS_<LAW>_PARAMS_INIT): k5 k6
- * j[6]. Then it reads the parameters to fly with (k5 k6 j[6]) and, per step,
- * has_rates q_b[4] w[3] q_d[4] w_d[3] w_d_dot[3] (18 numbers), and answers
- * status tau[3]. QS_LAW names the law's prefix (qs_corrected). */
+ * `sil attitude`: prints the export's own law parameters (k5 k6 j[6]), reads
+ * the ones to fly with (8 numbers), then per step reads has_rates q_b[4]
+ * w[3] q_d[4] w_d[3] w_d_dot[3] (18 numbers) and answers: status tau[3].
+ *
+ * `sil position`: prints the export's own position parameters (k1 k2 k3 k4
+ * f_min f_max sin_phi_max cos_phi_max q_psi[4] mass g, 14 numbers), reads the
+ * ones to fly with (14), then per step reads r[3] v[3] r_d[3] and answers:
+ * status f n[3] q_d[4] thrust_limited tilt_limited. */
 #include <stdio.h>
+#include <string.h>
 
 #include QS_LAW_HEADER
 
@@ -21,21 +28,31 @@ static double rd(int *ok) {
     return x;
 }
 
-int main(void) {
+static void put(const qs_real *x, int n) {
+    int i;
+    for (i = 0; i < n; i++) {
+        printf(" %.17g", (double)x[i]);
+    }
+}
+
+static void get(qs_real *x, int n, int *ok) {
+    int i;
+    for (i = 0; i < n; i++) {
+        x[i] = (qs_real)rd(ok);
+    }
+}
+
+static int attitude(void) {
     CAT(QS_LAW, _params) init = QS_PARAMS_INIT;
     CAT(QS_LAW, _params) p;
-    int i, ok = 1;
+    int ok = 1;
     printf("%.17g %.17g", (double)init.k5, (double)init.k6);
-    for (i = 0; i < 6; i++) {
-        printf(" %.17g", (double)init.j[i]);
-    }
+    put(init.j, 6);
     printf("\n");
     fflush(stdout);
     p.k5 = (qs_real)rd(&ok);
     p.k6 = (qs_real)rd(&ok);
-    for (i = 0; i < 6; i++) {
-        p.j[i] = (qs_real)rd(&ok);
-    }
+    get(p.j, 6, &ok);
     if (!ok) {
         return 2;
     }
@@ -47,16 +64,77 @@ int main(void) {
         if (!ok) {
             return 0;
         }
-        for (i = 0; i < 4; i++) in.q_b[i] = (qs_real)rd(&ok);
-        for (i = 0; i < 3; i++) in.w[i] = (qs_real)rd(&ok);
-        for (i = 0; i < 4; i++) in.q_d[i] = (qs_real)rd(&ok);
-        for (i = 0; i < 3; i++) in.w_d[i] = (qs_real)rd(&ok);
-        for (i = 0; i < 3; i++) in.w_d_dot[i] = (qs_real)rd(&ok);
+        get(in.q_b, 4, &ok);
+        get(in.w, 3, &ok);
+        get(in.q_d, 4, &ok);
+        get(in.w_d, 3, &ok);
+        get(in.w_d_dot, 3, &ok);
         if (!ok) {
             return 2;
         }
         status = CAT(QS_LAW, _torque)(&p, &in, tau);
-        printf("%d %.17g %.17g %.17g\n", status, (double)tau[0], (double)tau[1], (double)tau[2]);
+        printf("%d", status);
+        put(tau, 3);
+        printf("\n");
         fflush(stdout);
     }
+}
+
+static int position(void) {
+    qs_position_params init = QS_POSITION_PARAMS_INIT;
+    qs_position_params p;
+    qs_real *fields[] = {&p.k1, &p.k2, &p.k3, &p.k4, &p.f_min, &p.f_max, &p.sin_phi_max, &p.cos_phi_max};
+    const qs_real *init_fields[] = {&init.k1, &init.k2, &init.k3, &init.k4, &init.f_min, &init.f_max,
+                                    &init.sin_phi_max, &init.cos_phi_max};
+    int i, ok = 1;
+    for (i = 0; i < 8; i++) {
+        put(init_fields[i], 1);
+    }
+    put(init.q_psi, 4);
+    put(&init.mass, 1);
+    put(&init.g, 1);
+    printf("\n");
+    fflush(stdout);
+    for (i = 0; i < 8; i++) {
+        *fields[i] = (qs_real)rd(&ok);
+    }
+    get(p.q_psi, 4, &ok);
+    p.mass = (qs_real)rd(&ok);
+    p.g = (qs_real)rd(&ok);
+    if (!ok) {
+        return 2;
+    }
+    for (;;) {
+        qs_real r[3], v[3], r_d[3];
+        qs_position_output out;
+        int status;
+        r[0] = (qs_real)rd(&ok);
+        if (!ok) {
+            return 0;
+        }
+        get(r + 1, 2, &ok);
+        get(v, 3, &ok);
+        get(r_d, 3, &ok);
+        if (!ok) {
+            return 2;
+        }
+        status = CAT(QS_LAW, _position_command)(&p, r, v, r_d, &out);
+        printf("%d", status);
+        put(&out.f, 1);
+        put(out.n, 3);
+        put(out.q_d, 4);
+        printf(" %d %d\n", out.thrust_limited, out.tilt_limited);
+        fflush(stdout);
+    }
+}
+
+int main(int argc, char **argv) {
+    if (argc == 2 && strcmp(argv[1], "attitude") == 0) {
+        return attitude();
+    }
+    if (argc == 2 && strcmp(argv[1], "position") == 0) {
+        return position();
+    }
+    fprintf(stderr, "usage: sil attitude|position\n");
+    return 2;
 }

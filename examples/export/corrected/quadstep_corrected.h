@@ -19,15 +19,20 @@
  * towards rotor 1, z up, inertial z up); w_d and w_d_dot (rad/s, rad/s^2) in
  * the desired frame's axes, q_d_dot = -1/2 S(q_d) w_d.
  *
- * Needs C99 and nothing else: no heap, no global state, no library call (not
- * even libm). qs_real is double unless QS_REAL is defined: -DQS_REAL=float
- * for a single-precision FPU. Do not build it with -ffast-math: the
+ * The position loop (eqs. 18-25: the thrust and q_d from the position
+ * error) is qs_corrected_position_command, a port of quadstep's
+ * src/control/position.rs (PositionController::law and evaluate), operation
+ * for operation.
+ *
+ * Needs C99 and libm's sqrt (sqrtf in float, through tgmath.h), nothing
+ * else: no heap, no global state. qs_real is double unless QS_REAL is
+ * defined: -DQS_REAL=float for a single-precision FPU. Do not build it with -ffast-math: the
  * non-finite checks need IEEE comparisons.
  *
- * Not in this export yet (quadstep issue 33): the position loop (q_d and the
- * thrust from the position error, eqs. 18-25) and the allocator (rotor
- * speeds from the thrust and this torque). The caller gives q_d and
- * allocates tau_b.
+ * Not in this export yet (quadstep issue 33): the allocator (rotor speeds
+ * from the thrust and this torque) and the desired rates for the
+ * feed-forward (has_rates needs w_d, w_d_dot from the caller). The caller
+ * allocates f and tau_b.
  */
 #ifndef QUADSTEP_CORRECTED_H
 #define QUADSTEP_CORRECTED_H
@@ -79,6 +84,38 @@ typedef struct {
 
 /* The values this export was made with: k5 = 12.0, k6 = 4.0, J of the scenario's vehicle. */
 #define QS_CORRECTED_PARAMS_INIT { 12.0, 4.0, { 0.022595, 0.022185, 0.037615, -2.84e-7, 8.114e-6, 7.0249e-5 } }
+
+/* The position loop's gains, limits and the nominal vehicle (eqs. 18-25). */
+#ifndef QS_POSITION_DEFINED
+#define QS_POSITION_DEFINED
+typedef struct {
+    qs_real k1, k2;          /* altitude P (1/s^2) and D (1/s) gains */
+    qs_real k3, k4;          /* horizontal P (1/s^2) and D (1/s) gains */
+    qs_real f_min, f_max;    /* thrust limits (N) */
+    qs_real sin_phi_max;     /* the tilt limit phi_max as its sine ... */
+    qs_real cos_phi_max;     /* ... and cosine */
+    qs_real q_psi[4];        /* the heading psi as {0, 0, sin(psi/2), cos(psi/2)} (eq. 25) */
+    qs_real mass, g;         /* nominal mass (kg) and gravity (m/s^2) */
+} qs_position_params;
+
+/* What the position loop commands. */
+typedef struct {
+    qs_real f;          /* total thrust (N), within [f_min, f_max] */
+    qs_real n[3];       /* desired rotor-plane normal (inertial, unit; eq. 18) */
+    qs_real q_d[4];     /* desired attitude (eqs. 23-25; sign not chosen: the law chooses it) */
+    int thrust_limited; /* the thrust limit acted (eq. 19) */
+    int tilt_limited;   /* the tilt limit acted (eq. 21) */
+} qs_position_output;
+#endif
+
+/* The position loop of this export: psi = 0.0 deg, phi_max = 25.0 deg. */
+#define QS_CORRECTED_POSITION_PARAMS_INIT { 60.0, 30.0, 20.0, 10.0, 2.0, 20.0, 0.42261826174069944, 0.9063077870366499, { 0.0, 0.0, 0.0, 1.0 }, 1.2, 9.81 }
+
+/* Eqs. 19-25 for the measured position r and velocity v and the reference
+ * r_d (inertial, z up; m, m/s). Returns QS_OK, or a QS_ERR_* code with out
+ * zeroed. */
+int qs_corrected_position_command(const qs_position_params *params, const qs_real r[3], const qs_real v[3],
+                             const qs_real r_d[3], qs_position_output *out);
 
 /* tau_b (N m, body axes) for one control step; with has_rates, the feed-forward terms for a moving q_d are added.
  * Returns QS_OK, or a QS_ERR_* code with tau set to zero. */
