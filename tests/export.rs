@@ -368,3 +368,43 @@ fn export_refuses_bad_input_before_writing() {
     );
     std::fs::remove_dir_all(&base).ok();
 }
+
+/// README's "Deploying a law" snippet, compiled against the committed
+/// example export and run: it prints the thrust the Rust position loop gives
+/// at the same state.
+#[test]
+fn the_readme_snippet_compiles_and_runs() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let section = readme.split("\n## Deploying a law\n").nth(1).expect("README has a Deploying a law section");
+    let code = section.split("```c\n").nth(1).and_then(|c| c.split("\n```").next()).expect("a C snippet");
+    let dir = tmp("readme");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("main.c"), code).unwrap();
+    let example = root().join("examples/export/corrected");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let pc = Scenario::paper().position_controller();
+    let f = pc.evaluate(&Vector3::zeros(), &Vector3::zeros(), &Vector3::new(1.0, 0.0, 0.0)).f;
+    for real in ["double", "float"] {
+        let exe = dir.join(format!("main-{real}"));
+        let mut cmd = Command::new(&cc);
+        cmd.args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]);
+        if real == "float" {
+            cmd.args(["-DQS_REAL=float", "-Wdouble-promotion"]);
+        }
+        let out = cmd
+            .arg(dir.join("main.c"))
+            .arg(example.join("quadstep_corrected.c"))
+            .arg("-I")
+            .arg(&example)
+            .args(["-lm", "-o"])
+            .arg(&exe)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "README snippet ({real}): {}", String::from_utf8_lossy(&out.stderr));
+        let run = Command::new(&exe).output().unwrap();
+        let text = String::from_utf8_lossy(&run.stdout);
+        assert!(run.status.success(), "README snippet ({real}) failed: {text}");
+        assert!(text.starts_with(&format!("thrust {f:.3} N, torque ")), "{real}: {text} (the Rust loop: {f:.3} N)");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
