@@ -138,69 +138,50 @@ fn parse_printed(s: &str) -> Result<Expr, String> {
     Ok(e)
 }
 
-fn rust(e: &Expr) -> String {
+/// The tree as source with explicit parentheses, integer powers as repeated
+/// products and `p/q` rationals folded into one constant; `lit` writes each
+/// numeric literal (given as Rust prints an `f64`, `2.0` or `-0.5`).
+fn print(e: &Expr, lit: fn(&str) -> String) -> String {
     match e {
-        Expr::Num(n) => format!("{n}.0"),
+        Expr::Num(n) => lit(&format!("{n}.0")),
         Expr::Sym(s) => s.clone(),
-        Expr::Neg(x) => format!("-({})", rust(x)),
+        Expr::Neg(x) => format!("-({})", print(x, lit)),
         Expr::Bin(op, a, b) => {
-            // Fold "p/q" rational literals into one constant.
             if let (Expr::Num(p), '/', Expr::Num(q)) = (a.as_ref(), *op, b.as_ref()) {
                 let v = p.parse::<f64>().unwrap_or(f64::NAN) / q.parse::<f64>().unwrap_or(f64::NAN);
-                return format!("{v:?}");
+                return lit(&format!("{v:?}"));
             }
             if let (Expr::Neg(p), '/', Expr::Num(q)) = (a.as_ref(), *op, b.as_ref())
                 && let Expr::Num(p) = p.as_ref()
             {
                 let v = p.parse::<f64>().unwrap_or(f64::NAN) / q.parse::<f64>().unwrap_or(f64::NAN);
-                return format!("({:?})", -v);
+                return format!("({})", lit(&format!("{:?}", -v)));
             }
-            format!("({} {op} {})", rust(a), rust(b))
+            format!("({} {op} {})", print(a, lit), print(b, lit))
         }
         Expr::Pow(b, n) => {
-            let base = rust(b);
+            let base = print(b, lit);
             match *n {
-                0 => "1.0".into(),
+                0 => lit("1.0"),
                 k if k > 0 => format!("({})", vec![base; k as usize].join(" * ")),
-                k => format!("(1.0 / ({}))", vec![base; (-k) as usize].join(" * ")),
+                k => format!("({} / ({}))", lit("1.0"), vec![base; (-k) as usize].join(" * ")),
             }
         }
     }
 }
 
-/// C99 source for the same tree on `qs_real` (the emitted header's
-/// `float` or `double`): the Rust printer's parentheses and folded
-/// rationals, each literal cast by `QS_R` so a `float` build stays in
-/// `float`. Compiled without floating-point contraction
-/// (`-ffp-contract=off`, ISO C's default), a `double` build evaluates the
-/// same operations in the same order as the Rust code, bit for bit.
+/// Rust `f64` arithmetic.
+fn rust(e: &Expr) -> String {
+    print(e, |l| l.to_string())
+}
+
+/// C99 on `qs_real` (the emitted header's `float` or `double`): each
+/// literal cast by `QS_R` so a `float` build stays in `float`. Compiled
+/// without floating-point contraction (`-ffp-contract=off`, ISO C's
+/// default), a `double` build evaluates the same operations in the same
+/// order as the Rust code, bit for bit.
 fn c(e: &Expr) -> String {
-    match e {
-        Expr::Num(n) => format!("QS_R({n}.0)"),
-        Expr::Sym(s) => s.clone(),
-        Expr::Neg(x) => format!("-({})", c(x)),
-        Expr::Bin(op, a, b) => {
-            if let (Expr::Num(p), '/', Expr::Num(q)) = (a.as_ref(), *op, b.as_ref()) {
-                let v = p.parse::<f64>().unwrap_or(f64::NAN) / q.parse::<f64>().unwrap_or(f64::NAN);
-                return format!("QS_R({v:?})");
-            }
-            if let (Expr::Neg(p), '/', Expr::Num(q)) = (a.as_ref(), *op, b.as_ref())
-                && let Expr::Num(p) = p.as_ref()
-            {
-                let v = p.parse::<f64>().unwrap_or(f64::NAN) / q.parse::<f64>().unwrap_or(f64::NAN);
-                return format!("(QS_R({:?}))", -v);
-            }
-            format!("({} {op} {})", c(a), c(b))
-        }
-        Expr::Pow(b, n) => {
-            let base = c(b);
-            match *n {
-                0 => "QS_R(1.0)".into(),
-                k if k > 0 => format!("({})", vec![base; k as usize].join(" * ")),
-                k => format!("(QS_R(1.0) / ({}))", vec![base; (-k) as usize].join(" * ")),
-            }
-        }
-    }
+    print(e, |l| format!("QS_R({l})"))
 }
 
 fn symbols(e: &Expr, out: &mut Vec<String>) {

@@ -167,6 +167,17 @@ impl Lock {
     }
 }
 
+/// Write `files` into `dir` (which exists), each synced to disk.
+fn write_all<'a>(dir: &Path, files: impl IntoIterator<Item = &'a ReportFile>) -> Result<(), OutputError> {
+    for f in files {
+        let path = dir.join(&f.name);
+        let mut file = File::create(&path).map_err(io_err("cannot create", &path))?;
+        file.write_all(&f.bytes).map_err(io_err("cannot write", &path))?;
+        file.sync_all().map_err(io_err("cannot write", &path))?;
+    }
+    Ok(())
+}
+
 /// A directory that must not exist yet (an export): checked and locked
 /// before the work, written whole by [`NewDir::commit`] into a staging
 /// sibling and renamed into place, so it appears complete or not at all.
@@ -209,19 +220,13 @@ impl NewDir {
             fs::remove_dir_all(&staging).map_err(io_err("cannot remove", &staging))?;
         }
         fs::create_dir(&staging).map_err(io_err("cannot create", &staging))?;
-        let written = (|| {
-            for f in files {
-                let path = staging.join(&f.name);
-                let mut file = File::create(&path).map_err(io_err("cannot create", &path))?;
-                file.write_all(&f.bytes).map_err(io_err("cannot write", &path))?;
-                file.sync_all().map_err(io_err("cannot write", &path))?;
-            }
+        let written = write_all(&staging, files).and_then(|()| {
             // Made meanwhile by someone else: rename would replace an empty one.
             if fs::symlink_metadata(&self.out).is_ok() {
                 return Err(OutputError::Exists(self.out.clone()));
             }
             fs::rename(&staging, &self.out).map_err(io_err("cannot create", &self.out))
-        })();
+        });
         if written.is_err() {
             let _ = fs::remove_dir_all(&staging);
         }
@@ -304,15 +309,7 @@ impl ReportDir {
             MARKER,
             "This directory is a quadstep report: the next run that writes here replaces it whole.\n",
         );
-        let written = (|| {
-            for f in std::iter::once(&marker).chain(files) {
-                let path = staging.join(&f.name);
-                let mut file = File::create(&path).map_err(io_err("cannot create", &path))?;
-                file.write_all(&f.bytes).map_err(io_err("cannot write", &path))?;
-                file.sync_all().map_err(io_err("cannot write", &path))?;
-            }
-            Ok(())
-        })();
+        let written = write_all(&staging, std::iter::once(&marker).chain(files));
         if let Err(e) = written {
             let _ = fs::remove_dir_all(&staging);
             return Err(e);
