@@ -408,3 +408,39 @@ fn the_readme_snippet_compiles_and_runs() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Each refusal of the exported C returns its code and zeroes the output
+/// (tests/c/export_errors.c, against fresh exports of both laws, in float and double).
+#[test]
+fn the_exported_c_refuses_bad_input_with_its_code() {
+    let dir = tmp("errors");
+    std::fs::create_dir_all(&dir).unwrap();
+    let sc = Scenario::paper();
+    for law in [LawKind::Corrected, LawKind::Paper] {
+        for f in export(&sc, law, Language::C, "test").unwrap() {
+            std::fs::write(dir.join(&f.name), &f.bytes).unwrap();
+        }
+    }
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    for real in ["double", "float"] {
+        let exe = dir.join(format!("errors-{real}"));
+        let mut cmd = Command::new(&cc);
+        cmd.args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-I"]).arg(&dir);
+        if real == "float" {
+            cmd.args(["-DQS_REAL=float", "-Wdouble-promotion"]);
+        }
+        let out = cmd
+            .arg(root().join("tests/c/export_errors.c"))
+            .arg(dir.join("quadstep_corrected.c"))
+            .arg(dir.join("quadstep_paper.c"))
+            .args(["-lm", "-o"])
+            .arg(&exe)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "build ({real}): {}", String::from_utf8_lossy(&out.stderr));
+        let run = Command::new(&exe).output().unwrap();
+        let text = String::from_utf8_lossy(&run.stdout);
+        assert!(run.status.success() && text.contains("all checks passed"), "{real}: {text}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

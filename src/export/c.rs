@@ -73,8 +73,8 @@ pub fn c_files(scenario: &Scenario, law: LawKind, command: &str) -> Vec<ReportFi
  *
  * Needs C99 and libm's sqrt (sqrtf in float, through tgmath.h), nothing
  * else: no heap, no global state. qs_real is double unless QS_REAL is
- * defined: -DQS_REAL=float for a single-precision FPU. Do not build it with -ffast-math: the
- * non-finite checks need IEEE comparisons.
+ * defined: -DQS_REAL=float for a single-precision FPU. Do not build it with
+ * -ffast-math: the non-finite checks need IEEE comparisons.
  *
  * Not in this export yet (quadstep issue 33): the allocator (rotor speeds
  * from the thrust and this torque) and the desired rates for the
@@ -103,7 +103,7 @@ typedef QS_REAL qs_real;
 #define QS_STATUS_DEFINED
 #define QS_OK 0
 #define QS_ERR_NULL 1            /* a pointer argument is NULL */
-#define QS_ERR_PARAMS 2          /* k5 or k6 not finite and > 0, or an inertia entry not finite */
+#define QS_ERR_PARAMS 2          /* a parameter out of its range (each struct field says its range) */
 #define QS_ERR_NONFINITE 3       /* an input is NaN or infinite */
 #define QS_ERR_NOT_UNIT 4        /* |q_b|^2 or |q_d|^2 is outside [0.998, 1.002] */
 #define QS_ERR_NO_FEED_FORWARD 5 /* has_rates is set for a law without feed-forward */
@@ -126,7 +126,7 @@ typedef struct {{
 typedef struct {{
     qs_real k5;   /* > 0: scales alpha1 = -k5 eps */
     qs_real k6;   /* > 0: damps z2 = w - alpha1 */
-    qs_real j[6]; /* nominal inertia Jxx, Jyy, Jzz, Jxy, Jxz, Jyz (kg m^2, body) */
+    qs_real j[6]; /* nominal inertia Jxx, Jyy, Jzz, Jxy, Jxz, Jyz (kg m^2, body; finite) */
 }} qs_{id}_params;
 
 /* The values this export was made with: k5 = {k5}, k6 = {k6}, J of the scenario's vehicle. */
@@ -138,11 +138,11 @@ typedef struct {{
 typedef struct {{
     qs_real k1, k2;          /* altitude P (1/s^2) and D (1/s) gains */
     qs_real k3, k4;          /* horizontal P (1/s^2) and D (1/s) gains */
-    qs_real f_min, f_max;    /* thrust limits (N) */
-    qs_real sin_phi_max;     /* the tilt limit phi_max as its sine ... */
-    qs_real cos_phi_max;     /* ... and cosine */
+    qs_real f_min, f_max;    /* thrust limits (N), 0 < f_min < f_max */
+    qs_real sin_phi_max;     /* the tilt limit phi_max in (0, 90 deg) as its sine ... */
+    qs_real cos_phi_max;     /* ... and cosine (both > 0) */
     qs_real q_psi[4];        /* the heading psi as {{0, 0, sin(psi/2), cos(psi/2)}} (eq. 25) */
-    qs_real mass, g;         /* nominal mass (kg) and gravity (m/s^2) */
+    qs_real mass, g;         /* nominal mass (kg, > 0) and gravity (m/s^2) */
 }} qs_position_params;
 
 /* What the position loop commands. */
@@ -162,7 +162,7 @@ typedef struct {{
  * r_d (inertial, z up; m, m/s). Returns QS_OK, or a QS_ERR_* code with out
  * zeroed. */
 int qs_{id}_position_command(const qs_position_params *params, const qs_real r[3], const qs_real v[3],
-                             const qs_real r_d[3], qs_position_output *out);
+    const qs_real r_d[3], qs_position_output *out);
 
 /* tau_b (N m, body axes) for one control step; {ff_line}.
  * Returns QS_OK, or a QS_ERR_* code with tau set to zero. */
@@ -275,7 +275,7 @@ static qs_real qs_min(qs_real a, qs_real b) {{
 }}
 
 int qs_{id}_position_command(const qs_position_params *p, const qs_real r[3], const qs_real v[3],
-                             const qs_real r_d[3], qs_position_output *out) {{
+    const qs_real r_d[3], qs_position_output *out) {{
     qs_real a_z, hx, hy, h_sq, h_norm, f_free, f, nx, ny, n_xy, nz, c, inv, qa[4];
     const qs_real *qp;
     int i, tilt_limited = 0;
@@ -294,7 +294,8 @@ int qs_{id}_position_command(const qs_position_params *p, const qs_real r[3], co
         return QS_ERR_NULL;
     }}
     if (!qs_finite(p->k1) || !qs_finite(p->k2) || !qs_finite(p->k3) || !qs_finite(p->k4) || !qs_finite(p->f_min)
-        || !qs_finite(p->f_max) || !(p->f_min <= p->f_max) || !(p->mass > QS_R(0.0)) || !qs_finite(p->mass)
+        || !qs_finite(p->f_max) || !(p->f_min > QS_R(0.0)) || !(p->f_min < p->f_max) || !(p->mass > QS_R(0.0))
+        || !qs_finite(p->mass)
         || !qs_finite(p->g) || !(p->sin_phi_max > QS_R(0.0)) || !(p->cos_phi_max > QS_R(0.0))
         || !qs_all_finite(p->q_psi, 4)) {{
         return QS_ERR_PARAMS;

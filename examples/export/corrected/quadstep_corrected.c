@@ -552,7 +552,7 @@ static qs_real qs_min(qs_real a, qs_real b) {
 }
 
 int qs_corrected_position_command(const qs_position_params *p, const qs_real r[3], const qs_real v[3],
-                             const qs_real r_d[3], qs_position_output *out) {
+    const qs_real r_d[3], qs_position_output *out) {
     qs_real a_z, hx, hy, h_sq, h_norm, f_free, f, nx, ny, n_xy, nz, c, inv, qa[4];
     const qs_real *qp;
     int i, tilt_limited = 0;
@@ -571,7 +571,8 @@ int qs_corrected_position_command(const qs_position_params *p, const qs_real r[3
         return QS_ERR_NULL;
     }
     if (!qs_finite(p->k1) || !qs_finite(p->k2) || !qs_finite(p->k3) || !qs_finite(p->k4) || !qs_finite(p->f_min)
-        || !qs_finite(p->f_max) || !(p->f_min <= p->f_max) || !(p->mass > QS_R(0.0)) || !qs_finite(p->mass)
+        || !qs_finite(p->f_max) || !(p->f_min > QS_R(0.0)) || !(p->f_min < p->f_max) || !(p->mass > QS_R(0.0))
+        || !qs_finite(p->mass)
         || !qs_finite(p->g) || !(p->sin_phi_max > QS_R(0.0)) || !(p->cos_phi_max > QS_R(0.0))
         || !qs_all_finite(p->q_psi, 4)) {
         return QS_ERR_PARAMS;

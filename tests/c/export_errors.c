@@ -1,0 +1,106 @@
+/* Every refusal of the exported C (tests/export.rs builds this against
+ * fresh exports of the paper and corrected laws): each bad input returns its
+ * QS_ERR_* code and zeroes the output; good input returns QS_OK. */
+#include <stdio.h>
+
+#include "quadstep_corrected.h"
+#include "quadstep_paper.h"
+
+static int failures = 0;
+
+static void check(int got, int want, const char *what) {
+    if (got != want) {
+        printf("FAIL %s: returned %d, expected %d\n", what, got, want);
+        failures++;
+    }
+}
+
+static void zero3(const qs_real *x, const char *what) {
+    if (x[0] != QS_R(0.0) || x[1] != QS_R(0.0) || x[2] != QS_R(0.0)) {
+        printf("FAIL %s: output not zeroed\n", what);
+        failures++;
+    }
+}
+
+int main(void) {
+    const qs_corrected_params law = QS_CORRECTED_PARAMS_INIT;
+    const qs_paper_params paper = QS_PAPER_PARAMS_INIT;
+    const qs_position_params pos = QS_CORRECTED_POSITION_PARAMS_INIT;
+    const qs_attitude_input good = {{0.1, 0, 0, 0.99498743710662}, {0.1, -0.2, 0.3}, {0, 0, 0, 1}, 0, {0, 0, 0}, {0, 0, 0}};
+    const qs_real r[3] = {0, 0, 0}, v[3] = {0, 0, 0}, r_d[3] = {1, 0, 0};
+    const qs_real zero = QS_R(0.0);
+    qs_attitude_input in;
+    qs_corrected_params bad_law;
+    qs_position_params bad_pos;
+    qs_position_output out;
+    qs_real tau[3], nan_r[3];
+
+    check(qs_corrected_torque(&law, &good, tau), QS_OK, "good input");
+    if (tau[0] == QS_R(0.0) && tau[1] == QS_R(0.0) && tau[2] == QS_R(0.0)) {
+        printf("FAIL good input: zero torque for an attitude error\n");
+        failures++;
+    }
+    check(qs_corrected_torque(0, &good, tau), QS_ERR_NULL, "NULL params");
+    zero3(tau, "NULL params");
+    check(qs_corrected_torque(&law, 0, tau), QS_ERR_NULL, "NULL input");
+    check(qs_corrected_torque(&law, &good, 0), QS_ERR_NULL, "NULL tau");
+
+    bad_law = law;
+    bad_law.k5 = -1.0;
+    check(qs_corrected_torque(&bad_law, &good, tau), QS_ERR_PARAMS, "k5 < 0");
+    zero3(tau, "k5 < 0");
+    bad_law = law;
+    bad_law.j[2] = zero / zero;
+    check(qs_corrected_torque(&bad_law, &good, tau), QS_ERR_PARAMS, "J NaN");
+
+    in = good;
+    in.w[1] = zero / zero;
+    check(qs_corrected_torque(&law, &in, tau), QS_ERR_NONFINITE, "w NaN");
+    zero3(tau, "w NaN");
+    in = good;
+    in.q_d[0] = QS_R(1.0) / zero;
+    check(qs_corrected_torque(&law, &in, tau), QS_ERR_NONFINITE, "q_d infinite");
+    in = good;
+    in.has_rates = 1;
+    in.w_d_dot[2] = zero / zero;
+    check(qs_corrected_torque(&law, &in, tau), QS_ERR_NONFINITE, "w_d_dot NaN with rates");
+    in.has_rates = 0;
+    check(qs_corrected_torque(&law, &in, tau), QS_OK, "w_d_dot NaN without rates is not read");
+    in = good;
+    in.q_b[3] = QS_R(0.9);
+    check(qs_corrected_torque(&law, &in, tau), QS_ERR_NOT_UNIT, "q_b not unit");
+    zero3(tau, "q_b not unit");
+
+    in = good;
+    in.has_rates = 1;
+    check(qs_paper_torque(&paper, &in, tau), QS_ERR_NO_FEED_FORWARD, "rates for the paper law");
+    zero3(tau, "rates for the paper law");
+    check(qs_paper_torque(&paper, &good, tau), QS_OK, "the paper law");
+
+    check(qs_corrected_position_command(&pos, r, v, r_d, &out), QS_OK, "good position input");
+    if (!(out.f > QS_R(0.0))) {
+        printf("FAIL good position input: no thrust\n");
+        failures++;
+    }
+    check(qs_corrected_position_command(0, r, v, r_d, &out), QS_ERR_NULL, "NULL position params");
+    zero3(&out.f, "NULL position params (f, n)");
+    check(qs_corrected_position_command(&pos, r, v, r_d, 0), QS_ERR_NULL, "NULL position output");
+    bad_pos = pos;
+    bad_pos.f_min = pos.f_max;
+    check(qs_corrected_position_command(&bad_pos, r, v, r_d, &out), QS_ERR_PARAMS, "f_min = f_max");
+    bad_pos = pos;
+    bad_pos.mass = zero;
+    check(qs_corrected_position_command(&bad_pos, r, v, r_d, &out), QS_ERR_PARAMS, "mass 0");
+    nan_r[0] = zero / zero;
+    nan_r[1] = nan_r[2] = zero;
+    check(qs_corrected_position_command(&pos, nan_r, v, r_d, &out), QS_ERR_NONFINITE, "r NaN");
+    if (out.f != QS_R(0.0) || out.q_d[3] != QS_R(0.0) || out.thrust_limited || out.tilt_limited) {
+        printf("FAIL r NaN: output not zeroed\n");
+        failures++;
+    }
+
+    if (failures == 0) {
+        printf("all checks passed\n");
+    }
+    return failures != 0;
+}
