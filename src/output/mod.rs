@@ -179,8 +179,8 @@ fn write_all<'a>(dir: &Path, files: impl IntoIterator<Item = &'a ReportFile>) ->
 }
 
 /// A directory that must not exist yet (an export): checked and locked
-/// before the work, written whole by [`NewDir::commit`] into a staging
-/// sibling and renamed into place, so it appears complete or not at all.
+/// before the work, then written by [`NewDir::commit`], which never
+/// replaces or removes anything it did not make.
 #[derive(Debug)]
 pub struct NewDir {
     out: PathBuf,
@@ -211,26 +211,33 @@ impl NewDir {
         &self.out
     }
 
-    /// Write `files` into the new directory. On any error nothing is left
-    /// at the destination.
+    /// Write `files` into the new directory. They are written and synced in
+    /// a staging directory of this process's own (a name nobody else's can
+    /// be: nothing that was there before is ever removed), then the
+    /// destination is claimed with an atomic `mkdir`, which fails if anyone
+    /// made it meanwhile, and the files are moved into it. On any error
+    /// what this call made is removed and nothing else is touched.
     pub fn commit(self, files: &[ReportFile]) -> Result<(), OutputError> {
-        let staging = sibling(&self.out, "staging")?;
-        if staging.exists() {
-            // A run that died before its rename (this one holds the lock now).
-            fs::remove_dir_all(&staging).map_err(io_err("cannot remove", &staging))?;
-        }
+        let staging = sibling(&self.out, &format!("staging.{}", std::process::id()))?;
         fs::create_dir(&staging).map_err(io_err("cannot create", &staging))?;
-        let written = write_all(&staging, files).and_then(|()| {
-            // Made meanwhile by someone else: rename would replace an empty one.
-            if fs::symlink_metadata(&self.out).is_ok() {
-                return Err(OutputError::Exists(self.out.clone()));
+        let mut claimed = false;
+        let result = write_all(&staging, files).and_then(|()| {
+            fs::create_dir(&self.out).map_err(|e| match e.kind() {
+                io::ErrorKind::AlreadyExists => OutputError::Exists(self.out.clone()),
+                _ => io_err("cannot create", &self.out)(e),
+            })?;
+            claimed = true;
+            for f in files {
+                let (from, to) = (staging.join(&f.name), self.out.join(&f.name));
+                fs::rename(&from, &to).map_err(io_err("cannot move into place", &to))?;
             }
-            fs::rename(&staging, &self.out).map_err(io_err("cannot create", &self.out))
+            Ok(())
         });
-        if written.is_err() {
-            let _ = fs::remove_dir_all(&staging);
+        let _ = fs::remove_dir_all(&staging);
+        if result.is_err() && claimed {
+            let _ = fs::remove_dir_all(&self.out);
         }
-        written
+        result
     }
 }
 
