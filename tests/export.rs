@@ -272,9 +272,11 @@ fn the_exported_c_law_flies_as_the_rust_law() {
     for (what, sc, speed, seed) in cases() {
         let (rust, _) = fly(&sc, speed, seed, &double, Flown::Rust);
         let p_rust = peak_phi_deg(&rust);
-        // With feed-forward the desired rates come from the Rust position loop: the law alone is exported there.
-        let parts: &[Flown] =
-            if sc.attitude().feed_forward { &[Flown::Law] } else { &[Flown::Law, Flown::LawAndPosition] };
+        // The whole exported stack where it can fly alone (a bit-for-bit run
+        // of law and loop together has each agree at every step); with
+        // feed-forward the desired rates come from the Rust position loop,
+        // so there the law flies alone.
+        let parts: &[Flown] = if sc.attitude().feed_forward { &[Flown::Law] } else { &[Flown::LawAndPosition] };
         for &flown in parts {
             let part = if flown == Flown::Law { "law" } else { "law + position loop" };
             let (c64, _) = fly(&sc, speed, seed, &double, flown);
@@ -443,4 +445,57 @@ fn the_exported_c_refuses_bad_input_with_its_code() {
         assert!(run.status.success() && text.contains("all checks passed"), "{real}: {text}");
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Found by hostile testing: the export deleted a user's `.<name>.staging`
+/// directory (with the config it read), wrote a peer law's gains for the
+/// corrected law when the config flew that peer, and pasted a path with
+/// `*/` into C comments, ending them.
+#[test]
+fn export_touches_nothing_of_the_users_and_exports_the_laws_own_gains() {
+    let base = tmp("hostile");
+    std::fs::create_dir_all(&base).unwrap();
+    // A user's directory named like a staging directory, holding the config.
+    let theirs = base.join(".victim.staging");
+    std::fs::create_dir_all(&theirs).unwrap();
+    let se3 = quadstep::params::PAPER_TOML.replacen("\nlaw = \"paper\"", "\nlaw = \"se3\"", 1);
+    assert_ne!(se3, quadstep::params::PAPER_TOML);
+    // A path whose text would end a C comment and start code: x*/ int injected = 1; /*/c.toml
+    let nested = theirs.join("x*/ int injected = 1; /*");
+    std::fs::create_dir_all(&nested).unwrap();
+    let config = nested.join("c.toml");
+    std::fs::write(&config, &se3).unwrap();
+    std::fs::write(theirs.join("notes.txt"), "precious").unwrap();
+    let out = base.join("victim");
+    let o = quadstep()
+        .args(["export", "--law", "corrected", "--lang", "c", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(theirs.join("notes.txt")).unwrap(), "precious", "the user's files are kept");
+    assert_eq!(std::fs::read_to_string(&config).unwrap(), se3, "the input is kept");
+    let h = std::fs::read_to_string(out.join("quadstep_corrected.h")).unwrap();
+    // The corrected law's k5 and k6, not se3's.
+    assert!(h.contains("#define QS_CORRECTED_PARAMS_INIT { 12.0, 4.0, {"), "{h}");
+    assert!(
+        h.contains("int injected") && !h.contains("*/ int injected"),
+        "the path is recorded, and cannot end the comment"
+    );
+    // Both files still compile as they are (no text of the path became code).
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let built = Command::new(&cc)
+        .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", "-o"])
+        .arg(base.join("x.o"))
+        .arg(out.join("quadstep_corrected.c"))
+        .output()
+        .unwrap();
+    assert!(built.status.success(), "{}", String::from_utf8_lossy(&built.stderr));
+    let mut names: Vec<String> =
+        std::fs::read_dir(&base).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    assert_eq!(names, [".victim.lock", ".victim.staging", "victim", "x.o"], "no staging of its own left behind");
+    std::fs::remove_dir_all(&base).ok();
 }

@@ -11,6 +11,13 @@ use crate::report::ReportFile;
 /// The kernels as `proofs` printed them.
 const KERNELS: &str = include_str!("../control/laws/generated/quadstep_laws.h");
 
+/// `text` made safe inside a C block comment: no `*/` (nor `/*`), only
+/// printable ASCII (a path may hold anything).
+fn comment_safe(text: &str) -> String {
+    let printable: String = text.chars().map(|c| if c == ' ' || c.is_ascii_graphic() { c } else { '?' }).collect();
+    printable.replace("*/", "* /").replace("/*", "/ *")
+}
+
 /// A number as a C literal that reads back to the same `f64`.
 fn lit(x: f64) -> String {
     let s = format!("{x:?}");
@@ -31,9 +38,12 @@ fn law_text(law: LawKind) -> &'static str {
 
 /// `quadstep_<law>.h` and `quadstep_<law>.c` for `law` with `scenario`'s gains.
 pub fn c_files(scenario: &Scenario, law: LawKind, command: &str) -> Vec<ReportFile> {
+    let command = comment_safe(command);
+    let origin = comment_safe(scenario.origin());
     let id = law.name().replace('-', "_");
     let upper = id.to_uppercase();
-    let gains = scenario.attitude().gains();
+    // The exported law's own gains, whatever law the scenario flies.
+    let gains = scenario.attitude().gains_for(Some(law));
     let j = inertia_entries(&scenario.vehicle().inertia);
     let j_lits: Vec<String> = j.iter().map(|x| lit(*x)).collect();
     let has_ff = law == LawKind::Corrected;
@@ -107,6 +117,7 @@ typedef QS_REAL qs_real;
 #define QS_ERR_NONFINITE 3       /* an input is NaN or infinite */
 #define QS_ERR_NOT_UNIT 4        /* |q_b|^2 or |q_d|^2 is outside [0.998, 1.002] */
 #define QS_ERR_NO_FEED_FORWARD 5 /* has_rates is set for a law without feed-forward */
+#define QS_ERR_RANGE 6           /* the result is not finite: inputs beyond any vehicle's range */
 #endif
 
 /* What an attitude law reads at one control step. */
@@ -126,7 +137,7 @@ typedef struct {{
 typedef struct {{
     qs_real k5;   /* > 0: scales alpha1 = -k5 eps */
     qs_real k6;   /* > 0: damps z2 = w - alpha1 */
-    qs_real j[6]; /* nominal inertia Jxx, Jyy, Jzz, Jxy, Jxz, Jyz (kg m^2, body; finite) */
+    qs_real j[6]; /* nominal inertia Jxx, Jyy, Jzz, Jxy, Jxz, Jyz (kg m^2, body; positive definite) */
 }} qs_{id}_params;
 
 /* The values this export was made with: k5 = {k5}, k6 = {k6}, J of the scenario's vehicle. */
@@ -136,12 +147,12 @@ typedef struct {{
 #ifndef QS_POSITION_DEFINED
 #define QS_POSITION_DEFINED
 typedef struct {{
-    qs_real k1, k2;          /* altitude P (1/s^2) and D (1/s) gains */
-    qs_real k3, k4;          /* horizontal P (1/s^2) and D (1/s) gains */
+    qs_real k1, k2;          /* altitude P (1/s^2) and D (1/s) gains, > 0 */
+    qs_real k3, k4;          /* horizontal P (1/s^2) and D (1/s) gains, > 0 */
     qs_real f_min, f_max;    /* thrust limits (N), 0 < f_min < f_max */
     qs_real sin_phi_max;     /* the tilt limit phi_max in (0, 90 deg) as its sine ... */
-    qs_real cos_phi_max;     /* ... and cosine (both > 0) */
-    qs_real q_psi[4];        /* the heading psi as {{0, 0, sin(psi/2), cos(psi/2)}} (eq. 25) */
+    qs_real cos_phi_max;     /* ... and cosine (both in (0, 1], sin^2 + cos^2 = 1 within 1e-3) */
+    qs_real q_psi[4];        /* the heading psi as {{0, 0, sin(psi/2), cos(psi/2)}} (eq. 25; unit) */
     qs_real mass, g;         /* nominal mass (kg, > 0) and gravity (m/s^2) */
 }} qs_position_params;
 
@@ -175,7 +186,7 @@ int qs_{id}_torque(const qs_{id}_params *params, const qs_attitude_input *input,
 #endif /* QUADSTEP_{upper}_H */
 ",
         name = law.name(),
-        origin = scenario.origin(),
+        origin = origin,
         hash = scenario.config_hash(),
         law_text = law_text(law),
         k5 = lit(gains.k5),
@@ -250,6 +261,24 @@ static int qs_unit(const qs_real q[4]) {{
     return n2 >= QS_R(0.998) && n2 <= QS_R(1.002);
 }}
 
+/* j = {{Jxx, Jyy, Jzz, Jxy, Jxz, Jyz}} finite and positive definite (its leading minors > 0). */
+static int qs_inertia(const qs_real j[6]) {{
+    qs_real m2, det;
+    if (!qs_all_finite(j, 6)) {{
+        return 0;
+    }}
+    m2 = j[0] * j[1] - j[3] * j[3];
+    det = j[0] * (j[1] * j[2] - j[5] * j[5]) - j[3] * (j[3] * j[2] - j[5] * j[4]) + j[4] * (j[3] * j[5] - j[1] * j[4]);
+    return j[0] > QS_R(0.0) && m2 > QS_R(0.0) && det > QS_R(0.0) && qs_finite(det);
+}}
+
+/* s and c are a sine and cosine in (0, 1]. */
+static int qs_sin_cos(qs_real s, qs_real c) {{
+    const qs_real n2 = s * s + c * c;
+    return s > QS_R(0.0) && s <= QS_R(1.0) && c > QS_R(0.0) && c <= QS_R(1.0) && n2 >= QS_R(0.999)
+        && n2 <= QS_R(1.001);
+}}
+
 /* sqrt of tgmath.h is sqrtf on a float and sqrt on a double (C99). */
 #define QS_SQRT sqrt
 
@@ -276,7 +305,7 @@ static qs_real qs_min(qs_real a, qs_real b) {{
 
 int qs_{id}_position_command(const qs_position_params *p, const qs_real r[3], const qs_real v[3],
     const qs_real r_d[3], qs_position_output *out) {{
-    qs_real a_z, hx, hy, h_sq, h_norm, f_free, f, nx, ny, n_xy, nz, c, inv, qa[4];
+    qs_real a_z, hx, hy, h_sq, h_norm, f_free, f, nx, ny, n_xy, nz, c, inv, qa[4], qd[4];
     const qs_real *qp;
     int i, tilt_limited = 0;
     if (out == 0) {{
@@ -293,11 +322,11 @@ int qs_{id}_position_command(const qs_position_params *p, const qs_real r[3], co
     if (p == 0 || r == 0 || v == 0 || r_d == 0) {{
         return QS_ERR_NULL;
     }}
-    if (!qs_finite(p->k1) || !qs_finite(p->k2) || !qs_finite(p->k3) || !qs_finite(p->k4) || !qs_finite(p->f_min)
+    if (!qs_finite(p->k1) || !qs_finite(p->k2) || !qs_finite(p->k3) || !qs_finite(p->k4) || !(p->k1 > QS_R(0.0))
+        || !(p->k2 > QS_R(0.0)) || !(p->k3 > QS_R(0.0)) || !(p->k4 > QS_R(0.0)) || !qs_finite(p->f_min)
         || !qs_finite(p->f_max) || !(p->f_min > QS_R(0.0)) || !(p->f_min < p->f_max) || !(p->mass > QS_R(0.0))
-        || !qs_finite(p->mass)
-        || !qs_finite(p->g) || !(p->sin_phi_max > QS_R(0.0)) || !(p->cos_phi_max > QS_R(0.0))
-        || !qs_all_finite(p->q_psi, 4)) {{
+        || !qs_finite(p->mass) || !qs_finite(p->g) || !qs_sin_cos(p->sin_phi_max, p->cos_phi_max)
+        || !qs_all_finite(p->q_psi, 4) || !qs_unit(p->q_psi)) {{
         return QS_ERR_PARAMS;
     }}
     if (!qs_all_finite(r, 3) || !qs_all_finite(v, 3) || !qs_all_finite(r_d, 3)) {{
@@ -341,10 +370,16 @@ int qs_{id}_position_command(const qs_position_params *p, const qs_real r[3], co
     qa[2] = QS_R(0.0);
     qa[3] = c;
     qp = p->q_psi;
-    out->q_d[0] = qp[3] * qa[0] + qp[2] * qa[1] - qp[1] * qa[2] + qp[0] * qa[3];
-    out->q_d[1] = -qp[2] * qa[0] + qp[3] * qa[1] + qp[0] * qa[2] + qp[1] * qa[3];
-    out->q_d[2] = qp[1] * qa[0] - qp[0] * qa[1] + qp[3] * qa[2] + qp[2] * qa[3];
-    out->q_d[3] = -qp[0] * qa[0] - qp[1] * qa[1] - qp[2] * qa[2] + qp[3] * qa[3];
+    qd[0] = qp[3] * qa[0] + qp[2] * qa[1] - qp[1] * qa[2] + qp[0] * qa[3];
+    qd[1] = -qp[2] * qa[0] + qp[3] * qa[1] + qp[0] * qa[2] + qp[1] * qa[3];
+    qd[2] = qp[1] * qa[0] - qp[0] * qa[1] + qp[3] * qa[2] + qp[2] * qa[3];
+    qd[3] = -qp[0] * qa[0] - qp[1] * qa[1] - qp[2] * qa[2] + qp[3] * qa[3];
+    if (!qs_finite(f) || !qs_finite(nx) || !qs_finite(ny) || !qs_finite(nz) || !qs_all_finite(qd, 4)) {{
+        return QS_ERR_RANGE;
+    }}
+    for (i = 0; i < 4; i++) {{
+        out->q_d[i] = qd[i];
+    }}
     out->f = f;
     out->n[0] = nx;
     out->n[1] = ny;
@@ -367,7 +402,7 @@ int qs_{id}_torque(const qs_{id}_params *params, const qs_attitude_input *input,
         return QS_ERR_NULL;
     }}
     if (!(params->k5 > QS_R(0.0)) || !(params->k6 > QS_R(0.0)) || !qs_finite(params->k5) || !qs_finite(params->k6)
-        || !qs_all_finite(params->j, 6)) {{
+        || !qs_inertia(params->j)) {{
         return QS_ERR_PARAMS;
     }}
     if (!qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3) || !qs_all_finite(input->q_d, 4)) {{
@@ -383,7 +418,10 @@ int qs_{id}_torque(const qs_{id}_params *params, const qs_attitude_input *input,
         qd[i] = dot < QS_R(0.0) ? -input->q_d[i] : input->q_d[i];
     }}
     qs_{id}_law_tau_b(input->q_b, qd, input->w, params->j, params->k5, params->k6, t);
-{ff_block}    for (i = 0; i < 3; i++) {{
+{ff_block}    if (!qs_all_finite(t, 3)) {{
+        return QS_ERR_RANGE;
+    }}
+    for (i = 0; i < 3; i++) {{
         tau[i] = t[i];
     }}
     return QS_OK;

@@ -7,9 +7,10 @@
 //! feed-forward terms) is written here, and it mirrors the simulator's.
 //!
 //! Built so far: C99 for the laws whose kernels `proofs` derives (paper,
-//! corrected), the attitude law alone (torque out). Not yet: the lag-aware
-//! law's torque-rate command, the position loop, the allocator, and no_std
-//! Rust; each is refused with an error that says so.
+//! corrected): the attitude law (torque out) and the position loop (eqs.
+//! 18-25, thrust and q_d out). Not yet: the allocator, the lag-aware law's
+//! torque-rate command, the desired rates for the feed-forward, and no_std
+//! Rust; a law without an exporter is refused with an error that says why.
 
 mod c;
 

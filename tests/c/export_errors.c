@@ -29,6 +29,8 @@ int main(void) {
     const qs_attitude_input good = {{0.1, 0, 0, 0.99498743710662}, {0.1, -0.2, 0.3}, {0, 0, 0, 1}, 0, {0, 0, 0}, {0, 0, 0}};
     const qs_real r[3] = {0, 0, 0}, v[3] = {0, 0, 0}, r_d[3] = {1, 0, 0};
     const qs_real zero = QS_R(0.0);
+    /* Finite, but beyond any vehicle: its products overflow. */
+    const qs_real big = (qs_real)(sizeof(qs_real) == sizeof(float) ? 3e38 : 1.7e308);
     qs_attitude_input in;
     qs_corrected_params bad_law;
     qs_position_params bad_pos;
@@ -52,6 +54,18 @@ int main(void) {
     bad_law = law;
     bad_law.j[2] = zero / zero;
     check(qs_corrected_torque(&bad_law, &good, tau), QS_ERR_PARAMS, "J NaN");
+
+    bad_law = law;
+    bad_law.j[0] = -bad_law.j[0];
+    check(qs_corrected_torque(&bad_law, &good, tau), QS_ERR_PARAMS, "J not positive definite (Jxx < 0)");
+    bad_law = law;
+    bad_law.j[3] = bad_law.j[0];
+    check(qs_corrected_torque(&bad_law, &good, tau), QS_ERR_PARAMS, "J not positive definite (Jxy = Jxx)");
+
+    in = good;
+    in.w[0] = in.w[1] = in.w[2] = big;
+    check(qs_corrected_torque(&law, &in, tau), QS_ERR_RANGE, "w beyond any vehicle (the torque overflows)");
+    zero3(tau, "w beyond any vehicle");
 
     in = good;
     in.w[1] = zero / zero;
@@ -91,6 +105,23 @@ int main(void) {
     bad_pos = pos;
     bad_pos.mass = zero;
     check(qs_corrected_position_command(&bad_pos, r, v, r_d, &out), QS_ERR_PARAMS, "mass 0");
+    bad_pos = pos;
+    bad_pos.k3 = -pos.k3;
+    check(qs_corrected_position_command(&bad_pos, r, v, r_d, &out), QS_ERR_PARAMS, "k3 < 0");
+    bad_pos = pos;
+    bad_pos.sin_phi_max = QS_R(2.0);
+    bad_pos.cos_phi_max = QS_R(2.0);
+    check(qs_corrected_position_command(&bad_pos, r, v, r_d, &out), QS_ERR_PARAMS, "sin_phi_max = 2");
+    bad_pos = pos;
+    bad_pos.sin_phi_max = QS_R(1.0) / zero;
+    check(qs_corrected_position_command(&bad_pos, r, v, r_d, &out), QS_ERR_PARAMS, "sin_phi_max infinite");
+    bad_pos = pos;
+    bad_pos.q_psi[2] = QS_R(5.0);
+    check(qs_corrected_position_command(&bad_pos, r, v, r_d, &out), QS_ERR_PARAMS, "q_psi not unit");
+    {
+        const qs_real far[3] = {big, zero, zero}, far_d[3] = {-big, zero, zero};
+        check(qs_corrected_position_command(&pos, far, v, far_d, &out), QS_ERR_RANGE, "r - r_d beyond any vehicle");
+    }
     nan_r[0] = zero / zero;
     nan_r[1] = nan_r[2] = zero;
     check(qs_corrected_position_command(&pos, nan_r, v, r_d, &out), QS_ERR_NONFINITE, "r NaN");

@@ -527,6 +527,24 @@ static int qs_unit(const qs_real q[4]) {
     return n2 >= QS_R(0.998) && n2 <= QS_R(1.002);
 }
 
+/* j = {Jxx, Jyy, Jzz, Jxy, Jxz, Jyz} finite and positive definite (its leading minors > 0). */
+static int qs_inertia(const qs_real j[6]) {
+    qs_real m2, det;
+    if (!qs_all_finite(j, 6)) {
+        return 0;
+    }
+    m2 = j[0] * j[1] - j[3] * j[3];
+    det = j[0] * (j[1] * j[2] - j[5] * j[5]) - j[3] * (j[3] * j[2] - j[5] * j[4]) + j[4] * (j[3] * j[5] - j[1] * j[4]);
+    return j[0] > QS_R(0.0) && m2 > QS_R(0.0) && det > QS_R(0.0) && qs_finite(det);
+}
+
+/* s and c are a sine and cosine in (0, 1]. */
+static int qs_sin_cos(qs_real s, qs_real c) {
+    const qs_real n2 = s * s + c * c;
+    return s > QS_R(0.0) && s <= QS_R(1.0) && c > QS_R(0.0) && c <= QS_R(1.0) && n2 >= QS_R(0.999)
+        && n2 <= QS_R(1.001);
+}
+
 /* sqrt of tgmath.h is sqrtf on a float and sqrt on a double (C99). */
 #define QS_SQRT sqrt
 
@@ -553,7 +571,7 @@ static qs_real qs_min(qs_real a, qs_real b) {
 
 int qs_corrected_position_command(const qs_position_params *p, const qs_real r[3], const qs_real v[3],
     const qs_real r_d[3], qs_position_output *out) {
-    qs_real a_z, hx, hy, h_sq, h_norm, f_free, f, nx, ny, n_xy, nz, c, inv, qa[4];
+    qs_real a_z, hx, hy, h_sq, h_norm, f_free, f, nx, ny, n_xy, nz, c, inv, qa[4], qd[4];
     const qs_real *qp;
     int i, tilt_limited = 0;
     if (out == 0) {
@@ -570,11 +588,11 @@ int qs_corrected_position_command(const qs_position_params *p, const qs_real r[3
     if (p == 0 || r == 0 || v == 0 || r_d == 0) {
         return QS_ERR_NULL;
     }
-    if (!qs_finite(p->k1) || !qs_finite(p->k2) || !qs_finite(p->k3) || !qs_finite(p->k4) || !qs_finite(p->f_min)
+    if (!qs_finite(p->k1) || !qs_finite(p->k2) || !qs_finite(p->k3) || !qs_finite(p->k4) || !(p->k1 > QS_R(0.0))
+        || !(p->k2 > QS_R(0.0)) || !(p->k3 > QS_R(0.0)) || !(p->k4 > QS_R(0.0)) || !qs_finite(p->f_min)
         || !qs_finite(p->f_max) || !(p->f_min > QS_R(0.0)) || !(p->f_min < p->f_max) || !(p->mass > QS_R(0.0))
-        || !qs_finite(p->mass)
-        || !qs_finite(p->g) || !(p->sin_phi_max > QS_R(0.0)) || !(p->cos_phi_max > QS_R(0.0))
-        || !qs_all_finite(p->q_psi, 4)) {
+        || !qs_finite(p->mass) || !qs_finite(p->g) || !qs_sin_cos(p->sin_phi_max, p->cos_phi_max)
+        || !qs_all_finite(p->q_psi, 4) || !qs_unit(p->q_psi)) {
         return QS_ERR_PARAMS;
     }
     if (!qs_all_finite(r, 3) || !qs_all_finite(v, 3) || !qs_all_finite(r_d, 3)) {
@@ -618,10 +636,16 @@ int qs_corrected_position_command(const qs_position_params *p, const qs_real r[3
     qa[2] = QS_R(0.0);
     qa[3] = c;
     qp = p->q_psi;
-    out->q_d[0] = qp[3] * qa[0] + qp[2] * qa[1] - qp[1] * qa[2] + qp[0] * qa[3];
-    out->q_d[1] = -qp[2] * qa[0] + qp[3] * qa[1] + qp[0] * qa[2] + qp[1] * qa[3];
-    out->q_d[2] = qp[1] * qa[0] - qp[0] * qa[1] + qp[3] * qa[2] + qp[2] * qa[3];
-    out->q_d[3] = -qp[0] * qa[0] - qp[1] * qa[1] - qp[2] * qa[2] + qp[3] * qa[3];
+    qd[0] = qp[3] * qa[0] + qp[2] * qa[1] - qp[1] * qa[2] + qp[0] * qa[3];
+    qd[1] = -qp[2] * qa[0] + qp[3] * qa[1] + qp[0] * qa[2] + qp[1] * qa[3];
+    qd[2] = qp[1] * qa[0] - qp[0] * qa[1] + qp[3] * qa[2] + qp[2] * qa[3];
+    qd[3] = -qp[0] * qa[0] - qp[1] * qa[1] - qp[2] * qa[2] + qp[3] * qa[3];
+    if (!qs_finite(f) || !qs_finite(nx) || !qs_finite(ny) || !qs_finite(nz) || !qs_all_finite(qd, 4)) {
+        return QS_ERR_RANGE;
+    }
+    for (i = 0; i < 4; i++) {
+        out->q_d[i] = qd[i];
+    }
     out->f = f;
     out->n[0] = nx;
     out->n[1] = ny;
@@ -644,7 +668,7 @@ int qs_corrected_torque(const qs_corrected_params *params, const qs_attitude_inp
         return QS_ERR_NULL;
     }
     if (!(params->k5 > QS_R(0.0)) || !(params->k6 > QS_R(0.0)) || !qs_finite(params->k5) || !qs_finite(params->k6)
-        || !qs_all_finite(params->j, 6)) {
+        || !qs_inertia(params->j)) {
         return QS_ERR_PARAMS;
     }
     if (!qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3) || !qs_all_finite(input->q_d, 4)) {
@@ -670,6 +694,9 @@ int qs_corrected_torque(const qs_corrected_params *params, const qs_attitude_inp
         for (i = 0; i < 3; i++) {
             t[i] = t[i] + f[i];
         }
+    }
+    if (!qs_all_finite(t, 3)) {
+        return QS_ERR_RANGE;
     }
     for (i = 0; i < 3; i++) {
         tau[i] = t[i];

@@ -60,6 +60,7 @@ typedef QS_REAL qs_real;
 #define QS_ERR_NONFINITE 3       /* an input is NaN or infinite */
 #define QS_ERR_NOT_UNIT 4        /* |q_b|^2 or |q_d|^2 is outside [0.998, 1.002] */
 #define QS_ERR_NO_FEED_FORWARD 5 /* has_rates is set for a law without feed-forward */
+#define QS_ERR_RANGE 6           /* the result is not finite: inputs beyond any vehicle's range */
 #endif
 
 /* What an attitude law reads at one control step. */
@@ -79,7 +80,7 @@ typedef struct {
 typedef struct {
     qs_real k5;   /* > 0: scales alpha1 = -k5 eps */
     qs_real k6;   /* > 0: damps z2 = w - alpha1 */
-    qs_real j[6]; /* nominal inertia Jxx, Jyy, Jzz, Jxy, Jxz, Jyz (kg m^2, body; finite) */
+    qs_real j[6]; /* nominal inertia Jxx, Jyy, Jzz, Jxy, Jxz, Jyz (kg m^2, body; positive definite) */
 } qs_corrected_params;
 
 /* The values this export was made with: k5 = 12.0, k6 = 4.0, J of the scenario's vehicle. */
@@ -89,12 +90,12 @@ typedef struct {
 #ifndef QS_POSITION_DEFINED
 #define QS_POSITION_DEFINED
 typedef struct {
-    qs_real k1, k2;          /* altitude P (1/s^2) and D (1/s) gains */
-    qs_real k3, k4;          /* horizontal P (1/s^2) and D (1/s) gains */
+    qs_real k1, k2;          /* altitude P (1/s^2) and D (1/s) gains, > 0 */
+    qs_real k3, k4;          /* horizontal P (1/s^2) and D (1/s) gains, > 0 */
     qs_real f_min, f_max;    /* thrust limits (N), 0 < f_min < f_max */
     qs_real sin_phi_max;     /* the tilt limit phi_max in (0, 90 deg) as its sine ... */
-    qs_real cos_phi_max;     /* ... and cosine (both > 0) */
-    qs_real q_psi[4];        /* the heading psi as {0, 0, sin(psi/2), cos(psi/2)} (eq. 25) */
+    qs_real cos_phi_max;     /* ... and cosine (both in (0, 1], sin^2 + cos^2 = 1 within 1e-3) */
+    qs_real q_psi[4];        /* the heading psi as {0, 0, sin(psi/2), cos(psi/2)} (eq. 25; unit) */
     qs_real mass, g;         /* nominal mass (kg, > 0) and gravity (m/s^2) */
 } qs_position_params;
 
