@@ -123,11 +123,17 @@ static void qs_alloc_g(const qs_real d[4], qs_real g[4]) {
     qs_alloc_mul(qs_alloc_b, d, g);
 }
 
+/* The pivot tolerance of solve_dense for its argument rel: rel, or a thousand
+ * roundings of qs_real if that is larger (exact.rs: T::of(rel.max(1e3 eps))).
+ * A constant expression, so that a float build does no double arithmetic. */
+#define QS_ALLOC_PIVOT_LIM (1e3 * (QS_REAL_IS_FLOAT ? (double)FLT_EPSILON : DBL_EPSILON))
+#define QS_ALLOC_PIVOT_TOL(rel) ((qs_real)((rel) > QS_ALLOC_PIVOT_LIM ? (rel) : QS_ALLOC_PIVOT_LIM))
+
 /* Port of solve_dense (crates/alloc/src/exact.rs), m <= 4: Gaussian
- * elimination with partial pivoting; 0 (None) when a pivot is below rel of the
- * largest entry (or within a thousand roundings of qs_real), else 1 with the
+ * elimination with partial pivoting; 0 (None) when a pivot is below tol of
+ * the largest entry (tol = QS_ALLOC_PIVOT_TOL(rel)), else 1 with the
  * solution in x. */
-static int qs_alloc_solve_dense(qs_real a[4][4], qs_real b[4], int m, double rel, qs_real x[4]) {
+static int qs_alloc_solve_dense(qs_real a[4][4], qs_real b[4], int m, qs_real tol, qs_real x[4]) {
     qs_real big = QS_R(0.0);
     for (int r = 0; r < m; r++) {
         for (int c = 0; c < m; c++) {
@@ -145,8 +151,7 @@ static int qs_alloc_solve_dense(qs_real a[4][4], qs_real b[4], int m, double rel
     }
     /* A pivot within a thousand roundings of qs_real of the largest entry is
      * zero in qs_real (in float the 1e-10 of double passes rounding noise). */
-    const double lim = 1e3 * (QS_REAL_IS_FLOAT ? (double)FLT_EPSILON : DBL_EPSILON);
-    const qs_real eps = big * (qs_real)(rel > lim ? rel : lim);
+    const qs_real eps = big * tol;
     for (int col = 0; col < m; col++) {
         int piv = col;
         for (int r = col + 1; r < m; r++) {
@@ -403,7 +408,7 @@ static int qs_alloc_solve_bounded_with(const int set[4], const int axes[4], cons
             rhs[c] = b - w[k];
         }
         qs_real sol[4];
-        if (!qs_alloc_solve_dense(p, rhs, m, 1e-10, sol)) {
+        if (!qs_alloc_solve_dense(p, rhs, m, QS_ALLOC_PIVOT_TOL(1e-10), sol)) {
             return 0;
         }
         for (int c = 0; c < m; c++) {
@@ -612,7 +617,7 @@ static int qs_alloc_solve_primal(const qs_real d[4], const qs_real guess[4], qs_
             rhs[a] = -qs_alloc_dot8(cw[a], hq);
         }
         qs_real lambda[4];
-        if (!qs_alloc_solve_dense(sys, rhs, nw, 1e-12, lambda)) {
+        if (!qs_alloc_solve_dense(sys, rhs, nw, QS_ALLOC_PIVOT_TOL(1e-12), lambda)) {
             return 0;
         }
         qs_real p[4];
