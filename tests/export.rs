@@ -60,9 +60,13 @@ fn harness_with(sc: &Scenario, law: LawKind, real: &str, dir: &Path, flags: &[&s
     }
     let id = law.name().replace('-', "_");
     let mut flags: Vec<&str> = flags.to_vec();
-    if law == LawKind::LagAware {
-        flags.push("-DQS_LAG_AWARE");
-    }
+    flags.extend_from_slice(match law {
+        LawKind::LagAware => &["-DQS_LAG_AWARE"][..],
+        LawKind::Se3 => &["-DQS_GAIN_A=k_r", "-DQS_GAIN_B=k_w"],
+        LawKind::Px4 => &["-DQS_STATEFUL"],
+        LawKind::Indi => &["-DQS_STATEFUL", "-DQS_INDI"],
+        _ => &[],
+    });
     let tag: String = flags.iter().map(|f| f.trim_start_matches("-D").to_lowercase()).collect::<Vec<_>>().join("-");
     let exe = dir.join(format!("sil-{id}-{real}{}{tag}", if tag.is_empty() { "" } else { "-" }));
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
@@ -173,6 +177,13 @@ struct ExportedLaw {
     c: Harness,
     /// The lag-aware law's tau_m: it commands a torque rate.
     lag: Option<f64>,
+    /// A law with memory (PX4, INDI): each step also sends its time.
+    stateful: bool,
+}
+
+/// Whether `law`'s export keeps memory between steps (and flies its own parameters).
+fn stateful(law: LawKind) -> bool {
+    matches!(law, LawKind::Px4 | LawKind::Indi)
 }
 
 impl ExportedLaw {
@@ -182,9 +193,10 @@ impl ExportedLaw {
             Some(r) => (1, r.w_d, r.w_d_dot),
             None => (0, z, z),
         };
-        let mut v = vec![has as f64];
+        let mut v = if self.stateful { vec![i.t] } else { Vec::new() };
+        v.push(has as f64);
         v.extend(i.q_b.iter().chain(i.w.iter()).chain(i.q_d.iter()).chain(w_d.iter()).chain(w_d_dot.iter()));
-        if self.lag.is_some() {
+        if self.lag.is_some() || self.stateful {
             v.extend(i.rotor_speeds.iter().take(4));
         }
         self.c.ask(&v)
@@ -324,7 +336,11 @@ fn fly(sc: &Scenario, speed: f64, seed: u64, exe: &Path, flown: Flown) -> (Vec<S
     let b = sc.run_builder(speed).unwrap().seed(seed);
     let mut samples = Vec::new();
     let lag = (sc.attitude().law == LawKind::LagAware).then_some(sc.vehicle().tau_m);
-    let law = || ExportedLaw { c: Harness::start(exe, "attitude", &law_params(sc)), lag };
+    let law = || {
+        let stateful = stateful(sc.attitude().law);
+        let params = if stateful { Vec::new() } else { law_params(sc) };
+        ExportedLaw { c: Harness::start(exe, "attitude", &params), lag, stateful }
+    };
     let allocator = |rust| ExportedAllocator {
         rust,
         c: Harness::start(exe, "allocate", &[]),
@@ -468,11 +484,14 @@ fn export_refuses_bad_input_before_writing() {
     assert!(!ok && err.contains("exists") && err.contains("never replaces"), "{err}");
     assert_eq!(std::fs::read(good.join("quadstep_corrected.h")).unwrap(), before);
     assert!(!good.join("quadstep_paper.h").exists());
-    // A law without an exporter yet names the ones there are.
-    let out = base.join("peer");
-    let (ok, err) = run(&["--law", "se3", "--lang", "c", "--out", out.to_str().unwrap()]);
-    assert!(!ok && err.contains("se3 cannot be exported yet") && err.contains("paper, corrected, lag-aware"), "{err}");
-    assert!(!out.exists());
+    // Every built-in law exports, the peers too.
+    for law in LawKind::PEERS {
+        let d = base.join(law.name());
+        let (ok, err) = run(&["--law", law.name(), "--lang", "c", "--out", d.to_str().unwrap()]);
+        assert!(ok, "{law}: {err}");
+        assert!(d.join(format!("quadstep_{}.c", law.name())).exists());
+    }
+    let out = base.join("none");
     // An unknown law or language: clap names the allowed values.
     let (ok, err) = run(&["--law", "pid", "--lang", "c", "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("possible values"), "{err}");
@@ -501,7 +520,8 @@ fn export_refuses_bad_input_before_writing() {
         std::fs::read_dir(&base).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     names.sort();
     assert!(
-        names.iter().all(|n| ["bad.toml", "corrected", "plain", ".corrected.lock"].contains(&n.as_str())),
+        names.iter().all(|n| ["bad.toml", "corrected", "plain", "se3", "px4", "indi"].contains(&n.as_str())
+            || (n.starts_with('.') && n.ends_with(".lock"))),
         "{names:?}"
     );
     std::fs::remove_dir_all(&base).ok();
@@ -573,13 +593,14 @@ fn the_readme_snippet_compiles_and_runs() {
 }
 
 /// Each refusal of the exported C returns its code and zeroes the output
-/// (tests/c/export_errors.c, against fresh exports of both laws, in float and double).
+/// (tests/c/export_errors.c, against fresh exports of every law linked into
+/// one program, in float and double).
 #[test]
 fn the_exported_c_refuses_bad_input_with_its_code() {
     let dir = tmp("errors");
     std::fs::create_dir_all(&dir).unwrap();
     let sc = Scenario::paper();
-    for law in [LawKind::Corrected, LawKind::Paper, LawKind::LagAware] {
+    for law in LawKind::ALL {
         for f in export(&sc, law, Language::C, "test").unwrap() {
             std::fs::write(dir.join(&f.name), &f.bytes).unwrap();
         }
@@ -597,6 +618,9 @@ fn the_exported_c_refuses_bad_input_with_its_code() {
             .arg(dir.join("quadstep_corrected.c"))
             .arg(dir.join("quadstep_paper.c"))
             .arg(dir.join("quadstep_lag_aware.c"))
+            .arg(dir.join("quadstep_se3.c"))
+            .arg(dir.join("quadstep_px4.c"))
+            .arg(dir.join("quadstep_indi.c"))
             .args(["-lm", "-o"])
             .arg(&exe)
             .output()
@@ -865,5 +889,79 @@ fn the_exported_lag_aware_law_flies_as_the_rust_law() {
             max_difference(&rust, &c32)
         );
     }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The peer laws (SE(3), PX4, INDI: hand-written Rust, their C a port of it)
+/// fly as the Rust laws: the exported law and allocator on the paper's mission at
+/// every speed and on a point of specs/paper.toml's space (SE(3) also with
+/// feed-forward on the min-snap mission). PX4 and INDI keep memory between
+/// steps and fly their export's own parameters, so each scenario has its own
+/// export.
+#[test]
+fn the_exported_peer_laws_fly_as_the_rust_laws() {
+    let dir = tmp("sil-peers");
+    let specs = SpecSet::from_toml_str(PAPER_SPEC, "specs/paper.toml").unwrap();
+    // One thread per law: a flight waits on its pipes, so three keep two cores busy.
+    let fly_law = |law: LawKind| {
+        let base = Scenario::paper().with(&[Override::Law(law)]).unwrap();
+        let radius = base.mission().arrival_radius;
+        let problem = Problem::new(&base, &specs, law);
+        let mut cases: Vec<(String, Scenario, f64, u64)> =
+            base.mission().speeds.iter().map(|&v| (format!("paper mission {v} m/s"), base.clone(), v, 7)).collect();
+        if law == LawKind::Se3 {
+            let ff = base
+                .with(&[Override::Reference(ReferenceKind::MinSnap), Override::FeedForward(true)])
+                .expect("min-snap with feed-forward");
+            cases.push(("min-snap + ff 2 m/s".into(), ff, 2.0, 7));
+        }
+        let coords: Vec<f64> = (0..specs.space.len()).map(|d| (0.45 + 0.13 * d as f64) % 1.0).collect();
+        let point = specs.space.point(&coords);
+        cases.push((
+            format!("space point: {point}"),
+            problem.scenario_of(&point).unwrap(),
+            point.get(Dim::Speed).unwrap_or(1.0),
+            point.get(Dim::Seed).unwrap_or(7.0) as u64,
+        ));
+        let mut built: Option<(Scenario, PathBuf, PathBuf)> = None;
+        for (k, (what, sc, speed, seed)) in cases.into_iter().enumerate() {
+            if built.as_ref().is_none_or(|(b, _, _)| b != &sc) {
+                let d = dir.join(format!("{}-{k}", law.name()));
+                built = Some((sc.clone(), harness(&sc, law, "double", &d), harness(&sc, law, "float", &d)));
+            }
+            let (_, double, float) = built.as_ref().unwrap();
+            // The law and the allocator: the position loop's export is the same code for every
+            // law, flown as a whole stack by the tests above (and its control step by export_errors.c).
+            let flown = Flown::LawAndAllocator;
+            let (rust, rust_end) = fly(&sc, speed, seed, double, Flown::Rust);
+            let p_rust = peak_phi_deg(&rust);
+            let (c64, _) = fly(&sc, speed, seed, double, flown);
+            let d = max_difference(&rust, &c64);
+            assert!(d <= 1e-9, "{law}, {what}: double export differs from the Rust law by {d:e}");
+            let (c32, end) = fly(&sc, speed, seed, float, flown);
+            let d32 = max_difference(&rust, &c32);
+            let p_c32 = peak_phi_deg(&c32);
+            assert!((p_rust - p_c32).abs() <= 0.1, "{law}, {what}: float peak Phi {p_c32:.3} deg against {p_rust:.3}");
+            if sc.flight().is_none() {
+                // Where the Rust law reaches P5 the float export does; where it does not
+                // (PX4 at the paper's scenario ends a few cm out), the export ends where it does.
+                if rust_end <= radius {
+                    assert!(end <= radius, "{law}, {what}: float export ends {end:.3} m from P5 (radius {radius} m)");
+                }
+                assert!(
+                    (end - rust_end).abs() <= 1e-3,
+                    "{law}, {what}: float export ends {end:.4} m from P5, the Rust law {rust_end:.4} m"
+                );
+            }
+            eprintln!(
+                "{law}, {what}: double max difference {d:.1e}; float max difference {d32:.1e}, peak Phi {p_c32:.6} deg against {p_rust:.6}, ends {end:.4} m from P5 (Rust {rust_end:.4} m)"
+            );
+        }
+    };
+    std::thread::scope(|s| {
+        for law in LawKind::PEERS {
+            s.spawn(move || fly_law(law));
+        }
+    });
     std::fs::remove_dir_all(&dir).ok();
 }

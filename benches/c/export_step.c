@@ -14,7 +14,8 @@
  *               10 N m, every other one five times smaller; most saturate).
  *
  * Build and count (float; the lag-aware export with -DQS_LAG_AWARE and its
- * directory instead, e.g. quadstep export --law lag-aware --lang c --out /tmp/lag):
+ * directory instead, e.g. quadstep export --law lag-aware --lang c --out /tmp/lag,
+ * a peer's with -DQS_SE3, -DQS_PX4 or -DQS_INDI):
  *
  *   cc -std=c99 -O2 -DQS_REAL=float -I examples/export/corrected \
  *      benches/c/export_step.c examples/export/corrected/quadstep_corrected.c -lm -o /tmp/export_step
@@ -32,6 +33,28 @@
 #define LAW(name) qs_lag_aware_##name
 #define PARAMS_INIT QS_LAG_AWARE_PARAMS_INIT
 #define POSITION_INIT QS_LAG_AWARE_POSITION_PARAMS_INIT
+#elif defined(QS_SE3) || defined(QS_PX4) || defined(QS_INDI)
+/* A peer law's export (quadstep export --law se3|px4|indi --lang c): the
+ * step modes with its control step (PX4 and INDI with their memory, steps
+ * 1 ms apart, rotors at hover speed); `allocate` as for the corrected law. */
+#if defined(QS_SE3)
+#include "quadstep_se3.h"
+#define LAW(name) qs_se3_##name
+#define PARAMS_INIT QS_SE3_PARAMS_INIT
+#define POSITION_INIT QS_SE3_POSITION_PARAMS_INIT
+#elif defined(QS_PX4)
+#include "quadstep_px4.h"
+#define LAW(name) qs_px4_##name
+#define PARAMS_INIT QS_PX4_PARAMS_INIT
+#define POSITION_INIT QS_PX4_POSITION_PARAMS_INIT
+#define QS_MEMORY 1
+#else
+#include "quadstep_indi.h"
+#define LAW(name) qs_indi_##name
+#define PARAMS_INIT QS_INDI_PARAMS_INIT
+#define POSITION_INIT QS_INDI_POSITION_PARAMS_INIT
+#define QS_MEMORY 1
+#endif
 #else
 #include "quadstep_corrected.h"
 #define LAW(name) qs_corrected_##name
@@ -55,6 +78,10 @@ int main(int argc, char **argv) {
     long k;
     qs_real sum = QS_R(0.0);
     int bad = 0, gave = 0;
+#ifdef QS_MEMORY
+    LAW(memory) memory;
+    bad |= LAW(reset)(&law, &memory);
+#endif
     if (!saturating && strcmp(mode, "step") != 0 && strcmp(mode, "allocate") != 0) {
         fprintf(stderr, "usage: export_step step|saturating|allocate [N]\n");
         return 2;
@@ -80,7 +107,7 @@ int main(int argc, char **argv) {
 #else
             {
                 qs_allocation a;
-                bad |= qs_corrected_allocate(f, tau, &a);
+                bad |= LAW(allocate)(f, tau, &a);
                 gave += a.gave_way != 0;
                 sum += a.speeds[0] + a.speeds[1] + a.speeds[2] + a.speeds[3];
             }
@@ -108,7 +135,11 @@ int main(int argc, char **argv) {
             for (i = 0; i < 4; i++) {
                 st.rotor_speeds[i] = QS_R(495.6); /* hover speed of the paper's vehicle (rad/s) */
             }
+#ifdef QS_MEMORY
+            bad |= LAW(control)(&law, &memory, &pos, &st, QS_R(0.001) * (qs_real)k, r_d, &out);
+#else
             bad |= LAW(control)(&law, &pos, &st, r_d, &out);
+#endif
 #ifdef QS_LAG_AWARE
             gave += out.allocation.saturated;
             sum += out.allocation.targets[0] + out.allocation.targets[1] + out.allocation.targets[2]

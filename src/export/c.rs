@@ -5,6 +5,7 @@
 
 use super::ExportError;
 use super::allocator::{self, ALLOCATOR_REALS};
+use super::peers;
 use crate::control::LawKind;
 use crate::control::laws::inertia_entries;
 use crate::params::Scenario;
@@ -21,7 +22,7 @@ fn comment_safe(text: &str) -> String {
 }
 
 /// A number as a C literal that reads back to the same `f64`.
-fn lit(x: f64) -> String {
+pub(super) fn lit(x: f64) -> String {
     let s = format!("{x:?}");
     if s.contains(['.', 'e', 'E']) { s } else { format!("{s}.0") }
 }
@@ -71,10 +72,38 @@ pub fn c_files(scenario: &Scenario, law: LawKind, command: &str) -> Result<Vec<R
         .chain(std::iter::once(format!("{{ {} }}", q_psi.iter().map(|x| r(*x)).collect::<Vec<_>>().join(", "))))
         .chain([r(mass), r(g)])
         .collect();
-    let parts = if law == LawKind::LagAware {
-        lag_aware_parts(scenario, &id, &upper, &j_lits.join(", "))
+    let parts = match law {
+        LawKind::LagAware => lag_aware_parts(scenario, &id, &upper, &j_lits.join(", ")),
+        LawKind::Paper | LawKind::Corrected => {
+            torque_law_parts(law, &id, &upper, &lit(gains.k5), &lit(gains.k6), &j_lits.join(", "))
+        }
+        LawKind::Se3 | LawKind::Px4 | LawKind::Indi => peers::peer_parts(scenario, law)?,
+    };
+    let peer = LawKind::PEERS.contains(&law);
+    let provenance = if peer {
+        format!(
+            " * This law is hand-written Rust in quadstep (src/control/laws/{id}.rs), not
+ * derived in proofs/: its C (qs_{id}_* in quadstep_{id}.c) is a port of that
+ * Rust, operation for operation, which quadstep's software-in-the-loop test
+ * holds to the Rust law (equal in double). The backstepping kernels printed
+ * by proofs/ are included too; this law uses only qs_corrected_law_desired_rate
+ * (for its feed-forward, if any).
+"
+        )
     } else {
-        torque_law_parts(law, &id, &upper, &lit(gains.k5), &lit(gains.k6), &j_lits.join(", "))
+        format!(
+            " * Its arithmetic is the C that quadstep's proofs/ crate printed from the
+ * symbolic derivation (the qs_*_law_* kernels in quadstep_{id}.c), not a
+ * re-typing; only the wrapper (input checks, the sign of q_d) is written
+ * around it, as quadstep's simulator does.
+"
+        )
+    };
+    let libm = match law {
+        LawKind::Px4 => "sqrt, fabs, tan, sin, cos, asin and acos",
+        LawKind::Indi => "sqrt, fabs and tan",
+        LawKind::LagAware => "sqrt, fabs and expm1",
+        _ => "sqrt and fabs",
     };
     let header = format!(
         "/* quadstep_{id}.h: the {name} attitude law, exported by quadstep for firmware.
@@ -82,11 +111,7 @@ pub fn c_files(scenario: &Scenario, law: LawKind, command: &str) -> Result<Vec<R
  * Scenario: {origin}; configuration hash {hash}.
  *
 {law_text} *
- * Its arithmetic is the C that quadstep's proofs/ crate printed from the
- * symbolic derivation (the qs_*_law_* kernels in quadstep_{id}.c), not a
- * re-typing; only the wrapper (input checks, the sign of q_d) is written
- * around it, as quadstep's simulator does.
- *
+{provenance} *
  * Frames and units (the paper's): quaternions {{q1, q2, q3, q4}}, scalar last;
  * q_b takes reference-frame components to body-frame ones (D(q_b)) and
  * q_dot = -1/2 S(q) w. Body rates in rad/s and torques in N m, body axes (x
@@ -98,9 +123,9 @@ pub fn c_files(scenario: &Scenario, law: LawKind, command: &str) -> Result<Vec<R
  * src/control/position.rs (PositionController::law and evaluate), operation
  * for operation.
  *
- * Needs C99 and libm's sqrt and fabs (sqrtf, fabsf in float, through
- * tgmath.h) and memset, nothing else: no heap, no global state (the
- * allocator's tables are const data). qs_real is double unless QS_REAL is
+ * Needs C99 and libm's {libm} (their float
+ * forms, sqrtf and so on, in a float build) and memset, nothing else: no
+ * heap, no global state (the allocator's tables are const data). qs_real is double unless QS_REAL is
  * defined: -DQS_REAL=float for a single-precision FPU (float and double are
  * the two allowed). Do not build it with -ffast-math: the non-finite checks
  * need IEEE comparisons. For results equal to quadstep's own (bit for bit in
@@ -254,7 +279,9 @@ typedef struct {{
         name = law.name(),
         origin = origin,
         hash = scenario.config_hash(),
-        law_text = law_text(law),
+        law_text = if peer { peers::law_text(law) } else { law_text(law) },
+        provenance = provenance,
+        libm = libm,
         psi_deg = lit(pos.psi.to_degrees()),
         phi_max_deg = lit(pos.phi_max.to_degrees()),
         pos_init = pos_init.join(", "),
@@ -302,7 +329,7 @@ static int qs_unit(const qs_real q[4]) {{
 }}
 
 /* j = {{Jxx, Jyy, Jzz, Jxy, Jxz, Jyz}} finite and positive definite (its leading minors > 0). */
-static int qs_inertia(const qs_real j[6]) {{
+static inline int qs_inertia(const qs_real j[6]) {{
     qs_real m2, det;
     if (!qs_all_finite(j, 6)) {{
         return 0;
@@ -480,12 +507,12 @@ int qs_{id}_position_command(const qs_position_params *p, const qs_real r[3], co
 /// The parts of an export that depend on the law: the parameter struct and
 /// its initialiser, the law's declarations, the output of one step and the
 /// control step's declaration, and their definitions.
-struct LawParts {
-    params_block: String,
-    law_decl: String,
-    output_block: String,
-    law_source: String,
-    control_source: String,
+pub(super) struct LawParts {
+    pub(super) params_block: String,
+    pub(super) law_decl: String,
+    pub(super) output_block: String,
+    pub(super) law_source: String,
+    pub(super) control_source: String,
 }
 
 /// The parts of a law that commands a torque (paper, corrected).

@@ -1,23 +1,30 @@
 //! Export a law for firmware (issue 33): `quadstep export` writes a
 //! self-contained controller for one built-in law with the scenario's gains
-//! and nominal inertia. The law's arithmetic is not re-typed: it is the C the
-//! `proofs` crate printed from the same symbolic derivation as the Rust law
+//! and nominal inertia.
+//!
+//! For the backstepping laws (paper, corrected, lag-aware) the law's
+//! arithmetic is not re-typed: it is the C the `proofs` crate printed from
+//! the same symbolic derivation as the Rust law
 //! ([`crate::control::generated`], `quadstep_laws.h` beside it), embedded as
 //! it is; only the wrapper (input checks, the sign of `q_d`, the sum of the
-//! feed-forward terms) is written here, and it mirrors the simulator's.
+//! feed-forward terms) is written here, and it mirrors the simulator's. The
+//! peer laws (SE(3), PX4, INDI) are hand-written Rust with no derivation to
+//! print: their C is a port of that Rust, operation for operation
+//! (`peers.c`, `se3.c`, `px4.c`, `indi.c`), held to it by the
+//! software-in-the-loop test.
 //!
-//! Built so far: C99 for the laws whose kernels `proofs` derives (paper,
-//! corrected, lag-aware): the attitude law (torque out; the lag-aware law's
-//! torque rate), the position loop (eqs. 18-25, thrust and q_d out), the
-//! vehicle's allocator (the exact bounded QP: its tables computed here by
-//! the Rust solver of each precision, its per-solve algorithm `allocator.c`,
-//! a port of crates/alloc/src/exact.rs; for the lag-aware law also the rate
-//! allocator) and one whole control step over them. Not yet: the peer laws,
-//! the desired rates for the feed-forward, and no_std Rust; a law without an
-//! exporter is refused with an error that says why.
+//! Built so far: C99 for every built-in law: the attitude law (torque out;
+//! the lag-aware law's torque rate; PX4's and INDI's memory between steps in
+//! a caller-owned struct), the position loop (eqs. 18-25, thrust and q_d
+//! out), the vehicle's allocator (the exact bounded QP: its tables computed
+//! here by the Rust solver of each precision, its per-solve algorithm
+//! `allocator.c`, a port of crates/alloc/src/exact.rs; for the lag-aware law
+//! also the rate allocator) and one whole control step over them. Not yet:
+//! the desired rates for the feed-forward, and no_std Rust.
 
 mod allocator;
 mod c;
+mod peers;
 
 use thiserror::Error;
 
@@ -38,17 +45,13 @@ pub enum Language {
 /// Why an export was refused.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ExportError {
-    /// The law has no exporter yet.
-    #[error(
-        "law {law} cannot be exported yet: exportable laws are {allowed} (their kernels are derived in proofs/; {why})"
-    )]
+    /// The law has no exporter.
+    #[error("law {law} cannot be exported: exportable laws are {allowed}")]
     Law {
         /// The law asked for.
         law: &'static str,
         /// The laws that can be.
         allowed: String,
-        /// What is missing for this one.
-        why: &'static str,
     },
     /// The scenario's allocator cannot be exported.
     #[error("the allocator cannot be exported: {0}")]
@@ -56,7 +59,12 @@ pub enum ExportError {
 }
 
 /// The laws [`export`] writes.
-pub const EXPORTABLE: [LawKind; 3] = [LawKind::Paper, LawKind::Corrected, LawKind::LagAware];
+pub const EXPORTABLE: [LawKind; 6] = LawKind::ALL;
+
+/// The names of the laws [`export`] writes, comma-separated.
+fn allowed() -> String {
+    EXPORTABLE.iter().map(|l| l.name()).collect::<Vec<_>>().join(", ")
+}
 
 /// The files of `law`'s controller in `language`, with `scenario`'s gains
 /// and nominal inertia; `command` is the command line recorded in them.
@@ -67,9 +75,7 @@ pub fn export(
     command: &str,
 ) -> Result<Vec<ReportFile>, ExportError> {
     if !EXPORTABLE.contains(&law) {
-        let why = "this law's arithmetic is hand-written Rust, not derived in proofs/";
-        let allowed = EXPORTABLE.iter().map(|l| l.name()).collect::<Vec<_>>().join(", ");
-        return Err(ExportError::Law { law: law.name(), allowed, why });
+        return Err(ExportError::Law { law: law.name(), allowed: allowed() });
     }
     match language {
         Language::C => c_files(scenario, law, command),

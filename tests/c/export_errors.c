@@ -1,12 +1,15 @@
 /* Every refusal of the exported C (tests/export.rs builds this against
- * fresh exports of the paper and corrected laws): each bad input returns its
+ * fresh exports of every law, linked into one program): each bad input returns its
  * QS_ERR_* code and zeroes the output; good input returns QS_OK. */
 #include <stdio.h>
 #include <string.h>
 
 #include "quadstep_corrected.h"
+#include "quadstep_indi.h"
 #include "quadstep_lag_aware.h"
 #include "quadstep_paper.h"
+#include "quadstep_px4.h"
+#include "quadstep_se3.h"
 
 static int failures = 0;
 
@@ -272,6 +275,167 @@ int main(void) {
         check(qs_lag_aware_control(&lag, &pos, &st, r_d, &o), QS_ERR_NONFINITE, "lag-aware control NaN rotor speed");
         if (!zeroed(&o, sizeof o)) {
             printf("FAIL lag-aware control NaN rotor speed: output not zeroed\n");
+            failures++;
+        }
+    }
+
+    /* The SE(3) law: stateless, with feed-forward. */
+    {
+        const qs_se3_params se3 = QS_SE3_PARAMS_INIT;
+        qs_se3_params bad_se3 = se3;
+        qs_se3_output o;
+        qs_state st;
+        int k;
+        check(qs_se3_torque(&se3, &good, tau), QS_OK, "se3 torque");
+        if (!(tau[0] < QS_R(0.0))) {
+            printf("FAIL se3: a positive roll error (q_b = 0.1 about x) must give a negative roll torque, got %g\n",
+                (double)tau[0]);
+            failures++;
+        }
+        bad_se3.k_w = zero;
+        check(qs_se3_torque(&bad_se3, &good, tau), QS_ERR_PARAMS, "se3 k_w = 0");
+        zero3(tau, "se3 k_w = 0");
+        in = good;
+        in.q_b[3] = QS_R(0.9);
+        check(qs_se3_torque(&se3, &in, tau), QS_ERR_NOT_UNIT, "se3 q_b not unit");
+        in = good;
+        in.has_rates = 1;
+        in.w_d[0] = zero / zero;
+        check(qs_se3_torque(&se3, &in, tau), QS_ERR_NONFINITE, "se3 w_d NaN with rates");
+        in.w_d[0] = QS_R(0.5);
+        check(qs_se3_torque(&se3, &in, tau), QS_OK, "se3 with rates");
+        check(qs_se3_torque(&se3, &good, 0), QS_ERR_NULL, "se3 NULL tau");
+        memcpy(st.q_b, good.q_b, sizeof st.q_b);
+        memcpy(st.w, good.w, sizeof st.w);
+        for (k = 0; k < 3; k++) {
+            st.r[k] = st.v[k] = zero;
+        }
+        for (k = 0; k < 4; k++) {
+            st.rotor_speeds[k] = zero;
+        }
+        check(qs_se3_control(&se3, &pos, &st, r_d, &o), QS_OK, "se3 control step");
+        check(qs_se3_control(&bad_se3, &pos, &st, r_d, &o), QS_ERR_PARAMS, "se3 control bad params");
+        if (!zeroed(&o, sizeof o)) {
+            printf("FAIL se3 control bad params: output not zeroed\n");
+            failures++;
+        }
+    }
+
+    /* PX4 and INDI keep memory: a refused step leaves it as it was, and the
+     * control step is the three stages in turn to the bit, memory included. */
+    {
+        const qs_px4_params px4 = QS_PX4_PARAMS_INIT;
+        const qs_indi_params indi = QS_INDI_PARAMS_INIT;
+        const qs_real hover_om[4] = {495.6, 495.6, 495.6, 495.6};
+        qs_px4_params bad_px4 = px4;
+        qs_indi_params bad_indi = indi;
+        qs_px4_memory m, m_before, m2;
+        qs_indi_memory mi, mi_before, mi2;
+        qs_px4_output o;
+        qs_indi_output oi;
+        qs_position_output po;
+        qs_allocation a;
+        qs_state st;
+        qs_real t[3], om[4];
+        int k;
+        check(qs_px4_reset(&px4, &m), QS_OK, "px4 reset");
+        check(qs_px4_reset(0, &m2), QS_ERR_NULL, "px4 reset NULL params");
+        bad_px4.yaw_weight = QS_R(2.0);
+        check(qs_px4_reset(&bad_px4, &m2), QS_ERR_PARAMS, "px4 reset yaw weight 2");
+        check(qs_px4_torque(&bad_px4, &m, zero, &good, tau), QS_ERR_PARAMS, "px4 yaw weight 2");
+        bad_px4 = px4;
+        bad_px4.torque_unit[1] = zero;
+        check(qs_px4_torque(&bad_px4, &m, zero, &good, tau), QS_ERR_PARAMS, "px4 torque unit 0");
+        check(qs_px4_torque(&px4, &m, zero, &good, tau), QS_OK, "px4 first step");
+        check(qs_px4_torque(&px4, &m, QS_R(0.001), &good, tau), QS_OK, "px4 second step");
+        if (!(tau[0] < QS_R(0.0))) {
+            printf("FAIL px4: a positive roll error and rate must give a negative roll torque, got %g\n", (double)tau[0]);
+            failures++;
+        }
+        m_before = m;
+        in = good;
+        in.has_rates = 1;
+        check(qs_px4_torque(&px4, &m, QS_R(0.002), &in, tau), QS_ERR_NO_FEED_FORWARD, "px4 rates");
+        zero3(tau, "px4 rates");
+        check(qs_px4_torque(&px4, &m, zero / zero, &good, tau), QS_ERR_NONFINITE, "px4 t NaN");
+        in = good;
+        in.w[2] = QS_R(1.0) / zero;
+        check(qs_px4_torque(&px4, &m, QS_R(0.002), &in, tau), QS_ERR_NONFINITE, "px4 w infinite");
+        check(qs_px4_torque(&px4, 0, QS_R(0.002), &good, tau), QS_ERR_NULL, "px4 NULL memory");
+        if (memcmp(&m, &m_before, sizeof m) != 0) {
+            printf("FAIL px4: a refused step changed the memory\n");
+            failures++;
+        }
+
+        check(qs_indi_reset(&indi, &mi), QS_OK, "indi reset");
+        bad_indi.cutoff_hz = -QS_R(1.0);
+        check(qs_indi_reset(&bad_indi, &mi2), QS_ERR_PARAMS, "indi reset cutoff < 0");
+        if (!zeroed(&mi2, sizeof mi2)) {
+            printf("FAIL indi reset cutoff < 0: memory not zeroed\n");
+            failures++;
+        }
+        check(qs_indi_torque(&indi, &mi, zero, &good, hover_om, tau), QS_OK, "indi first step");
+        check(qs_indi_torque(&indi, &mi, QS_R(0.001), &good, hover_om, tau), QS_OK, "indi second step");
+        mi_before = mi;
+        memcpy(om, hover_om, sizeof om);
+        om[3] = zero / zero;
+        check(qs_indi_torque(&indi, &mi, QS_R(0.002), &good, om, tau), QS_ERR_NONFINITE, "indi rotor speed NaN");
+        zero3(tau, "indi rotor speed NaN");
+        check(qs_indi_torque(&indi, &mi, QS_R(0.002), &good, 0, tau), QS_ERR_NULL, "indi NULL rotor speeds");
+        in = good;
+        in.q_d[3] = QS_R(0.5);
+        check(qs_indi_torque(&indi, &mi, QS_R(0.002), &in, hover_om, tau), QS_ERR_NOT_UNIT, "indi q_d not unit");
+        if (memcmp(&mi, &mi_before, sizeof mi) != 0) {
+            printf("FAIL indi: a refused step changed the memory\n");
+            failures++;
+        }
+
+        memcpy(st.q_b, good.q_b, sizeof st.q_b);
+        memcpy(st.w, good.w, sizeof st.w);
+        memcpy(st.rotor_speeds, hover_om, sizeof st.rotor_speeds);
+        for (k = 0; k < 3; k++) {
+            st.r[k] = QS_R(0.3) * (qs_real)k;
+            st.v[k] = QS_R(-0.2) * (qs_real)k;
+        }
+        memset(&po, 0, sizeof po);
+        memset(&a, 0, sizeof a);
+        /* The same two steps through the stages (m2) and through the control step (m). */
+        check(qs_px4_reset(&px4, &m), QS_OK, "px4 reset for control");
+        check(qs_px4_reset(&px4, &m2), QS_OK, "px4 reset for stages");
+        for (k = 0; k < 2; k++) {
+            const qs_real tk = QS_R(0.001) * (qs_real)k;
+            check(qs_px4_control(&px4, &m, &pos, &st, tk, r_d, &o), QS_OK, "px4 control step");
+            check(qs_corrected_position_command(&pos, st.r, st.v, r_d, &po), QS_OK, "px4 stage 1");
+            in = good;
+            memcpy(in.q_d, po.q_d, sizeof in.q_d);
+            check(qs_px4_torque(&px4, &m2, tk, &in, t), QS_OK, "px4 stage 2");
+            check(qs_px4_allocate(po.f, t, &a), QS_OK, "px4 stage 3");
+            if (memcmp(&o.position, &po, sizeof po) != 0 || memcmp(o.tau, t, sizeof t) != 0
+                || memcmp(&o.allocation, &a, sizeof a) != 0 || memcmp(&m, &m2, sizeof m) != 0) {
+                printf("FAIL px4 control step %d: not the three stages' results\n", k);
+                failures++;
+            }
+        }
+        check(qs_indi_reset(&indi, &mi), QS_OK, "indi reset for control");
+        check(qs_indi_reset(&indi, &mi2), QS_OK, "indi reset for stages");
+        for (k = 0; k < 2; k++) {
+            const qs_real tk = QS_R(0.001) * (qs_real)k;
+            check(qs_indi_control(&indi, &mi, &pos, &st, tk, r_d, &oi), QS_OK, "indi control step");
+            check(qs_corrected_position_command(&pos, st.r, st.v, r_d, &po), QS_OK, "indi stage 1");
+            in = good;
+            memcpy(in.q_d, po.q_d, sizeof in.q_d);
+            check(qs_indi_torque(&indi, &mi2, tk, &in, st.rotor_speeds, t), QS_OK, "indi stage 2");
+            check(qs_indi_allocate(po.f, t, &a), QS_OK, "indi stage 3");
+            if (memcmp(&oi.position, &po, sizeof po) != 0 || memcmp(oi.tau, t, sizeof t) != 0
+                || memcmp(&oi.allocation, &a, sizeof a) != 0 || memcmp(&mi, &mi2, sizeof mi) != 0) {
+                printf("FAIL indi control step %d: not the three stages' results\n", k);
+                failures++;
+            }
+        }
+        st.w[0] = zero / zero;
+        check(qs_indi_control(&indi, &mi, &pos, &st, QS_R(0.002), r_d, &oi), QS_ERR_NONFINITE, "indi control w NaN");
+        if (!zeroed(&oi, sizeof oi) || memcmp(&mi, &mi2, sizeof mi) != 0) {
+            printf("FAIL indi control w NaN: output not zeroed or memory changed\n");
             failures++;
         }
     }

@@ -19,7 +19,9 @@
  *
  * With QS_LAG_AWARE (the lag-aware law's export) `sil attitude` speaks the
  * torque-rate law (see attitude below), and `sil allocate-rate` the rate
- * allocator. */
+ * allocator; with QS_STATEFUL (PX4, INDI: QS_INDI too) a law with memory
+ * that flies its own parameters; QS_GAIN_A and QS_GAIN_B name the two gains
+ * of a law whose fields are not k5, k6 (SE(3): k_r, k_w). */
 #include <stdio.h>
 #include <string.h>
 
@@ -126,17 +128,65 @@ static int allocate_rate(void) {
         fflush(stdout);
     }
 }
+#elif defined(QS_STATEFUL)
+/* A law with memory between steps (PX4, INDI): it flies its own PARAMS_INIT
+ * (prints 0, reads nothing); per step it reads t and the attitude input and
+ * rotor_speeds[4], and answers status tau[3]. */
+static int attitude(void) {
+    const CAT(QS_LAW, _params) p = QS_PARAMS_INIT;
+    CAT(QS_LAW, _memory) m;
+    int ok = 1;
+    if (CAT(QS_LAW, _reset)(&p, &m) != QS_OK) {
+        return 3;
+    }
+    printf("0\n");
+    fflush(stdout);
+    for (;;) {
+        qs_attitude_input in;
+        qs_real t, om[4], tau[3];
+        int status;
+        t = (qs_real)rd(&ok);
+        if (!ok) {
+            return 0;
+        }
+        in.has_rates = (int)rd(&ok);
+        get(in.q_b, 4, &ok);
+        get(in.w, 3, &ok);
+        get(in.q_d, 4, &ok);
+        get(in.w_d, 3, &ok);
+        get(in.w_d_dot, 3, &ok);
+        get(om, 4, &ok);
+        if (!ok) {
+            return 2;
+        }
+#ifdef QS_INDI
+        status = qs_indi_torque(&p, &m, t, &in, om, tau);
 #else
+        (void)om;
+        status = CAT(QS_LAW, _torque)(&p, &m, t, &in, tau);
+#endif
+        printf("%d", status);
+        put(tau, 3);
+        printf("\n");
+        fflush(stdout);
+    }
+}
+#else
+/* The two gains' names (k5, k6; the SE(3) law's k_r, k_w). */
+#ifndef QS_GAIN_A
+#define QS_GAIN_A k5
+#define QS_GAIN_B k6
+#endif
 static int attitude(void) {
     CAT(QS_LAW, _params) init = QS_PARAMS_INIT;
     CAT(QS_LAW, _params) p;
     int ok = 1;
-    printf("%.17g %.17g", (double)init.k5, (double)init.k6);
+    printf("%.17g %.17g", (double)init.QS_GAIN_A, (double)init.QS_GAIN_B);
     put(init.j, 6);
     printf("\n");
     fflush(stdout);
-    p.k5 = (qs_real)rd(&ok);
-    p.k6 = (qs_real)rd(&ok);
+    p.QS_GAIN_A = (qs_real)rd(&ok);
+    p.QS_GAIN_B = (qs_real)rd(&ok);
     get(p.j, 6, &ok);
     if (!ok) {
         return 2;

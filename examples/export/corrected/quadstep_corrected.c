@@ -530,7 +530,7 @@ static int qs_unit(const qs_real q[4]) {
 }
 
 /* j = {Jxx, Jyy, Jzz, Jxy, Jxz, Jyz} finite and positive definite (its leading minors > 0). */
-static int qs_inertia(const qs_real j[6]) {
+static inline int qs_inertia(const qs_real j[6]) {
     qs_real m2, det;
     if (!qs_all_finite(j, 6)) {
         return 0;

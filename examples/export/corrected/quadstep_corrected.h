@@ -24,9 +24,9 @@
  * src/control/position.rs (PositionController::law and evaluate), operation
  * for operation.
  *
- * Needs C99 and libm's sqrt and fabs (sqrtf, fabsf in float, through
- * tgmath.h) and memset, nothing else: no heap, no global state (the
- * allocator's tables are const data). qs_real is double unless QS_REAL is
+ * Needs C99 and libm's sqrt and fabs (their float
+ * forms, sqrtf and so on, in a float build) and memset, nothing else: no
+ * heap, no global state (the allocator's tables are const data). qs_real is double unless QS_REAL is
  * defined: -DQS_REAL=float for a single-precision FPU (float and double are
  * the two allowed). Do not build it with -ffast-math: the non-finite checks
  * need IEEE comparisons. For results equal to quadstep's own (bit for bit in

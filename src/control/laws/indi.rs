@@ -85,6 +85,11 @@ impl IndiLaw {
         self
     }
 
+    /// The filter's cutoff (Hz; 0: no filter), the same for both measurements.
+    pub fn cutoff_hz(&self) -> f64 {
+        self.w_dot_filter.cutoff_hz
+    }
+
     /// The filter's cutoff (Hz; 0: no filter).
     pub fn with_cutoff(mut self, cutoff_hz: f64) -> Self {
         self.w_dot_filter = Butterworth2::at_rest(cutoff_hz);

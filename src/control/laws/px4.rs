@@ -160,6 +160,11 @@ impl Px4Law {
         self
     }
 
+    /// The cutoffs (Hz) of the gyro's filter and of the angular acceleration's.
+    pub fn filter_cutoffs_hz(&self) -> (f64, f64) {
+        (self.gyro.cutoff_hz, self.dgyro.cutoff_hz)
+    }
+
     /// The rate setpoint of `AttitudeControl::update` (rad/s, body) for attitude `q` and setpoint `qd`.
     pub fn rate_setpoint(&self, q: &Quat, qd: &Quat) -> Vector3<f64> {
         let (e_z, e_z_d) = (z_axis(q), z_axis(qd));
