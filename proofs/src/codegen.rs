@@ -175,6 +175,13 @@ fn rust(e: &Expr) -> String {
     print(e, |l| l.to_string())
 }
 
+/// Rust generic over `T: Real` (quadstep-alloc's scalar trait, `f32` or
+/// `f64`): each literal is `T::of(..)`, the same tree and parentheses as
+/// [`rust`], so `T = f64` evaluates the same operations in the same order.
+fn rust_generic(e: &Expr) -> String {
+    print(e, |l| format!("T::of({l})"))
+}
+
 /// C99 on `qs_real` (the emitted header's `float` or `double`): each
 /// literal cast by `QS_R` so a `float` build stays in `float`. Compiled
 /// without floating-point contraction (`-ffp-contract=off`, ISO C's
@@ -264,6 +271,30 @@ impl Function {
         for stage in &self.stages {
             for (name, atom) in stage {
                 let _ = writeln!(s, "    let {name} = {};", to_rust(&atom.expand()));
+            }
+        }
+        let _ = writeln!(s, "    {}", self.ret_expr);
+        let _ = writeln!(s, "}}");
+        s
+    }
+
+    /// Rust source of the function generic over `T: Real` (the exported
+    /// no_std crate's kernels): `f64` in the parameter and return types is `T`.
+    pub fn emit_generic(&self) -> String {
+        let mut s = String::new();
+        for d in &self.doc {
+            let _ = writeln!(s, "/// {d}");
+        }
+        let params: Vec<String> = self.params.iter().map(|p| p.replace("f64", "T")).collect();
+        let _ = writeln!(s, "#[inline]");
+        let _ =
+            writeln!(s, "pub fn {}<T: Real>({}) -> {} {{", self.name, params.join(", "), self.ret.replace("f64", "T"));
+        for p in &self.prelude {
+            let _ = writeln!(s, "    {p}");
+        }
+        for stage in &self.stages {
+            for (name, atom) in stage {
+                let _ = writeln!(s, "    let {name} = {};", rust_generic(&parsed(&atom.expand())));
             }
         }
         let _ = writeln!(s, "    {}", self.ret_expr);

@@ -467,20 +467,41 @@ fn tau_b_dot_ff(c: &Ctx) -> Function {
     f
 }
 
+/// Head of the generic module (after [`HEADER`]).
+const GENERIC_DOC: &str = "//! The same kernels generic over the scalar type `T: Real` (quadstep-alloc's:
+//! `f32` for firmware, `f64`), for the no_std Rust crate `quadstep export --lang
+//! rust` writes. Each function is the one of the same name in `paper_law`,
+//! `corrected_law` or `lag_aware_law`, printed from the same expression tree
+//! with each literal as `T::of(..)`: with `T = f64` it evaluates the same
+//! operations in the same order.
+
+use quadstep_alloc::Real;
+";
+
 /// The generated files: (path relative to the workspace root, contents).
 pub fn files() -> Vec<(&'static str, String)> {
     let c = Ctx::new();
     let mut c_header = String::from(C_HEADER);
+    let mut generic = String::from(HEADER);
+    generic.push_str(GENERIC_DOC);
     let mut module = |title: &str, name: &str, fns: Vec<Function>| {
         let mut s = String::from(HEADER);
         s.push_str(&format!("//! {title}\n\n"));
         c_header.push_str(&format!("/* ---- {name}: {title} ---- */\n\n"));
+        generic.push_str(&format!("\n/// {title}\npub mod {name} {{\n    use super::Real;\n\n"));
         for f in fns {
             s.push_str(&f.emit());
             s.push('\n');
             c_header.push_str(&f.emit_c(&format!("qs_{name}")));
             c_header.push('\n');
+            for line in f.emit_generic().lines() {
+                generic.push_str(if line.is_empty() { "" } else { "    " });
+                generic.push_str(line);
+                generic.push('\n');
+            }
+            generic.push('\n');
         }
+        generic = generic.trim_end().to_string() + "\n}\n";
         s.trim_end().to_string() + "\n"
     };
     let paper = module(
@@ -501,7 +522,7 @@ pub fn files() -> Vec<(&'static str, String)> {
     c_header.push_str("#endif /* QUADSTEP_LAWS_H */\n");
     let mut m = String::from(HEADER);
     m.push_str(
-        "//! Code emitted by the `proofs` crate from the symbolic derivation of section 4.2\n//! (see reports/derivation.md). Plain Rust on `[f64; N]` arrays: `qb`, `qd` are\n//! quaternions `[q1 q2 q3 q4]` (scalar last), `w` the body rate (rad/s), `j` the\n//! inertia entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]` (kg m^2).\n\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod corrected_law;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod lag_aware_law;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod paper_law;\n",
+        "//! Code emitted by the `proofs` crate from the symbolic derivation of section 4.2\n//! (see reports/derivation.md). Plain Rust on `[f64; N]` arrays: `qb`, `qd` are\n//! quaternions `[q1 q2 q3 q4]` (scalar last), `w` the body rate (rad/s), `j` the\n//! inertia entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]` (kg m^2).\n\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod corrected_law;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod generic;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod lag_aware_law;\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]\npub mod paper_law;\n",
     );
     vec![
         ("src/control/laws/generated/mod.rs", m),
@@ -509,5 +530,6 @@ pub fn files() -> Vec<(&'static str, String)> {
         ("src/control/laws/generated/corrected_law.rs", corrected),
         ("src/control/laws/generated/lag_aware_law.rs", lag_aware),
         ("src/control/laws/generated/quadstep_laws.h", c_header),
+        ("src/control/laws/generated/generic.rs", generic),
     ]
 }

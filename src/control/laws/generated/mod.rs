@@ -10,6 +10,9 @@
 pub mod corrected_law;
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]
+pub mod generic;
+#[rustfmt::skip]
+#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]
 pub mod lag_aware_law;
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs)]
