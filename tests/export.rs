@@ -492,6 +492,10 @@ fn export_refuses_bad_input_before_writing() {
         assert!(d.join(format!("quadstep_{}.c", law.name())).exists());
     }
     let out = base.join("none");
+    // --lang rust writes the backstepping laws it has; the others are refused by name.
+    let (ok, err) = run(&["--law", "px4", "--lang", "rust", "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("px4 cannot be exported as rust") && err.contains("paper, corrected"), "{err}");
+    assert!(!out.exists());
     // An unknown law or language: clap names the allowed values.
     let (ok, err) = run(&["--law", "pid", "--lang", "c", "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("possible values"), "{err}");
@@ -961,6 +965,106 @@ fn the_exported_peer_laws_fly_as_the_rust_laws() {
     std::thread::scope(|s| {
         for law in LawKind::PEERS {
             s.spawn(move || fly_law(law));
+        }
+    });
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Export `law` of `sc` as a no_std Rust crate into `dir/crate`, build it for
+/// the bare-metal Cortex-M4F target (no std, no heap), and build its SIL
+/// harness (tests/rust_export/sil.rs) for the host: `(sil64, sil32)`.
+fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
+    const TARGET: &str = "thumbv7em-none-eabihf";
+    let krate = dir.join("crate");
+    for f in export(sc, law, Language::Rust, "test").unwrap() {
+        let p = krate.join(&f.name);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, &f.bytes).unwrap();
+    }
+    let sil = dir.join("sil");
+    std::fs::create_dir_all(sil.join("src")).unwrap();
+    std::fs::write(
+        sil.join("Cargo.toml"),
+        format!(
+            "[package]\nname = \"quadstep-export-sil\"\nversion = \"0.1.0\"\nedition = \"2024\"\npublish = false\n\n[dependencies]\ncontroller = {{ package = \"quadstep-{}\", path = \"../crate\" }}\n\n[[bin]]\nname = \"sil64\"\npath = \"src/sil64.rs\"\n\n[[bin]]\nname = \"sil32\"\npath = \"src/sil32.rs\"\n\n[workspace]\n",
+            law.name()
+        ),
+    )
+    .unwrap();
+    std::fs::copy(root().join("tests/rust_export/sil.rs"), sil.join("src/sil.rs")).unwrap();
+    for (bin, t) in [("sil64", "f64"), ("sil32", "f32")] {
+        std::fs::write(
+            sil.join(format!("src/{bin}.rs")),
+            format!("mod sil;\n\nfn main() -> std::process::ExitCode {{\n    sil::run::<{t}>()\n}}\n"),
+        )
+        .unwrap();
+    }
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    // The bare-metal build shares the no_std test's target directory (its nalgebra is the same).
+    let installed = Command::new("rustup").args(["target", "list", "--installed"]).output();
+    if !installed.is_ok_and(|o| String::from_utf8_lossy(&o.stdout).lines().any(|l| l == TARGET)) {
+        let add = Command::new("rustup").args(["target", "add", TARGET]).output().expect("rustup runs");
+        assert!(add.status.success(), "rustup target add {TARGET}: {}", String::from_utf8_lossy(&add.stderr));
+    }
+    let target_dir = root().join("target/no-std");
+    let thumb = Command::new(&cargo)
+        .args(["build", "--release", "--lib", "--target", TARGET, "--manifest-path"])
+        .arg(krate.join("Cargo.toml"))
+        .arg("--target-dir")
+        .arg(&target_dir)
+        .output()
+        .unwrap();
+    assert!(thumb.status.success(), "the Rust export for {TARGET}:\n{}", String::from_utf8_lossy(&thumb.stderr));
+    let stderr = String::from_utf8_lossy(&thumb.stderr);
+    assert!(!stderr.contains("warning"), "the Rust export builds with warnings:\n{stderr}");
+    let host = Command::new(&cargo)
+        .args(["build", "--release", "--manifest-path"])
+        .arg(sil.join("Cargo.toml"))
+        .arg("--target-dir")
+        .arg(&target_dir)
+        .output()
+        .unwrap();
+    assert!(host.status.success(), "the Rust export's SIL harness:\n{}", String::from_utf8_lossy(&host.stderr));
+    (target_dir.join("release/sil64"), target_dir.join("release/sil32"))
+}
+
+/// The no_std Rust export (`--lang rust`) builds for thumbv7em-none-eabihf
+/// and, built for the host, flies as the Rust law: the whole exported stack
+/// (position loop, law and quadstep-alloc's solver) equal to the workbench's
+/// in f64, and within 0.1 deg of peak Phi in f32, reaching P5, on the
+/// paper's mission at every speed (min-snap with feed-forward: law and
+/// allocator).
+#[test]
+fn the_exported_rust_crate_flies_as_the_rust_law() {
+    let dir = tmp("rust-export");
+    let paper = corrected();
+    let (sil64, sil32) = rust_harness(&paper, LawKind::Corrected, &dir);
+    assert_eq!(Harness::start(&sil64, "attitude", &law_params(&paper)).init, law_params(&paper), "LawParams");
+    assert_eq!(
+        Harness::start(&sil64, "position", &position_params(&paper)).init,
+        position_params(&paper),
+        "PositionParams"
+    );
+    let radius = paper.mission().arrival_radius;
+    let cases: Vec<_> = cases().into_iter().take(4).collect();
+    std::thread::scope(|s| {
+        for (what, sc, speed, seed) in &cases {
+            let (sil64, sil32) = (&sil64, &sil32);
+            s.spawn(move || {
+                let flown = if sc.attitude().feed_forward { Flown::LawAndAllocator } else { Flown::Stack };
+                let (rust, _) = fly(sc, *speed, *seed, sil64, Flown::Rust);
+                let (r64, _) = fly(sc, *speed, *seed, sil64, flown);
+                let d = max_difference(&rust, &r64);
+                assert!(d <= 1e-9, "{what}: the f64 Rust export differs from the workbench by {d:e}");
+                let (r32, end) = fly(sc, *speed, *seed, sil32, flown);
+                let (p, p32) = (peak_phi_deg(&rust), peak_phi_deg(&r32));
+                assert!((p - p32).abs() <= 0.1, "{what}: f32 peak Phi {p32:.3} deg against {p:.3}");
+                assert!(end <= radius, "{what}: the f32 export ends {end:.3} m from P5 (radius {radius} m)");
+                eprintln!(
+                    "rust export, {what}: f64 max difference {d:.1e}; f32 max difference {:.1e}, peak Phi {p32:.6} deg against {p:.6}, ends {end:.4} m from P5",
+                    max_difference(&rust, &r32)
+                );
+            });
         }
     });
     std::fs::remove_dir_all(&dir).ok();

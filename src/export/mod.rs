@@ -20,11 +20,13 @@
 //! here by the Rust solver of each precision, its per-solve algorithm
 //! `allocator.c`, a port of crates/alloc/src/exact.rs; for the lag-aware law
 //! also the rate allocator) and one whole control step over them. Not yet:
-//! the desired rates for the feed-forward, and no_std Rust.
+//! the desired rates for the feed-forward; in no_std Rust (`rust.rs`), the
+//! paper and corrected laws so far.
 
 mod allocator;
 mod c;
 mod peers;
+mod rust;
 
 use thiserror::Error;
 
@@ -33,6 +35,7 @@ use crate::params::Scenario;
 use crate::report::ReportFile;
 
 pub use c::c_files;
+pub use rust::{RUST_EXPORTABLE, rust_files};
 
 /// The language of an export.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,6 +43,18 @@ pub use c::c_files;
 pub enum Language {
     /// C99: one header and one source file, `float` or `double` by `QS_REAL`.
     C,
+    /// A no_std Rust crate generic over `f32`/`f64`, with quadstep-alloc vendored.
+    Rust,
+}
+
+impl Language {
+    /// The name `--lang` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Language::C => "c",
+            Language::Rust => "rust",
+        }
+    }
 }
 
 /// Why an export was refused.
@@ -51,6 +66,18 @@ pub enum ExportError {
         /// The law asked for.
         law: &'static str,
         /// The laws that can be.
+        allowed: String,
+    },
+    /// The law has no exporter in this language yet.
+    #[error(
+        "law {law} cannot be exported as {language} yet: --lang {language} writes {allowed} (--lang c writes every law)"
+    )]
+    Language {
+        /// The law asked for.
+        law: &'static str,
+        /// The language asked for.
+        language: &'static str,
+        /// The laws it writes.
         allowed: String,
     },
     /// The scenario's allocator cannot be exported.
@@ -79,5 +106,6 @@ pub fn export(
     }
     match language {
         Language::C => c_files(scenario, law, command),
+        Language::Rust => rust_files(scenario, law, command),
     }
 }

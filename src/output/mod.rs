@@ -171,6 +171,12 @@ impl Lock {
 fn write_all<'a>(dir: &Path, files: impl IntoIterator<Item = &'a ReportFile>) -> Result<(), OutputError> {
     for f in files {
         let path = dir.join(&f.name);
+        // A name may hold a subdirectory (an exported crate's src/lib.rs), made here inside `dir`.
+        if let Some(parent) = path.parent()
+            && parent != dir
+        {
+            fs::create_dir_all(parent).map_err(io_err("cannot create", parent))?;
+        }
         let mut file = File::create(&path).map_err(io_err("cannot create", &path))?;
         file.write_all(&f.bytes).map_err(io_err("cannot write", &path))?;
         file.sync_all().map_err(io_err("cannot write", &path))?;
@@ -229,6 +235,11 @@ impl NewDir {
             claimed = true;
             for f in files {
                 let (from, to) = (staging.join(&f.name), self.out.join(&f.name));
+                if let Some(parent) = to.parent()
+                    && parent != self.out
+                {
+                    fs::create_dir_all(parent).map_err(io_err("cannot create", parent))?;
+                }
                 fs::rename(&from, &to).map_err(io_err("cannot move into place", &to))?;
             }
             Ok(())

@@ -229,7 +229,7 @@ fn run(cli: Cli) -> Result<()> {
             // The command recorded in the files names what they depend on
             // (the law and the scenario), not where they were written.
             let config_arg = config.config.as_ref().map(|c| format!(" --config {}", c.display())).unwrap_or_default();
-            let command = format!("quadstep export --law {}{config_arg} --lang c", law.name());
+            let command = format!("quadstep export --law {}{config_arg} --lang {}", law.name(), lang.name());
             let files = quadstep::export::export(&sc, law, lang, &command)?;
             let dir = quadstep::output::NewDir::prepare(&out, &config.inputs())?;
             let path = dir.path().to_path_buf();
