@@ -421,6 +421,31 @@ fn the_exported_c_law_flies_as_the_rust_law() {
         position_params(&paper),
         "POSITION_PARAMS_INIT"
     );
+    // Found by hostile testing: at a 180 deg error the sign of q_d decides the
+    // torque, and the export chooses it as the simulator does (nalgebra sums
+    // q_d . q_b as (0 + 2) + (1 + 3): -1e-18 here, where a sum in order gives +0).
+    {
+        let (q_b, q_d) = (Quat::new(0.6, 1e-9, 0.8, 0.0), Quat::new(0.8, -1e-9, -0.6, 0.0));
+        let g = paper.attitude().gains();
+        let mut law = quadstep::control::laws::CorrectedLaw::new(g.k5, g.k6, &paper.vehicle().inertia);
+        let input = AttitudeInput {
+            t: 0.0,
+            q_b,
+            w: Vector3::zeros(),
+            q_d: quadstep::control::choose_sign(&q_d, &q_b),
+            thrust: 0.0,
+            rotor_speeds: RotorVector::zeros(),
+            rates: None,
+        };
+        let rust = law.torque(&input);
+        let flipped = law.torque(&AttitudeInput { q_d: -input.q_d, ..input });
+        assert!((rust - flipped).norm() > 1.0, "the case turns on the sign: {rust} against {flipped}");
+        let mut c = Harness::start(&double, "attitude", &law_params(&paper));
+        let mut v = vec![0.0];
+        v.extend(q_b.iter().chain(&[0.0; 3]).chain(q_d.iter()).chain(&[0.0; 6]));
+        let a = c.ask(&v);
+        assert_eq!(&a[1..4], rust.as_slice(), "the torque at a 180 deg error, q_d's sign chosen as the simulator does");
+    }
     let radius = paper.mission().arrival_radius;
     for (what, sc, speed, seed) in cases() {
         let (rust, _) = fly(&sc, speed, seed, &double, Flown::Rust);

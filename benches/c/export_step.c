@@ -136,7 +136,7 @@ int main(int argc, char **argv) {
                 st.rotor_speeds[i] = QS_R(495.6); /* hover speed of the paper's vehicle (rad/s) */
             }
 #ifdef QS_MEMORY
-            bad |= LAW(control)(&law, &memory, &pos, &st, QS_R(0.001) * (qs_real)k, r_d, &out);
+            bad |= LAW(control)(&law, &memory, &pos, &st, QS_R(0.001), r_d, &out);
 #else
             bad |= LAW(control)(&law, &pos, &st, r_d, &out);
 #endif

@@ -81,13 +81,17 @@ pub fn c_files(scenario: &Scenario, law: LawKind, command: &str) -> Result<Vec<R
     };
     let peer = LawKind::PEERS.contains(&law);
     let provenance = if peer {
+        let kernels = if law == LawKind::Se3 {
+            "this law uses only qs_corrected_law_desired_rate\n * (for its feed-forward)"
+        } else {
+            "this law uses none of\n * them"
+        };
         format!(
             " * This law is hand-written Rust in quadstep (src/control/laws/{id}.rs), not
  * derived in proofs/: its C (qs_{id}_* in quadstep_{id}.c) is a port of that
  * Rust, operation for operation, which quadstep's software-in-the-loop test
  * holds to the Rust law (equal in double). The backstepping kernels printed
- * by proofs/ are included too; this law uses only qs_corrected_law_desired_rate
- * (for its feed-forward, if any).
+ * by proofs/ are included too; {kernels}.
 "
         )
     } else {
@@ -191,6 +195,8 @@ typedef QS_REAL qs_real;
 #define QS_ERR_NOT_UNIT 4        /* |q_b|^2 or |q_d|^2 is outside [0.998, 1.002] */
 #define QS_ERR_NO_FEED_FORWARD 5 /* has_rates is set for a law without feed-forward */
 #define QS_ERR_RANGE 6           /* the result is not finite: inputs beyond any vehicle's range */
+#define QS_ERR_DT 7              /* dt is not > 0 at a step after the first (laws with memory) */
+#define QS_ERR_MEMORY 8          /* the memory was not made by the law's reset */
 #endif
 
 /* What an attitude law reads at one control step. */
@@ -266,7 +272,7 @@ typedef struct {{
     qs_real w[3];   /* body rate (rad/s, body axes) */
     qs_real r[3];   /* position (m, inertial, z up) */
     qs_real v[3];   /* velocity (m/s, inertial) */
-    qs_real rotor_speeds[4]; /* measured rotor speeds (rad/s): read by the lag-aware law only */
+    qs_real rotor_speeds[4]; /* measured rotor speeds (rad/s): read by the lag-aware and INDI laws only */
 }} qs_state;
 #endif
 
@@ -611,8 +617,9 @@ int qs_{id}_control(const qs_{id}_params *law, const qs_position_params *positio
         return QS_ERR_NOT_UNIT;
     }}
     /* The sign of q_d with q_d . q_b >= 0, as quadstep's simulator chooses it (choose_sign). */
-    dot = input->q_d[0] * input->q_b[0] + input->q_d[1] * input->q_b[1] + input->q_d[2] * input->q_b[2]
-        + input->q_d[3] * input->q_b[3];
+    /* q_d . q_b summed as nalgebra sums a 4-vector's dot product, (0 + 2) + (1 + 3). */
+    dot = (input->q_d[0] * input->q_b[0] + input->q_d[2] * input->q_b[2])
+        + (input->q_d[1] * input->q_b[1] + input->q_d[3] * input->q_b[3]);
     for (i = 0; i < 4; i++) {{
         qd[i] = dot < QS_R(0.0) ? -input->q_d[i] : input->q_d[i];
     }}
@@ -764,8 +771,9 @@ int qs_{id}_control(const qs_{id}_params *law, const qs_position_params *positio
     if (!qs_unit(input->q_b) || !qs_unit(input->q_d)) {{
         return QS_ERR_NOT_UNIT;
     }}
-    dot = input->q_d[0] * input->q_b[0] + input->q_d[1] * input->q_b[1] + input->q_d[2] * input->q_b[2]
-        + input->q_d[3] * input->q_b[3];
+    /* q_d . q_b summed as nalgebra sums a 4-vector's dot product, (0 + 2) + (1 + 3). */
+    dot = (input->q_d[0] * input->q_b[0] + input->q_d[2] * input->q_b[2])
+        + (input->q_d[1] * input->q_b[1] + input->q_d[3] * input->q_b[3]);
     for (i = 0; i < 4; i++) {{
         qd[i] = dot < QS_R(0.0) ? -input->q_d[i] : input->q_d[i];
         om2[i] = rotor_speeds[i] * rotor_speeds[i];

@@ -19,13 +19,14 @@ int qs_indi_reset(const qs_indi_params *params, qs_indi_memory *memory) {
     /* IndiLaw::new: the angular acceleration's filter starts at rest, the torque's at its first sample. */
     qs_peer_filter_init(&memory->w_dot_filter, params->cutoff_hz, 1);
     qs_peer_filter_init(&memory->tau_filter, params->cutoff_hz, 0);
+    memory->ready = 1;
     return QS_OK;
 }
 
-int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real t, const qs_attitude_input *input,
+int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real dt, const qs_attitude_input *input,
     const qs_real rotor_speeds[4], qs_real tau[3]) {
     qs_indi_memory next;
-    qs_real qd[4], conj[4], q_e[4], raw_dot[3], om2[4], produced[4], tau_r[3], jm[3][3], out[3], dt;
+    qs_real qd[4], conj[4], q_e[4], raw_dot[3], om2[4], produced[4], tau_r[3], jm[3][3], out[3], period;
     int i, first;
     if (tau == 0) {
         return QS_ERR_NULL;
@@ -37,9 +38,15 @@ int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real
     if (!qs_indi_params_ok(params)) {
         return QS_ERR_PARAMS;
     }
-    if (!qs_finite(t) || !qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3)
+    if (!memory->ready) {
+        return QS_ERR_MEMORY;
+    }
+    if (!qs_finite(dt) || !qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3)
         || !qs_all_finite(input->q_d, 4) || !qs_all_finite(rotor_speeds, 4)) {
         return QS_ERR_NONFINITE;
+    }
+    if (memory->has_last && !(dt > QS_R(0.0))) {
+        return QS_ERR_DT;
     }
     if (input->has_rates) {
         return QS_ERR_NO_FEED_FORWARD;
@@ -51,10 +58,9 @@ int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real
     qs_peer_inertia_matrix(params->j, jm);
     /* IndiLaw::torque, on a copy of the memory that is kept only if the step succeeds. */
     next = *memory;
-    dt = qs_peer_rate_of_change(next.has_last, next.last_t, next.last_w, t, input->w, raw_dot);
+    period = qs_peer_rate_of_change(next.has_last, next.last_w, dt, input->w, raw_dot);
     first = !next.has_last;
     next.has_last = 1;
-    next.last_t = t;
     for (i = 0; i < 3; i++) {
         next.last_w[i] = input->w[i];
     }
@@ -66,8 +72,8 @@ int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real
     for (i = 0; i < 3; i++) {
         tau_r[i] = produced[i + 1];
     }
-    qs_peer_filter_set_dt(&next.w_dot_filter, dt);
-    qs_peer_filter_set_dt(&next.tau_filter, dt);
+    qs_peer_filter_set_dt(&next.w_dot_filter, period);
+    qs_peer_filter_set_dt(&next.tau_filter, period);
     /* The virtual control nu = k_att eq - k_rate w, eq = 2 Im(canonical(q_b^-1 q_d)). */
     qs_peer_conjugate(input->q_b, conj);
     qs_peer_product(conj, qd, q_e);

@@ -4,8 +4,9 @@
  * build gives the Rust law's numbers. static inline: a law uses some of them. */
 
 /* tan, sin, cos, asin, acos of qs_real: named per precision rather than
- * through tgmath.h, whose trigonometric macros need the complex functions
- * (ctanl, ...) that newlib, the usual microcontroller libc, does not have. */
+ * through tgmath.h (which the file uses for sqrt and fabs), whose
+ * trigonometric macros need the complex functions (ctanl, ...) that newlib,
+ * the usual microcontroller libc, does not have. */
 #if QS_REAL_IS_FLOAT
 #define QS_TAN tanf
 #define QS_SIN sinf
@@ -114,24 +115,27 @@ static inline void qs_peer_canonical(qs_real q[4]) {
     }
 }
 
-/* The sign of q_d with q_d . q_b >= 0, as quadstep's simulator chooses it (choose_sign). */
+/* The sign of q_d with q_d . q_b >= 0, as quadstep's simulator chooses it
+ * (choose_sign: nalgebra sums a 4-vector's dot product (0 + 2) + (1 + 3)). */
 static inline void qs_peer_choose_sign(const qs_real q_d[4], const qs_real q_b[4], qs_real out[4]) {
-    const qs_real dot = q_d[0] * q_b[0] + q_d[1] * q_b[1] + q_d[2] * q_b[2] + q_d[3] * q_b[3];
+    const qs_real dot = (q_d[0] * q_b[0] + q_d[2] * q_b[2]) + (q_d[1] * q_b[1] + q_d[3] * q_b[3]);
     int i;
     for (i = 0; i < 4; i++) {
         out[i] = dot < QS_R(0.0) ? -q_d[i] : q_d[i];
     }
 }
 
-/* The rate of change of the measured rate over dt = t - last t (Px4Law::torque,
- * IndiLaw::torque): (w - w0) / dt when there is a last step and dt > 0, else zero. */
-static inline qs_real qs_peer_rate_of_change(int has_last, qs_real last_t, const qs_real last_w[3], qs_real t,
-    const qs_real w[3], qs_real raw_dot[3]) {
-    const qs_real dt = has_last ? t - last_t : QS_R(0.0);
+/* The rate of change of the measured rate over the step's period dt
+ * (Px4Law::torque, IndiLaw::torque, whose dt is the difference of the steps'
+ * times): (w - w0) / dt after the first step; at the first step the period is
+ * 0 and the rate of change zero. Returns the period the law uses. */
+static inline qs_real qs_peer_rate_of_change(int has_last, const qs_real last_w[3], qs_real dt, const qs_real w[3],
+    qs_real raw_dot[3]) {
+    const qs_real period = has_last ? dt : QS_R(0.0);
     int i;
     for (i = 0; i < 3; i++) {
-        raw_dot[i] = has_last && dt > QS_R(0.0) ? (w[i] - last_w[i]) / dt : QS_R(0.0);
+        raw_dot[i] = has_last && period > QS_R(0.0) ? (w[i] - last_w[i]) / period : QS_R(0.0);
     }
-    return dt;
+    return period;
 }
 

@@ -62,9 +62,14 @@ pub(super) fn peer_parts(scenario: &Scenario, law: LawKind) -> Result<LawParts, 
     let built = law.controller(&gains, scenario.vehicle());
     let j = reals(&inertia_entries(&scenario.vehicle().inertia));
     let state_note = "/* The law's memory between control steps: qs_<law>_reset before the first
- * step (and after any gap in the steps); each step with QS_OK advances it, a
- * refused step leaves it as it was. t is each step's time (s, increasing):
- * the law differentiates the rate over the time between its steps. */
+ * step (and after any gap in the steps; the filters' cutoffs are read there);
+ * each step with QS_OK advances it, a refused step (the control step's too)
+ * leaves it as it was, a memory reset did not make is refused (QS_ERR_MEMORY).
+ * Each step takes dt (s, > 0), the time since the last step: the law
+ * differentiates the rate over it and runs its filters at 1/dt (dt is not read
+ * at the first step after a reset). Give dt from the step's own clock rather
+ * than as a difference of float times: a float time of an hour rounds to
+ * 0.2 ms. */
 ";
     Ok(match (law, built) {
         (LawKind::Se3, AttitudeLaw::Se3(l)) => LawParts {
@@ -122,8 +127,9 @@ typedef struct {{
     qs_real rate_int[3];   /* the rate integrator (normalised torque) */
     qs_butterworth2 gyro;  /* the gyro's filter */
     qs_butterworth2 dgyro; /* the angular acceleration's filter */
+    qs_real last_w[3];     /* the last step's rate (rad/s) */
     int has_last;          /* a step has been taken */
-    qs_real last_t, last_w[3];
+    int ready;             /* made by qs_px4_reset */
 }} qs_px4_memory;
 
 ",
@@ -144,16 +150,17 @@ typedef struct {{
  * QS_ERR_PARAMS with the memory zeroed. */
 int qs_px4_reset(const qs_px4_params *params, qs_px4_memory *memory);
 
-/* tau (N m, body axes) for one control step at time t (s). Returns QS_OK, or
- * a QS_ERR_* code with tau set to zero and the memory unchanged. */
-int qs_px4_torque(const qs_px4_params *params, qs_px4_memory *memory, qs_real t, const qs_attitude_input *input,
+/* tau (N m, body axes) for one control step dt (s) after the last one.
+ * Returns QS_OK, or a QS_ERR_* code with tau set to zero and the memory
+ * unchanged. */
+int qs_px4_torque(const qs_px4_params *params, qs_px4_memory *memory, qs_real dt, const qs_attitude_input *input,
     qs_real tau[3]);
 
 "
                 .into(),
                 output_block: output_block("px4", "the law's torque (N m, body axes)", true),
                 law_source: format!("{SHARED}{FILTER}{PX4}"),
-                control_source: control_source("px4", "qs_px4_torque(law, memory, t, &in, out->tau)", true),
+                control_source: control_source("px4", "qs_px4_torque(law, memory, dt, &in, out->tau)", true),
             }
         }
         (LawKind::Indi, AttitudeLaw::Indi(l)) => LawParts {
@@ -174,8 +181,9 @@ typedef struct {{
     qs_real nu[3];                /* the last step's virtual control (rad/s^2, body) */
     qs_butterworth2 w_dot_filter; /* the angular acceleration's filter */
     qs_butterworth2 tau_filter;   /* the rotors' torque's filter */
+    qs_real last_w[3];            /* the last step's rate (rad/s) */
     int has_last;                 /* a step has been taken */
-    qs_real last_t, last_w[3];
+    int ready;                    /* made by qs_indi_reset */
 }} qs_indi_memory;
 
 ",
@@ -187,10 +195,10 @@ typedef struct {{
  * QS_ERR_PARAMS with the memory zeroed. */
 int qs_indi_reset(const qs_indi_params *params, qs_indi_memory *memory);
 
-/* tau (N m, body axes) for one control step at time t (s), from the measured
- * rotor speeds (rad/s, the export's rotor order). Returns QS_OK, or a QS_ERR_*
- * code with tau set to zero and the memory unchanged. */
-int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real t, const qs_attitude_input *input,
+/* tau (N m, body axes) for one control step dt (s) after the last one, from
+ * the measured rotor speeds (rad/s, the export's rotor order). Returns QS_OK,
+ * or a QS_ERR_* code with tau set to zero and the memory unchanged. */
+int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real dt, const qs_attitude_input *input,
     const qs_real rotor_speeds[4], qs_real tau[3]);
 
 "
@@ -199,7 +207,7 @@ int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real
             law_source: format!("{SHARED}{FILTER}{INDI}"),
             control_source: control_source(
                 "indi",
-                "qs_indi_torque(law, memory, t, &in, state->rotor_speeds, out->tau)",
+                "qs_indi_torque(law, memory, dt, &in, state->rotor_speeds, out->tau)",
                 true,
             ),
         },
@@ -211,7 +219,7 @@ int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real
 /// The output of one control step and the control step's declaration.
 fn output_block(id: &str, tau: &str, stateful: bool) -> String {
     let (memory_arg, t_arg, extra) = if stateful {
-        (format!(" qs_{id}_memory *memory,"), " qs_real t,", " at time t (s)")
+        (format!(" qs_{id}_memory *memory,"), " qs_real dt,", " dt (s) after the last one")
     } else {
         (String::new(), "", "")
     };
@@ -225,7 +233,7 @@ typedef struct {{
 
 /* One control step{extra}: the position loop for the reference r_d (m, inertial),
  * the law with q_d held constant, the allocator. Returns QS_OK, or the first
- * stage's QS_ERR_* code with out zeroed. */
+ * stage's QS_ERR_* code with out zeroed (and the memory, if any, unchanged). */
 int qs_{id}_control(const qs_{id}_params *law,{memory_arg} const qs_position_params *position, const qs_state *state,
    {t_arg} const qs_real r_d[3], qs_{id}_output *out);
 
@@ -236,12 +244,22 @@ int qs_{id}_control(const qs_{id}_params *law,{memory_arg} const qs_position_par
 /// The control step's definition: position loop, `torque_call`, allocator.
 fn control_source(id: &str, torque_call: &str, stateful: bool) -> String {
     let (memory_arg, t_arg) =
-        if stateful { (format!(" qs_{id}_memory *memory,"), " qs_real t,") } else { (String::new(), "") };
+        if stateful { (format!(" qs_{id}_memory *memory,"), " qs_real dt,") } else { (String::new(), "") };
+    // A step the allocator refuses leaves the memory as it was, like one the law refuses.
+    let (keep, memory_check, restore) = if stateful {
+        (
+            format!("    qs_{id}_memory before;\n"),
+            "    if (memory == 0) {\n        return QS_ERR_NULL;\n    }\n    before = *memory;\n",
+            "        *memory = before;\n",
+        )
+    } else {
+        (String::new(), "", "")
+    };
     format!(
         "int qs_{id}_control(const qs_{id}_params *law,{memory_arg} const qs_position_params *position, const qs_state *state,
    {t_arg} const qs_real r_d[3], qs_{id}_output *out) {{
     qs_attitude_input in;
-    int status;
+{keep}    int status;
     if (out == 0) {{
         return QS_ERR_NULL;
     }}
@@ -249,7 +267,7 @@ fn control_source(id: &str, torque_call: &str, stateful: bool) -> String {
     if (state == 0) {{
         return QS_ERR_NULL;
     }}
-    status = qs_{id}_position_command(position, state->r, state->v, r_d, &out->position);
+{memory_check}    status = qs_{id}_position_command(position, state->r, state->v, r_d, &out->position);
     if (status == QS_OK) {{
         qs_attitude_input_of(state, out->position.q_d, &in);
         status = {torque_call};
@@ -259,7 +277,7 @@ fn control_source(id: &str, torque_call: &str, stateful: bool) -> String {
     }}
     if (status != QS_OK) {{
         memset(out, 0, sizeof *out);
-    }}
+{restore}    }}
     return status;
 }}
 "

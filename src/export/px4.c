@@ -143,13 +143,14 @@ int qs_px4_reset(const qs_px4_params *params, qs_px4_memory *memory) {
     /* Px4Law::new: the gyro filter starts at its first sample, the angular acceleration's at rest. */
     qs_peer_filter_init(&memory->gyro, params->gyro_cutoff_hz, 0);
     qs_peer_filter_init(&memory->dgyro, params->dgyro_cutoff_hz, 1);
+    memory->ready = 1;
     return QS_OK;
 }
 
-int qs_px4_torque(const qs_px4_params *params, qs_px4_memory *memory, qs_real t, const qs_attitude_input *input,
+int qs_px4_torque(const qs_px4_params *params, qs_px4_memory *memory, qs_real dt, const qs_attitude_input *input,
     qs_real tau[3]) {
     qs_px4_memory next;
-    qs_real qd[4], raw_dot[3], rate[3], w_dot[3], sp[3], u[3], dt;
+    qs_real qd[4], raw_dot[3], rate[3], w_dot[3], sp[3], u[3], period;
     int i;
     if (tau == 0) {
         return QS_ERR_NULL;
@@ -161,9 +162,15 @@ int qs_px4_torque(const qs_px4_params *params, qs_px4_memory *memory, qs_real t,
     if (!qs_px4_params_ok(params)) {
         return QS_ERR_PARAMS;
     }
-    if (!qs_finite(t) || !qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3)
+    if (!memory->ready) {
+        return QS_ERR_MEMORY;
+    }
+    if (!qs_finite(dt) || !qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3)
         || !qs_all_finite(input->q_d, 4)) {
         return QS_ERR_NONFINITE;
+    }
+    if (memory->has_last && !(dt > QS_R(0.0))) {
+        return QS_ERR_DT;
     }
     if (input->has_rates) {
         return QS_ERR_NO_FEED_FORWARD;
@@ -174,18 +181,17 @@ int qs_px4_torque(const qs_px4_params *params, qs_px4_memory *memory, qs_real t,
     qs_peer_choose_sign(input->q_d, input->q_b, qd);
     /* Px4Law::torque, on a copy of the memory that is kept only if the step succeeds. */
     next = *memory;
-    dt = qs_peer_rate_of_change(next.has_last, next.last_t, next.last_w, t, input->w, raw_dot);
+    period = qs_peer_rate_of_change(next.has_last, next.last_w, dt, input->w, raw_dot);
     next.has_last = 1;
-    next.last_t = t;
     for (i = 0; i < 3; i++) {
         next.last_w[i] = input->w[i];
     }
-    qs_peer_filter_set_dt(&next.gyro, dt);
-    qs_peer_filter_set_dt(&next.dgyro, dt);
+    qs_peer_filter_set_dt(&next.gyro, period);
+    qs_peer_filter_set_dt(&next.dgyro, period);
     qs_peer_filter_apply(&next.gyro, input->w, rate);
     qs_peer_filter_apply(&next.dgyro, raw_dot, w_dot);
     qs_px4_rate_setpoint(params, input->q_b, qd, sp);
-    qs_px4_rate_control(params, &next, rate, sp, w_dot, dt, u);
+    qs_px4_rate_control(params, &next, rate, sp, w_dot, period, u);
     for (i = 0; i < 3; i++) {
         u[i] = u[i] * params->torque_unit[i];
     }

@@ -342,11 +342,11 @@ int main(void) {
         check(qs_px4_reset(0, &m2), QS_ERR_NULL, "px4 reset NULL params");
         bad_px4.yaw_weight = QS_R(2.0);
         check(qs_px4_reset(&bad_px4, &m2), QS_ERR_PARAMS, "px4 reset yaw weight 2");
-        check(qs_px4_torque(&bad_px4, &m, zero, &good, tau), QS_ERR_PARAMS, "px4 yaw weight 2");
+        check(qs_px4_torque(&bad_px4, &m, QS_R(0.001), &good, tau), QS_ERR_PARAMS, "px4 yaw weight 2");
         bad_px4 = px4;
         bad_px4.torque_unit[1] = zero;
-        check(qs_px4_torque(&bad_px4, &m, zero, &good, tau), QS_ERR_PARAMS, "px4 torque unit 0");
-        check(qs_px4_torque(&px4, &m, zero, &good, tau), QS_OK, "px4 first step");
+        check(qs_px4_torque(&bad_px4, &m, QS_R(0.001), &good, tau), QS_ERR_PARAMS, "px4 torque unit 0");
+        check(qs_px4_torque(&px4, &m, zero, &good, tau), QS_OK, "px4 first step (dt not read)");
         check(qs_px4_torque(&px4, &m, QS_R(0.001), &good, tau), QS_OK, "px4 second step");
         if (!(tau[0] < QS_R(0.0))) {
             printf("FAIL px4: a positive roll error and rate must give a negative roll torque, got %g\n", (double)tau[0]);
@@ -355,18 +355,24 @@ int main(void) {
         m_before = m;
         in = good;
         in.has_rates = 1;
-        check(qs_px4_torque(&px4, &m, QS_R(0.002), &in, tau), QS_ERR_NO_FEED_FORWARD, "px4 rates");
+        check(qs_px4_torque(&px4, &m, QS_R(0.001), &in, tau), QS_ERR_NO_FEED_FORWARD, "px4 rates");
+        check(qs_px4_torque(&px4, &m, zero, &good, tau), QS_ERR_DT, "px4 dt = 0 after the first step");
+        check(qs_px4_torque(&px4, &m, -QS_R(0.001), &good, tau), QS_ERR_DT, "px4 dt < 0");
         zero3(tau, "px4 rates");
-        check(qs_px4_torque(&px4, &m, zero / zero, &good, tau), QS_ERR_NONFINITE, "px4 t NaN");
+        check(qs_px4_torque(&px4, &m, zero / zero, &good, tau), QS_ERR_NONFINITE, "px4 dt NaN");
         in = good;
         in.w[2] = QS_R(1.0) / zero;
-        check(qs_px4_torque(&px4, &m, QS_R(0.002), &in, tau), QS_ERR_NONFINITE, "px4 w infinite");
-        check(qs_px4_torque(&px4, 0, QS_R(0.002), &good, tau), QS_ERR_NULL, "px4 NULL memory");
+        check(qs_px4_torque(&px4, &m, QS_R(0.001), &in, tau), QS_ERR_NONFINITE, "px4 w infinite");
+        check(qs_px4_torque(&px4, 0, QS_R(0.001), &good, tau), QS_ERR_NULL, "px4 NULL memory");
         if (memcmp(&m, &m_before, sizeof m) != 0) {
             printf("FAIL px4: a refused step changed the memory\n");
             failures++;
         }
 
+        memset(&mi2, 0, sizeof mi2);
+        check(qs_indi_torque(&indi, &mi2, QS_R(0.001), &good, hover_om, tau), QS_ERR_MEMORY, "indi memory not reset");
+        memset(&m2, 0, sizeof m2);
+        check(qs_px4_torque(&px4, &m2, QS_R(0.001), &good, tau), QS_ERR_MEMORY, "px4 memory not reset");
         check(qs_indi_reset(&indi, &mi), QS_OK, "indi reset");
         bad_indi.cutoff_hz = -QS_R(1.0);
         check(qs_indi_reset(&bad_indi, &mi2), QS_ERR_PARAMS, "indi reset cutoff < 0");
@@ -379,12 +385,12 @@ int main(void) {
         mi_before = mi;
         memcpy(om, hover_om, sizeof om);
         om[3] = zero / zero;
-        check(qs_indi_torque(&indi, &mi, QS_R(0.002), &good, om, tau), QS_ERR_NONFINITE, "indi rotor speed NaN");
+        check(qs_indi_torque(&indi, &mi, QS_R(0.001), &good, om, tau), QS_ERR_NONFINITE, "indi rotor speed NaN");
         zero3(tau, "indi rotor speed NaN");
-        check(qs_indi_torque(&indi, &mi, QS_R(0.002), &good, 0, tau), QS_ERR_NULL, "indi NULL rotor speeds");
+        check(qs_indi_torque(&indi, &mi, QS_R(0.001), &good, 0, tau), QS_ERR_NULL, "indi NULL rotor speeds");
         in = good;
         in.q_d[3] = QS_R(0.5);
-        check(qs_indi_torque(&indi, &mi, QS_R(0.002), &in, hover_om, tau), QS_ERR_NOT_UNIT, "indi q_d not unit");
+        check(qs_indi_torque(&indi, &mi, QS_R(0.001), &in, hover_om, tau), QS_ERR_NOT_UNIT, "indi q_d not unit");
         if (memcmp(&mi, &mi_before, sizeof mi) != 0) {
             printf("FAIL indi: a refused step changed the memory\n");
             failures++;
@@ -403,7 +409,7 @@ int main(void) {
         check(qs_px4_reset(&px4, &m), QS_OK, "px4 reset for control");
         check(qs_px4_reset(&px4, &m2), QS_OK, "px4 reset for stages");
         for (k = 0; k < 2; k++) {
-            const qs_real tk = QS_R(0.001) * (qs_real)k;
+            const qs_real tk = QS_R(0.001);
             check(qs_px4_control(&px4, &m, &pos, &st, tk, r_d, &o), QS_OK, "px4 control step");
             check(qs_corrected_position_command(&pos, st.r, st.v, r_d, &po), QS_OK, "px4 stage 1");
             in = good;
@@ -419,7 +425,7 @@ int main(void) {
         check(qs_indi_reset(&indi, &mi), QS_OK, "indi reset for control");
         check(qs_indi_reset(&indi, &mi2), QS_OK, "indi reset for stages");
         for (k = 0; k < 2; k++) {
-            const qs_real tk = QS_R(0.001) * (qs_real)k;
+            const qs_real tk = QS_R(0.001);
             check(qs_indi_control(&indi, &mi, &pos, &st, tk, r_d, &oi), QS_OK, "indi control step");
             check(qs_corrected_position_command(&pos, st.r, st.v, r_d, &po), QS_OK, "indi stage 1");
             in = good;
@@ -432,8 +438,22 @@ int main(void) {
                 failures++;
             }
         }
+        /* A rate the law takes but whose torque the allocator refuses (beyond 1e6 x full scale). */
+        st.w[0] = QS_R(1e9);
+        mi2 = mi;
+        check(qs_indi_control(&indi, &mi, &pos, &st, QS_R(0.001), r_d, &oi), QS_ERR_RANGE, "indi control torque beyond range");
+        if (memcmp(&mi, &mi2, sizeof mi) != 0) {
+            printf("FAIL indi control refused by the allocator: memory changed\n");
+            failures++;
+        }
+        m2 = m;
+        check(qs_px4_control(&px4, &m, &pos, &st, QS_R(0.001), r_d, &o), QS_ERR_RANGE, "px4 control torque beyond range");
+        if (memcmp(&m, &m2, sizeof m) != 0) {
+            printf("FAIL px4 control refused by the allocator: memory changed\n");
+            failures++;
+        }
         st.w[0] = zero / zero;
-        check(qs_indi_control(&indi, &mi, &pos, &st, QS_R(0.002), r_d, &oi), QS_ERR_NONFINITE, "indi control w NaN");
+        check(qs_indi_control(&indi, &mi, &pos, &st, QS_R(0.001), r_d, &oi), QS_ERR_NONFINITE, "indi control w NaN");
         if (!zeroed(&oi, sizeof oi) || memcmp(&mi, &mi2, sizeof mi) != 0) {
             printf("FAIL indi control w NaN: output not zeroed or memory changed\n");
             failures++;

@@ -131,11 +131,13 @@ static int allocate_rate(void) {
 #elif defined(QS_STATEFUL)
 /* A law with memory between steps (PX4, INDI): it flies its own PARAMS_INIT
  * (prints 0, reads nothing); per step it reads t and the attitude input and
- * rotor_speeds[4], and answers status tau[3]. */
+ * rotor_speeds[4], and answers status tau[3]. The law takes the period dt:
+ * the difference of the times, formed in double as the Rust law forms it. */
 static int attitude(void) {
     const CAT(QS_LAW, _params) p = QS_PARAMS_INIT;
     CAT(QS_LAW, _memory) m;
-    int ok = 1;
+    double last_t = 0.0;
+    int ok = 1, first = 1;
     if (CAT(QS_LAW, _reset)(&p, &m) != QS_OK) {
         return 3;
     }
@@ -143,12 +145,16 @@ static int attitude(void) {
     fflush(stdout);
     for (;;) {
         qs_attitude_input in;
-        qs_real t, om[4], tau[3];
+        qs_real dt, om[4], tau[3];
+        double t;
         int status;
-        t = (qs_real)rd(&ok);
+        t = rd(&ok);
         if (!ok) {
             return 0;
         }
+        dt = first ? QS_R(0.0) : (qs_real)(t - last_t);
+        first = 0;
+        last_t = t;
         in.has_rates = (int)rd(&ok);
         get(in.q_b, 4, &ok);
         get(in.w, 3, &ok);
@@ -160,10 +166,10 @@ static int attitude(void) {
             return 2;
         }
 #ifdef QS_INDI
-        status = qs_indi_torque(&p, &m, t, &in, om, tau);
+        status = qs_indi_torque(&p, &m, dt, &in, om, tau);
 #else
         (void)om;
-        status = CAT(QS_LAW, _torque)(&p, &m, t, &in, tau);
+        status = CAT(QS_LAW, _torque)(&p, &m, dt, &in, tau);
 #endif
         printf("%d", status);
         put(tau, 3);

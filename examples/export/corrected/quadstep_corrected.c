@@ -2471,8 +2471,9 @@ int qs_corrected_torque(const qs_corrected_params *params, const qs_attitude_inp
         return QS_ERR_NOT_UNIT;
     }
     /* The sign of q_d with q_d . q_b >= 0, as quadstep's simulator chooses it (choose_sign). */
-    dot = input->q_d[0] * input->q_b[0] + input->q_d[1] * input->q_b[1] + input->q_d[2] * input->q_b[2]
-        + input->q_d[3] * input->q_b[3];
+    /* q_d . q_b summed as nalgebra sums a 4-vector's dot product, (0 + 2) + (1 + 3). */
+    dot = (input->q_d[0] * input->q_b[0] + input->q_d[2] * input->q_b[2])
+        + (input->q_d[1] * input->q_b[1] + input->q_d[3] * input->q_b[3]);
     for (i = 0; i < 4; i++) {
         qd[i] = dot < QS_R(0.0) ? -input->q_d[i] : input->q_d[i];
     }

@@ -92,6 +92,8 @@ typedef QS_REAL qs_real;
 #define QS_ERR_NOT_UNIT 4        /* |q_b|^2 or |q_d|^2 is outside [0.998, 1.002] */
 #define QS_ERR_NO_FEED_FORWARD 5 /* has_rates is set for a law without feed-forward */
 #define QS_ERR_RANGE 6           /* the result is not finite: inputs beyond any vehicle's range */
+#define QS_ERR_DT 7              /* dt is not > 0 at a step after the first (laws with memory) */
+#define QS_ERR_MEMORY 8          /* the memory was not made by the law's reset */
 #endif
 
 /* What an attitude law reads at one control step. */
@@ -181,7 +183,7 @@ typedef struct {
     qs_real w[3];   /* body rate (rad/s, body axes) */
     qs_real r[3];   /* position (m, inertial, z up) */
     qs_real v[3];   /* velocity (m/s, inertial) */
-    qs_real rotor_speeds[4]; /* measured rotor speeds (rad/s): read by the lag-aware law only */
+    qs_real rotor_speeds[4]; /* measured rotor speeds (rad/s): read by the lag-aware and INDI laws only */
 } qs_state;
 #endif
 
