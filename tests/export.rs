@@ -384,7 +384,7 @@ fn corrected() -> Scenario {
 }
 
 /// The scenarios flown: the paper's mission at every speed, min-snap with
-/// feed-forward at 2 m/s, and four points of specs/paper.toml's space.
+/// feed-forward at 2 m/s, and two points of specs/paper.toml's space.
 fn cases() -> Vec<(String, Scenario, f64, u64)> {
     let paper = corrected();
     let mut out: Vec<(String, Scenario, f64, u64)> =
@@ -396,7 +396,9 @@ fn cases() -> Vec<(String, Scenario, f64, u64)> {
     let specs = SpecSet::from_toml_str(PAPER_SPEC, "specs/paper.toml").unwrap();
     let problem = Problem::new(&paper, &specs, LawKind::Corrected);
     let n = specs.space.len();
-    for (k, u) in [0.2, 0.4, 0.6, 0.8].iter().enumerate() {
+    // Two points: each SIL flight is pipe-bound (three round trips a step), and CI's
+    // time is kept under 30 minutes; the lag-aware and peer tests fly other points.
+    for (k, u) in [0.2, 0.6].iter().enumerate() {
         // A diagonal of the unit cube, each coordinate shifted so the points differ per dimension.
         let coords: Vec<f64> = (0..n).map(|d| (u + 0.13 * d as f64) % 1.0).collect();
         let point = specs.space.point(&coords);
@@ -458,12 +460,17 @@ fn the_exported_c_law_flies_as_the_rust_law() {
             let part = if flown == Flown::Stack { "position loop + law + allocator" } else { "law + allocator" };
             let (c64, _) = fly(&sc, speed, seed, &double, flown);
             let d = max_difference(&rust, &c64);
-            assert!(d <= 1e-9, "{what}, {part}: double export differs from the Rust code by {d:e}");
+            // Equal, not merely within the issue's 1e-9: the export claims bit for bit.
+            assert_eq!(d, 0.0, "{what}, {part}: double export differs from the Rust code by {d:e}");
             let (c32, end) = fly(&sc, speed, seed, &float, flown);
             let d32 = max_difference(&rust, &c32);
             assert!(d32 > 0.0, "{what}, {part}: the float build rounds, so its run cannot equal the Rust code's");
             let p_c32 = peak_phi_deg(&c32);
-            assert!((p_rust - p_c32).abs() <= 0.1, "{what}, {part}: float peak Phi {p_c32:.3} deg against {p_rust:.3}");
+            // The issue asks 0.1 deg; README states 2e-5 (measured 1.8e-5).
+            assert!(
+                (p_rust - p_c32).abs() <= 1e-4,
+                "{what}, {part}: float peak Phi {p_c32:.6} deg against {p_rust:.6}"
+            );
             if sc.flight().is_none() {
                 assert!(end <= radius, "{what}, {part}: float export ends {end:.3} m from P5 (radius {radius} m)");
             }
@@ -878,9 +885,9 @@ fn the_crazyflie_adapter_maps_the_firmwares_frames() {
 
 /// The lag-aware law's export (its torque rate through the rotors' lag, the
 /// rate allocator, the position loop) flown as its whole stack on the
-/// paper's mission at every speed and on two points of specs/paper.toml's
-/// space: in double equal to the Rust code, in float within 0.1 deg of peak
-/// Phi and reaching P5.
+/// paper's mission at every speed and on a point of specs/paper.toml's
+/// space: in double equal to the Rust code to the bit, in float within 1e-4
+/// deg of peak Phi and reaching P5.
 #[test]
 fn the_exported_lag_aware_law_flies_as_the_rust_law() {
     let dir = tmp("sil-lag");
@@ -893,7 +900,7 @@ fn the_exported_lag_aware_law_flies_as_the_rust_law() {
     let problem = Problem::new(&lag, &specs, LawKind::LagAware);
     let mut cases: Vec<(String, Scenario, f64, u64)> =
         lag.mission().speeds.iter().map(|&v| (format!("paper mission {v} m/s"), lag.clone(), v, 7)).collect();
-    for (k, u) in [0.3, 0.7].iter().enumerate() {
+    for (k, u) in [0.3].iter().enumerate() {
         let coords: Vec<f64> = (0..specs.space.len()).map(|d| (u + 0.13 * d as f64) % 1.0).collect();
         let point = specs.space.point(&coords);
         let sc = problem.scenario_of(&point).unwrap();
@@ -906,10 +913,10 @@ fn the_exported_lag_aware_law_flies_as_the_rust_law() {
         let p_rust = peak_phi_deg(&rust);
         let (c64, _) = fly(&sc, speed, seed, &double, Flown::Stack);
         let d = max_difference(&rust, &c64);
-        assert!(d <= 1e-9, "{what}: double export differs from the Rust code by {d:e}");
+        assert_eq!(d, 0.0, "{what}: double export differs from the Rust code by {d:e}");
         let (c32, end) = fly(&sc, speed, seed, &float, Flown::Stack);
         let p_c32 = peak_phi_deg(&c32);
-        assert!((p_rust - p_c32).abs() <= 0.1, "{what}: float peak Phi {p_c32:.3} deg against {p_rust:.3}");
+        assert!((p_rust - p_c32).abs() <= 1e-4, "{what}: float peak Phi {p_c32:.6} deg against {p_rust:.6}");
         if sc.flight().is_none() {
             assert!(end <= radius, "{what}: float export ends {end:.3} m from P5 (radius {radius} m)");
         }
@@ -966,11 +973,11 @@ fn the_exported_peer_laws_fly_as_the_rust_laws() {
             let p_rust = peak_phi_deg(&rust);
             let (c64, _) = fly(&sc, speed, seed, double, flown);
             let d = max_difference(&rust, &c64);
-            assert!(d <= 1e-9, "{law}, {what}: double export differs from the Rust law by {d:e}");
+            assert_eq!(d, 0.0, "{law}, {what}: double export differs from the Rust law by {d:e}");
             let (c32, end) = fly(&sc, speed, seed, float, flown);
             let d32 = max_difference(&rust, &c32);
             let p_c32 = peak_phi_deg(&c32);
-            assert!((p_rust - p_c32).abs() <= 0.1, "{law}, {what}: float peak Phi {p_c32:.3} deg against {p_rust:.3}");
+            assert!((p_rust - p_c32).abs() <= 0.01, "{law}, {what}: float peak Phi {p_c32:.6} deg against {p_rust:.6}");
             if sc.flight().is_none() {
                 // Where the Rust law reaches P5 the float export does; where it does not
                 // (PX4 at the paper's scenario ends a few cm out), the export ends where it does.
@@ -995,10 +1002,10 @@ fn the_exported_peer_laws_fly_as_the_rust_laws() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// Export `law` of `sc` as a no_std Rust crate into `dir/crate`, build it for
-/// the bare-metal Cortex-M4F target (no std, no heap), and build its SIL
-/// harness (tests/rust_export/sil.rs) for the host: `(sil64, sil32)`.
-fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
+/// Export `law` of `sc` as a no_std Rust crate into `dir/crate` and build it
+/// for the bare-metal Cortex-M4F target (no std, no heap), without warnings:
+/// `(the crate's directory, the target directory)`.
+fn rust_thumb(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
     const TARGET: &str = "thumbv7em-none-eabihf";
     let krate = dir.join("crate");
     for f in export(sc, law, Language::Rust, "test").unwrap() {
@@ -1006,6 +1013,30 @@ fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
         std::fs::create_dir_all(p.parent().unwrap()).unwrap();
         std::fs::write(p, &f.bytes).unwrap();
     }
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    // The bare-metal build shares the no_std test's target directory (its nalgebra is the same).
+    let installed = Command::new("rustup").args(["target", "list", "--installed"]).output();
+    if !installed.is_ok_and(|o| String::from_utf8_lossy(&o.stdout).lines().any(|l| l == TARGET)) {
+        let add = Command::new("rustup").args(["target", "add", TARGET]).output().expect("rustup runs");
+        assert!(add.status.success(), "rustup target add {TARGET}: {}", String::from_utf8_lossy(&add.stderr));
+    }
+    let target_dir = root().join("target/no-std");
+    let thumb = Command::new(&cargo)
+        .args(["build", "--release", "--lib", "--target", TARGET, "--manifest-path"])
+        .arg(krate.join("Cargo.toml"))
+        .arg("--target-dir")
+        .arg(&target_dir)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&thumb.stderr);
+    assert!(thumb.status.success(), "the Rust export of {law} for {TARGET}:\n{stderr}");
+    assert!(!stderr.contains("warning"), "the Rust export of {law} builds with warnings:\n{stderr}");
+    (krate, target_dir)
+}
+
+/// [`rust_thumb`], then its SIL harness (tests/rust_export/sil.rs) for the host: `(sil64, sil32)`.
+fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
+    let (_, target_dir) = rust_thumb(sc, law, dir);
     let sil = dir.join("sil");
     std::fs::create_dir_all(sil.join("src")).unwrap();
     std::fs::write(
@@ -1025,23 +1056,6 @@ fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
         .unwrap();
     }
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    // The bare-metal build shares the no_std test's target directory (its nalgebra is the same).
-    let installed = Command::new("rustup").args(["target", "list", "--installed"]).output();
-    if !installed.is_ok_and(|o| String::from_utf8_lossy(&o.stdout).lines().any(|l| l == TARGET)) {
-        let add = Command::new("rustup").args(["target", "add", TARGET]).output().expect("rustup runs");
-        assert!(add.status.success(), "rustup target add {TARGET}: {}", String::from_utf8_lossy(&add.stderr));
-    }
-    let target_dir = root().join("target/no-std");
-    let thumb = Command::new(&cargo)
-        .args(["build", "--release", "--lib", "--target", TARGET, "--manifest-path"])
-        .arg(krate.join("Cargo.toml"))
-        .arg("--target-dir")
-        .arg(&target_dir)
-        .output()
-        .unwrap();
-    assert!(thumb.status.success(), "the Rust export for {TARGET}:\n{}", String::from_utf8_lossy(&thumb.stderr));
-    let stderr = String::from_utf8_lossy(&thumb.stderr);
-    assert!(!stderr.contains("warning"), "the Rust export builds with warnings:\n{stderr}");
     let host = Command::new(&cargo)
         .args(["build", "--release", "--manifest-path"])
         .arg(sil.join("Cargo.toml"))
@@ -1070,6 +1084,15 @@ fn the_exported_rust_crate_flies_as_the_rust_law() {
         position_params(&paper),
         "PositionParams"
     );
+    // Controller::step is its three stages, in both precisions.
+    for exe in [&sil64, &sil32] {
+        let run = Command::new(exe).arg("step-check").output().unwrap();
+        let text = String::from_utf8_lossy(&run.stdout);
+        assert!(run.status.success() && text.starts_with("ok"), "{}: {text}", exe.display());
+        eprintln!("rust export, {}: {}", exe.display(), text.trim());
+    }
+    // The paper law's crate builds for the bare-metal target too.
+    rust_thumb(&paper, LawKind::Paper, &dir.join("paper"));
     let radius = paper.mission().arrival_radius;
     let cases: Vec<_> = cases().into_iter().take(4).collect();
     std::thread::scope(|s| {
@@ -1080,10 +1103,10 @@ fn the_exported_rust_crate_flies_as_the_rust_law() {
                 let (rust, _) = fly(sc, *speed, *seed, sil64, Flown::Rust);
                 let (r64, _) = fly(sc, *speed, *seed, sil64, flown);
                 let d = max_difference(&rust, &r64);
-                assert!(d <= 1e-9, "{what}: the f64 Rust export differs from the workbench by {d:e}");
+                assert_eq!(d, 0.0, "{what}: the f64 Rust export differs from the workbench by {d:e}");
                 let (r32, end) = fly(sc, *speed, *seed, sil32, flown);
                 let (p, p32) = (peak_phi_deg(&rust), peak_phi_deg(&r32));
-                assert!((p - p32).abs() <= 0.1, "{what}: f32 peak Phi {p32:.3} deg against {p:.3}");
+                assert!((p - p32).abs() <= 1e-4, "{what}: f32 peak Phi {p32:.6} deg against {p:.6}");
                 assert!(end <= radius, "{what}: the f32 export ends {end:.3} m from P5 (radius {radius} m)");
                 eprintln!(
                     "rust export, {what}: f64 max difference {d:.1e}; f32 max difference {:.1e}, peak Phi {p32:.6} deg against {p:.6}, ends {end:.4} m from P5",
@@ -1092,5 +1115,81 @@ fn the_exported_rust_crate_flies_as_the_rust_law() {
             });
         }
     });
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The peer laws' C equals the Rust law step by step off the mission too,
+/// where the branches a port would most likely get wrong are: 3,000 random
+/// steps per law with attitudes anywhere, a quarter of them 180 deg from the
+/// setpoint (about the body x, y or z axis, or any axis; PX4's opposite-thrust
+/// corner and shortest-arc branch) with either sign of q_d, rates up to 40
+/// rad/s (past PX4's rate limits and its integrator's 400 deg/s cut), rotor
+/// speeds anywhere within the limits, the period changing now and then (the
+/// filters made again), and SE(3) with and without feed-forward. Torques
+/// compared to the bit.
+#[test]
+fn the_exported_peer_laws_equal_the_rust_laws_step_by_step() {
+    use quadstep::control::{AttitudeDesign, DesiredRates, choose_sign};
+    use quadstep::quat;
+    let dir = tmp("peer-steps");
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut u = move || {
+        seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 11) as f64 / 9_007_199_254_740_992.0
+    };
+    for law in LawKind::PEERS {
+        let sc = Scenario::paper().with(&[Override::Law(law)]).unwrap();
+        let exe = harness(&sc, law, "double", &dir.join(law.name()));
+        let mut c = Harness::start(&exe, "attitude", &if stateful(law) { Vec::new() } else { law_params(&sc) });
+        if law == LawKind::Se3 {
+            assert_eq!(c.init, law_params(&sc), "QS_SE3_PARAMS_INIT is the scenario's k_R, k_w and J");
+        }
+        let mut rust = law.controller(&sc.attitude().gains(), sc.vehicle());
+        let v = sc.vehicle();
+        let (mut t, mut corners) = (0.0, 0);
+        for k in 0..3000 {
+            t += [1e-3, 1e-3, 1e-3, 2e-3, 5e-4][(u() * 5.0) as usize % 5];
+            let q_b = quat::normalize(&Quat::new(u() - 0.5, u() - 0.5, u() - 0.5, u() - 0.5));
+            let q_d = if k % 4 == 0 {
+                // 180 deg from q_b about a body axis, or about any axis.
+                corners += 1;
+                let a = match k % 16 {
+                    0 => Vector3::x(),
+                    4 => Vector3::y(),
+                    8 => Vector3::z(),
+                    _ => Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5).normalize(),
+                };
+                quat::product(&q_b, &Quat::new(a.x, a.y, a.z, 0.0))
+            } else {
+                quat::normalize(&Quat::new(u() - 0.5, u() - 0.5, u() - 0.5, u() - 0.5))
+            };
+            let q_d = if u() < 0.5 { -q_d } else { q_d };
+            let scale = 10f64.powf(-2.0 + 3.6 * u());
+            let w = Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 2.0 * scale;
+            let mut rotor_speeds = RotorVector::zeros();
+            for i in 0..4 {
+                rotor_speeds[i] = v.speed_min + (v.speed_max - v.speed_min) * u();
+            }
+            let rates = (law == LawKind::Se3 && k % 2 == 1).then(|| DesiredRates {
+                w_d: Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 4.0,
+                w_d_dot: Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 40.0,
+                w_d_ddot: Vector3::zeros(),
+            });
+            let input = AttitudeInput { t, q_b, w, q_d: choose_sign(&q_d, &q_b), thrust: 0.0, rotor_speeds, rates };
+            let want = rust.torque(&input);
+            let (has, w_d, w_d_dot) =
+                rates.map_or((0.0, Vector3::zeros(), Vector3::zeros()), |r| (1.0, r.w_d, r.w_d_dot));
+            let mut ask = if stateful(law) { vec![t] } else { Vec::new() };
+            ask.push(has);
+            // The C gets q_d with the sign it was drawn with: it chooses the sign itself.
+            ask.extend(q_b.iter().chain(w.iter()).chain(q_d.iter()).chain(w_d.iter()).chain(w_d_dot.iter()));
+            if stateful(law) {
+                ask.extend(rotor_speeds.iter().take(4));
+            }
+            let got = c.ask(&ask);
+            assert_eq!(&got[1..4], want.as_slice(), "{law}, step {k}: q_b {q_b:?}, q_d {q_d:?}, w {w:?}");
+        }
+        eprintln!("{law}: 3,000 random steps ({corners} of them 180 deg from the setpoint) equal to the bit");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }

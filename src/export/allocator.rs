@@ -46,10 +46,10 @@ fn solver<T: quadstep_alloc::Real, S: Tables<T>>(qp: &QpData<f64>) -> Result<Exa
     ExactSolver::<T, S>::from_qp(qp.cast::<T>()).map_err(|e| ExportError::Allocator(e.to_string()))
 }
 
-/// The C declarations of the scenario's allocator tables (`static const`
-/// data of the source file), for both precisions where they differ, and
-/// whether some speeds within the limits give zero torque (in double).
-pub(super) fn tables(scenario: &Scenario) -> Result<(String, bool), ExportError> {
+/// The scenario's allocation QP, or why it cannot be exported: the exact
+/// bounded QP (allocator exact or clarabel), 4 rotors, and a Hessian the f64
+/// solver's dual method takes.
+pub(super) fn checked_qp(scenario: &Scenario) -> Result<QpData<f64>, ExportError> {
     let params = scenario.allocation();
     if !matches!(params.allocator, AllocatorKind::Exact | AllocatorKind::Clarabel) {
         return Err(ExportError::Allocator(format!(
@@ -68,12 +68,29 @@ pub(super) fn tables(scenario: &Scenario) -> Result<(String, bool), ExportError>
         .map_err(|e| ExportError::Allocator(e.to_string()))?
         .with_torque_bounds(TorqueBounds::ZeroToDemand);
     let s64: ArraySolver<f64, 16> = solver(&qp)?;
-    let s32: ArraySolver<f32, 16> = solver::<f32, [Entry<f32>; 16]>(&qp)?;
     if s64.dual_tables().is_none() {
         return Err(ExportError::Allocator(
             "allocation.weight_thrust, weight_roll, weight_pitch, weight_yaw and allocation.regularization give a QP Hessian too ill-conditioned for the exact solver's dual method (condition number times 2.2e-16 above 1e-4): give weights of comparable size relative to each axis' full scale (weight = priority / full_scale^2)".into(),
         ));
     }
+    Ok(qp)
+}
+
+/// Whether the f32 solver of the scenario's QP has its dual method (else its
+/// fallback paths decide, which are not checked in that precision).
+pub(super) fn f32_has_dual(qp: &QpData<f64>) -> Result<bool, ExportError> {
+    let s32: ArraySolver<f32, 16> = solver::<f32, [Entry<f32>; 16]>(qp)?;
+    Ok(s32.dual_tables().is_some())
+}
+
+/// The C declarations of the scenario's allocator tables (`static const`
+/// data of the source file), for both precisions where they differ, and
+/// whether some speeds within the limits give zero torque (in double).
+pub(super) fn tables(scenario: &Scenario) -> Result<(String, bool), ExportError> {
+    let qp = checked_qp(scenario)?;
+    let s64: ArraySolver<f64, 16> = solver(&qp)?;
+    let s32: ArraySolver<f32, 16> = solver::<f32, [Entry<f32>; 16]>(&qp)?;
+    let (params, v) = (scenario.allocation(), scenario.vehicle());
     let text = format!(
         "/* The allocation QP of this vehicle (crates/alloc/src/problem.rs, QpData), scaled
  * variable x = Omega^2 / Omega_max^2, and the exact solver's tables

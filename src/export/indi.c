@@ -19,7 +19,7 @@ int qs_indi_reset(const qs_indi_params *params, qs_indi_memory *memory) {
     /* IndiLaw::new: the angular acceleration's filter starts at rest, the torque's at its first sample. */
     qs_peer_filter_init(&memory->w_dot_filter, params->cutoff_hz, 1);
     qs_peer_filter_init(&memory->tau_filter, params->cutoff_hz, 0);
-    memory->ready = 1;
+    memory->ready = QS_MEMORY_READY;
     return QS_OK;
 }
 
@@ -38,10 +38,10 @@ int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real
     if (!qs_indi_params_ok(params)) {
         return QS_ERR_PARAMS;
     }
-    if (!memory->ready) {
+    if (memory->ready != QS_MEMORY_READY) {
         return QS_ERR_MEMORY;
     }
-    if (!qs_finite(dt) || !qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3)
+    if ((memory->has_last && !qs_finite(dt)) || !qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3)
         || !qs_all_finite(input->q_d, 4) || !qs_all_finite(rotor_speeds, 4)) {
         return QS_ERR_NONFINITE;
     }

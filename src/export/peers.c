@@ -21,6 +21,10 @@
 #define QS_ACOS acos
 #endif
 
+/* The value reset writes in a law's memory (its `ready` field): a memory that
+ * holds anything else was not made by reset and is refused (QS_ERR_MEMORY). */
+#define QS_MEMORY_READY 0x51534d31
+
 /* quat::product (eq. 1): q (x) p. */
 static inline void qs_peer_product(const qs_real q[4], const qs_real p[4], qs_real out[4]) {
     const qs_real q1 = q[0], q2 = q[1], q3 = q[2], q4 = q[3];

@@ -64,7 +64,8 @@ pub(super) fn peer_parts(scenario: &Scenario, law: LawKind) -> Result<LawParts, 
     let state_note = "/* The law's memory between control steps: qs_<law>_reset before the first
  * step (and after any gap in the steps; the filters' cutoffs are read there);
  * each step with QS_OK advances it, a refused step (the control step's too)
- * leaves it as it was, a memory reset did not make is refused (QS_ERR_MEMORY).
+ * leaves it as it was, a memory whose ready field reset did not set is
+ * refused (QS_ERR_MEMORY; a zeroed or stray one, not every garbage one).
  * Each step takes dt (s, > 0), the time since the last step: the law
  * differentiates the rate over it and runs its filters at 1/dt (dt is not read
  * at the first step after a reset). Give dt from the step's own clock rather
@@ -129,7 +130,7 @@ typedef struct {{
     qs_butterworth2 dgyro; /* the angular acceleration's filter */
     qs_real last_w[3];     /* the last step's rate (rad/s) */
     int has_last;          /* a step has been taken */
-    int ready;             /* made by qs_px4_reset */
+    int ready;             /* QS_MEMORY_READY when made by qs_px4_reset */
 }} qs_px4_memory;
 
 ",
@@ -183,7 +184,7 @@ typedef struct {{
     qs_butterworth2 tau_filter;   /* the rotors' torque's filter */
     qs_real last_w[3];            /* the last step's rate (rad/s) */
     int has_last;                 /* a step has been taken */
-    int ready;                    /* made by qs_indi_reset */
+    int ready;                    /* QS_MEMORY_READY when made by qs_indi_reset */
 }} qs_indi_memory;
 
 ",

@@ -143,7 +143,7 @@ int qs_px4_reset(const qs_px4_params *params, qs_px4_memory *memory) {
     /* Px4Law::new: the gyro filter starts at its first sample, the angular acceleration's at rest. */
     qs_peer_filter_init(&memory->gyro, params->gyro_cutoff_hz, 0);
     qs_peer_filter_init(&memory->dgyro, params->dgyro_cutoff_hz, 1);
-    memory->ready = 1;
+    memory->ready = QS_MEMORY_READY;
     return QS_OK;
 }
 
@@ -162,10 +162,10 @@ int qs_px4_torque(const qs_px4_params *params, qs_px4_memory *memory, qs_real dt
     if (!qs_px4_params_ok(params)) {
         return QS_ERR_PARAMS;
     }
-    if (!memory->ready) {
+    if (memory->ready != QS_MEMORY_READY) {
         return QS_ERR_MEMORY;
     }
-    if (!qs_finite(dt) || !qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3)
+    if ((memory->has_last && !qs_finite(dt)) || !qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3)
         || !qs_all_finite(input->q_d, 4)) {
         return QS_ERR_NONFINITE;
     }

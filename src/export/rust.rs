@@ -44,8 +44,15 @@ pub fn rust_files(scenario: &Scenario, law: LawKind, command: &str) -> Result<Ve
             allowed: RUST_EXPORTABLE.iter().map(|l| l.name()).collect::<Vec<_>>().join(", "),
         });
     }
-    // The same checks as the C export's allocator (the exact QP, 4 rotors, its dual method).
-    super::allocator::tables(scenario)?;
+    // The same checks as the C export's allocator (the exact QP, 4 rotors, its dual
+    // method), and the dual method in f32 too: the crate is generic, so both must hold
+    // (the C export refuses a float build of such a QP with #error instead).
+    let qp = super::allocator::checked_qp(scenario)?;
+    if !super::allocator::f32_has_dual(&qp)? {
+        return Err(ExportError::Allocator(
+            "this vehicle's allocation QP is too ill-conditioned for the f32 solver's dual method (condition number times f32's epsilon above 1e-4), whose fallback paths are not checked in f32: give allocation weights relative to each axis' full scale (weight = priority / full_scale^2), or export --lang c and build it in double".into(),
+        ));
+    }
     let id = law.name().replace('-', "_");
     let gains = scenario.attitude().gains_for(Some(law));
     let v = scenario.vehicle();
@@ -140,8 +147,8 @@ publish = false
 quadstep-alloc = {{ path = \"quadstep-alloc\" }}
 nalgebra = {{ version = \"0.35\", default-features = false, features = [\"libm\"] }}
 
-# Its own workspace, wherever it is put.
-[workspace]
+# No [workspace] table: build it on its own, or make it (and quadstep-alloc/)
+# members of your firmware's workspace and depend on it by path.
 ",
         cmd = command.replace(['\n', '\r'], " "),
         name = law.name(),
@@ -165,6 +172,10 @@ alloc = []
 nalgebra = { version = \"0.35\", default-features = false, features = [\"libm\"] }
 thiserror = { version = \"2\", default-features = false }
 serde = { version = \"1\", default-features = false, features = [\"derive\"], optional = true }
+
+[dev-dependencies]
+approx = \"0.5\"
+proptest = \"1.12\"
 ";
     let mut files = vec![
         ReportFile::text("Cargo.toml", cargo),

@@ -356,9 +356,12 @@ int main(void) {
         in = good;
         in.has_rates = 1;
         check(qs_px4_torque(&px4, &m, QS_R(0.001), &in, tau), QS_ERR_NO_FEED_FORWARD, "px4 rates");
+        zero3(tau, "px4 rates");
         check(qs_px4_torque(&px4, &m, zero, &good, tau), QS_ERR_DT, "px4 dt = 0 after the first step");
         check(qs_px4_torque(&px4, &m, -QS_R(0.001), &good, tau), QS_ERR_DT, "px4 dt < 0");
-        zero3(tau, "px4 rates");
+        m2 = m;
+        m2.ready = 1;
+        check(qs_px4_torque(&px4, &m2, QS_R(0.001), &good, tau), QS_ERR_MEMORY, "px4 memory with a stray ready field");
         check(qs_px4_torque(&px4, &m, zero / zero, &good, tau), QS_ERR_NONFINITE, "px4 dt NaN");
         in = good;
         in.w[2] = QS_R(1.0) / zero;

@@ -159,8 +159,48 @@ pub fn run<T: Real>() -> std::process::ExitCode {
                 let _ = out.flush();
             }
         }
+        "step-check" => {
+            // Controller::step against its three stages on 500 states near and far from
+            // the reference (attitudes within about 55 deg of level, rates to 3 rad/s).
+            let Ok(mut c) = controller::Controller::<T>::new() else { return 3.into() };
+            let mut s = 0x853c_49e6_748f_ea9bu64;
+            let mut u = move || {
+                s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                (s >> 11) as f64 / 9_007_199_254_740_992.0 - 0.5
+            };
+            let mut saturated = 0;
+            for k in 0..500 {
+                // Even steps near hover (the demand met), odd ones far (saturated).
+                let far = if k % 2 == 1 { 1.0 } else { 0.02 };
+                let v = [u() * far, u() * far, u() * 0.4 * far, 1.0];
+                let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]).sqrt();
+                let q_b = [of::<T>(v[0] / n), of(v[1] / n), of(v[2] / n), of(v[3] / n)];
+                let state = controller::State {
+                    q_b,
+                    w: [of(u() * 6.0 * far), of(u() * 6.0 * far), of(u() * 2.0 * far)],
+                    r: [of(u() * 4.0 * far), of(u() * 4.0 * far), of(1.0 + u() * 4.0 * far)],
+                    v: [of(u() * far), of(u() * far), of(u() * far)],
+                };
+                let r_d = [T::zero(), T::zero(), T::one()];
+                let Ok(o) = c.step(&state, &r_d) else {
+                    println!("step {k} refused");
+                    return 1.into();
+                };
+                let Ok(p) = controller::position_command(&c.position, &state.r, &state.v, &r_d) else { return 1.into() };
+                let input = AttitudeInput { q_b: state.q_b, w: state.w, q_d: p.q_d, rates: None };
+                let Ok(t) = torque(&c.law, &input) else { return 1.into() };
+                let Ok(a) = c.allocate(p.f, &t) else { return 1.into() };
+                if o.position != p || o.tau != t || o.allocation != a {
+                    println!("step {k}: Controller::step is not its three stages");
+                    return 1.into();
+                }
+                saturated += usize::from(a.status != controller::AllocStatus::Exact);
+            }
+            println!("ok: 500 steps equal their stages, {saturated} saturated");
+            0.into()
+        }
         _ => {
-            eprintln!("usage: sil attitude|position|allocate");
+            eprintln!("usage: sil attitude|position|allocate|step-check");
             2.into()
         }
     }

@@ -815,7 +815,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 }
                 rhs[a] = -cw[a].dot(&hq);
             }
-            let lambda = solve_dense(&mut sys, &mut rhs, nw, 1e-12)?;
+            let lambda = solve_dense(&mut sys, &mut rhs, nw, T::of(pivot_tolerance(1e-12, T::EPSILON)))?;
             let mut p = -hq;
             for a in 0..nw {
                 p -= hc[a] * lambda[a];
@@ -935,7 +935,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
                 let b = if axes[k] == Bound::Upper { ahi[k] } else { alo[k] };
                 rhs[c] = b - w[k];
             }
-            let sol = solve_dense(&mut p, &mut rhs, m, 1e-10)?;
+            let sol = solve_dense(&mut p, &mut rhs, m, T::of(pivot_tolerance(1e-10, T::EPSILON)))?;
             for c in 0..m {
                 delta[act[c]] = sol[c];
                 x += cols[c] * sol[c];
@@ -1165,19 +1165,28 @@ fn mul_ms<T: Real>(ms: &SMatrix<T, 4, MAX_ROTORS>, x: &RotorVector<T>, n: usize)
     if n <= 4 { ms.fixed_view::<4, 4>(0, 0) * x.fixed_rows::<4>(0) } else { mul_rotors(ms, x, n) }
 }
 
+/// The pivot tolerance of [`solve_dense`] relative to the largest entry:
+/// `rel`, or a thousand roundings of a type of machine epsilon `eps` if that
+/// is larger (the rows are not independent in that type: in `f32` a singular
+/// active set's rounding noise, 1e-7 of its entries, passed the 1e-10 of
+/// `f64` as a pivot, and its huge multipliers gave a reversed roll; found by
+/// hostile testing of the C export). A `const fn` of constants, so the
+/// caller's `T::of(pivot_tolerance(..))` folds to a constant and an `f32`
+/// solve does no `f64` arithmetic.
+const fn pivot_tolerance(rel: f64, eps: f64) -> f64 {
+    if rel > 1e3 * eps { rel } else { 1e3 * eps }
+}
+
 /// Solve the `m x m` system (`m <= 8`) by Gaussian elimination with partial
-/// pivoting; `None` when a pivot is below `rel` of the largest entry, or
-/// within a thousand roundings of `T` of it (the rows are not independent in
-/// `T`: in `f32` a singular active set's rounding noise, 1e-7 of its entries,
-/// passed the 1e-10 of `f64` as a pivot, and its huge multipliers gave a
-/// reversed roll; found by hostile testing of the C export).
+/// pivoting; `None` when a pivot is below `tol` of the largest entry
+/// ([`pivot_tolerance`]).
 /// Index loops: the elimination reads clearest so.
 #[allow(clippy::needless_range_loop)]
 fn solve_dense<T: Real>(
     a: &mut [[T; MAX_ROTORS]; MAX_ROTORS],
     b: &mut [T; MAX_ROTORS],
     m: usize,
-    rel: f64,
+    tol: T,
 ) -> Option<[T; MAX_ROTORS]> {
     let mut big = T::zero();
     for row in a.iter().take(m) {
@@ -1194,7 +1203,7 @@ fn solve_dense<T: Real>(
     }
     // A pivot within a thousand roundings of T of the largest entry is zero in T
     // (in f32 the 1e-10 of f64 passes rounding noise as a pivot).
-    let eps = big * T::of(rel.max(1e3 * T::default_epsilon().to_f64()));
+    let eps = big * tol;
     for col in 0..m {
         let mut piv = col;
         for r in col + 1..m {

@@ -20,6 +20,9 @@ pub trait Real: RealField + Copy {
     /// `1e-6 / rho` of full speed (measured: 0.46 at `rho = 1e-6`, 0.11 at
     /// `1e-5`, 0.011 at `1e-4`), while the wrench itself stays within 1e-5.
     const MIN_RHO_REDUNDANT: f64;
+    /// The type's machine epsilon, as `f64` (a constant, for tolerances
+    /// formed at compile time).
+    const EPSILON: f64;
     /// `x` rounded to this type.
     fn of(x: f64) -> Self;
     /// This value as `f64` (exact).
@@ -30,6 +33,7 @@ impl Real for f64 {
     const AXIS_TOLERANCE: f64 = 1e-6;
     const AT_BOUND: f64 = 1e-12;
     const MIN_RHO_REDUNDANT: f64 = 0.0;
+    const EPSILON: f64 = f64::EPSILON;
     #[inline]
     fn of(x: f64) -> Self {
         x
@@ -44,6 +48,7 @@ impl Real for f32 {
     const AXIS_TOLERANCE: f64 = 1e-5;
     const AT_BOUND: f64 = 1e-6;
     const MIN_RHO_REDUNDANT: f64 = 1e-4;
+    const EPSILON: f64 = f32::EPSILON as f64;
     #[inline]
     fn of(x: f64) -> Self {
         x as f32
