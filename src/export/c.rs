@@ -5,6 +5,7 @@
 
 use super::ExportError;
 use super::allocator::{self, ALLOCATOR_REALS};
+use super::parts::{LawParts, lit};
 use super::peers;
 use crate::control::LawKind;
 use crate::control::laws::inertia_entries;
@@ -19,12 +20,6 @@ const KERNELS: &str = include_str!("../control/laws/generated/quadstep_laws.h");
 fn comment_safe(text: &str) -> String {
     let printable: String = text.chars().map(|c| if c == ' ' || c.is_ascii_graphic() { c } else { '?' }).collect();
     printable.replace("*/", "* /").replace("/*", "/ *")
-}
-
-/// A number as a C literal that reads back to the same `f64`.
-pub(super) fn lit(x: f64) -> String {
-    let s = format!("{x:?}");
-    if s.contains(['.', 'e', 'E']) { s } else { format!("{s}.0") }
 }
 
 /// The law's description in the header: its equation and the derivation's steps.
@@ -508,17 +503,6 @@ int qs_{id}_position_command(const qs_position_params *p, const qs_real r[3], co
         control_source = parts.control_source,
     );
     Ok(vec![ReportFile::text(format!("quadstep_{id}.h"), header), ReportFile::text(format!("quadstep_{id}.c"), source)])
-}
-
-/// The parts of an export that depend on the law: the parameter struct and
-/// its initialiser, the law's declarations, the output of one step and the
-/// control step's declaration, and their definitions.
-pub(super) struct LawParts {
-    pub(super) params_block: String,
-    pub(super) law_decl: String,
-    pub(super) output_block: String,
-    pub(super) law_source: String,
-    pub(super) control_source: String,
 }
 
 /// The parts of a law that commands a torque (paper, corrected).

@@ -25,6 +25,7 @@
 
 mod allocator;
 mod c;
+mod parts;
 mod peers;
 mod rust;
 

@@ -8,7 +8,7 @@
 //! scenario, so the export flies the same gains, filters and torque unit.
 
 use super::ExportError;
-use super::c::{LawParts, lit};
+use super::parts::{LawParts, lit};
 use crate::control::laws::{AttitudeLaw, inertia_entries};
 use crate::control::{AttitudeDesign, LawKind};
 use crate::params::Scenario;
