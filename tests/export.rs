@@ -524,9 +524,12 @@ fn export_refuses_bad_input_before_writing() {
         assert!(d.join(format!("quadstep_{}.c", law.name())).exists());
     }
     let out = base.join("none");
-    // --lang rust writes the backstepping laws it has; the others are refused by name.
-    let (ok, err) = run(&["--law", "px4", "--lang", "rust", "--out", out.to_str().unwrap()]);
-    assert!(!ok && err.contains("px4 cannot be exported as rust") && err.contains("paper, corrected"), "{err}");
+    // --lang rust writes every law but the lag-aware one, which is refused by name.
+    let (ok, err) = run(&["--law", "lag-aware", "--lang", "rust", "--out", out.to_str().unwrap()]);
+    assert!(
+        !ok && err.contains("lag-aware cannot be exported as rust") && err.contains("paper, corrected, se3, px4, indi"),
+        "{err}"
+    );
     assert!(!out.exists());
     // An unknown law or language: clap names the allowed values.
     let (ok, err) = run(&["--law", "pid", "--lang", "c", "--out", out.to_str().unwrap()]);
@@ -1034,16 +1037,27 @@ fn rust_thumb(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
     (krate, target_dir)
 }
 
-/// [`rust_thumb`], then its SIL harness (tests/rust_export/sil.rs) for the host: `(sil64, sil32)`.
-fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
+/// [`rust_thumb`], then its SIL harness (tests/rust_export/sil.rs) for the
+/// host: `(sil64, sil32)`, copied into `dir`. The crate takes `sin`, `tan` and
+/// the like from the libm crate (no_std); with `system_libm` the harness turns
+/// on nalgebra's `std`, so that they are the system's, as the workbench's are.
+fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path, system_libm: bool) -> (PathBuf, PathBuf) {
     let (_, target_dir) = rust_thumb(sc, law, dir);
     let sil = dir.join("sil");
     std::fs::create_dir_all(sil.join("src")).unwrap();
     std::fs::write(
         sil.join("Cargo.toml"),
         format!(
-            "[package]\nname = \"quadstep-export-sil\"\nversion = \"0.1.0\"\nedition = \"2024\"\npublish = false\n\n[dependencies]\ncontroller = {{ package = \"quadstep-{}\", path = \"../crate\" }}\n\n[[bin]]\nname = \"sil64\"\npath = \"src/sil64.rs\"\n\n[[bin]]\nname = \"sil32\"\npath = \"src/sil32.rs\"\n\n[workspace]\n",
-            law.name()
+            "[package]\nname = \"quadstep-export-sil-{id}\"\nversion = \"0.1.0\"\nedition = \"2024\"\npublish = false\n\n[features]\ndefault = [{features}]\nse3 = []\nstateful = []\nindi = []\n\n[dependencies]\ncontroller = {{ package = \"quadstep-{}\", path = \"../crate\" }}\n{std}\n[[bin]]\nname = \"sil64-{id}\"\npath = \"src/sil64.rs\"\n\n[[bin]]\nname = \"sil32-{id}\"\npath = \"src/sil32.rs\"\n\n[workspace]\n",
+            law.name(),
+            id = law.name(),
+            std = if system_libm { "nalgebra = { version = \"0.35\", features = [\"std\"] }\n" } else { "" },
+            features = match law {
+                LawKind::Se3 => "\"se3\"",
+                LawKind::Px4 => "\"stateful\"",
+                LawKind::Indi => "\"stateful\", \"indi\"",
+                _ => "",
+            }
         ),
     )
     .unwrap();
@@ -1064,7 +1078,12 @@ fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
         .output()
         .unwrap();
     assert!(host.status.success(), "the Rust export's SIL harness:\n{}", String::from_utf8_lossy(&host.stderr));
-    (target_dir.join("release/sil64"), target_dir.join("release/sil32"))
+    // Each law's harness has its own binaries (tests build them into one target directory at
+    // once), copied out before another build of the same law's harness replaces them.
+    let (sil64, sil32) = (dir.join("sil64"), dir.join("sil32"));
+    std::fs::copy(target_dir.join(format!("release/sil64-{}", law.name())), &sil64).unwrap();
+    std::fs::copy(target_dir.join(format!("release/sil32-{}", law.name())), &sil32).unwrap();
+    (sil64, sil32)
 }
 
 /// The no_std Rust export (`--lang rust`) builds for thumbv7em-none-eabihf
@@ -1077,7 +1096,7 @@ fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path) -> (PathBuf, PathBuf) {
 fn the_exported_rust_crate_flies_as_the_rust_law() {
     let dir = tmp("rust-export");
     let paper = corrected();
-    let (sil64, sil32) = rust_harness(&paper, LawKind::Corrected, &dir);
+    let (sil64, sil32) = rust_harness(&paper, LawKind::Corrected, &dir, false);
     assert_eq!(Harness::start(&sil64, "attitude", &law_params(&paper)).init, law_params(&paper), "LawParams");
     assert_eq!(
         Harness::start(&sil64, "position", &position_params(&paper)).init,
@@ -1118,6 +1137,73 @@ fn the_exported_rust_crate_flies_as_the_rust_law() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The peer laws' no_std Rust export (`--lang rust --law se3|px4|indi`): each
+/// crate builds for thumbv7em-none-eabihf without warnings; built for the
+/// host, its `Controller::step` equals its stages (a law with memory: the
+/// memory too, and a refused step leaves it as it was) in f32 and f64; its
+/// f64 law equals the workbench's step by step on the 3,000 random steps of
+/// the C test below; and law + allocator fly the paper's mission at 1 m/s
+/// (SE(3): min-snap with feed-forward at 2 m/s) equal to the workbench in
+/// f64, within 0.01 deg of peak Phi in f32 and ending where it ends.
+#[test]
+fn the_exported_rust_peer_crates_fly_as_the_rust_laws() {
+    let dir = tmp("rust-peers");
+    // One thread per law: the builds wait on cargo's lock, the flights on their pipes.
+    std::thread::scope(|s| {
+        for law in LawKind::PEERS {
+            let dir = &dir;
+            s.spawn(move || {
+                let base = Scenario::paper().with(&[Override::Law(law)]).unwrap();
+                let (sil64, sil32) = rust_harness(&base, law, &dir.join(law.name()), false);
+                for exe in [&sil64, &sil32] {
+                    let run = Command::new(exe).arg("step-check").output().unwrap();
+                    let text = String::from_utf8_lossy(&run.stdout);
+                    assert!(run.status.success() && text.starts_with("ok"), "{}: {text}", exe.display());
+                    eprintln!("rust export, {law}, {}: {}", exe.display(), text.trim());
+                }
+                // PX4 calls asin, acos, sin and cos, which the no_std crate takes from the libm
+                // crate and the workbench from the system's libm. They differ in the last bit now
+                // and then, and at an error of exactly 180 deg that decides PX4's branch (the sign
+                // of a quaternion with a zero scalar part: its law is discontinuous there), so its
+                // steps are compared with the system's functions, as the workbench has them.
+                let steps = if law == LawKind::Px4 {
+                    rust_harness(&base, law, &dir.join(format!("{}-system-libm", law.name())), true).0
+                } else {
+                    sil64.clone()
+                };
+                let corners = peer_steps_equal(law, &base, &steps);
+                eprintln!("rust export, {law}: 3,000 random steps ({corners} at 180 deg) equal to the workbench's");
+                let (sc, speed, what) = if law == LawKind::Se3 {
+                    let ff = base
+                        .with(&[Override::Reference(ReferenceKind::MinSnap), Override::FeedForward(true)])
+                        .expect("min-snap with feed-forward");
+                    (ff, 2.0, "min-snap + ff 2 m/s")
+                } else {
+                    (base, 1.0, "paper mission 1 m/s")
+                };
+                let (rust, rust_end) = fly(&sc, speed, 7, &sil64, Flown::Rust);
+                let (r64, _) = fly(&sc, speed, 7, &sil64, Flown::LawAndAllocator);
+                let d = max_difference(&rust, &r64);
+                // The 1e-9 where libm enters (PX4), to the bit elsewhere.
+                let bound = if law == LawKind::Px4 { 1e-9 } else { 0.0 };
+                assert!(d <= bound, "{law}, {what}: the f64 Rust export differs from the workbench by {d:e}");
+                let (r32, end) = fly(&sc, speed, 7, &sil32, Flown::LawAndAllocator);
+                let (p, p32) = (peak_phi_deg(&rust), peak_phi_deg(&r32));
+                assert!((p - p32).abs() <= 0.01, "{law}, {what}: f32 peak Phi {p32:.6} deg against {p:.6}");
+                assert!(
+                    (end - rust_end).abs() <= 1e-3,
+                    "{law}, {what}: the f32 export ends {end:.4} m from P5, the workbench {rust_end:.4} m"
+                );
+                eprintln!(
+                    "rust export, {law}, {what}: f64 max difference {d:.1e}; f32 max difference {:.1e}, peak Phi {p32:.6} deg against {p:.6}, ends {end:.4} m from P5 (workbench {rust_end:.4} m)",
+                    max_difference(&rust, &r32)
+                );
+            });
+        }
+    });
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// The peer laws' C equals the Rust law step by step off the mission too,
 /// where the branches a port would most likely get wrong are: 3,000 random
 /// steps per law with attitudes anywhere, a quarter of them 180 deg from the
@@ -1129,67 +1215,74 @@ fn the_exported_rust_crate_flies_as_the_rust_law() {
 /// compared to the bit.
 #[test]
 fn the_exported_peer_laws_equal_the_rust_laws_step_by_step() {
+    let dir = tmp("peer-steps");
+    for law in LawKind::PEERS {
+        let sc = Scenario::paper().with(&[Override::Law(law)]).unwrap();
+        let exe = harness(&sc, law, "double", &dir.join(law.name()));
+        let corners = peer_steps_equal(law, &sc, &exe);
+        eprintln!("{law}: 3,000 random steps ({corners} of them 180 deg from the setpoint) equal to the bit");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// 3,000 random steps of `law` (see the test above) asked of the exported
+/// harness `exe` and of the Rust law, torques compared to the bit: the
+/// number of steps 180 deg from the setpoint.
+fn peer_steps_equal(law: LawKind, sc: &Scenario, exe: &Path) -> usize {
     use quadstep::control::{AttitudeDesign, DesiredRates, choose_sign};
     use quadstep::quat;
-    let dir = tmp("peer-steps");
     let mut seed = 0x9e37_79b9_7f4a_7c15u64;
     let mut u = move || {
         seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
         (seed >> 11) as f64 / 9_007_199_254_740_992.0
     };
-    for law in LawKind::PEERS {
-        let sc = Scenario::paper().with(&[Override::Law(law)]).unwrap();
-        let exe = harness(&sc, law, "double", &dir.join(law.name()));
-        let mut c = Harness::start(&exe, "attitude", &if stateful(law) { Vec::new() } else { law_params(&sc) });
-        if law == LawKind::Se3 {
-            assert_eq!(c.init, law_params(&sc), "QS_SE3_PARAMS_INIT is the scenario's k_R, k_w and J");
-        }
-        let mut rust = law.controller(&sc.attitude().gains(), sc.vehicle());
-        let v = sc.vehicle();
-        let (mut t, mut corners) = (0.0, 0);
-        for k in 0..3000 {
-            t += [1e-3, 1e-3, 1e-3, 2e-3, 5e-4][(u() * 5.0) as usize % 5];
-            let q_b = quat::normalize(&Quat::new(u() - 0.5, u() - 0.5, u() - 0.5, u() - 0.5));
-            let q_d = if k % 4 == 0 {
-                // 180 deg from q_b about a body axis, or about any axis.
-                corners += 1;
-                let a = match k % 16 {
-                    0 => Vector3::x(),
-                    4 => Vector3::y(),
-                    8 => Vector3::z(),
-                    _ => Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5).normalize(),
-                };
-                quat::product(&q_b, &Quat::new(a.x, a.y, a.z, 0.0))
-            } else {
-                quat::normalize(&Quat::new(u() - 0.5, u() - 0.5, u() - 0.5, u() - 0.5))
-            };
-            let q_d = if u() < 0.5 { -q_d } else { q_d };
-            let scale = 10f64.powf(-2.0 + 3.6 * u());
-            let w = Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 2.0 * scale;
-            let mut rotor_speeds = RotorVector::zeros();
-            for i in 0..4 {
-                rotor_speeds[i] = v.speed_min + (v.speed_max - v.speed_min) * u();
-            }
-            let rates = (law == LawKind::Se3 && k % 2 == 1).then(|| DesiredRates {
-                w_d: Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 4.0,
-                w_d_dot: Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 40.0,
-                w_d_ddot: Vector3::zeros(),
-            });
-            let input = AttitudeInput { t, q_b, w, q_d: choose_sign(&q_d, &q_b), thrust: 0.0, rotor_speeds, rates };
-            let want = rust.torque(&input);
-            let (has, w_d, w_d_dot) =
-                rates.map_or((0.0, Vector3::zeros(), Vector3::zeros()), |r| (1.0, r.w_d, r.w_d_dot));
-            let mut ask = if stateful(law) { vec![t] } else { Vec::new() };
-            ask.push(has);
-            // The C gets q_d with the sign it was drawn with: it chooses the sign itself.
-            ask.extend(q_b.iter().chain(w.iter()).chain(q_d.iter()).chain(w_d.iter()).chain(w_d_dot.iter()));
-            if stateful(law) {
-                ask.extend(rotor_speeds.iter().take(4));
-            }
-            let got = c.ask(&ask);
-            assert_eq!(&got[1..4], want.as_slice(), "{law}, step {k}: q_b {q_b:?}, q_d {q_d:?}, w {w:?}");
-        }
-        eprintln!("{law}: 3,000 random steps ({corners} of them 180 deg from the setpoint) equal to the bit");
+    let mut c = Harness::start(exe, "attitude", &if stateful(law) { Vec::new() } else { law_params(sc) });
+    if law == LawKind::Se3 {
+        assert_eq!(c.init, law_params(sc), "the SE(3) export's parameters are the scenario's k_R, k_w and J");
     }
-    std::fs::remove_dir_all(&dir).ok();
+    let mut rust = law.controller(&sc.attitude().gains(), sc.vehicle());
+    let v = sc.vehicle();
+    let (mut t, mut corners) = (0.0, 0);
+    for k in 0..3000 {
+        t += [1e-3, 1e-3, 1e-3, 2e-3, 5e-4][(u() * 5.0) as usize % 5];
+        let q_b = quat::normalize(&Quat::new(u() - 0.5, u() - 0.5, u() - 0.5, u() - 0.5));
+        let q_d = if k % 4 == 0 {
+            // 180 deg from q_b about a body axis, or about any axis.
+            corners += 1;
+            let a = match k % 16 {
+                0 => Vector3::x(),
+                4 => Vector3::y(),
+                8 => Vector3::z(),
+                _ => Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5).normalize(),
+            };
+            quat::product(&q_b, &Quat::new(a.x, a.y, a.z, 0.0))
+        } else {
+            quat::normalize(&Quat::new(u() - 0.5, u() - 0.5, u() - 0.5, u() - 0.5))
+        };
+        let q_d = if u() < 0.5 { -q_d } else { q_d };
+        let scale = 10f64.powf(-2.0 + 3.6 * u());
+        let w = Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 2.0 * scale;
+        let mut rotor_speeds = RotorVector::zeros();
+        for i in 0..4 {
+            rotor_speeds[i] = v.speed_min + (v.speed_max - v.speed_min) * u();
+        }
+        let rates = (law == LawKind::Se3 && k % 2 == 1).then(|| DesiredRates {
+            w_d: Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 4.0,
+            w_d_dot: Vector3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 40.0,
+            w_d_ddot: Vector3::zeros(),
+        });
+        let input = AttitudeInput { t, q_b, w, q_d: choose_sign(&q_d, &q_b), thrust: 0.0, rotor_speeds, rates };
+        let want = rust.torque(&input);
+        let (has, w_d, w_d_dot) = rates.map_or((0.0, Vector3::zeros(), Vector3::zeros()), |r| (1.0, r.w_d, r.w_d_dot));
+        let mut ask = if stateful(law) { vec![t] } else { Vec::new() };
+        ask.push(has);
+        // The C gets q_d with the sign it was drawn with: it chooses the sign itself.
+        ask.extend(q_b.iter().chain(w.iter()).chain(q_d.iter()).chain(w_d.iter()).chain(w_d_dot.iter()));
+        if stateful(law) {
+            ask.extend(rotor_speeds.iter().take(4));
+        }
+        let got = c.ask(&ask);
+        assert_eq!(&got[1..4], want.as_slice(), "{law}, step {k}: q_b {q_b:?}, q_d {q_d:?}, w {w:?}");
+    }
+    corners
 }

@@ -21,7 +21,7 @@
 //! `allocator.c`, a port of crates/alloc/src/exact.rs; for the lag-aware law
 //! also the rate allocator) and one whole control step over them. Not yet:
 //! the desired rates for the feed-forward; in no_std Rust (`rust.rs`), the
-//! paper and corrected laws so far.
+//! lag-aware law (its rate allocator is not in quadstep-alloc).
 
 mod allocator;
 mod c;

@@ -7,8 +7,8 @@
 
 use super::ExportError;
 use super::parts::lit;
-use crate::control::LawKind;
-use crate::control::laws::inertia_entries;
+use crate::control::laws::{AttitudeLaw, inertia_entries};
+use crate::control::{AttitudeDesign, LawKind};
 use crate::params::Scenario;
 use crate::report::ReportFile;
 use quadstep_alloc::Spin;
@@ -27,8 +27,183 @@ const ALLOC_SOURCES: [(&str, &str); 5] = [
     ("real.rs", include_str!("../../crates/alloc/src/real.rs")),
 ];
 
+/// The backstepping laws' parameters, law and control step.
+const BACKSTEPPING: &str = include_str!("rust_backstepping.rs.in");
+/// SE(3)'s parameters and law (its control step is the backstepping laws').
+const SE3: &str = include_str!("rust_se3.rs.in");
+/// PX4's parameters, law with memory and control step.
+const PX4: &str = include_str!("rust_px4.rs.in");
+/// INDI's.
+const INDI: &str = include_str!("rust_indi.rs.in");
+/// The peer laws' arithmetic, generic over the scalar type, as the workbench flies it.
+const PEERS: &str = include_str!("../control/laws/portable.rs");
+
 /// The laws `--lang rust` writes so far.
-pub const RUST_EXPORTABLE: [LawKind; 2] = [LawKind::Paper, LawKind::Corrected];
+pub const RUST_EXPORTABLE: [LawKind; 5] =
+    [LawKind::Paper, LawKind::Corrected, LawKind::Se3, LawKind::Px4, LawKind::Indi];
+
+/// The text of a part file between `// @@ name` and the next `// @@` (or its end).
+fn section<'a>(part: &'a str, name: &str) -> &'a str {
+    let start = part.find(&format!("// @@ {name}\n")).map(|i| i + name.len() + 7).unwrap_or(part.len());
+    let rest = &part[start..];
+    &rest[..rest.find("// @@ ").unwrap_or(rest.len())]
+}
+
+/// What differs between the laws' crates.
+struct RustParts {
+    law_text: &'static str,
+    arithmetic: &'static str,
+    torque_doc: &'static str,
+    feed_forward: &'static str,
+    /// The part file with the law's parameters and law, and the one with its control step.
+    part: &'static str,
+    controller: &'static str,
+    modules: String,
+    params_init: String,
+    cutoff: String,
+    kernels: bool,
+    peers: bool,
+}
+
+/// The printed kernels' module.
+const KERNELS_MOD: &str = "#[rustfmt::skip]
+#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, missing_docs, dead_code)]
+mod kernels;
+";
+
+/// The peers' module and the conversions to its nalgebra types.
+const PEERS_MOD: &str = "/// The law's arithmetic: quadstep's src/control/laws/portable.rs, verbatim
+/// (the code the workbench flies, at `T = f64`).
+pub mod peers;
+
+use nalgebra::Vector4;
+
+/// `[x, y, z]` as a vector.
+fn vector<T: Real>(a: &[T; 3]) -> Vector3<T> {
+    Vector3::new(a[0], a[1], a[2])
+}
+
+/// `[q1, q2, q3, q4]` as a quaternion (scalar last).
+fn quaternion<T: Real>(q: &[T; 4]) -> Vector4<T> {
+    Vector4::new(q[0], q[1], q[2], q[3])
+}
+";
+
+/// The inertia matrix of its entries.
+const INERTIA_FN: &str = "
+/// The inertia matrix of its entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]`.
+fn inertia_matrix<T: Real>(j: &[T; 6]) -> Matrix3<T> {
+    Matrix3::new(j[0], j[3], j[4], j[3], j[1], j[5], j[4], j[5], j[2])
+}
+";
+
+const ARITH_BACKSTEPPING: &str = "Its arithmetic is the Rust that quadstep's `proofs/` crate printed from the
+//! symbolic derivation, generic over the scalar type (`kernels`, verbatim
+//! from src/control/laws/generated/generic.rs), not a re-typing; the wrapper
+//! (input checks, the sign of `q_d`), the position loop (eqs. 18-25, a port of
+//! src/control/position.rs) and the control step mirror quadstep's simulator.";
+
+const ARITH_PEERS: &str = "Its arithmetic is the code quadstep's workbench flies (`peers`, verbatim
+//! from src/control/laws/portable.rs, which the workbench runs at `T = f64`),
+//! not a re-typing; the wrapper (input checks, the sign of `q_d`), the
+//! position loop (eqs. 18-25, a port of src/control/position.rs) and the
+//! control step mirror quadstep's simulator.";
+
+/// The parts of `law`'s crate.
+fn law_parts(scenario: &Scenario, law: LawKind) -> Result<RustParts, ExportError> {
+    let gains = scenario.attitude().gains_for(Some(law));
+    let built = law.controller(&gains, scenario.vehicle());
+    let none = RustParts {
+        law_text: "",
+        arithmetic: ARITH_PEERS,
+        torque_doc: "",
+        feed_forward: "",
+        part: BACKSTEPPING,
+        controller: BACKSTEPPING,
+        modules: String::new(),
+        params_init: String::new(),
+        cutoff: String::new(),
+        kernels: false,
+        peers: true,
+    };
+    Ok(match (law, built) {
+        (LawKind::Corrected | LawKind::Paper, _) => {
+            let corrected = law == LawKind::Corrected;
+            RustParts {
+                law_text: if corrected {
+                    "The law: the corrected backstepping law (reports/derivation.md, C1-C7),\n//! `tau_b = w x Jw - (1/2 + k5 k6) eps - k6 w - k5 J eps_dot`, `eps = S(q_b)^T q_d`,\n//! which gives `V2_dot = -1/2 k5 |eps|^2 - k6 |z2|^2` for a constant `q_d`; with\n//! rates (a moving `q_d`, steps T1-T9) it adds\n//! `k6 w_r + J w_r_dot - k5 J S(q_b)^T q_d_dot`, `w_r = D(q_b) D(q_d)^T w_d`."
+                } else {
+                    "The law: the paper's eq. 33 as printed (Costa & dos Santos), with its\n//! `alpha1 = k5 P(q_b)^T Q(conj q_d)^T z1` (reports/derivation.md, E26-E33).\n//! It is stable only near `q_d = +-identity` (E33); prefer the corrected law."
+                },
+                arithmetic: ARITH_BACKSTEPPING,
+                torque_doc: if corrected {
+                    "with rates, the feed-forward terms for a moving `q_d` are added."
+                } else {
+                    "this law has no feed-forward: rates are refused."
+                },
+                feed_forward: if corrected {
+                    "    if let Some((w_d, w_d_dot)) = &input.rates {\n        // Derivation T6: the feed-forward terms for a moving q_d, added as the Rust law adds them.\n        let f = kernels::corrected_law::tau_ff(qb, &qd, &input.w, w_d, w_d_dot, &p.j, p.k5, p.k6);\n        for i in 0..3 {\n            t[i] = t[i] + f[i];\n        }\n    }\n"
+                } else {
+                    "    if input.rates.is_some() {\n        return Err(Error::NoFeedForward);\n    }\n"
+                },
+                modules: KERNELS_MOD.into(),
+                kernels: true,
+                peers: false,
+                ..none
+            }
+        }
+        (LawKind::Se3, _) => RustParts {
+            law_text: "The law: geometric attitude control on SO(3) (Lee, Leok and McClamroch,\n//! CDC 2010, eqs. 10-16) in RotorPy's form, gains as angular accelerations:\n//! `tau = J (-k_R e_R - k_w e_w) + w x Jw`, `e_R = 1/2 (R_d^T R - R^T R_d)^vee`;\n//! with rates, the feed-forward `J (k_w w_r + w_r_dot)`, `w_r = R^T R_d w_d`.",
+            part: SE3,
+            modules: format!("{KERNELS_MOD}{PEERS_MOD}\nuse nalgebra::Matrix3;\n{INERTIA_FN}"),
+            kernels: true,
+            ..none
+        },
+        (LawKind::Px4, AttitudeLaw::Px4(l)) => {
+            let v = |x: nalgebra::Vector3<f64>| {
+                format!("[{}]", x.iter().map(|e| format!("T::of({})", rlit(*e))).collect::<Vec<_>>().join(", "))
+            };
+            let (gyro, dgyro) = l.filter_cutoffs_hz();
+            RustParts {
+                law_text: "The law: PX4's cascaded attitude P (AttitudeControl::update: tilt first,\n//! yaw weighted by `MC_YAW_WEIGHT`, rates clipped to `MC_*RATE_MAX`) and rate PID\n//! (RateControl::update: P on the rate error, I with PX4's anti-windup factor\n//! and limit, D on the filtered angular acceleration), the gyro through a\n//! 2nd-order Butterworth at `IMU_GYRO_CUTOFF` and its difference at\n//! `IMU_DGYRO_CUTOFF`. Its output, a normalised torque, is scaled to N m by\n//! `torque_unit`. It keeps memory between steps ([`Law`]) and has no feed-forward.",
+                part: PX4,
+                controller: PX4,
+                modules: format!("{PEERS_MOD}\nuse nalgebra::Matrix3;\n"),
+                params_init: format!(
+                    "Self {{\n            att_p: {},\n            yaw_weight: T::of({}),\n            rate_p: {},\n            rate_i: {},\n            rate_d: {},\n            int_lim: {},\n            rate_max: {},\n            torque_unit: {},\n            gyro_cutoff_hz: T::of({}),\n            dgyro_cutoff_hz: T::of({}),\n        }}",
+                    v(l.att_p),
+                    rlit(l.yaw_weight),
+                    v(l.rate_p),
+                    v(l.rate_i),
+                    v(l.rate_d),
+                    v(l.int_lim),
+                    v(l.rate_max),
+                    v(l.torque_unit),
+                    rlit(gyro),
+                    rlit(dgyro)
+                ),
+                ..none
+            }
+        }
+        (LawKind::Indi, AttitudeLaw::Indi(l)) => RustParts {
+            law_text: "The law: incremental nonlinear dynamic inversion (Smeur, Chu and de Croon,\n//! JGCD 2016, eq. 9, without the adaptation of the control effectiveness):\n//! `tau = tau_f + J (nu - w_dot_f)`, `nu = k_att eq - k_rate w`, `tau_f` the\n//! torque of the measured rotor speeds (nominal mixer) and `w_dot_f` the\n//! measured rates' difference, both through the same 2nd-order Butterworth;\n//! its first step inverts the model, `J nu + w x Jw`. It keeps memory between\n//! steps ([`Law`]) and has no feed-forward.",
+            part: INDI,
+            controller: INDI,
+            modules: format!(
+                "{PEERS_MOD}\nuse nalgebra::Matrix3;\nuse quadstep_alloc::{{MixerMatrix, RotorVector}};\n{INERTIA_FN}"
+            ),
+            cutoff: rlit(l.cutoff_hz()),
+            ..none
+        },
+        _ => {
+            return Err(ExportError::Language {
+                law: law.name(),
+                language: "rust",
+                allowed: RUST_EXPORTABLE.iter().map(|l| l.name()).collect::<Vec<_>>().join(", "),
+            });
+        }
+    })
+}
 
 /// A number as a Rust `f64` literal that reads back to the same value.
 fn rlit(x: f64) -> String {
@@ -97,27 +272,22 @@ pub fn rust_files(scenario: &Scenario, law: LawKind, command: &str) -> Result<Ve
             )
         })
         .collect();
-    let (law_text, torque_doc, feed_forward) = if law == LawKind::Corrected {
-        (
-            "The law: the corrected backstepping law (reports/derivation.md, C1-C7),\n//! `tau_b = w x Jw - (1/2 + k5 k6) eps - k6 w - k5 J eps_dot`, `eps = S(q_b)^T q_d`,\n//! which gives `V2_dot = -1/2 k5 |eps|^2 - k6 |z2|^2` for a constant `q_d`; with\n//! rates (a moving `q_d`, steps T1-T9) it adds\n//! `k6 w_r + J w_r_dot - k5 J S(q_b)^T q_d_dot`, `w_r = D(q_b) D(q_d)^T w_d`.",
-            "with rates, the feed-forward terms for a moving `q_d` are added.",
-            "    if let Some((w_d, w_d_dot)) = &input.rates {\n        // Derivation T6: the feed-forward terms for a moving q_d, added as the Rust law adds them.\n        let f = kernels::corrected_law::tau_ff(qb, &qd, &input.w, w_d, w_d_dot, &p.j, p.k5, p.k6);\n        for i in 0..3 {\n            t[i] = t[i] + f[i];\n        }\n    }\n",
-        )
-    } else {
-        (
-            "The law: the paper's eq. 33 as printed (Costa & dos Santos), with its\n//! `alpha1 = k5 P(q_b)^T Q(conj q_d)^T z1` (reports/derivation.md, E26-E33).\n//! It is stable only near `q_d = +-identity` (E33); prefer the corrected law.",
-            "this law has no feed-forward: rates are refused.",
-            "    if input.rates.is_some() {\n        return Err(Error::NoFeedForward);\n    }\n",
-        )
-    };
+    let parts = law_parts(scenario, law)?;
     let weights = format!("[{}]", alloc.weights.iter().map(|w| rlit(*w)).collect::<Vec<_>>().join(", "));
     let lib = LIB
+        .replace("@LAW_PARAMS@", section(parts.part, "LAW_PARAMS"))
+        .replace("@LAW@", section(parts.part, "LAW"))
+        .replace("@CONTROLLER@", section(parts.controller, "CONTROLLER"))
+        .replace("@MODULES@", &parts.modules)
+        .replace("@ARITHMETIC@", parts.arithmetic)
         .replace("@NAME@", law.name())
         .replace("@HASH@", &scenario.config_hash().to_string())
-        .replace("@LAW_TEXT@", law_text)
-        .replace("@TORQUE_DOC@", torque_doc)
-        .replace("@FEED_FORWARD@", feed_forward)
+        .replace("@LAW_TEXT@", parts.law_text)
+        .replace("@TORQUE_DOC@", parts.torque_doc)
+        .replace("@FEED_FORWARD@", parts.feed_forward)
         .replace("@MODULE@", &format!("{id}_law"))
+        .replace("@PARAMS_INIT@", &parts.params_init)
+        .replace("@CUTOFF@", &parts.cutoff)
         .replace("@K5@", &rlit(gains.k5))
         .replace("@K6@", &rlit(gains.k6))
         .replace("@J@", &j.join(", "))
@@ -181,9 +351,14 @@ proptest = \"1.12\"
     let mut files = vec![
         ReportFile::text("Cargo.toml", cargo),
         ReportFile::text("src/lib.rs", lib),
-        ReportFile::text("src/kernels.rs", KERNELS.to_string()),
         ReportFile::text("quadstep-alloc/Cargo.toml", alloc_cargo.to_string()),
     ];
+    if parts.kernels {
+        files.push(ReportFile::text("src/kernels.rs", KERNELS.to_string()));
+    }
+    if parts.peers {
+        files.push(ReportFile::text("src/peers.rs", PEERS.to_string()));
+    }
     for (name, text) in ALLOC_SOURCES {
         files.push(ReportFile::text(format!("quadstep-alloc/src/{name}"), text.to_string()));
     }

@@ -2,11 +2,13 @@
 //! rust`): the exported crate, built for the host, answers one control step
 //! per line on stdin, in the protocol of tests/c/sil.c (tests/export.rs flies
 //! quadstep's plant with it). `controller` is the exported crate; `sil64` and
-//! `sil32` run it in f64 and f32.
+//! `sil32` run it in f64 and f32. Features name the law's interface: `se3`
+//! (gains k_r, k_w), `stateful` (PX4, INDI: a law with memory that flies its
+//! own parameters and takes each step's time), `indi` (it reads rotor speeds).
 
 use std::io::{BufRead, Write};
 
-use controller::{AttitudeInput, LawParams, PositionParams, Real, torque};
+use controller::{AttitudeInput, LawParams, PositionParams, Real};
 
 fn of<T: Real>(x: f64) -> T {
     T::of(x)
@@ -48,8 +50,24 @@ fn status(e: &controller::Error) -> u8 {
         controller::Error::NonFinite => 3,
         controller::Error::NotUnit => 4,
         controller::Error::NoFeedForward => 5,
+        controller::Error::Dt => 7,
         _ => 6,
     }
+}
+
+/// One attitude step's answer: `status tau[3]`.
+fn answer<T: Real>(out: &mut impl Write, result: Result<[T; 3], controller::Error>) {
+    match result {
+        Ok(t) => {
+            let _ = write!(out, "0");
+            put(out, &t);
+        }
+        Err(e) => {
+            let _ = write!(out, "{} 0 0 0", status(&e));
+        }
+    }
+    let _ = writeln!(out);
+    let _ = out.flush();
 }
 
 /// The harness over `T`: `attitude`, `position` or `allocate`.
@@ -59,15 +77,23 @@ pub fn run<T: Real>() -> std::process::ExitCode {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     match mode.as_str() {
+        #[cfg(not(feature = "stateful"))]
         "attitude" => {
             let init = LawParams::<T>::exported();
-            let _ = write!(out, "{:?} {:?}", init.k5.to_f64(), init.k6.to_f64());
+            #[cfg(feature = "se3")]
+            let (a, b) = (init.k_r, init.k_w);
+            #[cfg(not(feature = "se3"))]
+            let (a, b) = (init.k5, init.k6);
+            let _ = write!(out, "{:?} {:?}", a.to_f64(), b.to_f64());
             put(&mut out, &init.j);
             let _ = writeln!(out);
             let _ = out.flush();
-            let Some([k5, k6]) = input.take::<T, 2>() else { return 2.into() };
+            let Some([a, b]) = input.take::<T, 2>() else { return 2.into() };
             let Some(j) = input.take::<T, 6>() else { return 2.into() };
-            let p = LawParams { k5, k6, j };
+            #[cfg(feature = "se3")]
+            let p = LawParams { k_r: a, k_w: b, j };
+            #[cfg(not(feature = "se3"))]
+            let p = LawParams { k5: a, k6: b, j };
             loop {
                 let Some(has) = input.next() else { return 0.into() };
                 let (Some(q_b), Some(w), Some(q_d), Some(w_d), Some(w_d_dot)) =
@@ -76,17 +102,42 @@ pub fn run<T: Real>() -> std::process::ExitCode {
                     return 2.into();
                 };
                 let rates = (has != 0.0).then_some((w_d, w_d_dot));
-                match torque(&p, &AttitudeInput { q_b, w, q_d, rates }) {
-                    Ok(t) => {
-                        let _ = write!(out, "0");
-                        put(&mut out, &t);
-                    }
-                    Err(e) => {
-                        let _ = write!(out, "{} 0 0 0", status(&e));
-                    }
-                }
-                let _ = writeln!(out);
-                let _ = out.flush();
+                answer(&mut out, controller::torque(&p, &AttitudeInput { q_b, w, q_d, rates }));
+            }
+        }
+        #[cfg(feature = "stateful")]
+        "attitude" => {
+            // A law with memory flies its own parameters; per step it reads the step's time
+            // t and forms dt = t - t_last in f64, as the workbench's law forms it.
+            let Ok(mut law) = controller::Law::<T>::new(LawParams::exported()) else { return 3.into() };
+            let _ = writeln!(out, "0");
+            let _ = out.flush();
+            let mut last: Option<f64> = None;
+            loop {
+                let Some(t) = input.next() else { return 0.into() };
+                let (Some(has), Some(q_b), Some(w), Some(q_d), Some(w_d), Some(w_d_dot), Some(om)) = (
+                    input.next(),
+                    input.take(),
+                    input.take(),
+                    input.take(),
+                    input.take::<T, 3>(),
+                    input.take::<T, 3>(),
+                    input.take::<T, 4>(),
+                ) else {
+                    return 2.into();
+                };
+                let dt = of::<T>(last.map_or(0.0, |t0| t - t0));
+                last = Some(t);
+                let rates = (has != 0.0).then_some((w_d, w_d_dot));
+                let input = AttitudeInput { q_b, w, q_d, rates };
+                #[cfg(feature = "indi")]
+                let result = law.torque(&input, &om, dt);
+                #[cfg(not(feature = "indi"))]
+                let result = {
+                    let _ = om;
+                    law.torque(&input, dt)
+                };
+                answer(&mut out, result);
             }
         }
         "position" => {
@@ -182,17 +233,47 @@ pub fn run<T: Real>() -> std::process::ExitCode {
                     v: [of(u() * far), of(u() * far), of(u() * far)],
                 };
                 let r_d = [T::zero(), T::zero(), T::one()];
-                let Ok(o) = c.step(&state, &r_d) else {
+                let Ok(p) = controller::position_command(&c.position, &state.r, &state.v, &r_d) else { return 1.into() };
+                let input = AttitudeInput { q_b: state.q_b, w: state.w, q_d: p.q_d, rates: None };
+                // The stages: a law with memory steps a copy of it, which must then equal the controller's.
+                #[cfg(not(feature = "stateful"))]
+                let (o, t) = (c.step(&state, &r_d), controller::torque(&c.law, &input));
+                #[cfg(feature = "stateful")]
+                let dt = of::<T>(1e-3 * (1.0 + (k % 3) as f64));
+                #[cfg(all(feature = "stateful", not(feature = "indi")))]
+                let (mut law, o) = (c.law, c.step(&state, dt, &r_d));
+                #[cfg(all(feature = "stateful", not(feature = "indi")))]
+                let t = law.torque(&input, dt);
+                #[cfg(feature = "indi")]
+                let om = [of::<T>(600.0 + 300.0 * u()), of(600.0 + 300.0 * u()), of(600.0 + 300.0 * u()), of(600.0 + 300.0 * u())];
+                #[cfg(feature = "indi")]
+                let (mut law, o) = (c.law, c.step(&state, &om, dt, &r_d));
+                #[cfg(feature = "indi")]
+                let t = law.torque(&input, &om, dt);
+                let (Ok(o), Ok(t)) = (o, t) else {
                     println!("step {k} refused");
                     return 1.into();
                 };
-                let Ok(p) = controller::position_command(&c.position, &state.r, &state.v, &r_d) else { return 1.into() };
-                let input = AttitudeInput { q_b: state.q_b, w: state.w, q_d: p.q_d, rates: None };
-                let Ok(t) = torque(&c.law, &input) else { return 1.into() };
                 let Ok(a) = c.allocate(p.f, &t) else { return 1.into() };
                 if o.position != p || o.tau != t || o.allocation != a {
                     println!("step {k}: Controller::step is not its three stages");
                     return 1.into();
+                }
+                #[cfg(feature = "stateful")]
+                {
+                    if law != c.law {
+                        println!("step {k}: Controller::step left the law's memory other than its stage did");
+                        return 1.into();
+                    }
+                    // A refused step (dt = 0 after the first) leaves the memory as it was.
+                    #[cfg(feature = "indi")]
+                    let refused = c.law.torque(&input, &om, T::zero());
+                    #[cfg(not(feature = "indi"))]
+                    let refused = c.law.torque(&input, T::zero());
+                    if refused != Err(controller::Error::Dt) || law != c.law {
+                        println!("step {k}: dt = 0 was not refused, or the refusal moved the memory");
+                        return 1.into();
+                    }
                 }
                 saturated += usize::from(a.status != controller::AllocStatus::Exact);
             }

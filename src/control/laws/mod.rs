@@ -297,6 +297,7 @@ pub mod generated;
 mod indi;
 mod lag_aware;
 mod paper;
+pub mod portable;
 pub mod px4;
 mod se3;
 

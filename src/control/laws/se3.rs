@@ -24,59 +24,18 @@
 //!
 //! The gains k5 and k6 of the scenario play the parts of `k_R` (1/s^2) and
 //! `k_w` (1/s).
+//!
+//! The law's arithmetic is generic over the scalar type and lives in
+//! [`super::portable`], which the Rust export vendors; this module adds the
+//! simulator's interface.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 
 use super::AttitudeGains;
 use super::LawProperties;
+pub use super::portable::Se3Law;
 use crate::control::{AttitudeController, AttitudeInput};
-use crate::quat::{self, Quat};
-
-/// The SO(3) attitude law with gains `k_R`, `k_w` and the nominal inertia.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Se3Law {
-    /// k_R (1/s^2): angular acceleration per unit of `e_R`.
-    pub k_r: f64,
-    /// k_w (1/s): angular acceleration per rad/s of `e_w`.
-    pub k_w: f64,
-    /// The nominal inertia J (kg m^2, body).
-    pub j: Matrix3<f64>,
-}
-
-/// The vee map of a skew-symmetric matrix: `S = [v x]` gives `v`.
-#[inline]
-pub(crate) fn vee(s: &Matrix3<f64>) -> Vector3<f64> {
-    Vector3::new(s[(2, 1)], s[(0, 2)], s[(1, 0)])
-}
-
-impl Se3Law {
-    /// The law with `k_R = k5` (1/s^2), `k_w = k6` (1/s) and nominal inertia `j` (kg m^2, body).
-    pub fn new(k5: f64, k6: f64, j: &Matrix3<f64>) -> Self {
-        Self { k_r: k5, k_w: k6, j: *j }
-    }
-
-    /// `e_R = 1/2 (R_d^T R - R^T R_d)^vee` (Lee eq. 10), body frame.
-    #[inline]
-    pub fn e_r(q_b: &Quat, q_d: &Quat) -> Vector3<f64> {
-        let (r, r_d) = (quat::dcm(q_b).transpose(), quat::dcm(q_d).transpose());
-        let m = r_d.transpose() * r;
-        0.5 * vee(&(m - m.transpose()))
-    }
-
-    /// `Psi = 1/2 tr(I - R_d^T R)` (Lee eq. 8), in [0, 2].
-    #[inline]
-    pub fn psi(q_b: &Quat, q_d: &Quat) -> f64 {
-        let (r, r_d) = (quat::dcm(q_b).transpose(), quat::dcm(q_d).transpose());
-        0.5 * (3.0 - (r_d.transpose() * r).trace())
-    }
-
-    /// The torque `tau = J (-k_R e_R - k_w w) + w x J w` (N m, body) for a constant `q_d`.
-    #[inline]
-    pub fn tau(&self, q_b: &Quat, w: &Vector3<f64>, q_d: &Quat) -> Vector3<f64> {
-        let e_r = Self::e_r(q_b, q_d);
-        self.j * (-self.k_r * e_r - self.k_w * w) + w.cross(&(self.j * w))
-    }
-}
+use crate::quat::Quat;
 
 impl AttitudeController for Se3Law {
     /// For a moving `q_d` (rates given) Lee's eq. 16 in full: `e_w = w -
@@ -89,7 +48,7 @@ impl AttitudeController for Se3Law {
             return tau;
         };
         let (w_r, w_r_dot) = super::desired_rate_and_acceleration(&input.q_b, &input.w, &input.q_d, rates);
-        tau + self.j * (self.k_w * w_r + w_r_dot)
+        tau + self.feed_forward(&w_r, &w_r_dot)
     }
 
     /// `V = 1/2 |w|^2 + k_R Psi` (1/s^2), non-increasing while the torque is delivered.
