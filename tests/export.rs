@@ -524,12 +524,13 @@ fn export_refuses_bad_input_before_writing() {
         assert!(d.join(format!("quadstep_{}.c", law.name())).exists());
     }
     let out = base.join("none");
-    // --lang rust writes every law but the lag-aware one, which is refused by name.
-    let (ok, err) = run(&["--law", "lag-aware", "--lang", "rust", "--out", out.to_str().unwrap()]);
-    assert!(
-        !ok && err.contains("lag-aware cannot be exported as rust") && err.contains("paper, corrected, se3, px4, indi"),
-        "{err}"
-    );
+    // --lang rust writes every law too.
+    for law in LawKind::ALL {
+        let d = base.join(format!("rust-{}", law.name()));
+        let (ok, err) = run(&["--law", law.name(), "--lang", "rust", "--out", d.to_str().unwrap()]);
+        assert!(ok, "{law}: {err}");
+        assert!(d.join("src/lib.rs").exists() && d.join("quadstep-alloc/src/rate.rs").exists(), "{law}");
+    }
     assert!(!out.exists());
     // An unknown law or language: clap names the allowed values.
     let (ok, err) = run(&["--law", "pid", "--lang", "c", "--out", out.to_str().unwrap()]);
@@ -560,6 +561,7 @@ fn export_refuses_bad_input_before_writing() {
     names.sort();
     assert!(
         names.iter().all(|n| ["bad.toml", "corrected", "plain", "se3", "px4", "indi"].contains(&n.as_str())
+            || n.starts_with("rust-")
             || (n.starts_with('.') && n.ends_with(".lock"))),
         "{names:?}"
     );
@@ -928,6 +930,28 @@ fn the_exported_lag_aware_law_flies_as_the_rust_law() {
             max_difference(&rust, &c32)
         );
     }
+    // The no_std Rust export of the same law: it builds for thumbv7em, its control step is
+    // its stages, and its whole stack flies the paper's mission at 1 m/s as the workbench.
+    let (sil64, sil32) = rust_harness(&lag, LawKind::LagAware, &dir.join("rust"), false);
+    assert_eq!(Harness::start(&sil64, "attitude", &law_params(&lag)).init, law_params(&lag), "LawParams");
+    for exe in [&sil64, &sil32] {
+        let run = Command::new(exe).arg("step-check").output().unwrap();
+        let text = String::from_utf8_lossy(&run.stdout);
+        assert!(run.status.success() && text.starts_with("ok"), "{}: {text}", exe.display());
+        eprintln!("rust export, lag-aware, {}: {}", exe.display(), text.trim());
+    }
+    let (rust, _) = fly(&lag, 1.0, 7, &sil64, Flown::Rust);
+    let (r64, _) = fly(&lag, 1.0, 7, &sil64, Flown::Stack);
+    let d = max_difference(&rust, &r64);
+    assert_eq!(d, 0.0, "lag-aware, paper mission 1 m/s: the f64 Rust export differs from the workbench by {d:e}");
+    let (r32, end) = fly(&lag, 1.0, 7, &sil32, Flown::Stack);
+    let (p, p32) = (peak_phi_deg(&rust), peak_phi_deg(&r32));
+    assert!((p - p32).abs() <= 1e-4, "lag-aware: the f32 Rust export's peak Phi {p32:.6} deg against {p:.6}");
+    assert!(end <= radius, "lag-aware: the f32 Rust export ends {end:.3} m from P5 (radius {radius} m)");
+    eprintln!(
+        "rust export, lag-aware, paper mission 1 m/s: f64 max difference {d:.1e}; f32 max difference {:.1e}, peak Phi {p32:.6} deg against {p:.6}, ends {end:.4} m from P5",
+        max_difference(&rust, &r32)
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -1048,7 +1072,7 @@ fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path, system_libm: bool) -> (
     std::fs::write(
         sil.join("Cargo.toml"),
         format!(
-            "[package]\nname = \"quadstep-export-sil-{id}\"\nversion = \"0.1.0\"\nedition = \"2024\"\npublish = false\n\n[features]\ndefault = [{features}]\nse3 = []\nstateful = []\nindi = []\n\n[dependencies]\ncontroller = {{ package = \"quadstep-{}\", path = \"../crate\" }}\n{std}\n[[bin]]\nname = \"sil64-{id}\"\npath = \"src/sil64.rs\"\n\n[[bin]]\nname = \"sil32-{id}\"\npath = \"src/sil32.rs\"\n\n[workspace]\n",
+            "[package]\nname = \"quadstep-export-sil-{id}\"\nversion = \"0.1.0\"\nedition = \"2024\"\npublish = false\n\n[features]\ndefault = [{features}]\nse3 = []\nstateful = []\nindi = []\nlag = []\n\n[dependencies]\ncontroller = {{ package = \"quadstep-{}\", path = \"../crate\" }}\n{std}\n[[bin]]\nname = \"sil64-{id}\"\npath = \"src/sil64.rs\"\n\n[[bin]]\nname = \"sil32-{id}\"\npath = \"src/sil32.rs\"\n\n[workspace]\n",
             law.name(),
             id = law.name(),
             std = if system_libm { "nalgebra = { version = \"0.35\", features = [\"std\"] }\n" } else { "" },
@@ -1056,6 +1080,7 @@ fn rust_harness(sc: &Scenario, law: LawKind, dir: &Path, system_libm: bool) -> (
                 LawKind::Se3 => "\"se3\"",
                 LawKind::Px4 => "\"stateful\"",
                 LawKind::Indi => "\"stateful\", \"indi\"",
+                LawKind::LagAware => "\"lag\"",
                 _ => "",
             }
         ),

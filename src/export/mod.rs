@@ -20,8 +20,9 @@
 //! here by the Rust solver of each precision, its per-solve algorithm
 //! `allocator.c`, a port of crates/alloc/src/exact.rs; for the lag-aware law
 //! also the rate allocator) and one whole control step over them. Not yet:
-//! the desired rates for the feed-forward; in no_std Rust (`rust.rs`), the
-//! lag-aware law (its rate allocator is not in quadstep-alloc).
+//! the desired rates for the feed-forward. In no_std Rust (`rust.rs`) every
+//! built-in law, the allocators being quadstep-alloc's own (the rate
+//! allocator of the lag-aware law included), vendored.
 
 mod allocator;
 mod c;

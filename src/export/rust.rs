@@ -19,11 +19,12 @@ const LIB: &str = include_str!("rust_lib.rs.in");
 const KERNELS: &str = include_str!("../control/laws/generated/generic.rs");
 
 /// quadstep-alloc's sources, vendored as they are.
-const ALLOC_SOURCES: [(&str, &str); 5] = [
+const ALLOC_SOURCES: [(&str, &str); 6] = [
     ("lib.rs", include_str!("../../crates/alloc/src/lib.rs")),
     ("exact.rs", include_str!("../../crates/alloc/src/exact.rs")),
     ("geometry.rs", include_str!("../../crates/alloc/src/geometry.rs")),
     ("problem.rs", include_str!("../../crates/alloc/src/problem.rs")),
+    ("rate.rs", include_str!("../../crates/alloc/src/rate.rs")),
     ("real.rs", include_str!("../../crates/alloc/src/real.rs")),
 ];
 
@@ -38,9 +39,11 @@ const INDI: &str = include_str!("rust_indi.rs.in");
 /// The peer laws' arithmetic, generic over the scalar type, as the workbench flies it.
 const PEERS: &str = include_str!("../control/laws/portable.rs");
 
-/// The laws `--lang rust` writes so far.
-pub const RUST_EXPORTABLE: [LawKind; 5] =
-    [LawKind::Paper, LawKind::Corrected, LawKind::Se3, LawKind::Px4, LawKind::Indi];
+/// The lag-aware law's parameters, law and control step (a wrench rate).
+const LAG_AWARE: &str = include_str!("rust_lag_aware.rs.in");
+
+/// The laws `--lang rust` writes: every built-in law.
+pub const RUST_EXPORTABLE: [LawKind; 6] = LawKind::ALL;
 
 /// The text of a part file between `// @@ name` and the next `// @@` (or its end).
 fn section<'a>(part: &'a str, name: &str) -> &'a str {
@@ -55,8 +58,9 @@ struct RustParts {
     arithmetic: &'static str,
     torque_doc: &'static str,
     feed_forward: &'static str,
-    /// The part file with the law's parameters and law, and the one with its control step.
+    /// The part files with the law's parameters and law, its control step's output, and its control step.
     part: &'static str,
+    output: &'static str,
     controller: &'static str,
     modules: String,
     params_init: String,
@@ -71,17 +75,23 @@ const KERNELS_MOD: &str = "#[rustfmt::skip]
 mod kernels;
 ";
 
-/// The peers' module and the conversions to its nalgebra types.
+/// The peers' module.
 const PEERS_MOD: &str = "/// The law's arithmetic: quadstep's src/control/laws/portable.rs, verbatim
 /// (the code the workbench flies, at `T = f64`).
 pub mod peers;
+";
 
-use nalgebra::Vector4;
-
+/// Arrays as nalgebra's vectors.
+const VECTOR_FN: &str = "
 /// `[x, y, z]` as a vector.
 fn vector<T: Real>(a: &[T; 3]) -> Vector3<T> {
     Vector3::new(a[0], a[1], a[2])
 }
+";
+
+/// Arrays as quaternions.
+const QUATERNION_FN: &str = "
+use nalgebra::Vector4;
 
 /// `[q1, q2, q3, q4]` as a quaternion (scalar last).
 fn quaternion<T: Real>(q: &[T; 4]) -> Vector4<T> {
@@ -91,6 +101,8 @@ fn quaternion<T: Real>(q: &[T; 4]) -> Vector4<T> {
 
 /// The inertia matrix of its entries.
 const INERTIA_FN: &str = "
+use nalgebra::Matrix3;
+
 /// The inertia matrix of its entries `[Jxx, Jyy, Jzz, Jxy, Jxz, Jyz]`.
 fn inertia_matrix<T: Real>(j: &[T; 6]) -> Matrix3<T> {
     Matrix3::new(j[0], j[3], j[4], j[3], j[1], j[5], j[4], j[5], j[2])
@@ -119,6 +131,7 @@ fn law_parts(scenario: &Scenario, law: LawKind) -> Result<RustParts, ExportError
         torque_doc: "",
         feed_forward: "",
         part: BACKSTEPPING,
+        output: BACKSTEPPING,
         controller: BACKSTEPPING,
         modules: String::new(),
         params_init: String::new(),
@@ -152,10 +165,23 @@ fn law_parts(scenario: &Scenario, law: LawKind) -> Result<RustParts, ExportError
                 ..none
             }
         }
+        (LawKind::LagAware, _) => RustParts {
+            law_text: "The law: the lag-aware law (reports/derivation.md, L1-L4): the corrected\n//! law's torque `tau_des` is the virtual control of a third backstepping step\n//! through the rotors' lag (eq. 16); with the rotors' torque `tau_r` measured,\n//! `z3 = tau_r - tau_des` and `V3 = V2 + gamma/2 |z3|^2`, it commands the torque\n//! rate `nu = tau_des_dot - z2 / gamma - k7 z3`, which gives\n//! `V3_dot = -k5/2 |eps|^2 - k6 |z2|^2 - gamma k7 |z3|^2` while the command is\n//! attainable; the rate is allocated through the rotors' lag. Its feed-forward\n//! (T8-T9, which needs `w_d_ddot`) is not exported: rates are refused.",
+            arithmetic: ARITH_BACKSTEPPING,
+            part: LAG_AWARE,
+            output: LAG_AWARE,
+            controller: LAG_AWARE,
+            modules: format!(
+                "{KERNELS_MOD}{VECTOR_FN}{INERTIA_FN}\nuse quadstep_alloc::{{MixerMatrix, RateAllocation, RotorVector}};\n"
+            ),
+            kernels: true,
+            peers: false,
+            ..none
+        },
         (LawKind::Se3, _) => RustParts {
             law_text: "The law: geometric attitude control on SO(3) (Lee, Leok and McClamroch,\n//! CDC 2010, eqs. 10-16) in RotorPy's form, gains as angular accelerations:\n//! `tau = J (-k_R e_R - k_w e_w) + w x Jw`, `e_R = 1/2 (R_d^T R - R^T R_d)^vee`;\n//! with rates, the feed-forward `J (k_w w_r + w_r_dot)`, `w_r = R^T R_d w_d`.",
             part: SE3,
-            modules: format!("{KERNELS_MOD}{PEERS_MOD}\nuse nalgebra::Matrix3;\n{INERTIA_FN}"),
+            modules: format!("{KERNELS_MOD}{PEERS_MOD}{VECTOR_FN}{QUATERNION_FN}{INERTIA_FN}"),
             kernels: true,
             ..none
         },
@@ -168,7 +194,7 @@ fn law_parts(scenario: &Scenario, law: LawKind) -> Result<RustParts, ExportError
                 law_text: "The law: PX4's cascaded attitude P (AttitudeControl::update: tilt first,\n//! yaw weighted by `MC_YAW_WEIGHT`, rates clipped to `MC_*RATE_MAX`) and rate PID\n//! (RateControl::update: P on the rate error, I with PX4's anti-windup factor\n//! and limit, D on the filtered angular acceleration), the gyro through a\n//! 2nd-order Butterworth at `IMU_GYRO_CUTOFF` and its difference at\n//! `IMU_DGYRO_CUTOFF`. Its output, a normalised torque, is scaled to N m by\n//! `torque_unit`. It keeps memory between steps ([`Law`]) and has no feed-forward.",
                 part: PX4,
                 controller: PX4,
-                modules: format!("{PEERS_MOD}\nuse nalgebra::Matrix3;\n"),
+                modules: format!("{PEERS_MOD}{VECTOR_FN}{QUATERNION_FN}\nuse nalgebra::Matrix3;\n"),
                 params_init: format!(
                     "Self {{\n            att_p: {},\n            yaw_weight: T::of({}),\n            rate_p: {},\n            rate_i: {},\n            rate_d: {},\n            int_lim: {},\n            rate_max: {},\n            torque_unit: {},\n            gyro_cutoff_hz: T::of({}),\n            dgyro_cutoff_hz: T::of({}),\n        }}",
                     v(l.att_p),
@@ -190,7 +216,7 @@ fn law_parts(scenario: &Scenario, law: LawKind) -> Result<RustParts, ExportError
             part: INDI,
             controller: INDI,
             modules: format!(
-                "{PEERS_MOD}\nuse nalgebra::Matrix3;\nuse quadstep_alloc::{{MixerMatrix, RotorVector}};\n{INERTIA_FN}"
+                "{PEERS_MOD}{VECTOR_FN}{QUATERNION_FN}{INERTIA_FN}\nuse quadstep_alloc::{{MixerMatrix, RotorVector}};\n"
             ),
             cutoff: rlit(l.cutoff_hz()),
             ..none
@@ -277,6 +303,7 @@ pub fn rust_files(scenario: &Scenario, law: LawKind, command: &str) -> Result<Ve
     let lib = LIB
         .replace("@LAW_PARAMS@", section(parts.part, "LAW_PARAMS"))
         .replace("@LAW@", section(parts.part, "LAW"))
+        .replace("@OUTPUT@", section(parts.output, "OUTPUT"))
         .replace("@CONTROLLER@", section(parts.controller, "CONTROLLER"))
         .replace("@MODULES@", &parts.modules)
         .replace("@ARITHMETIC@", parts.arithmetic)
@@ -288,6 +315,10 @@ pub fn rust_files(scenario: &Scenario, law: LawKind, command: &str) -> Result<Ve
         .replace("@MODULE@", &format!("{id}_law"))
         .replace("@PARAMS_INIT@", &parts.params_init)
         .replace("@CUTOFF@", &parts.cutoff)
+        .replace("@K7@", &rlit(gains.k7))
+        .replace("@GAMMA@", &rlit(gains.gamma))
+        .replace("@TAU_M@", &rlit(v.tau_m))
+        .replace("@DT@", &rlit(scenario.sim().control_dt()))
         .replace("@K5@", &rlit(gains.k5))
         .replace("@K6@", &rlit(gains.k6))
         .replace("@J@", &j.join(", "))
@@ -368,6 +399,32 @@ proptest = \"1.12\"
 #[cfg(test)]
 mod tests {
     use crate::control::laws::generated::{corrected_law, generic, lag_aware_law, paper_law};
+
+    /// Every law's crate has every hole of the template filled, and the parts
+    /// its template takes from the part files.
+    #[test]
+    fn every_law_fills_its_template() {
+        let sc = crate::params::Scenario::paper();
+        for law in super::RUST_EXPORTABLE {
+            let files = super::rust_files(&sc, law, "quadstep export").unwrap();
+            let lib = files.iter().find(|f| f.name == "src/lib.rs").unwrap();
+            let text = String::from_utf8(lib.bytes.clone()).unwrap();
+            let holes: Vec<&str> = text
+                .split('@')
+                .skip(1)
+                .step_by(2)
+                .filter(|h| {
+                    !h.is_empty()
+                        && h.len() < 20
+                        && h.chars().all(|c| c.is_ascii_uppercase() || c == '_' || c.is_ascii_digit())
+                })
+                .collect();
+            assert!(holes.is_empty(), "{law}: holes left {holes:?}");
+            for item in ["pub struct LawParams", "pub struct Output", "pub struct Controller", "pub fn geometry"] {
+                assert!(text.contains(item), "{law}: no {item}");
+            }
+        }
+    }
 
     /// The generic kernels the Rust export carries, at `T = f64`, are the f64
     /// kernels the workbench flies, to the bit, on random inputs.

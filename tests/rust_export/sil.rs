@@ -4,7 +4,8 @@
 //! quadstep's plant with it). `controller` is the exported crate; `sil64` and
 //! `sil32` run it in f64 and f32. Features name the law's interface: `se3`
 //! (gains k_r, k_w), `stateful` (PX4, INDI: a law with memory that flies its
-//! own parameters and takes each step's time), `indi` (it reads rotor speeds).
+//! own parameters and takes each step's time), `indi` (it reads rotor speeds),
+//! `lag` (the lag-aware law: a torque rate, allocated as a wrench rate).
 
 use std::io::{BufRead, Write};
 
@@ -77,7 +78,69 @@ pub fn run<T: Real>() -> std::process::ExitCode {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     match mode.as_str() {
-        #[cfg(not(feature = "stateful"))]
+        #[cfg(feature = "lag")]
+        "attitude" => {
+            // The lag-aware law: parameters k5 k6 k7 gamma tau_m dt j[6]; per step the attitude
+            // input and rotor_speeds[4]; the answer status nu[3] tau_des[3].
+            let i = LawParams::<T>::exported();
+            put(&mut out, &[i.k5, i.k6, i.k7, i.gamma, i.tau_m, i.dt]);
+            put(&mut out, &i.j);
+            let _ = writeln!(out);
+            let _ = out.flush();
+            let Some(g) = input.take::<T, 6>() else { return 2.into() };
+            let Some(j) = input.take::<T, 6>() else { return 2.into() };
+            let p = LawParams { k5: g[0], k6: g[1], k7: g[2], gamma: g[3], tau_m: g[4], dt: g[5], j };
+            let Ok(law) = controller::Law::new(p) else { return 3.into() };
+            loop {
+                let Some(has) = input.next() else { return 0.into() };
+                let (Some(q_b), Some(w), Some(q_d), Some(w_d), Some(w_d_dot), Some(om)) =
+                    (input.take(), input.take(), input.take(), input.take(), input.take(), input.take::<T, 4>())
+                else {
+                    return 2.into();
+                };
+                let rates = (has != 0.0).then_some((w_d, w_d_dot));
+                match law.torque_rate(&AttitudeInput { q_b, w, q_d, rates }, &om) {
+                    Ok((nu, tau_des)) => {
+                        let _ = write!(out, "0");
+                        put(&mut out, &nu);
+                        put(&mut out, &tau_des);
+                    }
+                    Err(e) => {
+                        let _ = write!(out, "{} 0 0 0 0 0 0", status(&e));
+                    }
+                }
+                let _ = writeln!(out);
+                let _ = out.flush();
+            }
+        }
+        #[cfg(feature = "lag")]
+        "allocate-rate" => {
+            // Per step rate[4] rotor_speeds[4] tau_eff; the answer status targets[4] rate[4] saturated.
+            let Ok(mut c) = controller::Controller::<T>::new() else { return 3.into() };
+            let _ = writeln!(out, "4");
+            let _ = out.flush();
+            loop {
+                let Some(r0) = input.next() else { return 0.into() };
+                let (Some([r1, r2, r3]), Some(om), Some(tau_eff)) = (input.take::<T, 3>(), input.take::<T, 4>(), input.next())
+                else {
+                    return 2.into();
+                };
+                match c.allocate_rate(&[of(r0), r1, r2, r3], &om, of(tau_eff)) {
+                    Ok(a) => {
+                        let _ = write!(out, "0");
+                        put(&mut out, &a.targets.as_slice()[..4]);
+                        put(&mut out, a.rate.as_slice());
+                        let _ = write!(out, " {}", u8::from(a.saturated));
+                    }
+                    Err(e) => {
+                        let _ = write!(out, "{} 0 0 0 0 0 0 0 0 0", status(&e));
+                    }
+                }
+                let _ = writeln!(out);
+                let _ = out.flush();
+            }
+        }
+        #[cfg(not(any(feature = "stateful", feature = "lag")))]
         "attitude" => {
             let init = LawParams::<T>::exported();
             #[cfg(feature = "se3")]
@@ -210,6 +273,57 @@ pub fn run<T: Real>() -> std::process::ExitCode {
                 let _ = out.flush();
             }
         }
+        #[cfg(feature = "lag")]
+        "step-check" => {
+            // Controller::step against its stages (position loop, torque rate, the thrust rate
+            // of the measured rotor speeds, the rate allocator) on 500 states near and far.
+            let Ok(mut c) = controller::Controller::<T>::new() else { return 3.into() };
+            let Ok(g) = controller::geometry() else { return 3.into() };
+            let m = controller::quadstep_alloc::MixerMatrix::<T>::from_fn(|i, j| of(g.mixer()[(i, j)]));
+            let mut s = 0x853c_49e6_748f_ea9bu64;
+            let mut u = move || {
+                s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                (s >> 11) as f64 / 9_007_199_254_740_992.0 - 0.5
+            };
+            let mut saturated = 0;
+            for k in 0..500 {
+                let far = if k % 2 == 1 { 1.0 } else { 0.02 };
+                let v = [u() * far, u() * far, u() * 0.4 * far, 1.0];
+                let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]).sqrt();
+                let state = controller::State {
+                    q_b: [of::<T>(v[0] / n), of(v[1] / n), of(v[2] / n), of(v[3] / n)],
+                    w: [of(u() * 6.0 * far), of(u() * 6.0 * far), of(u() * 2.0 * far)],
+                    r: [of(u() * 4.0 * far), of(u() * 4.0 * far), of(1.0 + u() * 4.0 * far)],
+                    v: [of(u() * far), of(u() * far), of(u() * far)],
+                };
+                let om: [T; 4] = [of(750.0 + 400.0 * u()), of(750.0 + 400.0 * u()), of(750.0 + 400.0 * u()), of(750.0 + 400.0 * u())];
+                let r_d = [T::zero(), T::zero(), T::one()];
+                let Ok(o) = c.step(&state, &om, &r_d) else {
+                    println!("step {k} refused");
+                    return 1.into();
+                };
+                let Ok(p) = controller::position_command(&c.position, &state.r, &state.v, &r_d) else { return 1.into() };
+                let input = AttitudeInput { q_b: state.q_b, w: state.w, q_d: p.q_d, rates: None };
+                let Ok((nu, tau)) = c.law.torque_rate(&input, &om) else { return 1.into() };
+                let mut o2 = controller::quadstep_alloc::RotorVector::<T>::zeros();
+                for i in 0..4 {
+                    o2[i] = om[i] * om[i];
+                }
+                let tau_eff = c.law.params().tau_eff();
+                let f_r = (m * o2)[0];
+                let Ok(a) = c.allocate_rate(&[(p.f - f_r) / tau_eff, nu[0], nu[1], nu[2]], &om, tau_eff) else {
+                    return 1.into();
+                };
+                if o.position != p || o.tau != tau || o.torque_rate != nu || o.allocation != a {
+                    println!("step {k}: Controller::step is not its stages");
+                    return 1.into();
+                }
+                saturated += usize::from(a.saturated);
+            }
+            println!("ok: 500 steps equal their stages, {saturated} saturated");
+            0.into()
+        }
+        #[cfg(not(feature = "lag"))]
         "step-check" => {
             // Controller::step against its three stages on 500 states near and far from
             // the reference (attitudes within about 55 deg of level, rates to 3 rad/s).

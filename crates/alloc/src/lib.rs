@@ -33,6 +33,7 @@ extern crate alloc;
 pub mod exact;
 pub mod geometry;
 pub mod problem;
+pub mod rate;
 pub mod real;
 
 #[cfg(feature = "alloc")]
@@ -42,6 +43,7 @@ pub use geometry::{GeometryError, MAX_ROTORS, MixerMatrix, Rotor, RotorGeometry,
 pub use problem::{
     AllocStatus, Allocation, AllocationError, Axes, DEMAND_LIMIT, QpData, RotorLimits, RotorMatrix, TorqueBounds,
 };
+pub use rate::RateAllocation;
 pub use real::Real;
 
 /// Either error of this crate, for code that builds a geometry and a solver in one go.

@@ -135,8 +135,8 @@ enum Command {
     /// Write one law with the scenario's gains as source for firmware, with
     /// the position loop and the vehicle's allocator: C99 (one header and
     /// one source file, float or double by QS_REAL; every built-in law) or
-    /// a no_std Rust crate over f32/f64 (every law but the lag-aware one
-    /// so far). README, "Deploying a law".
+    /// a no_std Rust crate over f32/f64 (every built-in law). README,
+    /// "Deploying a law".
     Export {
         #[command(flatten)]
         config: ConfigArg,
