@@ -934,10 +934,18 @@ fn the_exported_lag_aware_law_flies_as_the_rust_law() {
     // its stages, and its whole stack flies the paper's mission at 1 m/s as the workbench.
     let (sil64, sil32) = rust_harness(&lag, LawKind::LagAware, &dir.join("rust"), false);
     assert_eq!(Harness::start(&sil64, "attitude", &law_params(&lag)).init, law_params(&lag), "LawParams");
+    // The flights below give the rate allocator the simulator's tau_eff; Controller::step forms
+    // its own, which must be the simulator's (its other stages are flown).
+    let (h, tau_m) = (lag.sim().control_dt(), lag.vehicle().tau_m);
+    let tau_eff = h / -(-h / tau_m).exp_m1();
     for exe in [&sil64, &sil32] {
         let run = Command::new(exe).arg("step-check").output().unwrap();
         let text = String::from_utf8_lossy(&run.stdout);
         assert!(run.status.success() && text.starts_with("ok"), "{}: {text}", exe.display());
+        if exe == &sil64 {
+            let got: f64 = text.trim().rsplit(' ').next().and_then(|x| x.parse().ok()).expect("tau_eff printed");
+            assert_eq!(got, tau_eff, "the crate's tau_eff against the simulator's");
+        }
         eprintln!("rust export, lag-aware, {}: {}", exe.display(), text.trim());
     }
     let (rust, _) = fly(&lag, 1.0, 7, &sil64, Flown::Rust);
@@ -1165,11 +1173,13 @@ fn the_exported_rust_crate_flies_as_the_rust_law() {
 /// The peer laws' no_std Rust export (`--lang rust --law se3|px4|indi`): each
 /// crate builds for thumbv7em-none-eabihf without warnings; built for the
 /// host, its `Controller::step` equals its stages (a law with memory: the
-/// memory too, and a refused step leaves it as it was) in f32 and f64; its
-/// f64 law equals the workbench's step by step on the 3,000 random steps of
-/// the C test below; and law + allocator fly the paper's mission at 1 m/s
-/// (SE(3): min-snap with feed-forward at 2 m/s) equal to the workbench in
-/// f64, within 0.01 deg of peak Phi in f32 and ending where it ends.
+/// memory too, and a step refused before or after the law ran leaves it as it
+/// was) in f32 and f64; its f64 law equals the workbench's step by step on
+/// the 3,000 random steps of the C test below (PX4: built with the system's
+/// libm); and law + allocator fly the paper's mission at 1 m/s (SE(3):
+/// min-snap with feed-forward at 2 m/s) equal to the workbench in f64 (PX4,
+/// with the libm crate's sin and cos: within 1e-9), within 0.01 deg of peak
+/// Phi in f32 and ending where it ends.
 #[test]
 fn the_exported_rust_peer_crates_fly_as_the_rust_laws() {
     let dir = tmp("rust-peers");

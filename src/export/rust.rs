@@ -1,9 +1,12 @@
-//! The no_std Rust export of a backstepping law (`--lang rust`): a crate
-//! generic over `f32`/`f64` whose kernels are the generic Rust that `proofs`
-//! printed (src/control/laws/generated/generic.rs, verbatim), whose wrapper,
-//! position loop and control step mirror the simulator's, and whose
-//! allocator is quadstep-alloc itself, vendored beside it so the directory
-//! builds on its own.
+//! The no_std Rust export of a law (`--lang rust`): a crate generic over
+//! `f32`/`f64` whose arithmetic is, for the backstepping laws, the generic
+//! Rust that `proofs` printed (src/control/laws/generated/generic.rs,
+//! verbatim) and, for the peer laws, the workbench's own generic code
+//! (src/control/laws/portable.rs, verbatim); whose wrapper, position loop and
+//! control step mirror the simulator's; and whose allocators are
+//! quadstep-alloc itself, vendored beside it so the directory builds on its
+//! own. lib.rs is `rust_lib.rs.in` with each law family's sections
+//! (`// @@ NAME` in `rust_<family>.rs.in`) and values filled in.
 
 use super::ExportError;
 use super::parts::lit;
@@ -307,6 +310,14 @@ pub fn rust_files(scenario: &Scenario, law: LawKind, command: &str) -> Result<Ve
         .replace("@CONTROLLER@", section(parts.controller, "CONTROLLER"))
         .replace("@MODULES@", &parts.modules)
         .replace("@ARITHMETIC@", parts.arithmetic)
+        .replace(
+            "@ALLOCATION_DOC@",
+            if law == LawKind::LagAware {
+                "Its control step allocates the law's wrench\n//! rate in the box of rates the rotors' limits leave (the same QP without\n//! the torque bounds: a rate has no demand whose sign to keep);\n//! `Controller::allocate` delivers each torque axis of a wrench between zero\n//! and its demand (never reversed, never enlarged)."
+            } else {
+                "Each torque axis is delivered between zero and its demand (never\n//! reversed, never enlarged)."
+            },
+        )
         .replace("@NAME@", law.name())
         .replace("@HASH@", &scenario.config_hash().to_string())
         .replace("@LAW_TEXT@", parts.law_text)
@@ -422,6 +433,15 @@ mod tests {
             assert!(holes.is_empty(), "{law}: holes left {holes:?}");
             for item in ["pub struct LawParams", "pub struct Output", "pub struct Controller", "pub fn geometry"] {
                 assert!(text.contains(item), "{law}: no {item}");
+            }
+            let parts = super::law_parts(&sc, law).unwrap();
+            for (file, name) in [
+                (parts.part, "LAW_PARAMS"),
+                (parts.part, "LAW"),
+                (parts.output, "OUTPUT"),
+                (parts.controller, "CONTROLLER"),
+            ] {
+                assert!(!super::section(file, name).trim().is_empty(), "{law}: its part has no section {name}");
             }
         }
     }

@@ -320,7 +320,11 @@ pub fn run<T: Real>() -> std::process::ExitCode {
                 }
                 saturated += usize::from(a.saturated);
             }
-            println!("ok: 500 steps equal their stages, {saturated} saturated");
+            // The step's tau_eff, for the test to hold to the simulator's.
+            println!(
+                "ok: 500 steps equal their stages, {saturated} saturated; tau_eff {:?}",
+                c.law.params().tau_eff().to_f64()
+            );
             0.into()
         }
         #[cfg(not(feature = "lag"))]
@@ -386,6 +390,22 @@ pub fn run<T: Real>() -> std::process::ExitCode {
                     let refused = c.law.torque(&input, T::zero());
                     if refused != Err(controller::Error::Dt) || law != c.law {
                         println!("step {k}: dt = 0 was not refused, or the refusal moved the memory");
+                        return 1.into();
+                    }
+                    // A step refused after the law has run (its torque not finite: a rate whose
+                    // difference overflows; INDI, rotor speeds whose squares do) leaves it too.
+                    let big = T::max_value().unwrap_or(T::one()) * T::of(0.5);
+                    let mut wild = input;
+                    wild.w[0] = big;
+                    #[cfg(feature = "indi")]
+                    let refused = {
+                        let huge = [big.sqrt() * T::of(2.0); 4];
+                        (c.law.torque(&wild, &om, dt), c.law.torque(&input, &huge, dt))
+                    };
+                    #[cfg(not(feature = "indi"))]
+                    let refused = (c.law.torque(&wild, dt), Err::<[T; 3], _>(controller::Error::Range));
+                    if refused != (Err(controller::Error::Range), Err(controller::Error::Range)) || law != c.law {
+                        println!("step {k}: a non-finite torque was not refused, or the refusal moved the memory: {refused:?}");
                         return 1.into();
                     }
                 }

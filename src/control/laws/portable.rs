@@ -486,8 +486,8 @@ pub struct IndiLaw<T: Real = f64> {
     pub k_rate: T,
     /// The nominal inertia J (kg m^2, body).
     pub j: Matrix3<T>,
-    /// The nominal mixer (wrench of squared rotor speeds); zero until
-    /// [`IndiLaw::with_mixer`], which makes the law command NaN.
+    /// The nominal mixer (wrench of squared rotor speeds); until
+    /// [`IndiLaw::with_mixer`] gives one, the law commands NaN.
     pub mixer: MixerMatrix<T>,
     /// The virtual control `nu` of the last step (rad/s^2, body).
     pub nu: Vector3<T>,
