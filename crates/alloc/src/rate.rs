@@ -15,7 +15,7 @@
 use crate::exact::{ExactSolver, Tables};
 use crate::geometry::{RotorVector, Wrench};
 use crate::problem::{AllocationError, QpData};
-use crate::real::Real;
+use crate::real::{Real, clip};
 
 /// Below this fraction of the top speed a rotor is treated as turning at it
 /// in the box and the conversion (at rest, `y = 2 Omega Omega_dot` cannot
@@ -33,18 +33,6 @@ pub struct RateAllocation<T: Real = f64> {
     pub demanded: Wrench<T>,
     /// Whether some target sits at a limit the unconstrained solution passes (the rate is not met).
     pub saturated: bool,
-}
-
-/// `x` clipped to `[lo, hi]` (as `f64::clamp` for numbers).
-#[inline]
-fn clip<T: Real>(x: T, lo: T, hi: T) -> T {
-    if x < lo {
-        lo
-    } else if x > hi {
-        hi
-    } else {
-        x
-    }
 }
 
 /// The rate refused before any work: a non-finite component, or `tau_m` not > 0.

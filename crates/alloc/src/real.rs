@@ -58,3 +58,16 @@ impl Real for f32 {
         self as f64
     }
 }
+
+/// `x` clipped to `[lo, hi]`: `f64::clamp` for numbers and ordered bounds,
+/// without its panic on unordered ones (it then returns `lo` or `hi`).
+#[inline]
+pub fn clip<T: Real>(x: T, lo: T, hi: T) -> T {
+    if x < lo {
+        lo
+    } else if x > hi {
+        hi
+    } else {
+        x
+    }
+}

@@ -15,6 +15,7 @@
 //! torques in N m, body axes; periods in s, cutoffs in Hz.
 
 use nalgebra::{Matrix3, Vector3, Vector4};
+use quadstep_alloc::real::clip;
 use quadstep_alloc::{MixerMatrix, Real, RotorVector};
 
 /// A quaternion, scalar last (the paper's eq. 1).
@@ -325,18 +326,6 @@ fn shortest_arc<T: Real>(src: &Vector3<T>, dst: &Vector3<T>) -> Quat<T> {
 #[inline]
 fn z_axis<T: Real>(q: &Quat<T>) -> Vector3<T> {
     dcm(q).transpose().column(2).into_owned()
-}
-
-/// `x` clipped to `[lo, hi]`.
-#[inline]
-fn clip<T: Real>(x: T, lo: T, hi: T) -> T {
-    if x < lo {
-        lo
-    } else if x > hi {
-        hi
-    } else {
-        x
-    }
 }
 
 /// A normalised torque of 1 per axis (N m): the largest torque one rotor at
