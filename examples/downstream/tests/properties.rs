@@ -1,8 +1,9 @@
 //! The downstream law's claims, checked with quadstep's property-testing
 //! kit (`quadstep::testing`, feature `proptest`): its Lyapunov function never
-//! rises and the attitude stays a unit quaternion, from any attitude, any
-//! desired attitude, body rates up to 3 rad/s and any inertia of the paper's
-//! scale. A failure shrinks to a case printed in degrees and rad/s.
+//! rises (from every state below V = 1.9 k_p, which keeps the flight off the
+//! law's switch at 180 deg) and the attitude stays a unit quaternion, from any
+//! attitude, any desired attitude, body rates up to 3 rad/s and any inertia
+//! of the paper's scale. A failure shrinks to a case printed in degrees and rad/s.
 
 use downstream_law::QuaternionPd;
 use proptest::prelude::*;
@@ -20,6 +21,11 @@ proptest! {
     ) {
         let mut law = QuaternionPd { k_p, k_d, j };
         let v = law.clone();
+        // The claim holds wherever e4 != 0: at e4 = 0 (180 deg) the law's torque flips sign, and
+        // an integrator step across that switch is not the law's flow (found by CI: a case at
+        // 179.92 deg). Below V = 2 k_p, V's value at the switch at rest, a flight whose V does not
+        // rise never reaches it (2 k_p (1 - |e4|) <= V), so the claim is checked from there.
+        prop_assume!(v.lyapunov(&case.q_b, &case.w, &case.q_d) < 1.9 * k_p);
         check::lyapunov_decreases(&mut law, &j, &case, |q, w, q_d| v.lyapunov(q, w, q_d), &check::Flight::default())?;
     }
 
