@@ -156,7 +156,7 @@ proptest! {
     #[test]
     fn the_bound_of_v2_dot_holds_at_sampled_states(
         centre in prop::array::uniform6(-1.0f64..1.0),
-        width in 0.002f64..0.05,
+        width in 0.002f64..0.15,
         picks in prop::collection::vec(prop::array::uniform6(-1.0f64..1.0), 8),
     ) {
         static P: OnceLock<EnvelopeProblem> = OnceLock::new();

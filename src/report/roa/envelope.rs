@@ -39,7 +39,11 @@ pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usi
          multipliers and the other constraints' margins enclosed by the mean-value form), or when up to five \
          constraints switch inside the box and every set they can form is proved the same way (a lemma on the reduced \
          QP, in src/study/roa/v2/active_set.rs), or, where the rotors are only just saturated, from the demand scaled \
-         until the rotors can give it (a feasible point bounds the minimiser's torque error). The earlier c*_sat \
+         until the rotors can give it (a feasible point bounds the minimiser's torque error), or, through any number \
+         of switches inside the box, from the torque error at the box's centre (proved by its active set there) plus \
+         the hull of every active set's derivative of the delivered torque in the demand, times the demand's change \
+         over the box (the minimiser is a continuous selection of those affine pieces, so along a segment of demands \
+         its derivative is one of theirs almost everywhere). The earlier c*_sat \
          certificate of `exact` enclosed the delivered torque only by its property (each axis between zero and the \
          demand), which allows zero torque, so it could not prove a saturated box decreasing; this one can.\n"
     ));
@@ -78,10 +82,9 @@ pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usi
          ({:.1} times the certified level) and E2 = {{{} deg, {} rad/s}} reaches V2 = {:.4e} (largest over their extreme \
          points: V2 is convex and the envelope is a ball of attitudes times a box of rates). Of {n1} states drawn in E1 and \
          flown, {a1} converge. A level set of V2 could hold E1 only below the first state where V2 rises: the lowest \
-         found by this search is at V2 = {:.4e}{}. What stops the search is the allocator's active set: past c*_free \
-         every rotor bound and torque-axis bound switches on and off across the level set, and a box is proved only \
-         when at most five of them switch inside it, so the boxes needed grow quickly with the level. Larger \
-         envelopes are a matter of boxes, which shard: `quadstep roa --envelope DEG:RAD_S --shard i/N` proves every N-th \
+         found by this search is at V2 = {:.4e}{}. What stops the search is its box budget: past c*_free every rotor \
+         bound and torque-axis bound switches on and off across the level set; the active-set proof holds a box only \
+         where at most five of them switch inside it, and {} so the boxes must be small where the rotors saturate. Larger envelopes are a matter of boxes, which shard: `quadstep roa --envelope DEG:RAD_S --shard i/N` proves every N-th \
          of the level set's {} subtrees at the level that holds that envelope, and `quadstep roa --merge SHARD...` joins \
          them into one certificate and re-checks it. {}\n",
         E1.attitude_deg,
@@ -93,6 +96,14 @@ pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usi
         n2v,
         l.upper,
         if l.upper < n1v { ", below E1's own level: V2 cannot hold E1 at all" } else { ", above E1's level" },
+        match cell.yaw_coupling {
+            Some(y) => format!(
+                "the proof through any number of switches bounds the torque's change by the hull of every active set's \
+                 derivative, which is wide (a change of roll or pitch demand may move the yaw torque by up to {y:.2} times \
+                 as much, where the allocator gives up yaw for roll),"
+            ),
+            None => "this allocator's pieces are not all bounded, so the proof through any number of switches is not available,".to_string(),
+        },
         1usize << SHARD_DEPTH,
         if n2v > l.upper {
             "E2 is beyond any level set of V2 (V2 rises below its level), so it needs a richer Lyapunov function or reachability into this level, which this report does not have."

@@ -459,6 +459,8 @@ pub struct EnvelopeCell {
     pub flown: Vec<SampledState>,
     /// States drawn inside E1, flown.
     pub flown_e1: Vec<SampledState>,
+    /// [`EnvelopeProblem::yaw_coupling`].
+    pub yaw_coupling: Option<f64>,
 }
 
 /// `n` states drawn uniformly in `env` (the ball of attitude errors times the box of rates).
@@ -495,7 +497,8 @@ pub fn envelope_cell(scenario: &Scenario, settings: &SearchSettings) -> Result<E
     let flown =
         sampled::fly_states(scenario, &envelope_states(&largest.certificate.envelope, 500, 11), FLIGHT_S, false, 11)?;
     let flown_e1 = sampled::fly_states(scenario, &envelope_states(&E1, 500, 12), FLIGHT_S, false, 12)?;
-    Ok(EnvelopeCell { largest, checked, seconds: (search, check), v2_needed, flown, flown_e1 })
+    let yaw_coupling = p.yaw_coupling();
+    Ok(EnvelopeCell { largest, checked, seconds: (search, check), v2_needed, flown, flown_e1, yaw_coupling })
 }
 
 /// Settings of the whole study.
@@ -538,7 +541,7 @@ impl Default for StudySettings {
             lag_sat: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
             grid_lag: SearchSettings { rel_gap: 0.05, max_boxes: 20_000 },
             beta: super::v3::DEFAULT_BETA,
-            envelope: SearchSettings { rel_gap: 0.02, max_boxes: 1_000_000 },
+            envelope: SearchSettings { rel_gap: 0.02, max_boxes: 2_000_000 },
         }
     }
 }

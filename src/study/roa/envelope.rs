@@ -20,7 +20,10 @@
 //! **Certificate.** Two partitions: the level set's, over boxes of `(e, z)`
 //! whose leaves are outside the unit ball, attainable, decreasing (proved
 //! through a verified active set of the allocator's QP,
-//! [`super::v2::active_set`]) or at `V2 >= c`; and the envelope's, over
+//! [`super::v2::active_set`], or, through any number of switches inside
+//! the box, from the centre's proved torque error and the hull of every
+//! active set's derivative, [`ActiveSets::v2_dot_hi_pieces`]) or at
+//! `V2 >= c`; and the envelope's, over
 //! boxes of `e` (the rates taken whole), whose leaves lie outside
 //! `|e| <= sin(theta / 2)` or have `V2 < c` at every state of `E` in them.
 //! [`check_envelope`] rebuilds and proves both.
@@ -179,8 +182,17 @@ impl EnvelopeProblem {
         self.sat.v2_dot_at(x)
     }
 
+    /// The largest change of the delivered yaw torque per change of the roll
+    /// or pitch demand over every piece of the allocator's minimiser (from
+    /// the hull [`ActiveSets::pieces_hull`]; `None` where it is not bounded).
+    pub fn yaw_coupling(&self) -> Option<f64> {
+        self.sets.pieces_hull().map(|h| h[2][0].mag().max(h[2][1].mag()))
+    }
+
     /// An upper bound of `V2_dot` over the box with the delivered torque
-    /// (`None`: the active set at the centre is not proved over the box).
+    /// (`None`: neither the active set at the centre is proved over the
+    /// box nor the centre's torque error with the pieces' derivative hull
+    /// bounds it, [`ActiveSets::v2_dot_hi_pieces`]).
     pub fn v2_dot_hi(&mut self, b: &StateBox) -> Option<f64> {
         let free = self.sat.free();
         if Prepared::e_sq(b).hi >= 1.0 {
@@ -191,7 +203,14 @@ impl EnvelopeProblem {
         let th = free.problem().thrust;
         let d = Wrench::new(0.5 * (th[0] + th[1]), tb[0], tb[1], tb[2]);
         let x = self.sat.minimiser(&d);
-        self.sets.v2_dot_hi(self.sat.free(), b, &x, &d)
+        let set = self.sets.v2_dot_hi(self.sat.free(), b, &x, &d);
+        if set.is_some_and(|v| v < 0.0) {
+            return set;
+        }
+        match (set, self.sets.v2_dot_hi_pieces(self.sat.free(), b, &x, &d)) {
+            (Some(a), Some(p)) => Some(a.min(p)),
+            (a, p) => a.or(p),
+        }
     }
 
     /// What box `b` proves at `level`.

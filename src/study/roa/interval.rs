@@ -93,6 +93,12 @@ impl Interval {
         Self { lo: self.lo.max(o.lo), hi: self.hi.min(o.hi) }
     }
 
+    /// The smallest interval holding both.
+    #[inline]
+    pub fn hull(self, o: Self) -> Self {
+        Self { lo: self.lo.min(o.lo), hi: self.hi.max(o.hi) }
+    }
+
     /// The largest magnitude.
     #[inline]
     pub fn mag(self) -> f64 {

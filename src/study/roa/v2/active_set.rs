@@ -113,6 +113,9 @@ pub struct ActiveSets {
     /// taken to lie within this of the QP's exact minimiser's (N m).
     delta: [f64; 3],
     entries: Vec<Option<Entry>>,
+    /// The hull over every piece of the minimiser of `d(tau - d_tau) / d d_tau`
+    /// ([`Self::pieces_jacobian`]); `None` where it cannot be bounded.
+    pieces: Option<[[Interval; 3]; 3]>,
 }
 
 /// The most constraints that may switch inside one box (`2^5` candidate sets).
@@ -138,7 +141,7 @@ impl ActiveSets {
         let tol = 0.5 * AXIS_TOLERANCE;
         let t = std::array::from_fn(|k| tol * qp.axis_scale[1 + k]);
         let delta = std::array::from_fn(|k| DELIVERY_TOLERANCE * qp.axis_scale[1 + k]);
-        let mut s = Self { qp: qp.clone(), a, b, t, delta, entries: vec![None; CODES] };
+        let mut s = Self { qp: qp.clone(), a, b, t, delta, entries: vec![None; CODES], pieces: None };
         let items = if qp.torque_bounds == TorqueBounds::ZeroToDemand { ITEMS } else { 4 };
         for c in 0..CODES {
             let mut cons = Vec::new();
@@ -156,6 +159,7 @@ impl ActiveSets {
             }
             s.entries[c] = s.entry(&cons);
         }
+        s.pieces = s.pieces_jacobian(items);
         Some(s)
     }
 
@@ -389,6 +393,155 @@ impl ActiveSets {
         }
     }
 
+    /// Whether the normals of `cons` are proved linearly dependent, in
+    /// exact arithmetic: with `R` the rotors at a bound and `F` the others,
+    /// the set is dependent exactly when the rows `a_k` of its torque axes,
+    /// restricted to `F`, are (more rows than `|F|`; one row all zero; two
+    /// rows whose 2 x 2 minors on `F` all vanish, each product compared
+    /// exactly by its error-free split `x y = p + e`). Three rows are never
+    /// proved dependent here.
+    fn proved_dependent(&self, cons: &[Con]) -> bool {
+        let free: Vec<usize> = (0..4).filter(|i| !cons.iter().any(|c| c.item == *i)).collect();
+        let rows: Vec<&[f64; 4]> = cons.iter().filter(|c| c.item >= 4).map(|c| &self.a[c.item - 3]).collect();
+        if rows.len() > free.len() {
+            return true;
+        }
+        let exact = |x: f64, y: f64| {
+            let p = x * y;
+            (p, x.mul_add(y, -p))
+        };
+        match rows.len() {
+            1 => free.iter().all(|&i| rows[0][i] == 0.0),
+            2 => free.iter().enumerate().all(|(n, &i)| {
+                free[n + 1..].iter().all(|&j| exact(rows[0][i], rows[1][j]) == exact(rows[0][j], rows[1][i]))
+            }),
+            _ => false,
+        }
+    }
+
+    /// The hull, over every piece of the QP's minimiser, of the derivative
+    /// of the torque error `tau - d_tau` in the torque demand `d_tau`
+    /// (rows and columns the torque axes). The minimiser at any demand is
+    /// the KKT solution of a set of active constraints with independent
+    /// normals and multipliers `>= 0` (Caratheodory), so it is a continuous
+    /// selection of those sets' affine pieces (with `min(0, d_k)` as `d_k` or
+    /// `0` for an active torque-axis bound), and along any segment of
+    /// demands its derivative is one of theirs almost everywhere: the
+    /// difference of two delivered torques lies in this hull times the
+    /// difference of their demands. `None` where a set of at most four
+    /// constraints has no verified KKT inverse and is not proved dependent.
+    #[allow(clippy::needless_range_loop)]
+    fn pieces_jacobian(&self, items: usize) -> Option<[[Interval; 3]; 3]> {
+        let p = Interval::point;
+        let mut hull: Option<[[Interval; 3]; 3]> = None;
+        for c in 0..CODES {
+            let mut cons = Vec::new();
+            let mut rest = c;
+            for item in 0..ITEMS {
+                match rest % 3 {
+                    1 => cons.push(Con { item, upper: false }),
+                    2 => cons.push(Con { item, upper: true }),
+                    _ => {}
+                }
+                rest /= 3;
+            }
+            if cons.len() > 4 || cons.iter().any(|k| k.item >= items) {
+                continue;
+            }
+            let Some(entry) = self.entries[c].as_ref() else {
+                if self.proved_dependent(&cons) {
+                    continue;
+                }
+                return None;
+            };
+            let torque: Vec<usize> = (0..entry.m).filter(|&j| entry.cons[j].item >= 4).collect();
+            for mask in 0u32..(1 << torque.len()) {
+                // d b_j / d d_l for each active constraint j and torque axis l.
+                let mut db = [[0.0f64; 3]; 4];
+                for (n, &j) in torque.iter().enumerate() {
+                    if mask & (1 << n) != 0 {
+                        let con = entry.cons[j];
+                        db[j][con.item - 4] = if con.upper { -1.0 } else { 1.0 };
+                    }
+                }
+                let mut d = [[p(0.0); 3]; 3];
+                for k in 0..3 {
+                    let a1: f64 = self.a[1 + k].iter().map(|v| v.abs()).sum::<f64>() * (1.0 + 1e-12);
+                    for l in 0..3 {
+                        let mut acc = entry.td[1 + k][1 + l];
+                        // |d rhs / d d_l|_1 bounds what the inverse's error adds.
+                        let mut s1 = p(0.0);
+                        for i in 0..4 {
+                            s1 = s1 + p(self.b[i][1 + l].abs());
+                        }
+                        for j in 0..entry.m {
+                            if db[j][l] != 0.0 {
+                                acc = acc + entry.tb[1 + k][j].scale(db[j][l]);
+                                s1 = s1 + p(1.0);
+                            }
+                        }
+                        let slack = (p(entry.err) * s1 * p(a1)).hi;
+                        d[k][l] = acc + Interval::new(-slack, slack);
+                    }
+                }
+                hull = Some(match hull {
+                    None => d,
+                    Some(h) => std::array::from_fn(|k| std::array::from_fn(|l| h[k][l].hull(d[k][l]))),
+                });
+            }
+        }
+        hull
+    }
+
+    /// The hull of every piece's derivative of the torque error in the
+    /// torque demand ([`Self::pieces_jacobian`]), if it is bounded.
+    pub fn pieces_hull(&self) -> Option<&[[Interval; 3]; 3]> {
+        self.pieces.as_ref()
+    }
+
+    /// An upper bound of `V2_dot` over box `b` with the QP's minimiser that
+    /// holds through any number of switches of its active set inside the
+    /// box: the torque error at the box's centre `c`, proved by its active
+    /// set there (guessed from `x_c`, the float minimiser at `d_c`), plus
+    /// the hull of every piece's derivative times the demand's change,
+    /// `r(x) in r(c) + D (tau_b(x) - tau_b(c))` ([`Self::pieces_jacobian`]).
+    /// `None` where the hull is not available or the centre's set is not proved.
+    pub fn v2_dot_hi_pieces(&self, free: &Prepared, b: &StateBox, x_c: &[f64; 4], d_c: &Wrench) -> Option<f64> {
+        let dj = self.pieces.as_ref()?;
+        let code = self.guess(x_c, d_c)?;
+        let centre: StateBox = b.map(|x| Interval::point(x.mid()));
+        let cp = BoxContext::new(free, &centre)?;
+        let (fails, _) = self.try_set(code, &cp)?;
+        if !fails.is_empty() {
+            return None;
+        }
+        let rc = self.set_error(code, &cp)?;
+        let cx = BoxContext::new(free, b)?;
+        let p = Interval::point;
+        let dd: [Interval; 3] = std::array::from_fn(|k| cx.tau_b[k] - cp.tau_b[k]);
+        let pr = free.problem();
+        let e2 = Prepared::e_sq(b);
+        let mut hi = -(e2 * p(0.5 * pr.k5));
+        for k in 0..3 {
+            // -k6 z^2 + r_c z is concave in z: its largest value over z's
+            // interval is at an end or at the vertex r_c / (2 k6).
+            let (z, rck) = (b[3 + k], rc[k].v);
+            let at = |zz: f64| -(p(zz).sqr() * p(pr.k6)) + rck * p(zz);
+            let mut q = at(z.lo).hi.max(at(z.hi).hi);
+            let two_k6 = p(2.0) * p(pr.k6);
+            let vertex = rck * two_k6.recip_pos()?;
+            if vertex.hi >= z.lo && vertex.lo <= z.hi {
+                q = q.max((rck.sqr() * (p(2.0) * two_k6).recip_pos()?).hi);
+            }
+            let mut r = p(0.0);
+            for l in 0..3 {
+                r = r + dj[k][l] * dd[l];
+            }
+            hi = hi + p(q) + z * r + p(z.mag()) * p(self.delta[k]);
+        }
+        Some(hi.hi)
+    }
+
     /// An upper bound of `V2_dot` over box `b` with the QP's minimiser,
     /// from a feasible point rather than an active set, so it holds across
     /// every switch of the active set inside the box: the demand scaled by
@@ -439,11 +592,8 @@ impl ActiveSets {
         hi.hi
     }
 
-    /// The conditions active set `code` fails over the box (multipliers
-    /// below zero, inactive constraints violated) and the upper bound of
-    /// `V2_dot` with its minimiser; `None` where the set has no entry.
-    fn try_set(&self, code: usize, cx: &BoxContext) -> Option<(Vec<Fail>, f64)> {
-        let entry = self.entries.get(code)?.as_ref()?;
+    /// The right-hand sides of `entry`'s active torque-axis bounds over the box.
+    fn rhs(entry: &Entry, cx: &BoxContext) -> [Rhs; 3] {
         // The right-hand side `min(0, d_k)` (lower bound) or `max(0, d_k)`
         // (upper) of each active torque-axis bound: the demand or zero where
         // `d_k` keeps its sign over the box, else an interval constant.
@@ -463,6 +613,40 @@ impl ActiveSets {
                 };
             }
         }
+        p
+    }
+
+    /// The torque error of active set `code` over the box, as a dual: the
+    /// hull over both pieces `0` and `d_k` of every active torque-axis bound
+    /// whose demand changes sign in the box.
+    fn set_error(&self, code: usize, cx: &BoxContext) -> Option<[Dual<6>; 3]> {
+        let entry = self.entries.get(code)?.as_ref()?;
+        let base = Self::rhs(entry, cx);
+        let ranges: Vec<usize> = (0..3).filter(|&k| matches!(base[k], Rhs::Range(_))).collect();
+        let mut out: Option<[Dual<6>; 3]> = None;
+        for mask in 0u32..(1 << ranges.len()) {
+            let mut p = base;
+            for (i, &k) in ranges.iter().enumerate() {
+                p[k] = if mask & (1 << i) != 0 { Rhs::Demand } else { Rhs::Zero };
+            }
+            let ec = self.evaluate(entry, &cx.cb, &cx.tb_c, cx.thrust, &p, cx.gains);
+            let eb = self.evaluate(entry, &cx.duals, &cx.tb_b, cx.thrust, &p, cx.gains);
+            let e: [Dual<6>; 3] =
+                std::array::from_fn(|k| Dual { v: cx.enclose(ec.err[k], &eb.err[k]), g: eb.err[k].g });
+            out = Some(match out {
+                None => e,
+                Some(o) => std::array::from_fn(|k| o[k].hull(&e[k])),
+            });
+        }
+        out
+    }
+
+    /// The conditions active set `code` fails over the box (multipliers
+    /// below zero, inactive constraints violated) and the upper bound of
+    /// `V2_dot` with its minimiser; `None` where the set has no entry.
+    fn try_set(&self, code: usize, cx: &BoxContext) -> Option<(Vec<Fail>, f64)> {
+        let entry = self.entries.get(code)?.as_ref()?;
+        let p = Self::rhs(entry, cx);
         let ec = self.evaluate(entry, &cx.cb, &cx.tb_c, cx.thrust, &p, cx.gains);
         let eb = self.evaluate(entry, &cx.duals, &cx.tb_b, cx.thrust, &p, cx.gains);
         let mut fails = Vec::new();
@@ -572,7 +756,7 @@ impl ActiveSets {
         for ax in 0..3 {
             v2_dot = v2_dot + s[3 + ax] * err[ax];
         }
-        Kkt { lambda, margins, v2_dot }
+        Kkt { lambda, margins, v2_dot, err }
     }
 }
 
@@ -593,6 +777,8 @@ struct Kkt<T> {
     /// Each inactive constraint with its margin in two forms, one of which must be `>= 0`.
     margins: Vec<(Con, [T; 2])>,
     v2_dot: T,
+    /// The torque error `tau - tau_b` per torque axis.
+    err: [T; 3],
 }
 
 /// A condition of the KKT certificate that fails over a box.
@@ -645,5 +831,66 @@ impl BoxContext {
     /// The natural and the mean-value enclosures met.
     fn enclose(&self, fc: Interval, fb: &Dual<6>) -> Interval {
         fb.v.meet(centred(fc, fb, &self.b, &self.c))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::roa::RoaProblem;
+    use crate::study::roa::v2::saturated::{AllocatorModel, Saturated};
+
+    /// The lemma [`ActiveSets::v2_dot_hi_pieces`] rests on: between any two
+    /// demands, saturated or not, the change of the allocator's torque error
+    /// lies in the hull of the pieces' derivatives times the change of the
+    /// demand (to the solver's tolerance).
+    #[test]
+    fn the_pieces_hull_holds_the_allocators_torque_changes() {
+        let sc = crate::params::Scenario::paper();
+        let problem = RoaProblem::of(&sc, None).unwrap();
+        let mut sat = Saturated::new(&problem, &AllocatorModel::of(&sc)).unwrap();
+        let sets = ActiveSets::new(sat.qp()).unwrap();
+        let hull = sets.pieces.expect("the paper vehicle's pieces are all bounded");
+        let f = problem.thrust[0];
+        let mut error = |t: [f64; 3]| -> [f64; 3] {
+            let x = sat.minimiser(&Wrench::new(f, t[0], t[1], t[2]));
+            std::array::from_fn(|k| (0..4).map(|i| sets.a[1 + k][i] * x[i]).sum::<f64>() - t[k])
+        };
+        // A fixed xorshift: the same demands every run.
+        let mut s = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut saturated, mut checked) = (0, 0);
+        for n in 0..4000 {
+            // Demands up to twice what the rotors give about roll and pitch, steps small and large.
+            let t1: [f64; 3] = [3.0 * uniform(), 3.0 * uniform(), 0.4 * uniform()];
+            let step = if n % 2 == 0 { 0.05 } else { 1.0 };
+            let t2: [f64; 3] = std::array::from_fn(|k| t1[k] + step * uniform() * if k == 2 { 0.2 } else { 1.0 });
+            let (r1, r2) = (error(t1), error(t2));
+            if r1.iter().chain(&r2).any(|r| r.abs() > 1e-6) {
+                saturated += 1;
+            }
+            for k in 0..3 {
+                let mut band = Interval::point(0.0);
+                for l in 0..3 {
+                    band = band + hull[k][l] * Interval::point(t2[l] - t1[l]);
+                }
+                let tol = 4.0 * AXIS_TOLERANCE * sets.qp.axis_scale[1 + k];
+                let change = r2[k] - r1[k];
+                assert!(
+                    change >= band.lo - tol && change <= band.hi + tol,
+                    "axis {k}: the torque error changed by {change} from {t1:?} to {t2:?}, outside the hull's [{}, {}]",
+                    band.lo,
+                    band.hi
+                );
+                checked += 1;
+            }
+        }
+        assert!(saturated > 1000, "only {saturated} of the pairs saturate");
+        assert_eq!(checked, 12_000);
     }
 }
