@@ -2,6 +2,7 @@
 //! the certified levels across the gains.
 
 use super::*;
+use crate::study::roa::campaign::E1;
 
 /// The rate interval `(lo, hi)` (rad/s) of `{V2 < level}` at attitude error
 /// `angle` (deg) about one principal axis of inertia `j`, if any.
@@ -57,8 +58,13 @@ pub(super) fn slice_panel(svg: &mut Svg, ax: &Axes, sl: &Slice, levels: &[(f64, 
 
 pub(super) fn slices_figure(study: &RoaStudy, k5: f64) -> String {
     let (pw, ph) = (330.0, 260.0);
-    let mut svg = Svg::new(2.0 * pw + 210.0, 2.0 * (ph + 90.0) + 80.0);
-    let levels = [(study.cell.free.certificate.level, "#e08000"), (study.cell.sat.certificate.level, "#2ca02c")];
+    let mut svg = Svg::new(2.0 * pw + 210.0, 2.0 * (ph + 90.0) + 130.0);
+    let env = &study.envelope.largest.certificate;
+    let levels = [
+        (study.cell.free.certificate.level, "#e08000"),
+        (study.cell.sat.certificate.level, "#2ca02c"),
+        (env.level, "#6a3d9a"),
+    ];
     for (i, sl) in study.slices.iter().enumerate() {
         let (col, row) = (i % 2, i / 2);
         let ax = Axes {
@@ -75,6 +81,11 @@ pub(super) fn slices_figure(study: &RoaStudy, k5: f64) -> String {
             log_y: false,
         };
         slice_panel(&mut svg, &ax, sl, &levels, k5);
+        // The certified envelope and E1 on this slice: attitude up to the bound, rate within +-its bound.
+        let clip = |x: f64, y: f64| (x.clamp(ax.x.0, ax.x.1), y.clamp(ax.y.0, ax.y.1));
+        let frame = |a: f64, w: f64| vec![clip(0.0, -w), clip(a, -w), clip(a, w), clip(0.0, w)];
+        svg.line(&ax, &frame(env.envelope.attitude_deg, env.envelope.rate), "#000", 1.5, None);
+        svg.line(&ax, &frame(E1.attitude_deg, E1.rate), "#000", 1.2, Some("5,3"));
         let what = if col == 0 { "near the certified set" } else { "full range" };
         svg.axes(
             &ax,
@@ -98,6 +109,21 @@ pub(super) fn slices_figure(study: &RoaStudy, k5: f64) -> String {
     );
     svg.rect(80.0, y + 14.0, 6.0, 6.0, "#333");
     svg.text(92.0, y + 22.0, 11.0, "start", "the law's torque is not attainable at this state");
+    let y2 = y + 44.0;
+    svg.legend(80.0, y2, "#6a3d9a", &format!("V2 = {:.3e}, the envelope's certified level", env.level));
+    svg.legend_dashed(
+        560.0,
+        y2,
+        "#000",
+        Some("5,3"),
+        &format!("E1 = {} deg, {} rad/s (not certified)", E1.attitude_deg, E1.rate),
+    );
+    svg.legend(
+        80.0,
+        y2 + 20.0,
+        "#000",
+        &format!("the envelope certified: {:.2} deg, {:.3} rad/s", env.envelope.attitude_deg, env.envelope.rate),
+    );
     svg.finish()
 }
 

@@ -197,7 +197,7 @@ pub fn render(scenario: &Scenario, study: &RoaStudy, command: &str) -> Result<Ve
     md.section("Slices");
     md.line(format_args!(
         "Attitude error about one body axis against the body rate about the same axis (the other components zero), \
-         each grid point flown as above without lag or noise; the curves are the certified level sets on the slice.\n"
+         each grid point flown as above without lag or noise; the curves are the certified level sets on the slice (c*_free, c*_sat and the envelope's level), the solid frame the certified envelope on the slice and the dashed frame E1's.\n"
     ));
     md.figure("slices", "slices.svg");
     let gains_csv = gains_section(&mut md, study)?;

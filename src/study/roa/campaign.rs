@@ -541,7 +541,7 @@ impl Default for StudySettings {
             lag_sat: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
             grid_lag: SearchSettings { rel_gap: 0.05, max_boxes: 20_000 },
             beta: super::v3::DEFAULT_BETA,
-            envelope: SearchSettings { rel_gap: 0.02, max_boxes: 2_000_000 },
+            envelope: SearchSettings { rel_gap: 0.02, max_boxes: 1_000_000 },
         }
     }
 }
