@@ -124,6 +124,21 @@ const MAX_SWITCHES: usize = 5;
 /// The tolerance of the delivered torque, relative to each axis' full scale.
 pub const DELIVERY_TOLERANCE: f64 = 1e-9;
 
+/// The constraints of active-set code `c`, if it has at most 4 and only items below `items`.
+fn decode(c: usize, items: usize) -> Option<Vec<Con>> {
+    let mut cons = Vec::new();
+    let mut rest = c;
+    for item in 0..ITEMS {
+        match rest % 3 {
+            1 => cons.push(Con { item, upper: false }),
+            2 => cons.push(Con { item, upper: true }),
+            _ => {}
+        }
+        rest /= 3;
+    }
+    (cons.len() <= 4 && cons.iter().all(|k| k.item < items)).then_some(cons)
+}
+
 fn code(cons: &[Con]) -> usize {
     cons.iter().map(|c| (1 + usize::from(c.upper)) * 3usize.pow(c.item as u32)).sum()
 }
@@ -144,19 +159,7 @@ impl ActiveSets {
         let mut s = Self { qp: qp.clone(), a, b, t, delta, entries: vec![None; CODES], pieces: None };
         let items = if qp.torque_bounds == TorqueBounds::ZeroToDemand { ITEMS } else { 4 };
         for c in 0..CODES {
-            let mut cons = Vec::new();
-            let mut rest = c;
-            for item in 0..ITEMS {
-                match rest % 3 {
-                    1 => cons.push(Con { item, upper: false }),
-                    2 => cons.push(Con { item, upper: true }),
-                    _ => {}
-                }
-                rest /= 3;
-            }
-            if cons.len() > 4 || cons.iter().any(|k| k.item >= items) {
-                continue;
-            }
+            let Some(cons) = decode(c, items) else { continue };
             s.entries[c] = s.entry(&cons);
         }
         s.pieces = s.pieces_jacobian(items);
@@ -435,19 +438,7 @@ impl ActiveSets {
         let p = Interval::point;
         let mut hull: Option<[[Interval; 3]; 3]> = None;
         for c in 0..CODES {
-            let mut cons = Vec::new();
-            let mut rest = c;
-            for item in 0..ITEMS {
-                match rest % 3 {
-                    1 => cons.push(Con { item, upper: false }),
-                    2 => cons.push(Con { item, upper: true }),
-                    _ => {}
-                }
-                rest /= 3;
-            }
-            if cons.len() > 4 || cons.iter().any(|k| k.item >= items) {
-                continue;
-            }
+            let Some(cons) = decode(c, items) else { continue };
             let Some(entry) = self.entries[c].as_ref() else {
                 if self.proved_dependent(&cons) {
                     continue;
