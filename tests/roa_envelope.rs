@@ -9,8 +9,8 @@ use std::sync::OnceLock;
 use proptest::prelude::*;
 use quadstep::params::Scenario;
 use quadstep::study::roa::envelope::{
-    Envelope, EnvelopeCertificate, EnvelopeProblem, EnvelopeShard, certify_envelope, certify_envelope_shard,
-    check_envelope, largest_envelope, merge_envelope,
+    Envelope, EnvelopeCertificate, EnvelopeProblem, EnvelopeShard, MAX_Z_LEAD, Z_LEAD, certify_envelope,
+    certify_envelope_shard, check_envelope, largest_envelope, merge_envelope,
 };
 use quadstep::study::roa::interval::Interval;
 use quadstep::study::roa::v2::saturated::AllocatorModel;
@@ -64,6 +64,11 @@ fn an_envelope_certificate_checks_and_its_edits_are_refused() {
     let mut cont = c.clone();
     cont.containment = "0".into();
     refused(cont, "one leaf for the whole envelope");
+    // The split rule is the certificate's: the same bits read with another lead are another partition.
+    assert_eq!(c.z_lead, Z_LEAD);
+    refused(EnvelopeCertificate { z_lead: 0, ..c.clone() }, "the tree read with another split rule");
+    let e = check_envelope(&EnvelopeCertificate { z_lead: MAX_Z_LEAD + 1, ..c.clone() }).unwrap_err().to_string();
+    assert!(e.contains("z_lead") && e.contains(&MAX_Z_LEAD.to_string()), "{e}");
     // The file round-trips and reads as a certificate of its kind.
     let text = serde_json::to_string(c).unwrap();
     let any = AnyCertificate::from_json(&text).unwrap();

@@ -187,13 +187,15 @@ pub(super) fn branch_and_bound<const N: usize>(
     branch_and_bound_from(p, dom, dom, upper, s)
 }
 
-/// [`branch_and_bound`] of the box `root` of a partition of `dom`: its
-/// boxes split as a search over all of `dom` splits them, so the tree it
-/// returns is the subtree at `root` of such a search's (a shard's part).
+/// [`branch_and_bound`] of the box `root`, its boxes split relative to the
+/// box `reference` ([`split`]): with `root` the domain and `reference` the
+/// domain (or the domain with weighted widths) a whole search; with `root` a
+/// box of such a search's partition, the subtree at `root` of that search's
+/// tree (a shard's part).
 pub(super) fn branch_and_bound_from<const N: usize>(
     p: &mut impl Prover<N>,
     root: &[Interval; N],
-    dom: &[Interval; N],
+    reference: &[Interval; N],
     upper: &mut f64,
     s: &SearchSettings,
 ) -> Found {
@@ -203,7 +205,7 @@ pub(super) fn branch_and_bound_from<const N: usize>(
     visit(p, 0, *root, &mut heap, upper, &mut claims);
     let mut budget_hit = false;
     if p.batch() > 1 {
-        budget_hit = rounds(p, dom, upper, s, &mut nodes, &mut heap, &mut claims);
+        budget_hit = rounds(p, reference, upper, s, &mut nodes, &mut heap, &mut claims);
     }
     while let Some(o) = heap.pop() {
         if o.v_lo >= *upper * (1.0 - s.rel_gap) {
@@ -215,7 +217,7 @@ pub(super) fn branch_and_bound_from<const N: usize>(
             budget_hit = true;
             break;
         }
-        let ((l, kl), (r, kr)) = split_node(&mut nodes, o, dom);
+        let ((l, kl), (r, kr)) = split_node(&mut nodes, o, reference);
         visit(p, kl, l, &mut heap, upper, &mut claims);
         visit(p, kr, r, &mut heap, upper, &mut claims);
     }
@@ -385,6 +387,17 @@ pub(super) fn pack_bits(bits: &[bool]) -> String {
 pub(super) fn walk<const N: usize>(
     tree: &str,
     dom: &[Interval; N],
+    leaf: impl FnMut(&[Interval; N]) -> Result<(), String>,
+) -> Result<(), String> {
+    walk_split(tree, dom, dom, leaf)
+}
+
+/// [`walk`] of a partition of `dom` whose boxes split relative to the box
+/// `reference` rather than to `dom` (see [`split`]).
+pub(super) fn walk_split<const N: usize>(
+    tree: &str,
+    dom: &[Interval; N],
+    reference: &[Interval; N],
     mut leaf: impl FnMut(&[Interval; N]) -> Result<(), String>,
 ) -> Result<(), String> {
     if tree.len() > MAX_TREE_NODES.div_ceil(4) {
@@ -414,7 +427,7 @@ pub(super) fn walk<const N: usize>(
                     "the tree splits a box more than {max_depth} times ({MAX_SPLITS_PER_DIMENSION} per dimension, past a double's resolution): not allowed"
                 ));
             }
-            let (l, r) = split(&b, dom);
+            let (l, r) = split(&b, reference);
             stack.push((r, depth + 1));
             stack.push((l, depth + 1));
         } else {
@@ -441,14 +454,17 @@ pub(super) fn prove_leaves<const N: usize>(
     level: f64,
     decreasing: bool,
 ) -> Result<LeafClaims, String> {
-    prove_leaves_with(tree, dom, || (), |_, b| classify(b), v, level, decreasing)
+    prove_leaves_with(tree, dom, dom, || (), |_, b| classify(b), v, level, decreasing)
 }
 
 /// [`prove_leaves`] with a per-thread state made by `init` (a solver the
-/// classification needs mutably).
+/// classification needs mutably), over a partition of `dom` that splits
+/// relative to `reference` ([`walk_split`]).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn prove_leaves_with<const N: usize, S>(
     tree: &str,
     dom: &[Interval; N],
+    reference: &[Interval; N],
     init: impl Fn() -> S + Sync,
     classify: impl Fn(&mut S, &[Interval; N]) -> Option<Claim> + Sync,
     v: &str,
@@ -479,7 +495,7 @@ pub(super) fn prove_leaves_with<const N: usize, S>(
         chunk.clear();
         Ok(())
     };
-    walk(tree, dom, |b| {
+    walk_split(tree, dom, reference, |b| {
         chunk.push(*b);
         if chunk.len() == CHECK_CHUNK { prove(&mut chunk, &mut done) } else { Ok(()) }
     })

@@ -26,6 +26,8 @@
 //! `V2 >= c`; and the envelope's, over
 //! boxes of `e` (the rates taken whole), whose leaves lie outside
 //! `|e| <= sin(theta / 2)` or have `V2 < c` at every state of `E` in them.
+//! The level set's partition halves each `z_i` `z_lead` more times than each
+//! `e_i` (the certificate states it; [`Z_LEAD`] in those this build writes).
 //! [`check_envelope`] rebuilds and proves both.
 //!
 //! **Shards.** At a fixed level the level set's partition is independent
@@ -38,8 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::allocation::{TorqueBounds, Wrench};
 use crate::study::roa::bnb::{
-    LeafClaims, Prover, SearchSettings, branch_and_bound, branch_and_bound_from, pack_bits, prove_leaves_with,
-    tree_bits, walk,
+    LeafClaims, Prover, SearchSettings, branch_and_bound_from, pack_bits, prove_leaves_with, tree_bits, walk,
 };
 use crate::study::roa::interval::Interval;
 use crate::study::roa::v2::active_set::ActiveSets;
@@ -59,6 +60,22 @@ pub const SHARD_DEPTH: u32 = 6;
 pub const MAX_ATTITUDE_DEG: f64 = 179.0;
 /// The envelope's rate bound (rad/s).
 pub const MAX_RATE: f64 = 100.0;
+/// How many more times the level set's partition halves each `z_i` than
+/// each `e_i` ([`split_reference`]) in the certificates this build writes.
+/// The bound of `V2_dot` over a box is far more sensitive to the widths of
+/// `z` (the law's torque moves by about `k6` per rad/s of `z`, by about 1 N m
+/// per unit of `e`): certifying {4 deg, 0.12 rad/s} over all 64 subtrees took
+/// 370k boxes (19.5 s) at 3, 576k at 2, 1.10M at 1, 443k at 4 and 991k at 5.
+pub const Z_LEAD: u32 = 3;
+/// The largest lead a certificate may state.
+pub const MAX_Z_LEAD: u32 = 16;
+
+/// The box the level set's partition splits relative to ([`split`]): the
+/// domain with each `e_i` half-width scaled by `2^z_lead`, so that each
+/// `z_i` is halved `z_lead` more times than each `e_i` (the ratios stay exact).
+pub fn split_reference(e_bound: f64, z_bound: f64, z_lead: u32) -> StateBox {
+    domain(e_bound * f64::from(1u32 << z_lead.min(MAX_Z_LEAD)), z_bound)
+}
 
 /// A box of attitude errors and body rates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -116,8 +133,19 @@ pub struct EnvelopeCertificate {
     pub e_bound: f64,
     /// Half-width of the level set's domain in each `z_i` (rad/s).
     pub z_bound: f64,
+    /// How many more times the partition halves each `z_i` than each `e_i`
+    /// ([`split_reference`]; 0 in certificates that predate it).
+    #[serde(default)]
+    pub z_lead: u32,
     /// The level set's partition (preorder bits, hex).
     pub tree: String,
+}
+
+impl EnvelopeCertificate {
+    /// The level set's partition's boxes (the nodes of its tree; 0 where the tree is not hexadecimal).
+    pub fn boxes(&self) -> usize {
+        tree_bits(&self.tree).map_or(0, |b| b.len())
+    }
 }
 
 /// One shard of an envelope certificate: the subtrees it proved.
@@ -138,6 +166,9 @@ pub struct EnvelopeShard {
     pub e_bound: f64,
     /// The domain's half-widths (rad/s).
     pub z_bound: f64,
+    /// The split rule's lead of `z` over `e` ([`split_reference`]).
+    #[serde(default)]
+    pub z_lead: u32,
     /// Splits before the subtrees ([`SHARD_DEPTH`]).
     pub depth: u32,
     /// Which shard.
@@ -406,35 +437,11 @@ pub fn largest_envelope(
     check_allocator(alloc)?;
     let mut prover = EnvProver { p: EnvelopeProblem::new(problem, alloc)?, at: None };
     let mut upper = cap.min(MAX_LEVEL);
-    // Rays along each coordinate and random states, as c*_sat's search seeds its bound.
-    for d in 0..6 {
-        for sign in [-1.0, 1.0] {
-            for k in 1..=400 {
-                let mut x = [0.0; 6];
-                x[d] = sign * k as f64 * if d < 3 { 1.0 / 400.0 } else { 0.05 };
-                prover.consider(x, &mut upper);
-            }
-        }
-    }
-    let mut seed = 0xe17e_u64;
-    let mut next = || {
-        seed = crate::sim::seed::splitmix64(seed);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
-    for _ in 0..20_000 {
-        let x = [0.5 * next(), 0.5 * next(), 0.5 * next(), 6.0 * next(), 6.0 * next(), 6.0 * next()];
-        prover.consider(x, &mut upper);
-    }
-    // And states drawn in the coordinates `(e, z)` the level sets are nearly boxes in.
-    let k5 = problem.k5;
-    for _ in 0..20_000 {
-        let e = [0.3 * next(), 0.3 * next(), 0.3 * next()];
-        let z = [3.0 * next(), 3.0 * next(), 3.0 * next()];
-        prover.consider([e[0], e[1], e[2], z[0] - k5 * e[0], z[1] - k5 * e[1], z[2] - k5 * e[2]], &mut upper);
-    }
+    seed_rising(&mut prover, &mut upper);
     let (eb, zb) = prover.p.free().bounds(upper);
     let dom = domain(eb, zb);
-    let found = branch_and_bound(&mut prover, &dom, &mut upper, settings);
+    let reference = split_reference(eb, zb, Z_LEAD);
+    let found = branch_and_bound_from(&mut prover, &dom, &reference, &mut upper, settings);
     let level = found.level;
     let scale = prover.p.largest_scale(shape, level);
     if scale <= 0.0 {
@@ -457,6 +464,7 @@ pub fn largest_envelope(
             containment,
             e_bound: eb,
             z_bound: zb,
+            z_lead: Z_LEAD,
             tree: found.tree,
         },
         scale,
@@ -468,6 +476,45 @@ pub fn largest_envelope(
     })
 }
 
+/// The lowest `V2` of a state where `V2` rises with the real allocator's
+/// torque, among rays along each coordinate and random states (in `(e, w)`
+/// and in `(e, z)`), below `cap`; with that state (`None`: none below `cap`).
+pub fn lowest_rising(p: &EnvelopeProblem, cap: f64) -> (f64, Option<[f64; 6]>) {
+    let mut prover = EnvProver { p: p.clone(), at: None };
+    let mut upper = cap.min(MAX_LEVEL);
+    seed_rising(&mut prover, &mut upper);
+    (upper, prover.at)
+}
+
+/// Rays along each coordinate and random states, as c*_sat's search seeds its bound.
+fn seed_rising(prover: &mut EnvProver, upper: &mut f64) {
+    for d in 0..6 {
+        for sign in [-1.0, 1.0] {
+            for k in 1..=400 {
+                let mut x = [0.0; 6];
+                x[d] = sign * k as f64 * if d < 3 { 1.0 / 400.0 } else { 0.05 };
+                prover.consider(x, upper);
+            }
+        }
+    }
+    let mut seed = 0xe17e_u64;
+    let mut next = || {
+        seed = crate::sim::seed::splitmix64(seed);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for _ in 0..20_000 {
+        let x = [0.5 * next(), 0.5 * next(), 0.5 * next(), 6.0 * next(), 6.0 * next(), 6.0 * next()];
+        prover.consider(x, upper);
+    }
+    // And states drawn in the coordinates `(e, z)` the level sets are nearly boxes in.
+    let k5 = prover.p.free().problem().k5;
+    for _ in 0..20_000 {
+        let e = [0.3 * next(), 0.3 * next(), 0.3 * next()];
+        let z = [3.0 * next(), 3.0 * next(), 3.0 * next()];
+        prover.consider([e[0], e[1], e[2], z[0] - k5 * e[0], z[1] - k5 * e[1], z[2] - k5 * e[2]], upper);
+    }
+}
+
 fn check_allocator(alloc: &AllocatorModel) -> Result<(), RoaError> {
     if alloc.torque_bounds != TorqueBounds::ZeroToDemand && alloc.torque_bounds != TorqueBounds::Unbounded {
         return Err(RoaError::Unsupported("unknown torque bounds".into()));
@@ -475,14 +522,15 @@ fn check_allocator(alloc: &AllocatorModel) -> Result<(), RoaError> {
     Ok(())
 }
 
-/// The `2^depth` boxes of `dom` split `depth` times as the search splits, left to right.
-fn subtree_roots(dom: &StateBox, depth: u32) -> Vec<StateBox> {
+/// The `2^depth` boxes of `dom` split `depth` times as the search splits
+/// (relative to `reference`), left to right.
+fn subtree_roots(dom: &StateBox, reference: &StateBox, depth: u32) -> Vec<StateBox> {
     let mut level = vec![*dom];
     for _ in 0..depth {
         level = level
             .iter()
             .flat_map(|b| {
-                let (l, r) = split(b, dom);
+                let (l, r) = split(b, reference);
                 [l, r]
             })
             .collect();
@@ -515,16 +563,17 @@ pub fn certify_envelope_shard(
     }
     let (eb, zb) = p.free().bounds(level);
     let dom = domain(eb, zb);
+    let reference = split_reference(eb, zb, Z_LEAD);
     let mut prover = EnvProver { p, at: None };
     let mut subtrees = Vec::new();
     let mut claims = LeafClaims::default();
     let s = SearchSettings { rel_gap: 0.0, max_boxes };
-    for (j, root) in subtree_roots(&dom, SHARD_DEPTH).iter().enumerate() {
+    for (j, root) in subtree_roots(&dom, &reference, SHARD_DEPTH).iter().enumerate() {
         if !shard.owns(j) {
             continue;
         }
         let mut upper = level;
-        let found = branch_and_bound_from(&mut prover, root, &dom, &mut upper, &s);
+        let found = branch_and_bound_from(&mut prover, root, &reference, &mut upper, &s);
         if found.level < level {
             let why = match (upper < level, prover.at) {
                 (true, Some(x)) => format!(
@@ -569,6 +618,7 @@ pub fn certify_envelope_shard(
             level,
             e_bound: eb,
             z_bound: zb,
+            z_lead: Z_LEAD,
             depth: SHARD_DEPTH,
             shard,
             subtrees,
@@ -596,10 +646,11 @@ pub fn merge_envelope(shards: &[EnvelopeShard]) -> Result<(EnvelopeCertificate, 
             && s.level.to_bits() == first.level.to_bits()
             && s.e_bound.to_bits() == first.e_bound.to_bits()
             && s.z_bound.to_bits() == first.z_bound.to_bits()
+            && s.z_lead == first.z_lead
             && s.shard.count == first.shard.count;
         if !same {
             return refuse(format!(
-                "shard file {} ({}/{}) is of another certification than shard file 1 (problem, allocator, envelope, level, domain or shard count differ)",
+                "shard file {} ({}/{}) is of another certification than shard file 1 (problem, allocator, envelope, level, domain, split rule or shard count differ)",
                 k + 1,
                 s.shard.index + 1,
                 s.shard.count
@@ -671,6 +722,7 @@ pub fn merge_envelope(shards: &[EnvelopeShard]) -> Result<(EnvelopeCertificate, 
         containment,
         e_bound: first.e_bound,
         z_bound: first.z_bound,
+        z_lead: first.z_lead,
         tree: pack_bits(&bits),
     };
     let checked = check_envelope(&cert)?;
@@ -713,6 +765,9 @@ pub fn check_envelope(c: &EnvelopeCertificate) -> Result<EnvelopeChecked, RoaErr
             R(c.level)
         ));
     }
+    if c.z_lead > MAX_Z_LEAD {
+        return refuse(format!("z_lead {} is not allowed: 0 to {MAX_Z_LEAD} (this build writes {Z_LEAD})", c.z_lead));
+    }
     let p = EnvelopeProblem::new(&c.problem, &c.allocator)?;
     let (eb, zb) = p.free().bounds(c.level);
     if !(c.e_bound >= eb && c.z_bound >= zb && c.e_bound.is_finite() && c.z_bound.is_finite()) {
@@ -748,7 +803,9 @@ pub fn check_envelope(c: &EnvelopeCertificate) -> Result<EnvelopeChecked, RoaErr
     })
     .map_err(|e| RoaError::Refused(format!("the envelope's partition: {e}")))?;
     let dom = domain(c.e_bound, c.z_bound);
-    let claims = prove_leaves_with(&c.tree, &dom, || p.clone(), |p, b| p.classify(b, c.level), "V2", c.level, true)
-        .map_err(RoaError::Refused)?;
+    let reference = split_reference(c.e_bound, c.z_bound, c.z_lead);
+    let claims =
+        prove_leaves_with(&c.tree, &dom, &reference, || p.clone(), |p, b| p.classify(b, c.level), "V2", c.level, true)
+            .map_err(RoaError::Refused)?;
     Ok(EnvelopeChecked { level: c.level, claims, containment_leaves: inside })
 }

@@ -94,12 +94,14 @@ pub(super) fn domain(e: f64, z: f64) -> StateBox {
     [ei, ei, ei, zi, zi, zi]
 }
 
-/// The split of a box: the dimension widest relative to the domain, at its
-/// midpoint (ties to the lowest index). Shared by the search and the checker.
-pub(super) fn split<const N: usize>(b: &[Interval; N], dom: &[Interval; N]) -> ([Interval; N], [Interval; N]) {
+/// The split of a box: the dimension widest relative to the box
+/// `reference` (the domain, or the domain with some widths scaled by powers
+/// of two, so that the ratios compare exactly), at its midpoint (ties to the
+/// lowest index). Shared by the search and the checker.
+pub(super) fn split<const N: usize>(b: &[Interval; N], reference: &[Interval; N]) -> ([Interval; N], [Interval; N]) {
     let mut d = 0;
     let mut best = -1.0;
-    for (i, (x, y)) in b.iter().zip(dom).enumerate() {
+    for (i, (x, y)) in b.iter().zip(reference).enumerate() {
         let rel = (x.hi - x.lo) / (y.hi - y.lo);
         if rel > best {
             best = rel;
