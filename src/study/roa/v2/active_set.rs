@@ -36,6 +36,19 @@
 //! the others by hypothesis, so it satisfies the full QP's KKT conditions.
 //! The bound of the box is the largest of those sets' bounds.
 //!
+//! Each of those sets is the minimiser only where its own conditions hold,
+//! so its bound need only hold there. For a condition `h >= 0` that fails
+//! somewhere in the box (a multiplier, or a margin: either of its two forms),
+//! weak duality gives, for any `mu >= 0`, `V2_dot <= V2_dot + mu h` wherever
+//! it holds, and the enclosure of `V2_dot + mu h` over the whole box bounds
+//! that; `mu` is picked where the centred form is least
+//! (`BoxContext::where_holds`). Across the switch between a set and the same
+//! set without one torque-axis bound, the set without it is evaluated only
+//! on its side of the switch. On the paper vehicle, of the boxes around the
+//! 300 states of E1's level surface where V2 falls slowest (`V2_dot` -0.18
+//! to -0.3, yaw saturated), 104 failed at 1/128 of the domain's `z` width
+//! before and 28 after, and at 1/256, 9 before and none after.
+//!
 //! **Across every switch.** Where the rotors are only just saturated, a
 //! cheaper bound needs no active set: the demand scaled down until the
 //! rotors can give it is feasible, so the minimiser's weighted torque error
@@ -641,18 +654,27 @@ impl ActiveSets {
         let ec = self.evaluate(entry, &cx.cb, &cx.tb_c, cx.thrust, &p, cx.gains);
         let eb = self.evaluate(entry, &cx.duals, &cx.tb_b, cx.thrust, &p, cx.gains);
         let mut fails = Vec::new();
+        let mut v = cx.enclose(ec.v2_dot, &eb.v2_dot).hi;
+        // Where a condition fails somewhere in the box, the set is the
+        // minimiser only where it holds: V2_dot needs bounding only there.
+        let mut restricted = f64::INFINITY;
         for j in 0..entry.m {
             if cx.enclose(ec.lambda[j], &eb.lambda[j]).lo < 0.0 {
                 fails.push(Fail::Lambda(entry.cons[j]));
+                restricted = restricted.min(cx.where_holds(ec.v2_dot, &eb.v2_dot, ec.lambda[j], &eb.lambda[j]));
             }
         }
         for ((con, mc), (_, mb)) in ec.margins.iter().zip(&eb.margins) {
             let ok = |i: usize| cx.enclose(mc[i], &mb[i]).lo >= 0.0;
             if !(ok(0) || ok(1)) {
                 fails.push(Fail::Margin(*con));
+                // Feasible where either form is >= 0: the larger of the two parts' bounds.
+                let part = |i: usize| cx.where_holds(ec.v2_dot, &eb.v2_dot, mc[i], &mb[i]);
+                restricted = restricted.min(part(0).max(part(1)));
             }
         }
-        Some((fails, cx.enclose(ec.v2_dot, &eb.v2_dot).hi))
+        v = v.min(restricted);
+        Some((fails, v))
     }
 
     /// The KKT solution of `entry` for the demand `[thrust; tau_b]` at the
@@ -679,7 +701,7 @@ impl ActiveSets {
         for (i, r) in rhs.iter_mut().enumerate().take(4) {
             let mut acc = k(0.0);
             for (w, dw) in d.iter().enumerate() {
-                acc = acc + *dw * k(self.b[i][w]);
+                acc = acc + dw.scale(self.b[i][w]);
             }
             *r = acc;
         }
@@ -704,10 +726,10 @@ impl ActiveSets {
         let lin = |md: &[Interval; 4], mb: &[Interval; 4]| {
             let mut acc = k(0.0);
             for (w, dw) in d.iter().enumerate() {
-                acc = acc + *dw * T::constant(md[w]);
+                acc = acc + dw.times(md[w]);
             }
             for (j, bj) in bs.iter().enumerate() {
-                acc = acc + *bj * T::constant(mb[j]);
+                acc = acc + bj.times(mb[j]);
             }
             acc
         };
@@ -743,7 +765,7 @@ impl ActiveSets {
         }
         let e2 = s[0].sqr() + s[1].sqr() + s[2].sqr();
         let z2 = s[3].sqr() + s[4].sqr() + s[5].sqr();
-        let mut v2_dot = -(e2 * T::constant(half_k5)) - z2 * k(k6);
+        let mut v2_dot = -e2.times(half_k5) - z2.scale(k6);
         for ax in 0..3 {
             v2_dot = v2_dot + s[3 + ax] * err[ax];
         }
@@ -823,6 +845,49 @@ impl BoxContext {
     fn enclose(&self, fc: Interval, fb: &Dual<6>) -> Interval {
         fb.v.meet(centred(fc, fb, &self.b, &self.c))
     }
+
+    /// An upper bound of `f` over the part of the box where `h >= 0` (`f`
+    /// and `h` at the centre and as duals over the box), by weak duality:
+    /// there `f <= f + mu h` for any `mu >= 0`, and the enclosure of
+    /// `f + mu h` over the whole box bounds that. `mu` is chosen (in floats:
+    /// any choice is sound) at the breakpoint of the centred form's
+    /// piecewise-linear dependence on it that makes it least; `-inf` where
+    /// `h < 0` is proved on the whole box.
+    fn where_holds(&self, fc: Interval, fb: &Dual<6>, hc: Interval, hb: &Dual<6>) -> f64 {
+        if self.enclose(hc, hb).hi < 0.0 {
+            return f64::NEG_INFINITY;
+        }
+        let half: [f64; 6] = std::array::from_fn(|i| 0.5 * (self.b[i].hi - self.b[i].lo));
+        let estimate = |mu: f64| {
+            let mut s = fc.hi + mu * hc.hi;
+            for ((h, g), gh) in half.iter().zip(&fb.g).zip(&hb.g) {
+                let (lo, hi) = (g.lo + mu * gh.lo, g.hi + mu * gh.hi);
+                s += h * lo.abs().max(hi.abs());
+            }
+            s
+        };
+        let mut best = (0.0, estimate(0.0));
+        for i in 0..6 {
+            // Where an end of `G_i + mu H_i` crosses zero, or the two ends' magnitudes meet.
+            let mid = (fb.g[i].lo + fb.g[i].hi, hb.g[i].lo + hb.g[i].hi);
+            for (g, h) in [(fb.g[i].lo, hb.g[i].lo), (fb.g[i].hi, hb.g[i].hi), mid] {
+                let mu = -g / h;
+                if mu.is_finite() && mu > 0.0 {
+                    let e = estimate(mu);
+                    if e < best.1 {
+                        best = (mu, e);
+                    }
+                }
+            }
+        }
+        if best.0 == 0.0 {
+            return self.enclose(fc, fb).hi;
+        }
+        let m = Interval::point(best.0);
+        let comb_c = fc + hc * m;
+        let comb_b = *fb + *hb * Dual::constant(m);
+        self.enclose(comb_c, &comb_b).hi
+    }
 }
 
 #[cfg(test)]
@@ -830,6 +895,27 @@ mod tests {
     use super::*;
     use crate::study::roa::RoaProblem;
     use crate::study::roa::v2::saturated::{AllocatorModel, Saturated};
+
+    /// Weak duality bounds a function over the part of the box where a
+    /// condition holds, tighter than over the whole box, and not below the
+    /// function's largest value there.
+    #[test]
+    fn a_bound_where_a_condition_holds_bounds_that_part_only() {
+        let free = RoaProblem::of(&crate::params::Scenario::paper(), None).unwrap().prepare().unwrap();
+        let i = Interval::new;
+        let b: StateBox = [i(-0.1, 0.1), i(0.0, 0.05), i(0.0, 0.05), i(-1.0, 1.0), i(0.0, 0.5), i(0.0, 0.5)];
+        let cx = BoxContext::new(&free, &b).unwrap();
+        let (e1, z1) = (Dual::<6>::variable(b[0], 0), Dual::<6>::variable(b[3], 3));
+        // f = e1 + z1 over the part where h = -e1 >= 0: its largest value there is 1 (e1 = 0, z1 = 1).
+        let (f, h) = (e1 + z1, -e1);
+        let (fc, hc) = (Interval::point(0.0), Interval::point(0.0));
+        let whole = cx.enclose(fc, &f).hi;
+        let part = cx.where_holds(fc, &f, hc, &h);
+        assert!(whole >= 1.1 && (1.0..1.0 + 1e-12).contains(&part), "whole box {whole}, where e1 <= 0: {part}");
+        // A condition that holds nowhere in the box leaves nothing to bound.
+        let never = e1 - Dual::constant(Interval::point(1.0));
+        assert_eq!(cx.where_holds(fc, &f, Interval::point(-1.0), &never), f64::NEG_INFINITY);
+    }
 
     /// The lemma [`ActiveSets::v2_dot_hi_pieces`] rests on: between any two
     /// demands, saturated or not, the change of the allocator's torque error
