@@ -16,6 +16,9 @@ pub trait Num: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Sel
     fn constant(x: Interval) -> Self;
     /// Times the float `k` (exact constant).
     fn scale(self, k: f64) -> Self;
+    /// Times the constant interval `c` (for a dual, its gradient scaled by
+    /// `c`: the product rule without the constant's zero gradient).
+    fn times(self, c: Interval) -> Self;
     /// The square.
     fn sqr(self) -> Self;
     /// The square root over the part of the value that is `>= 0`; `None`
@@ -36,6 +39,9 @@ impl Num for Interval {
     }
     fn scale(self, k: f64) -> Self {
         Interval::scale(self, k)
+    }
+    fn times(self, c: Interval) -> Self {
+        self * c
     }
     fn sqr(self) -> Self {
         Interval::sqr(self)
@@ -113,6 +119,9 @@ impl<const N: usize> Num for Dual<N> {
     }
     fn scale(self, k: f64) -> Self {
         Self { v: self.v.scale(k), g: self.g.map(|x| x.scale(k)) }
+    }
+    fn times(self, c: Interval) -> Self {
+        Self { v: self.v * c, g: self.g.map(|x| x * c) }
     }
     fn sqr(self) -> Self {
         let two_v = self.v.scale(2.0);

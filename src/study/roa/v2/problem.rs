@@ -217,8 +217,8 @@ impl Prepared {
         let ed = [0, 1, 2].map(|i| (e4 * w[i] + exw[i]).scale(0.5));
         let jed = self.jmul(&ed);
         // The constant 1/2 + k5 k6 is a float product: enclose it.
-        let gi = T::constant(Interval::point(0.5) + Interval::point(k5) * Interval::point(k6));
-        [0, 1, 2].map(|i| wxjw[i] - gi * e[i] - w[i].scale(k6) - jed[i].scale(k5))
+        let gi = Interval::point(0.5) + Interval::point(k5) * Interval::point(k6);
+        [0, 1, 2].map(|i| wxjw[i] - e[i].times(gi) - w[i].scale(k6) - jed[i].scale(k5))
     }
 
     /// The widening for the float inverse of the mixer: `|M^-1 - minv| |d|`,
