@@ -43,9 +43,13 @@ pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usi
          of switches inside the box, from the torque error at the box's centre (proved by its active set there) plus \
          the hull of every active set's derivative of the delivered torque in the demand, times the demand's change \
          over the box (the minimiser is a continuous selection of those affine pieces, so along a segment of demands \
-         its derivative is one of theirs almost everywhere). The earlier c*_sat \
+         its derivative is one of theirs almost everywhere). Each set that can switch in is bounded only over the \
+         part of the box where its own conditions hold (weak duality: `V2_dot + mu h` for a condition `h >= 0`), and \
+         the level set's partition halves each `z_i` {} more times than each `e_i`, since the bound is far more \
+         sensitive to the rates. The earlier c*_sat \
          certificate of `exact` enclosed the delivered torque only by its property (each axis between zero and the \
-         demand), which allows zero torque, so it could not prove a saturated box decreasing; this one can.\n"
+         demand), which allows zero torque, so it could not prove a saturated box decreasing; this one can.\n",
+        c.z_lead
     ));
     md.line(format_args!(
         "| envelope certified | V2 level (lower bound) | lowest V2 of a state where V2 rises (upper bound) | boxes | leaves: attainable / decreasing / at level | envelope leaves: inside / outside | search (s) | check (s) | certificate |"
@@ -70,47 +74,74 @@ pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usi
     ));
     let (a, n) = converged(&cell.flown);
     let (a1, n1) = converged(&cell.flown_e1);
-    md.line(format_args!(
-        "\nThe search {} on {threads} threads; its envelope is the largest of E1's shape (attitude and rate scaled \
-         together, to 0.1 %) whose states all lie in the certified level. Of {n} states drawn uniformly in it and \
-         flown 4 s as the sampled estimate's, {a} converge.\n",
-        if l.budget_hit { format!("stopped on its budget of {} boxes", l.boxes) } else { "closed its gap".to_string() }
-    ));
     let (n1v, n2v) = cell.v2_needed;
-    md.line(format_args!(
-        "**Not reached: E1 = {{{} deg, {} rad/s}}** (the issue's minimum) is not certified. Its states reach V2 = {:.4e} \
-         ({:.1} times the certified level) and E2 = {{{} deg, {} rad/s}} reaches V2 = {:.4e} (largest over their extreme \
-         points: V2 is convex and the envelope is a ball of attitudes times a box of rates). Of {n1} states drawn in E1 and \
-         flown, {a1} converge. A level set of V2 could hold E1 only below the first state where V2 rises: the lowest \
-         found by this search is at V2 = {:.4e}{}. What stops the search is its box budget: past c*_free every rotor \
-         bound and torque-axis bound switches on and off across the level set; the active-set proof holds a box only \
-         where at most five of them switch inside it, and {} so the boxes must be small where the rotors saturate. Larger envelopes are a matter of boxes, which shard: `quadstep roa --envelope DEG:RAD_S --shard i/N` proves every N-th \
-         of the level set's {} subtrees at the level that holds that envelope, and `quadstep roa --merge SHARD...` joins \
-         them into one certificate and re-checks it. {}\n",
-        E1.attitude_deg,
-        E1.rate,
-        n1v,
-        n1v / c.level,
-        E2.attitude_deg,
-        E2.rate,
-        n2v,
-        l.upper,
-        if l.upper < n1v { ", below E1's own level: V2 cannot hold E1 at all" } else { ", above E1's level" },
-        match cell.yaw_coupling {
-            Some(y) => format!(
-                "the proof through any number of switches bounds the torque's change by the hull of every active set's \
-                 derivative, which is wide (a change of roll or pitch demand may move the yaw torque by up to {y:.2} times \
-                 as much, where the allocator gives up yaw for roll),"
-            ),
-            None => "this allocator's pieces are not all bounded, so the proof through any number of switches is not available,".to_string(),
-        },
-        1usize << SHARD_DEPTH,
-        if n2v > l.upper {
-            "E2 is beyond any level set of V2 (V2 rises below its level), so it needs a richer Lyapunov function or reachability into this level, which this report does not have."
-        } else {
-            "E2 lies below the lowest state found where V2 rises, so a level set of V2 may hold it too, with more boxes."
+    let e2_text = if n2v > l.upper && l.counterexample.is_some() {
+        format!(
+            "E2 = {{{} deg, {} rad/s}} reaches V2 = {n2v:.4e} and is beyond any level set of V2: V2 rises with the \
+             allocator's torque at V2 = {:.4e} (the lowest such state found among rays and random states), so E2 needs \
+             a richer Lyapunov function or reachability into this level, which this report does not have.",
+            E2.attitude_deg, E2.rate, l.upper
+        )
+    } else {
+        format!(
+            "E2 = {{{} deg, {} rad/s}} reaches V2 = {n2v:.4e}, which is not certified here; no state where V2 rises \
+             was found below {:.4e}, so a level set of V2 may hold it, with more boxes.",
+            E2.attitude_deg, E2.rate, l.upper
+        )
+    };
+    match &cell.e1_refused {
+        None => {
+            md.line(format_args!(
+                "\n**E1 = {{{} deg, {} rad/s}} is certified** (the issue's minimum): the level set that holds it \
+             (V2 < {:.4e}, its largest V2 over E1's extreme points raised by 0.2 %; V2 is convex and E1 a ball of \
+             attitudes times a box of rates) is proved, each of its {} subtrees closing within {} boxes, in {:.1} s on \
+             {threads} threads; the check re-proves every leaf in {:.1} s. The largest envelope of E1's shape inside \
+             that level is {:.3} times E1. Of {} states drawn uniformly in E1 and flown 4 s as the sampled \
+             estimate's, {} converge. {e2_text} Larger envelopes are a matter of boxes, which shard: `quadstep roa \
+             --envelope DEG:RAD_S --shard i/N` proves every N-th of the level set's subtrees at the level that holds \
+             that envelope, and `quadstep roa --merge SHARD...` joins them into one certificate and re-checks it.\n",
+                E1.attitude_deg,
+                E1.rate,
+                c.level,
+                1usize << SHARD_DEPTH,
+                cell.e1_boxes,
+                cell.seconds.0,
+                cell.seconds.1,
+                cell.e1_scale,
+                n + n1,
+                a + a1,
+            ));
         }
-    ));
+        Some(why) => {
+            md.line(format_args!(
+                "\nThe search {} on {threads} threads; its envelope is the largest of E1's shape (attitude and rate \
+                 scaled together, to 0.1 %) whose states all lie in the certified level. Of {n} states drawn uniformly \
+                 in it and flown 4 s as the sampled estimate's, {a} converge.\n",
+                if l.budget_hit {
+                    format!("stopped on its budget of {} boxes", l.boxes)
+                } else {
+                    "closed its gap".to_string()
+                }
+            ));
+            md.line(format_args!(
+                "**Not reached: E1 = {{{} deg, {} rad/s}}** (the issue's minimum) is not certified: {why}. Its states \
+                 reach V2 = {n1v:.4e} ({:.1} times the level certified here). Of {n1} states drawn in E1 and flown, \
+                 {a1} converge. {}{e2_text}\n",
+                E1.attitude_deg,
+                E1.rate,
+                n1v / c.level,
+                match cell.yaw_coupling {
+                    Some(y) => format!(
+                        "Where the rotors saturate the boxes must be small: the proof through any number of switches \
+                         bounds the torque's change by the hull of every active set's derivative, which is wide (a \
+                         change of roll or pitch demand may move the yaw torque by up to {y:.2} times as much, where \
+                         the allocator gives up yaw for roll). "
+                    ),
+                    None => String::new(),
+                },
+            ));
+        }
+    }
     md.line(format_args!(
         "The lag-aware law's envelope is not certified here: its V3 and V4 level sets stop at c*_lag and its c*_sat \
          (below), where the rotors' rate limit binds, and `quadstep roa --envelope` refuses `--law lag-aware`.\n"

@@ -7,7 +7,10 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::envelope::{Envelope, EnvelopeChecked, EnvelopeProblem, LargestEnvelope, check_envelope, largest_envelope};
+use super::envelope::{
+    Envelope, EnvelopeChecked, EnvelopeProblem, LargestEnvelope, certify_envelope_shard, check_envelope,
+    largest_envelope, lowest_rising, merge_envelope,
+};
 use super::sampled::{self, SampleSettings, SampledLagState, SampledState};
 use super::v2::saturated::{AllocatorModel, SatChecked, SatLevel, certify_sat_from, check_sat};
 use super::v3::{
@@ -443,12 +446,19 @@ pub const E1: Envelope = Envelope { attitude_deg: 10.0, rate: 0.3 };
 /// Its aim: 30 deg, 1 rad/s.
 pub const E2: Envelope = Envelope { attitude_deg: 30.0, rate: 1.0 };
 
-/// The largest envelope of E1's shape certified at the scenario's gains,
-/// its re-check, and flights from inside it and from E1.
+/// E1 certified at the scenario's gains (or, where that is refused, the
+/// largest envelope of its shape a best-first search certifies), its
+/// re-check, and flights from inside it and from E1.
 #[derive(Debug, Clone)]
 pub struct EnvelopeCell {
-    /// The search and its certificate.
+    /// The certificate and its search's figures.
     pub largest: LargestEnvelope,
+    /// Why E1 itself was refused at the level that holds it (`None`: it is certified).
+    pub e1_refused: Option<String>,
+    /// The box budget of each of E1's subtrees.
+    pub e1_boxes: usize,
+    /// The largest scale of E1 inside the certified level ([`EnvelopeProblem::largest_scale`]).
+    pub e1_scale: f64,
     /// The certificate's re-check.
     pub checked: EnvelopeChecked,
     /// Search and check wall times (s).
@@ -482,23 +492,59 @@ pub fn envelope_states(env: &Envelope, n: usize, seed: u64) -> Vec<[f64; 6]> {
     out
 }
 
-/// Certify the largest envelope of E1's shape and fly states from it and from E1.
-pub fn envelope_cell(scenario: &Scenario, settings: &SearchSettings) -> Result<EnvelopeCell, StudyError> {
+/// Certify E1 at the level that holds it, every subtree with at most
+/// `e1_boxes` boxes; where that is refused, the largest envelope of its
+/// shape a best-first search certifies (`settings`). Then fly states from it and from E1.
+pub fn envelope_cell(
+    scenario: &Scenario,
+    e1_boxes: usize,
+    settings: &SearchSettings,
+) -> Result<EnvelopeCell, StudyError> {
     let problem = RoaProblem::of(scenario, None)?;
     let alloc = AllocatorModel::of(scenario);
     let t = Instant::now();
-    let largest = largest_envelope(&problem, &alloc, &E1, super::MAX_LEVEL, settings)?;
+    let certified = certify_envelope_shard(&problem, &alloc, &E1, crate::study::shard::Shard::ALL, e1_boxes);
     let search = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let checked = check_envelope(&largest.certificate)?;
-    let check = t.elapsed().as_secs_f64();
+    let (largest, e1_refused, checked, seconds) = match certified {
+        Ok((shard, claims)) => {
+            // The merge joins the subtrees and re-checks the joined certificate: that check is the one timed.
+            let t = Instant::now();
+            let (certificate, checked) = merge_envelope(&[shard])?;
+            let check = t.elapsed().as_secs_f64();
+            let boxes = certificate.boxes();
+            let (upper, counterexample) = lowest_rising(&EnvelopeProblem::new(&problem, &alloc)?, super::MAX_LEVEL);
+            let largest =
+                LargestEnvelope { certificate, scale: 1.0, upper, counterexample, boxes, claims, budget_hit: false };
+            (largest, None, checked, (search, check))
+        }
+        Err(e) => {
+            let t = Instant::now();
+            let largest = largest_envelope(&problem, &alloc, &E1, super::MAX_LEVEL, settings)?;
+            let search = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let checked = check_envelope(&largest.certificate)?;
+            (largest, Some(e.to_string()), checked, (search, t.elapsed().as_secs_f64()))
+        }
+    };
     let p = EnvelopeProblem::new(&problem, &alloc)?;
     let v2_needed = (p.v2_max_estimate(&E1), p.v2_max_estimate(&E2));
     let flown =
         sampled::fly_states(scenario, &envelope_states(&largest.certificate.envelope, 500, 11), FLIGHT_S, false, 11)?;
     let flown_e1 = sampled::fly_states(scenario, &envelope_states(&E1, 500, 12), FLIGHT_S, false, 12)?;
     let yaw_coupling = p.yaw_coupling();
-    Ok(EnvelopeCell { largest, checked, seconds: (search, check), v2_needed, flown, flown_e1, yaw_coupling })
+    let e1_scale = p.largest_scale(&E1, largest.certificate.level);
+    Ok(EnvelopeCell {
+        largest,
+        e1_refused,
+        e1_boxes,
+        e1_scale,
+        checked,
+        seconds,
+        v2_needed,
+        flown,
+        flown_e1,
+        yaw_coupling,
+    })
 }
 
 /// Settings of the whole study.
@@ -520,7 +566,9 @@ pub struct StudySettings {
     pub grid_lag: SearchSettings,
     /// The weight beta of the thrust error in V4 (1/N^2).
     pub beta: f64,
-    /// The envelope's search (best first, for the largest level).
+    /// E1's certification: the box budget of each of its subtrees.
+    pub e1_boxes: usize,
+    /// Where E1 is refused, the search for the largest envelope of its shape (best first, for the largest level).
     pub envelope: SearchSettings,
 }
 
@@ -541,6 +589,7 @@ impl Default for StudySettings {
             lag_sat: SearchSettings { rel_gap: 0.05, max_boxes: 1_000_000 },
             grid_lag: SearchSettings { rel_gap: 0.05, max_boxes: 20_000 },
             beta: super::v3::DEFAULT_BETA,
+            e1_boxes: 8_000_000,
             envelope: SearchSettings { rel_gap: 0.02, max_boxes: 1_000_000 },
         }
     }
@@ -564,7 +613,7 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
         progress();
     }
     let grid = grid(scenario, s.sat_every, &s.grid, &s.grid_lag, progress)?;
-    let envelope = envelope_cell(scenario, &s.envelope)?;
+    let envelope = envelope_cell(scenario, s.e1_boxes, &s.envelope)?;
     progress();
     let lag = if scenario.vehicle().tau_m > 0.0 {
         let (level, check, seconds) = certify_lag_cell(scenario, None, &s.lag)?;
