@@ -10,7 +10,7 @@ use proptest::prelude::*;
 use quadstep::params::Scenario;
 use quadstep::study::roa::envelope::{
     Envelope, EnvelopeCertificate, EnvelopeProblem, EnvelopeShard, MAX_Z_LEAD, Z_LEAD, certify_envelope,
-    certify_envelope_shard, check_envelope, largest_envelope, merge_envelope,
+    certify_envelope_shard, check_envelope, check_envelope_part, largest_envelope, merge_envelope,
 };
 use quadstep::study::roa::interval::Interval;
 use quadstep::study::roa::v2::saturated::AllocatorModel;
@@ -112,13 +112,28 @@ fn a_coarse_search_never_certifies_a_larger_envelope_than_a_fine_one() {
     check_envelope(&fine.certificate).unwrap();
 }
 
+/// The shipped certificate states the paper scenario's problem, and its
+/// proof holds on one shard of its level set's subtrees (every other part of
+/// the check in full). The whole check of E1's certificate re-proves
+/// millions of boxes; `quadstep report roa` runs and times it, and
+/// `quadstep roa --check reports/roa/envelope.json` re-runs it.
 #[test]
 fn the_shipped_envelope_checks_against_the_paper_scenario() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/reports/roa/envelope.json");
     let text = std::fs::read_to_string(path).unwrap();
     let c = AnyCertificate::from_json(&text).unwrap();
     assert!(c.differences_from(&Scenario::paper(), None, 1.0).unwrap().is_empty());
-    c.check().unwrap();
+    let part = check_envelope_part(shipped(), Shard { index: 0, count: 16 }).unwrap();
+    assert!(part.claims.decreasing > 0, "{:?}", part.claims);
+}
+
+#[test]
+fn a_partial_check_proves_exactly_its_shards_leaves() {
+    let c = small();
+    let whole = check_envelope(c).unwrap().claims;
+    let parts: Vec<_> = (0..3).map(|i| check_envelope_part(c, Shard { index: i, count: 3 }).unwrap().claims).collect();
+    assert_eq!(parts.iter().map(|p| p.total()).sum::<usize>(), whole.total());
+    assert_eq!(parts.iter().map(|p| p.decreasing).sum::<usize>(), whole.decreasing);
 }
 
 fn shipped() -> &'static EnvelopeCertificate {

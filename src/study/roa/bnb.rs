@@ -454,17 +454,19 @@ pub(super) fn prove_leaves<const N: usize>(
     level: f64,
     decreasing: bool,
 ) -> Result<LeafClaims, String> {
-    prove_leaves_with(tree, dom, dom, || (), |_, b| classify(b), v, level, decreasing)
+    prove_leaves_with(tree, dom, dom, &|_| true, || (), |_, b| classify(b), v, level, decreasing)
 }
 
 /// [`prove_leaves`] with a per-thread state made by `init` (a solver the
 /// classification needs mutably), over a partition of `dom` that splits
-/// relative to `reference` ([`walk_split`]).
+/// relative to `reference` ([`walk_split`]), proving only the leaves `keep`
+/// accepts (the others are read, not proved, and not counted).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn prove_leaves_with<const N: usize, S>(
     tree: &str,
     dom: &[Interval; N],
     reference: &[Interval; N],
+    keep: &(dyn Fn(&[Interval; N]) -> bool + Sync),
     init: impl Fn() -> S + Sync,
     classify: impl Fn(&mut S, &[Interval; N]) -> Option<Claim> + Sync,
     v: &str,
@@ -496,6 +498,9 @@ pub(super) fn prove_leaves_with<const N: usize, S>(
         Ok(())
     };
     walk_split(tree, dom, reference, |b| {
+        if !keep(b) {
+            return Ok(());
+        }
         chunk.push(*b);
         if chunk.len() == CHECK_CHUNK { prove(&mut chunk, &mut done) } else { Ok(()) }
     })

@@ -753,6 +753,15 @@ pub struct EnvelopeChecked {
 
 /// Re-verify an envelope certificate: both partitions rebuilt and every leaf proved again.
 pub fn check_envelope(c: &EnvelopeCertificate) -> Result<EnvelopeChecked, RoaError> {
+    check_envelope_part(c, Shard::ALL)
+}
+
+/// [`check_envelope`] with the level set's leaves proved only in shard
+/// `part`'s subtrees (leaves that span several subtrees always): every
+/// other check in full, the whole tree read. Part of the proof, for a quick
+/// test of a large certificate; `Shard::ALL` is the whole check, and only
+/// that is a check of the certificate.
+pub fn check_envelope_part(c: &EnvelopeCertificate, part: Shard) -> Result<EnvelopeChecked, RoaError> {
     let refuse = |m: String| Err(RoaError::Refused(m));
     if c.kind != ENVELOPE_KIND {
         return refuse(format!("kind {:?}: expected {ENVELOPE_KIND:?}", c.kind));
@@ -804,8 +813,24 @@ pub fn check_envelope(c: &EnvelopeCertificate) -> Result<EnvelopeChecked, RoaErr
     .map_err(|e| RoaError::Refused(format!("the envelope's partition: {e}")))?;
     let dom = domain(c.e_bound, c.z_bound);
     let reference = split_reference(c.e_bound, c.z_bound, c.z_lead);
-    let claims =
-        prove_leaves_with(&c.tree, &dom, &reference, || p.clone(), |p, b| p.classify(b, c.level), "V2", c.level, true)
-            .map_err(RoaError::Refused)?;
+    let roots = subtree_roots(&dom, &reference, SHARD_DEPTH);
+    let keep = |b: &StateBox| {
+        part.count == 1 || {
+            let inside = |r: &StateBox| (0..6).all(|k| r[k].lo <= b[k].lo && b[k].hi <= r[k].hi);
+            roots.iter().position(inside).is_none_or(|j| part.owns(j))
+        }
+    };
+    let claims = prove_leaves_with(
+        &c.tree,
+        &dom,
+        &reference,
+        &keep,
+        || p.clone(),
+        |p, b| p.classify(b, c.level),
+        "V2",
+        c.level,
+        true,
+    )
+    .map_err(RoaError::Refused)?;
     Ok(EnvelopeChecked { level: c.level, claims, containment_leaves: inside })
 }
