@@ -116,7 +116,12 @@ pub(super) fn slices_figure(study: &RoaStudy, k5: f64) -> String {
         y2,
         "#000",
         Some("5,3"),
-        &format!("E1 = {} deg, {} rad/s (not certified)", E1.attitude_deg, E1.rate),
+        &format!(
+            "E1 = {} deg, {} rad/s ({})",
+            E1.attitude_deg,
+            E1.rate,
+            if study.envelope.e1_refused.is_none() { "certified" } else { "not certified" }
+        ),
     );
     svg.legend(
         80.0,
