@@ -95,8 +95,7 @@ pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usi
                 "\n**E1 = {{{} deg, {} rad/s}} is certified** (the issue's minimum): the level set that holds it \
              (V2 < {:.4e}, its largest V2 over E1's extreme points raised by 0.2 %; V2 is convex and E1 a ball of \
              attitudes times a box of rates) is proved, each of its {} subtrees closing within {} boxes, in {:.1} s on \
-             {threads} threads; the check re-proves every leaf in {:.1} s. The largest envelope of E1's shape inside \
-             that level is {:.3} times E1. Of {} states drawn uniformly in E1 and flown 4 s as the sampled \
+             {threads} threads; the check re-proves every leaf in {:.1} s. Of {} states drawn uniformly in E1 and flown 4 s as the sampled \
              estimate's, {} converge. {e2_text} Larger envelopes are a matter of boxes, which shard: `quadstep roa \
              --envelope DEG:RAD_S --shard i/N` proves every N-th of the level set's subtrees at the level that holds \
              that envelope, and `quadstep roa --merge SHARD...` joins them into one certificate and re-checks it.\n",
@@ -107,7 +106,6 @@ pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usi
                 cell.e1_boxes,
                 cell.seconds.0,
                 cell.seconds.1,
-                cell.e1_scale,
                 n + n1,
                 a + a1,
             ));

@@ -457,8 +457,6 @@ pub struct EnvelopeCell {
     pub e1_refused: Option<String>,
     /// The box budget of each of E1's subtrees.
     pub e1_boxes: usize,
-    /// The largest scale of E1 inside the certified level ([`EnvelopeProblem::largest_scale`]).
-    pub e1_scale: f64,
     /// The certificate's re-check.
     pub checked: EnvelopeChecked,
     /// Search and check wall times (s).
@@ -532,19 +530,7 @@ pub fn envelope_cell(
         sampled::fly_states(scenario, &envelope_states(&largest.certificate.envelope, 500, 11), FLIGHT_S, false, 11)?;
     let flown_e1 = sampled::fly_states(scenario, &envelope_states(&E1, 500, 12), FLIGHT_S, false, 12)?;
     let yaw_coupling = p.yaw_coupling();
-    let e1_scale = p.largest_scale(&E1, largest.certificate.level);
-    Ok(EnvelopeCell {
-        largest,
-        e1_refused,
-        e1_boxes,
-        e1_scale,
-        checked,
-        seconds,
-        v2_needed,
-        flown,
-        flown_e1,
-        yaw_coupling,
-    })
+    Ok(EnvelopeCell { largest, e1_refused, e1_boxes, checked, seconds, v2_needed, flown, flown_e1, yaw_coupling })
 }
 
 /// Settings of the whole study.
