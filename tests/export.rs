@@ -143,6 +143,42 @@ impl Harness {
     }
 }
 
+/// The calling thread pinned to one of its CPUs while this lives (its own
+/// CPUs given back after). A harness started meanwhile inherits the pin, so
+/// each pipe round trip of a SIL step stays on one CPU: across two CPUs every
+/// round trip is a cross-CPU wake-up, and the C law's flights took 57.6 s
+/// here against 15.7 s on one CPU (`taskset -c 0`). Without `taskset` or
+/// /proc nothing is pinned and the flights are only slower.
+struct OneCpu {
+    tid: String,
+    allowed: String,
+}
+
+impl OneCpu {
+    fn pin() -> Option<Self> {
+        static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        // "PID/task/TID" names this thread; its status lists the CPUs it may run on.
+        let tid = std::fs::read_link("/proc/thread-self").ok()?.file_name()?.to_str()?.to_owned();
+        let status = std::fs::read_to_string("/proc/thread-self/status").ok()?;
+        let allowed = status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:"))?.trim().to_owned();
+        let mut cpus = Vec::new();
+        for part in allowed.split(',') {
+            let (a, b) = part.split_once('-').unwrap_or((part, part));
+            cpus.extend(a.parse::<usize>().ok()?..=b.parse::<usize>().ok()?);
+        }
+        // Tests run side by side: each flight takes the next CPU in turn.
+        let cpu = *cpus.get(NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed) % cpus.len().max(1))?;
+        let pinned = Command::new("taskset").arg("-pc").arg(cpu.to_string()).arg(&tid).output().ok()?;
+        pinned.status.success().then_some(Self { tid, allowed })
+    }
+}
+
+impl Drop for OneCpu {
+    fn drop(&mut self) {
+        let _ = Command::new("taskset").arg("-pc").arg(&self.allowed).arg(&self.tid).output();
+    }
+}
+
 impl Drop for Harness {
     fn drop(&mut self) {
         let _ = self.child.kill();
@@ -333,6 +369,7 @@ enum Flown {
 
 /// One run's samples and its final distance to P5 (m).
 fn fly(sc: &Scenario, speed: f64, seed: u64, exe: &Path, flown: Flown) -> (Vec<Sample>, f64) {
+    let _cpu = OneCpu::pin();
     let b = sc.run_builder(speed).unwrap().seed(seed);
     let mut samples = Vec::new();
     let lag = (sc.attitude().law == LawKind::LagAware).then_some(sc.vehicle().tau_m);
@@ -773,6 +810,7 @@ fn the_exported_allocator_solves_as_the_rust_solver() {
         ("float", &[][..], 20_000),
     ] {
         let exe = harness_with(&sc, LawKind::Corrected, real, &dir, flags);
+        let _cpu = OneCpu::pin();
         let mut c = Harness::start(&exe, "allocate", &[]);
         // Speeds, and the QP's variable x = (speed / speed_max)^2: near a
         // rotor at rest x = 1e-15 is 2e-5 rad/s, so the fallback paths,
@@ -1271,6 +1309,7 @@ fn peer_steps_equal(law: LawKind, sc: &Scenario, exe: &Path) -> usize {
         seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
         (seed >> 11) as f64 / 9_007_199_254_740_992.0
     };
+    let _cpu = OneCpu::pin();
     let mut c = Harness::start(exe, "attitude", &if stateful(law) { Vec::new() } else { law_params(sc) });
     if law == LawKind::Se3 {
         assert_eq!(c.init, law_params(sc), "the SE(3) export's parameters are the scenario's k_R, k_w and J");
