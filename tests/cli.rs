@@ -251,3 +251,64 @@ fn roa_certifies_checks_and_refuses() {
     fails_with(&["roa", "--gap", "2"], "--gap 2");
     fails_with(&["roa", "--boxes", "0"], "box budget of 0");
 }
+
+/// `quadstep roa --envelope` certifies, in one run or as a job array's shards
+/// joined by `--merge`, and `--check` re-checks the file whole or one part
+/// at a time (`--shard i/N`): the parts' leaves add up to the whole check's.
+#[test]
+fn roa_envelope_certifies_shards_and_checks_in_parts() {
+    let dir = std::env::temp_dir().join(format!("quadstep-roa-envelope-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let (ok, out, err) = quadstep(&["roa", "--envelope", "2:0.06", "--out", d]);
+    assert!(ok && out.contains("envelope 2 deg, 0.06 rad/s certified"), "{out}{err}");
+    let whole = dir.join("envelope.json");
+    let w = whole.to_str().unwrap();
+    let (ok, out, err) = quadstep(&["roa", "--check", w]);
+    assert!(ok && out.contains("holds: every state with an attitude error of at most 2 deg"), "{out}{err}");
+    // "level set leaves: A attainable, D decreasing, L at level": the leaves a check proved.
+    let leaves = |out: &str| -> [u64; 3] {
+        let tail = out.split("level set leaves: ").nth(1).expect("the leaves are printed");
+        let n: Vec<u64> =
+            tail.split(',').take(3).map(|t| t.split_whitespace().next().unwrap().parse().unwrap()).collect();
+        [n[0], n[1], n[2]]
+    };
+    let all = leaves(&out);
+    let mut sum = [0u64; 3];
+    for part in ["1/3", "2/3", "3/3"] {
+        let (ok, out, err) = quadstep(&["roa", "--check", w, "--shard", part]);
+        assert!(
+            ok && out.contains(&format!("part {part} proved")) && out.contains("holds once all 3 parts"),
+            "{out}{err}"
+        );
+        assert!(!out.contains("holds: "), "a part is not the claim: {out}");
+        for (s, x) in sum.iter_mut().zip(leaves(&out)) {
+            *s += x;
+        }
+    }
+    // Leaves spanning several subtrees are proved by every part, so the parts prove at least the whole.
+    assert!(sum.iter().zip(&all).all(|(s, a)| s >= a) && sum[1] > 0, "parts {sum:?} against the whole {all:?}");
+    fails_with(&["roa", "--check", w, "--shard", "1/65"], "at most 64 shards");
+    fails_with(&["roa", "--check", w, "--shard", "4/3"], "--shard");
+    fails_with(&["roa", "--shard", "1/2"], "give one of them");
+    // A job array of two tasks, joined into one certificate.
+    for s in ["1/2", "2/2"] {
+        let (ok, out, err) = quadstep(&["roa", "--envelope", "2:0.06", "--shard", s, "--out", d]);
+        assert!(ok && out.contains("envelope-shard-"), "{out}{err}");
+    }
+    let joined = dir.join("joined");
+    let (ok, out, err) = quadstep(&[
+        "roa",
+        "--merge",
+        dir.join("envelope-shard-1-of-2.json").to_str().unwrap(),
+        dir.join("envelope-shard-2-of-2.json").to_str().unwrap(),
+        "--out",
+        joined.to_str().unwrap(),
+    ]);
+    assert!(ok && out.contains("2 shards joined and re-checked"), "{out}{err}");
+    assert_eq!(
+        std::fs::read(joined.join("envelope.json")).unwrap(),
+        std::fs::read(&whole).unwrap(),
+        "the joined shards are the one run's certificate, byte for byte"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

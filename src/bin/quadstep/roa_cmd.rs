@@ -61,8 +61,10 @@ pub struct RoaArgs {
     #[arg(long, value_name = "DEG:RAD_S", conflicts_with_all = ["check", "sat_boxes", "gap", "merge", "beta"])]
     pub envelope: Option<String>,
     /// With --envelope: prove only shard i of N of the level set's 64 subtrees (a job
-    /// array's task i), writing OUT/envelope-shard-i-of-N.json for --merge.
-    #[arg(long, value_name = "i/N", requires = "envelope")]
+    /// array's task i), writing OUT/envelope-shard-i-of-N.json for --merge. With
+    /// --check of an envelope certificate: prove the level set's leaves of those
+    /// subtrees only, every other check in full (the file is checked once all N are).
+    #[arg(long, value_name = "i/N")]
     pub shard: Option<String>,
     /// Join the shard files of one --envelope --shard certification into
     /// OUT/envelope.json, re-checked as one certificate before it is written.
@@ -104,6 +106,13 @@ fn settings(boxes: usize, gap: f64) -> Result<SearchSettings> {
 
 fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
     let thrust = a.thrust.as_deref().map(parse_thrust).transpose()?;
+    let part = a
+        .shard
+        .as_deref()
+        .map(quadstep::study::shard::Shard::parse)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--shard: {e}"))?
+        .unwrap_or(quadstep::study::shard::Shard::ALL);
     let sc = match &a.config.config {
         Some(_) => Some(a.config.load()?),
         None => None,
@@ -142,7 +151,7 @@ fn check_file(path: &std::path::Path, a: &RoaArgs) -> Result<()> {
         }
     }
     let start = std::time::Instant::now();
-    let r = cert.check().with_context(|| format!("{}", path.display()))?;
+    let r = cert.check_part(part).with_context(|| format!("{}", path.display()))?;
     say!("{}: {}, {scenario_note}: {}", path.display(), r.subject, r.problem);
     say!("{}: {} ({}; {:.2} s)", path.display(), r.claim, r.leaves_text, start.elapsed().as_secs_f64());
     Ok(())
@@ -165,6 +174,11 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
     }
     if a.beta.is_some() && a.law == RoaLaw::Corrected && a.check.is_none() {
         bail!("--beta weighs the thrust error of the lag-aware law's V4: give --law lag-aware, or leave --beta out");
+    }
+    if a.shard.is_some() && a.envelope.is_none() && a.check.is_none() {
+        bail!(
+            "--shard i/N is a part of an --envelope certification or of a --check of an envelope certificate: give one of them"
+        );
     }
     if let Some(p) = &a.check {
         return check_file(p, a);

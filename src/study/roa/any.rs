@@ -11,13 +11,14 @@ use serde_json::Value;
 
 use super::RoaError;
 pub use super::bnb::LeafClaims;
-use super::envelope::{ENVELOPE_KIND, ENVELOPE_SHARD_KIND, EnvelopeCertificate, check_envelope};
+use super::envelope::{ENVELOPE_KIND, ENVELOPE_SHARD_KIND, EnvelopeCertificate, SHARD_DEPTH, check_envelope_part};
 use super::v2::certificate::{Certificate, FREE_KIND, check};
 use super::v2::problem::RoaProblem;
 use super::v2::saturated::{AllocatorModel, SAT_KIND, SatCertificate, check_sat};
 use super::v3::{LAG_KIND, LAG_SAT_KIND, LagCertificate, LagProblem, LagSatCertificate, LagSatProblem};
 use super::v3::{check_lag, check_lag_sat};
 use crate::params::Scenario;
+use crate::study::shard::Shard;
 use crate::units::readable as n;
 
 /// The objects of a certificate file, each refused with a field it does not know.
@@ -192,6 +193,36 @@ impl AnyCertificate {
 
     /// Re-verify it box by box without trusting the search that wrote it.
     pub fn check(&self) -> Result<CheckReport, RoaError> {
+        self.check_part(Shard::ALL)
+    }
+
+    /// [`Self::check`], or with `part` other than [`Shard::ALL`] an envelope
+    /// certificate's check with the level set's leaves proved in that
+    /// shard's subtrees only ([`check_envelope_part`]): one task of a job
+    /// array, and the certificate is checked once every shard of the same
+    /// count is. The report's claim then says so and begins with "part".
+    /// Other kinds, and more shards than the level set's subtrees, are refused
+    /// before any work.
+    pub fn check_part(&self, part: Shard) -> Result<CheckReport, RoaError> {
+        if part != Shard::ALL {
+            if !matches!(self, Self::Envelope(_)) {
+                return Err(RoaError::Refused(format!(
+                    "a check of shard {}/{} is not allowed for a {} certificate: only an envelope certificate's check shards (check it whole)",
+                    part.index + 1,
+                    part.count,
+                    self.kind()
+                )));
+            }
+            if part.count > 1 << SHARD_DEPTH {
+                return Err(RoaError::Refused(format!(
+                    "a check of shard {}/{}: the level set has {} subtrees, so at most {} shards",
+                    part.index + 1,
+                    part.count,
+                    1usize << SHARD_DEPTH,
+                    1usize << SHARD_DEPTH
+                )));
+            }
+        }
         Ok(match self {
             Self::Free(c) => {
                 let r = check(c)?;
@@ -276,8 +307,14 @@ impl AnyCertificate {
                 }
             }
             Self::Envelope(c) => {
-                let r = check_envelope(c)?;
+                let r = check_envelope_part(c, part)?;
                 let leaves = r.claims;
+                let whole = format!(
+                    "every state with an attitude error of at most {} deg (about any axis) and body rates of at most {} rad/s on each axis converges to the desired attitude; it lies in V2 < {:.6e}, where V2_dot < 0 with the delivered torque but at the equilibrium",
+                    n(c.envelope.attitude_deg),
+                    n(c.envelope.rate),
+                    r.level
+                );
                 CheckReport {
                     kind: ENVELOPE_KIND,
                     subject: format!(
@@ -288,12 +325,16 @@ impl AnyCertificate {
                         n(super::envelope::DELIVERY_TOLERANCE)
                     ),
                     problem: describe(&c.problem, &(&c.problem, &c.allocator)),
-                    claim: format!(
-                        "holds: every state with an attitude error of at most {} deg (about any axis) and body rates of at most {} rad/s on each axis converges to the desired attitude; it lies in V2 < {:.6e}, where V2_dot < 0 with the delivered torque but at the equilibrium",
-                        n(c.envelope.attitude_deg),
-                        n(c.envelope.rate),
-                        r.level
-                    ),
+                    claim: if part == Shard::ALL {
+                        format!("holds: {whole}")
+                    } else {
+                        format!(
+                            "part {}/{} proved (the level set's leaves of its subtrees; the leaves spanning several subtrees, the envelope's partition and every other check in full): the claim, {whole}, holds once all {} parts of this file are checked",
+                            part.index + 1,
+                            part.count,
+                            part.count
+                        )
+                    },
                     level: r.level,
                     leaves_text: format!(
                         "level set leaves: {} attainable, {} decreasing, {} at level, {} outside; envelope leaves: {} inside, {} outside",
