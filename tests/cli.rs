@@ -285,8 +285,8 @@ fn roa_envelope_certifies_shards_and_checks_in_parts() {
             *s += x;
         }
     }
-    // Leaves spanning several subtrees are proved by every part, so the parts prove at least the whole.
-    assert!(sum.iter().zip(&all).all(|(s, a)| s >= a) && sum[1] > 0, "parts {sum:?} against the whole {all:?}");
+    // Each leaf lies in one subtree, so the parts' leaves are the whole check's.
+    assert!(sum == all && sum[1] > 0, "parts {sum:?} against the whole {all:?}");
     fails_with(&["roa", "--check", w, "--shard", "1/65"], "at most 64 shards");
     fails_with(&["roa", "--check", w, "--shard", "4/3"], "--shard");
     fails_with(&["roa", "--shard", "1/2"], "give one of them");

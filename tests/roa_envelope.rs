@@ -8,6 +8,7 @@ use std::sync::OnceLock;
 
 use proptest::prelude::*;
 use quadstep::params::Scenario;
+use quadstep::study::roa::campaign::pilot_lead;
 use quadstep::study::roa::envelope::{
     Envelope, EnvelopeCertificate, EnvelopeProblem, EnvelopeShard, MAX_Z_LEAD, Z_LEAD, certify_envelope,
     certify_envelope_shard, check_envelope, check_envelope_part, largest_envelope, merge_envelope,
@@ -31,7 +32,7 @@ const BUDGET: usize = 200_000;
 
 fn small() -> &'static EnvelopeCertificate {
     static C: OnceLock<EnvelopeCertificate> = OnceLock::new();
-    C.get_or_init(|| certify_envelope(&problem(), &alloc(), &SMALL, BUDGET).unwrap().0)
+    C.get_or_init(|| certify_envelope(&problem(), &alloc(), &SMALL, BUDGET, Z_LEAD).unwrap().0)
 }
 
 #[test]
@@ -80,7 +81,7 @@ fn shards_join_into_the_certificate_of_one_run() {
     let p = problem();
     let a = alloc();
     let shards: Vec<_> = (0..3)
-        .map(|i| certify_envelope_shard(&p, &a, &SMALL, Shard { index: i, count: 3 }, BUDGET).unwrap().0)
+        .map(|i| certify_envelope_shard(&p, &a, &SMALL, Shard { index: i, count: 3 }, BUDGET, Z_LEAD).unwrap().0)
         .collect();
     let (joined, _) = merge_envelope(&shards).unwrap();
     assert_eq!(&joined, small());
@@ -125,6 +126,21 @@ fn the_shipped_envelope_checks_against_the_paper_scenario() {
     assert!(c.differences_from(&Scenario::paper(), None, 1.0).unwrap().is_empty());
     let part = check_envelope_part(shipped(), Shard { index: 0, count: 16 }).unwrap();
     assert!(part.claims.decreasing > 0, "{:?}", part.claims);
+}
+
+/// The pilot takes the lead that certified its envelope in the fewest
+/// boxes, and a certification at that lead takes exactly those boxes.
+#[test]
+fn the_pilot_takes_the_lead_of_fewest_boxes() {
+    let (p, a) = (problem(), alloc());
+    let (lead, counts) = pilot_lead(&p, &a, &SMALL, 0..=4, BUDGET);
+    assert_eq!(counts.iter().map(|c| c.0).collect::<Vec<_>>(), vec![0, 1, 2, 3, 4]);
+    let fewest = counts.iter().filter_map(|c| c.1).min().expect("a lead closes");
+    assert_eq!(counts.iter().find(|c| c.0 == lead).and_then(|c| c.1), Some(fewest), "{counts:?}");
+    let (shard, _) = certify_envelope_shard(&p, &a, &SMALL, Shard::ALL, BUDGET, lead).unwrap();
+    assert_eq!((shard.boxes(), shard.z_lead), (fewest, lead));
+    // A lead the checker would refuse is refused by the search too.
+    assert!(certify_envelope_shard(&p, &a, &SMALL, Shard::ALL, BUDGET, MAX_Z_LEAD + 1).is_err());
 }
 
 #[test]

@@ -66,6 +66,12 @@ pub struct RoaArgs {
     /// subtrees only, every other check in full (the file is checked once all N are).
     #[arg(long, value_name = "i/N")]
     pub shard: Option<String>,
+    /// With --envelope: how many more times the level set's partition halves each
+    /// body rate than each attitude coordinate (0 to 16; the certificate states it).
+    /// 3 suits the paper's gains; a law whose torque moves less with the rates
+    /// (a smaller k6) may close in fewer boxes with less.
+    #[arg(long, value_name = "N", default_value_t = quadstep::study::roa::envelope::Z_LEAD, requires = "envelope")]
+    pub z_lead: u32,
     /// Join the shard files of one --envelope --shard certification into
     /// OUT/envelope.json, re-checked as one certificate before it is written.
     #[arg(long, num_args = 1.., value_name = "SHARD", conflicts_with_all = ["check", "boxes", "sat_boxes", "gap", "law", "thrust", "beta"])]
@@ -277,7 +283,7 @@ fn roa_envelope(a: &RoaArgs, env: &str) -> Result<()> {
     use std::io::Write as _;
     match shard {
         Some(s) => {
-            let (part, claims) = certify_envelope_shard(&problem, &alloc, &envelope, s, boxes)?;
+            let (part, claims) = certify_envelope_shard(&problem, &alloc, &envelope, s, boxes, a.z_lead)?;
             say!(
                 "shard {}/{}: {} subtrees of {} proved at V2 < {:.6e} ({} decreasing, {} attainable leaves), {:.1} s",
                 s.index + 1,
@@ -292,7 +298,7 @@ fn roa_envelope(a: &RoaArgs, env: &str) -> Result<()> {
             f.write_all(serde_json::to_string(&part)?.as_bytes())?;
         }
         None => {
-            let (cert, checked) = certify_envelope(&problem, &alloc, &envelope, boxes)?;
+            let (cert, checked) = certify_envelope(&problem, &alloc, &envelope, boxes, a.z_lead)?;
             say!(
                 "envelope {} deg, {} rad/s certified: V2 < {:.6e} holds it and is invariant and attracting ({} decreasing, {} attainable leaves), {:.1} s with its re-check",
                 envelope.attitude_deg,
@@ -420,21 +426,49 @@ pub struct ReportArgs {
     /// Output directory.
     #[arg(long, default_value = "reports/roa")]
     pub out: PathBuf,
+    /// A scenario of tuned gains of the corrected law (`quadstep report tuning`
+    /// writes them) whose envelope the report certifies beside the scenario's;
+    /// `none` leaves it out. Where the default is not there, it is left out.
+    #[arg(long, value_name = "FILE", default_value = TUNED_DEFAULT)]
+    pub tuned: PathBuf,
     #[command(flatten)]
     pub study: StudyArgs,
 }
 
+/// The tuned corrected law at 20 ms of `quadstep report tuning`.
+const TUNED_DEFAULT: &str = "reports/tuning/corrected-20ms.toml";
+
 pub fn report_roa(a: &ReportArgs) -> Result<()> {
     let sc = a.config.load()?;
-    let dir = ReportDir::prepare(&a.out, &a.config.inputs())?;
+    let tuned_path = (a.tuned.as_os_str() != "none" && (a.tuned.exists() || a.tuned.as_os_str() != TUNED_DEFAULT))
+        .then_some(a.tuned.as_path());
+    let tuned = match tuned_path {
+        Some(p) => {
+            let t = quadstep::params::Scenario::configuration_or_paper(Some(p))
+                .with_context(|| format!("--tuned {}", p.display()))?;
+            if t.attitude().law != quadstep::control::LawKind::Corrected {
+                bail!(
+                    "--tuned {}: its law is {}; the envelope is certified for the corrected law only (give a corrected law's gains, or none)",
+                    p.display(),
+                    t.attitude().law
+                );
+            }
+            Some(t)
+        }
+        None => None,
+    };
+    let mut inputs = a.config.inputs();
+    inputs.extend(tuned_path);
+    let dir = ReportDir::prepare(&a.out, &inputs)?;
     start_threads(a.study.threads)?;
     let s = StudySettings::default();
     let g = sc.gain_region();
     // The cell, the samples, two slices, the envelope, the lag-aware cell with its slices; two sweeps and the certified cells; the
     // lag-aware sweep and its sub-grid.
     let (n, sub) = (g.k5_points * g.k6_points, g.k5_points.div_ceil(s.sat_every) * g.k6_points.div_ceil(s.sat_every));
-    let bar = progress_bar(a.study.quiet, (7 + 3 * n + sub) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
-    let study = roa_study(&sc, &s, &|| bar.inc(1))?;
+    let bar = progress_bar(a.study.quiet, (8 + 3 * n + sub) as u64, "{bar:40} {pos}/{len} steps, eta {eta}");
+    let source = tuned_path.map(|p| p.display().to_string()).unwrap_or_default();
+    let study = roa_study(&sc, tuned.as_ref().map(|t| (t, source.as_str())), &s, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let wall = study.wall_seconds;
     let files = quadstep::report::roa::render(&sc, &study, &super::command_line())?;

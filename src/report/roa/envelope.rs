@@ -1,10 +1,10 @@
 //! The report's section on the certified envelope of the corrected law.
 
 use crate::report::page::Page;
-use crate::study::roa::campaign::{E1, E2, EnvelopeCell};
-use crate::study::roa::envelope::{DELIVERY_TOLERANCE, SHARD_DEPTH};
+use crate::study::roa::campaign::{E1, E2, EnvelopeCell, PILOT_BOXES, PILOT_SCALE, TRIED_SCALES, TunedEnvelope};
+use crate::study::roa::envelope::{DELIVERY_TOLERANCE, SHARD_DEPTH, Z_LEAD};
 
-use super::ENVELOPE_CERTIFICATE;
+use super::{ENVELOPE_CERTIFICATE, TUNED_ENVELOPE_CERTIFICATE};
 
 fn converged(states: &[crate::study::roa::sampled::SampledState]) -> (usize, usize) {
     (states.iter().filter(|s| s.converged).count(), states.len())
@@ -140,8 +140,95 @@ pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usi
             ));
         }
     }
+}
+
+/// The lag-aware law's line.
+pub(super) fn lag_note(md: &mut Page) {
     md.line(format_args!(
-        "The lag-aware law's envelope is not certified here: its V3 and V4 level sets stop at c*_lag and its c*_sat \
-         (below), where the rotors' rate limit binds, and `quadstep roa --envelope` refuses `--law lag-aware`.\n"
+        "The lag-aware law's envelope is not certified here, at the paper's gains or at the tuned ones \
+         (reports/tuning/lag-aware-20ms.toml): its V3 and V4 level sets stop at c*_lag and its c*_sat (below), where \
+         the rotors' rate limit binds, and `quadstep roa --envelope` refuses `--law lag-aware`.\n"
     ));
+}
+
+/// The subsection on the tuned gains' envelope, with its certificate's size in bytes.
+pub(super) fn tuned_section(md: &mut Page, t: &TunedEnvelope, certificate_bytes: usize, threads: usize) {
+    md.section("The envelope of the tuned gains");
+    let pilot: Vec<String> = t
+        .pilot
+        .iter()
+        .map(|(l, n)| match n {
+            Some(n) => format!("{l}: {n} boxes"),
+            None => format!("{l}: not within {PILOT_BOXES} boxes per subtree"),
+        })
+        .collect();
+    md.line(format_args!(
+        "The corrected law tuned by `quadstep report tuning` ({}: k5 = {}, k6 = {}), under the same theorem (no lag, \
+         no noise, the exact model, hover thrust, the default allocator's QP): the tuning judged these gains with a \
+         20 ms rotor lag; the certificate is of the lag-free model. The split rule's lead is chosen by a pilot that \
+         certifies {PILOT_SCALE} times E1 at each lead ({}): lead {} here, where the paper's gains take {}. Each of \
+         E1's scales {} is tried largest first, each of its {} subtrees with at most {} boxes; a scale whose level \
+         reaches the lowest state found where V2 rises (V2 = {:.4e}) is refused without a search.\n",
+        t.source,
+        t.k5,
+        t.k6,
+        pilot.join(", "),
+        t.z_lead,
+        Z_LEAD,
+        TRIED_SCALES.map(|s| format!("{s}")).join(", "),
+        1usize << SHARD_DEPTH,
+        t.max_boxes,
+        t.rising
+    ));
+    md.line(format_args!("| scale of E1 | envelope | result |"));
+    md.line(format_args!("|---|---|---|"));
+    for (scale, why) in &t.tried {
+        let env = E1.scaled(*scale);
+        md.line(format_args!(
+            "| {scale} | {:.2} deg, {:.3} rad/s | {} |",
+            env.attitude_deg,
+            env.rate,
+            why.as_deref().map_or("certified".to_string(), |w| format!("not certified: {w}"))
+        ));
+    }
+    match &t.certified {
+        Some(c) => {
+            let env = c.certificate.envelope;
+            let (a, n) = converged(&c.flown);
+            let k = &c.checked.claims;
+            md.line(format_args!(
+                "\n**Certified for the tuned gains: every state with an attitude error of at most {:.2} deg and body \
+                 rates of at most {:.3} rad/s on each axis converges**, in V2 < {:.4e}: {} boxes (leaves {} attainable, \
+                 {} decreasing, {} at level), searched in {:.1} s on {threads} threads and re-checked in {:.1} s \
+                 ([{TUNED_ENVELOPE_CERTIFICATE}]({TUNED_ENVELOPE_CERTIFICATE}), {} kB; `quadstep roa --check` re-proves \
+                 it, and with `--config {}` refuses it for any other problem). Of {n} states drawn uniformly in it \
+                 and flown 4 s, {a} converge. {}\n",
+                env.attitude_deg,
+                env.rate,
+                c.certificate.level,
+                c.boxes,
+                k.attainable,
+                k.decreasing,
+                k.at_level,
+                c.seconds.0,
+                c.seconds.1,
+                certificate_bytes / 1000,
+                t.source,
+                match (t.rising_at, t.tried.first()) {
+                    (Some(x), Some((s, Some(_)))) if *s == 1.0 => format!(
+                        "E1 is refused because V2 rises with the allocator's torque at V2 = {:.4e}, inside E1's \
+                         level set, at body rates ({:.2}, {:.2}, {:.2}) rad/s: V2's level sets at k6 = {} reach far \
+                         in the rates.",
+                        t.rising, x[3], x[4], x[5], t.k6
+                    ),
+                    _ => String::new(),
+                }
+            ));
+        }
+        None => {
+            md.line(format_args!(
+                "\n**No envelope of E1's shape is certified for the tuned gains** at the scales tried.\n"
+            ));
+        }
+    }
 }

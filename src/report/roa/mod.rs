@@ -40,6 +40,8 @@ pub const LAG_CERTIFICATE: &str = "certificate-lag.json";
 pub const LAG_SAT_CERTIFICATE: &str = "certificate-lag-sat.json";
 /// The envelope certificate's file name.
 pub const ENVELOPE_CERTIFICATE: &str = "envelope.json";
+/// The tuned gains' envelope certificate's file name.
+pub const TUNED_ENVELOPE_CERTIFICATE: &str = "envelope-tuned.json";
 
 pub(super) const AXIS: [&str; 3] = ["roll (x)", "pitch (y)", "yaw (z)"];
 
@@ -167,6 +169,14 @@ pub fn render(scenario: &Scenario, study: &RoaStudy, command: &str) -> Result<Ve
     }
     let envelope_json = serde_json::to_string(&study.envelope.largest.certificate).map_err(json)?;
     envelope::section(&mut md, &study.envelope, envelope_json.len(), study.threads);
+    let tuned_json = match study.tuned.as_ref().and_then(|t| t.certified.as_ref()) {
+        Some(c) => Some(serde_json::to_string(&c.certificate).map_err(json)?),
+        None => None,
+    };
+    if let Some(t) = &study.tuned {
+        envelope::tuned_section(&mut md, t, tuned_json.as_ref().map_or(0, String::len), study.threads);
+    }
+    envelope::lag_note(&mut md);
     md.section("How conservative: the sampled estimate");
     md.line(format_args!("{} initial states per column, drawn at V2 levels log-uniform in [{}, {}], each flown {} s on the full attitude \
          plant (rigid body, rotor limits, exact allocation) with `q_d` held at the reference attitude and the hover \
@@ -246,6 +256,7 @@ pub fn render(scenario: &Scenario, study: &RoaStudy, command: &str) -> Result<Ve
         ReportFile::text(ENVELOPE_CERTIFICATE, envelope_json),
     ]
     .into_iter()
+    .chain(tuned_json.map(|j| ReportFile::text(TUNED_ENVELOPE_CERTIFICATE, j)))
     .chain(
         study
             .grid

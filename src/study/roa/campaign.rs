@@ -8,8 +8,8 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::envelope::{
-    Envelope, EnvelopeChecked, EnvelopeProblem, LargestEnvelope, certify_envelope_shard, check_envelope,
-    largest_envelope, lowest_rising, merge_envelope,
+    Envelope, EnvelopeCertificate, EnvelopeChecked, EnvelopeProblem, LargestEnvelope, Z_LEAD, certify_envelope_shard,
+    check_envelope, largest_envelope, lowest_rising, merge_envelope,
 };
 use super::sampled::{self, SampleSettings, SampledLagState, SampledState};
 use super::v2::saturated::{AllocatorModel, SatChecked, SatLevel, certify_sat_from, check_sat};
@@ -435,6 +435,8 @@ pub struct RoaStudy {
     pub lag: Option<LagCell>,
     /// The certified envelope of the corrected law at the scenario's gains.
     pub envelope: EnvelopeCell,
+    /// The envelope of the tuned gains (`None`: no tuned scenario was given).
+    pub tuned: Option<TunedEnvelope>,
     /// The worker threads it ran on (what the report prints beside its times).
     pub threads: usize,
     /// Wall time of the whole study (s).
@@ -501,7 +503,7 @@ pub fn envelope_cell(
     let problem = RoaProblem::of(scenario, None)?;
     let alloc = AllocatorModel::of(scenario);
     let t = Instant::now();
-    let certified = certify_envelope_shard(&problem, &alloc, &E1, crate::study::shard::Shard::ALL, e1_boxes);
+    let certified = certify_envelope_shard(&problem, &alloc, &E1, crate::study::shard::Shard::ALL, e1_boxes, Z_LEAD);
     let search = t.elapsed().as_secs_f64();
     let (largest, e1_refused, checked, seconds) = match certified {
         Ok((shard, claims)) => {
@@ -533,6 +535,132 @@ pub fn envelope_cell(
     Ok(EnvelopeCell { largest, e1_refused, e1_boxes, checked, seconds, v2_needed, flown, flown_e1, yaw_coupling })
 }
 
+/// The leads a pilot compares ([`pilot_lead`]): 0 to the paper's.
+pub const PILOT_LEADS: std::ops::RangeInclusive<u32> = 0..=Z_LEAD;
+/// The pilot's envelope: E1 at this scale, every subtree with at most [`PILOT_BOXES`] boxes.
+pub const PILOT_SCALE: f64 = 0.5;
+/// The pilot's budget per subtree.
+pub const PILOT_BOXES: usize = 200_000;
+/// The scales of E1 the envelope of other gains is tried at, largest first.
+pub const TRIED_SCALES: [f64; 6] = [1.0, 0.9, 0.8, 0.7, 0.6, 0.5];
+
+/// The envelope of E1's shape certified for another scenario's gains (the
+/// corrected law tuned in reports/tuning), with the split rule's lead chosen
+/// by a pilot: the synthesis beside the certificate.
+#[derive(Debug, Clone)]
+pub struct TunedEnvelope {
+    /// The gains' source, as given.
+    pub source: String,
+    /// Its gains.
+    pub k5: f64,
+    /// Its gains.
+    pub k6: f64,
+    /// The pilot: per lead, the boxes that certified [`PILOT_SCALE`] times E1 (`None`: not within the budget).
+    pub pilot: Vec<(u32, Option<usize>)>,
+    /// The lead taken: the pilot's fewest boxes.
+    pub z_lead: u32,
+    /// The lowest V2 of a state where V2 rises with the allocator's torque, found by rays and random states.
+    pub rising: f64,
+    /// That state (e, w in rad/s), where one was found.
+    pub rising_at: Option<[f64; 6]>,
+    /// The box budget of each subtree.
+    pub max_boxes: usize,
+    /// The scales of E1 tried, largest first, each with why it was refused (`None`: certified).
+    pub tried: Vec<(f64, Option<String>)>,
+    /// The largest certified: its certificate, re-check, search and check times (s) and states drawn in it, flown.
+    pub certified: Option<TunedCertified>,
+}
+
+/// The largest envelope certified for the tuned gains.
+#[derive(Debug, Clone)]
+pub struct TunedCertified {
+    /// The certificate (merged, re-checked).
+    pub certificate: EnvelopeCertificate,
+    /// Its re-check.
+    pub checked: EnvelopeChecked,
+    /// Search and check wall times (s).
+    pub seconds: (f64, f64),
+    /// Its boxes.
+    pub boxes: usize,
+    /// States drawn inside it, flown on the full attitude plant.
+    pub flown: Vec<SampledState>,
+}
+
+/// The lead of the split rule that certifies `envelope` in the fewest
+/// boxes among `leads` (each subtree at most `max_boxes`), with every
+/// lead's count (`None`: not within the budget); [`Z_LEAD`] where none closes.
+pub fn pilot_lead(
+    problem: &RoaProblem,
+    alloc: &AllocatorModel,
+    envelope: &Envelope,
+    leads: std::ops::RangeInclusive<u32>,
+    max_boxes: usize,
+) -> (u32, Vec<(u32, Option<usize>)>) {
+    let counts: Vec<(u32, Option<usize>)> = leads
+        .map(|lead| {
+            let n = certify_envelope_shard(problem, alloc, envelope, crate::study::shard::Shard::ALL, max_boxes, lead)
+                .ok()
+                .map(|(shard, _)| shard.boxes());
+            (lead, n)
+        })
+        .collect();
+    let best = counts.iter().filter_map(|&(l, n)| n.map(|n| (n, l))).min().map_or(Z_LEAD, |(_, l)| l);
+    (best, counts)
+}
+
+/// Certify the largest of [`TRIED_SCALES`] times E1 for `scenario`'s gains
+/// (the corrected law), each subtree with at most `max_boxes` boxes, at the
+/// lead [`pilot_lead`] chooses; a scale whose level reaches a state where V2
+/// rises is refused without a search.
+pub fn tuned_envelope(scenario: &Scenario, source: &str, max_boxes: usize) -> Result<TunedEnvelope, StudyError> {
+    let problem = RoaProblem::of(scenario, None)?;
+    let alloc = AllocatorModel::of(scenario);
+    let (z_lead, pilot) = pilot_lead(&problem, &alloc, &E1.scaled(PILOT_SCALE), PILOT_LEADS, PILOT_BOXES);
+    let p = EnvelopeProblem::new(&problem, &alloc)?;
+    let (rising, rising_at) = lowest_rising(&p, super::MAX_LEVEL);
+    let mut tried = Vec::new();
+    let mut certified = None;
+    for scale in TRIED_SCALES {
+        let env = E1.scaled(scale);
+        let (level, _) = p.envelope_level(&env);
+        if level >= rising {
+            tried.push((
+                scale,
+                Some(format!("its level V2 < {level:.4e} holds a state where V2 rises (V2 = {rising:.4e})")),
+            ));
+            continue;
+        }
+        let t = Instant::now();
+        match certify_envelope_shard(&problem, &alloc, &env, crate::study::shard::Shard::ALL, max_boxes, z_lead) {
+            Ok((shard, _)) => {
+                let search = t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                let (certificate, checked) = merge_envelope(&[shard])?;
+                let check = t.elapsed().as_secs_f64();
+                let flown = sampled::fly_states(scenario, &envelope_states(&env, 500, 13), FLIGHT_S, false, 13)?;
+                let boxes = certificate.boxes();
+                tried.push((scale, None));
+                certified = Some(TunedCertified { certificate, checked, seconds: (search, check), boxes, flown });
+                break;
+            }
+            Err(e) => tried.push((scale, Some(e.to_string()))),
+        }
+    }
+    let g = scenario.attitude().gains();
+    Ok(TunedEnvelope {
+        source: source.into(),
+        k5: g.k5,
+        k6: g.k6,
+        pilot,
+        z_lead,
+        rising,
+        rising_at,
+        max_boxes,
+        tried,
+        certified,
+    })
+}
+
 /// Settings of the whole study.
 #[derive(Debug, Clone, Copy)]
 pub struct StudySettings {
@@ -556,6 +684,8 @@ pub struct StudySettings {
     pub e1_boxes: usize,
     /// Where E1 is refused, the search for the largest envelope of its shape (best first, for the largest level).
     pub envelope: SearchSettings,
+    /// The tuned gains' envelope: the box budget of each subtree.
+    pub tuned_boxes: usize,
 }
 
 impl Default for StudySettings {
@@ -577,12 +707,21 @@ impl Default for StudySettings {
             beta: super::v3::DEFAULT_BETA,
             e1_boxes: 8_000_000,
             envelope: SearchSettings { rel_gap: 0.02, max_boxes: 1_000_000 },
+            tuned_boxes: 2_000_000,
         }
     }
 }
 
 /// Run the study on `scenario` (the corrected law at its gains).
-pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + Sync)) -> Result<RoaStudy, StudyError> {
+///
+/// With `tuned` (a scenario of tuned gains and where it came from), the
+/// largest envelope of E1's shape for those gains too ([`tuned_envelope`]).
+pub fn roa_study(
+    scenario: &Scenario,
+    tuned: Option<(&Scenario, &str)>,
+    s: &StudySettings,
+    progress: &(dyn Fn() + Sync),
+) -> Result<RoaStudy, StudyError> {
     let start = Instant::now();
     let cell = certify_cell(scenario, None, &s.cell)?;
     progress();
@@ -600,6 +739,8 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
     }
     let grid = grid(scenario, s.sat_every, &s.grid, &s.grid_lag, progress)?;
     let envelope = envelope_cell(scenario, s.e1_boxes, &s.envelope)?;
+    progress();
+    let tuned = tuned.map(|(sc, source)| tuned_envelope(sc, source, s.tuned_boxes)).transpose()?;
     progress();
     let lag = if scenario.vehicle().tau_m > 0.0 {
         let (level, check, seconds) = certify_lag_cell(scenario, None, &s.lag)?;
@@ -642,6 +783,7 @@ pub fn roa_study(scenario: &Scenario, s: &StudySettings, progress: &(dyn Fn() + 
         settings: *s,
         lag,
         envelope,
+        tuned,
         threads: rayon::current_num_threads(),
         wall_seconds: start.elapsed().as_secs_f64(),
     })

@@ -70,6 +70,16 @@ pub const Z_LEAD: u32 = 3;
 /// The largest lead a certificate may state.
 pub const MAX_Z_LEAD: u32 = 16;
 
+/// A lead a search may take: 0 to [`MAX_Z_LEAD`].
+fn check_lead(z_lead: u32) -> Result<(), RoaError> {
+    if z_lead > MAX_Z_LEAD {
+        return Err(RoaError::Unsupported(format!(
+            "a lead of {z_lead} halvings is not allowed: 0 to {MAX_Z_LEAD} (the default is {Z_LEAD})"
+        )));
+    }
+    Ok(())
+}
+
 /// The box the level set's partition splits relative to ([`split`]): the
 /// domain with each `e_i` half-width scaled by `2^z_lead`, so that each
 /// `z_i` is halved `z_lead` more times than each `e_i` (the ratios stay exact).
@@ -145,6 +155,13 @@ impl EnvelopeCertificate {
     /// The level set's partition's boxes (the nodes of its tree; 0 where the tree is not hexadecimal).
     pub fn boxes(&self) -> usize {
         tree_bits(&self.tree).map_or(0, |b| b.len())
+    }
+}
+
+impl EnvelopeShard {
+    /// Its subtrees' boxes (0 for a subtree whose tree is not hexadecimal).
+    pub fn boxes(&self) -> usize {
+        self.subtrees.iter().map(|t| tree_bits(&t.tree).map_or(0, |b| b.len())).sum()
     }
 }
 
@@ -540,7 +557,8 @@ fn subtree_roots(dom: &StateBox, reference: &StateBox, depth: u32) -> Vec<StateB
 
 /// Certify `envelope` at the fixed level that holds it, proving shard
 /// `shard`'s subtrees (all of them for [`Shard::ALL`]) with at most
-/// `max_boxes` boxes each. Refused, naming the subtree, where a subtree does
+/// `max_boxes` boxes each, the rates halved `z_lead` more times than the
+/// attitude ([`split_reference`]; [`Z_LEAD`] suits the paper's gains). Refused, naming the subtree, where a subtree does
 /// not close within its budget or holds a state where V2 rises.
 pub fn certify_envelope_shard(
     problem: &RoaProblem,
@@ -548,9 +566,11 @@ pub fn certify_envelope_shard(
     envelope: &Envelope,
     shard: Shard,
     max_boxes: usize,
+    z_lead: u32,
 ) -> Result<(EnvelopeShard, LeafClaims), RoaError> {
     envelope.validate()?;
     check_allocator(alloc)?;
+    check_lead(z_lead)?;
     let p = EnvelopeProblem::new(problem, alloc)?;
     let (level, _) = p.envelope_level(envelope);
     if !(level > 0.0 && level <= MAX_LEVEL) {
@@ -563,7 +583,7 @@ pub fn certify_envelope_shard(
     }
     let (eb, zb) = p.free().bounds(level);
     let dom = domain(eb, zb);
-    let reference = split_reference(eb, zb, Z_LEAD);
+    let reference = split_reference(eb, zb, z_lead);
     let mut prover = EnvProver { p, at: None };
     let mut subtrees = Vec::new();
     let mut claims = LeafClaims::default();
@@ -618,7 +638,7 @@ pub fn certify_envelope_shard(
             level,
             e_bound: eb,
             z_bound: zb,
-            z_lead: Z_LEAD,
+            z_lead: z_lead,
             depth: SHARD_DEPTH,
             shard,
             subtrees,
@@ -735,8 +755,9 @@ pub fn certify_envelope(
     alloc: &AllocatorModel,
     envelope: &Envelope,
     max_boxes: usize,
+    z_lead: u32,
 ) -> Result<(EnvelopeCertificate, EnvelopeChecked), RoaError> {
-    let (shard, _) = certify_envelope_shard(problem, alloc, envelope, Shard::ALL, max_boxes)?;
+    let (shard, _) = certify_envelope_shard(problem, alloc, envelope, Shard::ALL, max_boxes, z_lead)?;
     merge_envelope(&[shard])
 }
 
