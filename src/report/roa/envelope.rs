@@ -163,7 +163,7 @@ pub(super) fn tuned_section(md: &mut Page, t: &TunedEnvelope, certificate_bytes:
         })
         .collect();
     md.line(format_args!(
-        "The corrected law tuned by `quadstep report tuning` ({}: k5 = {}, k6 = {}), under the same theorem (no lag, \
+        "The corrected law tuned by `quadstep report tuning` ({}: k5 = {:.4}, k6 = {:.4}), under the same theorem (no lag, \
          no noise, the exact model, hover thrust, the default allocator's QP): the tuning judged these gains with a \
          20 ms rotor lag; the certificate is of the lag-free model. The split rule's lead is chosen by a pilot that \
          certifies {PILOT_SCALE} times E1 at each lead ({}): lead {} here, where the paper's gains take {}. Each of \
@@ -214,12 +214,13 @@ pub(super) fn tuned_section(md: &mut Page, t: &TunedEnvelope, certificate_bytes:
                 c.seconds.1,
                 certificate_bytes / 1000,
                 t.source,
+                // The reason E1 is refused is its row's; the rays' and random states' lowest rising
+                // state is named only where it lies inside E1's level set.
                 match (t.rising_at, t.tried.first()) {
-                    (Some(x), Some((s, Some(_)))) if *s == 1.0 => format!(
-                        "E1 is refused because V2 rises with the allocator's torque at V2 = {:.4e}, inside E1's \
-                         level set, at body rates ({:.2}, {:.2}, {:.2}) rad/s: V2's level sets at k6 = {} reach far \
-                         in the rates.",
-                        t.rising, x[3], x[4], x[5], t.k6
+                    (Some(x), Some((s, Some(_)))) if *s == 1.0 && t.rising < t.e1_level => format!(
+                        "E1's level set (V2 < {:.4e}) holds a state where V2 rises with the allocator's torque, at \
+                         V2 = {:.4e} and body rates ({:.2}, {:.2}, {:.2}) rad/s.",
+                        t.e1_level, t.rising, x[3], x[4], x[5]
                     ),
                     _ => String::new(),
                 }

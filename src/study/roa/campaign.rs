@@ -563,6 +563,8 @@ pub struct TunedEnvelope {
     pub rising: f64,
     /// That state (e, w in rad/s), where one was found.
     pub rising_at: Option<[f64; 6]>,
+    /// The level that holds E1 at these gains.
+    pub e1_level: f64,
     /// The box budget of each subtree.
     pub max_boxes: usize,
     /// The scales of E1 tried, largest first, each with why it was refused (`None`: certified).
@@ -618,6 +620,7 @@ pub fn tuned_envelope(scenario: &Scenario, source: &str, max_boxes: usize) -> Re
     let (z_lead, pilot) = pilot_lead(&problem, &alloc, &E1.scaled(PILOT_SCALE), PILOT_LEADS, PILOT_BOXES);
     let p = EnvelopeProblem::new(&problem, &alloc)?;
     let (rising, rising_at) = lowest_rising(&p, super::MAX_LEVEL);
+    let (e1_level, _) = p.envelope_level(&E1);
     let mut tried = Vec::new();
     let mut certified = None;
     for scale in TRIED_SCALES {
@@ -655,6 +658,7 @@ pub fn tuned_envelope(scenario: &Scenario, source: &str, max_boxes: usize) -> Re
         z_lead,
         rising,
         rising_at,
+        e1_level,
         max_boxes,
         tried,
         certified,

@@ -638,7 +638,7 @@ pub fn certify_envelope_shard(
             level,
             e_bound: eb,
             z_bound: zb,
-            z_lead: z_lead,
+            z_lead,
             depth: SHARD_DEPTH,
             shard,
             subtrees,
