@@ -128,6 +128,23 @@ fn the_shipped_envelope_checks_against_the_paper_scenario() {
     assert!(part.claims.decreasing > 0, "{:?}", part.claims);
 }
 
+/// The shipped certificate of the tuned gains states the problem of
+/// reports/tuning/corrected-20ms.toml (not the paper's), and its proof
+/// holds on one shard of its level set's subtrees (every other check in full).
+#[test]
+fn the_shipped_tuned_envelope_checks_against_the_tuned_scenario() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let text = std::fs::read_to_string(format!("{root}/reports/roa/envelope-tuned.json")).unwrap();
+    let c = AnyCertificate::from_json(&text).unwrap();
+    let toml = format!("{root}/reports/tuning/corrected-20ms.toml");
+    let tuned = Scenario::configuration_or_paper(Some(std::path::Path::new(&toml))).unwrap();
+    assert!(c.differences_from(&tuned, None, 1.0).unwrap().is_empty());
+    assert!(!c.differences_from(&Scenario::paper(), None, 1.0).unwrap().is_empty(), "another problem than the paper's");
+    let AnyCertificate::Envelope(e) = &c else { panic!("an envelope certificate: {}", c.kind()) };
+    let part = check_envelope_part(e, Shard { index: 0, count: 16 }).unwrap();
+    assert!(part.claims.total() > 0, "{:?}", part.claims);
+}
+
 /// The pilot takes the lead that certified its envelope in the fewest
 /// boxes, and a certification at that lead takes exactly those boxes.
 #[test]
