@@ -63,7 +63,7 @@
 use nalgebra::SMatrix;
 
 use crate::allocation::{AXIS_TOLERANCE, QpData, TorqueBounds, Wrench};
-use crate::study::roa::dual::{Dual, Num, centred};
+use crate::study::roa::dual::{Dual, Num};
 use crate::study::roa::interval::Interval;
 use crate::study::roa::{Prepared, StateBox};
 
@@ -722,16 +722,38 @@ impl ActiveSets {
         let m = entry.m;
         let q = 4 + m;
         let slack = T::unknown_row(&rhs[..q], entry.err);
-        let bs = &rhs[4..q];
+        // Each active constraint's `b_j` as `s_j tau_b[a_j] + c_j` (`s_j` in
+        // {-1, 0, 1}, `c_j` a constant interval), so that `X_d d + X_b b`
+        // gathers one coefficient per torque axis: `(X_d)_k + sum s_j (X_b)_j`
+        // cancels where an active axis bound ties the delivered torque to
+        // the demand, and three dual products replace up to eight.
+        let affine: [(Option<usize>, bool, Interval); 4] = std::array::from_fn(|j| {
+            let Some(con) = entry.cons[..m].get(j) else {
+                return (None, false, Interval::point(0.0));
+            };
+            if con.item < 4 {
+                let i = con.item;
+                return (None, false, Interval::point(if con.upper { -self.qp.upper[i] } else { self.qp.lower[i] }));
+            }
+            let ax = con.item - 4;
+            let t = Interval::point(self.t[ax]);
+            // Lower: p - t; upper: -(p + t) = -p - t.
+            match p[ax] {
+                Rhs::Demand => (Some(ax), con.upper, -t),
+                Rhs::Zero => (None, false, -t),
+                Rhs::Range(range) => (None, false, if con.upper { -range - t } else { range - t }),
+            }
+        });
         let lin = |md: &[Interval; 4], mb: &[Interval; 4]| {
-            let mut acc = k(0.0);
-            for (w, dw) in d.iter().enumerate() {
-                acc = acc + dw.times(md[w]);
+            let mut c0 = thrust * md[0];
+            let mut ck = [md[1], md[2], md[3]];
+            for (j, &(axis, negative, c)) in affine.iter().enumerate().take(m) {
+                c0 = c0 + c * mb[j];
+                if let Some(ax) = axis {
+                    ck[ax] = if negative { ck[ax] - mb[j] } else { ck[ax] + mb[j] };
+                }
             }
-            for (j, bj) in bs.iter().enumerate() {
-                acc = acc + bj.times(mb[j]);
-            }
-            acc
+            T::constant(c0) + tau_b[0].times(ck[0]) + tau_b[1].times(ck[1]) + tau_b[2].times(ck[2])
         };
         let x: [T; 4] = std::array::from_fn(|i| lin(&entry.xd[i], &entry.xb[i]) + slack);
         let lambda: [T; 4] =
@@ -806,7 +828,6 @@ enum Fail {
 /// A box's centre and dual variables, and the law's torque over it.
 struct BoxContext {
     b: StateBox,
-    c: [f64; 6],
     cb: [Interval; 6],
     duals: [Dual<6>; 6],
     tb_c: [Interval; 3],
@@ -814,6 +835,8 @@ struct BoxContext {
     tau_b: [Interval; 3],
     thrust: Interval,
     gains: (f64, f64),
+    /// `b - c`, per variable.
+    offsets: [Interval; 6],
 }
 
 impl BoxContext {
@@ -828,7 +851,6 @@ impl BoxContext {
         let p = free.problem();
         let mut cx = Self {
             b: *b,
-            c,
             cb,
             duals,
             tb_c,
@@ -836,14 +858,20 @@ impl BoxContext {
             tau_b: [Interval::point(0.0); 3],
             thrust: Interval::new(p.thrust[0], p.thrust[1]),
             gains: (p.k5, p.k6),
+            offsets: std::array::from_fn(|k| b[k] - Interval::point(c[k])),
         };
         cx.tau_b = std::array::from_fn(|k| cx.enclose(tb_c[k], &tb_b[k]));
         Some(cx)
     }
 
-    /// The natural and the mean-value enclosures met.
+    /// The natural and the mean-value enclosures met (the mean-value form
+    /// as [`crate::study::roa::dual::centred`], with the box's offsets from its centre computed once).
     fn enclose(&self, fc: Interval, fb: &Dual<6>) -> Interval {
-        fb.v.meet(centred(fc, fb, &self.b, &self.c))
+        let mut s = fc;
+        for k in 0..6 {
+            s = s + fb.g[k] * self.offsets[k];
+        }
+        fb.v.meet(s)
     }
 
     /// An upper bound of `f` over the part of the box where `h >= 0` (`f`
