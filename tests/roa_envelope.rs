@@ -92,6 +92,14 @@ fn shards_join_into_the_certificate_of_one_run() {
     let mut other = shards[2].clone();
     other.envelope.rate = 0.05;
     assert!(err(&[shards[0].clone(), shards[1].clone(), other]).contains("another certification"));
+    // Stated values out of range are refused by name before any partition is built:
+    // a NaN level would otherwise be searched for a containment first.
+    let mut lead = shards.clone();
+    lead.iter_mut().for_each(|s| s.z_lead = MAX_Z_LEAD + 1);
+    assert!(err(&lead).contains(&format!("z_lead {} is not allowed", MAX_Z_LEAD + 1)), "{}", err(&lead));
+    let mut level = shards.clone();
+    level.iter_mut().for_each(|s| s.level = f64::NAN);
+    assert!(err(&level).contains("level NaN is not allowed"), "{}", err(&level));
     let mut forged = shards.clone();
     forged[1].subtrees[0].tree = "0".into();
     assert!(merge_envelope(&forged).is_err(), "a forged subtree was joined");

@@ -700,6 +700,9 @@ pub fn merge_envelope(shards: &[EnvelopeShard]) -> Result<(EnvelopeCertificate, 
             }
         }
     }
+    // The stated values first: a forged lead or level is refused before the
+    // envelope's partition is built for it.
+    check_header(&first.envelope, &first.allocator, first.level, first.z_lead)?;
     if let Some(j) = trees.iter().position(Option::is_none) {
         return refuse(format!(
             "subtree {} of {n} is missing: give every shard of the {} (shard {} of them)",
@@ -772,6 +775,25 @@ pub struct EnvelopeChecked {
     pub containment_leaves: [usize; 2],
 }
 
+/// The checks of an envelope certificate's (or its shards') stated values
+/// that cost nothing: the envelope, the allocator, the level's range and the
+/// split rule's lead. Done before any partition is read or built.
+fn check_header(envelope: &Envelope, allocator: &AllocatorModel, level: f64, z_lead: u32) -> Result<(), RoaError> {
+    let refuse = |m: String| Err(RoaError::Refused(m));
+    envelope.validate().map_err(|e| RoaError::Refused(e.to_string()))?;
+    check_allocator(allocator)?;
+    if !(level.is_finite() && level > 0.0 && level <= MAX_LEVEL) {
+        return refuse(format!(
+            "level {} is not allowed: in (0, {MAX_LEVEL}] (V2 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
+            R(level)
+        ));
+    }
+    if z_lead > MAX_Z_LEAD {
+        return refuse(format!("z_lead {z_lead} is not allowed: 0 to {MAX_Z_LEAD} (this build writes {Z_LEAD})"));
+    }
+    Ok(())
+}
+
 /// Re-verify an envelope certificate: both partitions rebuilt and every leaf proved again.
 pub fn check_envelope(c: &EnvelopeCertificate) -> Result<EnvelopeChecked, RoaError> {
     check_envelope_part(c, Shard::ALL)
@@ -787,17 +809,7 @@ pub fn check_envelope_part(c: &EnvelopeCertificate, part: Shard) -> Result<Envel
     if c.kind != ENVELOPE_KIND {
         return refuse(format!("kind {:?}: expected {ENVELOPE_KIND:?}", c.kind));
     }
-    c.envelope.validate().map_err(|e| RoaError::Refused(e.to_string()))?;
-    check_allocator(&c.allocator)?;
-    if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {
-        return refuse(format!(
-            "level {} is not allowed: in (0, {MAX_LEVEL}] (V2 < 1 keeps e4 > 0, where the sign choice of q_d holds)",
-            R(c.level)
-        ));
-    }
-    if c.z_lead > MAX_Z_LEAD {
-        return refuse(format!("z_lead {} is not allowed: 0 to {MAX_Z_LEAD} (this build writes {Z_LEAD})", c.z_lead));
-    }
+    check_header(&c.envelope, &c.allocator, c.level, c.z_lead)?;
     let p = EnvelopeProblem::new(&c.problem, &c.allocator)?;
     let (eb, zb) = p.free().bounds(c.level);
     if !(c.e_bound >= eb && c.z_bound >= zb && c.e_bound.is_finite() && c.z_bound.is_finite()) {
