@@ -174,6 +174,15 @@ pub(super) fn size_domain<const N: usize>(
     (level, best, boxes)
 }
 
+/// The level a search states in its certificate: the level it found,
+/// lowered by a relative 1e-9. The found level is the lowest lower bound of
+/// the boxes left open, so those leaves sit exactly at it; a checker whose
+/// outward rounding differs in the last places (another build, a later
+/// release) would refuse them at the found level itself.
+pub(super) fn stated_level(found: f64) -> f64 {
+    found * (1.0 - 1e-9)
+}
+
 /// Best-first branch and bound over `dom`: split the open box of lowest V2
 /// bound until that bound is within `rel_gap` of `upper` (the lowest V2 of
 /// a counterexample found, lowered by the prover's probes) or the box budget

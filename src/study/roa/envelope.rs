@@ -581,7 +581,11 @@ pub fn certify_envelope_shard(
             R(level)
         )));
     }
+    // A relative 1e-9 over what the level set needs, so that a checker whose
+    // outward rounding differs in the last places (another build, a later
+    // release) still finds the domain large enough.
     let (eb, zb) = p.free().bounds(level);
+    let (eb, zb) = (eb * (1.0 + 1e-9), zb * (1.0 + 1e-9));
     let dom = domain(eb, zb);
     let reference = split_reference(eb, zb, z_lead);
     let mut prover = EnvProver { p, at: None };

@@ -434,7 +434,7 @@ pub fn certify_sat(
         kind: SAT_KIND.into(),
         problem: problem.clone(),
         allocator: alloc.clone(),
-        level: found.level,
+        level: crate::study::roa::bnb::stated_level(found.level),
         e_bound: eb,
         z_bound: zb,
         tree: found.tree,

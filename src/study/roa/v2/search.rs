@@ -65,7 +65,7 @@ pub fn certify_free(problem: &RoaProblem, settings: &SearchSettings) -> Result<F
     let certificate = Certificate {
         kind: FREE_KIND.into(),
         problem: problem.clone(),
-        level: found.level,
+        level: crate::study::roa::bnb::stated_level(found.level),
         e_bound: eb,
         z_bound: zb,
         tree: found.tree,

@@ -537,7 +537,7 @@ pub fn certify_lag_sat(problem: &LagSatProblem, cap: f64, settings: &SearchSetti
     let certificate = LagSatCertificate {
         kind: LAG_SAT_KIND.into(),
         problem: problem.clone(),
-        level: found.level,
+        level: crate::study::roa::bnb::stated_level(found.level),
         e_bound: eb,
         z_bound: zb,
         s_bound: sb,

@@ -132,7 +132,7 @@ pub fn certify_lag(problem: &LagProblem, settings: &SearchSettings) -> Result<La
     let certificate = LagCertificate {
         kind: LAG_KIND.into(),
         problem: problem.clone(),
-        level: found.level,
+        level: crate::study::roa::bnb::stated_level(found.level),
         e_bound: eb,
         z_bound: zb,
         s_bound: sb,
