@@ -230,6 +230,11 @@ fn roa_certifies_checks_and_refuses() {
     fails_with(&["roa", "--check", bad.to_str().unwrap()], "certificate refused");
     std::fs::write(&bad, "{\"kind\": \"x\"}").unwrap();
     fails_with(&["roa", "--check", bad.to_str().unwrap()], "is not a certificate");
+    // A certificate of an earlier format is named as such, not taken for a forgery.
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["kind"] = serde_json::json!("quadstep roa c_free v1");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    fails_with(&["roa", "--check", bad.to_str().unwrap()], "written by an earlier build of quadstep");
     std::fs::write(&bad, "not json").unwrap();
     fails_with(&["roa", "--check", bad.to_str().unwrap()], "not a JSON certificate");
     // The lag-aware law's level, and its check.

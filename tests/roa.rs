@@ -188,6 +188,10 @@ fn the_checker_refuses_edited_certificates() {
     let mut c = good.clone();
     c.kind = "something else".into();
     assert!(refused(&c), "another kind");
+    let mut c = good.clone();
+    c.kind = "quadstep roa c_free v1".into();
+    let e = check(&c).unwrap_err().to_string();
+    assert!(e.contains("earlier build") && e.contains("c_free v2"), "an earlier format: {e}");
     // Above V2 = 1 the sign choice of q_d is no longer guaranteed: such levels are refused outright.
     let mut c = good.clone();
     c.level = 1.5;

@@ -222,7 +222,7 @@ fn the_lag_aware_c_sat_certificate_is_checked_and_edits_are_refused() {
     c.tree.truncate(c.tree.len() / 2);
     assert!(refused(&c), "a truncated tree");
     let mut c = good.clone();
-    c.kind = "quadstep roa c_lag v1".into();
+    c.kind = "quadstep roa c_lag v2".into();
     assert!(refused(&c), "another kind");
     let tiny = SearchSettings { rel_gap: 0.05, max_boxes: 2_000 };
     assert!(certify_lag_sat(&sat_problem(), 1.0, &tiny).is_err(), "too small a budget certifies nothing, and says so");
@@ -263,7 +263,7 @@ fn the_checker_refuses_edited_certificates() {
     c.tree.truncate(c.tree.len() / 2);
     assert!(refused(&c), "a truncated tree");
     let mut c = good.clone();
-    c.kind = "quadstep roa c_free v1".into();
+    c.kind = "quadstep roa c_free v2".into();
     assert!(refused(&c), "another kind");
     let mut c = good.clone();
     c.level = 1.5;

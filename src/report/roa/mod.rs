@@ -215,11 +215,11 @@ pub fn render(scenario: &Scenario, study: &RoaStudy, command: &str) -> Result<Ve
     md.blank().section("Method");
     md.line(format_args!(
         "Branch and bound over boxes of `(e, z)` (V2 separates in them), in interval arithmetic with outward rounding \
-         (src/study/roa/interval.rs: each bound rounded to nearest, then widened by one ulp). A leaf is proved outside \
+         (src/study/roa/interval.rs: each bound rounded to nearest, then widened past the neighbouring float, by one or two ulps). A leaf is proved outside \
          the unit ball of e, attainable (`u = M^-1 [f; tau_b]` inside the squared-speed box, with both the natural \
          interval form and the mean-value form around the box centre, and a rigorous bound on the float inverse of \
          the mixer), decreasing (c*_sat only), or at `V2 >= level`. Boxes of lowest V2 bound are split first, at the \
-         midpoint of the dimension widest relative to the domain. The domain `|e_i| <= sqrt(c (2 - c))`, `|z_i| <= \
+         midpoint of the dimension widest relative to the domain (wider only by more than a relative 1e-6, so that the midpoints' rounding does not choose it). The domain `|e_i| <= sqrt(c (2 - c))`, `|z_i| <= \
          sqrt(2 c / lambda_min(J))` (Gershgorin) holds the whole level set.\n\n\
          For c*_sat the allocated torque is enclosed through the QP's structure rather than sampled: its optimum is \
          the H-norm projection of the unconstrained optimum `H^-1 B d` (affine in the demand) onto the box, and both \

@@ -35,6 +35,9 @@ const OBJECTS: [&str; 10] = [
     "envelope",
 ];
 
+/// Every kind string a certificate file of this build carries.
+const KINDS: [&str; 6] = [FREE_KIND, SAT_KIND, LAG_KIND, LAG_SAT_KIND, ENVELOPE_KIND, ENVELOPE_SHARD_KIND];
+
 /// A certificate of any kind.
 #[derive(Debug, Clone, PartialEq)]
 pub enum AnyCertificate {
@@ -151,6 +154,9 @@ impl AnyCertificate {
             Some(ENVELOPE_SHARD_KIND) => Err(RoaError::NotACertificate(
                 "this is one shard of an envelope certification, not a certificate: join the shards with quadstep roa --merge SHARD... and check the result".into(),
             )),
+            Some(other) if let Some(k) = KINDS.iter().find(|k| super::earlier_format(other, k)) => {
+                Err(RoaError::NotACertificate(super::wrong_kind(other, k)))
+            }
             other => Err(RoaError::NotACertificate(format!(
                 "kind {:?} is not a certificate: expected {FREE_KIND:?}, {SAT_KIND:?}, {LAG_KIND:?}, {LAG_SAT_KIND:?} or {ENVELOPE_KIND:?}",
                 other.unwrap_or("(none)")

@@ -51,9 +51,9 @@ use crate::study::shard::Shard;
 use crate::units::Readable as R;
 
 /// The kind string of an envelope certificate.
-pub const ENVELOPE_KIND: &str = "quadstep roa envelope v1";
+pub const ENVELOPE_KIND: &str = "quadstep roa envelope v2";
 /// The kind string of one shard of an envelope certificate.
-pub const ENVELOPE_SHARD_KIND: &str = "quadstep roa envelope shard v1";
+pub const ENVELOPE_SHARD_KIND: &str = "quadstep roa envelope shard v2";
 /// Splits of the level set's domain before the shards' subtrees: `2^6 = 64` subtrees.
 pub const SHARD_DEPTH: u32 = 6;
 /// The envelope's attitude bound: below a half turn (deg).
@@ -662,7 +662,11 @@ pub fn merge_envelope(shards: &[EnvelopeShard]) -> Result<(EnvelopeCertificate, 
     let mut trees: Vec<Option<&str>> = vec![None; n];
     for (k, s) in shards.iter().enumerate() {
         if s.kind != ENVELOPE_SHARD_KIND {
-            return refuse(format!("shard file {}: kind {:?}, expected {ENVELOPE_SHARD_KIND:?}", k + 1, s.kind));
+            return refuse(format!(
+                "shard file {}: {}",
+                k + 1,
+                crate::study::roa::wrong_kind(&s.kind, ENVELOPE_SHARD_KIND)
+            ));
         }
         let same = s.problem == first.problem
             && s.allocator == first.allocator
@@ -811,7 +815,7 @@ pub fn check_envelope(c: &EnvelopeCertificate) -> Result<EnvelopeChecked, RoaErr
 pub fn check_envelope_part(c: &EnvelopeCertificate, part: Shard) -> Result<EnvelopeChecked, RoaError> {
     let refuse = |m: String| Err(RoaError::Refused(m));
     if c.kind != ENVELOPE_KIND {
-        return refuse(format!("kind {:?}: expected {ENVELOPE_KIND:?}", c.kind));
+        return refuse(crate::study::roa::wrong_kind(&c.kind, ENVELOPE_KIND));
     }
     check_header(&c.envelope, &c.allocator, c.level, c.z_lead)?;
     let p = EnvelopeProblem::new(&c.problem, &c.allocator)?;

@@ -2,11 +2,12 @@
 //! attraction.
 //!
 //! Every operation computes its bounds in round-to-nearest and then widens
-//! them by one unit in the last place (`f64::next_down` / `next_up`). IEEE 754
-//! `+ - * / sqrt` are correctly rounded (error at most half an ulp), so the
+//! them past the neighbouring float (at least one unit in the last place, at
+//! most about two: `up` and `down` below, without a branch on the sign). IEEE
+//! 754 `+ - * / sqrt` are correctly rounded (error at most half an ulp), so the
 //! widened interval always contains the exact result: an enclosure, never
-//! too small. This is looser than directed rounding by one ulp per operation,
-//! which is far below what the branch and bound resolves.
+//! too small. This is looser than directed rounding by up to two ulps per
+//! operation, which is far below what the branch and bound resolves.
 //!
 //! Why not a crate: inari (the maintained IEEE 1788 implementation) needs a
 //! nightly toolchain and a Haswell target CPU; this workbench builds on stable
@@ -23,14 +24,23 @@ pub struct Interval {
     pub hi: f64,
 }
 
-#[inline]
-fn down(x: f64) -> f64 {
-    if x.is_nan() { f64::NEG_INFINITY } else { x.next_down() }
-}
-
+/// A number at or above `x`'s successor `x.next_up()` (at most about two
+/// units in the last place above `x`), `+inf` where `x` is NaN or `-inf`.
+/// Branch-free, where `next_up` branches on the sign of `x`, which the
+/// bounds of the branch and bound's intervals take at random: `|x| 2^-52`
+/// is at least the gap from `x` to its neighbours (the gap is `2^(e-52)`
+/// with `2^e <= |x|`; the smallest subnormal covers `x` near zero), and
+/// round-to-nearest of `x + that` cannot fall below `x.next_up()`, a float.
 #[inline]
 fn up(x: f64) -> f64 {
-    if x.is_nan() { f64::INFINITY } else { x.next_up() }
+    let y = x + (x.abs() * f64::EPSILON + f64::from_bits(1));
+    if y.is_nan() { if x == f64::NEG_INFINITY { f64::MIN } else { f64::INFINITY } } else { y }
+}
+
+/// A number at or below `x.next_down()`: [`up`] mirrored.
+#[inline]
+fn down(x: f64) -> f64 {
+    -up(-x)
 }
 
 impl Interval {
@@ -151,6 +161,30 @@ impl Mul for Interval {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `up` and `down` step past the neighbouring float of every finite
+    /// number (normal, subnormal, zero, either sign, the largest), by at
+    /// most three floats, and send NaN outward.
+    #[test]
+    fn outward_steps_pass_the_neighbour_and_stay_close() {
+        let mut seed = 3u64;
+        let mut xs = vec![0.0, -0.0, 1.0, -1.0, 0.5, -2.0, f64::MIN_POSITIVE, -f64::MIN_POSITIVE, 5e-324, -5e-324];
+        xs.extend([f64::MAX, f64::MIN, 1e-310, -3e-320, 2f64.powi(-1022) * 3.0]);
+        for _ in 0..100_000 {
+            seed = crate::sim::seed::splitmix64(seed);
+            xs.push(f64::from_bits(seed));
+        }
+        for x in xs.into_iter().filter(|x| x.is_finite()) {
+            let (u, d) = (up(x), down(x));
+            assert!(u >= x.next_up() && d <= x.next_down(), "{x:e}: up {u:e}, down {d:e}");
+            assert!(u <= x.next_up().next_up().next_up(), "{x:e}: up {u:e} is more than three floats above");
+            assert!(d >= x.next_down().next_down().next_down(), "{x:e}: down {d:e} is more than three floats below");
+        }
+        assert_eq!(up(f64::NAN), f64::INFINITY);
+        assert_eq!(down(f64::NAN), f64::NEG_INFINITY);
+        assert_eq!(up(f64::INFINITY), f64::INFINITY);
+        assert_eq!(down(f64::NEG_INFINITY), f64::NEG_INFINITY);
+    }
 
     #[test]
     fn enclosures_contain_the_exact_results_of_sample_points() {

@@ -73,6 +73,26 @@ pub enum RoaError {
     NotACertificate(String),
 }
 
+/// The refusal of a certificate whose kind is `found` where `expected` is
+/// checked: an earlier format of the same kind is named as such, since this
+/// build would rebuild another partition from that file's tree.
+pub(super) fn wrong_kind(found: &str, expected: &str) -> String {
+    if earlier_format(found, expected) {
+        format!(
+            "kind {found:?} was written by an earlier build of quadstep, whose split rule and outward rounding \
+             differ from this build's (it would rebuild another partition from the file's tree): re-run the \
+             search that wrote it with this build, which writes {expected:?}"
+        )
+    } else {
+        format!("kind {found:?}: expected {expected:?}")
+    }
+}
+
+/// Whether `found` is the kind string an earlier build wrote for `expected`'s kind.
+pub(super) fn earlier_format(found: &str, expected: &str) -> bool {
+    expected.strip_suffix(" v2").and_then(|stem| found.strip_prefix(stem)) == Some(" v1")
+}
+
 /// What a leaf of the partition proves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
@@ -96,14 +116,23 @@ pub(super) fn domain(e: f64, z: f64) -> StateBox {
 
 /// The split of a box: the dimension widest relative to the box
 /// `reference` (the domain, or the domain with some widths scaled by powers
-/// of two, so that the ratios compare exactly), at its midpoint (ties to the
-/// lowest index). Shared by the search and the checker.
+/// of two), at its midpoint, ties to the lowest index. Shared by the search
+/// and the checker.
+///
+/// In exact arithmetic the relative widths are powers of two and compare
+/// exactly; in floats the midpoints round, so two widths that halved
+/// equally often differ in the last places. A ratio counts as wider only
+/// when it exceeds the best by a relative 1e-6 (genuine ratios differ by a
+/// factor of two), so that the choice follows the halvings and not the
+/// rounding: otherwise the last-place noise picks the dimension, and a
+/// domain one ulp wider builds another tree (measured: 0.68 to 3.3 million
+/// boxes for the same c*_free).
 pub(super) fn split<const N: usize>(b: &[Interval; N], reference: &[Interval; N]) -> ([Interval; N], [Interval; N]) {
     let mut d = 0;
     let mut best = -1.0;
     for (i, (x, y)) in b.iter().zip(reference).enumerate() {
         let rel = (x.hi - x.lo) / (y.hi - y.lo);
-        if rel > best {
+        if rel > best * (1.0 + 1e-6) {
             best = rel;
             d = i;
         }
@@ -118,6 +147,30 @@ pub(super) fn split<const N: usize>(b: &[Interval; N], reference: &[Interval; N]
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Repeated splits take the dimensions in turn, as they would in exact
+    /// arithmetic, over domains whose half-widths are not short binary
+    /// fractions (c*_free's at the paper's gains, and the same one ulp
+    /// narrower): the midpoints' rounding does not choose the dimension.
+    #[test]
+    fn the_split_takes_the_dimensions_in_turn_whatever_the_rounding() {
+        for (e, z) in
+            [(0.0716394273130564, 0.4820510310374127), (0.07163942731305564, 0.48205103103740754), (1.0, 10.0)]
+        {
+            let dom = domain(e, z);
+            let mut b = dom;
+            let mut dims = Vec::new();
+            for k in 0..120 {
+                let (l, r) = split(&b, &dom);
+                let d = (0..6).find(|&i| l[i] != b[i]).expect("the split narrows one dimension");
+                assert_eq!((l[d].lo, l[d].hi, r[d].lo, r[d].hi), (b[d].lo, r[d].lo, l[d].hi, b[d].hi));
+                dims.push(d);
+                b = if k % 3 == 0 { r } else { l };
+            }
+            let expected: Vec<usize> = (0..120).map(|k| k % 6).collect();
+            assert_eq!(dims, expected, "domain ({e:e}, {z:e})");
+        }
+    }
 
     #[test]
     fn the_split_covers_its_box() {

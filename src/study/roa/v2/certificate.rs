@@ -33,7 +33,7 @@ pub struct Certificate {
 pub const MAX_LEVEL: f64 = 1.0;
 
 /// The kind string of a free-level certificate.
-pub const FREE_KIND: &str = "quadstep roa c_free v1";
+pub const FREE_KIND: &str = "quadstep roa c_free v2";
 
 /// What a successful check verified.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,7 +57,7 @@ pub struct Checked {
 pub fn check(c: &Certificate) -> Result<Checked, RoaError> {
     let refuse = |m: String| Err(RoaError::Refused(m));
     if c.kind != FREE_KIND {
-        return refuse(format!("kind {:?}: expected {FREE_KIND:?}", c.kind));
+        return refuse(crate::study::roa::wrong_kind(&c.kind, FREE_KIND));
     }
     let pr = c.problem.prepare()?;
     if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {

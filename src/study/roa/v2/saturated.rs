@@ -154,7 +154,7 @@ impl SatCertificate {
 }
 
 /// The kind string of a saturated-level certificate.
-pub const SAT_KIND: &str = "quadstep roa c_sat v1";
+pub const SAT_KIND: &str = "quadstep roa c_sat v2";
 
 /// The saturated problem with its derived constants and a solver.
 #[derive(Clone)]
@@ -518,7 +518,7 @@ pub struct SatChecked {
 pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
     let refuse = |m: String| Err(RoaError::Refused(m));
     if c.kind != SAT_KIND {
-        return refuse(format!("kind {:?}: expected {SAT_KIND:?}", c.kind));
+        return refuse(crate::study::roa::wrong_kind(&c.kind, SAT_KIND));
     }
     let mut sat = Saturated::new(&c.problem, &c.allocator)?;
     if !(c.level.is_finite() && c.level > 0.0 && c.level <= crate::study::roa::MAX_LEVEL) {

@@ -43,7 +43,7 @@ pub struct LagChecked {
 pub fn check_lag(c: &LagCertificate) -> Result<LagChecked, RoaError> {
     let refuse = |m: String| Err(RoaError::Refused(m));
     if c.kind != LAG_KIND {
-        return refuse(format!("kind {:?}: expected {LAG_KIND:?}", c.kind));
+        return refuse(crate::study::roa::wrong_kind(&c.kind, LAG_KIND));
     }
     let pr = c.problem.prepare()?;
     if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {

@@ -59,7 +59,7 @@ use crate::params::Scenario;
 pub type LagBox = [Interval; 9];
 
 /// The kind string of a lag-aware certificate.
-pub const LAG_KIND: &str = "quadstep roa c_lag v1";
+pub const LAG_KIND: &str = "quadstep roa c_lag v2";
 
 /// The lag-aware law's problem: the corrected law's (gains, inertia,
 /// thrust, mixer, squared limits) and its third step.

@@ -50,7 +50,7 @@ use crate::study::roa::{Claim, Prepared, RoaError};
 pub type LagSatBox = [Interval; 10];
 
 /// The kind string of a lag-aware saturated certificate.
-pub const LAG_SAT_KIND: &str = "quadstep roa c_lag_sat v1";
+pub const LAG_SAT_KIND: &str = "quadstep roa c_lag_sat v2";
 
 /// The default weight of the thrust error in `V4` (1/N^2): gamma's value,
 /// a newton of thrust error weighed as a newton metre of torque error.
@@ -594,7 +594,7 @@ pub struct LagSatChecked {
 pub fn check_lag_sat(c: &LagSatCertificate) -> Result<LagSatChecked, RoaError> {
     let refuse = |m: String| Err(RoaError::Refused(m));
     if c.kind != LAG_SAT_KIND {
-        return refuse(format!("kind {:?}: expected {LAG_SAT_KIND:?}", c.kind));
+        return refuse(crate::study::roa::wrong_kind(&c.kind, LAG_SAT_KIND));
     }
     let pr = c.problem.prepare()?;
     if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {
