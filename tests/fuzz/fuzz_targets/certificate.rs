@@ -2,8 +2,9 @@
 //! roa --check` reads it (AnyCertificate), and parse it as each kind too, and re-check it (rebuild the
 //! partition from its tree and prove every leaf again). Nothing may panic,
 //! abort or allocate without bound; a refused certificate is fine. Seeds:
-//! `seeds/certificate`, certificates of `quadstep roa --boxes 3000
-//! --sat-boxes 3000` (and of the lag-aware law), shrunk for speed.
+//! `seeds/certificate`, the certificates of `quadstep roa --boxes 3000
+//! --sat-boxes 3000` and `quadstep roa --law lag-aware --boxes 20000
+//! --sat-boxes 60000` (small budgets, for speed).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
