@@ -237,6 +237,19 @@ fn roa_certifies_checks_and_refuses() {
     fails_with(&["roa", "--check", bad.to_str().unwrap()], "written by an earlier build of quadstep");
     std::fs::write(&bad, "not json").unwrap();
     fails_with(&["roa", "--check", bad.to_str().unwrap()], "not a JSON certificate");
+    // A rate lead is stated in both certificates, which check as written; out of range or for the lag-aware law it is refused.
+    let led = dir.join("led");
+    let (ok, out, err) =
+        quadstep(&["roa", "--boxes", "20000", "--sat-boxes", "20000", "--z-lead", "3", "--out", led.to_str().unwrap()]);
+    assert!(ok, "{out}{err}");
+    for name in ["certificate-free.json", "certificate-sat.json"] {
+        let f = led.join(name);
+        assert!(std::fs::read_to_string(&f).unwrap().contains("\"z_lead\":3"), "{name} states its lead");
+        let (ok, out, err) = quadstep(&["roa", "--check", f.to_str().unwrap()]);
+        assert!(ok && out.contains("holds"), "{out}{err}");
+    }
+    fails_with(&["roa", "--z-lead", "17", "--out", d], "--z-lead 17 is not allowed: 0 to 16");
+    fails_with(&["roa", "--law", "lag-aware", "--z-lead", "1", "--out", d], "leave it out with --law lag-aware");
     // The lag-aware law's level, and its check.
     fails_with(&["roa", "--law", "lag-aware", "--boxes", "500", "--out", d], "give a larger budget");
     fails_with(&["roa", "--law", "lag-aware", "--beta", "0", "--out", d], "--beta 0 is not allowed");

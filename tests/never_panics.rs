@@ -230,8 +230,12 @@ fn verification() -> &'static Verification {
             .collect();
         let paper = Scenario::paper();
         let search = |boxes| quadstep::study::roa::SearchSettings { rel_gap: 0.05, max_boxes: boxes };
-        let cell =
-            certify_cell(&paper, None, &CellSettings { free: search(3000), sat: search(3000), sat_cap: 1.0 }).unwrap();
+        let cell = certify_cell(
+            &paper,
+            None,
+            &CellSettings { free: search(3000), sat: search(3000), sat_cap: 1.0, z_lead: 0 },
+        )
+        .unwrap();
         let (lag, _, _) = certify_lag_cell(&paper, None, &search(30000)).unwrap();
         let certificates = vec![
             serde_json::to_string(&cell.free.certificate).unwrap(),

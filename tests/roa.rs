@@ -10,8 +10,8 @@ use proptest::prelude::*;
 use quadstep::allocation::{AllocStatus, ExactSolver, QpData, TorqueBounds, Wrench};
 use quadstep::control::generated::corrected_law;
 use quadstep::params::Scenario;
-use quadstep::study::roa::v2::saturated::{AllocatorModel, SatCertificate, certify_sat, check_sat};
-use quadstep::study::roa::{Certificate, RoaProblem, SearchSettings, certify_free, check};
+use quadstep::study::roa::v2::saturated::{AllocatorModel, SatCertificate, certify_sat, certify_sat_from, check_sat};
+use quadstep::study::roa::{Certificate, RoaProblem, SearchSettings, certify_free, certify_free_with_lead, check};
 
 fn problem() -> RoaProblem {
     RoaProblem::of(&Scenario::paper(), None).unwrap()
@@ -198,6 +198,42 @@ fn the_checker_refuses_edited_certificates() {
     c.e_bound = 1.0;
     c.z_bound = 1e3;
     assert!(refused(&c), "a level above 1");
+}
+
+/// A rate lead: at the paper's gains c*_free closes its 5 % gap at lead 3
+/// within a budget that lead 0 runs out of, and the certificate states the
+/// lead; read with another lead, the same tree builds other boxes and is
+/// refused, and a lead past the largest is refused by name. The saturated
+/// search from it keeps the lead.
+#[test]
+fn a_rate_lead_closes_the_free_level_in_fewer_boxes_and_is_stated() {
+    let s = SearchSettings { rel_gap: 0.05, max_boxes: 150_000 };
+    let led = certify_free_with_lead(&problem(), &s, 3).unwrap();
+    let flat = certify_free(&problem(), &s).unwrap();
+    assert!(!led.budget_hit, "lead 3 took more than {} boxes", s.max_boxes);
+    assert!(flat.budget_hit, "lead 0 closed within {} boxes: {}", s.max_boxes, flat.boxes);
+    assert!(flat.certificate.level <= led.certificate.level, "{} > {}", flat.certificate.level, led.certificate.level);
+    let c = led.certificate;
+    assert_eq!(c.z_lead, 3);
+    check(&c).unwrap();
+    let text = serde_json::to_string(&c).unwrap();
+    assert!(text.contains("\"z_lead\":3"), "the file states the lead");
+    assert!(!serde_json::to_string(&flat.certificate).unwrap().contains("z_lead"), "lead 0 is left out of the file");
+    for other in [0, 2, 4] {
+        let mut d = c.clone();
+        d.z_lead = other;
+        assert!(check(&d).is_err(), "the tree read at lead {other}");
+    }
+    let mut d = c.clone();
+    d.z_lead = quadstep::study::roa::MAX_Z_LEAD + 1;
+    let e = check(&d).unwrap_err().to_string();
+    assert!(e.contains("z_lead 17 is not allowed"), "{e}");
+    assert!(certify_free_with_lead(&problem(), &s, 17).is_err());
+    let m = AllocatorModel::of(&Scenario::paper());
+    let sat =
+        certify_sat_from(&c, &m, quadstep::study::roa::MAX_LEVEL, &SearchSettings { max_boxes: 100_000, ..s }).unwrap();
+    assert_eq!(sat.certificate.z_lead, 3);
+    check_sat(&sat.certificate).unwrap();
 }
 
 #[test]

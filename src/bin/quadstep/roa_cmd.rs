@@ -66,12 +66,14 @@ pub struct RoaArgs {
     /// subtrees only, every other check in full (the file is checked once all N are).
     #[arg(long, value_name = "i/N")]
     pub shard: Option<String>,
-    /// With --envelope: how many more times the level set's partition halves each
-    /// body rate than each attitude coordinate (0 to 16; the certificate states it).
-    /// 3 suits the paper's gains; a law whose torque moves less with the rates
-    /// (a smaller k6) may close in fewer boxes with less.
-    #[arg(long, value_name = "N", default_value_t = quadstep::study::roa::envelope::Z_LEAD, requires = "envelope")]
-    pub z_lead: u32,
+    /// How many more times the partition halves each body rate than each attitude
+    /// coordinate (0 to 16; the certificate states it), for the corrected law's
+    /// searches: c*_free and c*_sat (default 0), or an --envelope (default 3).
+    /// At the paper's gains 3 suits both (c*_free: 85k boxes against 2.8M at 0);
+    /// a law whose torque moves less with the rates (a smaller k6) may close in
+    /// fewer boxes with less.
+    #[arg(long, value_name = "N", conflicts_with_all = ["check", "merge"])]
+    pub z_lead: Option<u32>,
     /// Join the shard files of one --envelope --shard certification into
     /// OUT/envelope.json, re-checked as one certificate before it is written.
     #[arg(long, num_args = 1.., value_name = "SHARD", conflicts_with_all = ["check", "boxes", "sat_boxes", "gap", "law", "thrust", "beta"])]
@@ -181,6 +183,16 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
     if a.beta.is_some() && a.law == RoaLaw::Corrected && a.check.is_none() {
         bail!("--beta weighs the thrust error of the lag-aware law's V4: give --law lag-aware, or leave --beta out");
     }
+    if let Some(lead) = a.z_lead {
+        if a.law == RoaLaw::LagAware {
+            bail!(
+                "--z-lead applies to the corrected law's searches (c*_free, c*_sat, --envelope): leave it out with --law lag-aware"
+            );
+        }
+        if lead > quadstep::study::roa::MAX_Z_LEAD {
+            bail!("--z-lead {lead} is not allowed: 0 to {}", quadstep::study::roa::MAX_Z_LEAD);
+        }
+    }
     if a.shard.is_some() && a.envelope.is_none() && a.check.is_none() {
         bail!(
             "--shard i/N is a part of an --envelope certification or of a --check of an envelope certificate: give one of them"
@@ -204,6 +216,7 @@ pub fn roa(a: &RoaArgs) -> Result<()> {
         free: settings(a.boxes.unwrap_or(4_000_000), a.gap)?,
         sat: settings(a.sat_boxes.unwrap_or(4_000_000), a.gap)?,
         sat_cap: quadstep::study::roa::MAX_LEVEL,
+        z_lead: a.z_lead.unwrap_or(0),
     };
     let free_path = a.out.join(quadstep::report::roa::FREE_CERTIFICATE);
     let sat_path = a.out.join(quadstep::report::roa::SAT_CERTIFICATE);
@@ -254,6 +267,7 @@ fn roa_envelope(a: &RoaArgs, env: &str) -> Result<()> {
         .map(quadstep::study::shard::Shard::parse)
         .transpose()
         .map_err(|e| anyhow::anyhow!("--shard: {e}"))?;
+    let z_lead = a.z_lead.unwrap_or(quadstep::study::roa::envelope::Z_LEAD);
     let boxes = a.boxes.unwrap_or(2_000_000);
     if !(1..=MAX_BOXES).contains(&boxes) {
         bail!("a box budget of {boxes} is not allowed: 1 to {MAX_BOXES}");
@@ -283,7 +297,7 @@ fn roa_envelope(a: &RoaArgs, env: &str) -> Result<()> {
     use std::io::Write as _;
     match shard {
         Some(s) => {
-            let (part, claims) = certify_envelope_shard(&problem, &alloc, &envelope, s, boxes, a.z_lead)?;
+            let (part, claims) = certify_envelope_shard(&problem, &alloc, &envelope, s, boxes, z_lead)?;
             say!(
                 "shard {}/{}: {} subtrees of {} proved at V2 < {:.6e} ({} decreasing, {} attainable leaves), {:.1} s",
                 s.index + 1,
@@ -298,7 +312,7 @@ fn roa_envelope(a: &RoaArgs, env: &str) -> Result<()> {
             f.write_all(serde_json::to_string(&part)?.as_bytes())?;
         }
         None => {
-            let (cert, checked) = certify_envelope(&problem, &alloc, &envelope, boxes, a.z_lead)?;
+            let (cert, checked) = certify_envelope(&problem, &alloc, &envelope, boxes, z_lead)?;
             say!(
                 "envelope {} deg, {} rad/s certified: V2 < {:.6e} holds it and is invariant and attracting ({} decreasing, {} attainable leaves), {:.1} s with its re-check",
                 envelope.attitude_deg,

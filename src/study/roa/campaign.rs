@@ -17,7 +17,7 @@ use super::v3::{
     LagChecked, LagLevel, LagProblem, LagSatChecked, LagSatLevel, LagSatProblem, certify_lag, certify_lag_sat,
     check_lag, check_lag_sat,
 };
-use super::{Checked, FreeLevel, RoaError, RoaProblem, SearchSettings, certify_free, check};
+use super::{Checked, FreeLevel, RoaError, RoaProblem, SearchSettings, certify_free, certify_free_with_lead, check};
 use crate::allocation::TorqueBounds;
 use crate::params::{Override, Scenario};
 use crate::study::StudyError;
@@ -52,6 +52,10 @@ pub struct CellSettings {
     pub sat: SearchSettings,
     /// The highest level the saturated search tries (V2).
     pub sat_cap: f64,
+    /// How many more times both searches halve each `z_i` than each `e_i`
+    /// ([`super::certify_free_with_lead`]; 0 by default: the best lead moves
+    /// with the gains, and the gain grid and the report take 0).
+    pub z_lead: u32,
 }
 
 impl Default for CellSettings {
@@ -60,6 +64,7 @@ impl Default for CellSettings {
             free: SearchSettings { rel_gap: 0.05, max_boxes: 4_000_000 },
             sat: SearchSettings { rel_gap: 0.05, max_boxes: 4_000_000 },
             sat_cap: super::MAX_LEVEL,
+            z_lead: 0,
         }
     }
 }
@@ -83,7 +88,7 @@ pub fn certify_cell(scenario: &Scenario, thrust: Option<[f64; 2]>, s: &CellSetti
     let problem = RoaProblem::of(scenario, thrust)?;
     let t = Instant::now();
     problem.prepare()?;
-    let free = certify_free(&problem, &s.free)?;
+    let free = certify_free_with_lead(&problem, &s.free, s.z_lead)?;
     positive(free.certificate.level, "c*_free", s.free.max_boxes)?;
     let t1 = t.elapsed().as_secs_f64();
     let t = Instant::now();
@@ -702,6 +707,7 @@ impl Default for StudySettings {
                 free: SearchSettings { rel_gap: 0.05, max_boxes: 30_000 },
                 sat: SearchSettings { rel_gap: 0.05, max_boxes: 300_000 },
                 sat_cap: super::MAX_LEVEL,
+                z_lead: 0,
             },
             sat_every: 4,
             samples: 4000,

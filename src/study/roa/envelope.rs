@@ -67,25 +67,8 @@ pub const MAX_RATE: f64 = 100.0;
 /// per unit of `e`): certifying {4 deg, 0.12 rad/s} over all 64 subtrees took
 /// 370k boxes (19.5 s) at 3, 576k at 2, 1.10M at 1, 443k at 4 and 991k at 5.
 pub const Z_LEAD: u32 = 3;
-/// The largest lead a certificate may state.
-pub const MAX_Z_LEAD: u32 = 16;
-
-/// A lead a search may take: 0 to [`MAX_Z_LEAD`].
-fn check_lead(z_lead: u32) -> Result<(), RoaError> {
-    if z_lead > MAX_Z_LEAD {
-        return Err(RoaError::Unsupported(format!(
-            "a lead of {z_lead} halvings is not allowed: 0 to {MAX_Z_LEAD} (the default is {Z_LEAD})"
-        )));
-    }
-    Ok(())
-}
-
-/// The box the level set's partition splits relative to ([`split`]): the
-/// domain with each `e_i` half-width scaled by `2^z_lead`, so that each
-/// `z_i` is halved `z_lead` more times than each `e_i` (the ratios stay exact).
-pub fn split_reference(e_bound: f64, z_bound: f64, z_lead: u32) -> StateBox {
-    domain(e_bound * f64::from(1u32 << z_lead.min(MAX_Z_LEAD)), z_bound)
-}
+use super::check_lead;
+pub use super::{MAX_Z_LEAD, split_reference};
 
 /// A box of attitude errors and body rates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -50,7 +50,7 @@ pub use any::{AnyCertificate, CheckReport, LeafClaims};
 pub use bnb::SearchSettings;
 pub use v2::certificate::{Certificate, Checked, FREE_KIND, MAX_LEVEL, check};
 pub use v2::problem::{Prepared, RoaProblem};
-pub use v2::search::{FreeLevel, certify_free};
+pub use v2::search::{FreeLevel, certify_free, certify_free_with_lead};
 
 use interval::Interval;
 
@@ -112,6 +112,32 @@ pub(super) fn domain(e: f64, z: f64) -> StateBox {
     let ei = Interval::new(-e, e);
     let zi = Interval::new(-z, z);
     [ei, ei, ei, zi, zi, zi]
+}
+
+/// The largest lead of the rates over the attitude a certificate may state ([`split_reference`]).
+pub const MAX_Z_LEAD: u32 = 16;
+
+/// The box a partition splits relative to ([`split`]): the domain with each
+/// `e_i` half-width scaled by `2^z_lead`, so that each `z_i` is halved
+/// `z_lead` more times than each `e_i` (the ratios stay exact); the domain
+/// itself at lead 0.
+pub fn split_reference(e_bound: f64, z_bound: f64, z_lead: u32) -> StateBox {
+    domain(e_bound * f64::from(1u32 << z_lead.min(MAX_Z_LEAD)), z_bound)
+}
+
+/// A lead a search may take or a certificate state: 0 to [`MAX_Z_LEAD`].
+pub(super) fn check_lead(z_lead: u32) -> Result<(), RoaError> {
+    if z_lead > MAX_Z_LEAD {
+        return Err(RoaError::Unsupported(format!(
+            "a lead of {z_lead} halvings of the rates over the attitude is not allowed: 0 to {MAX_Z_LEAD}"
+        )));
+    }
+    Ok(())
+}
+
+/// Whether a lead is 0 (a certificate then leaves the field out).
+pub(super) fn is_zero(z_lead: &u32) -> bool {
+    *z_lead == 0
 }
 
 /// The split of a box: the dimension widest relative to the box

@@ -4,8 +4,8 @@ use crate::units::Readable as R;
 use serde::{Deserialize, Serialize};
 
 use super::problem::RoaProblem;
-use crate::study::roa::bnb::walk;
-use crate::study::roa::{Claim, RoaError, domain};
+use crate::study::roa::bnb::walk_split;
+use crate::study::roa::{Claim, MAX_Z_LEAD, RoaError, domain, split_reference};
 
 /// A partition of the state domain and what each leaf proves: anyone can
 /// re-check it with [`check`].
@@ -22,6 +22,11 @@ pub struct Certificate {
     pub e_bound: f64,
     /// Half-width of the domain in each `z_i = w_i + k5 e_i` (rad/s); outside it `V2 > level`.
     pub z_bound: f64,
+    /// How many more times the partition halves each `z_i` than each `e_i`
+    /// (0 to [`crate::study::roa::MAX_Z_LEAD`]; left out of the file at 0):
+    /// its boxes split relative to [`crate::study::roa::split_reference`].
+    #[serde(default, skip_serializing_if = "crate::study::roa::is_zero")]
+    pub z_lead: u32,
     /// The partition tree in preorder, one bit per node (1 = split, 0 =
     /// leaf), packed most significant bit first, as hex. Every leaf must be
     /// proved outside the unit ball of `e`, attainable, or at `V2 >= level`.
@@ -59,6 +64,9 @@ pub fn check(c: &Certificate) -> Result<Checked, RoaError> {
     if c.kind != FREE_KIND {
         return refuse(crate::study::roa::wrong_kind(&c.kind, FREE_KIND));
     }
+    if c.z_lead > MAX_Z_LEAD {
+        return refuse(format!("z_lead {} is not allowed: 0 to {MAX_Z_LEAD}", c.z_lead));
+    }
     let pr = c.problem.prepare()?;
     if !(c.level.is_finite() && c.level > 0.0 && c.level <= MAX_LEVEL) {
         return refuse(format!(
@@ -78,7 +86,7 @@ pub fn check(c: &Certificate) -> Result<Checked, RoaError> {
     }
     let dom = domain(c.e_bound, c.z_bound);
     let mut out = Checked { level: c.level, leaves: 0, attainable: 0, at_level: 0, outside: 0 };
-    walk(&c.tree, &dom, |b| {
+    walk_split(&c.tree, &dom, &split_reference(c.e_bound, c.z_bound, c.z_lead), |b| {
         out.leaves += 1;
         match pr.classify(b, c.level) {
             Some(Claim::Outside) => out.outside += 1,

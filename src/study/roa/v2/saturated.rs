@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::allocation::{AXIS_TOLERANCE, ExactSolver, QpData, Rotor, RotorGeometry, Spin, TorqueBounds, Wrench};
 use crate::params::Scenario;
-use crate::study::roa::bnb::{LeafClaims, Prover, branch_and_bound};
+use crate::study::roa::bnb::{LeafClaims, Prover, branch_and_bound_from};
 use crate::study::roa::interval::Interval;
 use crate::study::roa::{Claim, Prepared, RoaError, RoaProblem, StateBox, domain};
 
@@ -131,6 +131,11 @@ pub struct SatCertificate {
     pub e_bound: f64,
     /// Half-width of the domain in each `z_i` (rad/s).
     pub z_bound: f64,
+    /// How many more times the partition halves each `z_i` than each `e_i`
+    /// (0 to [`crate::study::roa::MAX_Z_LEAD`]; left out of the file at 0):
+    /// its boxes split relative to [`crate::study::roa::split_reference`].
+    #[serde(default, skip_serializing_if = "crate::study::roa::is_zero")]
+    pub z_lead: u32,
     /// The partition tree in preorder (as [`crate::study::roa::Certificate::tree`]).
     pub tree: String,
 }
@@ -148,6 +153,7 @@ impl SatCertificate {
             level: free.level,
             e_bound: free.e_bound,
             z_bound: free.z_bound,
+            z_lead: free.z_lead,
             tree: free.tree.clone(),
         }
     }
@@ -397,13 +403,28 @@ pub struct SatLevel {
     pub from_free: bool,
 }
 
-/// Search for c*_sat (at most `cap`), with the settings of the free search.
+/// Search for c*_sat (at most `cap`), with the settings of the free search;
+/// its boxes split at lead 0 ([`certify_sat_with_lead`]).
 pub fn certify_sat(
     problem: &RoaProblem,
     alloc: &AllocatorModel,
     cap: f64,
     settings: &crate::study::roa::SearchSettings,
 ) -> Result<SatLevel, RoaError> {
+    certify_sat_with_lead(problem, alloc, cap, settings, 0)
+}
+
+/// [`certify_sat`] with a partition that halves each `z_i` `z_lead` more
+/// times than each `e_i` (0 to [`crate::study::roa::MAX_Z_LEAD`]; the
+/// certificate states it).
+pub fn certify_sat_with_lead(
+    problem: &RoaProblem,
+    alloc: &AllocatorModel,
+    cap: f64,
+    settings: &crate::study::roa::SearchSettings,
+    z_lead: u32,
+) -> Result<SatLevel, RoaError> {
+    crate::study::roa::check_lead(z_lead)?;
     let mut upper = cap.min(crate::study::roa::MAX_LEVEL);
     let mut seeker = SatProver { sat: Saturated::new(problem, alloc)?, at: None };
     for d in 0..6 {
@@ -429,7 +450,8 @@ pub fn certify_sat(
     let (eb, zb) = sat.free().bounds(upper);
     let dom = domain(eb, zb);
     let mut prover = SatProver { sat, at: counterexample };
-    let found = branch_and_bound(&mut prover, &dom, &mut upper, settings);
+    let reference = crate::study::roa::split_reference(eb, zb, z_lead);
+    let found = branch_and_bound_from(&mut prover, &dom, &reference, &mut upper, settings);
     let certificate = SatCertificate {
         kind: SAT_KIND.into(),
         problem: problem.clone(),
@@ -437,6 +459,7 @@ pub fn certify_sat(
         level: crate::study::roa::bnb::stated_level(found.level),
         e_bound: eb,
         z_bound: zb,
+        z_lead,
         tree: found.tree,
     };
     Ok(SatLevel {
@@ -489,15 +512,16 @@ impl Prover<6> for SatProver {
     }
 }
 
-/// [`certify_sat`], never below the free level `free` certifies: where the
-/// search ends lower, the free certificate stands as the saturated one.
+/// [`certify_sat`] at the lead of `free`, never below the free level `free`
+/// certifies: where the search ends lower, the free certificate stands as
+/// the saturated one.
 pub fn certify_sat_from(
     free: &crate::study::roa::Certificate,
     alloc: &AllocatorModel,
     cap: f64,
     settings: &crate::study::roa::SearchSettings,
 ) -> Result<SatLevel, RoaError> {
-    let mut s = certify_sat(&free.problem, alloc, cap, settings)?;
+    let mut s = certify_sat_with_lead(&free.problem, alloc, cap, settings, free.z_lead)?;
     if s.certificate.level < free.level {
         s.certificate = SatCertificate::from_free(free, alloc);
         s.from_free = true;
@@ -520,6 +544,9 @@ pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
     if c.kind != SAT_KIND {
         return refuse(crate::study::roa::wrong_kind(&c.kind, SAT_KIND));
     }
+    if c.z_lead > crate::study::roa::MAX_Z_LEAD {
+        return refuse(format!("z_lead {} is not allowed: 0 to {}", c.z_lead, crate::study::roa::MAX_Z_LEAD));
+    }
     let mut sat = Saturated::new(&c.problem, &c.allocator)?;
     if !(c.level.is_finite() && c.level > 0.0 && c.level <= crate::study::roa::MAX_LEVEL) {
         return refuse(format!(
@@ -541,7 +568,8 @@ pub fn check_sat(c: &SatCertificate) -> Result<SatChecked, RoaError> {
     let dom = domain(c.e_bound, c.z_bound);
     let mut claims = LeafClaims::default();
     let mut leaves = 0usize;
-    crate::study::roa::bnb::walk(&c.tree, &dom, |b| {
+    let reference = crate::study::roa::split_reference(c.e_bound, c.z_bound, c.z_lead);
+    crate::study::roa::bnb::walk_split(&c.tree, &dom, &reference, |b| {
         leaves += 1;
         match sat.classify(b, c.level) {
             Some(k) => {

@@ -3,9 +3,9 @@
 
 use super::certificate::{Certificate, FREE_KIND, MAX_LEVEL};
 use super::problem::{Prepared, RoaProblem};
-use crate::study::roa::bnb::{LeafClaims, Prover, branch_and_bound};
+use crate::study::roa::bnb::{LeafClaims, Prover, branch_and_bound_from};
 pub use crate::study::roa::bnb::{SIZING_BOXES, SearchSettings};
-use crate::study::roa::{Claim, RoaError, StateBox, domain};
+use crate::study::roa::{Claim, RoaError, StateBox, check_lead, domain, split_reference};
 
 /// What the search found.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,8 +26,23 @@ pub struct FreeLevel {
 }
 
 /// Search for c*_free: the largest level below which every state commands
-/// an attainable torque, certified.
+/// an attainable torque, certified; its boxes split at lead 0
+/// ([`certify_free_with_lead`]).
 pub fn certify_free(problem: &RoaProblem, settings: &SearchSettings) -> Result<FreeLevel, RoaError> {
+    certify_free_with_lead(problem, settings, 0)
+}
+
+/// [`certify_free`] with a partition that halves each `z_i` `z_lead` more
+/// times than each `e_i` (0 to [`crate::study::roa::MAX_Z_LEAD`]; the
+/// certificate states it). Measured at the paper's gains (gap 0.05): 2.82M
+/// boxes at lead 0, 546k at 1, 173k at 2, 85k at 3, 102k at 4, 280k at 5;
+/// the best lead moves with the gains (the tuned k6 = 0.3 takes 0).
+pub fn certify_free_with_lead(
+    problem: &RoaProblem,
+    settings: &SearchSettings,
+    z_lead: u32,
+) -> Result<FreeLevel, RoaError> {
+    check_lead(z_lead)?;
     let pr = problem.prepare()?;
     // An upper bound to start: the lowest V2 among unattainable states at
     // rest along rays of e, and at zero error along rays of w.
@@ -60,7 +75,8 @@ pub fn certify_free(problem: &RoaProblem, settings: &SearchSettings) -> Result<F
     let (eb, zb) = pr.bounds(upper);
     let dom = domain(eb, zb);
     let mut prover = FreeProver { pr: &pr, at: upper_state };
-    let found = branch_and_bound(&mut prover, &dom, &mut upper, settings);
+    let reference = split_reference(eb, zb, z_lead);
+    let found = branch_and_bound_from(&mut prover, &dom, &reference, &mut upper, settings);
     // The domain was sized for the first `upper`, and the level is below it, so it holds {V2 < level}.
     let certificate = Certificate {
         kind: FREE_KIND.into(),
@@ -68,6 +84,7 @@ pub fn certify_free(problem: &RoaProblem, settings: &SearchSettings) -> Result<F
         level: crate::study::roa::bnb::stated_level(found.level),
         e_bound: eb,
         z_bound: zb,
+        z_lead,
         tree: found.tree,
     };
     Ok(FreeLevel {
