@@ -263,6 +263,13 @@ fn roa_certifies_checks_and_refuses() {
     );
     let (ok, out, err) = quadstep(&["roa", "--check", dir.join("certificate-lag-sat.json").to_str().unwrap()]);
     assert!(ok && out.contains("beta = 1") && out.contains("V4_dot < 0 with the delivered rates"), "{out}{err}");
+    // A saturated search that fails on its budget keeps the c*_lag certificate already proved.
+    let kept = dir.join("kept");
+    let k = kept.to_str().unwrap();
+    fails_with(&["roa", "--law", "lag-aware", "--boxes", "20000", "--sat-boxes", "20000", "--out", k], "larger budget");
+    assert!(!kept.join("certificate-lag-sat.json").exists(), "no c*_sat certificate was proved");
+    let (ok, out, err) = quadstep(&["roa", "--check", kept.join("certificate-lag.json").to_str().unwrap()]);
+    assert!(ok && out.contains("every state with V3 <"), "{out}{err}");
     std::fs::remove_dir_all(&dir).ok();
     fails_with(&["roa", "--thrust", "5"], "expected LO:HI");
     fails_with(&["roa", "--thrust", "9:3"], "0 <= LO <= HI");

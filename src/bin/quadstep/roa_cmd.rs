@@ -407,6 +407,11 @@ fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]
         secs.0,
         secs.1
     );
+    // Kept before the saturated search, which can still fail on its own budget.
+    use std::io::Write as _;
+    f.write_all(serde_json::to_string(&level.certificate)?.as_bytes())?;
+    f.commit()?;
+    say!("certificate: {} (re-check with quadstep roa --check FILE)", path.display());
     let (sat, sat_checked, sat_secs) = certify_lag_sat_cell(sc, thrust, beta, quadstep::study::roa::MAX_LEVEL, &s_sat)?;
     let ls = sat.certificate.level;
     let (deg, rate) = plain_terms(sc, ls);
@@ -423,12 +428,9 @@ fn roa_lag(a: &RoaArgs, sc: &quadstep::params::Scenario, thrust: Option<[f64; 2]
         sat_secs.0,
         sat_secs.1
     );
-    use std::io::Write as _;
-    f.write_all(serde_json::to_string(&level.certificate)?.as_bytes())?;
     fs.write_all(serde_json::to_string(&sat.certificate)?.as_bytes())?;
-    f.commit()?;
     fs.commit()?;
-    say!("certificates: {} and {} (re-check with quadstep roa --check FILE)", path.display(), sat_path.display());
+    say!("certificate: {} (re-check with quadstep roa --check FILE)", sat_path.display());
     Ok(())
 }
 
