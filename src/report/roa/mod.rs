@@ -215,7 +215,7 @@ pub fn render(scenario: &Scenario, study: &RoaStudy, command: &str) -> Result<Ve
     md.blank().section("Method");
     md.line(format_args!(
         "Branch and bound over boxes of `(e, z)` (V2 separates in them), in interval arithmetic with outward rounding \
-         (src/study/roa/interval.rs: each bound rounded to nearest, then widened past the neighbouring float, by one or two ulps). A leaf is proved outside \
+         (src/study/roa/interval.rs: each bound rounded to nearest, then widened past the neighbouring float, by at most three floats). A leaf is proved outside \
          the unit ball of e, attainable (`u = M^-1 [f; tau_b]` inside the squared-speed box, with both the natural \
          interval form and the mean-value form around the box centre, and a rigorous bound on the float inverse of \
          the mixer), decreasing (c*_sat only), or at `V2 >= level`. Boxes of lowest V2 bound are split first, at the \

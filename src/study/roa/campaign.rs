@@ -17,7 +17,7 @@ use super::v3::{
     LagChecked, LagLevel, LagProblem, LagSatChecked, LagSatLevel, LagSatProblem, certify_lag, certify_lag_sat,
     check_lag, check_lag_sat,
 };
-use super::{Checked, FreeLevel, RoaError, RoaProblem, SearchSettings, certify_free, certify_free_with_lead, check};
+use super::{Checked, FreeLevel, RoaError, RoaProblem, SearchSettings, certify_free_with_lead, check};
 use crate::allocation::TorqueBounds;
 use crate::params::{Override, Scenario};
 use crate::study::StudyError;
@@ -374,7 +374,7 @@ pub fn grid(
         .map(|&(a, b)| {
             let sc = scenario.with(&[Override::K5(k5s[a]), Override::K6(k6s[b])])?;
             let problem = RoaProblem::of(&sc, None)?;
-            let free = certify_free(&problem, &settings.free)?;
+            let free = certify_free_with_lead(&problem, &settings.free, settings.z_lead)?;
             let sat = if a % sat_every == 0 && b % sat_every == 0 {
                 Some(
                     certify_sat_from(&free.certificate, &AllocatorModel::of(&sc), settings.sat_cap, &settings.sat)?

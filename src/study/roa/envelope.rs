@@ -442,7 +442,8 @@ pub fn largest_envelope(
     let dom = domain(eb, zb);
     let reference = split_reference(eb, zb, Z_LEAD);
     let found = branch_and_bound_from(&mut prover, &dom, &reference, &mut upper, settings);
-    let level = found.level;
+    // As every search states: 1e-9 below the level found, so that no leaf's claim rests on its last ulp.
+    let level = crate::study::roa::bnb::stated_level(found.level);
     let scale = prover.p.largest_scale(shape, level);
     if scale <= 0.0 {
         return Err(RoaError::Unsupported(format!(

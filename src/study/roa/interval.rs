@@ -3,10 +3,10 @@
 //!
 //! Every operation computes its bounds in round-to-nearest and then widens
 //! them past the neighbouring float (at least one unit in the last place, at
-//! most about two: `up` and `down` below, without a branch on the sign). IEEE
+//! most three floats: `up` and `down` below, without a branch on the sign). IEEE
 //! 754 `+ - * / sqrt` are correctly rounded (error at most half an ulp), so the
 //! widened interval always contains the exact result: an enclosure, never
-//! too small. This is looser than directed rounding by up to two ulps per
+//! too small. This is looser than directed rounding by up to two floats per
 //! operation, which is far below what the branch and bound resolves.
 //!
 //! Why not a crate: inari (the maintained IEEE 1788 implementation) needs a
@@ -24,8 +24,10 @@ pub struct Interval {
     pub hi: f64,
 }
 
-/// A number at or above `x`'s successor `x.next_up()` (at most about two
-/// units in the last place above `x`), `+inf` where `x` is NaN or `-inf`.
+/// A number at or above `x`'s successor `x.next_up()`, at most three floats
+/// above `x` (one or two but near the smallest normals, where the added
+/// subnormal counts); `+inf` where `x` is NaN, `f64::MIN` where `x` is
+/// `-inf` (as `next_up`).
 /// Branch-free, where `next_up` branches on the sign of `x`, which the
 /// bounds of the branch and bound's intervals take at random: `|x| 2^-52`
 /// is at least the gap from `x` to its neighbours (the gap is `2^(e-52)`
@@ -184,6 +186,8 @@ mod tests {
         assert_eq!(down(f64::NAN), f64::NEG_INFINITY);
         assert_eq!(up(f64::INFINITY), f64::INFINITY);
         assert_eq!(down(f64::NEG_INFINITY), f64::NEG_INFINITY);
+        assert_eq!(up(f64::NEG_INFINITY), f64::MIN);
+        assert_eq!(down(f64::INFINITY), f64::MAX);
     }
 
     #[test]
