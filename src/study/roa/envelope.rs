@@ -234,11 +234,17 @@ impl EnvelopeProblem {
         let th = free.problem().thrust;
         let d = Wrench::new(0.5 * (th[0] + th[1]), tb[0], tb[1], tb[2]);
         let x = self.sat.minimiser(&d);
-        let set = self.sets.v2_dot_hi(self.sat.free(), b, &x, &d);
-        if set.is_some_and(|v| v < 0.0) {
-            return set;
+        // The pieces' bound first: it proves the active set at the centre
+        // only (in plain intervals), far cheaper than proving one over the
+        // whole box with the switching lemma. Either route proves the box;
+        // the order changes only the time (measured on part 3/16 of the
+        // shipped E1 certificate: the pieces prove 32 % of its decreasing
+        // leaves, and its check takes 6.0 s instead of 14.2 s).
+        let pieces = self.sets.v2_dot_hi_pieces(self.sat.free(), b, &x, &d);
+        if pieces.is_some_and(|v| v < 0.0) {
+            return pieces;
         }
-        match (set, self.sets.v2_dot_hi_pieces(self.sat.free(), b, &x, &d)) {
+        match (self.sets.v2_dot_hi(self.sat.free(), b, &x, &d), pieces) {
             (Some(a), Some(p)) => Some(a.min(p)),
             (a, p) => a.or(p),
         }

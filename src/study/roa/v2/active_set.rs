@@ -513,23 +513,18 @@ impl ActiveSets {
     pub fn v2_dot_hi_pieces(&self, free: &Prepared, b: &StateBox, x_c: &[f64; 4], d_c: &Wrench) -> Option<f64> {
         let dj = self.pieces.as_ref()?;
         let code = self.guess(x_c, d_c)?;
-        let centre: StateBox = b.map(|x| Interval::point(x.mid()));
-        let cp = BoxContext::new(free, &centre)?;
-        let (fails, _) = self.try_set(code, &cp)?;
-        if !fails.is_empty() {
-            return None;
-        }
-        let rc = self.set_error(code, &cp)?;
+        let c = b.map(|x| x.mid());
+        let (rc, tb_c) = self.error_at(free, code, &c)?;
         let cx = BoxContext::new(free, b)?;
         let p = Interval::point;
-        let dd: [Interval; 3] = std::array::from_fn(|k| cx.tau_b[k] - cp.tau_b[k]);
+        let dd: [Interval; 3] = std::array::from_fn(|k| cx.tau_b[k] - tb_c[k]);
         let pr = free.problem();
         let e2 = Prepared::e_sq(b);
         let mut hi = -(e2 * p(0.5 * pr.k5));
         for k in 0..3 {
             // -k6 z^2 + r_c z is concave in z: its largest value over z's
             // interval is at an end or at the vertex r_c / (2 k6).
-            let (z, rck) = (b[3 + k], rc[k].v);
+            let (z, rck) = (b[3 + k], rc[k]);
             let at = |zz: f64| -(p(zz).sqr() * p(pr.k6)) + rck * p(zz);
             let mut q = at(z.lo).hi.max(at(z.hi).hi);
             let two_k6 = p(2.0) * p(pr.k6);
@@ -544,6 +539,45 @@ impl ActiveSets {
             hi = hi + p(q) + z * r + p(z.mag()) * p(self.delta[k]);
         }
         Some(hi.hi)
+    }
+
+    /// The torque error `tau - tau_b` at the state `c` (in `(e, z)`) of
+    /// active set `code`, proved the minimiser there (every multiplier
+    /// `>= 0`, every inactive constraint met), with the law's torque `tau_b`
+    /// at `c`: both enclosed in plain intervals (at a point the natural
+    /// extension is the enclosure; no gradient is needed). Where an active
+    /// torque-axis bound's demand is not proved of one sign, the hull over
+    /// both of its pieces. `None` where the set is not proved at `c`.
+    fn error_at(&self, free: &Prepared, code: usize, c: &[f64; 6]) -> Option<([Interval; 3], [Interval; 3])> {
+        let entry = self.entries.get(code)?.as_ref()?;
+        let cb = c.map(Interval::point);
+        let tb = free.tau_b_of(&cb, Prepared::e4(&cb)?);
+        let pr = free.problem();
+        let (thrust, gains) = (Interval::new(pr.thrust[0], pr.thrust[1]), (pr.k5, pr.k6));
+        let base = Self::rhs(entry, &tb);
+        let kkt = self.evaluate(entry, &cb, &tb, thrust, &base, gains);
+        if kkt.lambda[..entry.m].iter().any(|l| l.lo < 0.0)
+            || kkt.margins.iter().any(|(_, m)| m[0].lo < 0.0 && m[1].lo < 0.0)
+        {
+            return None;
+        }
+        let ranges: Vec<usize> = (0..3).filter(|&k| matches!(base[k], Rhs::Range(_))).collect();
+        if ranges.is_empty() {
+            return Some((kkt.err, tb));
+        }
+        let mut out: Option<[Interval; 3]> = None;
+        for mask in 0u32..(1 << ranges.len()) {
+            let mut p = base;
+            for (i, &k) in ranges.iter().enumerate() {
+                p[k] = if mask & (1 << i) != 0 { Rhs::Demand } else { Rhs::Zero };
+            }
+            let e = self.evaluate(entry, &cb, &tb, thrust, &p, gains).err;
+            out = Some(match out {
+                None => e,
+                Some(o) => std::array::from_fn(|k| o[k].hull(e[k])),
+            });
+        }
+        Some((out?, tb))
     }
 
     /// An upper bound of `V2_dot` over box `b` with the QP's minimiser,
@@ -597,7 +631,7 @@ impl ActiveSets {
     }
 
     /// The right-hand sides of `entry`'s active torque-axis bounds over the box.
-    fn rhs(entry: &Entry, cx: &BoxContext) -> [Rhs; 3] {
+    fn rhs(entry: &Entry, tau_b: &[Interval; 3]) -> [Rhs; 3] {
         // The right-hand side `min(0, d_k)` (lower bound) or `max(0, d_k)`
         // (upper) of each active torque-axis bound: the demand or zero where
         // `d_k` keeps its sign over the box, else an interval constant.
@@ -605,7 +639,7 @@ impl ActiveSets {
         for con in &entry.cons[..entry.m] {
             if con.item >= 4 {
                 let k = con.item - 4;
-                let d = cx.tau_b[k];
+                let d = tau_b[k];
                 p[k] = if d.lo >= 0.0 {
                     if con.upper { Rhs::Demand } else { Rhs::Zero }
                 } else if d.hi <= 0.0 {
@@ -620,37 +654,12 @@ impl ActiveSets {
         p
     }
 
-    /// The torque error of active set `code` over the box, as a dual: the
-    /// hull over both pieces `0` and `d_k` of every active torque-axis bound
-    /// whose demand changes sign in the box.
-    fn set_error(&self, code: usize, cx: &BoxContext) -> Option<[Dual<6>; 3]> {
-        let entry = self.entries.get(code)?.as_ref()?;
-        let base = Self::rhs(entry, cx);
-        let ranges: Vec<usize> = (0..3).filter(|&k| matches!(base[k], Rhs::Range(_))).collect();
-        let mut out: Option<[Dual<6>; 3]> = None;
-        for mask in 0u32..(1 << ranges.len()) {
-            let mut p = base;
-            for (i, &k) in ranges.iter().enumerate() {
-                p[k] = if mask & (1 << i) != 0 { Rhs::Demand } else { Rhs::Zero };
-            }
-            let ec = self.evaluate(entry, &cx.cb, &cx.tb_c, cx.thrust, &p, cx.gains);
-            let eb = self.evaluate(entry, &cx.duals, &cx.tb_b, cx.thrust, &p, cx.gains);
-            let e: [Dual<6>; 3] =
-                std::array::from_fn(|k| Dual { v: cx.enclose(ec.err[k], &eb.err[k]), g: eb.err[k].g });
-            out = Some(match out {
-                None => e,
-                Some(o) => std::array::from_fn(|k| o[k].hull(&e[k])),
-            });
-        }
-        out
-    }
-
     /// The conditions active set `code` fails over the box (multipliers
     /// below zero, inactive constraints violated) and the upper bound of
     /// `V2_dot` with its minimiser; `None` where the set has no entry.
     fn try_set(&self, code: usize, cx: &BoxContext) -> Option<(Vec<Fail>, f64)> {
         let entry = self.entries.get(code)?.as_ref()?;
-        let p = Self::rhs(entry, cx);
+        let p = Self::rhs(entry, &cx.tau_b);
         let ec = self.evaluate(entry, &cx.cb, &cx.tb_c, cx.thrust, &p, cx.gains);
         let eb = self.evaluate(entry, &cx.duals, &cx.tb_b, cx.thrust, &p, cx.gains);
         let mut fails = Vec::new();
