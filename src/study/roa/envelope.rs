@@ -43,8 +43,8 @@ use crate::study::roa::bnb::{
     LeafClaims, Prover, SearchSettings, branch_and_bound_from, pack_bits, prove_leaves_with, tree_bits, walk,
 };
 use crate::study::roa::interval::Interval;
-use crate::study::roa::v2::active_set::ActiveSets;
 pub use crate::study::roa::v2::active_set::DELIVERY_TOLERANCE;
+use crate::study::roa::v2::active_set::{ActiveSets, MAX_SWITCHES, SEARCH_SWITCHES};
 use crate::study::roa::v2::saturated::{AllocatorModel, Saturated};
 use crate::study::roa::{Claim, MAX_LEVEL, Prepared, RoaError, RoaProblem, StateBox, domain, split};
 use crate::study::shard::Shard;
@@ -192,6 +192,9 @@ pub struct Subtree {
 pub struct EnvelopeProblem {
     sat: Saturated,
     sets: std::sync::Arc<ActiveSets>,
+    /// The most constraints the switching lemma lets switch inside a box:
+    /// [`MAX_SWITCHES`] to check, [`SEARCH_SWITCHES`] to search.
+    switches: usize,
 }
 
 impl EnvelopeProblem {
@@ -200,7 +203,16 @@ impl EnvelopeProblem {
         let sat = Saturated::new(problem, alloc)?;
         let sets = ActiveSets::new(sat.qp())
             .ok_or_else(|| RoaError::Unsupported("the envelope needs a 4-rotor allocation QP".into()))?;
-        Ok(Self { sat, sets: std::sync::Arc::new(sets) })
+        Ok(Self { sat, sets: std::sync::Arc::new(sets), switches: MAX_SWITCHES })
+    }
+
+    /// The problem as a search proves it: a box whose active set would
+    /// switch in more than [`SEARCH_SWITCHES`] constraints is split rather
+    /// than proved. A check still accepts up to [`MAX_SWITCHES`], so every
+    /// leaf a search proves, a check proves.
+    pub fn searching(mut self) -> Self {
+        self.switches = SEARCH_SWITCHES;
+        self
     }
 
     /// The free problem (V2, the law's torque).
@@ -244,7 +256,7 @@ impl EnvelopeProblem {
         if pieces.is_some_and(|v| v < 0.0) {
             return pieces;
         }
-        match (self.sets.v2_dot_hi(self.sat.free(), b, &x, &d), pieces) {
+        match (self.sets.v2_dot_hi(self.sat.free(), b, &x, &d, self.switches), pieces) {
             (Some(a), Some(p)) => Some(a.min(p)),
             (a, p) => a.or(p),
         }
@@ -441,7 +453,7 @@ pub fn largest_envelope(
 ) -> Result<LargestEnvelope, RoaError> {
     shape.validate()?;
     check_allocator(alloc)?;
-    let mut prover = EnvProver { p: EnvelopeProblem::new(problem, alloc)?, at: None };
+    let mut prover = EnvProver { p: EnvelopeProblem::new(problem, alloc)?.searching(), at: None };
     let mut upper = cap.min(MAX_LEVEL);
     seed_rising(&mut prover, &mut upper);
     let (eb, zb) = prover.p.free().bounds(upper);
@@ -578,7 +590,7 @@ pub fn certify_envelope_shard(
     let (eb, zb) = (eb * (1.0 + 1e-9), zb * (1.0 + 1e-9));
     let dom = domain(eb, zb);
     let reference = split_reference(eb, zb, z_lead);
-    let mut prover = EnvProver { p, at: None };
+    let mut prover = EnvProver { p: p.searching(), at: None };
     let mut subtrees = Vec::new();
     let mut claims = LeafClaims::default();
     let s = SearchSettings { rel_gap: 0.0, max_boxes };

@@ -131,8 +131,16 @@ pub struct ActiveSets {
     pieces: Option<[[Interval; 3]; 3]>,
 }
 
-/// The most constraints that may switch inside one box (`2^5` candidate sets).
-const MAX_SWITCHES: usize = 5;
+/// The most constraints that may switch inside one box (`2^5` candidate
+/// sets): what a check accepts.
+pub const MAX_SWITCHES: usize = 5;
+
+/// The most a search lets switch before it splits the box instead. Measured
+/// on subtree 8 of 64 of E1 at the paper's gains: with 5, three quarters of
+/// the sets the lemma evaluates belong to boxes it then fails to prove,
+/// most of them past 4 switches; with 4 the search takes about 30 % less
+/// time for 11 % more boxes (with 3, 23 % more boxes for no further gain).
+pub const SEARCH_SWITCHES: usize = 4;
 
 /// The tolerance of the delivered torque, relative to each axis' full scale.
 pub const DELIVERY_TOLERANCE: f64 = 1e-9;
@@ -310,11 +318,19 @@ impl ActiveSets {
     /// minimiser for the corrected law's demand at thrust `thrust`, where
     /// the active set guessed from `x_c` (the float minimiser at the
     /// centre's demand `d_c`) is proved over the whole box; `None` where it is not.
-    pub fn v2_dot_hi(&self, free: &Prepared, b: &StateBox, x_c: &[f64; 4], d_c: &Wrench) -> Option<f64> {
+    /// At most `switches` constraints may switch inside the box.
+    pub fn v2_dot_hi(
+        &self,
+        free: &Prepared,
+        b: &StateBox,
+        x_c: &[f64; 4],
+        d_c: &Wrench,
+        switches: usize,
+    ) -> Option<f64> {
         let code = self.guess(x_c, d_c)?;
         let cx = BoxContext::new(free, b)?;
         let (fails, v) = self.try_set(code, &cx)?;
-        let v = if fails.is_empty() { v } else { self.switching(code, &fails, &cx)? };
+        let v = if fails.is_empty() { v } else { self.switching(code, &fails, &cx, switches)? };
         // The allocator's tolerance: |z_k| delta_k on each axis.
         let mut hi = Interval::point(v);
         for k in 0..3 {
@@ -328,7 +344,9 @@ impl ActiveSets {
     /// they concern, if every set `(A - F) + T` (`T` a subset of `F`)
     /// fails nothing but conditions of `F`, every demand of the box is
     /// served by one of them, and the bound is the largest of theirs.
-    fn switching(&self, code: usize, fails: &[Fail], cx: &BoxContext) -> Option<f64> {
+    /// `None` where `F` would grow past `switches` constraints (at most
+    /// [`MAX_SWITCHES`]).
+    fn switching(&self, code: usize, fails: &[Fail], cx: &BoxContext, switches: usize) -> Option<f64> {
         let con_of = |x: &Fail| match *x {
             Fail::Lambda(c) | Fail::Margin(c) => c,
         };
@@ -347,9 +365,9 @@ impl ActiveSets {
         }
         // Each set's conditions, computed once across the rounds.
         let mut seen: Vec<(usize, Vec<Fail>, f64)> = Vec::new();
-        // Grow F until every set (A - F) + T fails only conditions of F (at most MAX_SWITCHES constraints).
+        // Grow F until every set (A - F) + T fails only conditions of F (at most `switches` constraints).
         loop {
-            if f.len() > MAX_SWITCHES {
+            if f.len() > switches.min(MAX_SWITCHES) {
                 return None;
             }
             let mut base = state;
