@@ -75,12 +75,6 @@ impl<const N: usize> Dual<N> {
         g[k] = Interval::point(1.0);
         Self { v: x, g }
     }
-
-    /// The hull of two enclosures, value and gradient (of two functions,
-    /// one of which holds at each point).
-    pub fn hull(&self, o: &Self) -> Self {
-        Self { v: self.v.hull(o.v), g: std::array::from_fn(|k| self.g[k].hull(o.g[k])) }
-    }
 }
 
 impl<const N: usize> Add for Dual<N> {
