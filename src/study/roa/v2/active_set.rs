@@ -330,7 +330,7 @@ impl ActiveSets {
         let code = self.guess(x_c, d_c)?;
         let cx = BoxContext::new(free, b)?;
         let (fails, v) = self.try_set(code, &cx)?;
-        let v = if fails.is_empty() { v } else { self.switching(code, &fails, &cx, switches)? };
+        let v = if fails.is_empty() { v } else { self.switching(code, (fails, v), &cx, switches)? };
         // The allocator's tolerance: |z_k| delta_k on each axis.
         let mut hi = Interval::point(v);
         for k in 0..3 {
@@ -346,12 +346,14 @@ impl ActiveSets {
     /// served by one of them, and the bound is the largest of theirs.
     /// `None` where `F` would grow past `switches` constraints (at most
     /// [`MAX_SWITCHES`]).
-    fn switching(&self, code: usize, fails: &[Fail], cx: &BoxContext, switches: usize) -> Option<f64> {
+    /// `guessed` is what [`Self::try_set`] found of the set `code` itself,
+    /// which is one of the sets `(A - F) + T` (`T` the part of `F` in `A`).
+    fn switching(&self, code: usize, guessed: (Vec<Fail>, f64), cx: &BoxContext, switches: usize) -> Option<f64> {
         let con_of = |x: &Fail| match *x {
             Fail::Lambda(c) | Fail::Margin(c) => c,
         };
         let mut f: Vec<Con> = Vec::new();
-        for x in fails {
+        for x in &guessed.0 {
             if !f.contains(&con_of(x)) {
                 f.push(con_of(x));
             }
@@ -364,7 +366,7 @@ impl ActiveSets {
             r /= 3;
         }
         // Each set's conditions, computed once across the rounds.
-        let mut seen: Vec<(usize, Vec<Fail>, f64)> = Vec::new();
+        let mut seen: Vec<(usize, Vec<Fail>, f64)> = vec![(code, guessed.0, guessed.1)];
         // Grow F until every set (A - F) + T fails only conditions of F (at most `switches` constraints).
         loop {
             if f.len() > switches.min(MAX_SWITCHES) {
