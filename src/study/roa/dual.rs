@@ -8,7 +8,7 @@
 
 use std::ops::{Add, Mul, Neg, Sub};
 
-use super::interval::Interval;
+use super::interval::{Factor, Interval};
 
 /// The arithmetic the certified evaluations need.
 pub trait Num: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self> {
@@ -19,6 +19,8 @@ pub trait Num: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Sel
     /// Times the constant interval `c` (for a dual, its gradient scaled by
     /// `c`: the product rule without the constant's zero gradient).
     fn times(self, c: Interval) -> Self;
+    /// Plus the constant interval `c` (for a dual, its gradient unchanged).
+    fn add_const(self, c: Interval) -> Self;
     /// The square.
     fn sqr(self) -> Self;
     /// The square root over the part of the value that is `>= 0`; `None`
@@ -42,6 +44,9 @@ impl Num for Interval {
     }
     fn times(self, c: Interval) -> Self {
         self * c
+    }
+    fn add_const(self, c: Interval) -> Self {
+        self + c
     }
     fn sqr(self) -> Self {
         Interval::sqr(self)
@@ -103,7 +108,8 @@ impl<const N: usize> Mul for Dual<N> {
     // The product rule: (a b)' = a b' + b a'.
     #[allow(clippy::suspicious_arithmetic_impl)]
     fn mul(self, o: Self) -> Self {
-        Self { v: self.v * o.v, g: std::array::from_fn(|k| self.v * o.g[k] + o.v * self.g[k]) }
+        let (a, b) = (Factor::new(self.v), Factor::new(o.v));
+        Self { v: self.v * o.v, g: std::array::from_fn(|k| a.times(o.g[k]) + b.times(self.g[k])) }
     }
 }
 
@@ -115,19 +121,23 @@ impl<const N: usize> Num for Dual<N> {
         Self { v: self.v.scale(k), g: self.g.map(|x| x.scale(k)) }
     }
     fn times(self, c: Interval) -> Self {
-        Self { v: self.v * c, g: self.g.map(|x| x * c) }
+        let f = Factor::new(c);
+        Self { v: f.times(self.v), g: self.g.map(|x| f.times(x)) }
+    }
+    fn add_const(self, c: Interval) -> Self {
+        Self { v: self.v + c, g: self.g }
     }
     fn sqr(self) -> Self {
-        let two_v = self.v.scale(2.0);
-        Self { v: self.v.sqr(), g: self.g.map(|x| two_v * x) }
+        let two_v = Factor::new(self.v.scale(2.0));
+        Self { v: self.v.sqr(), g: self.g.map(|x| two_v.times(x)) }
     }
     fn sqrt(self) -> Option<Self> {
         if self.v.lo <= 0.0 {
             return None;
         }
         let r = self.v.sqrt_nonneg();
-        let half_inv = r.scale(2.0).recip_pos()?;
-        Some(Self { v: r, g: self.g.map(|x| x * half_inv) })
+        let half_inv = Factor::new(r.scale(2.0).recip_pos()?);
+        Some(Self { v: r, g: self.g.map(|x| half_inv.times(x)) })
     }
     fn value(&self) -> Interval {
         self.v

@@ -116,6 +116,58 @@ impl Interval {
     pub fn mag(self) -> f64 {
         self.lo.abs().max(self.hi.abs())
     }
+
+    /// `self * c` for a factor `c` with `c.lo >= 0`, in two products: for
+    /// each `x` of `self` the product is least at `c.lo` where `x >= 0` and
+    /// at `c.hi` where `x < 0`, so least at `x = self.lo` (both slopes are
+    /// `>= 0`), and mirrored for the largest. The same bounds as `*`, which
+    /// takes the least and largest of all four; unbounded where a product
+    /// is `0 * inf`.
+    #[inline(always)]
+    fn mul_nonneg(self, c: Interval) -> Interval {
+        let lo = self.lo * if self.lo >= 0.0 { c.lo } else { c.hi };
+        let hi = self.hi * if self.hi >= 0.0 { c.hi } else { c.lo };
+        if lo.is_nan() || hi.is_nan() {
+            return Interval { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
+        }
+        Interval { lo: down(lo), hi: up(hi) }
+    }
+}
+
+/// A factor whose sign is decided once, for many products with it (a
+/// dual number's value and gradient times one interval).
+#[derive(Debug, Clone, Copy)]
+pub enum Factor {
+    /// `c.lo >= 0`: [`Interval::mul_nonneg`].
+    NonNeg(Interval),
+    /// `c.hi <= 0`, held as `-c`: `x c = -(x (-c))` (negation is exact).
+    NonPos(Interval),
+    /// Zero inside: the four products.
+    Mixed(Interval),
+}
+
+impl Factor {
+    /// The factor `c`.
+    #[inline]
+    pub fn new(c: Interval) -> Self {
+        if c.lo >= 0.0 {
+            Factor::NonNeg(c)
+        } else if c.hi <= 0.0 {
+            Factor::NonPos(-c)
+        } else {
+            Factor::Mixed(c)
+        }
+    }
+
+    /// `x` times the factor, enclosed.
+    #[inline(always)]
+    pub fn times(self, x: Interval) -> Interval {
+        match self {
+            Factor::NonNeg(c) => x.mul_nonneg(c),
+            Factor::NonPos(n) => -x.mul_nonneg(n),
+            Factor::Mixed(c) => x * c,
+        }
+    }
 }
 
 impl Add for Interval {
@@ -221,6 +273,21 @@ mod tests {
             let prod = a * b;
             assert!(prod.lo <= p && p <= prod.hi && (err <= 0.0 || prod.hi > p) && (err >= 0.0 || prod.lo < p));
         }
+        // A factor of either sign, or none, gives the four products' bounds.
+        let mut r = 0.37f64;
+        let mut draw = || {
+            r = (r * 7.13 + 0.311).fract();
+            (r - 0.5) * 10.0
+        };
+        for _ in 0..10_000 {
+            let (a, b, c, d) = (draw(), draw(), draw(), draw());
+            let (x, y) = (Interval::new(a.min(b), a.max(b)), Interval::new(c.min(d), c.max(d)));
+            for y in [y, Interval::point(c), Interval::new(0.0, d.abs()), Interval::new(-d.abs(), 0.0)] {
+                assert_eq!(Factor::new(y).times(x), x * y, "{x:?} * {y:?}");
+            }
+        }
+        let unbounded = Interval::new(f64::NEG_INFINITY, f64::INFINITY);
+        assert_eq!(Factor::new(Interval::new(0.0, 1.0)).times(Interval::new(-f64::INFINITY, 0.0)), unbounded);
         assert_eq!(Interval::new(-1.0, 4.0).sqrt_nonneg().lo, 0.0);
         assert!(Interval::new(-1.0, 4.0).sqrt_nonneg().hi >= 2.0);
     }

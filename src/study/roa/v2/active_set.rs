@@ -724,15 +724,15 @@ impl ActiveSets {
         // k5 / 2 is exact in floats (a halving).
         let half_k5 = Interval::point(0.5 * k5);
         let d = [T::constant(thrust), tau_b[0], tau_b[1], tau_b[2]];
-        let t = |k: usize| T::constant(Interval::point(self.t[k]));
         // Right-hand sides: B d, then each active constraint's b_j.
         let mut rhs = [k(0.0); 8];
         for (i, r) in rhs.iter_mut().enumerate().take(4) {
-            let mut acc = k(0.0);
-            for (w, dw) in d.iter().enumerate() {
+            // The thrust is a constant: B's first column adds to the value only.
+            let mut acc = d[1].scale(self.b[i][1]);
+            for (w, dw) in d.iter().enumerate().skip(2) {
                 acc = acc + dw.scale(self.b[i][w]);
             }
-            *r = acc;
+            *r = acc.add_const(thrust.scale(self.b[i][0]));
         }
         for (j, con) in entry.cons[..entry.m].iter().enumerate() {
             rhs[4 + j] = if con.item < 4 {
@@ -745,7 +745,8 @@ impl ActiveSets {
                     Rhs::Zero => k(0.0),
                     Rhs::Range(range) => T::constant(range),
                 };
-                if con.upper { -(pk + t(ax)) } else { pk - t(ax) }
+                let t = Interval::point(self.t[ax]);
+                if con.upper { (-pk).add_const(-t) } else { pk.add_const(-t) }
             };
         }
         let m = entry.m;
@@ -782,7 +783,7 @@ impl ActiveSets {
                     ck[ax] = if negative { ck[ax] - mb[j] } else { ck[ax] + mb[j] };
                 }
             }
-            T::constant(c0) + tau_b[0].times(ck[0]) + tau_b[1].times(ck[1]) + tau_b[2].times(ck[2])
+            (tau_b[0].times(ck[0]) + tau_b[1].times(ck[1]) + tau_b[2].times(ck[2])).add_const(c0)
         };
         let x: [T; 4] = std::array::from_fn(|i| lin(&entry.xd[i], &entry.xb[i]) + slack);
         let lambda: [T; 4] =
@@ -798,7 +799,8 @@ impl ActiveSets {
         let active = |item: usize| entry.cons[..entry.m].iter().find(|c| c.item == item).map(|c| c.upper);
         for (i, xi) in x.iter().enumerate() {
             if active(i).is_none() {
-                let (lo, hi) = (*xi - k(self.qp.lower[i]), k(self.qp.upper[i]) - *xi);
+                let (lo, hi) =
+                    (xi.add_const(Interval::point(-self.qp.lower[i])), (-*xi).add_const(Interval::point(self.qp.upper[i])));
                 margins.push((Con { item: i, upper: false }, [lo, lo]));
                 margins.push((Con { item: i, upper: true }, [hi, hi]));
             }
@@ -809,9 +811,10 @@ impl ActiveSets {
                     continue;
                 }
                 // tau_k >= min(0, d_k) - t: either tau_k + t >= 0 or tau_k - d_k + t >= 0 suffices.
-                margins.push((Con { item: 4 + ax, upper: false }, [tau[ax] + t(ax), err[ax] + t(ax)]));
+                let t = Interval::point(self.t[ax]);
+                margins.push((Con { item: 4 + ax, upper: false }, [tau[ax].add_const(t), err[ax].add_const(t)]));
                 // tau_k <= max(0, d_k) + t: either t - tau_k >= 0 or d_k + t - tau_k >= 0.
-                margins.push((Con { item: 4 + ax, upper: true }, [t(ax) - tau[ax], t(ax) - err[ax]]));
+                margins.push((Con { item: 4 + ax, upper: true }, [(-tau[ax]).add_const(t), (-err[ax]).add_const(t)]));
             }
         }
         let e2 = s[0].sqr() + s[1].sqr() + s[2].sqr();
@@ -942,7 +945,7 @@ impl BoxContext {
         }
         let m = Interval::point(best.0);
         let comb_c = fc + hc * m;
-        let comb_b = *fb + *hb * Dual::constant(m);
+        let comb_b = *fb + hb.times(m);
         self.enclose(comb_c, &comb_b).hi
     }
 }

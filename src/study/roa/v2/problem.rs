@@ -168,7 +168,7 @@ impl Prepared {
     /// `e4 = sqrt(1 - |e|^2)` over the part of the box inside the unit ball
     /// (`None` for a dual that reaches `|e| = 1`).
     pub(in crate::study::roa) fn e4<T: Num>(b: &[T]) -> Option<T> {
-        (T::constant(Interval::point(1.0)) - Self::e_sq(b)).sqrt()
+        (-Self::e_sq(b)).add_const(Interval::point(1.0)).sqrt()
     }
 
     pub(in crate::study::roa) fn jmul<T: Num>(&self, v: &[T; 3]) -> [T; 3] {
@@ -239,9 +239,9 @@ impl Prepared {
     pub(in crate::study::roa) fn apply_inverse<T: Num>(&self, d: &[T; 4]) -> [T; 4] {
         let slack = T::unknown_row(d, self.minv_err);
         [0, 1, 2, 3].map(|r| {
-            let mut s = T::constant(Interval::point(0.0));
-            for (c, dc) in d.iter().enumerate() {
-                s = s + *dc * T::constant(Interval::point(self.minv[r][c]));
+            let mut s = d[0].scale(self.minv[r][0]);
+            for (c, dc) in d.iter().enumerate().skip(1) {
+                s = s + dc.scale(self.minv[r][c]);
             }
             s + slack
         })
