@@ -82,6 +82,18 @@ impl<const N: usize> Dual<N> {
     }
 }
 
+impl<const N: usize> Dual<N> {
+    /// `self` times the variable `k` over `x` (`Dual::variable(x, k)`),
+    /// whose gradient is the unit vector `k`: `x g + self.v e_k`.
+    #[inline]
+    pub fn times_variable(self, x: Interval, k: usize) -> Self {
+        let f = Factor::new(x);
+        let mut g = self.g.map(|y| f.times(y));
+        g[k] = g[k] + self.v;
+        Self { v: self.v * x, g }
+    }
+}
+
 impl<const N: usize> Add for Dual<N> {
     type Output = Self;
     fn add(self, o: Self) -> Self {
@@ -177,6 +189,19 @@ mod tests {
         assert!(f.g[0].lo <= 23.75 && 23.75 <= f.g[0].hi);
         assert!(f.g[1].lo <= 16.0 && 16.0 <= f.g[1].hi);
         assert!(f.v.lo <= 46.0 && 46.0 <= f.v.hi);
+    }
+
+    /// A product with a variable is the general product with it.
+    #[test]
+    fn times_a_variable_is_the_product_with_it() {
+        let x = Interval::new(-0.3, 0.7);
+        let f = Dual::<3> {
+            v: Interval::new(1.0, 2.0),
+            g: [Interval::new(-1.0, 0.5), Interval::point(0.0), Interval::new(2.0, 3.0)],
+        };
+        for k in 0..3 {
+            assert_eq!(f.times_variable(x, k), f * Dual::variable(x, k));
+        }
     }
 
     /// The centred form encloses the function over a box and is tighter than

@@ -134,6 +134,19 @@ impl Interval {
     }
 }
 
+impl Interval {
+    /// An upper bound of `sum_k |g_k| r_k` (`r_k >= 0`): the radius of the
+    /// mean-value form's term `sum_k g_k (x_k - c_k)` over `|x_k - c_k| <= r_k`.
+    #[inline]
+    pub fn radius_sum<const N: usize>(g: &[Interval; N], r: &[f64; N]) -> f64 {
+        let mut s = 0.0;
+        for k in 0..N {
+            s = up(s + up(g[k].mag() * r[k]));
+        }
+        s
+    }
+}
+
 /// A factor whose sign is decided once, for many products with it (a
 /// dual number's value and gradient times one interval).
 #[derive(Debug, Clone, Copy)]

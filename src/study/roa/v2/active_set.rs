@@ -573,9 +573,9 @@ impl ActiveSets {
         let cb = c.map(Interval::point);
         let tb = free.tau_b_of(&cb, Prepared::e4(&cb)?);
         let pr = free.problem();
-        let (thrust, gains) = (Interval::new(pr.thrust[0], pr.thrust[1]), (pr.k5, pr.k6));
+        let thrust = Interval::new(pr.thrust[0], pr.thrust[1]);
         let base = Self::rhs(entry, &tb);
-        let kkt = self.evaluate(entry, &cb, &tb, thrust, &base, gains);
+        let kkt = self.evaluate(entry, &tb, thrust, &base);
         if kkt.lambda[..entry.m].iter().any(|l| l.lo < 0.0)
             || kkt.margins.iter().any(|(_, m)| m[0].lo < 0.0 && m[1].lo < 0.0)
         {
@@ -591,7 +591,7 @@ impl ActiveSets {
             for (i, &k) in ranges.iter().enumerate() {
                 p[k] = if mask & (1 << i) != 0 { Rhs::Demand } else { Rhs::Zero };
             }
-            let e = self.evaluate(entry, &cb, &tb, thrust, &p, gains).err;
+            let e = self.evaluate(entry, &tb, thrust, &p).err;
             out = Some(match out {
                 None => e,
                 Some(o) => std::array::from_fn(|k| o[k].hull(e[k])),
@@ -680,17 +680,24 @@ impl ActiveSets {
     fn try_set(&self, code: usize, cx: &BoxContext) -> Option<(Vec<Fail>, f64)> {
         let entry = self.entries.get(code)?.as_ref()?;
         let p = Self::rhs(entry, &cx.tau_b);
-        let ec = self.evaluate(entry, &cx.cb, &cx.tb_c, cx.thrust, &p, cx.gains);
-        let eb = self.evaluate(entry, &cx.duals, &cx.tb_b, cx.thrust, &p, cx.gains);
+        let ec = self.evaluate(entry, &cx.tb_c, cx.thrust, &p);
+        let eb = self.evaluate(entry, &cx.tb_b, cx.thrust, &p);
+        // V2_dot = base + z . (tau - tau_b): the base is the box's, the
+        // rates `z` are the dual variables 3..6.
+        let (mut v2c, mut v2b) = (cx.v2_base_c, cx.v2_base_b);
+        for ax in 0..3 {
+            v2c = v2c + cx.cb[3 + ax] * ec.err[ax];
+            v2b = v2b + eb.err[ax].times_variable(cx.b[3 + ax], 3 + ax);
+        }
         let mut fails = Vec::new();
-        let mut v = cx.enclose(ec.v2_dot, &eb.v2_dot).hi;
+        let mut v = cx.enclose(v2c, &v2b).hi;
         // Where a condition fails somewhere in the box, the set is the
         // minimiser only where it holds: V2_dot needs bounding only there.
         let mut restricted = f64::INFINITY;
         for j in 0..entry.m {
             if cx.enclose(ec.lambda[j], &eb.lambda[j]).lo < 0.0 {
                 fails.push(Fail::Lambda(entry.cons[j]));
-                restricted = restricted.min(cx.where_holds(ec.v2_dot, &eb.v2_dot, ec.lambda[j], &eb.lambda[j]));
+                restricted = restricted.min(cx.where_holds(v2c, &v2b, ec.lambda[j], &eb.lambda[j]));
             }
         }
         for ((con, mc), (_, mb)) in ec.margins.iter().zip(&eb.margins) {
@@ -698,7 +705,7 @@ impl ActiveSets {
             if !(ok(0) || ok(1)) {
                 fails.push(Fail::Margin(*con));
                 // Feasible where either form is >= 0: the larger of the two parts' bounds.
-                let part = |i: usize| cx.where_holds(ec.v2_dot, &eb.v2_dot, mc[i], &mb[i]);
+                let part = |i: usize| cx.where_holds(v2c, &v2b, mc[i], &mb[i]);
                 restricted = restricted.min(part(0).max(part(1)));
             }
         }
@@ -711,18 +718,8 @@ impl ActiveSets {
     /// margins of the inactive constraints (each a pair, one of which must
     /// be `>= 0`) and `V2_dot`.
     #[allow(clippy::too_many_arguments)]
-    fn evaluate<T: Num>(
-        &self,
-        entry: &Entry,
-        s: &[T; 6],
-        tau_b: &[T; 3],
-        thrust: Interval,
-        p: &[Rhs; 3],
-        (k5, k6): (f64, f64),
-    ) -> Kkt<T> {
+    fn evaluate<T: Num>(&self, entry: &Entry, tau_b: &[T; 3], thrust: Interval, p: &[Rhs; 3]) -> Kkt<T> {
         let k = |x: f64| T::constant(Interval::point(x));
-        // k5 / 2 is exact in floats (a halving).
-        let half_k5 = Interval::point(0.5 * k5);
         let d = [T::constant(thrust), tau_b[0], tau_b[1], tau_b[2]];
         // Right-hand sides: B d, then each active constraint's b_j.
         let mut rhs = [k(0.0); 8];
@@ -799,8 +796,10 @@ impl ActiveSets {
         let active = |item: usize| entry.cons[..entry.m].iter().find(|c| c.item == item).map(|c| c.upper);
         for (i, xi) in x.iter().enumerate() {
             if active(i).is_none() {
-                let (lo, hi) =
-                    (xi.add_const(Interval::point(-self.qp.lower[i])), (-*xi).add_const(Interval::point(self.qp.upper[i])));
+                let (lo, hi) = (
+                    xi.add_const(Interval::point(-self.qp.lower[i])),
+                    (-*xi).add_const(Interval::point(self.qp.upper[i])),
+                );
                 margins.push((Con { item: i, upper: false }, [lo, lo]));
                 margins.push((Con { item: i, upper: true }, [hi, hi]));
             }
@@ -817,14 +816,19 @@ impl ActiveSets {
                 margins.push((Con { item: 4 + ax, upper: true }, [(-tau[ax]).add_const(t), (-err[ax]).add_const(t)]));
             }
         }
-        let e2 = s[0].sqr() + s[1].sqr() + s[2].sqr();
-        let z2 = s[3].sqr() + s[4].sqr() + s[5].sqr();
-        let mut v2_dot = -e2.times(half_k5) - z2.scale(k6);
-        for ax in 0..3 {
-            v2_dot = v2_dot + s[3 + ax] * err[ax];
-        }
-        Kkt { lambda, margins, v2_dot, err }
+        Kkt { lambda, margins, err }
     }
+}
+
+/// The part of `V2_dot` no active set changes, `-k5/2 |e|^2 - k6 |z|^2`,
+/// at the state `s` (in `(e, z)`), in any [`Num`] (eq. 21 of the paper
+/// with the delivered torque's error left out).
+fn v2_dot_base<T: Num>(s: &[T; 6], (k5, k6): (f64, f64)) -> T {
+    // k5 / 2 is exact in floats (a halving).
+    let half_k5 = Interval::point(0.5 * k5);
+    let e2 = s[0].sqr() + s[1].sqr() + s[2].sqr();
+    let z2 = s[3].sqr() + s[4].sqr() + s[5].sqr();
+    -e2.times(half_k5) - z2.scale(k6)
 }
 
 /// The right-hand side `min(0, d_k)` or `max(0, d_k)` of an active torque-axis bound over a box.
@@ -843,7 +847,6 @@ struct Kkt<T> {
     lambda: [T; 4],
     /// Each inactive constraint with its margin in two forms, one of which must be `>= 0`.
     margins: Vec<(Con, [T; 2])>,
-    v2_dot: T,
     /// The torque error `tau - tau_b` per torque axis.
     err: [T; 3],
 }
@@ -861,14 +864,15 @@ enum Fail {
 struct BoxContext {
     b: StateBox,
     cb: [Interval; 6],
-    duals: [Dual<6>; 6],
     tb_c: [Interval; 3],
     tb_b: [Dual<6>; 3],
     tau_b: [Interval; 3],
     thrust: Interval,
-    gains: (f64, f64),
-    /// `b - c`, per variable.
-    offsets: [Interval; 6],
+    /// [`v2_dot_base`] at the centre and over the box.
+    v2_base_c: Interval,
+    v2_base_b: Dual<6>,
+    /// The largest `|b_k - c_k|`, per variable (rounded up).
+    radius: [f64; 6],
 }
 
 impl BoxContext {
@@ -884,13 +888,13 @@ impl BoxContext {
         let mut cx = Self {
             b: *b,
             cb,
-            duals,
             tb_c,
             tb_b,
             tau_b: [Interval::point(0.0); 3],
             thrust: Interval::new(p.thrust[0], p.thrust[1]),
-            gains: (p.k5, p.k6),
-            offsets: std::array::from_fn(|k| b[k] - Interval::point(c[k])),
+            v2_base_c: v2_dot_base(&cb, (p.k5, p.k6)),
+            v2_base_b: v2_dot_base(&duals, (p.k5, p.k6)),
+            radius: std::array::from_fn(|k| (b[k] - Interval::point(c[k])).mag()),
         };
         cx.tau_b = std::array::from_fn(|k| cx.enclose(tb_c[k], &tb_b[k]));
         Some(cx)
@@ -899,11 +903,9 @@ impl BoxContext {
     /// The natural and the mean-value enclosures met (the mean-value form
     /// as [`crate::study::roa::dual::centred`], with the box's offsets from its centre computed once).
     fn enclose(&self, fc: Interval, fb: &Dual<6>) -> Interval {
-        let mut s = fc;
-        for k in 0..6 {
-            s = s + fb.g[k] * self.offsets[k];
-        }
-        fb.v.meet(s)
+        // `g_k (b_k - c_k)` lies in `+-|g_k| r_k`, `r_k` the radius.
+        let r = Interval::radius_sum(&fb.g, &self.radius);
+        fb.v.meet(fc + Interval::new(-r, r))
     }
 
     /// An upper bound of `f` over the part of the box where `h >= 0` (`f`

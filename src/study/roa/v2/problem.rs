@@ -331,8 +331,7 @@ impl Prepared {
         // The centred form encloses the squared speeds at the centre, so a
         // centre proved outside the limits fails it: skip it there.
         let c = b.map(|x| Interval::point(x.mid()));
-        let centre_out =
-            self.rotor_u(&self.tau_b(&c)).iter().any(|x| x.lo > self.p.u_max || x.hi < self.p.u_min);
+        let centre_out = self.rotor_u(&self.tau_b(&c)).iter().any(|x| x.lo > self.p.u_max || x.hi < self.p.u_min);
         if !centre_out
             && let Some(uc) = self.rotor_u_centred(b, self.slack(&tau))
             && inside(&[0, 1, 2, 3].map(|r| u[r].meet(uc[r])))
