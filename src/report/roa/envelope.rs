@@ -2,7 +2,7 @@
 
 use crate::report::page::Page;
 use crate::study::roa::campaign::{E1, E2, EnvelopeCell, PILOT_BOXES, PILOT_SCALE, TRIED_SCALES, TunedEnvelope};
-use crate::study::roa::envelope::{DELIVERY_TOLERANCE, SHARD_DEPTH, Z_LEAD};
+use crate::study::roa::envelope::{DELIVERY_TOLERANCE, MAX_SWITCHES, SEARCH_SWITCHES, SHARD_DEPTH, Z_LEAD};
 
 use super::{ENVELOPE_CERTIFICATE, TUNED_ENVELOPE_CERTIFICATE};
 
@@ -36,9 +36,10 @@ pub(super) fn section(md: &mut Page, cell: &EnvelopeCell, certificate_bytes: usi
     md.line(format_args!(
         "How it is proved: a box of the level set is decreasing when the QP's active set, guessed from the float solver \
          at the box's centre, is proved over the whole box (the KKT system's inverse with a rigorous error bound; its \
-         multipliers and the other constraints' margins enclosed by the mean-value form), or when up to five \
-         constraints switch inside the box and every set they can form is proved the same way (a lemma on the reduced \
-         QP, in src/study/roa/v2/active_set.rs), or, where the rotors are only just saturated, from the demand scaled \
+         multipliers and the other constraints' margins enclosed by the mean-value form), or when up to \
+         {SEARCH_SWITCHES} constraints switch inside the box and every set they can form is proved the same way (a \
+         lemma on the reduced QP, in src/study/roa/v2/active_set.rs; the search splits a box where more would \
+         switch, and the check accepts up to {MAX_SWITCHES}), or, where the rotors are only just saturated, from the demand scaled \
          until the rotors can give it (a feasible point bounds the minimiser's torque error), or, through any number \
          of switches inside the box, from the torque error at the box's centre (proved by its active set there) plus \
          the hull of every active set's derivative of the delivered torque in the demand, times the demand's change \

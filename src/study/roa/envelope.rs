@@ -43,8 +43,8 @@ use crate::study::roa::bnb::{
     LeafClaims, Prover, SearchSettings, branch_and_bound_from, pack_bits, prove_leaves_with, tree_bits, walk,
 };
 use crate::study::roa::interval::Interval;
-pub use crate::study::roa::v2::active_set::DELIVERY_TOLERANCE;
-use crate::study::roa::v2::active_set::{ActiveSets, MAX_SWITCHES, SEARCH_SWITCHES};
+use crate::study::roa::v2::active_set::ActiveSets;
+pub use crate::study::roa::v2::active_set::{DELIVERY_TOLERANCE, MAX_SWITCHES, SEARCH_SWITCHES};
 use crate::study::roa::v2::saturated::{AllocatorModel, Saturated};
 use crate::study::roa::{Claim, MAX_LEVEL, Prepared, RoaError, RoaProblem, StateBox, domain, split};
 use crate::study::shard::Shard;

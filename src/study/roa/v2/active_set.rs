@@ -713,11 +713,10 @@ impl ActiveSets {
         Some((fails, v))
     }
 
-    /// The KKT solution of `entry` for the demand `[thrust; tau_b]` at the
-    /// state `s` (in `(e, z)`), in any [`Num`]: the multipliers, the
-    /// margins of the inactive constraints (each a pair, one of which must
-    /// be `>= 0`) and `V2_dot`.
-    #[allow(clippy::too_many_arguments)]
+    /// The KKT solution of `entry` for the demand `[thrust; tau_b]`, in any
+    /// [`Num`]: the multipliers, the margins of the inactive constraints
+    /// (each a pair, one of which must be `>= 0`) and the torque error
+    /// (`V2_dot` is [`v2_dot_base`] plus the rates times that error).
     fn evaluate<T: Num>(&self, entry: &Entry, tau_b: &[T; 3], thrust: Interval, p: &[Rhs; 3]) -> Kkt<T> {
         let k = |x: f64| T::constant(Interval::point(x));
         let d = [T::constant(thrust), tau_b[0], tau_b[1], tau_b[2]];

@@ -41,7 +41,18 @@ pub struct Prepared {
     lam_min: f64,
 }
 
+/// `u_k x v` for the unit vector `u_k`: `v` permuted, with signs (exact).
+fn unit_cross(k: usize, v: &[Interval; 3]) -> [Interval; 3] {
+    let z = Interval::point(0.0);
+    match k {
+        0 => [z, -v[2], v[1]],
+        1 => [v[2], z, -v[0]],
+        _ => [-v[1], v[0], z],
+    }
+}
+
 /// `a x c`.
+#[inline]
 pub(in crate::study::roa) fn cross<T: Num>(a: &[T; 3], c: &[T; 3]) -> [T; 3] {
     [a[1] * c[2] - a[2] * c[1], a[2] * c[0] - a[0] * c[2], a[0] * c[1] - a[1] * c[0]]
 }
@@ -161,6 +172,7 @@ impl Prepared {
     }
 
     /// `|e|^2` over the box.
+    #[inline]
     pub(in crate::study::roa) fn e_sq<T: Num>(b: &[T]) -> T {
         b[0].sqr() + b[1].sqr() + b[2].sqr()
     }
@@ -171,6 +183,7 @@ impl Prepared {
         (-Self::e_sq(b)).add_const(Interval::point(1.0)).sqrt()
     }
 
+    #[inline]
     pub(in crate::study::roa) fn jmul<T: Num>(&self, v: &[T; 3]) -> [T; 3] {
         let [xx, yy, zz, xy, xz, yz] = self.p.j;
         [
@@ -181,6 +194,7 @@ impl Prepared {
     }
 
     /// The body rate `w = z - k5 e` over the box.
+    #[inline]
     pub(in crate::study::roa) fn rate<T: Num>(&self, b: &[T]) -> [T; 3] {
         let k5 = self.p.k5;
         [b[3] - b[0].scale(k5), b[4] - b[1].scale(k5), b[5] - b[2].scale(k5)]
@@ -256,29 +270,38 @@ impl Prepared {
         let w = self.rate(b);
         let e4 = Self::e4(b)?;
         let inv_e4 = e4.recip_pos()?;
-        let unit = |k: usize| [0, 1, 2].map(|i| p(if i == k { 1.0 } else { 0.0 }));
         let jw = self.jmul(&w);
         let gi = p(0.5) + p(k5) * p(k6);
+        let [xx, yy, zz, xy, xz, yz] = self.p.j;
+        let j_cols = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]];
         let mut jac = [[p(0.0); 6]; 3];
+        // The unit vector u_k's products are exact (permutations with signs,
+        // J's column k): no interval operation on its zeros and ones.
         for k in 0..3 {
-            let uk = unit(k);
             // e_k: d e4 / d e_k = -e_k / e4.
             let de4 = -(e[k] * inv_e4);
-            let uxw = cross(&uk, &w);
+            let uxw = unit_cross(k, &w);
             let ded = [0, 1, 2].map(|i| (de4 * w[i] + uxw[i]).scale(0.5));
             let jded = self.jmul(&ded);
             for i in 0..3 {
-                jac[i][k] = -(gi * uk[i]) - jded[i].scale(k5);
+                let d = -jded[i].scale(k5);
+                jac[i][k] = if i == k { d - gi } else { d };
             }
             // w_k.
-            let ju = self.jmul(&uk);
-            let a = cross(&uk, &jw);
-            let c = cross(&w, &ju);
-            let exu = cross(&e, &uk);
-            let dedw = [0, 1, 2].map(|i| (e4 * uk[i] + exu[i]).scale(0.5));
+            let ju = j_cols[k];
+            let a = unit_cross(k, &jw);
+            let c = [
+                w[1].scale(ju[2]) - w[2].scale(ju[1]),
+                w[2].scale(ju[0]) - w[0].scale(ju[2]),
+                w[0].scale(ju[1]) - w[1].scale(ju[0]),
+            ];
+            // e x u_k = -(u_k x e).
+            let uxe = unit_cross(k, &e);
+            let dedw = [0, 1, 2].map(|i| if i == k { e4.scale(0.5) } else { (-uxe[i]).scale(0.5) });
             let jdedw = self.jmul(&dedw);
             for i in 0..3 {
-                jac[i][3 + k] = a[i] + c[i] - uk[i].scale(k6) - jdedw[i].scale(k5);
+                let d = a[i] + c[i] - jdedw[i].scale(k5);
+                jac[i][3 + k] = if i == k { d - p(k6) } else { d };
             }
         }
         // Columns in (e, w) so far; in (e, z) with w = z - k5 e: d/de|z = d/de|w - k5 d/dw.
@@ -292,20 +315,35 @@ impl Prepared {
 
     /// The squared rotor speeds over the box by the mean-value form around
     /// the box centre (second-order tight), or `None` where it does not apply.
+    ///
+    /// `None` too where the centre's squared speeds are proved outside the
+    /// limits, before the Jacobian is enclosed: this enclosure holds them
+    /// (`b - c` holds 0), so no box whose centre is outside can be proved
+    /// attainable with it.
     fn rotor_u_centred(&self, b: &StateBox, slack: f64) -> Option<[Interval; 4]> {
-        let jac = self.tau_jacobian(b)?;
         let c = b.map(|x| Interval::point(x.mid()));
         if Self::e_sq(&c).hi >= 1.0 {
             return None;
         }
         let tc = self.tau_b(&c);
         let d = [Interval::new(self.p.thrust[0], self.p.thrust[1]), tc[0], tc[1], tc[2]];
-        let dx: [Interval; 6] = [0, 1, 2, 3, 4, 5].map(|k| b[k] - c[k]);
-        Some([0, 1, 2, 3].map(|r| {
+        // `minv d` at the centre; the exact speeds lie within `slack` of it
+        // (`slack` bounds `|M^-1 - minv| |d|` over the box, the centre's `d` included).
+        let at_c: [Interval; 4] = [0, 1, 2, 3].map(|r| {
             let mut s = Interval::point(0.0);
             for (col, dc) in d.iter().enumerate() {
                 s = s + *dc * Interval::point(self.minv[r][col]);
             }
+            s
+        });
+        let widened = |s: Interval| s + Interval::new(-slack, slack);
+        if at_c.iter().any(|&s| widened(s).lo > self.p.u_max || widened(s).hi < self.p.u_min) {
+            return None;
+        }
+        let jac = self.tau_jacobian(b)?;
+        let dx: [Interval; 6] = [0, 1, 2, 3, 4, 5].map(|k| b[k] - c[k]);
+        Some([0, 1, 2, 3].map(|r| {
+            let mut s = at_c[r];
             for (k, dxk) in dx.iter().enumerate() {
                 let mut g = Interval::point(0.0);
                 for (j, row) in jac.iter().enumerate() {
@@ -328,12 +366,7 @@ impl Prepared {
         if inside(&u) {
             return Some(Claim::Attainable);
         }
-        // The centred form encloses the squared speeds at the centre, so a
-        // centre proved outside the limits fails it: skip it there.
-        let c = b.map(|x| Interval::point(x.mid()));
-        let centre_out = self.rotor_u(&self.tau_b(&c)).iter().any(|x| x.lo > self.p.u_max || x.hi < self.p.u_min);
-        if !centre_out
-            && let Some(uc) = self.rotor_u_centred(b, self.slack(&tau))
+        if let Some(uc) = self.rotor_u_centred(b, self.slack(&tau))
             && inside(&[0, 1, 2, 3].map(|r| u[r].meet(uc[r])))
         {
             return Some(Claim::Attainable);
@@ -382,5 +415,43 @@ impl Prepared {
         let lam = Interval::point(self.lam_min.next_down().max(f64::MIN_POSITIVE));
         let z = (Interval::point(2.0) * c * lam.recip_pos().unwrap_or(Interval::point(f64::INFINITY))).sqrt_nonneg();
         (e * (1.0 + 1e-12), z.hi * (1.0 + 1e-12))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Jacobian's enclosure over a small box holds the central
+    /// differences of the law's torque at its centre, in every entry, and
+    /// is narrow there (the unit vectors' products are exact).
+    #[test]
+    fn the_torque_jacobian_holds_the_finite_differences() {
+        let free = RoaProblem::of(&crate::params::Scenario::paper(), None).unwrap().prepare().unwrap();
+        let mut seed = 11u64;
+        let mut draw = |scale: f64| {
+            seed = crate::sim::seed::splitmix64(seed);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * scale
+        };
+        let tau = |x: &[f64; 6]| free.tau_b(&x.map(Interval::point)).map(|t| t.mid());
+        for _ in 0..200 {
+            let x: [f64; 6] = std::array::from_fn(|k| draw(if k < 3 { 0.4 } else { 3.0 }));
+            let b = x.map(|v| Interval::new(v - 1e-7, v + 1e-7));
+            let jac = free.tau_jacobian(&b).unwrap();
+            for k in 0..6 {
+                let h = 1e-5;
+                let (mut up, mut dn) = (x, x);
+                up[k] += h;
+                dn[k] -= h;
+                let (tu, td) = (tau(&up), tau(&dn));
+                for i in 0..3 {
+                    let fd = (tu[i] - td[i]) / (2.0 * h);
+                    let tol = 1e-5 * (1.0 + fd.abs());
+                    let j = jac[i][k];
+                    assert!(j.lo - tol <= fd && fd <= j.hi + tol, "d tau_{i} / d x_{k} at {x:?}: {fd} outside {j:?}");
+                    assert!(j.hi - j.lo < 1e-3 * (1.0 + fd.abs()), "d tau_{i} / d x_{k}: {j:?} is wide");
+                }
+            }
+        }
     }
 }
