@@ -820,8 +820,8 @@ impl ActiveSets {
 }
 
 /// The part of `V2_dot` no active set changes, `-k5/2 |e|^2 - k6 |z|^2`,
-/// at the state `s` (in `(e, z)`), in any [`Num`] (eq. 21 of the paper
-/// with the delivered torque's error left out).
+/// at the state `s` (in `(e, z)`), in any [`Num`]: reports/derivation.md
+/// L1 (from eq. 32) without its `z . (tau - tau_b)` term.
 fn v2_dot_base<T: Num>(s: &[T; 6], (k5, k6): (f64, f64)) -> T {
     // k5 / 2 is exact in floats (a halving).
     let half_k5 = Interval::point(0.5 * k5);
