@@ -191,7 +191,9 @@ mod tests {
         assert!(f.v.lo <= 46.0 && 46.0 <= f.v.hi);
     }
 
-    /// A product with a variable is the general product with it.
+    /// A product with a variable lies inside the general product with it
+    /// (which rounds its products with the variable's zeros too) and holds
+    /// the exact value and partials at sample points.
     #[test]
     fn times_a_variable_is_the_product_with_it() {
         let x = Interval::new(-0.3, 0.7);
@@ -199,8 +201,20 @@ mod tests {
             v: Interval::new(1.0, 2.0),
             g: [Interval::new(-1.0, 0.5), Interval::point(0.0), Interval::new(2.0, 3.0)],
         };
+        let inside = |a: Interval, b: Interval| b.lo <= a.lo && a.hi <= b.hi;
+        let at = |i: Interval, t: f64| i.lo + t * (i.hi - i.lo);
         for k in 0..3 {
-            assert_eq!(f.times_variable(x, k), f * Dual::variable(x, k));
+            let (t, general) = (f.times_variable(x, k), f * Dual::variable(x, k));
+            assert!(inside(t.v, general.v), "{t:?} against {general:?}");
+            for j in 0..3 {
+                assert!(inside(t.g[j], general.g[j]), "{t:?} against {general:?}");
+                for s in [0.0, 0.3, 1.0] {
+                    let (fv, gj, xv) = (at(f.v, s), at(f.g[j], 1.0 - s), at(x, s));
+                    let exact = gj * xv + if j == k { fv } else { 0.0 };
+                    assert!(t.g[j].lo <= exact && exact <= t.g[j].hi, "partial {j}: {exact} outside {:?}", t.g[j]);
+                    assert!(t.v.lo <= fv * xv && fv * xv <= t.v.hi);
+                }
+            }
         }
     }
 

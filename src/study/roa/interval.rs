@@ -121,8 +121,9 @@ impl Interval {
     /// each `x` of `self` the product is least at `c.lo` where `x >= 0` and
     /// at `c.hi` where `x < 0`, so least at `x = self.lo` (both slopes are
     /// `>= 0`), and mirrored for the largest. The same bounds as `*`, which
-    /// takes the least and largest of all four; unbounded where a product
-    /// is `0 * inf`.
+    /// takes the least and largest of all four, where no product is
+    /// `0 * inf`; unbounded where one of the two it takes is (where only
+    /// one of the other two is, `*` is unbounded and this is not).
     #[inline(always)]
     fn mul_nonneg(self, c: Interval) -> Interval {
         let lo = self.lo * if self.lo >= 0.0 { c.lo } else { c.hi };
@@ -299,8 +300,12 @@ mod tests {
                 assert_eq!(Factor::new(y).times(x), x * y, "{x:?} * {y:?}");
             }
         }
+        // Unbounded where a product it takes is 0 * inf; where `*` meets
+        // one it does not take, the factor's bound is finite and still holds.
         let unbounded = Interval::new(f64::NEG_INFINITY, f64::INFINITY);
-        assert_eq!(Factor::new(Interval::new(0.0, 1.0)).times(Interval::new(-f64::INFINITY, 0.0)), unbounded);
+        assert_eq!(Factor::new(Interval::new(0.0, f64::INFINITY)).times(Interval::new(-1.0, 0.0)), unbounded);
+        let half = Factor::new(Interval::new(0.0, 1.0)).times(Interval::new(f64::NEG_INFINITY, 0.0));
+        assert!(half.lo == f64::NEG_INFINITY && half.hi >= 0.0 && half.hi <= 1e-300, "{half:?}");
         assert_eq!(Interval::new(-1.0, 4.0).sqrt_nonneg().lo, 0.0);
         assert!(Interval::new(-1.0, 4.0).sqrt_nonneg().hi >= 2.0);
     }
