@@ -719,14 +719,13 @@ impl ActiveSets {
     /// (`V2_dot` is [`v2_dot_base`] plus the rates times that error).
     fn evaluate<T: Num>(&self, entry: &Entry, tau_b: &[T; 3], thrust: Interval, p: &[Rhs; 3]) -> Kkt<T> {
         let k = |x: f64| T::constant(Interval::point(x));
-        let d = [T::constant(thrust), tau_b[0], tau_b[1], tau_b[2]];
-        // Right-hand sides: B d, then each active constraint's b_j.
+        // Right-hand sides: B d (d = [thrust; tau_b]), then each active constraint's b_j.
         let mut rhs = [k(0.0); 8];
         for (i, r) in rhs.iter_mut().enumerate().take(4) {
             // The thrust is a constant: B's first column adds to the value only.
-            let mut acc = d[1].scale(self.b[i][1]);
-            for (w, dw) in d.iter().enumerate().skip(2) {
-                acc = acc + dw.scale(self.b[i][w]);
+            let mut acc = tau_b[0].scale(self.b[i][1]);
+            for (w, dw) in tau_b.iter().enumerate().skip(1) {
+                acc = acc + dw.scale(self.b[i][1 + w]);
             }
             *r = acc.add_const(thrust.scale(self.b[i][0]));
         }
@@ -737,7 +736,7 @@ impl ActiveSets {
             } else {
                 let ax = con.item - 4;
                 let pk = match p[ax] {
-                    Rhs::Demand => d[1 + ax],
+                    Rhs::Demand => tau_b[ax],
                     Rhs::Zero => k(0.0),
                     Rhs::Range(range) => T::constant(range),
                 };
