@@ -45,6 +45,7 @@ pub mod interval;
 pub mod sampled;
 pub mod v2;
 pub mod v3;
+pub mod zonotope;
 
 pub use any::{AnyCertificate, CheckReport, LeafClaims};
 pub use bnb::SearchSettings;
