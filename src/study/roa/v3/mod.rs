@@ -37,6 +37,7 @@ use crate::units::Readable as R;
 use serde::{Deserialize, Serialize};
 
 mod certificate;
+pub mod reach;
 mod saturated;
 mod search;
 
@@ -174,9 +175,9 @@ pub struct LagPrepared {
 }
 
 /// What the evaluation of a box gives, in plain intervals or duals.
-struct Evaluated<T> {
+pub(super) struct Evaluated<T> {
     /// Squared rotor speeds `u = M^-1 [f; tau_des + z3]`.
-    u: [T; 4],
+    pub(super) u: [T; 4],
     /// Per rotor, the margins `2 (Omega Omega_max - u) - tau_m y` and
     /// `tau_m y - 2 (Omega Omega_min - u)` of the rate `y = M^-1 [0; nu]`
     /// (both `>= 0` when the target is inside the limits), and the speed
@@ -196,6 +197,10 @@ struct Rotors<T> {
     y: [T; 4],
     /// The torque rate `nu` the law commands (N m/s).
     nu: [T; 3],
+    /// `eps_dot` (1/s).
+    ed: [T; 3],
+    /// `w_dot = J^-1 (tau_r - w x Jw)` (rad/s^2).
+    wd: [T; 3],
 }
 
 fn head(b: &LagBox) -> StateBox {
@@ -219,7 +224,6 @@ impl LagPrepared {
     /// zero) or `d` above it (N), the thrust rate then `-d / tau_m`.
     fn evaluate<T: Num>(&self, x: &[T; 9], d: Option<T>) -> Evaluated<T> {
         let p = &self.p;
-        let (k5, k6) = (p.base.k5, p.base.k6);
         let k = |v: Interval| T::constant(v);
         let (e, z, s) = ([x[0], x[1], x[2]], [x[3], x[4], x[5]], [x[6], x[7], x[8]]);
         let mut thrust = k(Interval::new(p.base.thrust[0], p.base.thrust[1]));
@@ -235,6 +239,28 @@ impl LagPrepared {
         let tau_des = self.pr.tau_b_of(x, e4);
         let tau_r = [0, 1, 2].map(|i| tau_des[i] + s[i]);
         let u = self.pr.apply_inverse(&[thrust, tau_r[0], tau_r[1], tau_r[2]]);
+        self.evaluate_at(&e, &z, &s, e4, &w, &tau_r, u, d)
+    }
+
+    /// [`Self::evaluate`] from the state's parts: `e`, `z`, `z3 = s`, `e4`,
+    /// `w`, the rotors' torque `tau_r`, their squared speeds `u` and the
+    /// thrust error `d` (the thrust rate then `-d / tau_m`; `None`: zero).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn evaluate_at<T: Num>(
+        &self,
+        e: &[T; 3],
+        z: &[T; 3],
+        s: &[T; 3],
+        e4: T,
+        w: &[T; 3],
+        tau_r: &[T; 3],
+        u: [T; 4],
+        d: Option<T>,
+    ) -> Evaluated<T> {
+        let p = &self.p;
+        let (k5, k6) = (p.base.k5, p.base.k6);
+        let k = |v: Interval| T::constant(v);
+        let (e, z, s, w, tau_r) = (*e, *z, *s, *w, *tau_r);
         if u.iter().any(|x| x.value().lo <= 0.0) {
             return Evaluated { u, rotor: None };
         }
@@ -271,7 +297,7 @@ impl LagPrepared {
         let tau = k(Interval::point(p.tau_m));
         let hi = [0, 1, 2, 3].map(|i| (om[i].scale(p.speed_max) - u[i]).scale(2.0) - tau * y[i]);
         let lo = [0, 1, 2, 3].map(|i| tau * y[i] - (om[i].scale(p.speed_min) - u[i]).scale(2.0));
-        Evaluated { u, rotor: Some(Rotors { hi, lo, om, y, nu }) }
+        Evaluated { u, rotor: Some(Rotors { hi, lo, om, y, nu, ed, wd }) }
     }
 
     /// Whether every state of the box commands targets inside the limits,

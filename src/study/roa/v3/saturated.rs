@@ -255,8 +255,10 @@ impl LagSatPrepared {
             lo: mv(&rc.lo, &rd.lo, nat.map(|r| &r.lo)),
             om: mv(&rc.om, &rd.om, nat.map(|r| &r.om)),
             y: mv(&rc.y, &rd.y, nat.map(|r| &r.y)),
-            // An enclosure over the box (the duals' values), though no bound reads it.
+            // Enclosures over the box (the duals' values), though no bound reads them.
             nu: rd.nu.map(|x| x.v),
+            ed: rd.ed.map(|x| x.v),
+            wd: rd.wd.map(|x| x.v),
         };
         if self.lag.attainable(&u, &r.hi, &r.lo, &r.om) {
             return Some(Claim::Attainable);
