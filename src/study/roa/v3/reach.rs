@@ -1,15 +1,31 @@
 //! Validated reachability of the lag-aware closed loop through the rotors'
 //! saturated phase, into the certified level set of V4.
 //!
-//! **The flow.** In the coordinates `x = (e, z, z3, d)` of the saturated
-//! level ([`super::LagSatBox`]), the lag-aware law in continuous time with
-//! the rate allocation's box QP gives
+//! **The flow.** In the state `x = (e, z, v)` (`e` the vector part of the
+//! attitude error, `z = w + k5 e` with `w` the body rate in rad/s, `v =
+//! Omega^2 / S` the squared rotor speeds over the rate QP's scale `S =
+//! Omega_max^2`), the lag-aware law in continuous time with the rate
+//! allocation's box QP and first-order rotors gives
 //! `e_dot = 1/2 (e4 w + e x w)`, `z_dot = w_dot + k5 e_dot`,
-//! `z3_dot = -z / gamma - k7 z3 + r_tau`, `d_dot = -d / tau_m + r_f`, where
-//! `w = z - k5 e`, `w_dot = J^-1 (tau_des + z3 - w x Jw)` and
-//! `r = M y* - [-d / tau_m; nu]` is the delivered rate minus the demanded
-//! one (zero where the demand is attainable: as for c*_lag, the allocator
-//! is taken to deliver `M^-1` of the demand there).
+//! `w_dot = J^-1 (tau_r - w x Jw)` with `[f_r; tau_r] = M S v`, and
+//! `v_dot = x*`, the QP's scaled rate for the demand `[(f - f_r) / tau_m;
+//! nu]` (`nu` the law's torque rate, step L3). Where the demand is
+//! attainable the allocator is taken to deliver `M^-1` of it, as for c*_lag.
+//! `z` rather than `w` keeps the enclosures narrow along the attitude's slow
+//! manifold `w = -k5 e`, and `v` rather than `z3` keeps the rotor speeds,
+//! which every bound reads, a coordinate. The target is `{V4 < c}` of the
+//! saturated level ([`super::LagSatBox`]), checked in its own coordinates
+//! `(e, z, z3, d)`.
+//!
+//! **Where it stands** (measured at this module's introduction, steps of
+//! 0.2 ms, 200 generators): at k5 = 17.9, k6 = 2.16, k7 = 27.5, gamma = 0.465
+//! the flow from `{5 deg, 0.2 rad/s}` (rotors within 1 % of hover) never
+//! saturates, and boxes of 1/20 of each axis reach `{V4 < 5.29e-4}` in
+//! about 0.23 s of flight (1 s of computing each), boxes of 1/10 do not (the
+//! enclosure stops contracting); at the paper's gains every state of that
+//! envelope starts with the rate box active and the QP's pieces switch
+//! inside every affordable box, so the enclosures grow within milliseconds.
+//! No envelope certificate is built on it yet.
 //!
 //! **The rate QP.** `y* = S x*`, `x*` the minimiser of
 //! `1/2 x^T H x - (B d)^T x` over the box `lo <= x <= hi` that keeps every
@@ -19,8 +35,8 @@
 //! rotor free, at `lo` or at `hi`); a piece is the minimiser wherever its
 //! KKT conditions hold (free rotors inside the box, multipliers
 //! `(H x - B d)_i` of the active ones of the right sign). Over a box of
-//! parameters `P` the residual is enclosed three ways, tightest first:
-//! zero where the demand is attainable over the box; the one piece whose
+//! parameters `P` the minimiser is enclosed three ways, tightest first:
+//! the free rate where the demand is attainable over the box; the one piece whose
 //! conditions hold over all of `P`; or, across switches, the value at the
 //! middle `p_c` (the hull of every piece not provably violated there) plus
 //! the hull of the Jacobians of every piece not provably violated over `P`
