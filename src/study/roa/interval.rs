@@ -184,6 +184,35 @@ impl Factor {
     }
 }
 
+/// The error of a float inverse `R` of the `n x n` matrix `K` (entries
+/// by index): `beta >= |I - R K|_inf` and `|R|_inf`, both in interval
+/// arithmetic; where `beta < 1/2`, `|K^-1 - R|_inf <= beta |R|_inf / (1 -
+/// beta) <= 2 beta |R|_inf`, which bounds every entry of `K^-1 - R`:
+/// `Ok(that bound)`, else `Err(beta)` (also for a non-finite `R`).
+pub fn inverse_error(n: usize, r: impl Fn(usize, usize) -> f64, k: impl Fn(usize, usize) -> f64) -> Result<f64, f64> {
+    let p = Interval::point;
+    let mut beta: f64 = 0.0;
+    let mut norm: f64 = 0.0;
+    for i in 0..n {
+        let mut row = p(0.0);
+        let mut rn = p(0.0);
+        for c in 0..n {
+            let mut s = p(if i == c { 1.0 } else { 0.0 });
+            for l in 0..n {
+                s = s - p(r(i, l)) * p(k(l, c));
+            }
+            row = row + p(s.mag());
+            rn = rn + p(r(i, c).abs());
+        }
+        beta = beta.max(row.hi);
+        norm = norm.max(rn.hi);
+    }
+    if beta.is_nan() || beta >= 0.5 || !norm.is_finite() {
+        return Err(beta);
+    }
+    Ok((p(beta) * p(norm) * p(2.0)).hi)
+}
+
 impl Add for Interval {
     type Output = Interval;
     #[inline]

@@ -64,7 +64,7 @@ use nalgebra::SMatrix;
 
 use crate::allocation::{AXIS_TOLERANCE, QpData, TorqueBounds, Wrench};
 use crate::study::roa::dual::{Dual, Num};
-use crate::study::roa::interval::Interval;
+use crate::study::roa::interval::{Interval, inverse_error};
 use crate::study::roa::{Prepared, StateBox};
 
 /// Rotors and torque axes: the seven things a constraint bounds.
@@ -217,29 +217,9 @@ impl ActiveSets {
             k[(4 + j, 4 + j)] = 0.0;
         }
         let r = k.try_inverse()?;
-        // beta >= |I - R K|_inf over the q x q block, in interval arithmetic.
+        // |K^-1 - R| over the q x q block, entrywise.
+        let err = inverse_error(q, |i, l| r[(i, l)], |l, c| k[(l, c)]).ok()?;
         let p = Interval::point;
-        let mut beta: f64 = 0.0;
-        let mut norm: f64 = 0.0;
-        for i in 0..q {
-            let mut row = p(0.0);
-            let mut rn = p(0.0);
-            for c in 0..q {
-                let mut s = p(if i == c { 1.0 } else { 0.0 });
-                for l in 0..q {
-                    s = s - p(r[(i, l)]) * p(k[(l, c)]);
-                }
-                row = row + p(s.mag());
-                rn = rn + p(r[(i, c)].abs());
-            }
-            beta = beta.max(row.hi);
-            norm = norm.max(rn.hi);
-        }
-        if beta.is_nan() || beta >= 0.5 || !norm.is_finite() {
-            return None;
-        }
-        // |K^-1 - R|_inf <= beta |R|_inf / (1 - beta) <= 2 beta |R|_inf.
-        let err = (p(beta) * p(norm) * p(2.0)).hi;
         let mut arr = [Con { item: 0, upper: false }; 4];
         arr[..m].copy_from_slice(cons);
         let z = [[p(0.0); 4]; 4];

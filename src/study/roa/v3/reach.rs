@@ -51,7 +51,7 @@ use super::saturated::{LagSatPrepared, LagSatProblem};
 use super::{LagPrepared, Rotors};
 use crate::allocation::QpData;
 use crate::study::roa::dual::{Dual, Num, centred};
-use crate::study::roa::interval::Interval;
+use crate::study::roa::interval::{Interval, inverse_error};
 use crate::study::roa::v2::saturated::qp_of;
 use crate::study::roa::zonotope::{Field, IMatrix, StepFailure, Zonotope, step};
 use crate::study::roa::{Prepared, RoaError};
@@ -109,26 +109,7 @@ impl RateQp {
             }
             let m = nalgebra::DMatrix::from_fn(k, k, |r, c| h[idx[r]][idx[c]]);
             let r = m.clone().try_inverse()?;
-            // |I - R H_FF|_inf = beta, then |H_FF^-1 - R| <= |R| beta / (1 - beta) entrywise.
-            let p = Interval::point;
-            let (mut beta, mut norm) = (0.0f64, 0.0f64);
-            for i in 0..k {
-                let (mut row, mut rn) = (p(0.0), p(0.0));
-                for c in 0..k {
-                    let mut s = p(f64::from(i == c));
-                    for l in 0..k {
-                        s = s - p(r[(i, l)]) * p(m[(l, c)]);
-                    }
-                    row = row + p(s.mag());
-                    rn = rn + p(r[(i, c)].abs());
-                }
-                beta = beta.max(row.hi);
-                norm = norm.max(rn.hi);
-            }
-            if !(beta < 0.5 && norm.is_finite()) {
-                return None;
-            }
-            let err = (p(norm) * p(beta) * (p(1.0) - p(beta)).recip_pos()?).hi;
+            let err = inverse_error(k, |i, l| r[(i, l)], |l, c| m[(l, c)]).ok()?;
             let mut full = [[0.0; 4]; 4];
             for (a, &i) in idx.iter().enumerate() {
                 for (c, &j) in idx.iter().enumerate() {
