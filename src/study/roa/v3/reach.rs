@@ -18,13 +18,15 @@
 //! `(e, z, z3, d)`.
 //!
 //! **Where it stands** (measured at this module's introduction, steps of
-//! 0.2 ms, 200 generators): at k5 = 17.9, k6 = 2.16, k7 = 27.5, gamma = 0.465
-//! the flow from `{5 deg, 0.2 rad/s}` (rotors within 1 % of hover) never
-//! saturates, and boxes of 1/20 of each axis reach `{V4 < 5.29e-4}` in
-//! about 0.23 s of flight (1 s of computing each), boxes of 1/10 do not (the
-//! enclosure stops contracting); at the paper's gains every state of that
-//! envelope starts with the rate box active and the QP's pieces switch
-//! inside every affordable box, so the enclosures grow within milliseconds.
+//! 0.2 ms): at k5 = 17.9, k6 = 2.16, k7 = 27.5, gamma = 0.465 the flow from
+//! `{5 deg, 0.2 rad/s}` (rotors within 1 % of hover) never saturates; boxes
+//! of 1/20 of each axis reach `{V4 < 5.29e-4}` in about 0.23 s of flight (1 s
+//! of computing each, 200 generators), boxes of 1/10 in about 0.4 s with 400
+//! generators (2.6 s each; with 200 the reduction's wrapping stops the
+//! contraction), and boxes of 1/7 (600 generators) and 1/5 (800) do not. At
+//! the paper's gains every state of that envelope starts with the rate box
+//! active, the QP's pieces switch inside every affordable box, and most
+//! enclosures fail within 5 ms.
 //! No envelope certificate is built on it yet.
 //!
 //! **The rate QP.** `y* = S x*`, `x*` the minimiser of
