@@ -208,6 +208,8 @@ pub enum StepFailure {
     APriori,
     /// `|A| h >= 1`: the step is too long for the matrix exponential's bound.
     Exponential,
+    /// The step `h` is not a positive finite number of seconds.
+    Step,
 }
 
 /// One step of length `h`: the zonotope that holds every state the flow
@@ -219,6 +221,9 @@ pub fn step<const N: usize, F: Field<N>>(
     h: f64,
     max_gens: usize,
 ) -> Result<(Zonotope<N>, [Interval; N]), StepFailure> {
+    if !(h.is_finite() && h > 0.0) {
+        return Err(StepFailure::Step);
+    }
     let x0 = z.hull();
     let th = Interval::new(0.0, h);
     // The linearisation point: half a step along the field from the centre.

@@ -175,9 +175,9 @@ pub struct LagPrepared {
 }
 
 /// What the evaluation of a box gives, in plain intervals or duals.
-pub(super) struct Evaluated<T> {
+struct Evaluated<T> {
     /// Squared rotor speeds `u = M^-1 [f; tau_des + z3]`.
-    pub(super) u: [T; 4],
+    u: [T; 4],
     /// Per rotor, the margins `2 (Omega Omega_max - u) - tau_m y` and
     /// `tau_m y - 2 (Omega Omega_min - u)` of the rate `y = M^-1 [0; nu]`
     /// (both `>= 0` when the target is inside the limits), and the speed
@@ -246,7 +246,7 @@ impl LagPrepared {
     /// `w`, the rotors' torque `tau_r`, their squared speeds `u` and the
     /// thrust error `d` (the thrust rate then `-d / tau_m`; `None`: zero).
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn evaluate_at<T: Num>(
+    fn evaluate_at<T: Num>(
         &self,
         e: &[T; 3],
         z: &[T; 3],

@@ -495,23 +495,38 @@ impl LagFlow {
         self.sat.v4(&b).hi
     }
 
-    /// Fly the zonotope `z0` (in `(e, w, v)`) with steps of `h` s until
-    /// it lies in `{V4 < level}`, for at most `horizon` s.
-    pub fn reach(&self, z0: &Zonotope<10>, h: f64, horizon: f64, level: f64, max_gens: usize) -> Reach {
+    /// Fly the zonotope `z0` (in `(e, z, v)`) with steps of `h` s until
+    /// it lies in `{V4 < level}`, for at most `horizon` s (at most a million
+    /// steps); refused before any step where `h` or `horizon` is not a
+    /// positive finite number of seconds or asks for more steps.
+    pub fn reach(
+        &self,
+        z0: &Zonotope<10>,
+        h: f64,
+        horizon: f64,
+        level: f64,
+        max_gens: usize,
+    ) -> Result<Reach, RoaError> {
+        let steps = horizon / h;
+        if !(h.is_finite() && h > 0.0 && horizon.is_finite() && horizon > 0.0 && steps <= 1e6) {
+            return Err(RoaError::Unsupported(format!(
+                "a step of {h} s over a horizon of {horizon} s: both must be finite and > 0, with at most 1e6 steps"
+            )));
+        }
         let mut z = z0.clone();
-        let n = (horizon / h).ceil() as usize;
+        let n = steps.ceil() as usize;
         let mut v4_hi = f64::INFINITY;
         for k in 0..n {
             v4_hi = self.v4_hi(&z);
             if v4_hi < level {
-                return Reach::Reached { t: k as f64 * h, steps: k };
+                return Ok(Reach::Reached { t: k as f64 * h, steps: k });
             }
             match step(self, &z, h, max_gens) {
                 Ok((next, _)) => z = next,
-                Err(why) => return Reach::Failed { t: k as f64 * h, why },
+                Err(why) => return Ok(Reach::Failed { t: k as f64 * h, why }),
             }
         }
-        Reach::Horizon { v4_hi }
+        Ok(Reach::Horizon { v4_hi })
     }
 
     /// The states with attitude error vector in `e`, body rates in `w`
@@ -819,7 +834,11 @@ mod tests {
         let level = super::super::certify_lag_sat(&problem, 1.0, &settings).unwrap().certificate.level;
         let flow = LagFlow::new(&problem).unwrap();
         let (e, w, om) = corner(5.0, 0.2, 0.025, 0.01, sc.vehicle().hover_speed());
-        let r = flow.reach(&flow.initial(&e, &w, &om), 2e-4, 0.4, level, 200);
+        let r = flow.reach(&flow.initial(&e, &w, &om), 2e-4, 0.4, level, 200).unwrap();
         assert!(matches!(r, Reach::Reached { .. }), "{r:?} (level {level:e})");
+        // Steps that are not positive finite seconds are refused before any work.
+        for (h, t) in [(0.0, 0.4), (-1e-4, 0.4), (f64::NAN, 0.4), (2e-4, f64::INFINITY), (1e-9, 10.0)] {
+            assert!(flow.reach(&flow.initial(&e, &w, &om), h, t, level, 200).is_err(), "h {h}, horizon {t}");
+        }
     }
 }
