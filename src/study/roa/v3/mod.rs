@@ -418,7 +418,7 @@ fn lag_domain(e: f64, z: f64, s: f64) -> LagBox {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{AttitudeCommand, AttitudeController, AttitudeInput, AttitudeLaw, LawKind};
+    use crate::control::{AttitudeCommand, AttitudeController, AttitudeInput, LawKind};
     use crate::params::Override;
     use nalgebra::Vector3;
 
@@ -470,15 +470,7 @@ mod tests {
         let sc = Scenario::paper().with(&[Override::Law(LawKind::LagAware)]).unwrap();
         let lp = LagProblem::of(&sc, None).unwrap();
         let pr = lp.prepare().unwrap();
-        let v = sc.vehicle();
-        let a = sc.attitude();
-        let law = AttitudeLaw::new(LawKind::LagAware, a.k5, a.k6, &v.inertia).with_rotors(
-            a.k7,
-            a.gamma,
-            v.geometry.mixer(),
-            v.tau_m,
-        );
-        let mut law = law;
+        let mut law = sc.attitude_law();
         for k in 0..40 {
             let t = k as f64 * 0.731;
             // Small states: every rotor well inside its limits.

@@ -385,12 +385,12 @@ impl LagFlow {
     }
 
     /// The field over `x` with the QP's minimiser enclosed by `mode`.
-    fn field<T: Num>(&self, x: &[T; 10], mode: &Mode) -> Option<[T; 10]> {
-        let Parts { r, q, .. } = self.parts(x)?;
+    fn field<T: Num>(&self, parts: &Parts<T>, mode: &Mode) -> [T; 10] {
+        let Parts { r, q, .. } = parts;
         let rate: [T; 4] = match mode {
             Mode::Attainable => r.y.map(|y| y.times(self.inv_scale)),
             Mode::Piece(pc) => {
-                let (d, lo, hi) = split(&q);
+                let (d, lo, hi) = split(q);
                 self.qp.solve(*pc, &d, &lo, &hi).0
             }
             Mode::Hull(hull) => std::array::from_fn(|i| {
@@ -402,36 +402,41 @@ impl LagFlow {
                 s
             }),
         };
-        Some(std::array::from_fn(|i| match i {
+        std::array::from_fn(|i| match i {
             0..3 => r.ed[i],
             3..6 => r.wd[i - 3] + r.ed[i - 3].scale(self.lag.p.base.k5),
             _ => rate[i - 6],
-        }))
+        })
     }
 
     /// The mode over the box `b` (a point where `b`'s bounds meet), or
     /// `None` where its speeds are not provably inside the limits and above
     /// the allocator's floor.
-    fn mode(&self, b: &[Interval; 10]) -> Option<Mode> {
-        let Parts { mut r, mut u, mut q } = self.parts(b)?;
+    /// `nat` is the box's natural evaluation; `around`, the evaluations at
+    /// its centre `c` and in duals over it, for the mean-value forms (`None`
+    /// for a point).
+    fn mode(
+        &self,
+        b: &[Interval; 10],
+        nat: &Parts<Interval>,
+        around: Option<(&[f64; 10], &Parts<Interval>, &Parts<Dual<10>>)>,
+    ) -> Option<Mode> {
+        let (mut q, mut u) = (nat.q, nat.u);
+        let (mut hi, mut lo, mut om) = (nat.r.hi, nat.r.lo, nat.r.om);
         // The mean-value forms around the box's centre, met with the natural ones.
-        if b.iter().any(|v| v.lo != v.hi) {
-            let c = b.map(|v| v.mid());
-            let pc = self.parts(&c.map(Interval::point))?;
-            let duals: [Dual<10>; 10] = std::array::from_fn(|k| Dual::variable(b[k], k));
-            let pd = self.parts(&duals)?;
-            let mv = |fc: Interval, df: &Dual<10>, n: Interval| centred(fc, df, b, &c).meet(n);
+        if let Some((c, pc, pd)) = around {
+            let mv = |fc: Interval, df: &Dual<10>, n: Interval| centred(fc, df, b, c).meet(n);
             q = std::array::from_fn(|j| mv(pc.q[j], &pd.q[j], q[j]));
             u = std::array::from_fn(|i| mv(pc.u[i], &pd.u[i], u[i]));
-            r.hi = std::array::from_fn(|i| mv(pc.r.hi[i], &pd.r.hi[i], r.hi[i]));
-            r.lo = std::array::from_fn(|i| mv(pc.r.lo[i], &pd.r.lo[i], r.lo[i]));
-            r.om = std::array::from_fn(|i| mv(pc.r.om[i], &pd.r.om[i], r.om[i]));
+            hi = std::array::from_fn(|i| mv(pc.r.hi[i], &pd.r.hi[i], hi[i]));
+            lo = std::array::from_fn(|i| mv(pc.r.lo[i], &pd.r.lo[i], lo[i]));
+            om = std::array::from_fn(|i| mv(pc.r.om[i], &pd.r.om[i], om[i]));
         }
         let base = &self.lag.p.base;
-        if u.iter().any(|u| u.lo < base.u_min || u.hi > base.u_max) || r.om.iter().any(|o| o.lo < self.lag.floor) {
+        if u.iter().any(|u| u.lo < base.u_min || u.hi > base.u_max) || om.iter().any(|o| o.lo < self.lag.floor) {
             return None;
         }
-        if (0..4).all(|i| r.hi[i].lo >= 0.0 && r.lo[i].lo >= 0.0) {
+        if (0..4).all(|i| hi[i].lo >= 0.0 && lo[i].lo >= 0.0) {
             return Some(Mode::Attainable);
         }
         let (d, lo, hi) = split(&q);
@@ -580,26 +585,28 @@ fn split<T: Copy>(q: &[T; P]) -> ([T; 4], [T; 4], [T; 4]) {
 impl Field<10> for LagFlow {
     fn at_point(&self, x: &[f64; 10]) -> Option<([Interval; 10], [[f64; 10]; 10])> {
         let b = x.map(Interval::point);
-        let mode = self.mode(&b)?;
-        let f = self.field(&b, &mode)?;
+        let nat = self.parts(&b)?;
+        let mode = self.mode(&b, &nat, None)?;
         let duals: [Dual<10>; 10] = std::array::from_fn(|k| Dual::variable(b[k], k));
-        let j = self.field(&duals, &mode)?;
-        Some((f, std::array::from_fn(|i| std::array::from_fn(|k| j[i].g[k].mid()))))
+        let j = self.field(&self.parts(&duals)?, &mode);
+        Some((self.field(&nat, &mode), std::array::from_fn(|i| std::array::from_fn(|k| j[i].g[k].mid()))))
     }
 
     fn over_box(&self, b: &[Interval; 10]) -> Option<([Interval; 10], IMatrix<10>)> {
-        let mode = self.mode(b)?;
-        let nat = self.field(b, &mode)?;
+        // Each evaluation once: the mode and the field read the same parts.
+        let nat = self.parts(b)?;
         let c = b.map(|v| v.mid());
-        let fc = self.field(&c.map(Interval::point), &mode)?;
+        let at_c = self.parts(&c.map(Interval::point))?;
         let duals: [Dual<10>; 10] = std::array::from_fn(|k| Dual::variable(b[k], k));
-        let j = self.field(&duals, &mode)?;
+        let over = self.parts(&duals)?;
+        let mode = self.mode(b, &nat, Some((&c, &at_c, &over)))?;
+        let (fn_, fc, j) = (self.field(&nat, &mode), self.field(&at_c, &mode), self.field(&over, &mode));
         let f = std::array::from_fn(|i| {
             let mut s = fc[i];
             for k in 0..10 {
                 s = s + j[i].g[k] * (b[k] - Interval::point(c[k]));
             }
-            s.meet(nat[i])
+            s.meet(fn_[i])
         });
         Some((f, std::array::from_fn(|i| j[i].g)))
     }
@@ -690,13 +697,8 @@ mod tests {
     impl FloatLoop {
         fn new(sc: &Scenario) -> Self {
             let v = sc.vehicle();
-            let a = sc.attitude();
-            let law = AttitudeLaw::new(LawKind::LagAware, a.k5, a.k6, &v.inertia).with_rotors(
-                a.k7,
-                a.gamma,
-                v.geometry.mixer(),
-                v.tau_m,
-            );
+            // The scenario's own law (its gains, nominal inertia, rotors and tau_m).
+            let law = sc.attitude_law();
             let alloc = Allocator::from_params(sc.allocation(), &v.geometry, v.speed_min, v.speed_max).unwrap();
             Self {
                 law,
