@@ -22,7 +22,9 @@ use quadstep_alloc::rate::{check_rate, rate_box, rate_targets};
 
 impl Allocator {
     /// Allocate the wrench rate `[f_dot, tau_dot]` (N/s, N m/s) at rotor
-    /// speeds `speeds` (rad/s) for rotors of time constant `tau_m` (s, > 0).
+    /// speeds `speeds` (rad/s, finite and >= 0) for rotors of time constant
+    /// `tau_m` (s, > 0); a non-finite rate, a bad speed or `tau_m` is
+    /// refused before any work (`quadstep_alloc::rate::check_rate`).
     pub fn allocate_rate(
         &mut self,
         rate: &Wrench,
@@ -32,7 +34,7 @@ impl Allocator {
         if let Allocator::Exact(s) = self {
             return s.allocate_rate(rate, speeds, tau_m);
         }
-        check_rate(rate, tau_m)?;
+        check_rate(rate, speeds, self.qp().n, tau_m)?;
         let qp = self.qp();
         let (n, scale, mixer) = (qp.n, qp.scale, qp.mixer);
         let (lo, hi, om) = rate_box(qp, speeds, tau_m);

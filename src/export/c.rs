@@ -192,6 +192,7 @@ typedef QS_REAL qs_real;
 #define QS_ERR_RANGE 6           /* the result is not finite: inputs beyond any vehicle's range */
 #define QS_ERR_DT 7              /* dt is not > 0 at a step after the first (laws with memory) */
 #define QS_ERR_MEMORY 8          /* the memory was not made by the law's reset */
+#define QS_ERR_SPEED 9           /* a measured rotor speed is negative (rotors turn one way) */
 #endif
 
 /* What an attitude law reads at one control step. */
@@ -267,7 +268,7 @@ typedef struct {{
     qs_real w[3];   /* body rate (rad/s, body axes) */
     qs_real r[3];   /* position (m, inertial, z up) */
     qs_real v[3];   /* velocity (m/s, inertial) */
-    qs_real rotor_speeds[4]; /* measured rotor speeds (rad/s): read by the lag-aware and INDI laws only */
+    qs_real rotor_speeds[4]; /* measured rotor speeds (rad/s, >= 0): read by the lag-aware and INDI laws only */
 }} qs_state;
 #endif
 
@@ -681,7 +682,7 @@ typedef struct {{
  * z3 = tau_r - tau_des, tau_r the torque the measured rotor speeds (rad/s, the
  * export's rotor order) give, w_dot = J^-1 (tau_r - w x Jw). has_rates must be
  * 0: this law's feed-forward needs w_d_ddot, not exported. Returns QS_OK, or a
- * QS_ERR_* code with nu and tau_des zeroed. */
+ * QS_ERR_* code with nu and tau_des zeroed (QS_ERR_SPEED: a rotor speed < 0). */
 int qs_{id}_torque_rate(const qs_{id}_params *params, const qs_attitude_input *input, const qs_real rotor_speeds[4],
     qs_real nu[3], qs_real tau_des[3]);
 
@@ -696,11 +697,12 @@ typedef struct {{
 #endif
 
 /* Rotor speed commands for the wrench rate `rate` (N/s, N m/s) at the measured
- * rotor speeds (rad/s), for commands that act with time constant tau_eff (s,
+ * rotor speeds (rad/s, >= 0), for commands that act with time constant tau_eff (s,
  * > 0): the allocation QP's weighted least squares in the box of rotor-speed
  * rates the limits leave (quadstep's Allocator::allocate_rate, the exact
  * solver's box QP). Returns QS_OK, or with out zeroed QS_ERR_NULL,
- * QS_ERR_NONFINITE or QS_ERR_PARAMS (tau_eff not > 0). */
+ * QS_ERR_NONFINITE, QS_ERR_SPEED (a rotor speed < 0) or QS_ERR_PARAMS
+ * (tau_eff not > 0). */
 int qs_{id}_allocate_rate(const qs_real rate[4], const qs_real rotor_speeds[4], qs_real tau_eff,
     qs_rate_allocation *out);
 
@@ -748,6 +750,11 @@ int qs_{id}_control(const qs_{id}_params *law, const qs_position_params *positio
     if (!qs_all_finite(input->q_b, 4) || !qs_all_finite(input->w, 3) || !qs_all_finite(input->q_d, 4)
         || !qs_all_finite(rotor_speeds, 4)) {{
         return QS_ERR_NONFINITE;
+    }}
+    for (i = 0; i < 4; i++) {{
+        if (rotor_speeds[i] < QS_R(0.0)) {{
+            return QS_ERR_SPEED;
+        }}
     }}
     if (input->has_rates) {{
         return QS_ERR_NO_FEED_FORWARD;
@@ -830,6 +837,11 @@ int qs_{id}_allocate_rate(const qs_real rate[4], const qs_real rotor_speeds[4], 
     }}
     if (!qs_all_finite(rate, 4) || !qs_all_finite(rotor_speeds, 4)) {{
         return QS_ERR_NONFINITE;
+    }}
+    for (i = 0; i < 4; i++) {{
+        if (rotor_speeds[i] < QS_R(0.0)) {{
+            return QS_ERR_SPEED;
+        }}
     }}
     if (!(tau_eff > QS_R(0.0)) || !qs_finite(tau_eff)) {{
         return QS_ERR_PARAMS;

@@ -45,6 +45,11 @@ int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real
         || !qs_all_finite(input->q_d, 4) || !qs_all_finite(rotor_speeds, 4)) {
         return QS_ERR_NONFINITE;
     }
+    for (i = 0; i < 4; i++) {
+        if (rotor_speeds[i] < QS_R(0.0)) {
+            return QS_ERR_SPEED;
+        }
+    }
     if (memory->has_last && !(dt > QS_R(0.0))) {
         return QS_ERR_DT;
     }

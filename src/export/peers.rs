@@ -197,8 +197,9 @@ typedef struct {{
 int qs_indi_reset(const qs_indi_params *params, qs_indi_memory *memory);
 
 /* tau (N m, body axes) for one control step dt (s) after the last one, from
- * the measured rotor speeds (rad/s, the export's rotor order). Returns QS_OK,
- * or a QS_ERR_* code with tau set to zero and the memory unchanged. */
+ * the measured rotor speeds (rad/s, >= 0, the export's rotor order). Returns
+ * QS_OK, or a QS_ERR_* code with tau set to zero and the memory unchanged
+ * (QS_ERR_SPEED: a rotor speed < 0). */
 int qs_indi_torque(const qs_indi_params *params, qs_indi_memory *memory, qs_real dt, const qs_attitude_input *input,
     const qs_real rotor_speeds[4], qs_real tau[3]);
 

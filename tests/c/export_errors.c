@@ -244,6 +244,13 @@ int main(void) {
         om[2] = zero / zero;
         check(qs_lag_aware_torque_rate(&lag, &good, om, nu, td), QS_ERR_NONFINITE, "lag-aware rotor speed NaN");
         zero3(td, "lag-aware rotor speed NaN");
+        /* Rotors turn one way: a negative measured speed is refused, not squared into a torque. */
+        om[2] = -QS_R(1.0);
+        check(qs_lag_aware_torque_rate(&lag, &good, om, nu, td), QS_ERR_SPEED, "lag-aware rotor speed < 0");
+        zero3(nu, "lag-aware rotor speed < 0");
+        zero3(td, "lag-aware rotor speed < 0");
+        om[2] = -zero;
+        check(qs_lag_aware_torque_rate(&lag, &good, om, nu, td), QS_OK, "lag-aware rotor speed -0");
         in = good;
         in.has_rates = 1;
         check(qs_lag_aware_torque_rate(&lag, &in, hover_om, nu, td), QS_ERR_NO_FEED_FORWARD, "lag-aware rates");
@@ -259,6 +266,14 @@ int main(void) {
         rate[1] = QS_R(1.0) / zero;
         check(qs_lag_aware_allocate_rate(rate, hover_om, QS_R(0.02), &ra), QS_ERR_NONFINITE, "rate allocation inf");
         check(qs_lag_aware_allocate_rate(rate, hover_om, QS_R(0.02), 0), QS_ERR_NULL, "rate allocation NULL");
+        rate[1] = QS_R(0.5);
+        memcpy(om, hover_om, sizeof om);
+        om[0] = -QS_R(0.5);
+        check(qs_lag_aware_allocate_rate(rate, om, QS_R(0.02), &ra), QS_ERR_SPEED, "rate allocation speed < 0");
+        if (!zeroed(&ra, sizeof ra)) {
+            printf("FAIL rate allocation speed < 0: output not zeroed\n");
+            failures++;
+        }
         memcpy(st.q_b, good.q_b, sizeof st.q_b);
         memcpy(st.w, good.w, sizeof st.w);
         memcpy(st.rotor_speeds, hover_om, sizeof st.rotor_speeds);
@@ -275,6 +290,12 @@ int main(void) {
         check(qs_lag_aware_control(&lag, &pos, &st, r_d, &o), QS_ERR_NONFINITE, "lag-aware control NaN rotor speed");
         if (!zeroed(&o, sizeof o)) {
             printf("FAIL lag-aware control NaN rotor speed: output not zeroed\n");
+            failures++;
+        }
+        st.rotor_speeds[1] = -QS_R(10.0);
+        check(qs_lag_aware_control(&lag, &pos, &st, r_d, &o), QS_ERR_SPEED, "lag-aware control rotor speed < 0");
+        if (!zeroed(&o, sizeof o)) {
+            printf("FAIL lag-aware control rotor speed < 0: output not zeroed\n");
             failures++;
         }
     }
@@ -390,6 +411,9 @@ int main(void) {
         om[3] = zero / zero;
         check(qs_indi_torque(&indi, &mi, QS_R(0.001), &good, om, tau), QS_ERR_NONFINITE, "indi rotor speed NaN");
         zero3(tau, "indi rotor speed NaN");
+        om[3] = -QS_R(1.0);
+        check(qs_indi_torque(&indi, &mi, QS_R(0.001), &good, om, tau), QS_ERR_SPEED, "indi rotor speed < 0");
+        zero3(tau, "indi rotor speed < 0");
         check(qs_indi_torque(&indi, &mi, QS_R(0.001), &good, 0, tau), QS_ERR_NULL, "indi NULL rotor speeds");
         in = good;
         in.q_d[3] = QS_R(0.5);

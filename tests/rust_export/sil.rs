@@ -52,6 +52,7 @@ fn status(e: &controller::Error) -> u8 {
         controller::Error::NotUnit => 4,
         controller::Error::NoFeedForward => 5,
         controller::Error::Dt => 7,
+        controller::Error::Speed => 9,
         _ => 6,
     }
 }
@@ -318,6 +319,15 @@ pub fn run<T: Real>() -> std::process::ExitCode {
                     println!("step {k}: Controller::step is not its stages");
                     return 1.into();
                 }
+                // Rotors turn one way: a negative measured speed is refused by every stage.
+                let mut neg = om;
+                neg[k % 4] = -neg[k % 4];
+                let rate = [(p.f - f_r) / tau_eff, nu[0], nu[1], nu[2]];
+                let refused = (c.law.torque_rate(&input, &neg), c.allocate_rate(&rate, &neg, tau_eff), c.step(&state, &neg, &r_d));
+                if refused != (Err(controller::Error::Speed), Err(controller::Error::Speed), Err(controller::Error::Speed)) {
+                    println!("step {k}: a negative rotor speed was not refused: {refused:?}");
+                    return 1.into();
+                }
                 saturated += usize::from(a.saturated);
             }
             // The step's tau_eff, for the test to hold to the simulator's.
@@ -407,6 +417,17 @@ pub fn run<T: Real>() -> std::process::ExitCode {
                     if refused != (Err(controller::Error::Range), Err(controller::Error::Range)) || law != c.law {
                         println!("step {k}: a non-finite torque was not refused, or the refusal moved the memory: {refused:?}");
                         return 1.into();
+                    }
+                    // A negative measured rotor speed is refused before the law runs.
+                    #[cfg(feature = "indi")]
+                    {
+                        let mut neg = om;
+                        neg[k % 4] = -neg[k % 4] - T::one();
+                        let refused = c.law.torque(&input, &neg, dt);
+                        if refused != Err(controller::Error::Speed) || law != c.law {
+                            println!("step {k}: a negative rotor speed was not refused, or the refusal moved the memory: {refused:?}");
+                            return 1.into();
+                        }
                     }
                 }
                 saturated += usize::from(a.status != controller::AllocStatus::Exact);

@@ -122,6 +122,19 @@ pub enum AllocationError {
     /// The reference solver did not converge.
     #[error("clarabel stopped with status {0}")]
     Solver(&'static str),
+    /// A measured rotor speed is NaN, infinite or negative.
+    #[error(
+        "measured speed of rotor {rotor} = {value} rad/s is not allowed: a finite number >= 0 (rotors turn one way)"
+    )]
+    BadSpeed {
+        /// The rotor (0-based, the geometry's order).
+        rotor: usize,
+        /// The value given.
+        value: f64,
+    },
+    /// A rotor time constant is not finite and positive.
+    #[error("rotor time constant tau_m = {0} s is not allowed: a finite number > 0")]
+    BadTimeConstant(f64),
 }
 
 /// Which wrench axes could not be met. `Display` lists the ones that gave

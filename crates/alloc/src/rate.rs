@@ -35,15 +35,27 @@ pub struct RateAllocation<T: Real = f64> {
     pub saturated: bool,
 }
 
-/// The rate refused before any work: a non-finite component, or `tau_m` not > 0.
-pub fn check_rate<T: Real>(rate: &Wrench<T>, tau_m: T) -> Result<(), AllocationError> {
+/// The request refused before any work: a non-finite rate component, a
+/// measured speed of one of the `n` rotors that is not finite and `>= 0`,
+/// or `tau_m` not finite and `> 0`.
+pub fn check_rate<T: Real>(
+    rate: &Wrench<T>,
+    speeds: &RotorVector<T>,
+    n: usize,
+    tau_m: T,
+) -> Result<(), AllocationError> {
     for (k, axis) in ["thrust rate", "tau_x rate", "tau_y rate", "tau_z rate"].into_iter().enumerate() {
         if !rate[k].is_finite() {
             return Err(AllocationError::NonFiniteDemand { axis, value: rate[k].to_f64() });
         }
     }
+    for (rotor, &s) in speeds.iter().take(n).enumerate() {
+        if !(s.is_finite() && s >= T::zero()) {
+            return Err(AllocationError::BadSpeed { rotor, value: s.to_f64() });
+        }
+    }
     if !(tau_m.is_finite() && tau_m > T::zero()) {
-        return Err(AllocationError::Solver("a wrench rate needs a motor time constant tau_m > 0"));
+        return Err(AllocationError::BadTimeConstant(tau_m.to_f64()));
     }
     Ok(())
 }
@@ -98,7 +110,8 @@ pub fn rate_targets<T: Real>(
 
 impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
     /// Allocate the wrench rate `[f_dot, tau_dot]` (N/s, N m/s) at rotor
-    /// speeds `speeds` (rad/s) for rotors of time constant `tau_m` (s, > 0):
+    /// speeds `speeds` (rad/s, finite and >= 0) for rotors of time constant
+    /// `tau_m` (s, > 0), each refused before any work ([`check_rate`]):
     /// this solver's least-squares problem in the box of rates the rotor
     /// limits leave ([`rate_box`]).
     pub fn allocate_rate(
@@ -107,7 +120,7 @@ impl<T: Real, S: Tables<T>> ExactSolver<T, S> {
         speeds: &RotorVector<T>,
         tau_m: T,
     ) -> Result<RateAllocation<T>, AllocationError> {
-        check_rate(rate, tau_m)?;
+        check_rate(rate, speeds, self.qp().n, tau_m)?;
         let (lo, hi, om) = rate_box(self.qp(), speeds, tau_m);
         let x = self.solve_scaled_within(rate, &lo, &hi);
         let free = self.unconstrained_scaled(rate);

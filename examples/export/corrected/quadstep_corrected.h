@@ -94,6 +94,7 @@ typedef QS_REAL qs_real;
 #define QS_ERR_RANGE 6           /* the result is not finite: inputs beyond any vehicle's range */
 #define QS_ERR_DT 7              /* dt is not > 0 at a step after the first (laws with memory) */
 #define QS_ERR_MEMORY 8          /* the memory was not made by the law's reset */
+#define QS_ERR_SPEED 9           /* a measured rotor speed is negative (rotors turn one way) */
 #endif
 
 /* What an attitude law reads at one control step. */
@@ -183,7 +184,7 @@ typedef struct {
     qs_real w[3];   /* body rate (rad/s, body axes) */
     qs_real r[3];   /* position (m, inertial, z up) */
     qs_real v[3];   /* velocity (m/s, inertial) */
-    qs_real rotor_speeds[4]; /* measured rotor speeds (rad/s): read by the lag-aware and INDI laws only */
+    qs_real rotor_speeds[4]; /* measured rotor speeds (rad/s, >= 0): read by the lag-aware and INDI laws only */
 } qs_state;
 #endif
 
