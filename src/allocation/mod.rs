@@ -169,7 +169,8 @@ pub trait Allocate {
     /// Allocate the demand `[f, tau_x, tau_y, tau_z]` (N, N m, body).
     fn allocate(&mut self, d: &Wrench) -> Result<Allocation, AllocationError>;
     /// Allocate the wrench rate `[f_dot, tau_dot]` (N/s, N m/s) at rotor
-    /// speeds `speeds` (rad/s) for rotors of time constant `tau_m` (s, > 0).
+    /// speeds `speeds` (rad/s, finite and >= 0) for rotors of time constant
+    /// `tau_m` (s, > 0), refusing a non-finite rate, a bad speed or `tau_m`.
     fn allocate_rate(
         &mut self,
         rate: &Wrench,

@@ -701,8 +701,8 @@ typedef struct {{
  * > 0): the allocation QP's weighted least squares in the box of rotor-speed
  * rates the limits leave (quadstep's Allocator::allocate_rate, the exact
  * solver's box QP). Returns QS_OK, or with out zeroed QS_ERR_NULL,
- * QS_ERR_NONFINITE, QS_ERR_SPEED (a rotor speed < 0) or QS_ERR_PARAMS
- * (tau_eff not > 0). */
+ * QS_ERR_NONFINITE, QS_ERR_SPEED (a rotor speed < 0), QS_ERR_PARAMS
+ * (tau_eff not > 0) or QS_ERR_RANGE (a target or rate not finite). */
 int qs_{id}_allocate_rate(const qs_real rate[4], const qs_real rotor_speeds[4], qs_real tau_eff,
     qs_rate_allocation *out);
 

@@ -246,6 +246,8 @@ int main(void) {
         zero3(td, "lag-aware rotor speed NaN");
         /* Rotors turn one way: a negative measured speed is refused, not squared into a torque. */
         om[2] = -QS_R(1.0);
+        /* The outputs hold a step's answer before the refusal, which must zero them. */
+        check(qs_lag_aware_torque_rate(&lag, &good, hover_om, nu, td), QS_OK, "lag-aware torque rate again");
         check(qs_lag_aware_torque_rate(&lag, &good, om, nu, td), QS_ERR_SPEED, "lag-aware rotor speed < 0");
         zero3(nu, "lag-aware rotor speed < 0");
         zero3(td, "lag-aware rotor speed < 0");
@@ -269,11 +271,16 @@ int main(void) {
         rate[1] = QS_R(0.5);
         memcpy(om, hover_om, sizeof om);
         om[0] = -QS_R(0.5);
+        check(qs_lag_aware_allocate_rate(rate, hover_om, QS_R(0.02), &ra), QS_OK, "rate allocation again");
         check(qs_lag_aware_allocate_rate(rate, om, QS_R(0.02), &ra), QS_ERR_SPEED, "rate allocation speed < 0");
         if (!zeroed(&ra, sizeof ra)) {
             printf("FAIL rate allocation speed < 0: output not zeroed\n");
             failures++;
         }
+        /* A non-finite input is named before a negative speed, as the Rust export does. */
+        rate[2] = zero / zero;
+        check(qs_lag_aware_allocate_rate(rate, om, QS_R(0.02), &ra), QS_ERR_NONFINITE, "rate allocation NaN and speed < 0");
+        rate[2] = QS_R(1.0);
         memcpy(st.q_b, good.q_b, sizeof st.q_b);
         memcpy(st.w, good.w, sizeof st.w);
         memcpy(st.rotor_speeds, hover_om, sizeof st.rotor_speeds);
@@ -292,6 +299,8 @@ int main(void) {
             printf("FAIL lag-aware control NaN rotor speed: output not zeroed\n");
             failures++;
         }
+        st.rotor_speeds[1] = hover_om[1];
+        check(qs_lag_aware_control(&lag, &pos, &st, r_d, &o), QS_OK, "lag-aware control step again");
         st.rotor_speeds[1] = -QS_R(10.0);
         check(qs_lag_aware_control(&lag, &pos, &st, r_d, &o), QS_ERR_SPEED, "lag-aware control rotor speed < 0");
         if (!zeroed(&o, sizeof o)) {
@@ -412,6 +421,7 @@ int main(void) {
         check(qs_indi_torque(&indi, &mi, QS_R(0.001), &good, om, tau), QS_ERR_NONFINITE, "indi rotor speed NaN");
         zero3(tau, "indi rotor speed NaN");
         om[3] = -QS_R(1.0);
+        tau[0] = tau[1] = tau[2] = QS_R(1.0); /* as a step's answer would leave it */
         check(qs_indi_torque(&indi, &mi, QS_R(0.001), &good, om, tau), QS_ERR_SPEED, "indi rotor speed < 0");
         zero3(tau, "indi rotor speed < 0");
         check(qs_indi_torque(&indi, &mi, QS_R(0.001), &good, 0, tau), QS_ERR_NULL, "indi NULL rotor speeds");

@@ -328,6 +328,14 @@ pub fn run<T: Real>() -> std::process::ExitCode {
                     println!("step {k}: a negative rotor speed was not refused: {refused:?}");
                     return 1.into();
                 }
+                // The rate allocator refuses as the C export does, in its order: a non-finite
+                // input before a negative speed, and a tau_eff not > 0 as a parameter.
+                let nan = [rate[0], of::<T>(f64::NAN), rate[2], rate[3]];
+                let refused = (c.allocate_rate(&nan, &neg, tau_eff), c.allocate_rate(&rate, &om, T::zero()));
+                if refused != (Err(controller::Error::NonFinite), Err(controller::Error::Params)) {
+                    println!("step {k}: the rate allocator's refusals are not the C export's: {refused:?}");
+                    return 1.into();
+                }
                 saturated += usize::from(a.saturated);
             }
             // The step's tau_eff, for the test to hold to the simulator's.
